@@ -33,6 +33,12 @@ pub enum FilamentError {
     },
     #[error("a coupled step needs at least one sub-step; got 0")]
     NoSubsteps,
+    #[error("{what} is {value}; it must be finite and >= 0")]
+    InvalidDrag { what: &'static str, value: f64 },
+    #[error("marker weight per unit length is {value}; it must be finite and > 0")]
+    InvalidMarkerWeight { value: f64 },
+    #[error("ghost radius is {value}; it must be finite and > 0")]
+    InvalidGhostRadius { value: f64 },
     #[error("clamped-end direction {value:?} must be a finite non-zero vector")]
     InvalidDirection { value: [f64; 3] },
 }

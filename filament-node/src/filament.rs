@@ -65,6 +65,42 @@ pub enum Inertia {
     NeutrallyBuoyant,
 }
 
+/// Velocity-dependent forces per unit length that [`Filament::step_with_drag`] takes
+/// implicitly in the new node velocity U:
+///
+/// ```text
+///   κ (V_i - U_i)  +  c ∂s² U        (∂s² U_i = (U_{i+1} - 2U_i + U_{i-1})/Δs², one-sided ×2 at ends)
+/// ```
+///
+/// The first is the direct forcing -F = -(U - U_ib)/Δt_fluid with κ = 1/Δt_fluid and V the mean
+/// interpolated velocity: taken implicitly it damps the rigid modes of the neutrally buoyant
+/// form, which an explicit Uⁿ leaves oscillating with period 6Δt (roots of g² - g + 1). The
+/// second is the part of the ghost-point couple that resists the rotation of the cross-sections
+/// relative to the flow (see [`crate::ibm`]): a segment turning at ω = X_s × ∂s U feels the couple
+/// -c ω, carried to its two nodes as the forces ∓c ∂s U.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Drag<'a> {
+    pub kappa: f64,
+    /// V at the nodes; zero when absent.
+    pub target: Option<&'a [V3]>,
+    /// c ≥ 0.
+    pub rotation: f64,
+}
+
+/// (x_{i+1} - 2x_i + x_{i-1})/Δs², and 2(x_1 - x_0)/Δs², 2(x_{N-1} - x_N)/Δs² at the ends (the
+/// end node carries half a segment).
+fn second_difference(x: &[V3], i: usize, ds: f64) -> V3 {
+    let n = x.len();
+    let d = if i == 0 {
+        scale(sub(x[1], x[0]), 2.0)
+    } else if i == n - 1 {
+        scale(sub(x[n - 2], x[n - 1]), 2.0)
+    } else {
+        add(sub(x[i + 1], scale(x[i], 2.0)), x[i - 1])
+    };
+    scale(d, 1.0 / (ds * ds))
+}
+
 /// Parameters of one filament.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FilamentParams {
@@ -349,22 +385,31 @@ impl Filament {
 
     /// Advance by `dt` under the force per unit length `force` at the nodes (-F + F^f).
     pub fn step(&mut self, dt: f64, force: &[V3]) -> Result<Diagnostics, FilamentError> {
-        self.step_with_drag(dt, force, 0.0, None)
+        self.step_with_drag(dt, force, Drag::default())
     }
 
-    /// As [`Filament::step`], with the extra force κ (V_i - Uⁿ⁺¹_i) at every node, where
-    /// Uⁿ⁺¹ = (Xⁿ⁺¹ - Xⁿ)/Δt is taken implicitly (κ/Δt joins the matrix diagonal) and in the
-    /// tension equation from the predicted velocity (X* - Xⁿ)/Δt. This is the direct forcing
-    /// -F = -(U - U_ib)/Δt_fluid with κ = 1/Δt_fluid and V the mean interpolated velocity: taken
-    /// implicitly it damps the rigid modes of the neutrally buoyant form, which an explicit Uⁿ
-    /// leaves oscillating with period 6Δt (roots of g² - g + 1).
+    /// As [`Filament::step`], with the velocity-dependent forces of `drag` taken implicitly in
+    /// the new node velocity Uⁿ⁺¹ = (Xⁿ⁺¹ - Xⁿ)/Δt (they join the matrix) and, in the tension
+    /// equation, from the predicted velocity (X* - Xⁿ)/Δt.
     pub fn step_with_drag(
         &mut self,
         dt: f64,
         force: &[V3],
-        kappa: f64,
-        target: Option<&[V3]>,
+        drag: Drag,
     ) -> Result<Diagnostics, FilamentError> {
+        let Drag {
+            kappa,
+            target,
+            rotation,
+        } = drag;
+        for (what, value) in [
+            ("drag coefficient κ", kappa),
+            ("rotational drag c", rotation),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(FilamentError::InvalidDrag { what, value });
+            }
+        }
         if !(dt.is_finite() && dt > 0.0) {
             return Err(FilamentError::NonPositiveTimeStep { value: dt });
         }
@@ -395,6 +440,13 @@ impl Filament {
             if kappa != 0.0 {
                 let u_star = scale(sub(self.predicted[i], self.x[i]), 1.0 / dt);
                 f_ext = add(f_ext, scale(sub(target_at(i), u_star), kappa));
+            }
+            if rotation != 0.0 {
+                let d2 = sub(
+                    second_difference(&self.predicted, i, ds),
+                    second_difference(&self.x, i, ds),
+                );
+                f_ext = add(f_ext, scale(d2, rotation / dt));
             }
             bend[i] = f_ext;
         }
@@ -454,8 +506,17 @@ impl Filament {
             row[2] += a / dt2 + kappa / dt;
             // -(T X_s)_s: T_{i+1/2}(X_{i+1} - X_i) - T_{i-1/2}(X_i - X_{i-1}), over Δs²; at a free
             // end the mirrored half doubles the one segment there.
-            let tp = if i < m { self.tension[i] } else { 0.0 };
-            let tm = if i > 0 { self.tension[i - 1] } else { 0.0 };
+            // The rotational drag c ∂s²Uⁿ⁺¹ has the same stencil as a tension c/Δt.
+            let tp = if i < m {
+                self.tension[i] + rotation / dt
+            } else {
+                0.0
+            };
+            let tm = if i > 0 {
+                self.tension[i - 1] + rotation / dt
+            } else {
+                0.0
+            };
             let (tp, tm) = match i {
                 0 => (2.0 * tp, 0.0),
                 _ if i == n - 1 => (0.0, 2.0 * tm),
@@ -470,6 +531,12 @@ impl Filament {
                 known = add(
                     known,
                     scale(add(target_at(i), scale(self.x[i], 1.0 / dt)), kappa),
+                );
+            }
+            if rotation != 0.0 {
+                known = sub(
+                    known,
+                    scale(second_difference(&self.x, i, ds), rotation / dt),
                 );
             }
             let inertia = scale(sub(scale(self.x[i], 2.0), self.x1[i]), a / dt2);

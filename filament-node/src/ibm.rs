@@ -1,29 +1,65 @@
 //! The filament side of the immersed-boundary coupling (the paper's §2.3.1): the markers the
-//! fluid sees, and the direct forcing F = (U - U_ib)/Δt (eq. force) from the fluid velocity
-//! interpolated at them.
+//! fluid sees, the direct forcing F = (U - U_ib)/Δt (eq. force) from the fluid velocity
+//! interpolated at them, and the couple of the ghost points (eqs. shear_moment, Eul_Ber_mod2).
 //!
-//! Each node carries `MARKERS_PER_NODE` markers: the node itself and, when ghosts are on, four
-//! ghost points at X ± r n₁, X ± r n₂ (n₁, n₂ unit normals to the local tangent, r ≈ Δx), which
-//! sample the flow around the filament's cross-section. The node's spreading weight
-//! w = (π/4) r_p² Δs (eq. spread; half at the two end nodes, so Σ w = (π/4) r_p² L) is shared
-//! equally by its markers. The ghost markers move with their node; the force on a node is the
-//! mean of its markers' forces. The ghost-point moment term of eq. Eul_Ber_mod2 is not applied
-//! here (see the crate README).
+//! Each node carries `MARKERS_PER_NODE` markers: the node itself and four ghost points at
+//! X ± r n₁, X ± r n₂ (n₁, n₂ unit normals to the node tangent t, r ≈ Δx), which sample the flow
+//! across the filament's cross-section. The node's spreading weight w = (π/4) r_p² Δs (eq.
+//! spread; half at the two end nodes, so Σ w = (π/4) r_p² L) is shared equally by its markers.
+//!
+//! Marker velocities. The node marker moves with the node, U; a ghost at offset r_g with
+//! U + ω × r_g, the cross-section turning at ω = ω⊥ + ω∥: ω⊥ from the centreline (the mean over the
+//! node's segments of t_k × ∂s U, the rotation the filament model resolves) and ω∥ the free spin,
+//! ω∥ = t (t·s)/(4r²) with s = Σ_g r_g × u_g, for which the fluid exerts no axial couple (the
+//! model has no twist: an inertia-less, torque-free rod spins with the flow).
+//!
+//! Couple. The filament feels, per unit length at node i, minus the mean over its markers of
+//! r × F (eq. shear_moment with the sign of action and reaction):
+//!
+//! ```text
+//!   m_i = (1/5Δt) Σ_g r_g × (u_g - U - ω × r_g) = (s⊥ - 2r² ω⊥)/(5Δt)
+//! ```
+//!
+//! (Σ_g r_g = 0; the spin cancels s∥). A couple per unit length m on a rod is the force
+//! ∂s(X_s × m) with no internal force at a free end — the paper's -∂s D(M) "introduced as forces
+//! normal to the filament axis", with its end treatment M = -r × F, which makes the moment vanish
+//! at the ends. Discretely, segment k carries μ_k = (m_k + m_{k+1})/2 and passes it to its nodes
+//! as the pair ∓μ_k × t_k, so the couples exert no net force and exactly the torque Σ Δs μ_k⊥.
+//! The flow part s⊥ is explicit (the marker velocities are held over the step); the part -2r²ω⊥
+//! is the rotational drag c ∂s² U, c = 2r²/(5Δt), taken implicitly with the node velocity
+//! ([`Drag`]). For a straight filament the torque the filament receives is minus the torque spread
+//! to the fluid, to round-off (tested); on a curved one the two differ by the axial parts lost
+//! between node and segment tangents.
 
 use crate::error::FilamentError;
-use crate::filament::{Diagnostics, Filament};
-use crate::vec3::{add, norm, scale, sub, V3};
+use crate::filament::{Diagnostics, Drag, Filament};
+use crate::vec3::{add, dot, norm, scale, sub, V3};
 
 /// Node plus four ghost points.
 pub const MARKERS_PER_NODE: usize = 5;
+/// Ghost points per node.
+const GHOSTS: usize = MARKERS_PER_NODE - 1;
 
 /// How a filament presents itself to the fluid.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MarkerLayout {
     /// (π/4) r_p²: the marker weight per unit length.
     pub weight_per_length: f64,
-    /// Ghost-point radius, ≈ Δx of the fluid grid.
+    /// Ghost-point radius r, ≈ Δx of the fluid grid.
     pub ghost_radius: f64,
+}
+
+#[inline]
+fn cross(a: V3, b: V3) -> V3 {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+fn unit(a: V3) -> V3 {
+    scale(a, 1.0 / norm(a))
 }
 
 /// Unit tangent at node i (central difference; one-sided at the ends).
@@ -36,8 +72,7 @@ fn tangent(x: &[V3], i: usize) -> V3 {
     } else {
         (x[i - 1], x[i + 1])
     };
-    let d = sub(b, a);
-    scale(d, 1.0 / norm(d))
+    unit(sub(b, a))
 }
 
 /// Two unit normals completing t to a right-handed frame.
@@ -50,19 +85,42 @@ fn normals(t: V3) -> (V3, V3) {
     } else {
         [0.0, 0.0, 1.0]
     };
-    let cross = |a: V3, b: V3| {
-        [
-            a[1] * b[2] - a[2] * b[1],
-            a[2] * b[0] - a[0] * b[2],
-            a[0] * b[1] - a[1] * b[0],
-        ]
-    };
-    let n1 = cross(t, axis);
-    let n1 = scale(n1, 1.0 / norm(n1));
+    let n1 = unit(cross(t, axis));
     (n1, cross(t, n1))
 }
 
+/// Without the part along the unit vector t.
+fn normal_part(a: V3, t: V3) -> V3 {
+    sub(a, scale(t, dot(a, t)))
+}
+
 impl MarkerLayout {
+    pub fn validate(&self) -> Result<(), FilamentError> {
+        let r = self.ghost_radius;
+        if !(r.is_finite() && r > 0.0) {
+            return Err(FilamentError::InvalidGhostRadius { value: r });
+        }
+        let w = self.weight_per_length;
+        if !(w.is_finite() && w > 0.0) {
+            return Err(FilamentError::InvalidMarkerWeight { value: w });
+        }
+        Ok(())
+    }
+
+    /// Node tangent and the offsets r_g of the four ghosts of node i: +r n₁, -r n₁, +r n₂, -r n₂.
+    fn ghosts(&self, x: &[V3], i: usize) -> (V3, [V3; GHOSTS]) {
+        let t = tangent(x, i);
+        let (n1, n2) = normals(t);
+        let r = self.ghost_radius;
+        let (a, b) = (scale(n1, r), scale(n2, r));
+        (t, [a, scale(a, -1.0), b, scale(b, -1.0)])
+    }
+
+    /// c of the rotational drag c ∂s² U for a fluid step `dt`: 2r²/(5Δt).
+    pub fn rotational_drag(&self, dt: f64) -> f64 {
+        2.0 * self.ghost_radius * self.ghost_radius / (MARKERS_PER_NODE as f64 * dt)
+    }
+
     /// Marker positions and spreading weights of `filament`, node by node (node, +n₁, -n₁, +n₂,
     /// -n₂), into slices of `MARKERS_PER_NODE × nodes` entries.
     pub fn markers(
@@ -74,68 +132,160 @@ impl MarkerLayout {
         let x = filament.positions();
         let n = x.len();
         let count = n * MARKERS_PER_NODE;
-        for (what, got) in [
-            ("marker positions", positions.len()),
-            ("marker weights", weights.len()),
-        ] {
-            if got != count {
-                return Err(FilamentError::LengthMismatch {
-                    what,
-                    got,
-                    expected: count,
-                });
-            }
-        }
+        check_len("marker positions", positions.len(), count)?;
+        check_len("marker weights", weights.len(), count)?;
         let ds = filament.spacing();
         for i in 0..n {
-            let (n1, n2) = normals(tangent(x, i));
-            let r = self.ghost_radius;
-            let at = [
-                x[i],
-                add(x[i], scale(n1, r)),
-                sub(x[i], scale(n1, r)),
-                add(x[i], scale(n2, r)),
-                sub(x[i], scale(n2, r)),
-            ];
+            let (_, offsets) = self.ghosts(x, i);
             let node_weight =
                 self.weight_per_length * if i == 0 || i == n - 1 { 0.5 * ds } else { ds };
-            for (m, p) in at.iter().enumerate() {
-                positions[i * MARKERS_PER_NODE + m] = *p;
-                weights[i * MARKERS_PER_NODE + m] = node_weight / MARKERS_PER_NODE as f64;
+            let k = i * MARKERS_PER_NODE;
+            positions[k] = x[i];
+            for (g, r) in offsets.iter().enumerate() {
+                positions[k + 1 + g] = add(x[i], *r);
             }
+            weights[k..k + MARKERS_PER_NODE].fill(node_weight / MARKERS_PER_NODE as f64);
+        }
+        Ok(())
+    }
+
+    /// The flow part of the ghost-point couple per unit length at each node, s⊥/(5Δt) with
+    /// s = Σ_g r_g × u_g over the node's ghosts and ⊥ normal to the node tangent; and the free
+    /// spin ω∥ = t (t·s)/(4r²) of each node's cross-section.
+    pub fn flow_couples(
+        &self,
+        x: &[V3],
+        u_ib: &[V3],
+        dt: f64,
+        couples: &mut [V3],
+        spin: &mut [V3],
+    ) -> Result<(), FilamentError> {
+        let n = x.len();
+        check_len("marker velocities", u_ib.len(), n * MARKERS_PER_NODE)?;
+        check_len("couples", couples.len(), n)?;
+        check_len("spin", spin.len(), n)?;
+        let r2 = self.ghost_radius * self.ghost_radius;
+        for i in 0..n {
+            let (t, offsets) = self.ghosts(x, i);
+            let mut s = [0.0; 3];
+            for (g, r) in offsets.iter().enumerate() {
+                s = add(s, cross(*r, u_ib[i * MARKERS_PER_NODE + 1 + g]));
+            }
+            let axial = dot(s, t);
+            couples[i] = scale(
+                sub(s, scale(t, axial)),
+                1.0 / (MARKERS_PER_NODE as f64 * dt),
+            );
+            spin[i] = scale(t, axial / (GHOSTS as f64 * r2));
         }
         Ok(())
     }
 }
 
-/// Direct forcing on every marker after the step, F_m = (Uⁿ⁺¹ - U_ib,m)/Δt with
-/// Uⁿ⁺¹ = (Xⁿ⁺¹ - Xⁿ)/h the node velocity over the (sub-)step h just taken.
-fn marker_forces(f: &Filament, h: f64, dt: f64, u_ib: &[V3], marker_force: &mut [V3]) {
-    let (x, x1) = (f.positions(), f.previous_positions());
-    for i in 0..x.len() {
-        let u = scale(sub(x[i], x1[i]), 1.0 / h);
-        for m in 0..MARKERS_PER_NODE {
-            let k = i * MARKERS_PER_NODE + m;
-            marker_force[k] = scale(sub(u, u_ib[k]), 1.0 / dt);
-        }
+fn check_len(what: &'static str, got: usize, expected: usize) -> Result<(), FilamentError> {
+    if got != expected {
+        return Err(FilamentError::LengthMismatch {
+            what,
+            got,
+            expected,
+        });
     }
+    Ok(())
+}
+
+/// The force per unit length at the nodes of `x` (spacing Δs) of the couples per unit length
+/// `couples` at the nodes, written to `out`: segment k carries μ_k = (m_k + m_{k+1})/2 and passes
+/// the pair -μ_k × t_k, +μ_k × t_k to its nodes k, k+1 (t_k its unit tangent); a node's force is
+/// divided by its share of length (Δs, Δs/2 at the ends). No internal force at either end.
+pub fn couple_force(
+    x: &[V3],
+    ds: f64,
+    couples: &[V3],
+    out: &mut [V3],
+) -> Result<(), FilamentError> {
+    let n = x.len();
+    check_len("couples", couples.len(), n)?;
+    check_len("couple forces", out.len(), n)?;
+    out.fill([0.0; 3]);
+    for k in 0..n - 1 {
+        let t = unit(sub(x[k + 1], x[k]));
+        let mu = scale(add(couples[k], couples[k + 1]), 0.5);
+        let pair = cross(mu, t);
+        out[k] = sub(out[k], pair);
+        out[k + 1] = add(out[k + 1], pair);
+    }
+    for (i, f) in out.iter_mut().enumerate() {
+        let share = if i == 0 || i == n - 1 { 0.5 * ds } else { ds };
+        *f = scale(*f, 1.0 / share);
+    }
+    Ok(())
 }
 
 /// Scratch of [`step_coupled`], sized for one filament.
 #[derive(Debug, Clone, Default)]
 pub struct CouplingScratch {
-    marker_force: Vec<V3>,
+    /// Positions at the start of the granted step: the frame the markers were placed in.
+    start: Vec<V3>,
     mean_velocity: Vec<V3>,
+    couples: Vec<V3>,
+    spin: Vec<V3>,
+    force: Vec<V3>,
+    marker_force: Vec<V3>,
+}
+
+/// Direct forcing on every marker after a (sub-)step h, F_m = (U_m - U_ib,m)/Δt, with the marker
+/// velocities of the module documentation (ghost offsets and tangents those of `frame`, the
+/// positions the markers were placed at).
+fn marker_forces(
+    layout: &MarkerLayout,
+    frame: &[V3],
+    f: &Filament,
+    h: f64,
+    dt: f64,
+    spin: &[V3],
+    u_ib: &[V3],
+    out: &mut [V3],
+) {
+    let (x0, x1, x) = (frame, f.previous_positions(), f.positions());
+    let n = x0.len();
+    let velocity = |i: usize| scale(sub(x[i], x1[i]), 1.0 / h);
+    // Angular velocity of segment k: t_k × ∂s U, with t_k of the start positions.
+    let segment = |k: usize| {
+        let d = sub(x0[k + 1], x0[k]);
+        let l = norm(d);
+        cross(
+            scale(d, 1.0 / l),
+            scale(sub(velocity(k + 1), velocity(k)), 1.0 / l),
+        )
+    };
+    for i in 0..n {
+        let u = velocity(i);
+        let (t, offsets) = layout.ghosts(x0, i);
+        let centreline = match i {
+            0 => segment(0),
+            _ if i == n - 1 => segment(n - 2),
+            _ => scale(add(segment(i - 1), segment(i)), 0.5),
+        };
+        let omega = add(normal_part(centreline, t), spin[i]);
+        let k = i * MARKERS_PER_NODE;
+        out[k] = scale(sub(u, u_ib[k]), 1.0 / dt);
+        for (g, r) in offsets.iter().enumerate() {
+            let target = add(u, cross(omega, *r));
+            out[k + 1 + g] = scale(sub(target, u_ib[k + 1 + g]), 1.0 / dt);
+        }
+    }
 }
 
 /// One granted fluid step Δt of a filament coupled to the fluid, taken as `substeps` sub-steps
-/// of Δt/k with the interpolated marker velocities `u_ib` held. Each sub-step applies `extra`
-/// (F^f, per node) and the direct forcing -F, the mean over the node's markers of
-/// -(Uⁿ⁺¹ - U_ib,m)/Δt, with the node velocity Uⁿ⁺¹ implicit ([`Filament::step_with_drag`]);
-/// `spread` receives the marker forces averaged over the sub-steps, which is what the fluid must
-/// be given for the momentum exchanged to balance.
+/// of Δt/k with the interpolated marker velocities `u_ib` (at the markers of `layout` placed on
+/// the current positions) held. Each sub-step applies `extra` (F^f, per node), the ghost-point
+/// couple and the direct forcing -F, the mean over the node's markers of -(U_m - U_ib,m)/Δt,
+/// with the node velocity implicit ([`Filament::step_with_drag`]); `spread` receives the marker
+/// forces averaged over the sub-steps, which is what the fluid must be given for the momentum
+/// exchanged to balance.
 pub fn step_coupled(
     f: &mut Filament,
+    layout: &MarkerLayout,
     dt: f64,
     substeps: usize,
     u_ib: &[V3],
@@ -143,26 +293,29 @@ pub fn step_coupled(
     spread: &mut [V3],
     scratch: &mut CouplingScratch,
 ) -> Result<Diagnostics, FilamentError> {
+    layout.validate()?;
     let n = f.nodes();
     let count = n * MARKERS_PER_NODE;
-    for (what, got, expected) in [
-        ("marker velocities", u_ib.len(), count),
-        ("spread forces", spread.len(), count),
-        ("extra forces", extra.len(), n),
-    ] {
-        if got != expected {
-            return Err(FilamentError::LengthMismatch {
-                what,
-                got,
-                expected,
-            });
-        }
-    }
+    check_len("marker velocities", u_ib.len(), count)?;
+    check_len("spread forces", spread.len(), count)?;
+    check_len("extra forces", extra.len(), n)?;
     if substeps == 0 {
         return Err(FilamentError::NoSubsteps);
     }
+    if !(dt.is_finite() && dt > 0.0) {
+        return Err(FilamentError::NonPositiveTimeStep { value: dt });
+    }
+    for v in [
+        &mut scratch.mean_velocity,
+        &mut scratch.couples,
+        &mut scratch.spin,
+        &mut scratch.force,
+    ] {
+        v.resize(n, [0.0; 3]);
+    }
     scratch.marker_force.resize(count, [0.0; 3]);
-    scratch.mean_velocity.resize(n, [0.0; 3]);
+    scratch.start.clear();
+    scratch.start.extend_from_slice(f.positions());
     for i in 0..n {
         let mut sum = [0.0; 3];
         for m in 0..MARKERS_PER_NODE {
@@ -170,13 +323,35 @@ pub fn step_coupled(
         }
         scratch.mean_velocity[i] = scale(sum, 1.0 / MARKERS_PER_NODE as f64);
     }
-    spread.iter_mut().for_each(|s| *s = [0.0; 3]);
+    layout.flow_couples(
+        &scratch.start,
+        u_ib,
+        dt,
+        &mut scratch.couples,
+        &mut scratch.spin,
+    )?;
+    couple_force(
+        &scratch.start,
+        f.spacing(),
+        &scratch.couples,
+        &mut scratch.force,
+    )?;
+    for (c, e) in scratch.force.iter_mut().zip(extra) {
+        *c = add(*c, *e);
+    }
+    spread.fill([0.0; 3]);
     let h = dt / substeps as f64;
+    let drag = Drag {
+        kappa: 1.0 / dt,
+        target: Some(&scratch.mean_velocity),
+        rotation: layout.rotational_drag(dt),
+    };
     let mut diagnostics = f.diagnostics();
     for _ in 0..substeps {
-        diagnostics = f.step_with_drag(h, extra, 1.0 / dt, Some(&scratch.mean_velocity))?;
-        marker_forces(f, h, dt, u_ib, &mut scratch.marker_force);
-        for (s, m) in spread.iter_mut().zip(&scratch.marker_force) {
+        diagnostics = f.step_with_drag(h, &scratch.force, drag)?;
+        let out = &mut scratch.marker_force;
+        marker_forces(layout, &scratch.start, f, h, dt, &scratch.spin, u_ib, out);
+        for (s, m) in spread.iter_mut().zip(out.iter()) {
             *s = add(*s, scale(*m, 1.0 / substeps as f64));
         }
     }

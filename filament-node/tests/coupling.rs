@@ -1,8 +1,10 @@
 //! The filament side of the IBM coupling: markers, direct forcing, sub-stepping.
 
 use filament_node::filament::shape_from_angle;
-use filament_node::ibm::{step_coupled, CouplingScratch, MarkerLayout, MARKERS_PER_NODE};
-use filament_node::{End, Filament, FilamentParams, Inertia};
+use filament_node::ibm::{
+    couple_force, step_coupled, CouplingScratch, MarkerLayout, MARKERS_PER_NODE,
+};
+use filament_node::{Drag, End, Filament, FilamentParams, Inertia};
 
 /// A filament bent by `curl` (0: straight, hence stress-free).
 fn filament_bent(inertia: Inertia, curl: f64) -> Filament {
@@ -81,6 +83,7 @@ fn a_filament_moving_with_a_uniform_flow_feels_no_force() {
         for _ in 0..steps {
             step_coupled(
                 &mut f,
+                &LAYOUT,
                 dt,
                 1,
                 &u_ib,
@@ -123,6 +126,7 @@ fn neutrally_buoyant_filament_is_carried_by_a_uniform_flow_and_stays_inextensibl
     for _ in 0..2000 {
         let d = step_coupled(
             &mut f,
+            &LAYOUT,
             dt,
             1,
             &u_ib,
@@ -162,7 +166,17 @@ fn one_substep_is_the_plain_coupled_step_and_more_stay_stable() {
     let mut b = a.clone();
     let mut spread = vec![[0.0; 3]; n * MARKERS_PER_NODE];
     let mut scratch = CouplingScratch::default();
-    step_coupled(&mut a, dt, 1, &u_ib, &extra, &mut spread, &mut scratch).unwrap();
+    step_coupled(
+        &mut a,
+        &LAYOUT,
+        dt,
+        1,
+        &u_ib,
+        &extra,
+        &mut spread,
+        &mut scratch,
+    )
+    .unwrap();
     let mean: Vec<[f64; 3]> = (0..n)
         .map(|i| {
             let mut s = [0.0; 3];
@@ -174,31 +188,352 @@ fn one_substep_is_the_plain_coupled_step_and_more_stay_stable() {
             s.map(|v| v / MARKERS_PER_NODE as f64)
         })
         .collect();
-    b.step_with_drag(dt, &extra, 1.0 / dt, Some(&mean)).unwrap();
+    let mut couples = vec![[0.0; 3]; n];
+    let mut spin = vec![[0.0; 3]; n];
+    let mut force = vec![[0.0; 3]; n];
+    let x0 = b.positions().to_vec();
+    LAYOUT
+        .flow_couples(&x0, &u_ib, dt, &mut couples, &mut spin)
+        .unwrap();
+    couple_force(&x0, b.spacing(), &couples, &mut force).unwrap();
+    for (f, e) in force.iter_mut().zip(&extra) {
+        for c in 0..3 {
+            f[c] += e[c];
+        }
+    }
+    let drag = Drag {
+        kappa: 1.0 / dt,
+        target: Some(&mean),
+        rotation: LAYOUT.rotational_drag(dt),
+    };
+    b.step_with_drag(dt, &force, drag).unwrap();
     assert!(
         a.positions() == b.positions(),
         "one sub-step differs from the plain step"
     );
-    // The spread forces are those of the new velocity: (Uⁿ⁺¹ - U_ib)/Δt.
+    // The spread forces are those of the new velocity: (Uⁿ⁺¹ - U_ib)/Δt at the node marker; the
+    // ghosts move with U + ω × r_g, Σ_g r_g = 0, so their sum is (4Uⁿ⁺¹ - Σ_g U_ib,g)/Δt.
     for i in 0..n {
-        for m in 0..MARKERS_PER_NODE {
-            for c in 0..3 {
-                let u = (b.positions()[i][c] - b.previous_positions()[i][c]) / dt;
-                let want = (u - u_ib[i * MARKERS_PER_NODE + m][c]) / dt;
-                let got = spread[i * MARKERS_PER_NODE + m][c];
-                // Same formula; x/Δt against x·(1/Δt): a few ulps.
-                assert!(
-                    (got - want).abs() <= 4.0 * f64::EPSILON * want.abs(),
-                    "{got} vs {want}"
-                );
-            }
+        let u = |c: usize| (b.positions()[i][c] - b.previous_positions()[i][c]) / dt;
+        for c in 0..3 {
+            let k = i * MARKERS_PER_NODE;
+            let want = (u(c) - u_ib[k][c]) / dt;
+            let got = spread[k][c];
+            // Same formula; x/Δt against x·(1/Δt): a few ulps.
+            assert!(
+                (got - want).abs() <= 4.0 * f64::EPSILON * want.abs(),
+                "{got} vs {want}"
+            );
+            let ghosts: f64 = (1..MARKERS_PER_NODE).map(|g| spread[k + g][c]).sum();
+            let sampled: f64 = (1..MARKERS_PER_NODE).map(|g| u_ib[k + g][c]).sum();
+            let want = (4.0 * u(c) - sampled) / dt;
+            assert!(
+                (ghosts - want).abs() <= 1e-12 * want.abs().max(1.0 / dt),
+                "ghost forces sum to {ghosts}, not {want}"
+            );
         }
     }
     // Four sub-steps: stable and inextensible over many granted steps.
     let mut c = filament(Inertia::NeutrallyBuoyant);
     for _ in 0..500 {
-        let d = step_coupled(&mut c, dt, 4, &u_ib, &extra, &mut spread, &mut scratch).unwrap();
+        let d = step_coupled(
+            &mut c,
+            &LAYOUT,
+            dt,
+            4,
+            &u_ib,
+            &extra,
+            &mut spread,
+            &mut scratch,
+        )
+        .unwrap();
         assert!(d.finite && d.inextensibility_error < 1e-3, "{d:?}");
     }
-    assert!(step_coupled(&mut c, dt, 0, &u_ib, &extra, &mut spread, &mut scratch).is_err());
+    assert!(step_coupled(
+        &mut c,
+        &LAYOUT,
+        dt,
+        0,
+        &u_ib,
+        &extra,
+        &mut spread,
+        &mut scratch
+    )
+    .is_err());
+}
+
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+/// Σ of a list of three-vectors.
+fn total(v: impl Iterator<Item = [f64; 3]>) -> [f64; 3] {
+    v.fold([0.0; 3], |s, a| [s[0] + a[0], s[1] + a[1], s[2] + a[2]])
+}
+
+/// Node shares of length: Δs inside, Δs/2 at the ends.
+fn share(i: usize, n: usize, ds: f64) -> f64 {
+    if i == 0 || i == n - 1 {
+        0.5 * ds
+    } else {
+        ds
+    }
+}
+
+#[test]
+fn couples_exert_no_net_force_and_their_torque_along_the_segments() {
+    let f = filament(Inertia::NeutrallyBuoyant);
+    let (x, n, ds) = (f.positions().to_vec(), f.nodes(), f.spacing());
+    let m: Vec<[f64; 3]> = (0..n)
+        .map(|i| {
+            let s = i as f64;
+            [(0.7 * s).sin(), (0.3 * s).cos() - 0.2, 0.1 * s - 0.5]
+        })
+        .collect();
+    let mut out = vec![[0.0; 3]; n];
+    couple_force(&x, ds, &m, &mut out).unwrap();
+    let force = total((0..n).map(|i| out[i].map(|v| v * share(i, n, ds))));
+    let torque = total((0..n).map(|i| cross(x[i], out[i].map(|v| v * share(i, n, ds)))));
+    // Σ over segments of Δs μ⊥, μ the segment's mean couple, ⊥ to its tangent.
+    let want = total((0..n - 1).map(|k| {
+        let d = sub(x[k + 1], x[k]);
+        let l = dot(d, d).sqrt();
+        let t = d.map(|v| v / l);
+        let mu = [0, 1, 2].map(|c| 0.5 * (m[k][c] + m[k + 1][c]));
+        let along = dot(mu, t);
+        [0, 1, 2].map(|c| l * (mu[c] - along * t[c]))
+    }));
+    let scale = m.iter().map(|v| dot(*v, *v).sqrt()).sum::<f64>() * ds;
+    for c in 0..3 {
+        assert!(force[c].abs() < 1e-14 * scale, "net force {force:?}");
+        assert!(
+            (torque[c] - want[c]).abs() < 1e-13 * scale,
+            "torque {torque:?}, want {want:?}"
+        );
+    }
+    // A couple along a straight filament (twist) exerts nothing.
+    let g = filament_bent(Inertia::NeutrallyBuoyant, 0.0);
+    let p = g.positions();
+    let t = sub(p[1], p[0]).map(|v| v / g.spacing());
+    let twist: Vec<[f64; 3]> = (0..n).map(|i| t.map(|v| v * (1.0 + i as f64))).collect();
+    couple_force(p, g.spacing(), &twist, &mut out).unwrap();
+    let fmax = out.iter().flatten().fold(0.0_f64, |a, v| a.max(v.abs()));
+    assert!(
+        fmax < 1e-12 * n as f64 / g.spacing(),
+        "twist gives {fmax:e}"
+    );
+}
+
+/// Velocity of the linear flow G x at every marker of `f`.
+fn sample(f: &Filament, g: &[[f64; 3]; 3], markers: &mut [[f64; 3]], u: &mut [[f64; 3]]) {
+    let mut w = vec![0.0; markers.len()];
+    LAYOUT.markers(f, markers, &mut w).unwrap();
+    for (x, v) in markers.iter().zip(u.iter_mut()) {
+        *v = [0, 1, 2].map(|r| dot(g[r], *x));
+    }
+}
+
+#[test]
+fn angular_momentum_given_to_a_straight_filament_is_taken_from_the_fluid() {
+    // A general linear flow (strain, rotation about all axes) and a straight filament across it.
+    let g = [[0.3, 1.0, -0.2], [0.1, -0.5, 0.7], [-0.4, 0.2, 0.2]];
+    let mut f = filament_bent(Inertia::NeutrallyBuoyant, 0.0);
+    let (n, ds, dt) = (f.nodes(), f.spacing(), 1e-3);
+    let mut markers = vec![[0.0; 3]; n * MARKERS_PER_NODE];
+    let mut weights = vec![0.0; n * MARKERS_PER_NODE];
+    let mut u_ib = vec![[0.0; 3]; n * MARKERS_PER_NODE];
+    sample(&f, &g, &mut markers, &mut u_ib);
+    LAYOUT.markers(&f, &mut markers, &mut weights).unwrap();
+    let x0 = f.positions().to_vec();
+    let mut spread = vec![[0.0; 3]; n * MARKERS_PER_NODE];
+    let mut scratch = CouplingScratch::default();
+    let zero = vec![[0.0; 3]; n];
+    step_coupled(
+        &mut f,
+        &LAYOUT,
+        dt,
+        1,
+        &u_ib,
+        &zero,
+        &mut spread,
+        &mut scratch,
+    )
+    .unwrap();
+
+    // What the filament felt, per unit length: drag with the new velocity, couple, rotational drag.
+    let u: Vec<[f64; 3]> = (0..n)
+        .map(|i| sub(f.positions()[i], x0[i]).map(|v| v / dt))
+        .collect();
+    let (mut m, mut spin, mut fc) = (zero.clone(), zero.clone(), zero.clone());
+    LAYOUT
+        .flow_couples(&x0, &u_ib, dt, &mut m, &mut spin)
+        .unwrap();
+    couple_force(&x0, ds, &m, &mut fc).unwrap();
+    let c = LAYOUT.rotational_drag(dt);
+    let felt: Vec<[f64; 3]> = (0..n)
+        .map(|i| {
+            let mean = total((0..MARKERS_PER_NODE).map(|k| u_ib[i * MARKERS_PER_NODE + k]))
+                .map(|v| v / MARKERS_PER_NODE as f64);
+            let d2 = match i {
+                0 => sub(u[1], u[0]).map(|v| 2.0 * v),
+                _ if i == n - 1 => sub(u[n - 2], u[n - 1]).map(|v| 2.0 * v),
+                _ => [0, 1, 2].map(|k| u[i + 1][k] - 2.0 * u[i][k] + u[i - 1][k]),
+            };
+            let l = LAYOUT.weight_per_length * share(i, n, ds);
+            [0, 1, 2].map(|k| l * ((mean[k] - u[i][k]) / dt + fc[i][k] + c * d2[k] / (ds * ds)))
+        })
+        .collect();
+    let on_filament = (
+        total(felt.iter().copied()),
+        total((0..n).map(|i| cross(x0[i], felt[i]))),
+    );
+    let given = |i: usize| spread[i].map(|v| v * weights[i]);
+    let on_fluid = (
+        total((0..markers.len()).map(given)),
+        total((0..markers.len()).map(|i| cross(markers[i], given(i)))),
+    );
+    // Round-off of sums of terms of size |F| w ~ |G| r w / Δt.
+    let size: f64 = (0..markers.len())
+        .map(|i| dot(given(i), given(i)).sqrt())
+        .sum();
+    for k in 0..3 {
+        let (df, dm) = (
+            on_filament.0[k] + on_fluid.0[k],
+            on_filament.1[k] + on_fluid.1[k],
+        );
+        assert!(
+            df.abs() < 1e-12 * size,
+            "force imbalance {df:e} of {size:e}"
+        );
+        assert!(
+            dm.abs() < 1e-12 * size,
+            "torque imbalance {dm:e} of {size:e}"
+        );
+    }
+    // The couple is not negligible here: the ghosts' share of the torque.
+    let ghosts = total((0..markers.len()).map(|i| {
+        let node = markers[i - i % MARKERS_PER_NODE];
+        cross(sub(markers[i], node), given(i))
+    }));
+    assert!(dot(ghosts, ghosts).sqrt() > 1e-3 * dot(on_fluid.1, on_fluid.1).sqrt());
+}
+
+#[test]
+fn a_filament_turning_with_a_rigidly_rotating_flow_exchanges_no_couple() {
+    // u = Ω × x about an axis through the filament's midpoint: normal to it (the filament turns
+    // with the flow), and along it (the flow spins around the filament, which is free to spin).
+    let f = filament_bent(Inertia::NeutrallyBuoyant, 0.0);
+    let (n, dt) = (f.nodes(), 1e-3);
+    let mid = f.positions()[n / 2];
+    let t = sub(f.positions()[1], f.positions()[0]).map(|v| v / f.spacing());
+    let normal = cross(t, [0.0, 0.0, 1.0]);
+    let normal = normal.map(|v| v / dot(normal, normal).sqrt());
+    for (axis, steps) in [(normal, 400), (t, 1)] {
+        let mut f = f.clone();
+        let omega = axis.map(|v| 0.8 * v);
+        // G x = Ω × (x - mid) as a matrix acting on x, with the offset folded in below.
+        let g = [
+            [0.0, -omega[2], omega[1]],
+            [omega[2], 0.0, -omega[0]],
+            [-omega[1], omega[0], 0.0],
+        ];
+        let shift = [0, 1, 2].map(|r| dot(g[r], mid));
+        let mut markers = vec![[0.0; 3]; n * MARKERS_PER_NODE];
+        let mut u_ib = vec![[0.0; 3]; n * MARKERS_PER_NODE];
+        let mut spread = vec![[0.0; 3]; n * MARKERS_PER_NODE];
+        let mut scratch = CouplingScratch::default();
+        let zero = vec![[0.0; 3]; n];
+        for _ in 0..steps {
+            sample(&f, &g, &mut markers, &mut u_ib);
+            u_ib.iter_mut().for_each(|u| *u = sub(*u, shift));
+            step_coupled(
+                &mut f,
+                &LAYOUT,
+                dt,
+                1,
+                &u_ib,
+                &zero,
+                &mut spread,
+                &mut scratch,
+            )
+            .unwrap();
+        }
+        // Couple of the ghost forces about their node, against the couple 2r²|Ω|/Δt that ghosts
+        // held still would exchange: the rest is the step's lag, O(|Ω|Δt).
+        let r = LAYOUT.ghost_radius;
+        let still = 2.0 * r * r * dot(omega, omega).sqrt() / dt;
+        for i in 1..n - 1 {
+            let k = i * MARKERS_PER_NODE;
+            let couple = total(
+                (1..MARKERS_PER_NODE)
+                    .map(|g| cross(sub(markers[k + g], markers[k]), spread[k + g])),
+            );
+            let size = dot(couple, couple).sqrt();
+            assert!(
+                size < 2.0 * dot(omega, omega).sqrt() * dt * still,
+                "node {i}: couple {size:e} against {still:e} (axis {axis:?})"
+            );
+        }
+    }
+}
+
+#[test]
+fn a_filament_aligned_with_a_shear_flow_turns_with_the_vorticity() {
+    // u = (y, 0, 0): at alignment every node sees the flow at rest (mean over its markers); only
+    // the ghost couple turns the filament, clockwise about z.
+    let params = FilamentParams {
+        length: 1.0,
+        bending: 1.0,
+        inertia: Inertia::NeutrallyBuoyant,
+        gravity: [0.0; 3],
+        ends: [End::Free, End::Free],
+    };
+    let x = shape_from_angle(
+        17,
+        1.0,
+        [-0.5, 0.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        |_| 0.0,
+    );
+    let mut f = Filament::new(params, &x).unwrap();
+    let (n, dt) = (f.nodes(), 1e-3);
+    let g = [[0.0, 1.0, 0.0], [0.0; 3], [0.0; 3]];
+    let mut markers = vec![[0.0; 3]; n * MARKERS_PER_NODE];
+    let mut u_ib = vec![[0.0; 3]; n * MARKERS_PER_NODE];
+    let mut spread = vec![[0.0; 3]; n * MARKERS_PER_NODE];
+    let mut scratch = CouplingScratch::default();
+    let zero = vec![[0.0; 3]; n];
+    let mut last = 0.0;
+    for step in 0..200 {
+        sample(&f, &g, &mut markers, &mut u_ib);
+        let d = step_coupled(
+            &mut f,
+            &LAYOUT,
+            dt,
+            1,
+            &u_ib,
+            &zero,
+            &mut spread,
+            &mut scratch,
+        )
+        .unwrap();
+        assert!(d.finite && d.inextensibility_error < 1e-6, "{d:?}");
+        // Orientation's y component: falls monotonically from 0 (clockwise turn).
+        let y = d.orientation[1];
+        assert!(
+            y < last || (step == 0 && y <= last),
+            "step {step}: {y} after {last}"
+        );
+        last = y;
+        assert!(d.orientation[2].abs() < 1e-12, "left the shear plane");
+    }
 }
