@@ -18,20 +18,19 @@ impl Penta {
     /// Factor in place (LU restricted to the band, no pivoting); the diagonal keeps the
     /// reciprocal of U's pivots. Solve with [`Penta::solve3`].
     pub fn factor(&mut self) {
-        let n = self.rows.len();
+        let rows = &mut self.rows[..];
+        let n = rows.len();
         for k in 0..n {
-            let inv = 1.0 / self.rows[k][2];
-            let (u3, u4) = (self.rows[k][3], self.rows[k][4]);
-            self.rows[k][2] = inv;
-            if k + 1 < n {
-                let r = &mut self.rows[k + 1];
+            let inv = 1.0 / rows[k][2];
+            let (u3, u4) = (rows[k][3], rows[k][4]);
+            rows[k][2] = inv;
+            if let Some(r) = rows.get_mut(k + 1) {
                 let l = r[1] * inv;
                 r[1] = l;
                 r[2] -= l * u3;
                 r[3] -= l * u4;
             }
-            if k + 2 < n {
-                let r = &mut self.rows[k + 2];
+            if let Some(r) = rows.get_mut(k + 2) {
                 let l = r[0] * inv;
                 r[0] = l;
                 r[1] -= l * u3;
@@ -41,21 +40,41 @@ impl Penta {
     }
 
     /// Solve L U x = b in place for a factored matrix, for three right-hand sides at once (the
-    /// x, y, z components).
+    /// x, y, z components). Entries of rows that reach outside the matrix are never read.
     pub fn solve3(&self, b: &mut [[f64; 3]]) {
         let n = self.rows.len();
-        for i in 1..n {
-            let r = self.rows[i];
+        let (rows, b) = (&self.rows[..n], &mut b[..n]);
+        if n == 0 {
+            return;
+        }
+        // Forward: b_i -= l1 b_{i-1} + l0 b_{i-2}.
+        if n > 1 {
             for c in 0..3 {
-                b[i][c] -= r[1] * b[i - 1][c] + if i >= 2 { r[0] * b[i - 2][c] } else { 0.0 };
+                b[1][c] -= rows[1][1] * b[0][c];
             }
         }
-        for i in (0..n).rev() {
-            let r = self.rows[i];
+        for i in 2..n {
+            let r = rows[i];
+            let (p1, p2) = (b[i - 1], b[i - 2]);
             for c in 0..3 {
-                let up = if i + 1 < n { r[3] * b[i + 1][c] } else { 0.0 }
-                    + if i + 2 < n { r[4] * b[i + 2][c] } else { 0.0 };
-                b[i][c] = (b[i][c] - up) * r[2];
+                b[i][c] -= r[1] * p1[c] + r[0] * p2[c];
+            }
+        }
+        // Backward: x_i = (b_i - u3 x_{i+1} - u4 x_{i+2}) / u2.
+        for c in 0..3 {
+            b[n - 1][c] *= rows[n - 1][2];
+        }
+        if n > 1 {
+            let r = rows[n - 2];
+            for c in 0..3 {
+                b[n - 2][c] = (b[n - 2][c] - r[3] * b[n - 1][c]) * r[2];
+            }
+        }
+        for i in (0..n.saturating_sub(2)).rev() {
+            let r = rows[i];
+            let (q1, q2) = (b[i + 1], b[i + 2]);
+            for c in 0..3 {
+                b[i][c] = (b[i][c] - r[3] * q1[c] - r[4] * q2[c]) * r[2];
             }
         }
     }

@@ -171,7 +171,9 @@ pub const MIN_NODES: usize = 5;
 /// Relative segment-length error accepted in an initial shape.
 pub const SHAPE_TOLERANCE: f64 = 1e-6;
 
-/// One filament: its state (three time levels, the tension) and its scratch.
+/// One filament: its state (three time levels, the tension) and the rows of its bending
+/// operator. The scratch of a step lives in a [`Workspace`], so that a suspension keeps only
+/// the state of each filament in memory and one hot workspace per batch of filaments.
 #[derive(Debug, Clone)]
 pub struct Filament {
     params: FilamentParams,
@@ -182,18 +184,67 @@ pub struct Filament {
     x2: Vec<V3>,
     tension: Vec<f64>,
     anchors: [V3; 2],
-    /// Rows of D⁴ with the end conditions substituted ([`Filament::d4_row`]), fixed in time.
-    d4: Vec<([f64; 5], V3)>,
-    // Scratch, sized once.
+    d4: D4Rows,
+}
+
+/// Rows of D⁴ = ∂⁴/∂s⁴ with the end conditions substituted ([`Filament::d4_row`]), fixed in
+/// time: the two first and two last rows; every other row is the plain five-point stencil.
+#[derive(Debug, Clone, Copy)]
+struct D4Rows {
+    ends: [([f64; 5], V3); 4],
+    /// [1, -4, 6, -4, 1]/Δs⁴.
+    interior: [f64; 5],
+    n: usize,
+}
+
+impl D4Rows {
+    #[inline]
+    fn row(&self, i: usize) -> ([f64; 5], V3) {
+        if i < 2 {
+            self.ends[i]
+        } else if i + 2 >= self.n {
+            self.ends[i + 4 - self.n]
+        } else {
+            (self.interior, [0.0; 3])
+        }
+    }
+}
+
+/// Scratch of a filament step, sized on first use for a node count and reused without
+/// allocating for that count or smaller ones.
+#[derive(Debug, Clone, Default)]
+pub struct Workspace {
     predicted: Vec<V3>,
     external: Vec<V3>,
     fluid_acc: Vec<V3>,
+    rhs: Vec<V3>,
     lower: Vec<f64>,
     diag: Vec<f64>,
     upper: Vec<f64>,
     rhs_t: Vec<f64>,
     matrix: Penta,
-    rhs: Vec<V3>,
+}
+
+impl Workspace {
+    fn fit(&mut self, n: usize) {
+        for v in [
+            &mut self.predicted,
+            &mut self.external,
+            &mut self.fluid_acc,
+            &mut self.rhs,
+        ] {
+            v.resize(n, [0.0; 3]);
+        }
+        for v in [
+            &mut self.lower,
+            &mut self.diag,
+            &mut self.upper,
+            &mut self.rhs_t,
+        ] {
+            v.resize(n - 1, 0.0);
+        }
+        self.matrix.rows.resize(n, [0.0; 5]);
+    }
 }
 
 impl Filament {
@@ -224,7 +275,7 @@ impl Filament {
                 });
             }
         }
-        let zeros = vec![[0.0; 3]; n];
+        let h4 = ds.powi(4);
         let mut f = Filament {
             params,
             ds,
@@ -233,18 +284,13 @@ impl Filament {
             x2: positions.to_vec(),
             tension: vec![0.0; n - 1],
             anchors: [positions[0], positions[n - 1]],
-            predicted: zeros.clone(),
-            external: zeros.clone(),
-            fluid_acc: zeros,
-            lower: vec![0.0; n - 1],
-            diag: vec![0.0; n - 1],
-            upper: vec![0.0; n - 1],
-            rhs_t: vec![0.0; n - 1],
-            matrix: Penta::zeros(n),
-            rhs: vec![[0.0; 3]; n],
-            d4: Vec::new(),
+            d4: D4Rows {
+                ends: [([0.0; 5], [0.0; 3]); 4],
+                interior: [1.0, -4.0, 6.0, -4.0, 1.0].map(|c| c / h4),
+                n,
+            },
         };
-        f.d4 = (0..n).map(|i| f.d4_row(i)).collect();
+        f.d4.ends = [0, 1, n - 2, n - 1].map(|i| f.d4_row(i));
         Ok(f)
     }
 
@@ -348,44 +394,14 @@ impl Filament {
         (c.map(|v| v / h4), scale(k, 1.0 / h4))
     }
 
-    /// B X_ssss at every node of `x` (rows of fixed nodes extrapolated from the next two).
-    fn bending_term(&self, x: &[V3], out: &mut [V3]) {
-        let n = x.len();
-        let b = self.params.bending;
-        for i in 0..n {
-            let (c, k) = self.d4[i];
-            let acc = if i >= 2 && i + 2 < n {
-                // Interior: the whole five-point stencil lies on real nodes.
-                let w = &x[i - 2..i + 3];
-                let mut acc = k;
-                for o in 0..5 {
-                    acc = add(acc, scale(w[o], c[o]));
-                }
-                acc
-            } else {
-                let mut acc = k;
-                for o in 0..5 {
-                    let j = i as isize + o as isize - 2;
-                    if (0..n as isize).contains(&j) && c[o] != 0.0 {
-                        acc = add(acc, scale(x[j as usize], c[o]));
-                    }
-                }
-                acc
-            };
-            out[i] = scale(acc, b);
-        }
-        let [start, end] = self.params.ends;
-        if start.is_fixed() {
-            out[0] = sub(scale(out[1], 2.0), out[2]);
-        }
-        if end.is_fixed() {
-            out[n - 1] = sub(scale(out[n - 2], 2.0), out[n - 3]);
-        }
-    }
-
     /// Advance by `dt` under the force per unit length `force` at the nodes (-F + F^f).
-    pub fn step(&mut self, dt: f64, force: &[V3]) -> Result<Diagnostics, FilamentError> {
-        self.step_with_drag(dt, force, Drag::default())
+    pub fn step(
+        &mut self,
+        dt: f64,
+        force: &[V3],
+        work: &mut Workspace,
+    ) -> Result<Diagnostics, FilamentError> {
+        self.step_with_drag(dt, force, Drag::default(), work)
     }
 
     /// As [`Filament::step`], with the velocity-dependent forces of `drag` taken implicitly in
@@ -396,6 +412,7 @@ impl Filament {
         dt: f64,
         force: &[V3],
         drag: Drag,
+        work: &mut Workspace,
     ) -> Result<Diagnostics, FilamentError> {
         let Drag {
             kappa,
@@ -417,163 +434,196 @@ impl Filament {
         if let Some(t) = target {
             self.check_len("drag target velocities", t.len())?;
         }
-        let target_at = |i: usize| target.map_or([0.0; 3], |t| t[i]);
         let n = self.x.len();
         let m = n - 1;
         let (a, b) = self.params.coefficients();
         let (ds, dt2) = (self.ds, dt * dt);
+        let inv_ds2 = 1.0 / (ds * ds);
         let [start, end] = self.params.ends;
-        let gravity = self.params.gravity;
+        let (gravity, bending) = (self.params.gravity, self.params.bending);
+        let zeros = [[0.0; 3]; 0];
+        let (target, kappa) = match target {
+            Some(t) => (t, kappa),
+            None => (&zeros[..], 0.0),
+        };
+        // Disjoint borrows of the state and scratch, cut to their lengths so that the loops
+        // below index without bounds checks.
+        work.fit(n);
+        let Filament {
+            x,
+            x1,
+            x2,
+            tension,
+            anchors,
+            d4,
+            ..
+        } = self;
+        let d4 = *d4;
+        let Workspace {
+            predicted,
+            external,
+            fluid_acc,
+            rhs,
+            lower,
+            diag,
+            upper,
+            rhs_t,
+            matrix,
+        } = work;
+        let force = &force[..n];
+        let (predicted, external, fluid_acc) =
+            (&mut predicted[..n], &mut external[..n], &mut fluid_acc[..n]);
+        let (lower, diag, upper, rhs_t) = (
+            &mut lower[..m],
+            &mut diag[..m],
+            &mut upper[..m],
+            &mut rhs_t[..m],
+        );
+        let rhs = &mut rhs[..n];
 
         // 1. Predicted position and the fluid-particle acceleration (b = 1 only).
-        for i in 0..n {
-            self.predicted[i] = sub(scale(self.x[i], 2.0), self.x1[i]);
-            let acc = add(sub(self.x[i], scale(self.x1[i], 2.0)), self.x2[i]);
-            self.fluid_acc[i] = scale(acc, b / dt2);
+        {
+            let (x, x1, x2) = (&x[..n], &x1[..n], &x2[..n]);
+            for i in 0..n {
+                predicted[i] = sub(scale(x[i], 2.0), x1[i]);
+                let acc = add(sub(x[i], scale(x1[i], 2.0)), x2[i]);
+                fluid_acc[i] = scale(acc, b / dt2);
+            }
         }
 
-        // 2. F_ext = b X_f,tt - B X*_ssss + g + f at the nodes.
-        let mut bend = std::mem::take(&mut self.external);
-        self.bending_term(&self.predicted, &mut bend);
-        for i in 0..n {
-            let mut f_ext = add(add(sub(self.fluid_acc[i], bend[i]), gravity), force[i]);
-            if kappa != 0.0 {
-                let u_star = scale(sub(self.predicted[i], self.x[i]), 1.0 / dt);
-                f_ext = add(f_ext, scale(sub(target_at(i), u_star), kappa));
+        // 2. F_ext = b X_f,tt - B X*_ssss + g + f (+ the drag at the predicted velocity).
+        bending_term(&d4, [start, end], bending, predicted, external);
+        {
+            let x = &x[..n];
+            for i in 0..n {
+                let mut f_ext = add(add(sub(fluid_acc[i], external[i]), gravity), force[i]);
+                if kappa != 0.0 {
+                    let u_star = scale(sub(predicted[i], x[i]), 1.0 / dt);
+                    f_ext = add(f_ext, scale(sub(target[i], u_star), kappa));
+                }
+                if rotation != 0.0 {
+                    let d2 = sub(
+                        second_difference(predicted, i, ds),
+                        second_difference(x, i, ds),
+                    );
+                    f_ext = add(f_ext, scale(d2, rotation / dt));
+                }
+                external[i] = f_ext;
             }
-            if rotation != 0.0 {
-                let d2 = sub(
-                    second_difference(&self.predicted, i, ds),
-                    second_difference(&self.x, i, ds),
-                );
-                f_ext = add(f_ext, scale(d2, rotation / dt));
-            }
-            bend[i] = f_ext;
         }
-        self.external = bend;
 
         // 3. Tension at the mid-nodes.
-        let tangent = |x: &[V3], k: usize| scale(sub(x[k + 1], x[k]), 1.0 / ds);
-        let inv_ds2 = 1.0 / (ds * ds);
-        // The off-diagonal coefficient X*_s,k · X*_s,k-1 is shared by rows k (lower) and k-1 (upper).
-        let mut before: Option<V3> = None;
-        for k in 0..m {
-            let d = tangent(&self.predicted, k);
-            let (dn, d1) = (tangent(&self.x, k), tangent(&self.x1, k));
-            let rate = scale(sub(dn, d1), 1.0 / dt);
-            let penalty = 0.5 * a * (1.0 - 2.0 * dot(dn, dn) + dot(d1, d1)) / dt2;
-            let df = scale(sub(self.external[k + 1], self.external[k]), 1.0 / ds);
-            self.rhs_t[k] = penalty - a * dot(rate, rate) - dot(d, df);
-            self.diag[k] = -2.0 * dot(d, d) * inv_ds2;
-            self.lower[k] = match before {
-                Some(p) => {
-                    let c = dot(d, p) * inv_ds2;
-                    self.upper[k - 1] = c;
-                    c
+        {
+            let (x, x1) = (&x[..n], &x1[..n]);
+            let tangent = |x: &[V3], k: usize| scale(sub(x[k + 1], x[k]), 1.0 / ds);
+            // The off-diagonal X*_s,k · X*_s,k-1 is shared by rows k (lower) and k-1 (upper).
+            let mut before = [0.0; 3];
+            for k in 0..m {
+                let d = tangent(predicted, k);
+                let (dn, d1) = (tangent(x, k), tangent(x1, k));
+                let rate = scale(sub(dn, d1), 1.0 / dt);
+                let penalty = 0.5 * a * (1.0 - 2.0 * dot(dn, dn) + dot(d1, d1)) / dt2;
+                let df = scale(sub(external[k + 1], external[k]), 1.0 / ds);
+                rhs_t[k] = penalty - a * dot(rate, rate) - dot(d, df);
+                diag[k] = -2.0 * dot(d, d) * inv_ds2;
+                let c = dot(d, before) * inv_ds2;
+                lower[k] = c;
+                if k > 0 {
+                    upper[k - 1] = c;
                 }
-                None => 0.0,
-            };
-            before = Some(d);
-        }
-        self.upper[m - 1] = 0.0;
-        // Ends: T = 0 at a free end, (T X_s)_{-1/2} = -(T X_s)_{1/2}; at a fixed end the end
-        // node's balance (T X_s)_s + F_ext = 0 gives (T X_s)_{-1/2} = (T X_s)_{1/2} + Δs F_ext.
-        for (which, kk, node) in [(start, 0, 0), (end, m - 1, n - 1)] {
-            let d = tangent(&self.predicted, kk);
-            let dd = dot(d, d) * inv_ds2;
-            if which.is_fixed() {
-                self.diag[kk] += dd;
-                let sign = if node == 0 { -1.0 } else { 1.0 };
-                self.rhs_t[kk] += sign * dot(d, self.external[node]) / ds;
-            } else {
-                self.diag[kk] -= dd;
+                before = d;
             }
+            upper[m - 1] = 0.0;
+            // Ends: T = 0 at a free end, (T X_s)_{-1/2} = -(T X_s)_{1/2}; at a fixed end the end
+            // node's balance (T X_s)_s + F_ext = 0 gives (T X_s)_{-1/2} = (T X_s)_{1/2} + Δs F_ext.
+            for (which, kk, node) in [(start, 0, 0), (end, m - 1, n - 1)] {
+                let d = tangent(predicted, kk);
+                let dd = dot(d, d) * inv_ds2;
+                if which.is_fixed() {
+                    diag[kk] += dd;
+                    let sign = if node == 0 { -1.0 } else { 1.0 };
+                    rhs_t[kk] += sign * dot(d, external[node]) / ds;
+                } else {
+                    diag[kk] -= dd;
+                }
+            }
+            tension.copy_from_slice(rhs_t);
+            solve_tridiagonal(lower, diag, upper, tension);
         }
-        self.tension.copy_from_slice(&self.rhs_t);
-        solve_tridiagonal(&self.lower, &self.diag, &mut self.upper, &mut self.tension);
 
         // 4. Penta-diagonal position update: (a/Δt²) X - (T X_s)_s + B X_ssss = rhs.
-        let bending = self.params.bending;
-        for i in 0..n {
-            let fixed = (i == 0 && start.is_fixed()) || (i == n - 1 && end.is_fixed());
-            if fixed {
-                self.matrix.rows[i] = [0.0, 0.0, 1.0, 0.0, 0.0];
-                self.rhs[i] = self.anchors[if i == 0 { 0 } else { 1 }];
-                continue;
+        {
+            let (x, x1, tension) = (&x[..n], &x1[..n], &tension[..m]);
+            let rows = &mut matrix.rows[..n];
+            for i in 0..n {
+                let fixed = (i == 0 && start.is_fixed()) || (i == n - 1 && end.is_fixed());
+                if fixed {
+                    rows[i] = [0.0, 0.0, 1.0, 0.0, 0.0];
+                    rhs[i] = anchors[if i == 0 { 0 } else { 1 }];
+                    continue;
+                }
+                let (c4, k4) = d4.row(i);
+                let mut row = c4.map(|c| bending * c);
+                row[2] += a / dt2 + kappa / dt;
+                // -(T X_s)_s: T_{i+1/2}(X_{i+1} - X_i) - T_{i-1/2}(X_i - X_{i-1}), over Δs²; at a
+                // free end the mirrored half doubles the one segment there. The rotational drag
+                // c ∂s²Uⁿ⁺¹ has the same stencil as a tension c/Δt.
+                let (tp, tm) = if i == 0 {
+                    (2.0 * (tension[0] + rotation / dt), 0.0)
+                } else if i == m {
+                    (0.0, 2.0 * (tension[m - 1] + rotation / dt))
+                } else {
+                    (tension[i] + rotation / dt, tension[i - 1] + rotation / dt)
+                };
+                row[3] -= tp * inv_ds2;
+                row[1] -= tm * inv_ds2;
+                row[2] += (tp + tm) * inv_ds2;
+                rows[i] = row;
+                let mut known = add(add(fluid_acc[i], gravity), force[i]);
+                if kappa != 0.0 {
+                    known = add(known, scale(add(target[i], scale(x[i], 1.0 / dt)), kappa));
+                }
+                if rotation != 0.0 {
+                    known = sub(known, scale(second_difference(x, i, ds), rotation / dt));
+                }
+                let inertia = scale(sub(scale(x[i], 2.0), x1[i]), a / dt2);
+                rhs[i] = sub(add(inertia, known), scale(k4, bending));
             }
-            let (c4, k4) = self.d4[i];
-            let mut row = c4.map(|c| bending * c);
-            row[2] += a / dt2 + kappa / dt;
-            // -(T X_s)_s: T_{i+1/2}(X_{i+1} - X_i) - T_{i-1/2}(X_i - X_{i-1}), over Δs²; at a free
-            // end the mirrored half doubles the one segment there.
-            // The rotational drag c ∂s²Uⁿ⁺¹ has the same stencil as a tension c/Δt.
-            let tp = if i < m {
-                self.tension[i] + rotation / dt
-            } else {
-                0.0
-            };
-            let tm = if i > 0 {
-                self.tension[i - 1] + rotation / dt
-            } else {
-                0.0
-            };
-            let (tp, tm) = match i {
-                0 => (2.0 * tp, 0.0),
-                _ if i == n - 1 => (0.0, 2.0 * tm),
-                _ => (tp, tm),
-            };
-            row[3] -= tp * inv_ds2;
-            row[1] -= tm * inv_ds2;
-            row[2] += (tp + tm) * inv_ds2;
-            self.matrix.rows[i] = row;
-            let mut known = add(add(self.fluid_acc[i], gravity), force[i]);
-            if kappa != 0.0 {
-                known = add(
-                    known,
-                    scale(add(target_at(i), scale(self.x[i], 1.0 / dt)), kappa),
-                );
-            }
-            if rotation != 0.0 {
-                known = sub(
-                    known,
-                    scale(second_difference(&self.x, i, ds), rotation / dt),
-                );
-            }
-            let inertia = scale(sub(scale(self.x[i], 2.0), self.x1[i]), a / dt2);
-            self.rhs[i] = sub(add(inertia, known), scale(k4, bending));
         }
-        self.matrix.factor();
-        self.matrix.solve3(&mut self.rhs);
+        matrix.factor();
+        matrix.solve3(rhs);
 
         // 5. Shift the time levels.
-        std::mem::swap(&mut self.x2, &mut self.x1);
-        std::mem::swap(&mut self.x1, &mut self.x);
-        self.x.copy_from_slice(&self.rhs);
+        std::mem::swap(x2, x1);
+        std::mem::swap(x1, x);
+        x.copy_from_slice(rhs);
         Ok(self.diagnostics())
     }
 
     /// Diagnostics of the current shape.
     pub fn diagnostics(&self) -> Diagnostics {
-        let n = self.x.len();
-        let ds = self.ds;
+        let x = &self.x[..];
+        let n = x.len();
+        let inv_ds2 = 1.0 / (self.ds * self.ds);
+        // v·0 is 0 for finite v and NaN otherwise: one NaN test for the whole filament.
+        let probe = x.iter().flatten().fold(0.0, |s, v| s + v * 0.0);
+        // Strain per segment, and ∫ |X_ss|² ds over the interior nodes (X_ss = (d_k - d_{k-1})/Δs²
+        // from the segment vectors d; it vanishes at free and hinged ends, which are left out).
         let mut inext = 0.0_f64;
-        let mut finite = true;
-        for w in self.x.windows(2) {
-            let d = sub(w[1], w[0]);
-            finite &= is_finite(w[1]) && is_finite(w[0]);
-            inext = inext.max((dot(d, d) / (ds * ds) - 1.0).abs());
-        }
-        // ∫ |X_ss|² ds with the trapezoidal rule; X_ss at the ends from the ghost relations is
-        // zero at free and hinged ends, one-sided at clamped ones.
         let mut curv = 0.0;
-        for i in 1..n - 1 {
-            let xss = scale(
-                add(sub(self.x[i + 1], scale(self.x[i], 2.0)), self.x[i - 1]),
-                1.0 / (ds * ds),
-            );
-            curv += dot(xss, xss) * ds;
+        let mut before = sub(x[1], x[0]);
+        for k in 0..n - 1 {
+            let d = sub(x[k + 1], x[k]);
+            let e = (dot(d, d) * inv_ds2 - 1.0).abs();
+            if e > inext {
+                inext = e;
+            }
+            let xss = sub(d, before);
+            curv += dot(xss, xss);
+            before = d;
         }
-        let e2e = sub(self.x[n - 1], self.x[0]);
+        curv *= inv_ds2 * inv_ds2 * self.ds;
+        let e2e = sub(x[n - 1], x[0]);
         let len = norm(e2e);
         Diagnostics {
             inextensibility_error: inext,
@@ -584,8 +634,42 @@ impl Filament {
             } else {
                 [0.0; 3]
             },
-            finite,
+            finite: probe == 0.0,
         }
+    }
+}
+
+/// B X_ssss at every node of `x`, from the rows `d4` (rows of fixed ends extrapolated from the
+/// next two nodes).
+fn bending_term(d4: &D4Rows, ends: [End; 2], b: f64, x: &[V3], out: &mut [V3]) {
+    let n = x.len();
+    let out = &mut out[..n];
+    let row = |i: usize| {
+        let (c, k) = d4.row(i);
+        let mut acc = k;
+        for o in 0..5 {
+            let j = i as isize + o as isize - 2;
+            if (0..n as isize).contains(&j) && c[o] != 0.0 {
+                acc = add(acc, scale(x[j as usize], c[o]));
+            }
+        }
+        scale(acc, b)
+    };
+    for i in [0, 1, n - 2, n - 1] {
+        out[i] = row(i);
+    }
+    // Interior: the plain (symmetric) stencil, on real nodes only.
+    let c = d4.interior.map(|v| v * b);
+    for (o, w) in out[2..n - 2].iter_mut().zip(x.windows(5)) {
+        let (a, b) = (add(w[0], w[4]), add(w[1], w[3]));
+        *o = add(add(scale(a, c[0]), scale(b, c[1])), scale(w[2], c[2]));
+    }
+    let [start, end] = ends;
+    if start.is_fixed() {
+        out[0] = sub(scale(out[1], 2.0), out[2]);
+    }
+    if end.is_fixed() {
+        out[n - 1] = sub(scale(out[n - 2], 2.0), out[n - 3]);
     }
 }
 

@@ -32,7 +32,7 @@
 //! between node and segment tangents.
 
 use crate::error::FilamentError;
-use crate::filament::{Diagnostics, Drag, Filament};
+use crate::filament::{Diagnostics, Drag, Filament, Workspace};
 use crate::vec3::{add, dot, norm, scale, sub, V3};
 
 /// Node plus four ghost points.
@@ -108,7 +108,7 @@ impl MarkerLayout {
     }
 
     /// Node tangent and the offsets r_g of the four ghosts of node i: +r n₁, -r n₁, +r n₂, -r n₂.
-    fn ghosts(&self, x: &[V3], i: usize) -> (V3, [V3; GHOSTS]) {
+    fn ghosts(&self, x: &[V3], i: usize) -> Frame {
         let t = tangent(x, i);
         let (n1, n2) = normals(t);
         let r = self.ghost_radius;
@@ -160,27 +160,42 @@ impl MarkerLayout {
         couples: &mut [V3],
         spin: &mut [V3],
     ) -> Result<(), FilamentError> {
-        let n = x.len();
+        let frames: Vec<Frame> = (0..x.len()).map(|i| self.ghosts(x, i)).collect();
+        self.couples_in(&frames, u_ib, dt, couples, spin)
+    }
+
+    /// [`MarkerLayout::flow_couples`] on the node frames of [`MarkerLayout::ghosts`].
+    fn couples_in(
+        &self,
+        frames: &[Frame],
+        u_ib: &[V3],
+        dt: f64,
+        couples: &mut [V3],
+        spin: &mut [V3],
+    ) -> Result<(), FilamentError> {
+        let n = frames.len();
         check_len("marker velocities", u_ib.len(), n * MARKERS_PER_NODE)?;
         check_len("couples", couples.len(), n)?;
         check_len("spin", spin.len(), n)?;
         let r2 = self.ghost_radius * self.ghost_radius;
-        for i in 0..n {
-            let (t, offsets) = self.ghosts(x, i);
+        for (i, (t, offsets)) in frames.iter().enumerate() {
             let mut s = [0.0; 3];
             for (g, r) in offsets.iter().enumerate() {
                 s = add(s, cross(*r, u_ib[i * MARKERS_PER_NODE + 1 + g]));
             }
-            let axial = dot(s, t);
+            let axial = dot(s, *t);
             couples[i] = scale(
-                sub(s, scale(t, axial)),
+                sub(s, scale(*t, axial)),
                 1.0 / (MARKERS_PER_NODE as f64 * dt),
             );
-            spin[i] = scale(t, axial / (GHOSTS as f64 * r2));
+            spin[i] = scale(*t, axial / (GHOSTS as f64 * r2));
         }
         Ok(())
     }
 }
+
+/// A node's unit tangent and the offsets of its ghosts.
+type Frame = (V3, [V3; GHOSTS]);
 
 fn check_len(what: &'static str, got: usize, expected: usize) -> Result<(), FilamentError> {
     if got != expected {
@@ -224,20 +239,23 @@ pub fn couple_force(
 /// Scratch of [`step_coupled`], sized for one filament.
 #[derive(Debug, Clone, Default)]
 pub struct CouplingScratch {
-    /// Positions at the start of the granted step: the frame the markers were placed in.
+    /// Positions at the start of the granted step, where the markers were placed, and the
+    /// node frames there.
     start: Vec<V3>,
+    frames: Vec<Frame>,
     mean_velocity: Vec<V3>,
     couples: Vec<V3>,
     spin: Vec<V3>,
     force: Vec<V3>,
     marker_force: Vec<V3>,
+    work: Workspace,
 }
 
 /// Direct forcing on every marker after a (sub-)step h, F_m = (U_m - U_ib,m)/Δt, with the marker
 /// velocities of the module documentation (ghost offsets and tangents those of `frame`, the
 /// positions the markers were placed at).
 fn marker_forces(
-    layout: &MarkerLayout,
+    frames: &[Frame],
     frame: &[V3],
     f: &Filament,
     h: f64,
@@ -258,14 +276,18 @@ fn marker_forces(
             scale(sub(velocity(k + 1), velocity(k)), 1.0 / l),
         )
     };
+    // Walk the nodes carrying the segment on the left, so each segment is computed once.
+    let mut left = segment(0);
     for i in 0..n {
         let u = velocity(i);
-        let (t, offsets) = layout.ghosts(x0, i);
+        let (t, offsets) = frames[i];
+        let right = if i + 1 < n { segment(i) } else { left };
         let centreline = match i {
-            0 => segment(0),
-            _ if i == n - 1 => segment(n - 2),
-            _ => scale(add(segment(i - 1), segment(i)), 0.5),
+            0 => right,
+            _ if i == n - 1 => left,
+            _ => scale(add(left, right), 0.5),
         };
+        left = right;
         let omega = add(normal_part(centreline, t), spin[i]);
         let k = i * MARKERS_PER_NODE;
         out[k] = scale(sub(u, u_ib[k]), 1.0 / dt);
@@ -323,8 +345,13 @@ pub fn step_coupled(
         }
         scratch.mean_velocity[i] = scale(sum, 1.0 / MARKERS_PER_NODE as f64);
     }
-    layout.flow_couples(
-        &scratch.start,
+    scratch.frames.clear();
+    let start = &scratch.start;
+    scratch
+        .frames
+        .extend((0..n).map(|i| layout.ghosts(start, i)));
+    layout.couples_in(
+        &scratch.frames,
         u_ib,
         dt,
         &mut scratch.couples,
@@ -346,14 +373,23 @@ pub fn step_coupled(
         target: Some(&scratch.mean_velocity),
         rotation: layout.rotational_drag(dt),
     };
-    let mut diagnostics = f.diagnostics();
+    let mut diagnostics = None;
     for _ in 0..substeps {
-        diagnostics = f.step_with_drag(h, &scratch.force, drag)?;
+        diagnostics = Some(f.step_with_drag(h, &scratch.force, drag, &mut scratch.work)?);
         let out = &mut scratch.marker_force;
-        marker_forces(layout, &scratch.start, f, h, dt, &scratch.spin, u_ib, out);
+        marker_forces(
+            &scratch.frames,
+            &scratch.start,
+            f,
+            h,
+            dt,
+            &scratch.spin,
+            u_ib,
+            out,
+        );
         for (s, m) in spread.iter_mut().zip(out.iter()) {
             *s = add(*s, scale(*m, 1.0 / substeps as f64));
         }
     }
-    Ok(diagnostics)
+    diagnostics.ok_or(FilamentError::NoSubsteps)
 }

@@ -11,7 +11,7 @@ pub mod reference;
 pub mod vec3;
 
 pub use error::FilamentError;
-pub use filament::{Diagnostics, Drag, End, Filament, FilamentParams, Inertia};
+pub use filament::{Diagnostics, Drag, End, Filament, FilamentParams, Inertia, Workspace};
 pub mod suspension;
 
 pub use suspension::{Suspension, SuspensionDiagnostics};

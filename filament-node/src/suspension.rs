@@ -1,9 +1,10 @@
-//! Many filaments stepped together, in parallel over filaments (rayon). Each filament owns its
-//! scratch and is stepped by the same arithmetic whatever the thread, so the result does not
-//! depend on the number of threads; nothing is allocated in the time loop.
+//! Many filaments stepped together, in parallel over batches of filaments (rayon). Each batch
+//! has its own workspace, reused from step to step, and every filament is stepped by the same
+//! arithmetic whatever the thread, so the result does not depend on the number of threads;
+//! nothing is allocated in the time loop.
 
 use crate::error::FilamentError;
-use crate::filament::{Diagnostics, Filament};
+use crate::filament::{Diagnostics, Filament, Workspace};
 use crate::vec3::V3;
 use rayon::prelude::*;
 
@@ -13,7 +14,12 @@ pub struct Suspension {
     filaments: Vec<Filament>,
     offsets: Vec<usize>,
     nodes: usize,
+    /// One per batch of `BATCH` filaments.
+    workspaces: Vec<Workspace>,
 }
+
+/// Filaments per parallel task: enough to amortise the task, few enough to balance two cores.
+const BATCH: usize = 32;
 
 /// Summary of one step of the whole suspension, combined in filament order.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -33,10 +39,12 @@ impl Suspension {
             offsets.push(nodes);
             nodes += f.nodes();
         }
+        let workspaces = vec![Workspace::default(); filaments.len().div_ceil(BATCH)];
         Suspension {
             filaments,
             offsets,
             nodes,
+            workspaces,
         }
     }
 
@@ -72,11 +80,14 @@ impl Suspension {
             });
         }
         self.filaments
-            .par_iter_mut()
-            .zip(self.offsets.par_iter())
-            .zip(diagnostics.par_iter_mut())
-            .try_for_each(|((f, &off), d)| {
-                *d = f.step(dt, &forces[off..off + f.nodes()])?;
+            .par_chunks_mut(BATCH)
+            .zip(self.offsets.par_chunks(BATCH))
+            .zip(diagnostics.par_chunks_mut(BATCH))
+            .zip(self.workspaces.par_iter_mut())
+            .try_for_each(|(((fs, offs), ds), work)| {
+                for ((f, &off), d) in fs.iter_mut().zip(offs).zip(ds) {
+                    *d = f.step(dt, &forces[off..off + f.nodes()], work)?;
+                }
                 Ok::<(), FilamentError>(())
             })?;
         Ok(summarise(diagnostics))

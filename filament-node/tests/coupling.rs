@@ -4,7 +4,7 @@ use filament_node::filament::shape_from_angle;
 use filament_node::ibm::{
     couple_force, step_coupled, CouplingScratch, MarkerLayout, MARKERS_PER_NODE,
 };
-use filament_node::{Drag, End, Filament, FilamentParams, Inertia};
+use filament_node::{Drag, End, Filament, FilamentParams, Inertia, Workspace};
 
 /// A filament bent by `curl` (0: straight, hence stress-free).
 fn filament_bent(inertia: Inertia, curl: f64) -> Filament {
@@ -206,7 +206,8 @@ fn one_substep_is_the_plain_coupled_step_and_more_stay_stable() {
         target: Some(&mean),
         rotation: LAYOUT.rotational_drag(dt),
     };
-    b.step_with_drag(dt, &force, drag).unwrap();
+    b.step_with_drag(dt, &force, drag, &mut Workspace::default())
+        .unwrap();
     assert!(
         a.positions() == b.positions(),
         "one sub-step differs from the plain step"

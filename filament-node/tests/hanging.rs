@@ -6,6 +6,7 @@
 
 use filament_node::cases::hanging_filament;
 use filament_node::reference::{period, rod_chain_tip};
+use filament_node::Workspace;
 
 const FR: f64 = 10.0;
 const B: f64 = 0.01;
@@ -22,10 +23,11 @@ fn filament_tip(
     let mut f = hanging_filament(nodes, bending, FR, angle).unwrap();
     let x0 = f.positions().to_vec();
     let zero = vec![[0.0; 3]; nodes];
+    let mut work = Workspace::default();
     let mut tip = vec![x0[nodes - 1][0]];
     let mut worst = 0.0_f64;
     for _ in 0..steps {
-        let d = f.step(dt, &zero).unwrap();
+        let d = f.step(dt, &zero, &mut work).unwrap();
         assert!(d.finite, "the hanging filament blew up");
         worst = worst.max(d.inextensibility_error);
         tip.push(f.positions()[nodes - 1][0]);

@@ -1,6 +1,6 @@
 //! Properties every filament model must have.
 
-use filament_node::{End, Filament, FilamentError, FilamentParams, Inertia};
+use filament_node::{End, Filament, FilamentError, FilamentParams, Inertia, Workspace};
 
 fn params(ends: [End; 2], inertia: Inertia) -> FilamentParams {
     FilamentParams {
@@ -36,8 +36,9 @@ fn straight_filament_at_rest_has_no_bending_force_and_no_tension() {
         let x0 = straight(17, [1.0, 2.0, -0.5], [0.3, 0.1, 0.2]);
         let mut f = Filament::new(params([End::Free, End::Free], inertia), &x0).unwrap();
         let zero = vec![[0.0; 3]; 17];
+        let mut work = Workspace::default();
         for _ in 0..50 {
-            let d = f.step(1e-3, &zero).unwrap();
+            let d = f.step(1e-3, &zero, &mut work).unwrap();
             assert!(d.finite);
         }
         // A straight line makes every D⁴ row vanish to round-off of O(1/Δs⁴) stencils of O(1)
@@ -73,9 +74,10 @@ fn rigid_translation_and_rotation_stay_inextensible() {
         let mut f = Filament::new(params([End::Free, End::Free], inertia), &x0).unwrap();
         f.set_velocity(&vec![[0.3, -0.2, 0.5]; nodes], dt).unwrap();
         let zero = vec![[0.0; 3]; nodes];
+        let mut work = Workspace::default();
         let mut worst = 0.0_f64;
         for _ in 0..500 {
-            worst = worst.max(f.step(dt, &zero).unwrap().inextensibility_error);
+            worst = worst.max(f.step(dt, &zero, &mut work).unwrap().inextensibility_error);
         }
         // Round-off only: positions carry ε|X| ≈ 1e-16 per step, a double root at g = 1 lets it
         // grow linearly, and the strain is 2δX/Δs: 2 · 500 · 1e-16 · 32 ≈ 3e-12.
@@ -93,7 +95,7 @@ fn rigid_translation_and_rotation_stay_inextensible() {
         f.set_velocity(&v, dt).unwrap();
         let mut worst = 0.0_f64;
         for _ in 0..(std::f64::consts::PI / omega / dt) as usize {
-            worst = worst.max(f.step(dt, &zero).unwrap().inextensibility_error);
+            worst = worst.max(f.step(dt, &zero, &mut work).unwrap().inextensibility_error);
         }
         // Bound: the penalty corrects |X_s|² to 1 each step up to O((ω Δt)²) = 4e-6.
         eprintln!("{inertia:?}: rotation, max strain {worst:e}");
@@ -142,12 +144,13 @@ fn invalid_filaments_are_refused_with_the_value() {
         Err(FilamentError::NotInextensible { segment: 7, .. })
     ));
     let mut f = Filament::new(p, &straight(9, [1.0, 0.0, 0.0], [0.0; 3])).unwrap();
+    let mut work = Workspace::default();
     assert_eq!(
-        f.step(-1.0, &[[0.0; 3]; 9]).err(),
+        f.step(-1.0, &[[0.0; 3]; 9], &mut work).err(),
         Some(FilamentError::NonPositiveTimeStep { value: -1.0 })
     );
     assert!(matches!(
-        f.step(1e-3, &[[0.0; 3]; 3]),
+        f.step(1e-3, &[[0.0; 3]; 3], &mut work),
         Err(FilamentError::LengthMismatch {
             got: 3,
             expected: 9,

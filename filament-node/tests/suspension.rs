@@ -1,7 +1,7 @@
 //! Many filaments stepped in parallel give the serial result bit for bit.
 
 use filament_node::filament::shape_from_angle;
-use filament_node::{Diagnostics, End, Filament, FilamentParams, Inertia, Suspension};
+use filament_node::{Diagnostics, End, Filament, FilamentParams, Inertia, Suspension, Workspace};
 
 fn suspension(count: usize) -> Suspension {
     let params = FilamentParams {
@@ -65,8 +65,9 @@ fn parallel_suspension_equals_serial_bit_for_bit() {
     let forces: Vec<[f64; 3]> = (7 * 17..8 * 17)
         .map(|i| [0.01 * (i % 5) as f64, -0.02, 0.005])
         .collect();
+    let mut work = Workspace::default();
     for _ in 0..100 {
-        f.step(1e-3, &forces).unwrap();
+        f.step(1e-3, &forces, &mut work).unwrap();
     }
     assert!(f.positions() == x1[7].as_slice());
 }

@@ -2,7 +2,7 @@
 //! ω = (β₁L)² √(B/(a L⁴)) with (β₁L)² = 3.5160 (clamped–free) and 22.373 (free–free).
 
 use filament_node::filament::shape_from_angle;
-use filament_node::{End, Filament, FilamentParams, Inertia};
+use filament_node::{End, Filament, FilamentParams, Inertia, Workspace};
 
 /// Mode shape φ(s) of the first mode and its slope, L = 1.
 fn mode(kind: &str, s: f64) -> (f64, f64) {
@@ -60,9 +60,10 @@ fn measured_period(kind: &str, nodes: usize, b: f64) -> f64 {
     };
     let mut f = Filament::new(params, &shape(kind, nodes, 1e-4)).unwrap();
     let zero = vec![[0.0; 3]; nodes];
+    let mut work = Workspace::default();
     let mut tip = vec![f.positions()[nodes - 1][1]];
     for _ in 0..3 * steps_per_period {
-        let d = f.step(dt, &zero).unwrap();
+        let d = f.step(dt, &zero, &mut work).unwrap();
         assert!(d.finite);
         tip.push(f.positions()[nodes - 1][1]);
     }

@@ -7,8 +7,9 @@
 //! ```
 use filament_node::cases::hanging_filament;
 use filament_node::filament::shape_from_angle;
+use filament_node::ibm::{step_coupled, CouplingScratch, MarkerLayout, MARKERS_PER_NODE};
 use filament_node::reference::{period, rod_chain_tip};
-use filament_node::{Diagnostics, End, Filament, FilamentParams, Inertia, Suspension};
+use filament_node::{Diagnostics, End, Filament, FilamentParams, Inertia, Suspension, Workspace};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -93,6 +94,63 @@ fn bench_cost(steps: usize) {
             t[0] * 1e9 / nodes as f64
         );
     }
+    bench_coupled(&filaments, steps);
+}
+
+/// The same set, neutrally buoyant, stepped as the filament node does in a coupled run (one
+/// thread): markers, the ghost couple, the implicit direct forcing and the marker forces, in a
+/// shear flow u = (y, 0, 0) sampled at the markers; against the plain step in the same run.
+fn bench_coupled(filaments: &[Filament], steps: usize) {
+    let layout = MarkerLayout {
+        weight_per_length: std::f64::consts::PI / 256.0,
+        ghost_radius: 1.0 / 16.0,
+    };
+    let mut set: Vec<Filament> = filaments
+        .iter()
+        .map(|f| {
+            let params = FilamentParams {
+                inertia: Inertia::NeutrallyBuoyant,
+                ..*f.params()
+            };
+            Filament::new(params, f.positions()).expect("filament")
+        })
+        .collect();
+    let markers = 17 * MARKERS_PER_NODE;
+    let mut x = vec![[0.0; 3]; markers];
+    let mut w = vec![0.0; markers];
+    let mut u = vec![[0.0; 3]; markers];
+    let mut spread = vec![[0.0; 3]; markers];
+    let zero = vec![[0.0; 3]; 17];
+    let mut scratch = CouplingScratch::default();
+    let mut work = Workspace::default();
+    let dt = 1e-3;
+    let coupled = pool(1).install(|| {
+        timings(steps, &mut || {
+            for f in set.iter_mut() {
+                layout.markers(f, &mut x, &mut w).expect("markers");
+                for (v, p) in u.iter_mut().zip(&x) {
+                    *v = [p[1], 0.0, 0.0];
+                }
+                step_coupled(f, &layout, dt, 1, &u, &zero, &mut spread, &mut scratch)
+                    .expect("coupled step");
+            }
+        })
+    });
+    let plain = pool(1).install(|| {
+        timings(steps, &mut || {
+            for f in set.iter_mut() {
+                f.step(dt, &zero, &mut work).expect("step");
+            }
+        })
+    });
+    println!(
+        "coupled (markers, ghost couple, implicit forcing), 1 thread: {:.3} ms/step min, {:.3} \
+         median; {:.2}x the plain step ({:.3} ms) in this run",
+        coupled[0] * 1e3,
+        coupled[coupled.len() / 2] * 1e3,
+        coupled[0] / plain[0],
+        plain[0] * 1e3
+    );
 }
 
 /// Does a perturbed free–free filament stay bounded for 2000 steps of `dt`?
@@ -107,8 +165,9 @@ fn stays_bounded(nodes: usize, bending: f64, dt: f64) -> bool {
     );
     let mut f = Filament::new(free_params(bending), &x).expect("filament");
     let zero = vec![[0.0; 3]; nodes];
+    let mut work = Workspace::default();
     for _ in 0..2000 {
-        match f.step(dt, &zero) {
+        match f.step(dt, &zero, &mut work) {
             Ok(d) if d.finite && d.inextensibility_error < 0.01 && d.end_to_end < 1.0 + 1e-6 => {}
             _ => return false,
         }
@@ -134,10 +193,11 @@ fn free_free_period_error(bending: f64, dt: f64) -> f64 {
     );
     let mut f = Filament::new(free_params(bending), &x).expect("filament");
     let zero = vec![[0.0; 3]; nodes];
+    let mut work = Workspace::default();
     let steps = (3.0 * exact / dt) as usize;
     let mut tip = vec![x[nodes - 1][1]];
     for _ in 0..steps {
-        f.step(dt, &zero).expect("step");
+        f.step(dt, &zero, &mut work).expect("step");
         tip.push(f.positions()[nodes - 1][1]);
     }
     (period(&tip, dt) / exact - 1.0).abs()
@@ -219,12 +279,13 @@ fn bench_accuracy(dir: &Path) {
             let mut f = hanging_filament(nodes, bending, fr, |_| th0).expect("filament");
             let x = f.positions().to_vec();
             let zero = vec![[0.0; 3]; nodes];
+            let mut work = Workspace::default();
             let steps = (t_end / dt) as usize;
             let mut tip = Vec::with_capacity(steps + 1);
             tip.push(x[nodes - 1][0]);
             let t0 = Instant::now();
             for _ in 0..steps {
-                f.step(dt, &zero).expect("step");
+                f.step(dt, &zero, &mut work).expect("step");
                 tip.push(f.positions()[nodes - 1][0]);
             }
             let seconds = t0.elapsed().as_secs_f64();
