@@ -160,3 +160,16 @@ fn invalid_filaments_are_refused_with_the_value() {
     let msg = FilamentError::TooFewNodes { nodes: 2, min: 5 }.to_string();
     assert!(msg.contains('2') && msg.contains('5'), "{msg}");
 }
+
+#[test]
+fn a_non_finite_force_is_reported_by_the_diagnostics() {
+    let p = params([End::Free, End::Free], Inertia::NeutrallyBuoyant);
+    for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+        let mut f = Filament::new(p, &straight(9, [1.0, 0.0, 0.0], [0.0; 3])).unwrap();
+        let mut work = Workspace::default();
+        let mut force = vec![[0.0; 3]; 9];
+        force[4][1] = bad;
+        let d = f.step(1e-3, &force, &mut work).unwrap();
+        assert!(!d.finite, "{bad} force not reported: {d:?}");
+    }
+}
