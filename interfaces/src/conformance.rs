@@ -1,0 +1,166 @@
+//! The conformance suites every transport and every component must pass. Plain functions that
+//! return what went wrong, so that each implementation's tests call them.
+
+use crate::lifecycle::{Component, LifecycleError, Lifecycled, State};
+use crate::ports::{Header, Vec3};
+use crate::transport::{Publisher, Subscriber, Transport};
+use std::time::Duration;
+
+/// Slice lengths the transport suite sends, from one element to the largest marker count.
+pub const LENGTHS: [usize; 8] = [1, 2, 17, 85, 1000, 65_536, 293_775, 300_000];
+
+/// The value element j of message k carries.
+fn pattern(k: usize, j: usize) -> Vec3 {
+    let b = (k * 1_000_003 + j) as f64;
+    Vec3 {
+        v: [b, -b - 0.5, b * 0.25],
+    }
+}
+
+/// Send one message of each of [`LENGTHS`] (twice over), each acknowledged before the next
+/// (lockstep), from a thread with its own transport to one with another; check every header and
+/// element, the order, and that nothing is skipped or repeated.
+pub fn transport<T, F>(make: F, prefix: &str) -> Result<(), String>
+where
+    T: Transport,
+    F: Fn() -> T + Send + Sync + Clone + 'static,
+{
+    let data = format!("{prefix}/data");
+    let ack = format!("{prefix}/ack");
+    let timeout = Duration::from_secs(20);
+    let max = *LENGTHS.iter().max().expect("lengths");
+    let messages: Vec<usize> = LENGTHS.iter().chain(LENGTHS.iter()).copied().collect();
+    let count = messages.len();
+    let sizes = messages.clone();
+    let (make_rx, data_rx, ack_tx) = (make.clone(), data.clone(), ack.clone());
+    // Both sides open their ports before either sends.
+    let (ready_tx, ready_rx) = std::sync::mpsc::channel();
+    let receiver = std::thread::spawn(move || -> Result<(), String> {
+        let t = make_rx();
+        let mut sub = t.subscriber::<Vec3>(&data_rx).map_err(|e| e.to_string())?;
+        let mut back = t.publisher::<Vec3>(&ack_tx, 1).map_err(|e| e.to_string())?;
+        ready_tx.send(()).map_err(|e| e.to_string())?;
+        for k in 0..count {
+            let problem = sub
+                .receive_with(timeout, |h, s| {
+                    if h.step != k as u64 {
+                        return Some(format!("message {k} arrived as step {}", h.step));
+                    }
+                    if h.count as usize != s.len() || s.len() != sizes[k] {
+                        return Some(format!(
+                            "message {k}: header count {}, slice {}, sent {}",
+                            h.count,
+                            s.len(),
+                            sizes[k]
+                        ));
+                    }
+                    s.iter()
+                        .enumerate()
+                        .find(|(j, v)| **v != pattern(k, *j))
+                        .map(|(j, v)| format!("message {k} element {j} is {v:?}"))
+                })
+                .map_err(|e| e.to_string())?;
+            if let Some(p) = problem {
+                return Err(p);
+            }
+            let header = Header {
+                step: k as u64,
+                ..Header::default()
+            };
+            back.publish_with(header, 0, &mut |_| {})
+                .map_err(|e| e.to_string())?;
+        }
+        Ok(())
+    });
+    let t = make();
+    let mut tx = t.publisher::<Vec3>(&data, max).map_err(|e| e.to_string())?;
+    let mut acks = t.subscriber::<Vec3>(&ack).map_err(|e| e.to_string())?;
+    ready_rx
+        .recv_timeout(timeout)
+        .map_err(|_| "receiver never got ready".to_string())?;
+    for (k, &len) in messages.iter().enumerate() {
+        let header = Header {
+            run_id: 7,
+            step: k as u64,
+            time: k as f64 * 0.5,
+            dt: 0.5,
+            ..Header::default()
+        };
+        tx.publish_with(header, len, &mut |s| {
+            for (j, v) in s.iter_mut().enumerate() {
+                *v = pattern(k, j);
+            }
+        })
+        .map_err(|e| e.to_string())?;
+        let step = acks
+            .receive_with(timeout, |h, _| h.step)
+            .map_err(|e| e.to_string())?;
+        if step != k as u64 {
+            return Err(format!("acknowledgement {step} for message {k}"));
+        }
+    }
+    if tx
+        .publish_with(Header::default(), max + 1, &mut |_| {})
+        .is_ok()
+    {
+        return Err("a message longer than the port's maximum was accepted".into());
+    }
+    receiver
+        .join()
+        .map_err(|_| "receiver panicked".to_string())?
+}
+
+/// One step k of `dt` of a component, returning a fingerprint of its outputs.
+pub type StepFn<C> = dyn FnMut(&mut Lifecycled<C>, u64, f64) -> Result<Vec<u64>, LifecycleError>;
+
+/// Lifecycle order, state round trip and determinism of a component. The caller owns the
+/// port buffers: `exit` leaves initialisation with them, `step` takes step k (from t = k dt)
+/// and returns a fingerprint of everything the step output (slices and report), for example
+/// the bits of every output value.
+pub fn component<C: Component>(
+    make: impl Fn() -> C,
+    exit: &mut dyn FnMut(&mut Lifecycled<C>) -> Result<(), LifecycleError>,
+    step: &mut StepFn<C>,
+) -> Result<(), String> {
+    let mut c = Lifecycled::new(make());
+    let text = |e: LifecycleError| e.to_string();
+    let dt = 0.01;
+    // Out of order: stepping, state and leaving initialisation before entering it.
+    if step(&mut c, 0, dt).is_ok() {
+        return Err("do_step accepted before initialisation".into());
+    }
+    if c.get_state().is_ok() || exit(&mut c).is_ok() {
+        return Err("get_state or exit_initialization_mode accepted before initialisation".into());
+    }
+    c.enter_initialization_mode().map_err(text)?;
+    if c.enter_initialization_mode().is_ok() {
+        return Err("enter_initialization_mode accepted twice".into());
+    }
+    exit(&mut c).map_err(text)?;
+    if c.state() != State::StepMode {
+        return Err(format!("in {:?} after initialisation", c.state()));
+    }
+    // Two steps, a checkpoint, two more; restored, the same two again bit for bit.
+    for k in 0..2 {
+        step(&mut c, k, dt).map_err(text)?;
+    }
+    let state = c.get_state().map_err(text)?;
+    let first: Vec<Vec<u64>> = (2..4)
+        .map(|k| step(&mut c, k, dt).map_err(text))
+        .collect::<Result<_, _>>()?;
+    c.set_state(&state).map_err(text)?;
+    let again: Vec<Vec<u64>> = (2..4)
+        .map(|k| step(&mut c, k, dt).map_err(text))
+        .collect::<Result<_, _>>()?;
+    if first != again {
+        return Err("after set_state the same steps gave other outputs".into());
+    }
+    if c.set_state(&state[..state.len() / 2]).is_ok() {
+        return Err("a truncated state was accepted".into());
+    }
+    c.terminate().map_err(text)?;
+    if step(&mut c, 9, dt).is_ok() || c.terminate().is_ok() {
+        return Err("do_step or terminate accepted after terminate".into());
+    }
+    Ok(())
+}

@@ -1,0 +1,465 @@
+//! The scene: what a run computes, read from TOML. Unknown fields are refused, and every value is
+//! checked by [`Scene::validate`] before any process starts; an error names the field path, the
+//! value and the allowed range.
+//!
+//! ```toml
+//! [run]
+//! name = "quickstart"        # letters, digits, '-' and '_' (it names the run's services)
+//! steps = 200
+//! dt = 0.005
+//!
+//! [fluid]                    # optional: a filament-only scene has none
+//! cells = [32, 32, 32]       # x (periodic), y (walls), z (periodic)
+//! size = [2.0, 2.0, 2.0]
+//! reynolds = 0.1
+//! shear_rate = 1.0           # plane Couette: walls at ∓ γ̇ Ly/2
+//! initial = "couette"        # or "rest"
+//!
+//! [filaments]                # optional: a fluid-only scene has none
+//! model = "neutrally-buoyant"  # or "inertial" (with inertia_coefficient, gravity)
+//! nodes = 17
+//! length = 1.0
+//! bending = 150.0
+//! ends = ["free", "free"]    # free | hinged | clamped (along the placement direction)
+//! diameter = 0.125           # spreading weight per unit length (π/4) d²
+//! ghost_radius = 1.0         # in units of the grid spacing Δx
+//! substeps = 1
+//! [[filaments.placement]]
+//! start = [0.5, 1.0, 1.0]
+//! direction = [1.0, 0.0, 0.0]
+//!
+//! [record]
+//! interval = 10              # steps between records
+//! ```
+
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// A whole scene.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    pub run: Run,
+    #[serde(default)]
+    pub fluid: Option<FluidScene>,
+    #[serde(default)]
+    pub filaments: Option<FilamentScene>,
+    #[serde(default)]
+    pub record: Record,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Run {
+    pub name: String,
+    pub steps: u64,
+    pub dt: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum InitialFlow {
+    /// u = 0.
+    Rest,
+    /// The steady Couette profile of the walls (u = 0 without shear).
+    #[default]
+    Couette,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FluidScene {
+    pub cells: [usize; 3],
+    pub size: [f64; 3],
+    pub reynolds: f64,
+    #[serde(default)]
+    pub shear_rate: f64,
+    /// Imposed mean pressure gradient (dP/dx, dP/dz).
+    #[serde(default)]
+    pub pressure_gradient: [f64; 2],
+    #[serde(default)]
+    pub initial: InitialFlow,
+    #[serde(default = "one")]
+    pub threads: usize,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FilamentModel {
+    /// The neutrally buoyant form of eq. Eul_Ber_mod: needs the fluid.
+    NeutrallyBuoyant,
+    /// A filament of its own inertia: a X_tt = ... with a = `inertia_coefficient`.
+    Inertial,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EndKind {
+    Free,
+    Hinged,
+    /// Clamped along the placement direction.
+    Clamped,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Placement {
+    pub start: [f64; 3],
+    /// Direction of the straight initial filament (normalised when used).
+    pub direction: [f64; 3],
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FilamentScene {
+    pub model: FilamentModel,
+    #[serde(default)]
+    pub inertia_coefficient: Option<f64>,
+    #[serde(default)]
+    pub gravity: [f64; 3],
+    pub nodes: usize,
+    pub length: f64,
+    pub bending: f64,
+    #[serde(default = "free_ends")]
+    pub ends: [EndKind; 2],
+    /// Filament diameter d: spreading weight per unit length (π/4) d².
+    #[serde(default)]
+    pub diameter: Option<f64>,
+    /// Ghost-point radius in units of Δx.
+    #[serde(default = "unit")]
+    pub ghost_radius: f64,
+    #[serde(default = "one")]
+    pub substeps: usize,
+    #[serde(default = "one")]
+    pub threads: usize,
+    pub placement: Vec<Placement>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Record {
+    /// Steps between records (the first and the last step are always recorded).
+    #[serde(default = "ten")]
+    pub interval: u64,
+    /// Also record the marker arrays (positions, velocities, forces).
+    #[serde(default)]
+    pub markers: bool,
+}
+
+impl Default for Record {
+    fn default() -> Record {
+        Record {
+            interval: ten(),
+            markers: false,
+        }
+    }
+}
+
+fn one() -> usize {
+    1
+}
+fn ten() -> u64 {
+    10
+}
+fn unit() -> f64 {
+    1.0
+}
+fn free_ends() -> [EndKind; 2] {
+    [EndKind::Free, EndKind::Free]
+}
+
+/// Why a scene cannot run.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SceneError {
+    #[error("scene is not valid TOML for this schema: {0}")]
+    Parse(String),
+    #[error("{path} = {value}: {allowed}")]
+    Invalid {
+        path: String,
+        value: String,
+        allowed: String,
+    },
+    #[error("{0}")]
+    Missing(String),
+}
+
+fn invalid(
+    path: impl Into<String>,
+    value: impl fmt::Debug,
+    allowed: impl Into<String>,
+) -> SceneError {
+    SceneError::Invalid {
+        path: path.into(),
+        value: format!("{value:?}"),
+        allowed: allowed.into(),
+    }
+}
+
+/// Largest node count, grid size, step count and sub-step count accepted (guards against typos).
+pub const MAX_NODES: usize = 100_000;
+pub const MAX_CELLS: usize = 4096;
+pub const MAX_STEPS: u64 = 1_000_000_000;
+pub const MAX_SUBSTEPS: usize = 1000;
+pub const MAX_THREADS: usize = 256;
+/// Smallest cell count per direction: the three-point kernel must not meet itself.
+pub const MIN_CELLS: usize = 4;
+/// The Roma kernel's support, in cells.
+pub const KERNEL_SUPPORT: f64 = 3.0;
+
+fn positive(path: &str, v: f64) -> Result<(), SceneError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(invalid(path, v, "must be finite and > 0"))
+    }
+}
+
+fn finite(path: &str, v: f64) -> Result<(), SceneError> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(invalid(path, v, "must be finite"))
+    }
+}
+
+fn within<T: PartialOrd + fmt::Debug + fmt::Display>(
+    path: &str,
+    v: T,
+    lo: T,
+    hi: T,
+) -> Result<(), SceneError> {
+    if v >= lo && v <= hi {
+        Ok(())
+    } else {
+        let allowed = format!("must be in [{lo}, {hi}]");
+        Err(invalid(path, v, allowed))
+    }
+}
+
+impl Scene {
+    /// Parse and validate.
+    pub fn from_toml(text: &str) -> Result<Scene, SceneError> {
+        let scene: Scene = toml::from_str(text).map_err(|e| SceneError::Parse(e.to_string()))?;
+        scene.validate()?;
+        Ok(scene)
+    }
+
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a scene always serialises")
+    }
+
+    /// Grid spacing in x, when there is a fluid.
+    pub fn dx(&self) -> Option<f64> {
+        self.fluid.as_ref().map(|f| f.size[0] / f.cells[0] as f64)
+    }
+
+    /// Every check, in the order of the file; the first failure is returned.
+    pub fn validate(&self) -> Result<(), SceneError> {
+        let run = &self.run;
+        let name_ok = !run.name.is_empty()
+            && run.name.len() <= 64
+            && run
+                .name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_');
+        if !name_ok {
+            return Err(invalid(
+                "run.name",
+                &run.name,
+                "must be 1 to 64 letters, digits, '-' or '_'",
+            ));
+        }
+        within("run.steps", run.steps, 1, MAX_STEPS)?;
+        positive("run.dt", run.dt)?;
+        if self.fluid.is_none() && self.filaments.is_none() {
+            return Err(SceneError::Missing(
+                "the scene has neither [fluid] nor [filaments]: nothing to run".into(),
+            ));
+        }
+        if let Some(f) = &self.fluid {
+            for a in 0..3 {
+                within(
+                    &format!("fluid.cells[{a}]"),
+                    f.cells[a],
+                    MIN_CELLS,
+                    MAX_CELLS,
+                )?;
+                positive(&format!("fluid.size[{a}]"), f.size[a])?;
+            }
+            positive("fluid.reynolds", f.reynolds)?;
+            finite("fluid.shear_rate", f.shear_rate)?;
+            for a in 0..2 {
+                finite(
+                    &format!("fluid.pressure_gradient[{a}]"),
+                    f.pressure_gradient[a],
+                )?;
+            }
+            within("fluid.threads", f.threads, 1, MAX_THREADS)?;
+        }
+        if let Some(fs) = &self.filaments {
+            self.validate_filaments(fs)?;
+        }
+        within("record.interval", self.record.interval, 1, MAX_STEPS)?;
+        Ok(())
+    }
+
+    fn validate_filaments(&self, fs: &FilamentScene) -> Result<(), SceneError> {
+        match fs.model {
+            FilamentModel::Inertial => match fs.inertia_coefficient {
+                Some(a) => positive("filaments.inertia_coefficient", a)?,
+                None => {
+                    return Err(SceneError::Missing(
+                        "filaments.inertia_coefficient is required by model = \"inertial\" \
+                         (finite and > 0)"
+                            .into(),
+                    ))
+                }
+            },
+            FilamentModel::NeutrallyBuoyant => {
+                if let Some(a) = fs.inertia_coefficient {
+                    return Err(invalid(
+                        "filaments.inertia_coefficient",
+                        a,
+                        "only with model = \"inertial\"",
+                    ));
+                }
+                if fs.gravity != [0.0; 3] {
+                    return Err(invalid(
+                        "filaments.gravity",
+                        fs.gravity,
+                        "must be [0, 0, 0] for a neutrally buoyant filament",
+                    ));
+                }
+                if self.fluid.is_none() {
+                    return Err(invalid(
+                        "filaments.model",
+                        "neutrally-buoyant",
+                        "needs a [fluid] section: the neutrally buoyant form has no inertia of \
+                         its own and is unstable alone",
+                    ));
+                }
+            }
+        }
+        for a in 0..3 {
+            finite(&format!("filaments.gravity[{a}]"), fs.gravity[a])?;
+        }
+        within("filaments.nodes", fs.nodes, 5, MAX_NODES)?;
+        positive("filaments.length", fs.length)?;
+        if !(fs.bending.is_finite() && fs.bending >= 0.0) {
+            return Err(invalid(
+                "filaments.bending",
+                fs.bending,
+                "must be finite and >= 0",
+            ));
+        }
+        within("filaments.substeps", fs.substeps, 1, MAX_SUBSTEPS)?;
+        within("filaments.threads", fs.threads, 1, MAX_THREADS)?;
+        if fs.placement.is_empty() {
+            return Err(SceneError::Missing(
+                "filaments.placement is empty: give at least one [[filaments.placement]]".into(),
+            ));
+        }
+        for (k, p) in fs.placement.iter().enumerate() {
+            for a in 0..3 {
+                finite(&format!("filaments.placement[{k}].start[{a}]"), p.start[a])?;
+                finite(
+                    &format!("filaments.placement[{k}].direction[{a}]"),
+                    p.direction[a],
+                )?;
+            }
+            if p.direction == [0.0; 3] {
+                return Err(invalid(
+                    format!("filaments.placement[{k}].direction"),
+                    p.direction,
+                    "must be a non-zero vector",
+                ));
+            }
+        }
+        let Some(fluid) = &self.fluid else {
+            for key in ["diameter"] {
+                if fs.diameter.is_some() {
+                    return Err(invalid(
+                        format!("filaments.{key}"),
+                        fs.diameter,
+                        "only with a [fluid] section",
+                    ));
+                }
+            }
+            return Ok(());
+        };
+        match fs.diameter {
+            Some(d) => positive("filaments.diameter", d)?,
+            None => {
+                return Err(SceneError::Missing(
+                    "filaments.diameter is required with a [fluid] section (finite and > 0)".into(),
+                ))
+            }
+        }
+        let dx = fluid.size[0] / fluid.cells[0] as f64;
+        let h = fluid
+            .size
+            .iter()
+            .zip(fluid.cells)
+            .map(|(l, n)| l / n as f64);
+        let hmax = h.fold(0.0, f64::max);
+        within("filaments.ghost_radius", fs.ghost_radius, 0.25, 2.0)?;
+        let r = fs.ghost_radius * dx;
+        // The filament and its kernel support must fit in the periodic box, or it meets its image.
+        for (a, axis) in [(0, "x"), (2, "z")] {
+            let need = fs.length + KERNEL_SUPPORT * hmax;
+            if fluid.size[a] < need {
+                return Err(invalid(
+                    format!("fluid.size[{a}]"),
+                    fluid.size[a],
+                    format!(
+                        "must be at least the filament length plus the kernel support \
+                         ({} + 3 Δ = {need}) along {axis}: the grid is too small for the markers",
+                        fs.length
+                    ),
+                ));
+            }
+        }
+        let (lx, ly, lz) = (fluid.size[0], fluid.size[1], fluid.size[2]);
+        for (k, p) in fs.placement.iter().enumerate() {
+            let path = format!("filaments.placement[{k}].start");
+            if !(0.0..lx).contains(&p.start[0]) || !(0.0..lz).contains(&p.start[2]) {
+                return Err(invalid(
+                    path,
+                    p.start,
+                    format!("x must be in [0, {lx}) and z in [0, {lz}): the start lies outside the domain"),
+                ));
+            }
+            let n = norm(p.direction);
+            let end_y = p.start[1] + fs.length * p.direction[1] / n;
+            for (what, y) in [("start", p.start[1]), ("end", end_y)] {
+                if y < r || y > ly - r {
+                    return Err(invalid(
+                        format!("filaments.placement[{k}]"),
+                        p.start,
+                        format!(
+                            "its {what} is at y = {y}; every node and its ghosts must lie \
+                             between the walls, y in [{r}, {}]",
+                            ly - r
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Number of markers the fluid sees (node plus four ghosts per node), 0 without a fluid.
+    pub fn marker_count(&self) -> usize {
+        match (&self.fluid, &self.filaments) {
+            (Some(_), Some(f)) => f.placement.len() * f.nodes * MARKERS_PER_NODE,
+            _ => 0,
+        }
+    }
+}
+
+/// Node plus four ghost points, as the filament side lays them out.
+pub const MARKERS_PER_NODE: usize = 5;
+
+fn norm(a: [f64; 3]) -> f64 {
+    (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
+}

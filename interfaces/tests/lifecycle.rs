@@ -1,0 +1,188 @@
+//! The lifecycle is enforced and connections are checked, on a small test component: a damped
+//! oscillator x'' = -x - 0.1 x' + a with its drive a on an input port.
+
+use interfaces::conformance;
+use interfaces::lifecycle::{
+    check_connections, Capabilities, Causality, Component, Io, LifecycleError, Lifecycled,
+    ModelDescription, PortDescription, PortSlice, PortSliceMut, StepReport,
+};
+use interfaces::ports::{ElementType, Vec3};
+
+#[derive(Debug, Default)]
+struct Oscillator {
+    x: f64,
+    v: f64,
+}
+
+fn port(name: &str, causality: Causality, count: usize) -> PortDescription {
+    PortDescription {
+        name: name.into(),
+        causality,
+        element: ElementType::Vec3,
+        count,
+        units: "1".into(),
+    }
+}
+
+impl Component for Oscillator {
+    fn model_description(&self) -> ModelDescription {
+        ModelDescription {
+            name: "oscillator".into(),
+            ports: vec![
+                port("drive", Causality::Input, 1),
+                port("state", Causality::Output, 1),
+            ],
+            capabilities: Capabilities {
+                can_substep: false,
+                can_roll_back: true,
+            },
+        }
+    }
+    fn enter_initialization_mode(&mut self) -> Result<(), LifecycleError> {
+        self.x = 1.0;
+        Ok(())
+    }
+    fn exit_initialization_mode(&mut self, io: &mut Io) -> Result<(), LifecycleError> {
+        io.vec3_out("state")?[0].v = [self.x, self.v, 0.0];
+        Ok(())
+    }
+    fn do_step(
+        &mut self,
+        _step: u64,
+        _time: f64,
+        dt: f64,
+        io: &mut Io,
+    ) -> Result<StepReport, LifecycleError> {
+        let a = io.vec3("drive")?[0].v[0];
+        self.v += dt * (-self.x - 0.1 * self.v + a);
+        self.x += dt * self.v;
+        io.vec3_out("state")?[0].v = [self.x, self.v, 0.0];
+        Ok(StepReport {
+            diagnostics: vec![("energy".into(), 0.5 * (self.x * self.x + self.v * self.v))],
+            fault: None,
+        })
+    }
+    fn get_state(&self) -> Result<Vec<u8>, LifecycleError> {
+        Ok([self.x, self.v]
+            .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect())
+    }
+    fn set_state(&mut self, state: &[u8]) -> Result<(), LifecycleError> {
+        if state.len() != 16 {
+            return Err(LifecycleError::Component(format!(
+                "state of {} bytes; 16 expected",
+                state.len()
+            )));
+        }
+        let f = |k: usize| f64::from_le_bytes(state[8 * k..8 * k + 8].try_into().unwrap());
+        (self.x, self.v) = (f(0), f(1));
+        Ok(())
+    }
+    fn terminate(&mut self) -> Result<(), LifecycleError> {
+        Ok(())
+    }
+}
+
+#[test]
+fn the_test_component_passes_the_component_suite() {
+    let drive = [Vec3 { v: [0.3, 0.0, 0.0] }];
+    let mut out = [Vec3::default()];
+    let mut exit = |c: &mut Lifecycled<Oscillator>| {
+        let mut io = Io {
+            inputs: vec![],
+            outputs: vec![("state", PortSliceMut::Vec3(&mut out))],
+        };
+        c.exit_initialization_mode(&mut io)
+    };
+    let mut out = [Vec3::default()];
+    let mut step = |c: &mut Lifecycled<Oscillator>, k: u64, dt: f64| {
+        let mut io = Io {
+            inputs: vec![("drive", PortSlice::Vec3(&drive))],
+            outputs: vec![("state", PortSliceMut::Vec3(&mut out))],
+        };
+        let r = c.do_step(k, k as f64 * dt, dt, &mut io)?;
+        let mut bits: Vec<u64> = out[0].v.iter().map(|v| v.to_bits()).collect();
+        bits.extend(r.diagnostics.iter().map(|(_, v)| v.to_bits()));
+        Ok(bits)
+    };
+    conformance::component(Oscillator::default, &mut exit, &mut step).unwrap();
+}
+
+#[test]
+fn a_component_that_forgets_its_state_fails_the_suite() {
+    // The same oscillator with a set_state that silently does nothing.
+    #[derive(Default)]
+    struct Forgetful(Oscillator);
+    impl Component for Forgetful {
+        fn model_description(&self) -> ModelDescription {
+            self.0.model_description()
+        }
+        fn enter_initialization_mode(&mut self) -> Result<(), LifecycleError> {
+            self.0.enter_initialization_mode()
+        }
+        fn exit_initialization_mode(&mut self, io: &mut Io) -> Result<(), LifecycleError> {
+            self.0.exit_initialization_mode(io)
+        }
+        fn do_step(
+            &mut self,
+            s: u64,
+            t: f64,
+            dt: f64,
+            io: &mut Io,
+        ) -> Result<StepReport, LifecycleError> {
+            self.0.do_step(s, t, dt, io)
+        }
+        fn get_state(&self) -> Result<Vec<u8>, LifecycleError> {
+            self.0.get_state()
+        }
+        fn set_state(&mut self, _: &[u8]) -> Result<(), LifecycleError> {
+            Ok(())
+        }
+        fn terminate(&mut self) -> Result<(), LifecycleError> {
+            Ok(())
+        }
+    }
+    let drive = [Vec3 { v: [0.3, 0.0, 0.0] }];
+    let mut exit = |c: &mut Lifecycled<Forgetful>| {
+        let mut out = [Vec3::default()];
+        let mut io = Io {
+            inputs: vec![],
+            outputs: vec![("state", PortSliceMut::Vec3(&mut out))],
+        };
+        c.exit_initialization_mode(&mut io)
+    };
+    let mut step = |c: &mut Lifecycled<Forgetful>, k: u64, dt: f64| {
+        let mut out = [Vec3::default()];
+        let mut io = Io {
+            inputs: vec![("drive", PortSlice::Vec3(&drive))],
+            outputs: vec![("state", PortSliceMut::Vec3(&mut out))],
+        };
+        c.do_step(k, k as f64 * dt, dt, &mut io)?;
+        Ok(out[0].v.iter().map(|v| v.to_bits()).collect())
+    };
+    assert!(conformance::component(Forgetful::default, &mut exit, &mut step).is_err());
+}
+
+#[test]
+fn connections_must_agree_and_be_complete() {
+    let osc = Oscillator::default().model_description();
+    let driver = ModelDescription {
+        name: "driver".into(),
+        ports: vec![
+            port("drive", Causality::Output, 1),
+            port("state", Causality::Input, 1),
+        ],
+        capabilities: osc.capabilities,
+    };
+    check_connections(&[&osc, &driver]).unwrap();
+    let mut wrong = driver.clone();
+    wrong.ports[0].count = 2;
+    let e = check_connections(&[&osc, &wrong]).unwrap_err();
+    assert!(e.to_string().contains("drive"), "{e}");
+    let e = check_connections(&[&osc]).unwrap_err();
+    assert!(
+        matches!(e, LifecycleError::Unconnected { ref port, .. } if port == "drive"),
+        "{e}"
+    );
+}

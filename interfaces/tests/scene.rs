@@ -1,0 +1,140 @@
+//! The scene schema: the shipped scenes validate, and every kind of bad input is refused with
+//! the field named.
+
+use interfaces::scene::{Scene, SceneError};
+use std::path::Path;
+
+fn scenes_dir() -> &'static Path {
+    Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes"))
+}
+
+fn quickstart() -> String {
+    std::fs::read_to_string(scenes_dir().join("quickstart.toml")).unwrap()
+}
+
+/// The error for `text`, which must be refused.
+fn refused(text: &str) -> SceneError {
+    Scene::from_toml(text).expect_err("this scene must be refused")
+}
+
+fn assert_names(e: &SceneError, path: &str) {
+    match e {
+        SceneError::Invalid { path: p, .. } => assert_eq!(p, path, "{e}"),
+        other => assert!(
+            other.to_string().contains(path),
+            "{other} does not name {path}"
+        ),
+    }
+}
+
+#[test]
+fn every_shipped_scene_validates_and_round_trips() {
+    let mut n = 0;
+    for entry in std::fs::read_dir(scenes_dir()).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().and_then(|e| e.to_str()) != Some("toml") {
+            continue;
+        }
+        let text = std::fs::read_to_string(&path).unwrap();
+        let scene = Scene::from_toml(&text).unwrap_or_else(|e| panic!("{path:?}: {e}"));
+        assert_eq!(Scene::from_toml(&scene.to_toml()).unwrap(), scene);
+        n += 1;
+    }
+    assert!(n >= 4, "only {n} scenes found");
+}
+
+#[test]
+fn unknown_fields_are_refused_by_name() {
+    let text = quickstart().replace("reynolds = 0.1", "reynolds = 0.1\nviscosity = 2.0");
+    let e = refused(&text);
+    assert!(e.to_string().contains("viscosity"), "{e}");
+    let text = quickstart().replace("[record]", "[recording]");
+    assert!(refused(&text).to_string().contains("recording"));
+}
+
+#[test]
+fn bad_values_name_the_field_value_and_range() {
+    let cases = [
+        ("dt = 0.005", "dt = -0.005", "run.dt"),
+        ("steps = 400", "steps = 0", "run.steps"),
+        (
+            "name = \"quickstart\"",
+            "name = \"quick start\"",
+            "run.name",
+        ),
+        (
+            "cells = [32, 32, 32]",
+            "cells = [32, 2, 32]",
+            "fluid.cells[1]",
+        ),
+        ("reynolds = 0.1", "reynolds = 0.0", "fluid.reynolds"),
+        ("bending = 0.05", "bending = -1.0", "filaments.bending"),
+        ("nodes = 17", "nodes = 3", "filaments.nodes"),
+        ("diameter = 0.125", "diameter = nan", "filaments.diameter"),
+        (
+            "ghost_radius = 1.0",
+            "ghost_radius = 5.0",
+            "filaments.ghost_radius",
+        ),
+        ("interval = 10", "interval = 0", "record.interval"),
+        (
+            "direction = [1.0, 0.7, 0.0]",
+            "direction = [0.0, 0.0, 0.0]",
+            "filaments.placement[0].direction",
+        ),
+    ];
+    for (from, to, path) in cases {
+        let text = quickstart().replace(from, to);
+        assert_ne!(text, quickstart(), "{from} not in the quickstart scene");
+        let e = refused(&text);
+        assert_names(&e, path);
+        let msg = e.to_string();
+        assert!(msg.contains("must"), "no allowed range in: {msg}");
+    }
+}
+
+#[test]
+fn a_grid_too_small_for_the_markers_is_refused() {
+    // Box of 1.1 for a filament of 1 and a kernel support of 3 Δx = 0.1: too small.
+    let text = quickstart()
+        .replace("size = [2.0, 2.0, 2.0]", "size = [1.1, 2.0, 2.0]")
+        .replace("start = [0.5, 0.65, 1.0]", "start = [0.05, 0.65, 1.0]");
+    let e = refused(&text);
+    assert_names(&e, "fluid.size[0]");
+    assert!(e.to_string().contains("too small for the markers"), "{e}");
+}
+
+#[test]
+fn a_filament_outside_the_domain_is_refused() {
+    for (start, why) in [
+        ("start = [0.5, 1.9, 1.0]", "between the walls"),
+        ("start = [0.5, -0.2, 1.0]", "between the walls"),
+        ("start = [7.5, 0.65, 1.0]", "outside the domain"),
+    ] {
+        let text = quickstart().replace("start = [0.5, 0.65, 1.0]", start);
+        let e = refused(&text);
+        assert!(e.to_string().contains("filaments.placement[0]"), "{e}");
+        assert!(e.to_string().contains(why), "{e}");
+    }
+}
+
+#[test]
+fn models_need_what_they_use() {
+    // Neutrally buoyant without a fluid.
+    let alone = quickstart();
+    let start = alone.find("[fluid]").unwrap();
+    let end = alone.find("[filaments]").unwrap();
+    let text = format!("{}{}", &alone[..start], &alone[end..]).replace("diameter = 0.125\n", "");
+    assert_names(&refused(&text), "filaments.model");
+    // Inertial without its coefficient.
+    let text = quickstart().replace("\"neutrally-buoyant\"", "\"inertial\"");
+    assert!(refused(&text)
+        .to_string()
+        .contains("filaments.inertia_coefficient"));
+    // Coupled without a diameter.
+    let text = quickstart().replace("diameter = 0.125\n", "");
+    assert!(refused(&text).to_string().contains("filaments.diameter"));
+    // Nothing at all to run.
+    let e = refused("[run]\nname = \"x\"\nsteps = 1\ndt = 0.1\n");
+    assert!(e.to_string().contains("nothing to run"), "{e}");
+}

@@ -1,0 +1,30 @@
+//! The in-process transport passes the conformance suite.
+
+use interfaces::conformance;
+use interfaces::ports::{Header, Vec3};
+use interfaces::transport::{InProcess, Publisher, Subscriber, Transport, TransportError};
+use std::time::Duration;
+
+#[test]
+fn in_process_transport_conforms() {
+    let shared = InProcess::new();
+    conformance::transport(move || shared.clone(), "conformance").unwrap();
+}
+
+#[test]
+fn receiving_with_nothing_sent_times_out_and_types_are_checked() {
+    let t = InProcess::new();
+    let mut sub = t.subscriber::<Vec3>("quiet").unwrap();
+    let e = sub
+        .receive_with(Duration::from_millis(20), |_, _| ())
+        .unwrap_err();
+    assert!(matches!(e, TransportError::Timeout { .. }), "{e}");
+    assert!(t.publisher::<interfaces::Marker>("quiet", 1).is_err());
+    let mut tx = t.publisher::<Vec3>("quiet", 4).unwrap();
+    tx.publish_with(Header::default(), 3, &mut |s| s[2].v[0] = 1.0)
+        .unwrap();
+    let got = sub
+        .receive_with(Duration::from_millis(20), |h, s| (h.count, s[2].v[0]))
+        .unwrap();
+    assert_eq!(got, (3, 1.0));
+}
