@@ -111,7 +111,8 @@ where
 }
 
 /// One step k of `dt` of a component, returning a fingerprint of its outputs.
-pub type StepFn<C> = dyn FnMut(&mut Lifecycled<C>, u64, f64) -> Result<Vec<u64>, LifecycleError>;
+pub type StepFn<'a, C> =
+    dyn FnMut(&mut Lifecycled<C>, u64, f64) -> Result<Vec<u64>, LifecycleError> + 'a;
 
 /// Lifecycle order, state round trip and determinism of a component. The caller owns the
 /// port buffers: `exit` leaves initialisation with them, `step` takes step k (from t = k dt)
@@ -120,7 +121,7 @@ pub type StepFn<C> = dyn FnMut(&mut Lifecycled<C>, u64, f64) -> Result<Vec<u64>,
 pub fn component<C: Component>(
     make: impl Fn() -> C,
     exit: &mut dyn FnMut(&mut Lifecycled<C>) -> Result<(), LifecycleError>,
-    step: &mut StepFn<C>,
+    step: &mut StepFn<'_, C>,
 ) -> Result<(), String> {
     let mut c = Lifecycled::new(make());
     let text = |e: LifecycleError| e.to_string();
