@@ -1,1 +1,265 @@
-//! The `cosim` coordinator (built by the coupling-runtime issue).
+//! The coordinator's master algorithm: the step protocol of ARCHITECTURE.md in lockstep, here
+//! with both components in this process (the in-process path). Step n:
+//!
+//! ```text
+//!   filaments.do_step(n):  marker-velocities(n)          → marker-forces(n), markers(n+1), nodes
+//!   fluid.do_step(n):      marker-forces(n), markers(n+1) → marker-velocities(n+1)
+//! ```
+//!
+//! after an initialisation in which the filaments publish markers(0) and the fluid answers
+//! with marker-velocities(0). One round trip per step; the coordinator owns time.
+
+use filament_node::component::{FilamentComponent, NODES};
+use fluid_node::component::FluidComponent;
+use interfaces::lifecycle::{
+    check_connections, Io, LifecycleError, Lifecycled, PortSlice, PortSliceMut, StepReport,
+};
+use interfaces::ports::{names, Marker, Vec3};
+use interfaces::scene::{Scene, SceneError};
+
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error("scene: {0}")]
+    Scene(#[from] SceneError),
+    #[error("{node} at step {step}: {error}")]
+    Component {
+        node: &'static str,
+        step: u64,
+        error: LifecycleError,
+    },
+    #[error("{node} at step {step}: {message}")]
+    Fault {
+        node: &'static str,
+        step: u64,
+        message: String,
+    },
+    #[error("ports: {0}")]
+    Ports(LifecycleError),
+}
+
+/// What one step reported.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct StepRecord {
+    pub step: u64,
+    pub time: f64,
+    pub fluid: Vec<(String, f64)>,
+    pub filaments: Vec<(String, f64)>,
+}
+
+/// A run in progress: both components, the port buffers between them, and time.
+pub struct Run {
+    scene: Scene,
+    fluid: Option<Lifecycled<FluidComponent>>,
+    filaments: Option<Lifecycled<FilamentComponent>>,
+    markers: Vec<Marker>,
+    forces: Vec<Vec3>,
+    velocities: Vec<Vec3>,
+    nodes: Vec<Vec3>,
+    step: u64,
+}
+
+/// The states of both components and the coordinator's step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Checkpoint {
+    pub step: u64,
+    pub fluid: Option<Vec<u8>>,
+    pub filaments: Option<Vec<u8>>,
+    pub markers: Vec<Marker>,
+    pub velocities: Vec<Vec3>,
+    pub nodes: Vec<Vec3>,
+}
+
+fn wrap(node: &'static str, step: u64) -> impl Fn(LifecycleError) -> RunError {
+    move |error| RunError::Component { node, step, error }
+}
+
+fn fault(node: &'static str, step: u64, r: &StepReport) -> Result<(), RunError> {
+    match &r.fault {
+        Some(f) => Err(RunError::Fault {
+            node,
+            step,
+            message: f.message.clone(),
+        }),
+        None => Ok(()),
+    }
+}
+
+impl Run {
+    /// Validate `scene`, build its components, check their ports agree and initialise them.
+    pub fn new(scene: &Scene) -> Result<Run, RunError> {
+        scene.validate()?;
+        let fluid = match &scene.fluid {
+            Some(_) => Some(Lifecycled::new(
+                FluidComponent::new(scene).map_err(wrap("fluid", 0))?,
+            )),
+            None => None,
+        };
+        let filaments = match &scene.filaments {
+            Some(_) => Some(Lifecycled::new(
+                FilamentComponent::new(scene).map_err(wrap("filaments", 0))?,
+            )),
+            None => None,
+        };
+        let descriptions: Vec<_> = fluid
+            .iter()
+            .map(|c| c.model_description())
+            .chain(filaments.iter().map(|c| c.model_description()))
+            .collect();
+        check_connections(&descriptions.iter().collect::<Vec<_>>()).map_err(RunError::Ports)?;
+        let m = scene.marker_count();
+        let n = scene
+            .filaments
+            .as_ref()
+            .map_or(0, |f| f.nodes * f.placement.len());
+        let mut run = Run {
+            scene: scene.clone(),
+            fluid,
+            filaments,
+            markers: vec![Marker::default(); m],
+            forces: vec![Vec3::default(); m],
+            velocities: vec![Vec3::default(); m],
+            nodes: vec![Vec3::default(); n],
+            step: 0,
+        };
+        run.initialise()?;
+        Ok(run)
+    }
+
+    fn initialise(&mut self) -> Result<(), RunError> {
+        let coupled = !self.markers.is_empty();
+        if let Some(f) = &mut self.filaments {
+            f.enter_initialization_mode()
+                .map_err(wrap("filaments", 0))?;
+            let mut outputs = vec![(NODES, PortSliceMut::Vec3(&mut self.nodes))];
+            if coupled {
+                outputs.push((names::MARKERS, PortSliceMut::Marker(&mut self.markers)));
+            }
+            let mut io = Io {
+                inputs: vec![],
+                outputs,
+            };
+            f.exit_initialization_mode(&mut io)
+                .map_err(wrap("filaments", 0))?;
+        }
+        if let Some(f) = &mut self.fluid {
+            f.enter_initialization_mode().map_err(wrap("fluid", 0))?;
+            let mut io = Io::default();
+            if coupled {
+                io.inputs
+                    .push((names::MARKERS, PortSlice::Marker(&self.markers)));
+                io.outputs.push((
+                    names::MARKER_VELOCITIES,
+                    PortSliceMut::Vec3(&mut self.velocities),
+                ));
+            }
+            f.exit_initialization_mode(&mut io)
+                .map_err(wrap("fluid", 0))?;
+        }
+        Ok(())
+    }
+
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+    /// Steps taken.
+    pub fn step_count(&self) -> u64 {
+        self.step
+    }
+    pub fn time(&self) -> f64 {
+        self.step as f64 * self.scene.run.dt
+    }
+    /// Every filament's nodes, one filament after another.
+    pub fn nodes(&self) -> &[Vec3] {
+        &self.nodes
+    }
+    pub fn markers(&self) -> &[Marker] {
+        &self.markers
+    }
+    pub fn marker_velocities(&self) -> &[Vec3] {
+        &self.velocities
+    }
+    pub fn fluid(&self) -> Option<&FluidComponent> {
+        self.fluid.as_ref().map(|f| f.inner())
+    }
+
+    /// One lockstep step.
+    pub fn step(&mut self) -> Result<StepRecord, RunError> {
+        let (n, dt) = (self.step, self.scene.run.dt);
+        let t = n as f64 * dt;
+        let coupled = !self.markers.is_empty();
+        let mut record = StepRecord {
+            step: n,
+            time: t,
+            ..StepRecord::default()
+        };
+        if let Some(f) = &mut self.filaments {
+            let mut io = Io {
+                inputs: vec![],
+                outputs: vec![(NODES, PortSliceMut::Vec3(&mut self.nodes))],
+            };
+            if coupled {
+                io.inputs
+                    .push((names::MARKER_VELOCITIES, PortSlice::Vec3(&self.velocities)));
+                io.outputs
+                    .push((names::MARKER_FORCES, PortSliceMut::Vec3(&mut self.forces)));
+                io.outputs
+                    .push((names::MARKERS, PortSliceMut::Marker(&mut self.markers)));
+            }
+            let r = f.do_step(n, t, dt, &mut io).map_err(wrap("filaments", n))?;
+            fault("filaments", n, &r)?;
+            record.filaments = r.diagnostics;
+        }
+        if let Some(f) = &mut self.fluid {
+            let mut io = Io::default();
+            if coupled {
+                io.inputs
+                    .push((names::MARKER_FORCES, PortSlice::Vec3(&self.forces)));
+                io.inputs
+                    .push((names::MARKERS, PortSlice::Marker(&self.markers)));
+                io.outputs.push((
+                    names::MARKER_VELOCITIES,
+                    PortSliceMut::Vec3(&mut self.velocities),
+                ));
+            }
+            let r = f.do_step(n, t, dt, &mut io).map_err(wrap("fluid", n))?;
+            fault("fluid", n, &r)?;
+            record.fluid = r.diagnostics;
+        }
+        self.step += 1;
+        Ok(record)
+    }
+
+    pub fn checkpoint(&self) -> Result<Checkpoint, RunError> {
+        let n = self.step;
+        Ok(Checkpoint {
+            step: n,
+            fluid: match &self.fluid {
+                Some(f) => Some(f.get_state().map_err(wrap("fluid", n))?),
+                None => None,
+            },
+            filaments: match &self.filaments {
+                Some(f) => Some(f.get_state().map_err(wrap("filaments", n))?),
+                None => None,
+            },
+            markers: self.markers.clone(),
+            velocities: self.velocities.clone(),
+            nodes: self.nodes.clone(),
+        })
+    }
+
+    /// Go back (or forward) to a checkpoint of this run.
+    pub fn restore(&mut self, c: &Checkpoint) -> Result<(), RunError> {
+        let n = self.step;
+        if let (Some(f), Some(s)) = (&mut self.fluid, &c.fluid) {
+            f.set_state(s).map_err(wrap("fluid", n))?;
+        }
+        if let (Some(f), Some(s)) = (&mut self.filaments, &c.filaments) {
+            f.set_state(s).map_err(wrap("filaments", n))?;
+        }
+        self.markers.clone_from(&c.markers);
+        self.velocities.clone_from(&c.velocities);
+        self.nodes.clone_from(&c.nodes);
+        self.step = c.step;
+        Ok(())
+    }
+}

@@ -332,6 +332,30 @@ impl Filament {
     pub fn previous_positions(&self) -> &[V3] {
         &self.x1
     }
+    /// The state that determines the next steps: Xⁿ, Xⁿ⁻¹, Xⁿ⁻² and the last tension.
+    pub fn state(&self) -> [&[V3]; 3] {
+        [&self.x, &self.x1, &self.x2]
+    }
+
+    /// Restore a state of [`Filament::state`] and the tension (lengths must match).
+    pub fn restore(&mut self, levels: [&[V3]; 3], tension: &[f64]) -> Result<(), FilamentError> {
+        for l in levels {
+            self.check_len("restored positions", l.len())?;
+        }
+        if tension.len() != self.tension.len() {
+            return Err(FilamentError::LengthMismatch {
+                what: "restored tension",
+                got: tension.len(),
+                expected: self.tension.len(),
+            });
+        }
+        self.x.copy_from_slice(levels[0]);
+        self.x1.copy_from_slice(levels[1]);
+        self.x2.copy_from_slice(levels[2]);
+        self.tension.copy_from_slice(tension);
+        Ok(())
+    }
+
     /// Tension at the mid-nodes, from the last step.
     pub fn tension(&self) -> &[f64] {
         &self.tension

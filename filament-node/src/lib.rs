@@ -4,6 +4,7 @@
 
 pub mod banded;
 pub mod cases;
+pub mod component;
 pub mod error;
 pub mod filament;
 pub mod ibm;

@@ -52,6 +52,11 @@ impl Suspension {
         &self.filaments
     }
 
+    /// The filaments, to step them another way (the coupled step); their count is fixed.
+    pub fn filaments_mut(&mut self) -> &mut [Filament] {
+        &mut self.filaments
+    }
+
     /// Total number of nodes.
     pub fn nodes(&self) -> usize {
         self.nodes

@@ -6,6 +6,7 @@
 //! the driver decides what to do with it.
 
 pub mod boundary;
+pub mod component;
 pub mod error;
 pub mod exact;
 pub mod field;

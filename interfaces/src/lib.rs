@@ -6,6 +6,7 @@ pub mod conformance;
 pub mod lifecycle;
 pub mod ports;
 pub mod scene;
+pub mod state;
 pub mod transport;
 
 pub use lifecycle::{Component, Io, LifecycleError, Lifecycled, ModelDescription};

@@ -1,0 +1,357 @@
+//! The filaments as a co-simulation component (interfaces' `Component`).
+//!
+//! Ports (N nodes in all, M = 5N markers): output `nodes` (Vec3 × N, every filament's nodes one
+//! filament after another, for recording); with a fluid, input `marker-velocities` (Vec3 × M)
+//! and outputs `marker-forces` (Vec3 × M: this step's forces, at the markers of the step's start)
+//! and `markers` (Marker × M: the markers for the next step). Step n: the coupled step of
+//! [`crate::ibm::step_coupled`] for every filament in parallel; without a fluid, the plain step
+//! of the suspension under gravity.
+
+use crate::filament::shape_from_angle;
+use crate::ibm::{step_coupled, CouplingScratch, MarkerLayout, MARKERS_PER_NODE};
+use crate::suspension::{summarise, Suspension};
+use crate::vec3::V3;
+use crate::{Diagnostics, End, Filament, FilamentParams, Inertia};
+use interfaces::lifecycle::{
+    Capabilities, Causality, Component, Io, LifecycleError, ModelDescription, PortDescription,
+    StepFault, StepReport,
+};
+use interfaces::ports::{names, ElementType, Fault};
+use interfaces::scene::{EndKind, FilamentModel, Scene};
+use interfaces::state::{StateReader, StateWriter};
+use rayon::prelude::*;
+
+const TAG: &str = "filament-node/1";
+/// The output port of the node positions.
+pub const NODES: &str = "nodes";
+
+struct Coupling {
+    layout: MarkerLayout,
+    substeps: usize,
+    scratch: Vec<CouplingScratch>,
+    /// Marker velocities received, forces to send, markers of the next step.
+    u_ib: Vec<V3>,
+    forces: Vec<V3>,
+    positions: Vec<V3>,
+    weights: Vec<f64>,
+}
+
+pub struct FilamentComponent {
+    suspension: Suspension,
+    diagnostics: Vec<Diagnostics>,
+    zero: Vec<V3>,
+    coupling: Option<Coupling>,
+}
+
+fn component_error(e: impl std::fmt::Display) -> LifecycleError {
+    LifecycleError::Component(e.to_string())
+}
+
+fn unit(a: V3) -> V3 {
+    let n = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+    a.map(|v| v / n)
+}
+
+/// A unit vector normal to the unit vector t.
+fn normal_to(t: V3) -> V3 {
+    let axis = if t[0].abs() < 0.9 {
+        [1.0, 0.0, 0.0]
+    } else {
+        [0.0, 1.0, 0.0]
+    };
+    let c = [
+        t[1] * axis[2] - t[2] * axis[1],
+        t[2] * axis[0] - t[0] * axis[2],
+        t[0] * axis[1] - t[1] * axis[0],
+    ];
+    unit(c)
+}
+
+impl FilamentComponent {
+    /// The filaments of `scene` (which must have a [filaments] section).
+    pub fn new(scene: &Scene) -> Result<FilamentComponent, LifecycleError> {
+        let fs = scene
+            .filaments
+            .as_ref()
+            .ok_or_else(|| component_error("the scene has no [filaments] section"))?;
+        let inertia = match fs.model {
+            FilamentModel::NeutrallyBuoyant => Inertia::NeutrallyBuoyant,
+            FilamentModel::Inertial => Inertia::Inertial {
+                coefficient: fs.inertia_coefficient.unwrap_or(1.0),
+            },
+        };
+        let mut filaments = Vec::with_capacity(fs.placement.len());
+        for p in &fs.placement {
+            let t = unit(p.direction);
+            let end = |e: EndKind| match e {
+                EndKind::Free => End::Free,
+                EndKind::Hinged => End::Hinged,
+                EndKind::Clamped => End::Clamped { direction: t },
+            };
+            let params = FilamentParams {
+                length: fs.length,
+                bending: fs.bending,
+                inertia,
+                gravity: fs.gravity,
+                ends: [end(fs.ends[0]), end(fs.ends[1])],
+            };
+            let x = shape_from_angle(fs.nodes, fs.length, p.start, t, normal_to(t), |_| 0.0);
+            filaments.push(Filament::new(params, &x).map_err(component_error)?);
+        }
+        let nodes = fs.nodes * filaments.len();
+        let coupling = match (scene.dx(), fs.diameter) {
+            (Some(dx), Some(d)) => {
+                let m = nodes * MARKERS_PER_NODE;
+                Some(Coupling {
+                    layout: MarkerLayout {
+                        weight_per_length: std::f64::consts::FRAC_PI_4 * d * d,
+                        ghost_radius: fs.ghost_radius * dx,
+                    },
+                    substeps: fs.substeps,
+                    scratch: (0..filaments.len())
+                        .map(|_| CouplingScratch::default())
+                        .collect(),
+                    u_ib: vec![[0.0; 3]; m],
+                    forces: vec![[0.0; 3]; m],
+                    positions: vec![[0.0; 3]; m],
+                    weights: vec![0.0; m],
+                })
+            }
+            _ => None,
+        };
+        let diagnostics = filaments.iter().map(Filament::diagnostics).collect();
+        Ok(FilamentComponent {
+            suspension: Suspension::new(filaments),
+            diagnostics,
+            zero: vec![[0.0; 3]; nodes],
+            coupling,
+        })
+    }
+
+    pub fn filaments(&self) -> &[Filament] {
+        self.suspension.filaments()
+    }
+
+    fn markers(&self) -> usize {
+        self.coupling.as_ref().map_or(0, |c| c.positions.len())
+    }
+
+    /// Write the node positions and, coupled, the markers of the current positions.
+    fn write_outputs(&mut self, io: &mut Io) -> Result<(), LifecycleError> {
+        let out = io.vec3_out(NODES)?;
+        let mut k = 0;
+        for f in self.suspension.filaments() {
+            for p in f.positions() {
+                out[k].v = *p;
+                k += 1;
+            }
+        }
+        if let Some(c) = &mut self.coupling {
+            let per = self.suspension.filaments()[0].nodes() * MARKERS_PER_NODE;
+            for (f, (x, w)) in self
+                .suspension
+                .filaments()
+                .iter()
+                .zip(c.positions.chunks_mut(per).zip(c.weights.chunks_mut(per)))
+            {
+                c.layout.markers(f, x, w).map_err(component_error)?;
+            }
+            let out = io.markers_out(names::MARKERS)?;
+            for (o, (x, w)) in out.iter_mut().zip(c.positions.iter().zip(&c.weights)) {
+                o.position = *x;
+                o.weight = *w;
+            }
+        }
+        Ok(())
+    }
+}
+
+fn port(name: &str, causality: Causality, element: ElementType, count: usize) -> PortDescription {
+    PortDescription {
+        name: name.into(),
+        causality,
+        element,
+        count,
+        units: match element {
+            ElementType::Marker => "L, L³".into(),
+            ElementType::Vec3 if name == names::MARKER_FORCES => "U/T (direct forcing)".into(),
+            ElementType::Vec3 if name == NODES => "L".into(),
+            ElementType::Vec3 => "U".into(),
+        },
+    }
+}
+
+impl Component for FilamentComponent {
+    fn model_description(&self) -> ModelDescription {
+        let n = self.suspension.nodes();
+        let m = self.markers();
+        let mut ports = vec![port(NODES, Causality::Output, ElementType::Vec3, n)];
+        if m > 0 {
+            ports.push(port(
+                names::MARKER_VELOCITIES,
+                Causality::Input,
+                ElementType::Vec3,
+                m,
+            ));
+            ports.push(port(
+                names::MARKER_FORCES,
+                Causality::Output,
+                ElementType::Vec3,
+                m,
+            ));
+            ports.push(port(
+                names::MARKERS,
+                Causality::Output,
+                ElementType::Marker,
+                m,
+            ));
+        }
+        ModelDescription {
+            name: "filaments".into(),
+            ports,
+            capabilities: Capabilities {
+                can_substep: true,
+                can_roll_back: true,
+            },
+        }
+    }
+
+    fn enter_initialization_mode(&mut self) -> Result<(), LifecycleError> {
+        Ok(())
+    }
+
+    fn exit_initialization_mode(&mut self, io: &mut Io) -> Result<(), LifecycleError> {
+        self.write_outputs(io)
+    }
+
+    fn do_step(
+        &mut self,
+        _step: u64,
+        _time: f64,
+        dt: f64,
+        io: &mut Io,
+    ) -> Result<StepReport, LifecycleError> {
+        match &mut self.coupling {
+            None => {
+                self.suspension
+                    .step(dt, &self.zero, &mut self.diagnostics)
+                    .map_err(component_error)?;
+            }
+            Some(c) => {
+                let u = io.vec3(names::MARKER_VELOCITIES)?;
+                if u.len() != c.u_ib.len() {
+                    return Err(LifecycleError::Port {
+                        port: names::MARKER_VELOCITIES.into(),
+                        why: format!("{} velocities; {} expected", u.len(), c.u_ib.len()),
+                    });
+                }
+                for (a, b) in c.u_ib.iter_mut().zip(u) {
+                    *a = b.v;
+                }
+                if let Some(k) = c.u_ib.iter().position(|v| v.iter().any(|x| !x.is_finite())) {
+                    return Ok(StepReport {
+                        diagnostics: vec![],
+                        fault: Some(StepFault {
+                            code: Fault::NonFinite,
+                            message: format!("marker velocity {k} received is {:?}", c.u_ib[k]),
+                        }),
+                    });
+                }
+                let per = self.suspension.filaments()[0].nodes() * MARKERS_PER_NODE;
+                let (layout, substeps) = (c.layout, c.substeps);
+                let nodes = per / MARKERS_PER_NODE;
+                let zero = &self.zero[..nodes];
+                self.suspension
+                    .filaments_mut()
+                    .par_iter_mut()
+                    .zip(c.scratch.par_iter_mut())
+                    .zip(c.u_ib.par_chunks(per))
+                    .zip(c.forces.par_chunks_mut(per))
+                    .zip(self.diagnostics.par_iter_mut())
+                    .try_for_each(|((((f, s), u), out), d)| {
+                        *d = step_coupled(f, &layout, dt, substeps, u, zero, out, s)?;
+                        Ok::<(), crate::FilamentError>(())
+                    })
+                    .map_err(component_error)?;
+                let out = io.vec3_out(names::MARKER_FORCES)?;
+                for (o, f) in out.iter_mut().zip(&c.forces) {
+                    o.v = *f;
+                }
+            }
+        }
+        let s = summarise(&self.diagnostics);
+        let mut report = StepReport {
+            diagnostics: vec![
+                (
+                    "max_inextensibility_error".into(),
+                    s.max_inextensibility_error,
+                ),
+                ("curvature_integral".into(), s.curvature_integral),
+                ("mean_end_to_end".into(), s.mean_end_to_end),
+            ],
+            fault: None,
+        };
+        if let Some(k) = s.non_finite {
+            report.fault = Some(StepFault {
+                code: Fault::NonFinite,
+                message: format!("filament {k} has a non-finite position"),
+            });
+            return Ok(report);
+        }
+        self.write_outputs(io)?;
+        Ok(report)
+    }
+
+    fn get_state(&self) -> Result<Vec<u8>, LifecycleError> {
+        let mut w = StateWriter::new(TAG);
+        let fs = self.suspension.filaments();
+        w.u64(fs.len() as u64);
+        for f in fs {
+            for level in f.state() {
+                w.f64s(level.as_flattened());
+            }
+            w.f64s(f.tension());
+        }
+        Ok(w.finish())
+    }
+
+    fn set_state(&mut self, state: &[u8]) -> Result<(), LifecycleError> {
+        let mut r = StateReader::new(state, TAG)?;
+        let count = r.u64()? as usize;
+        let fs = self.suspension.filaments();
+        if count != fs.len() {
+            return Err(component_error(format!(
+                "state of {count} filaments; {} expected",
+                fs.len()
+            )));
+        }
+        // Read everything first: a bad state changes nothing.
+        let mut read = Vec::with_capacity(count);
+        for f in fs {
+            let n = f.nodes();
+            let mut levels = vec![vec![[0.0; 3]; n]; 3];
+            for l in levels.iter_mut() {
+                r.f64s_into(l.as_flattened_mut(), "filament positions")?;
+            }
+            let mut tension = vec![0.0; n - 1];
+            r.f64s_into(&mut tension, "filament tension")?;
+            read.push((levels, tension));
+        }
+        r.finish()?;
+        for (f, (levels, tension)) in self.suspension.filaments_mut().iter_mut().zip(&read) {
+            f.restore([&levels[0], &levels[1], &levels[2]], tension)
+                .map_err(component_error)?;
+        }
+        self.diagnostics = self
+            .suspension
+            .filaments()
+            .iter()
+            .map(Filament::diagnostics)
+            .collect();
+        Ok(())
+    }
+
+    fn terminate(&mut self) -> Result<(), LifecycleError> {
+        Ok(())
+    }
+}

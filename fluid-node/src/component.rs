@@ -1,0 +1,283 @@
+//! The fluid as a co-simulation component (interfaces' `Component`): the solver and the IBM
+//! transfer behind the ports of ARCHITECTURE.md's step protocol.
+//!
+//! Ports (M markers): inputs `markers` (Marker × M: the markers of the next step) and
+//! `marker-forces` (Vec3 × M: the forces of this step, at the markers received one step
+//! earlier); output `marker-velocities` (Vec3 × M: the velocity interpolated at the markers just
+//! received). Step n: spread Fⁿ at Xⁿ, advance uⁿ → uⁿ⁺¹, interpolate uⁿ⁺¹ at Xⁿ⁺¹. A scene
+//! without filaments has no ports.
+
+use crate::boundary::{Harmonic, Walls};
+use crate::field::Velocity;
+use crate::grid::{Grid, Location};
+use crate::ibm::{interpolate, spread, validate_markers};
+use crate::timestepper::{FluidParams, FluidSolver, FluidState};
+use interfaces::lifecycle::{
+    Capabilities, Causality, Component, Io, LifecycleError, ModelDescription, PortDescription,
+    StepFault, StepReport,
+};
+use interfaces::ports::{names, ElementType, Fault};
+use interfaces::scene::{FluidScene, InitialFlow, Scene};
+use interfaces::state::{StateReader, StateWriter};
+
+const TAG: &str = "fluid-node/1";
+
+pub struct FluidComponent {
+    solver: FluidSolver,
+    markers: usize,
+    /// Markers of the current step (where this step's forces act).
+    positions: Vec<[f64; 3]>,
+    weights: Vec<f64>,
+    forces: Vec<[f64; 3]>,
+    velocities: Vec<[f64; 3]>,
+    force_field: Velocity,
+}
+
+fn component_error(e: impl std::fmt::Display) -> LifecycleError {
+    LifecycleError::Component(e.to_string())
+}
+
+impl FluidComponent {
+    /// The fluid of `scene` (which must have a [fluid] section), seeing `scene.marker_count()`
+    /// markers.
+    pub fn new(scene: &Scene) -> Result<FluidComponent, LifecycleError> {
+        let f: &FluidScene = scene
+            .fluid
+            .as_ref()
+            .ok_or_else(|| component_error("the scene has no [fluid] section"))?;
+        let grid = Grid::new(f.cells, f.size).map_err(component_error)?;
+        let mut params = FluidParams::new(
+            f.reynolds,
+            scene.run.dt,
+            Walls::couette(f.shear_rate, f.size[1]),
+        );
+        params.pressure_gradient = f.pressure_gradient.map(Harmonic::constant);
+        let mut solver = FluidSolver::new(grid.clone(), params).map_err(component_error)?;
+        if f.initial == InitialFlow::Couette {
+            let mut vel = Velocity::zeros(&grid);
+            let (nx, nz) = (grid.nx, grid.nz);
+            for j in 0..grid.ny {
+                let y = Location::Centre.offset() * grid.dy() + j as f64 * grid.dy();
+                let u = f.shear_rate * (y - 0.5 * grid.ly);
+                vel.u.data[j * nz * nx..(j + 1) * nz * nx].fill(u);
+            }
+            solver.set_velocity(&vel);
+        }
+        let m = scene.marker_count();
+        Ok(FluidComponent {
+            force_field: Velocity::zeros(&grid),
+            solver,
+            markers: m,
+            positions: vec![[0.0; 3]; m],
+            weights: vec![0.0; m],
+            forces: vec![[0.0; 3]; m],
+            velocities: vec![[0.0; 3]; m],
+        })
+    }
+
+    pub fn solver(&self) -> &FluidSolver {
+        &self.solver
+    }
+
+    /// Take the markers of the next step from `io` and interpolate the velocity there.
+    fn receive_markers_and_interpolate(&mut self, io: &mut Io) -> Result<(), LifecycleError> {
+        if self.markers == 0 {
+            return Ok(());
+        }
+        let markers = io.markers(names::MARKERS)?;
+        if markers.len() != self.markers {
+            return Err(LifecycleError::Port {
+                port: names::MARKERS.into(),
+                why: format!("{} markers; {} expected", markers.len(), self.markers),
+            });
+        }
+        for (k, m) in markers.iter().enumerate() {
+            self.positions[k] = m.position;
+            self.weights[k] = m.weight;
+        }
+        validate_markers(self.solver.grid(), &self.positions, &self.weights)
+            .map_err(component_error)?;
+        interpolate(
+            self.solver.grid(),
+            self.solver.velocity(),
+            &self.positions,
+            &mut self.velocities,
+        );
+        let out = io.vec3_out(names::MARKER_VELOCITIES)?;
+        for (o, v) in out.iter_mut().zip(&self.velocities) {
+            o.v = *v;
+        }
+        Ok(())
+    }
+}
+
+fn port(name: &str, causality: Causality, element: ElementType, count: usize) -> PortDescription {
+    PortDescription {
+        name: name.into(),
+        causality,
+        element,
+        count,
+        units: match element {
+            ElementType::Marker => "L, L³".into(),
+            ElementType::Vec3 if name == names::MARKER_FORCES => "U/T (direct forcing)".into(),
+            ElementType::Vec3 => "U".into(),
+        },
+    }
+}
+
+impl Component for FluidComponent {
+    fn model_description(&self) -> ModelDescription {
+        let m = self.markers;
+        let ports = if m == 0 {
+            vec![]
+        } else {
+            vec![
+                port(names::MARKERS, Causality::Input, ElementType::Marker, m),
+                port(names::MARKER_FORCES, Causality::Input, ElementType::Vec3, m),
+                port(
+                    names::MARKER_VELOCITIES,
+                    Causality::Output,
+                    ElementType::Vec3,
+                    m,
+                ),
+            ]
+        };
+        ModelDescription {
+            name: "fluid".into(),
+            ports,
+            capabilities: Capabilities {
+                can_substep: false,
+                can_roll_back: true,
+            },
+        }
+    }
+
+    fn enter_initialization_mode(&mut self) -> Result<(), LifecycleError> {
+        Ok(())
+    }
+
+    fn exit_initialization_mode(&mut self, io: &mut Io) -> Result<(), LifecycleError> {
+        self.receive_markers_and_interpolate(io)
+    }
+
+    fn do_step(
+        &mut self,
+        _step: u64,
+        _time: f64,
+        dt: f64,
+        io: &mut Io,
+    ) -> Result<StepReport, LifecycleError> {
+        if dt != self.solver.params().dt {
+            self.solver.set_dt(dt).map_err(component_error)?;
+        }
+        let force = if self.markers > 0 {
+            let forces = io.vec3(names::MARKER_FORCES)?;
+            if forces.len() != self.markers {
+                return Err(LifecycleError::Port {
+                    port: names::MARKER_FORCES.into(),
+                    why: format!("{} forces; {} expected", forces.len(), self.markers),
+                });
+            }
+            for (f, v) in self.forces.iter_mut().zip(forces) {
+                *f = v.v;
+            }
+            if let Some(k) = self
+                .forces
+                .iter()
+                .position(|f| f.iter().any(|v| !v.is_finite()))
+            {
+                return Ok(StepReport {
+                    diagnostics: vec![],
+                    fault: Some(StepFault {
+                        code: Fault::NonFinite,
+                        message: format!("marker force {k} received is {:?}", self.forces[k]),
+                    }),
+                });
+            }
+            for c in [
+                &mut self.force_field.u,
+                &mut self.force_field.v,
+                &mut self.force_field.w,
+            ] {
+                c.data.fill(0.0);
+            }
+            let grid = self.solver.grid().clone();
+            spread(
+                &grid,
+                &self.positions,
+                &self.weights,
+                &self.forces,
+                &mut self.force_field,
+            );
+            Some(&self.force_field)
+        } else {
+            None
+        };
+        let health = self.solver.step(force);
+        let mut report = StepReport {
+            diagnostics: vec![
+                ("kinetic_energy".into(), health.kinetic_energy),
+                ("cfl".into(), health.cfl),
+                ("relative_divergence".into(), health.relative_divergence),
+                ("wall_shear_bottom".into(), health.wall_shear.bottom[0]),
+                ("wall_shear_top".into(), health.wall_shear.top[0]),
+            ],
+            fault: None,
+        };
+        if let Some(nf) = health.non_finite {
+            report.fault = Some(StepFault {
+                code: Fault::NonFinite,
+                message: format!("fluid velocity is non-finite: {nf:?}"),
+            });
+            return Ok(report);
+        }
+        self.receive_markers_and_interpolate(io)?;
+        Ok(report)
+    }
+
+    fn get_state(&self) -> Result<Vec<u8>, LifecycleError> {
+        let s = self.solver.checkpoint();
+        let mut w = StateWriter::new(TAG);
+        w.u64(s.step);
+        w.f64s(&[s.time, if s.has_old { 1.0 } else { 0.0 }]);
+        for v in [&s.velocity, &s.advection_old] {
+            for c in [&v.u, &v.v, &v.w] {
+                w.f64s(&c.data);
+            }
+        }
+        w.f64s(&s.pressure.data);
+        w.f64s(self.positions.as_flattened());
+        w.f64s(&self.weights);
+        Ok(w.finish())
+    }
+
+    fn set_state(&mut self, state: &[u8]) -> Result<(), LifecycleError> {
+        // Read everything into copies first: a bad state changes nothing.
+        let mut s: FluidState = self.solver.checkpoint();
+        let mut r = StateReader::new(state, TAG)?;
+        s.step = r.u64()?;
+        let mut scalars = [0.0; 2];
+        r.f64s_into(&mut scalars, "time")?;
+        s.time = scalars[0];
+        s.has_old = scalars[1] != 0.0;
+        for v in [&mut s.velocity, &mut s.advection_old] {
+            for c in [&mut v.u, &mut v.v, &mut v.w] {
+                r.f64s_into(&mut c.data, "velocity")?;
+            }
+        }
+        r.f64s_into(&mut s.pressure.data, "pressure")?;
+        let mut positions = self.positions.clone();
+        let mut weights = self.weights.clone();
+        r.f64s_into(positions.as_flattened_mut(), "marker positions")?;
+        r.f64s_into(&mut weights, "marker weights")?;
+        r.finish()?;
+        self.solver.restore(&s);
+        self.positions = positions;
+        self.weights = weights;
+        Ok(())
+    }
+
+    fn terminate(&mut self) -> Result<(), LifecycleError> {
+        Ok(())
+    }
+}
