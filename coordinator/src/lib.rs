@@ -9,6 +9,8 @@
 //! after an initialisation in which the filaments publish markers(0) and the fluid answers
 //! with marker-velocities(0). One round trip per step; the coordinator owns time.
 
+pub mod record;
+
 use filament_node::component::{FilamentComponent, NODES};
 use fluid_node::component::FluidComponent;
 use interfaces::lifecycle::{

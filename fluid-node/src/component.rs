@@ -52,7 +52,7 @@ impl FluidComponent {
             Walls::couette(f.shear_rate, f.size[1]),
         );
         params.pressure_gradient = f.pressure_gradient.map(Harmonic::constant);
-        let mut solver = FluidSolver::new(grid.clone(), params).map_err(component_error)?;
+        let mut solver = FluidSolver::new(grid, params).map_err(component_error)?;
         if f.initial == InitialFlow::Couette {
             let mut vel = Velocity::zeros(&grid);
             let (nx, nz) = (grid.nx, grid.nz);
@@ -201,7 +201,7 @@ impl Component for FluidComponent {
             ] {
                 c.data.fill(0.0);
             }
-            let grid = self.solver.grid().clone();
+            let grid = *self.solver.grid();
             spread(
                 &grid,
                 &self.positions,

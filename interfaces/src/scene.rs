@@ -138,7 +138,7 @@ pub struct FilamentScene {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Record {
-    /// Steps between records (the first and the last step are always recorded).
+    /// Steps between records (the last step is always recorded).
     #[serde(default = "ten")]
     pub interval: u64,
     /// Also record the marker arrays (positions, velocities, forces).

@@ -1,0 +1,150 @@
+//! The run's MCAP file: the scene and versions as metadata; per recorded step the filament
+//! shapes as `foxglove.SceneUpdate` (a line strip per filament, JSON-encoded, so a run opens in
+//! Foxglove's 3D panel) and the diagnostics as JSON (for the Plot panel). Log time is the
+//! simulated time in nanoseconds. Chunks are zstd-compressed and closed at every record, so a
+//! run that dies leaves a file readable up to its last complete step.
+
+use crate::StepRecord;
+use interfaces::ports::Vec3;
+use mcap::records::{MessageHeader, Metadata};
+use mcap::{Compression, WriteOptions, Writer};
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::Path;
+
+pub const TOPIC_FILAMENTS: &str = "/filaments";
+pub const TOPIC_DIAGNOSTICS: &str = "/diagnostics";
+
+pub struct Recorder {
+    writer: Writer<BufWriter<File>>,
+    filaments: u16,
+    diagnostics: u16,
+    sequence: u32,
+    nodes_per_filament: usize,
+    pub records: u64,
+}
+
+fn json_object_schema(title: &str) -> Vec<u8> {
+    format!(r#"{{"title":"{title}","type":"object"}}"#).into_bytes()
+}
+
+impl Recorder {
+    pub fn create(
+        path: &Path,
+        scene_toml: &str,
+        nodes_per_filament: usize,
+    ) -> Result<Recorder, mcap::McapError> {
+        let file = BufWriter::new(File::create(path)?);
+        let mut writer = WriteOptions::new()
+            .compression(Some(Compression::Zstd))
+            .profile("cosim")
+            .create(file)?;
+        let scene_schema = writer.add_schema(
+            "foxglove.SceneUpdate",
+            "jsonschema",
+            &json_object_schema("foxglove.SceneUpdate"),
+        )?;
+        let diag_schema = writer.add_schema(
+            "cosim.Diagnostics",
+            "jsonschema",
+            &json_object_schema("cosim.Diagnostics"),
+        )?;
+        let none = BTreeMap::new();
+        let filaments = writer.add_channel(scene_schema, TOPIC_FILAMENTS, "json", &none)?;
+        let diagnostics = writer.add_channel(diag_schema, TOPIC_DIAGNOSTICS, "json", &none)?;
+        writer.write_metadata(&Metadata {
+            name: "scene".into(),
+            metadata: BTreeMap::from([("toml".into(), scene_toml.into())]),
+        })?;
+        writer.write_metadata(&Metadata {
+            name: "versions".into(),
+            metadata: BTreeMap::from([("cosim".into(), env!("CARGO_PKG_VERSION").into())]),
+        })?;
+        writer.flush()?;
+        Ok(Recorder {
+            writer,
+            filaments,
+            diagnostics,
+            sequence: 0,
+            nodes_per_filament,
+            records: 0,
+        })
+    }
+
+    fn write(&mut self, channel: u16, time: f64, data: &[u8]) -> Result<(), mcap::McapError> {
+        let t = (time * 1e9).round() as u64;
+        self.sequence += 1;
+        self.writer.write_to_known_channel(
+            &MessageHeader {
+                channel_id: channel,
+                sequence: self.sequence,
+                log_time: t,
+                publish_time: t,
+            },
+            data,
+        )
+    }
+
+    /// Record the state after `record` (time t + Δt): shapes and diagnostics; then close the
+    /// chunk.
+    pub fn record(
+        &mut self,
+        record: &StepRecord,
+        time: f64,
+        nodes: &[Vec3],
+        wall: &serde_json::Value,
+    ) -> Result<(), mcap::McapError> {
+        if self.nodes_per_filament > 0 {
+            let sec = time.floor();
+            let stamp = serde_json::json!({"sec": sec as u64, "nsec": ((time - sec) * 1e9) as u64});
+            let lines: Vec<serde_json::Value> = nodes
+                .chunks(self.nodes_per_filament)
+                .map(|f| {
+                    let points: Vec<_> = f
+                        .iter()
+                        .map(|p| serde_json::json!({"x": p.v[0], "y": p.v[1], "z": p.v[2]}))
+                        .collect();
+                    serde_json::json!({
+                        "type": 0,
+                        "pose": {"position": {"x": 0, "y": 0, "z": 0},
+                                 "orientation": {"x": 0, "y": 0, "z": 0, "w": 1}},
+                        "thickness": 0.02, "scale_invariant": false, "points": points,
+                        "color": {"r": 0.1, "g": 0.4, "b": 0.9, "a": 1.0},
+                        "colors": [], "indices": []
+                    })
+                })
+                .collect();
+            let update = serde_json::json!({
+                "deletions": [],
+                "entities": [{
+                    "timestamp": stamp, "frame_id": "world", "id": "filaments",
+                    "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": false, "metadata": [],
+                    "arrows": [], "cubes": [], "spheres": [], "cylinders": [], "lines": lines,
+                    "triangles": [], "texts": [], "models": []
+                }]
+            });
+            let data = serde_json::to_vec(&update).expect("json");
+            self.write(self.filaments, time, &data)?;
+        }
+        let map = |v: &[(String, f64)]| -> serde_json::Map<String, serde_json::Value> {
+            v.iter()
+                .map(|(k, x)| (k.clone(), serde_json::json!(x)))
+                .collect()
+        };
+        let diag = serde_json::json!({
+            "step": record.step + 1, "time": time,
+            "fluid": map(&record.fluid), "filaments": map(&record.filaments), "wall": wall
+        });
+        let data = serde_json::to_vec(&diag).expect("json");
+        self.write(self.diagnostics, time, &data)?;
+        self.writer.flush()?;
+        self.records += 1;
+        Ok(())
+    }
+
+    pub fn finish(mut self) -> Result<(), mcap::McapError> {
+        self.writer.finish()?;
+        Ok(())
+    }
+}

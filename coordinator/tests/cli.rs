@@ -1,0 +1,115 @@
+//! The `cosim` binary end to end: check, run, inspect, and bad scenes refused before any work.
+//! The MCAP file is read back by an independent reader, Python's `mcap` package (installed by
+//! `.ci/run`).
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn cosim() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_cosim"))
+}
+
+fn scene(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../scenes")
+        .join(name)
+}
+
+fn out_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("cosim-test-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+#[test]
+fn the_quickstart_runs_and_its_record_reads_back_with_python_mcap() {
+    let out = out_dir("quickstart");
+    let o = cosim()
+        .args(["run", scene("quickstart.toml").to_str().unwrap(), "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["status"], "completed");
+    assert_eq!(summary["steps_completed"], 400);
+    let records = summary["records"].as_u64().unwrap();
+    assert_eq!(records, 40);
+    let script = r#"
+import sys
+from mcap.reader import make_reader
+with open(sys.argv[1], "rb") as f:
+    r = make_reader(f)
+    topics = {}
+    for schema, channel, message in r.iter_messages():
+        topics[channel.topic] = topics.get(channel.topic, 0) + 1
+    f.seek(0)
+    names = sorted(m.name for m in make_reader(f).iter_metadata())
+print(topics.get("/filaments", 0), topics.get("/diagnostics", 0), ",".join(names))
+"#;
+    let py = Command::new("python3")
+        .args(["-c", script])
+        .arg(out.join("run.mcap"))
+        .output()
+        .expect("python3");
+    assert!(
+        py.status.success(),
+        "the Python mcap reader failed: {}",
+        String::from_utf8_lossy(&py.stderr)
+    );
+    let text = String::from_utf8_lossy(&py.stdout);
+    assert_eq!(text.trim(), format!("{records} {records} scene,versions"));
+    let o = cosim()
+        .args(["inspect"])
+        .arg(out.join("run.mcap"))
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("/filaments: 40 messages"), "{text}");
+    assert!(text.contains("name = \"quickstart\""), "{text}");
+}
+
+#[test]
+fn bad_scenes_are_refused_by_check_and_run_naming_the_field() {
+    let good = std::fs::read_to_string(scene("quickstart.toml")).unwrap();
+    let cases = [
+        (
+            good.replace("reynolds = 0.1", "reynolds = 0.1\ncolour = 3"),
+            "colour",
+        ),
+        (good.replace("dt = 0.005", "dt = -0.005"), "run.dt"),
+        (
+            good.replace("size = [2.0, 2.0, 2.0]", "size = [1.1, 2.0, 2.0]")
+                .replace("start = [0.5, 0.65, 1.0]", "start = [0.05, 0.65, 1.0]"),
+            "fluid.size[0]",
+        ),
+        (
+            good.replace("start = [0.5, 0.65, 1.0]", "start = [0.5, 1.95, 1.0]"),
+            "filaments.placement[0]",
+        ),
+    ];
+    for (k, (text, field)) in cases.iter().enumerate() {
+        let dir = out_dir(&format!("bad{k}"));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("scene.toml");
+        std::fs::write(&path, text).unwrap();
+        for args in [vec!["check"], vec!["run"]] {
+            let mut c = cosim();
+            c.args(&args).arg(&path);
+            if args[0] == "run" {
+                c.arg("--out").arg(dir.join("out"));
+            }
+            let o = c.output().unwrap();
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert!(!o.status.success(), "{args:?} accepted a bad scene");
+            assert!(err.contains(field), "{args:?}: {err} does not name {field}");
+        }
+        // Refused before any work: no output directory was made.
+        assert!(
+            !dir.join("out").exists(),
+            "run started before refusing the scene"
+        );
+    }
+}
