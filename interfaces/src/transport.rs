@@ -1,7 +1,7 @@
 //! The transport a node talks through: one publisher or subscriber per port, each message a
-//! [`Header`] and a slice of elements. Writing and reading go through closures on slices the
-//! transport lends, so the numerics write straight into the transport's memory (shared memory
-//! for iceoryx2) and never see the transport. Messages of a port arrive in order, none skipped
+//! [`Header`] and a slice of elements. Publishers lend slices of the transport's memory and
+//! subscribers hand out the received ones in place, so the numerics write and read straight in
+//! shared memory (for iceoryx2) and never see the transport. Messages of a port arrive in order, none skipped
 //! or repeated; `receive_with` waits for the next one without spinning, up to a timeout.
 //!
 //! [`InProcess`] implements it for nodes that are threads of one process: for tests, and to
@@ -12,6 +12,7 @@ use iceoryx2::prelude::ZeroCopySend;
 use std::any::Any;
 use std::collections::{HashMap, VecDeque};
 use std::fmt::Debug;
+use std::ops::{Deref, DerefMut};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
@@ -34,23 +35,41 @@ pub enum TransportError {
 }
 
 pub trait Publisher<T: Element> {
-    /// Lend a slice of `len` elements to `fill`, then publish it with `header` (its `count` set
-    /// to `len`).
+    /// A slice of the transport's memory, lent until it is sent.
+    type Loan: DerefMut<Target = [T]>;
+    /// Lend a slice of `len` elements (default-initialised).
+    fn loan(&mut self, len: usize) -> Result<Self::Loan, TransportError>;
+    /// Publish a lent slice with `header` (its `count` set to the slice's length).
+    fn send(&mut self, loan: Self::Loan, header: Header) -> Result<(), TransportError>;
+
+    /// Loan, fill and send in one call.
     fn publish_with(
         &mut self,
         header: Header,
         len: usize,
         fill: &mut dyn FnMut(&mut [T]),
-    ) -> Result<(), TransportError>;
+    ) -> Result<(), TransportError> {
+        let mut loan = self.loan(len)?;
+        fill(&mut loan);
+        self.send(loan, header)
+    }
 }
 
 pub trait Subscriber<T: Element> {
-    /// Wait up to `timeout` for the next message and lend it to `read`.
+    /// A received slice, held in the transport's memory until dropped.
+    type Sample: Deref<Target = [T]>;
+    /// Wait up to `timeout` for the next message.
+    fn receive(&mut self, timeout: Duration) -> Result<(Header, Self::Sample), TransportError>;
+
+    /// Receive and lend the message to `read`.
     fn receive_with<R>(
         &mut self,
         timeout: Duration,
         read: impl FnOnce(&Header, &[T]) -> R,
-    ) -> Result<R, TransportError>;
+    ) -> Result<R, TransportError> {
+        let (header, sample) = self.receive(timeout)?;
+        Ok(read(&header, &sample))
+    }
 }
 
 pub trait Transport {
@@ -133,13 +152,48 @@ fn poisoned(port: &str) -> TransportError {
     }
 }
 
+/// A buffer of an in-process port, lent to the publisher.
+#[derive(Debug)]
+pub struct InProcessLoan<T>(Vec<T>);
+
+impl<T> Deref for InProcessLoan<T> {
+    type Target = [T];
+    fn deref(&self) -> &[T] {
+        &self.0
+    }
+}
+impl<T> DerefMut for InProcessLoan<T> {
+    fn deref_mut(&mut self) -> &mut [T] {
+        &mut self.0
+    }
+}
+
+/// A received in-process message; its buffer goes back to the port when dropped.
+#[derive(Debug)]
+pub struct InProcessSample<T> {
+    buffer: Vec<T>,
+    channel: Arc<Channel<T>>,
+}
+
+impl<T> Deref for InProcessSample<T> {
+    type Target = [T];
+    fn deref(&self) -> &[T] {
+        &self.buffer
+    }
+}
+
+impl<T> Drop for InProcessSample<T> {
+    fn drop(&mut self) {
+        if let Ok(mut q) = self.channel.state.lock() {
+            q.free.push(std::mem::take(&mut self.buffer));
+        }
+    }
+}
+
 impl<T: Element> Publisher<T> for InProcessPublisher<T> {
-    fn publish_with(
-        &mut self,
-        mut header: Header,
-        len: usize,
-        fill: &mut dyn FnMut(&mut [T]),
-    ) -> Result<(), TransportError> {
+    type Loan = InProcessLoan<T>;
+
+    fn loan(&mut self, len: usize) -> Result<InProcessLoan<T>, TransportError> {
         if len > self.max_len {
             return Err(TransportError::TooLong {
                 port: self.port.clone(),
@@ -157,14 +211,17 @@ impl<T: Element> Publisher<T> for InProcessPublisher<T> {
         };
         buffer.clear();
         buffer.resize(len, T::default());
-        fill(&mut buffer);
-        header.count = len as u64;
+        Ok(InProcessLoan(buffer))
+    }
+
+    fn send(&mut self, loan: InProcessLoan<T>, mut header: Header) -> Result<(), TransportError> {
+        header.count = loan.0.len() as u64;
         let mut q = self
             .channel
             .state
             .lock()
             .map_err(|_| poisoned(&self.port))?;
-        q.messages.push_back((header, buffer));
+        q.messages.push_back((header, loan.0));
         drop(q);
         self.channel.arrived.notify_all();
         Ok(())
@@ -172,11 +229,12 @@ impl<T: Element> Publisher<T> for InProcessPublisher<T> {
 }
 
 impl<T: Element> Subscriber<T> for InProcessSubscriber<T> {
-    fn receive_with<R>(
+    type Sample = InProcessSample<T>;
+
+    fn receive(
         &mut self,
         timeout: Duration,
-        read: impl FnOnce(&Header, &[T]) -> R,
-    ) -> Result<R, TransportError> {
+    ) -> Result<(Header, InProcessSample<T>), TransportError> {
         let deadline = Instant::now() + timeout;
         let mut q = self
             .channel
@@ -185,15 +243,13 @@ impl<T: Element> Subscriber<T> for InProcessSubscriber<T> {
             .map_err(|_| poisoned(&self.port))?;
         loop {
             if let Some((header, buffer)) = q.messages.pop_front() {
-                drop(q);
-                let r = read(&header, &buffer);
-                let mut q = self
-                    .channel
-                    .state
-                    .lock()
-                    .map_err(|_| poisoned(&self.port))?;
-                q.free.push(buffer);
-                return Ok(r);
+                return Ok((
+                    header,
+                    InProcessSample {
+                        buffer,
+                        channel: self.channel.clone(),
+                    },
+                ));
             }
             let now = Instant::now();
             if now >= deadline {

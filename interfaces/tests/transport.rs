@@ -28,3 +28,29 @@ fn receiving_with_nothing_sent_times_out_and_types_are_checked() {
         .unwrap();
     assert_eq!(got, (3, 1.0));
 }
+
+fn run_id(salt: u64) -> u64 {
+    let t = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_nanos() as u64;
+    t ^ (u64::from(std::process::id()) << 32) ^ salt
+}
+
+#[test]
+fn iceoryx2_transport_conforms_in_event_and_spin_mode() {
+    use interfaces::ipc::{Iceoryx2, WaitMode};
+    for (k, mode) in [WaitMode::Event, WaitMode::Spin].into_iter().enumerate() {
+        let id = run_id(k as u64);
+        let who = std::sync::atomic::AtomicUsize::new(0);
+        let who = std::sync::Arc::new(who);
+        conformance::transport(
+            move || {
+                let n = who.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+                Iceoryx2::new(id, &format!("side{n}"), mode).unwrap()
+            },
+            "conformance",
+        )
+        .unwrap_or_else(|e| panic!("{mode:?}: {e}"));
+    }
+}

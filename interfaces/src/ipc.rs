@@ -1,0 +1,271 @@
+//! The iceoryx2 transport: zero-copy publish-subscribe of dynamically sized slices in shared
+//! memory between processes. Every port of a run is the service `cosim/<run id>/<port>`, with
+//! the [`Header`] as iceoryx2 user header, and an event service `cosim/<run id>/<port>/sent` that
+//! the publisher notifies after each send, so a waiting subscriber sleeps (event mode) instead
+//! of polling; spin mode polls instead, for the lowest latency on a dedicated core.
+//!
+//! Nothing is dropped or overwritten: safe overflow is off and a full subscriber buffer blocks
+//! the publisher, so under lockstep every message arrives once, in order.
+
+use crate::ports::Header;
+use crate::transport::{Element, Publisher, Subscriber, Transport, TransportError};
+use iceoryx2::node::CleanupState;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher as IcePublisher;
+use iceoryx2::port::subscriber::Subscriber as IceSubscriber;
+use iceoryx2::port::unable_to_deliver_strategy::UnableToDeliverStrategy;
+use iceoryx2::prelude::*;
+use iceoryx2::sample::Sample;
+use iceoryx2::sample_mut::SampleMut;
+use std::ops::{Deref, DerefMut};
+use std::rc::Rc;
+use std::time::{Duration, Instant};
+
+/// How a subscriber waits for the next message.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WaitMode {
+    /// Sleep on an event until the publisher notifies (no busy spinning).
+    Event,
+    /// Poll without sleeping.
+    Spin,
+}
+
+/// Messages a subscriber can hold before the publisher blocks.
+const BUFFER: usize = 4;
+
+fn failed(port: &str, e: impl std::fmt::Debug) -> TransportError {
+    TransportError::Failed {
+        port: port.into(),
+        why: format!("{e:?}"),
+    }
+}
+
+/// One process's (or thread's) access to the ports of the run `run_id`.
+#[derive(Debug, Clone)]
+pub struct Iceoryx2 {
+    node: Rc<Node<ipc::Service>>,
+    run_id: u64,
+    mode: WaitMode,
+}
+
+impl Iceoryx2 {
+    /// Join the run `run_id` as the participant `who` (a node name).
+    pub fn new(run_id: u64, who: &str, mode: WaitMode) -> Result<Iceoryx2, TransportError> {
+        let name =
+            NodeName::new(&format!("cosim-{run_id:016x}-{who}")).map_err(|e| failed(who, e))?;
+        let node = NodeBuilder::new()
+            .name(&name)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<ipc::Service>()
+            .map_err(|e| failed(who, e))?;
+        Ok(Iceoryx2 {
+            node: Rc::new(node),
+            run_id,
+            mode,
+        })
+    }
+
+    pub fn run_id(&self) -> u64 {
+        self.run_id
+    }
+
+    fn service_name(&self, port: &str, suffix: &str) -> Result<ServiceName, TransportError> {
+        let name = format!("cosim/{:016x}/{port}{suffix}", self.run_id);
+        ServiceName::new(&name).map_err(|e| failed(port, e))
+    }
+
+    fn event(
+        &self,
+        port: &str,
+    ) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, TransportError>
+    {
+        self.node
+            .service_builder(&self.service_name(port, "/sent")?)
+            .event()
+            .open_or_create()
+            .map_err(|e| failed(port, e))
+    }
+
+    fn service<T: Element>(
+        &self,
+        port: &str,
+    ) -> Result<
+        iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, [T], Header>,
+        TransportError,
+    > {
+        self.node
+            .service_builder(&self.service_name(port, "")?)
+            .publish_subscribe::<[T]>()
+            .user_header::<Header>()
+            .enable_safe_overflow(false)
+            .subscriber_max_buffer_size(BUFFER)
+            .history_size(0)
+            .max_publishers(1)
+            .max_subscribers(4)
+            .open_or_create()
+            .map_err(|e| failed(port, e))
+    }
+}
+
+/// Remove what crashed processes left in shared memory; returns how many dead nodes were
+/// cleaned and how many could not be.
+pub fn cleanup_stale() -> (usize, usize) {
+    let CleanupState {
+        cleanups,
+        failed_cleanups,
+    } = Node::<ipc::Service>::cleanup_dead_nodes(Config::global_config());
+    (cleanups, failed_cleanups)
+}
+
+pub struct IcePub<T: Element> {
+    port: String,
+    publisher: IcePublisher<ipc::Service, [T], Header>,
+    notifier: Notifier<ipc::Service>,
+    max_len: usize,
+}
+
+pub struct IceSub<T: Element> {
+    port: String,
+    subscriber: IceSubscriber<ipc::Service, [T], Header>,
+    listener: Listener<ipc::Service>,
+    mode: WaitMode,
+}
+
+/// A slice of shared memory lent for writing.
+pub struct IceLoan<T: Element>(SampleMut<ipc::Service, [T], Header>);
+
+impl<T: Element> Deref for IceLoan<T> {
+    type Target = [T];
+    fn deref(&self) -> &[T] {
+        self.0.payload()
+    }
+}
+impl<T: Element> DerefMut for IceLoan<T> {
+    fn deref_mut(&mut self) -> &mut [T] {
+        self.0.payload_mut()
+    }
+}
+
+/// A received slice, read in place in shared memory.
+pub struct IceSample<T: Element>(Sample<ipc::Service, [T], Header>);
+
+impl<T: Element> Deref for IceSample<T> {
+    type Target = [T];
+    fn deref(&self) -> &[T] {
+        self.0.payload()
+    }
+}
+
+impl<T: Element> Publisher<T> for IcePub<T> {
+    type Loan = IceLoan<T>;
+
+    fn loan(&mut self, len: usize) -> Result<IceLoan<T>, TransportError> {
+        if len > self.max_len {
+            return Err(TransportError::TooLong {
+                port: self.port.clone(),
+                len,
+                max: self.max_len,
+            });
+        }
+        let sample = self
+            .publisher
+            .loan_slice(len)
+            .map_err(|e| failed(&self.port, e))?;
+        Ok(IceLoan(sample))
+    }
+
+    fn send(&mut self, mut loan: IceLoan<T>, mut header: Header) -> Result<(), TransportError> {
+        header.count = loan.0.payload().len() as u64;
+        *loan.0.user_header_mut() = header;
+        loan.0.send().map_err(|e| failed(&self.port, e))?;
+        self.notifier.notify().map_err(|e| failed(&self.port, e))?;
+        Ok(())
+    }
+}
+
+impl<T: Element> Subscriber<T> for IceSub<T> {
+    type Sample = IceSample<T>;
+
+    fn receive(&mut self, timeout: Duration) -> Result<(Header, IceSample<T>), TransportError> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Some(sample) = self
+                .subscriber
+                .receive()
+                .map_err(|e| failed(&self.port, e))?
+            {
+                let header = *sample.user_header();
+                return Ok((header, IceSample(sample)));
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                return Err(TransportError::Timeout {
+                    port: self.port.clone(),
+                    waited: timeout,
+                });
+            }
+            match self.mode {
+                WaitMode::Event => {
+                    // Wake on the publisher's notification (or recheck after a while: a
+                    // notification sent before this listener existed is not replayed).
+                    let nap = (deadline - now).min(Duration::from_millis(50));
+                    self.listener
+                        .timed_wait_all(|_| {}, nap)
+                        .map_err(|e| failed(&self.port, e))?;
+                }
+                WaitMode::Spin => std::hint::spin_loop(),
+            }
+        }
+    }
+}
+
+impl Transport for Iceoryx2 {
+    type Pub<T: Element> = IcePub<T>;
+    type Sub<T: Element> = IceSub<T>;
+
+    fn publisher<T: Element>(
+        &self,
+        port: &str,
+        max_len: usize,
+    ) -> Result<IcePub<T>, TransportError> {
+        let publisher = self
+            .service::<T>(port)?
+            .publisher_builder()
+            .initial_max_slice_len(max_len.max(1))
+            .allocation_strategy(AllocationStrategy::Static)
+            .unable_to_deliver_strategy(UnableToDeliverStrategy::Block)
+            .create()
+            .map_err(|e| failed(port, e))?;
+        let notifier = self
+            .event(port)?
+            .notifier_builder()
+            .create()
+            .map_err(|e| failed(port, e))?;
+        Ok(IcePub {
+            port: port.into(),
+            publisher,
+            notifier,
+            max_len,
+        })
+    }
+
+    fn subscriber<T: Element>(&self, port: &str) -> Result<IceSub<T>, TransportError> {
+        let subscriber = self
+            .service::<T>(port)?
+            .subscriber_builder()
+            .create()
+            .map_err(|e| failed(port, e))?;
+        let listener = self
+            .event(port)?
+            .listener_builder()
+            .create()
+            .map_err(|e| failed(port, e))?;
+        Ok(IceSub {
+            port: port.into(),
+            subscriber,
+            listener,
+            mode: self.mode,
+        })
+    }
+}
