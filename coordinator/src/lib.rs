@@ -9,7 +9,9 @@
 //! after an initialisation in which the filaments publish markers(0) and the fluid answers
 //! with marker-velocities(0). One round trip per step; the coordinator owns time.
 
+pub mod master;
 pub mod record;
+pub mod spawn;
 
 use filament_node::component::{FilamentComponent, NODES};
 use fluid_node::component::FluidComponent;

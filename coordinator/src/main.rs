@@ -6,17 +6,25 @@
 //!   cosim inspect FILE.mcap        channels, message counts, time span, scene
 //! ```
 //!
-//! This version runs both components in the coordinator's process (the in-process path); the
-//! separate node processes over iceoryx2 are not built yet.
+//! `run` starts the fluid and filament nodes as processes joined by iceoryx2 shared memory
+//! (default) or as threads over the in-process transport (`--transport in-process`).
 
 use clap::{Parser, Subcommand};
+use coordinator::master::{drive, Ending, NodeHandle, Options, Ports};
 use coordinator::record::Recorder;
-use coordinator::Run;
+use coordinator::spawn::{ProcessNode, ThreadNode};
+use filament_node::component::FilamentComponent;
+use fluid_node::component::FluidComponent;
+use interfaces::ipc::{cleanup_stale, Iceoryx2, WaitMode};
+use interfaces::node::{serve, NodeOptions};
 use interfaces::scene::Scene;
+use interfaces::transport::InProcess;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::time::Instant;
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
 
 #[derive(Parser)]
 #[command(name = "cosim", version, about = "Filament-suspension co-simulation")]
@@ -25,16 +33,41 @@ struct Cli {
     command: Command,
 }
 
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum TransportKind {
+    /// Each node its own process, shared memory between them.
+    Iceoryx2,
+    /// Nodes as threads of the coordinator (for tests, and to measure the process boundary).
+    InProcess,
+}
+
+#[derive(clap::Args)]
+struct RunArgs {
+    scene: PathBuf,
+    #[arg(long)]
+    out: PathBuf,
+    #[arg(long, value_enum, default_value_t = TransportKind::Iceoryx2)]
+    transport: TransportKind,
+    /// Place the nodes on cores, e.g. fluid=0,filament=1.
+    #[arg(long)]
+    pin: Option<String>,
+    /// Nodes and coordinator poll instead of sleeping on events.
+    #[arg(long)]
+    spin: bool,
+    /// Seconds a node may take over one step before it is declared hung.
+    #[arg(long, default_value_t = 60.0)]
+    step_timeout: f64,
+    /// Do not start the nodes: print how to start them by hand and wait for them.
+    #[arg(long)]
+    attach: bool,
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Validate SCENE and print the plan: models, grid, markers, steps, output size.
     Check { scene: PathBuf },
     /// Run SCENE, writing DIR/run.mcap and DIR/summary.json.
-    Run {
-        scene: PathBuf,
-        #[arg(long)]
-        out: PathBuf,
-    },
+    Run(RunArgs),
     /// Channels, message counts, time span and scene of a run's MCAP file.
     Inspect { file: PathBuf },
 }
@@ -87,85 +120,239 @@ fn check(path: &Path) -> Result<(), String> {
     Ok(())
 }
 
-fn run(path: &Path, out: &Path) -> Result<(), String> {
-    let scene = load(path)?;
+/// Where each node runs: `fluid=0,filament=1`.
+fn parse_pin(text: &str) -> Result<Vec<(String, usize)>, String> {
+    let mut pins = vec![];
+    for item in text.split(',').filter(|s| !s.is_empty()) {
+        let (node, core) = item.split_once('=').ok_or_else(|| {
+            format!("--pin {item:?}: expected NODE=CORE, e.g. fluid=0,filament=1")
+        })?;
+        let node = match node.trim() {
+            "fluid" => "fluid",
+            "filament" | "filaments" => "filaments",
+            other => return Err(format!("--pin {other:?}: the nodes are fluid and filament")),
+        };
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let core: usize = core
+            .trim()
+            .parse()
+            .map_err(|_| format!("--pin {item:?}: the core must be a number"))?;
+        if core >= cores {
+            return Err(format!(
+                "--pin {item:?}: core {core} is not in [0, {}]",
+                cores - 1
+            ));
+        }
+        pins.push((node.to_string(), core));
+    }
+    Ok(pins)
+}
+
+fn new_run_id() -> u64 {
+    let t = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64);
+    // Mix the clock with the process id: two runs started in the same nanosecond differ.
+    (t ^ (u64::from(std::process::id()) << 40)).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+}
+
+/// A node started by hand: the coordinator cannot watch its process, only its messages.
+struct Attached(String);
+
+impl NodeHandle for Attached {
+    fn name(&self) -> &str {
+        &self.0
+    }
+    fn check(&mut self) -> Result<(), String> {
+        Ok(())
+    }
+    fn stop(&mut self, _: Duration) {}
+    fn placement(&self) -> serde_json::Value {
+        serde_json::json!("started by hand (--attach)")
+    }
+}
+
+fn run(a: &RunArgs) -> Result<(), String> {
+    // Everything that can be refused is refused before any process starts.
+    let scene = load(&a.scene)?;
+    let pins = parse_pin(a.pin.as_deref().unwrap_or(""))?;
+    if !(a.step_timeout.is_finite() && a.step_timeout > 0.0) {
+        return Err(format!(
+            "--step-timeout {}: must be > 0 seconds",
+            a.step_timeout
+        ));
+    }
+    let out = &a.out;
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    let scene_path = std::fs::canonicalize(&a.scene).map_err(|e| e.to_string())?;
     let nodes = scene.filaments.as_ref().map_or(0, |f| f.nodes);
     let mut recorder = Recorder::create(&out.join("run.mcap"), &scene.to_toml(), nodes)
         .map_err(|e| format!("run.mcap: {e}"))?;
     let started = Instant::now();
-    let mut sim = Run::new(&scene).map_err(|e| e.to_string())?;
-    let terminal = std::io::stderr().is_terminal();
-    let (steps, interval) = (scene.run.steps, scene.record.interval);
-    let mut outcome = Ok(());
-    let mut last = None;
-    for n in 0..steps {
-        let t0 = Instant::now();
-        match sim.step() {
-            Ok(r) => {
-                let compute = t0.elapsed().as_secs_f64();
-                if (n + 1) % interval == 0 || n + 1 == steps {
-                    let wall = serde_json::json!({"step_seconds": compute});
-                    if let Err(e) = recorder.record(&r, sim.time(), sim.nodes(), &wall) {
-                        outcome = Err(format!("recording at step {n}: {e}"));
-                        break;
-                    }
-                    let rate = (n + 1) as f64 / started.elapsed().as_secs_f64();
-                    let eta = (steps - n - 1) as f64 / rate;
-                    let line = format!(
-                        "step {}/{steps}  t = {:.4}  {rate:.1} steps/s  ETA {eta:.0} s",
-                        n + 1,
-                        sim.time()
-                    );
-                    if terminal {
-                        eprint!("\r{line}   ");
+    let interrupted = Arc::new(AtomicBool::new(false));
+    signal_hook::flag::register(signal_hook::consts::SIGINT, interrupted.clone())
+        .map_err(|e| format!("cannot handle SIGINT: {e}"))?;
+    let run_id = new_run_id();
+    let mut names: Vec<&str> = vec![];
+    if scene.filaments.is_some() {
+        names.push("filaments");
+    }
+    if scene.fluid.is_some() {
+        names.push("fluid");
+    }
+    let opts = Options {
+        run_id,
+        startup_timeout: Duration::from_secs(60),
+        step_timeout: Duration::from_secs_f64(a.step_timeout),
+        steps: scene.run.steps,
+        dt: scene.run.dt,
+        record_interval: scene.record.interval,
+    };
+    let core = |n: &str| pins.iter().find(|(p, _)| p == n).map(|(_, c)| *c);
+    let mut stale = (0, 0);
+    let (outcome, placement) = match a.transport {
+        TransportKind::Iceoryx2 => {
+            stale = cleanup_stale();
+            let mode = if a.spin {
+                WaitMode::Spin
+            } else {
+                WaitMode::Event
+            };
+            let t = Iceoryx2::new(run_id, "coordinator", mode).map_err(|e| e.to_string())?;
+            let mut ports =
+                Ports::open(&t, &names, scene.filaments.is_some()).map_err(|e| e.to_string())?;
+            let mut handles: Vec<Box<dyn NodeHandle>> = vec![];
+            for n in &names {
+                if a.attach {
+                    let bin = if *n == "fluid" {
+                        "fluid-node"
                     } else {
-                        eprintln!("{line}");
-                    }
+                        "filament-node"
+                    };
+                    eprintln!(
+                        "waiting for {n}: {bin} --scene {} --attach {run_id:x}",
+                        scene_path.display()
+                    );
+                    handles.push(Box::new(Attached(n.to_string())));
+                    continue;
                 }
-                last = Some(r);
+                let bin = if *n == "fluid" {
+                    "fluid-node"
+                } else {
+                    "filament-node"
+                };
+                let p = ProcessNode::spawn(bin, n, &scene_path, run_id, core(n), a.spin, out)?;
+                handles.push(Box::new(p));
             }
-            Err(e) => {
-                outcome = Err(e.to_string());
-                break;
-            }
+            let o = drive(
+                &mut ports,
+                &mut handles,
+                &opts,
+                Some(&mut recorder),
+                &interrupted,
+            );
+            let placement: serde_json::Map<_, _> = handles
+                .iter()
+                .map(|h| (h.name().to_string(), h.placement()))
+                .collect();
+            (o, placement)
         }
-    }
-    if terminal {
-        eprintln!();
-    }
-    let records = recorder.records;
+        TransportKind::InProcess => {
+            let t = InProcess::new();
+            let mut ports =
+                Ports::open(&t, &names, scene.filaments.is_some()).map_err(|e| e.to_string())?;
+            let node_opts = NodeOptions {
+                run_id,
+                idle_timeout: Duration::from_secs(120),
+                input_timeout: Duration::from_secs(120),
+            };
+            let mut handles: Vec<Box<dyn NodeHandle>> = vec![];
+            for n in &names {
+                let t = t.clone();
+                let h = if *n == "fluid" {
+                    let c = FluidComponent::new(&scene).map_err(|e| e.to_string())?;
+                    ThreadNode::spawn(n, move || serve(&t, "fluid", c, &node_opts))
+                } else {
+                    let c = FilamentComponent::new(&scene).map_err(|e| e.to_string())?;
+                    ThreadNode::spawn(n, move || serve(&t, "filaments", c, &node_opts))
+                };
+                handles.push(Box::new(h));
+            }
+            let o = drive(
+                &mut ports,
+                &mut handles,
+                &opts,
+                Some(&mut recorder),
+                &interrupted,
+            );
+            let placement: serde_json::Map<_, _> = handles
+                .iter()
+                .map(|h| (h.name().to_string(), h.placement()))
+                .collect();
+            (o, placement)
+        }
+    };
+    let terminal = std::io::stderr().is_terminal();
+    let _ = terminal;
     let finished = recorder.finish().map_err(|e| format!("run.mcap: {e}"));
     let wall = started.elapsed().as_secs_f64();
+    let status = match &outcome.ending {
+        Ending::Completed => "completed".to_string(),
+        Ending::Interrupted => "interrupted (SIGINT)".to_string(),
+        Ending::Failed { node, step, cause } => format!("failed: {node} at step {step}: {cause}"),
+    };
+    let map = |v: &[(String, f64)]| -> serde_json::Map<String, serde_json::Value> {
+        v.iter()
+            .map(|(k, x)| (k.clone(), serde_json::json!(x)))
+            .collect()
+    };
+    let timings: serde_json::Map<_, _> = outcome
+        .timings
+        .iter()
+        .map(|(n, t)| {
+            let per = 1.0 / outcome.steps_completed.max(1) as f64;
+            (
+                n.clone(),
+                serde_json::json!({"wait_s": t[0], "compute_s": t[1], "publish_s": t[2],
+                                   "compute_s_per_step": t[1] * per}),
+            )
+        })
+        .collect();
     let summary = serde_json::json!({
         "scene": scene.run.name,
-        "status": match &outcome { Ok(()) => "completed".to_string(), Err(e) => format!("failed: {e}") },
-        "steps_completed": sim.step_count(),
-        "steps_requested": steps,
-        "records": records,
+        "run_id": format!("{run_id:x}"),
+        "status": status,
+        "steps_completed": outcome.steps_completed,
+        "steps_requested": scene.run.steps,
+        "records": outcome.records,
         "wall_seconds": wall,
-        "seconds_per_step": wall / sim.step_count().max(1) as f64,
-        "transport": "in-process (both components in the coordinator's process)",
-        "placement": {"coordinator": std::process::id()},
-        "last_step": last.map(|r| serde_json::json!({
-            "fluid": r.fluid.iter().map(|(k, v)| (k.clone(), serde_json::json!(v))).collect::<serde_json::Map<_, _>>(),
-            "filaments": r.filaments.iter().map(|(k, v)| (k.clone(), serde_json::json!(v))).collect::<serde_json::Map<_, _>>(),
-        })),
+        "seconds_per_step": wall / outcome.steps_completed.max(1) as f64,
+        "transport": match a.transport { TransportKind::Iceoryx2 => if a.spin { "iceoryx2 (spin)" } else { "iceoryx2 (event)" }, TransportKind::InProcess => "in-process (threads)" },
+        "placement": placement,
+        "stale_nodes_cleaned": stale.0,
+        "stale_nodes_not_cleaned": stale.1,
+        "timings": timings,
+        "last_step": {"fluid": map(&outcome.last.fluid), "filaments": map(&outcome.last.filaments)},
     });
     std::fs::write(
         out.join("summary.json"),
         serde_json::to_string_pretty(&summary).expect("json"),
     )
     .map_err(|e| format!("summary.json: {e}"))?;
-    outcome?;
     finished?;
-    println!(
-        "{}: {} steps in {wall:.2} s; {}",
-        scene.run.name,
-        sim.step_count(),
-        out.display()
-    );
-    Ok(())
+    match outcome.ending {
+        Ending::Failed { .. } => Err(status),
+        _ => {
+            println!(
+                "{}: {} ({} steps in {wall:.2} s); {}",
+                scene.run.name,
+                status,
+                outcome.steps_completed,
+                out.display()
+            );
+            Ok(())
+        }
+    }
 }
 
 fn inspect(path: &Path) -> Result<(), String> {
@@ -210,7 +397,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Check { scene } => check(scene),
-        Command::Run { scene, out } => run(scene, out),
+        Command::Run(a) => run(a),
         Command::Inspect { file } => inspect(file),
     };
     match result {

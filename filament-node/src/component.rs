@@ -22,6 +22,12 @@ use interfaces::state::{StateReader, StateWriter};
 use rayon::prelude::*;
 
 const TAG: &str = "filament-node/1";
+/// The diagnostics of every step, in order.
+const DIAGNOSTICS: [&str; 3] = [
+    "max_inextensibility_error",
+    "curvature_integral",
+    "mean_end_to_end",
+];
 /// The output port of the node positions.
 pub const NODES: &str = "nodes";
 
@@ -166,12 +172,19 @@ impl FilamentComponent {
     }
 }
 
-fn port(name: &str, causality: Causality, element: ElementType, count: usize) -> PortDescription {
+fn port(
+    name: &str,
+    causality: Causality,
+    element: ElementType,
+    count: usize,
+    initial: bool,
+) -> PortDescription {
     PortDescription {
         name: name.into(),
         causality,
         element,
         count,
+        initial,
         units: match element {
             ElementType::Marker => "L, L³".into(),
             ElementType::Vec3 if name == names::MARKER_FORCES => "U/T (direct forcing)".into(),
@@ -185,26 +198,18 @@ impl Component for FilamentComponent {
     fn model_description(&self) -> ModelDescription {
         let n = self.suspension.nodes();
         let m = self.markers();
-        let mut ports = vec![port(NODES, Causality::Output, ElementType::Vec3, n)];
+        let mut ports = vec![port(NODES, Causality::Output, ElementType::Vec3, n, true)];
         if m > 0 {
+            let (i, o) = (Causality::Input, Causality::Output);
             ports.push(port(
                 names::MARKER_VELOCITIES,
-                Causality::Input,
+                i,
                 ElementType::Vec3,
                 m,
+                false,
             ));
-            ports.push(port(
-                names::MARKER_FORCES,
-                Causality::Output,
-                ElementType::Vec3,
-                m,
-            ));
-            ports.push(port(
-                names::MARKERS,
-                Causality::Output,
-                ElementType::Marker,
-                m,
-            ));
+            ports.push(port(names::MARKER_FORCES, o, ElementType::Vec3, m, false));
+            ports.push(port(names::MARKERS, o, ElementType::Marker, m, true));
         }
         ModelDescription {
             name: "filaments".into(),
@@ -213,6 +218,7 @@ impl Component for FilamentComponent {
                 can_substep: true,
                 can_roll_back: true,
             },
+            diagnostics: DIAGNOSTICS.iter().map(|d| d.to_string()).collect(),
         }
     }
 

@@ -21,6 +21,14 @@ use interfaces::scene::{FluidScene, InitialFlow, Scene};
 use interfaces::state::{StateReader, StateWriter};
 
 const TAG: &str = "fluid-node/1";
+/// The diagnostics of every step, in order.
+const DIAGNOSTICS: [&str; 5] = [
+    "kinetic_energy",
+    "cfl",
+    "relative_divergence",
+    "wall_shear_bottom",
+    "wall_shear_top",
+];
 
 pub struct FluidComponent {
     solver: FluidSolver,
@@ -111,12 +119,19 @@ impl FluidComponent {
     }
 }
 
-fn port(name: &str, causality: Causality, element: ElementType, count: usize) -> PortDescription {
+fn port(
+    name: &str,
+    causality: Causality,
+    element: ElementType,
+    count: usize,
+    initial: bool,
+) -> PortDescription {
     PortDescription {
         name: name.into(),
         causality,
         element,
         count,
+        initial,
         units: match element {
             ElementType::Marker => "L, L³".into(),
             ElementType::Vec3 if name == names::MARKER_FORCES => "U/T (direct forcing)".into(),
@@ -132,13 +147,26 @@ impl Component for FluidComponent {
             vec![]
         } else {
             vec![
-                port(names::MARKERS, Causality::Input, ElementType::Marker, m),
-                port(names::MARKER_FORCES, Causality::Input, ElementType::Vec3, m),
+                port(
+                    names::MARKERS,
+                    Causality::Input,
+                    ElementType::Marker,
+                    m,
+                    true,
+                ),
+                port(
+                    names::MARKER_FORCES,
+                    Causality::Input,
+                    ElementType::Vec3,
+                    m,
+                    false,
+                ),
                 port(
                     names::MARKER_VELOCITIES,
                     Causality::Output,
                     ElementType::Vec3,
                     m,
+                    true,
                 ),
             ]
         };
@@ -149,6 +177,7 @@ impl Component for FluidComponent {
                 can_substep: false,
                 can_roll_back: true,
             },
+            diagnostics: DIAGNOSTICS.iter().map(|d| d.to_string()).collect(),
         }
     }
 
@@ -215,13 +244,17 @@ impl Component for FluidComponent {
         };
         let health = self.solver.step(force);
         let mut report = StepReport {
-            diagnostics: vec![
-                ("kinetic_energy".into(), health.kinetic_energy),
-                ("cfl".into(), health.cfl),
-                ("relative_divergence".into(), health.relative_divergence),
-                ("wall_shear_bottom".into(), health.wall_shear.bottom[0]),
-                ("wall_shear_top".into(), health.wall_shear.top[0]),
-            ],
+            diagnostics: DIAGNOSTICS
+                .iter()
+                .map(|d| d.to_string())
+                .zip([
+                    health.kinetic_energy,
+                    health.cfl,
+                    health.relative_divergence,
+                    health.wall_shear.bottom[0],
+                    health.wall_shear.top[0],
+                ])
+                .collect(),
             fault: None,
         };
         if let Some(nf) = health.non_finite {

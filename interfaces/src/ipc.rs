@@ -52,6 +52,8 @@ pub struct Iceoryx2 {
 impl Iceoryx2 {
     /// Join the run `run_id` as the participant `who` (a node name).
     pub fn new(run_id: u64, who: &str, mode: WaitMode) -> Result<Iceoryx2, TransportError> {
+        // iceoryx2 reports a missing config file (defaults are right here) as a warning.
+        set_log_level(LogLevel::Error);
         let name =
             NodeName::new(&format!("cosim-{run_id:016x}-{who}")).map_err(|e| failed(who, e))?;
         let node = NodeBuilder::new()

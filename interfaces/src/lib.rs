@@ -5,6 +5,7 @@
 pub mod conformance;
 pub mod ipc;
 pub mod lifecycle;
+pub mod node;
 pub mod ports;
 pub mod scene;
 pub mod state;

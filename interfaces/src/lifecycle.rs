@@ -12,14 +12,14 @@
 
 use crate::ports::{ElementType, Marker, Vec3};
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Causality {
     Input,
     Output,
     Parameter,
 }
 
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct PortDescription {
     pub name: String,
     pub causality: Causality,
@@ -27,9 +27,11 @@ pub struct PortDescription {
     /// Elements per message (fixed for a run).
     pub count: usize,
     pub units: String,
+    /// Written (output) or read (input) by exit_initialization_mode as well as by every step.
+    pub initial: bool,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct Capabilities {
     /// Can take a granted step as several sub-steps.
     pub can_substep: bool,
@@ -37,11 +39,14 @@ pub struct Capabilities {
     pub can_roll_back: bool,
 }
 
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct ModelDescription {
     pub name: String,
     pub ports: Vec<PortDescription>,
     pub capabilities: Capabilities,
+    /// Names of the diagnostics every step reports, in order (at most
+    /// [`crate::ports::REPORT_VALUES`] travel in a report).
+    pub diagnostics: Vec<String>,
 }
 
 impl ModelDescription {

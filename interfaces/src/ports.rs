@@ -71,7 +71,7 @@ pub struct Header {
 }
 
 /// Element types a port can carry.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum ElementType {
     Vec3,
     Marker,
@@ -86,6 +86,96 @@ impl ElementType {
     }
 }
 
+/// What the coordinator asks of a node (one element on `control/<node>`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+pub struct Command {
+    /// A [`CommandKind`].
+    pub kind: u32,
+    pub reserved: u32,
+    pub step: u64,
+    pub time: f64,
+    pub dt: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum CommandKind {
+    /// Enter and leave initialisation (writing the initial outputs).
+    Initialise = 1,
+    /// Take the granted step.
+    Step = 2,
+    /// Terminate and exit.
+    Stop = 3,
+}
+
+impl CommandKind {
+    pub fn from_code(code: u32) -> Option<CommandKind> {
+        match code {
+            1 => Some(CommandKind::Initialise),
+            2 => Some(CommandKind::Step),
+            3 => Some(CommandKind::Stop),
+            _ => None,
+        }
+    }
+}
+
+/// Diagnostic values a report carries (named by the model description).
+pub const REPORT_VALUES: usize = 8;
+/// Bytes of a report's message (UTF-8, zero-padded).
+pub const REPORT_MESSAGE: usize = 240;
+
+/// What a node answers to each command (one element on `report/<node>`).
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+pub struct Report {
+    /// The [`CommandKind`] answered.
+    pub kind: u32,
+    /// A [`Fault`] code; 0 when the command succeeded.
+    pub code: u32,
+    pub step: u64,
+    /// Time spent waiting for inputs, computing, and publishing outputs (ns).
+    pub wait_ns: u64,
+    pub compute_ns: u64,
+    pub publish_ns: u64,
+    pub values: [f64; REPORT_VALUES],
+    pub message: [u8; REPORT_MESSAGE],
+}
+
+impl Default for Report {
+    fn default() -> Report {
+        Report {
+            kind: 0,
+            code: 0,
+            step: 0,
+            wait_ns: 0,
+            compute_ns: 0,
+            publish_ns: 0,
+            values: [0.0; REPORT_VALUES],
+            message: [0; REPORT_MESSAGE],
+        }
+    }
+}
+
+impl Report {
+    pub fn set_message(&mut self, text: &str) {
+        let mut end = text.len().min(REPORT_MESSAGE);
+        while !text.is_char_boundary(end) {
+            end -= 1;
+        }
+        self.message = [0; REPORT_MESSAGE];
+        self.message[..end].copy_from_slice(&text.as_bytes()[..end]);
+    }
+    pub fn message(&self) -> String {
+        let end = self
+            .message
+            .iter()
+            .position(|b| *b == 0)
+            .unwrap_or(REPORT_MESSAGE);
+        String::from_utf8_lossy(&self.message[..end]).into_owned()
+    }
+}
+
 /// Names of the coupling ports (the service is `cosim/<run id>/<port>`).
 pub mod names {
     /// Fluid → filament: velocity interpolated at every marker (Vec3).
@@ -94,6 +184,18 @@ pub mod names {
     pub const MARKER_FORCES: &str = "marker-forces";
     /// Filament → fluid: the markers for the next step (Marker).
     pub const MARKERS: &str = "markers";
+    /// Coordinator → node: commands (Command).
+    pub fn control(node: &str) -> String {
+        format!("control/{node}")
+    }
+    /// Node → coordinator: reports (Report).
+    pub fn report(node: &str) -> String {
+        format!("report/{node}")
+    }
+    /// Node → coordinator, once at start-up: the model description as JSON (bytes).
+    pub fn describe(node: &str) -> String {
+        format!("describe/{node}")
+    }
 }
 
 #[cfg(test)]
@@ -114,5 +216,10 @@ mod tests {
             assert_eq!(Fault::from_code(code).map(|f| f as u32), Some(code));
         }
         assert_eq!(Fault::from_code(4), None);
+        assert_eq!((size_of::<Command>(), align_of::<Command>()), (32, 8));
+        assert_eq!(size_of::<Report>(), 40 + 8 * REPORT_VALUES + REPORT_MESSAGE);
+        let mut r = Report::default();
+        r.set_message("fluid: non-finite velocity à l'étape 3");
+        assert_eq!(r.message(), "fluid: non-finite velocity à l'étape 3");
     }
 }

@@ -21,6 +21,7 @@ fn port(name: &str, causality: Causality, count: usize) -> PortDescription {
         element: ElementType::Vec3,
         count,
         units: "1".into(),
+        initial: causality == Causality::Output,
     }
 }
 
@@ -36,6 +37,7 @@ impl Component for Oscillator {
                 can_substep: false,
                 can_roll_back: true,
             },
+            diagnostics: vec!["energy".into()],
         }
     }
     fn enter_initialization_mode(&mut self) -> Result<(), LifecycleError> {
@@ -174,6 +176,7 @@ fn connections_must_agree_and_be_complete() {
             port("state", Causality::Input, 1),
         ],
         capabilities: osc.capabilities,
+        diagnostics: vec![],
     };
     check_connections(&[&osc, &driver]).unwrap();
     let mut wrong = driver.clone();

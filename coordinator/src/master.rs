@@ -1,0 +1,331 @@
+//! The master algorithm over a transport: nodes are separate processes (iceoryx2) or threads
+//! (in-process transport); the coordinator grants every step to all nodes, waits for every
+//! report (lockstep), watches the nodes (exit, hang, fault), records, and stops cleanly.
+
+use crate::record::Recorder;
+use crate::StepRecord;
+use filament_node::component::NODES;
+use interfaces::lifecycle::{check_connections, ModelDescription};
+use interfaces::ports::{names, Command, CommandKind, Fault, Header, Report, Vec3};
+use interfaces::transport::{Publisher, Subscriber, Transport, TransportError};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// A running node as the coordinator sees it.
+pub trait NodeHandle {
+    fn name(&self) -> &str;
+    /// Err with the cause when the node is gone.
+    fn check(&mut self) -> Result<(), String>;
+    /// Make sure it is gone: wait up to `grace`, then kill.
+    fn stop(&mut self, grace: Duration);
+    /// Where it runs (process id, core), for the summary.
+    fn placement(&self) -> serde_json::Value;
+}
+
+#[derive(Debug, Clone, Copy)]
+pub struct Options {
+    pub run_id: u64,
+    /// Longest wait for a node's start-up (its model description).
+    pub startup_timeout: Duration,
+    /// Longest wait for a step's reports: beyond it a node is declared hung.
+    pub step_timeout: Duration,
+    pub steps: u64,
+    pub dt: f64,
+    pub record_interval: u64,
+}
+
+/// How a run ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Ending {
+    Completed,
+    /// Stopped by the user (SIGINT) after this many steps.
+    Interrupted,
+    /// A node failed: which, at which step, why.
+    Failed {
+        node: String,
+        step: u64,
+        cause: String,
+    },
+}
+
+#[derive(Debug, Clone)]
+pub struct Outcome {
+    pub ending: Ending,
+    pub steps_completed: u64,
+    pub records: u64,
+    /// Per node: total wait, compute and publish time (s) over the steps.
+    pub timings: Vec<(String, [f64; 3])>,
+    pub last: StepRecord,
+    pub last_nodes: Vec<Vec3>,
+}
+
+struct Side<T: Transport> {
+    name: String,
+    control: T::Pub<Command>,
+    report: T::Sub<Report>,
+    describe: T::Sub<u8>,
+    description: Option<ModelDescription>,
+    timing: [f64; 3],
+}
+
+const POLL: Duration = Duration::from_millis(100);
+
+fn fail(node: &str, step: u64, cause: impl Into<String>) -> Ending {
+    Ending::Failed {
+        node: node.into(),
+        step,
+        cause: cause.into(),
+    }
+}
+
+/// Wait for the next message on `sub`, in slices of [`POLL`], checking `handle` between them.
+fn wait<T, S: Subscriber<T>, R>(
+    sub: &mut S,
+    handle: &mut dyn NodeHandle,
+    timeout: Duration,
+    read: impl FnOnce(&Header, &[T]) -> R,
+) -> Result<R, String>
+where
+    T: interfaces::transport::Element,
+{
+    let deadline = Instant::now() + timeout;
+    loop {
+        match sub.receive(POLL.min(deadline.saturating_duration_since(Instant::now()))) {
+            Ok((h, s)) => return Ok(read(&h, &s)),
+            Err(TransportError::Timeout { .. }) => {
+                handle.check()?;
+                if Instant::now() >= deadline {
+                    return Err(format!("no answer within {timeout:?}: hung"));
+                }
+            }
+            Err(e) => return Err(e.to_string()),
+        }
+    }
+}
+
+/// Open the coordinator's ports for `nodes` (before any node starts, so nothing it sends at
+/// start-up is missed).
+pub struct Ports<T: Transport> {
+    sides: Vec<Side<T>>,
+    shapes: Option<T::Sub<Vec3>>,
+}
+
+impl<T: Transport> Ports<T> {
+    pub fn open(t: &T, nodes: &[&str], with_shapes: bool) -> Result<Ports<T>, TransportError> {
+        let mut sides = Vec::new();
+        for n in nodes {
+            sides.push(Side {
+                name: n.to_string(),
+                control: t.publisher::<Command>(&names::control(n), 1)?,
+                report: t.subscriber::<Report>(&names::report(n))?,
+                describe: t.subscriber::<u8>(&names::describe(n))?,
+                description: None,
+                timing: [0.0; 3],
+            });
+        }
+        let shapes = if with_shapes {
+            Some(t.subscriber::<Vec3>(NODES)?)
+        } else {
+            None
+        };
+        Ok(Ports { sides, shapes })
+    }
+}
+
+fn command(side: &mut Side<impl Transport>, run_id: u64, c: Command) -> Result<(), String> {
+    let header = Header {
+        run_id,
+        step: c.step,
+        time: c.time,
+        dt: c.dt,
+        ..Header::default()
+    };
+    side.control
+        .publish_with(header, 1, &mut |s| s[0] = c)
+        .map_err(|e| e.to_string())
+}
+
+/// Drive a run to its end. `handles[k]` is the node of `ports` side k.
+pub fn drive<T: Transport>(
+    ports: &mut Ports<T>,
+    handles: &mut [Box<dyn NodeHandle>],
+    opts: &Options,
+    mut recorder: Option<&mut Recorder>,
+    interrupted: &AtomicBool,
+) -> Outcome {
+    let mut out = Outcome {
+        ending: Ending::Completed,
+        steps_completed: 0,
+        records: 0,
+        timings: vec![],
+        last: StepRecord::default(),
+        last_nodes: vec![],
+    };
+    out.ending = match drive_inner(ports, handles, opts, &mut recorder, interrupted, &mut out) {
+        Ok(e) => e,
+        Err(e) => e,
+    };
+    // Stop every node: a Stop command (ignored by a dead one), then make sure.
+    for (side, h) in ports.sides.iter_mut().zip(handles.iter_mut()) {
+        let stop = Command {
+            kind: CommandKind::Stop as u32,
+            step: out.steps_completed,
+            ..Command::default()
+        };
+        if h.check().is_ok() && command(side, opts.run_id, stop).is_ok() {
+            let _ = wait(
+                &mut side.report,
+                h.as_mut(),
+                Duration::from_secs(2),
+                |_, _| (),
+            );
+        }
+        h.stop(Duration::from_secs(2));
+    }
+    out.timings = ports
+        .sides
+        .iter()
+        .map(|s| (s.name.clone(), s.timing))
+        .collect();
+    out
+}
+
+fn drive_inner<T: Transport>(
+    ports: &mut Ports<T>,
+    handles: &mut [Box<dyn NodeHandle>],
+    opts: &Options,
+    recorder: &mut Option<&mut Recorder>,
+    interrupted: &AtomicBool,
+    out: &mut Outcome,
+) -> Result<Ending, Ending> {
+    // Start-up: every node's model description, then the connections.
+    for (side, h) in ports.sides.iter_mut().zip(handles.iter_mut()) {
+        let d = wait(
+            &mut side.describe,
+            h.as_mut(),
+            opts.startup_timeout,
+            |_, s| serde_json::from_slice::<ModelDescription>(s),
+        )
+        .map_err(|e| fail(&side.name, 0, format!("start-up: {e}")))?
+        .map_err(|e| fail(&side.name, 0, format!("unreadable model description: {e}")))?;
+        side.description = Some(d);
+    }
+    let descriptions: Vec<&ModelDescription> = ports
+        .sides
+        .iter()
+        .map(|s| s.description.as_ref().expect("described"))
+        .collect();
+    check_connections(&descriptions).map_err(|e| fail("coordinator", 0, e.to_string()))?;
+    // Initialise producers of initial outputs first: nodes with no initial inputs.
+    let mut order: Vec<usize> = (0..ports.sides.len()).collect();
+    order.sort_by_key(|&k| {
+        let d = ports.sides[k].description.as_ref().expect("described");
+        d.ports
+            .iter()
+            .any(|p| p.initial && p.causality == interfaces::lifecycle::Causality::Input)
+    });
+    for k in order {
+        let side = &mut ports.sides[k];
+        let h = handles[k].as_mut();
+        let init = Command {
+            kind: CommandKind::Initialise as u32,
+            dt: opts.dt,
+            ..Command::default()
+        };
+        command(side, opts.run_id, init).map_err(|e| fail(&side.name, 0, e))?;
+        let r = wait(&mut side.report, h, opts.startup_timeout, |_, s| s[0])
+            .map_err(|e| fail(&side.name, 0, format!("initialisation: {e}")))?;
+        if r.code != Fault::Ok as u32 {
+            return Err(fail(&side.name, 0, r.message()));
+        }
+    }
+    let shape_handle = ports.sides.iter().position(|s| {
+        s.description
+            .as_ref()
+            .is_some_and(|d| d.port(NODES).is_some())
+    });
+    if let (Some(sub), Some(k)) = (&mut ports.shapes, shape_handle) {
+        out.last_nodes = wait(sub, handles[k].as_mut(), opts.step_timeout, |_, s| {
+            s.to_vec()
+        })
+        .map_err(|e| fail(&ports.sides[k].name, 0, e))?;
+    }
+    for n in 0..opts.steps {
+        if interrupted.load(Ordering::SeqCst) {
+            return Ok(Ending::Interrupted);
+        }
+        let time = n as f64 * opts.dt;
+        let grant = Command {
+            kind: CommandKind::Step as u32,
+            reserved: 0,
+            step: n,
+            time,
+            dt: opts.dt,
+        };
+        for side in ports.sides.iter_mut() {
+            command(side, opts.run_id, grant).map_err(|e| fail(&side.name, n, e))?;
+        }
+        let mut record = StepRecord {
+            step: n,
+            time,
+            ..StepRecord::default()
+        };
+        for (side, h) in ports.sides.iter_mut().zip(handles.iter_mut()) {
+            let r = wait(&mut side.report, h.as_mut(), opts.step_timeout, |_, s| s[0])
+                .map_err(|e| fail(&side.name, n, e))?;
+            if r.step != n || r.kind != CommandKind::Step as u32 {
+                return Err(fail(
+                    &side.name,
+                    n,
+                    format!("answered step {} kind {} to step {n}", r.step, r.kind),
+                ));
+            }
+            if r.code != Fault::Ok as u32 {
+                let kind = match Fault::from_code(r.code) {
+                    Some(Fault::NonFinite) => "non-finite values",
+                    Some(Fault::Unstable) => "unstable",
+                    _ => "error",
+                };
+                return Err(fail(&side.name, n, format!("{kind}: {}", r.message())));
+            }
+            let d = side.description.as_ref().expect("described");
+            let values: Vec<(String, f64)> = d.diagnostics.iter().cloned().zip(r.values).collect();
+            side.timing[0] += r.wait_ns as f64 * 1e-9;
+            side.timing[1] += r.compute_ns as f64 * 1e-9;
+            side.timing[2] += r.publish_ns as f64 * 1e-9;
+            if d.name == "fluid" {
+                record.fluid = values;
+            } else {
+                record.filaments = values;
+            }
+        }
+        if let (Some(sub), Some(k)) = (&mut ports.shapes, shape_handle) {
+            let nodes = &mut out.last_nodes;
+            wait(sub, handles[k].as_mut(), opts.step_timeout, |_, s| {
+                nodes.clear();
+                nodes.extend_from_slice(s);
+            })
+            .map_err(|e| fail(&ports.sides[k].name, n, e))?;
+        }
+        out.steps_completed = n + 1;
+        if (n + 1) % opts.record_interval == 0 || n + 1 == opts.steps {
+            if let Some(r) = recorder.as_deref_mut() {
+                let wall: serde_json::Map<String, serde_json::Value> = ports
+                    .sides
+                    .iter()
+                    .map(|s| (s.name.clone(), serde_json::json!(s.timing)))
+                    .collect();
+                r.record(
+                    &record,
+                    (n + 1) as f64 * opts.dt,
+                    &out.last_nodes,
+                    &serde_json::Value::Object(wall),
+                )
+                .map_err(|e| fail("coordinator", n, format!("recording: {e}")))?;
+                out.records += 1;
+            }
+        }
+        out.last = record;
+    }
+    Ok(Ending::Completed)
+}

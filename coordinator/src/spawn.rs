@@ -1,0 +1,169 @@
+//! Node handles: child processes (iceoryx2 transport) and threads (in-process transport).
+
+use crate::master::NodeHandle;
+use interfaces::node::NodeError;
+use std::os::unix::process::{CommandExt, ExitStatusExt};
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+pub struct ProcessNode {
+    name: String,
+    child: Child,
+    core: Option<usize>,
+    /// Where its stderr goes.
+    log: std::path::PathBuf,
+}
+
+impl ProcessNode {
+    /// Start `binary` (next to the running `cosim`) as node `name` of run `run_id`. It gets its
+    /// own process group, so a terminal's Ctrl-C reaches only the coordinator, which then stops
+    /// the nodes itself.
+    pub fn spawn(
+        binary: &str,
+        name: &str,
+        scene: &Path,
+        run_id: u64,
+        core: Option<usize>,
+        spin: bool,
+        log_dir: &Path,
+    ) -> Result<ProcessNode, String> {
+        let exe = std::env::current_exe().map_err(|e| e.to_string())?;
+        let path = exe
+            .parent()
+            .map(|d| d.join(binary))
+            .ok_or("no directory for the node binaries")?;
+        let log = log_dir.join(format!("{name}.log"));
+        let stderr = std::fs::File::create(&log).map_err(|e| format!("{}: {e}", log.display()))?;
+        let mut c = Command::new(&path);
+        c.arg("--scene")
+            .arg(scene)
+            .arg("--run-id")
+            .arg(format!("{run_id:x}"))
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(stderr)
+            .process_group(0);
+        if let Some(core) = core {
+            c.arg("--core").arg(core.to_string());
+        }
+        if spin {
+            c.arg("--spin");
+        }
+        let child = c
+            .spawn()
+            .map_err(|e| format!("cannot start {}: {e}", path.display()))?;
+        Ok(ProcessNode {
+            name: name.into(),
+            child,
+            core,
+            log,
+        })
+    }
+
+    pub fn pid(&self) -> u32 {
+        self.child.id()
+    }
+}
+
+impl NodeHandle for ProcessNode {
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn check(&mut self) -> Result<(), String> {
+        match self.child.try_wait() {
+            Ok(None) => Ok(()),
+            Ok(Some(status)) => {
+                let how = match (status.code(), status.signal()) {
+                    (_, Some(sig)) => format!("was killed by signal {sig}"),
+                    (Some(code), _) => format!("exited with status {code}"),
+                    _ => "exited".into(),
+                };
+                let said = std::fs::read_to_string(&self.log).unwrap_or_default();
+                let said = said.lines().last().unwrap_or("").to_string();
+                Err(if said.is_empty() {
+                    format!("process {} {how}", self.child.id())
+                } else {
+                    format!("process {} {how}: {said}", self.child.id())
+                })
+            }
+            Err(e) => Err(format!("cannot watch process {}: {e}", self.child.id())),
+        }
+    }
+    fn stop(&mut self, grace: Duration) {
+        let deadline = Instant::now() + grace;
+        while Instant::now() < deadline {
+            if let Ok(Some(_)) = self.child.try_wait() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+    fn placement(&self) -> serde_json::Value {
+        serde_json::json!({"pid": self.child.id(), "core": self.core, "log": self.log})
+    }
+}
+
+pub struct ThreadNode {
+    name: String,
+    join: Option<JoinHandle<Result<(), NodeError>>>,
+    failure: Option<String>,
+}
+
+impl ThreadNode {
+    pub fn spawn(
+        name: &str,
+        body: impl FnOnce() -> Result<(), NodeError> + Send + 'static,
+    ) -> ThreadNode {
+        ThreadNode {
+            name: name.into(),
+            join: Some(std::thread::spawn(body)),
+            failure: None,
+        }
+    }
+}
+
+impl NodeHandle for ThreadNode {
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn check(&mut self) -> Result<(), String> {
+        if let Some(f) = &self.failure {
+            return Err(f.clone());
+        }
+        if self.join.as_ref().is_some_and(|j| j.is_finished()) {
+            let r = self.join.take().expect("present").join();
+            let why = match r {
+                Ok(Ok(())) => "thread finished".to_string(),
+                Ok(Err(e)) => format!("thread ended: {e}"),
+                Err(_) => "thread panicked".to_string(),
+            };
+            self.failure = Some(why.clone());
+            return Err(why);
+        }
+        if self.join.is_none() {
+            return Err("thread finished".into());
+        }
+        Ok(())
+    }
+    fn stop(&mut self, grace: Duration) {
+        let deadline = Instant::now() + grace;
+        while let Some(j) = &self.join {
+            if j.is_finished() {
+                let _ = self.join.take().expect("present").join();
+                return;
+            }
+            if Instant::now() >= deadline {
+                // A thread cannot be killed; it ends when its idle timeout expires.
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+    fn placement(&self) -> serde_json::Value {
+        serde_json::json!({"thread": self.name, "pid": std::process::id()})
+    }
+}

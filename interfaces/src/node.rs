@@ -1,0 +1,497 @@
+//! A node: one component served over a transport under the coordinator's commands. Knows the
+//! step protocol and the lifecycle, nothing of the numerics; the node binaries are this loop
+//! around their component, and the in-process path runs it on threads.
+//!
+//! Start-up: open every port of the model description, `control/<node>` and `report/<node>`,
+//! publish the description as JSON on `describe/<node>`. Then, per command: `Initialise` reads
+//! the initial inputs, leaves initialisation writing the initial outputs; `Step` reads every
+//! input, lends every output slice to `do_step` (written in place) and sends them; `Stop`
+//! terminates. Each command is answered by one report: the timings, the diagnostics, and the
+//! fault (code and message) if any. A fault or an error ends the node after its report.
+//! Every data message is numbered by the steps its producer has completed (0 at
+//! initialisation), so each input port's numbers must follow one another.
+
+use crate::lifecycle::{
+    Causality, Component, Io, LifecycleError, Lifecycled, ModelDescription, PortSlice, PortSliceMut,
+};
+use crate::ports::REPORT_VALUES;
+use crate::ports::{names, Command, CommandKind, ElementType, Fault, Header, Marker, Report, Vec3};
+use crate::transport::{Publisher, Subscriber, Transport, TransportError};
+use std::time::{Duration, Instant};
+
+#[derive(Debug, Clone, Copy)]
+pub struct NodeOptions {
+    pub run_id: u64,
+    /// How long to wait for the next command before concluding the coordinator is gone.
+    pub idle_timeout: Duration,
+    /// How long to wait for an input of a granted step.
+    pub input_timeout: Duration,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum NodeError {
+    #[error("transport: {0}")]
+    Transport(#[from] TransportError),
+    #[error("{0}")]
+    Lifecycle(#[from] LifecycleError),
+    #[error("protocol: {0}")]
+    Protocol(String),
+    #[error("step {step}: {message}")]
+    Fault { step: u64, message: String },
+}
+
+enum Input<T: Transport> {
+    Vec3(T::Sub<Vec3>),
+    Marker(T::Sub<Marker>),
+}
+
+enum Output<T: Transport> {
+    Vec3(T::Pub<Vec3>),
+    Marker(T::Pub<Marker>),
+}
+
+type Vec3Sample<T> = <<T as Transport>::Sub<Vec3> as Subscriber<Vec3>>::Sample;
+type MarkerSample<T> = <<T as Transport>::Sub<Marker> as Subscriber<Marker>>::Sample;
+type Vec3Loan<T> = <<T as Transport>::Pub<Vec3> as Publisher<Vec3>>::Loan;
+type MarkerLoan<T> = <<T as Transport>::Pub<Marker> as Publisher<Marker>>::Loan;
+
+enum Received<T: Transport> {
+    Vec3(Vec3Sample<T>),
+    Marker(MarkerSample<T>),
+}
+
+enum Lent<T: Transport> {
+    Vec3(Vec3Loan<T>),
+    Marker(MarkerLoan<T>),
+}
+
+struct Ports<T: Transport> {
+    /// Name, read at initialisation, the port, the step of its last message.
+    inputs: Vec<(String, bool, Input<T>, Option<u64>)>,
+    outputs: Vec<(String, bool, usize, Output<T>)>,
+}
+
+impl<T: Transport> Ports<T> {
+    fn open(t: &T, d: &ModelDescription) -> Result<Ports<T>, TransportError> {
+        let mut ports = Ports {
+            inputs: vec![],
+            outputs: vec![],
+        };
+        for p in &d.ports {
+            match p.causality {
+                Causality::Input => {
+                    let s = match p.element {
+                        ElementType::Vec3 => Input::Vec3(t.subscriber::<Vec3>(&p.name)?),
+                        ElementType::Marker => Input::Marker(t.subscriber::<Marker>(&p.name)?),
+                    };
+                    ports.inputs.push((p.name.clone(), p.initial, s, None));
+                }
+                Causality::Output => {
+                    let o = match p.element {
+                        ElementType::Vec3 => Output::Vec3(t.publisher::<Vec3>(&p.name, p.count)?),
+                        ElementType::Marker => {
+                            Output::Marker(t.publisher::<Marker>(&p.name, p.count)?)
+                        }
+                    };
+                    ports.outputs.push((p.name.clone(), p.initial, p.count, o));
+                }
+                Causality::Parameter => {}
+            }
+        }
+        Ok(ports)
+    }
+
+    /// Receive the inputs (only the initial ones when `initial`), checking they belong to this
+    /// run and follow the port's previous message (none skipped or repeated).
+    fn receive(
+        &mut self,
+        initial: bool,
+        opts: &NodeOptions,
+    ) -> Result<Vec<(String, Received<T>)>, NodeError> {
+        let mut got = Vec::with_capacity(self.inputs.len());
+        for (name, at_init, input, last) in self.inputs.iter_mut() {
+            if initial && !*at_init {
+                continue;
+            }
+            let (header, sample) = match input {
+                Input::Vec3(s) => {
+                    let (h, x) = s.receive(opts.input_timeout)?;
+                    (h, Received::Vec3(x))
+                }
+                Input::Marker(s) => {
+                    let (h, x) = s.receive(opts.input_timeout)?;
+                    (h, Received::Marker(x))
+                }
+            };
+            let expected = last.map(|l| l + 1);
+            if header.run_id != opts.run_id || expected.is_some_and(|e| e != header.step) {
+                return Err(NodeError::Protocol(format!(
+                    "{name}: message of run {:x} numbered {} after {last:?} (run {:x})",
+                    header.run_id, header.step, opts.run_id
+                )));
+            }
+            *last = Some(header.step);
+            got.push((name.clone(), sample));
+        }
+        Ok(got)
+    }
+
+    fn loan(&mut self, initial: bool) -> Result<Vec<(String, Lent<T>)>, TransportError> {
+        let mut lent = Vec::with_capacity(self.outputs.len());
+        for (name, at_init, count, output) in self.outputs.iter_mut() {
+            if initial && !*at_init {
+                continue;
+            }
+            let l = match output {
+                Output::Vec3(p) => Lent::Vec3(p.loan(*count)?),
+                Output::Marker(p) => Lent::Marker(p.loan(*count)?),
+            };
+            lent.push((name.clone(), l));
+        }
+        Ok(lent)
+    }
+
+    fn send(&mut self, lent: Vec<(String, Lent<T>)>, header: Header) -> Result<(), TransportError> {
+        for (name, l) in lent {
+            let (_, _, _, output) = self
+                .outputs
+                .iter_mut()
+                .find(|(n, ..)| *n == name)
+                .expect("loaned from this port");
+            match (output, l) {
+                (Output::Vec3(p), Lent::Vec3(l)) => p.send(l, header)?,
+                (Output::Marker(p), Lent::Marker(l)) => p.send(l, header)?,
+                _ => unreachable!("a port lends its own element type"),
+            }
+        }
+        Ok(())
+    }
+}
+
+fn io<'a, T: Transport>(
+    received: &'a [(String, Received<T>)],
+    lent: &'a mut [(String, Lent<T>)],
+) -> Io<'a> {
+    Io {
+        inputs: received
+            .iter()
+            .map(|(n, r)| {
+                let s = match r {
+                    Received::Vec3(x) => PortSlice::Vec3(x),
+                    Received::Marker(x) => PortSlice::Marker(x),
+                };
+                (n.as_str(), s)
+            })
+            .collect(),
+        outputs: lent
+            .iter_mut()
+            .map(|(n, l)| {
+                let s = match l {
+                    Lent::Vec3(x) => PortSliceMut::Vec3(x),
+                    Lent::Marker(x) => PortSliceMut::Marker(x),
+                };
+                (n.as_str(), s)
+            })
+            .collect(),
+    }
+}
+
+fn nanos(d: Duration) -> u64 {
+    d.as_nanos().min(u64::MAX as u128) as u64
+}
+
+/// Serve `component` as the node `node` until the coordinator says stop (Ok) or something
+/// fails (Err, after the failure was reported when the report port could carry it).
+pub fn serve<T: Transport, C: Component>(
+    t: &T,
+    node: &str,
+    component: C,
+    opts: &NodeOptions,
+) -> Result<(), NodeError> {
+    let description = component.model_description();
+    let mut c = Lifecycled::new(component);
+    let mut ports = Ports::open(t, &description)?;
+    let mut control = t.subscriber::<Command>(&names::control(node))?;
+    let mut report = t.publisher::<Report>(&names::report(node), 1)?;
+    let json = serde_json::to_vec(&description).expect("a description serialises");
+    let mut describe = t.publisher::<u8>(&names::describe(node), json.len())?;
+    let header = |step: u64, time: f64, dt: f64| Header {
+        run_id: opts.run_id,
+        step,
+        time,
+        dt,
+        ..Header::default()
+    };
+    describe.publish_with(header(0, 0.0, 0.0), json.len(), &mut |s| {
+        s.copy_from_slice(&json)
+    })?;
+    loop {
+        let (h, cmd) = control.receive(opts.idle_timeout).map_err(|e| match e {
+            TransportError::Timeout { waited, .. } => NodeError::Protocol(format!(
+                "no command from the coordinator within {waited:?}: it is gone"
+            )),
+            e => NodeError::Transport(e),
+        })?;
+        let cmd = *cmd
+            .first()
+            .ok_or_else(|| NodeError::Protocol("empty command".into()))?;
+        if h.run_id != opts.run_id {
+            return Err(NodeError::Protocol(format!(
+                "command of run {:x}, not {:x}",
+                h.run_id, opts.run_id
+            )));
+        }
+        let kind = CommandKind::from_code(cmd.kind)
+            .ok_or_else(|| NodeError::Protocol(format!("unknown command {}", cmd.kind)))?;
+        let mut answer = Report {
+            kind: cmd.kind,
+            step: cmd.step,
+            ..Report::default()
+        };
+        let started = Instant::now();
+        let outcome: Result<Option<String>, NodeError> = (|| match kind {
+            CommandKind::Initialise => {
+                c.enter_initialization_mode()?;
+                let received = ports.receive(true, opts)?;
+                answer.wait_ns = nanos(started.elapsed());
+                let mut lent = ports.loan(true)?;
+                c.exit_initialization_mode(&mut io::<T>(&received, &mut lent))?;
+                drop(received);
+                ports.send(lent, header(0, cmd.time, cmd.dt))?;
+                Ok(None)
+            }
+            CommandKind::Step => {
+                let received = ports.receive(false, opts)?;
+                let t1 = Instant::now();
+                answer.wait_ns = nanos(t1 - started);
+                let mut lent = ports.loan(false)?;
+                let mut slices = io::<T>(&received, &mut lent);
+                let mut r = c.do_step(cmd.step, cmd.time, cmd.dt, &mut slices)?;
+                if r.fault.is_none() {
+                    if let Some((port, k)) = non_finite_output(&slices) {
+                        r.fault = Some(crate::lifecycle::StepFault {
+                            code: Fault::NonFinite,
+                            message: format!("output {port} element {k} is not finite"),
+                        });
+                    }
+                }
+                drop(slices);
+                drop(received);
+                let t2 = Instant::now();
+                answer.compute_ns = nanos(t2 - t1);
+                for (k, (_, v)) in r.diagnostics.iter().take(REPORT_VALUES).enumerate() {
+                    answer.values[k] = *v;
+                }
+                if let Some(f) = r.fault {
+                    answer.code = f.code as u32;
+                    return Ok(Some(f.message));
+                }
+                ports.send(lent, header(cmd.step + 1, cmd.time + cmd.dt, cmd.dt))?;
+                answer.publish_ns = nanos(t2.elapsed());
+                Ok(None)
+            }
+            CommandKind::Stop => {
+                c.terminate()?;
+                Ok(None)
+            }
+        })();
+        let fault = match outcome {
+            Ok(None) => None,
+            Ok(Some(message)) => Some(NodeError::Fault {
+                step: cmd.step,
+                message,
+            }),
+            Err(e) => {
+                answer.code = Fault::Internal as u32;
+                Some(e)
+            }
+        };
+        if let Some(e) = &fault {
+            answer.set_message(&format!("{node}: {e}"));
+        }
+        report.publish_with(header(cmd.step, cmd.time, cmd.dt), 1, &mut |s| {
+            s[0] = answer
+        })?;
+        if let Some(e) = fault {
+            return Err(e);
+        }
+        if kind == CommandKind::Stop {
+            return Ok(());
+        }
+    }
+}
+
+/// A fault injected into a node for testing the coordinator's fault handling, read from
+/// `COSIM_FAULT=<node>:<kind>:<step>` with kind `nan` (the step's first output becomes NaN),
+/// `hang` (the step never returns) or `exit` (the process exits with status 3 at that step).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Injection {
+    NonFinite,
+    Hang,
+    Exit,
+}
+
+/// The injection `COSIM_FAULT` asks of `node`, if any.
+pub fn injection(node: &str) -> Option<(Injection, u64)> {
+    let spec = std::env::var("COSIM_FAULT").ok()?;
+    let mut parts = spec.split(':');
+    let (who, kind, step) = (parts.next()?, parts.next()?, parts.next()?);
+    if who != node {
+        return None;
+    }
+    let kind = match kind {
+        "nan" => Injection::NonFinite,
+        "hang" => Injection::Hang,
+        "exit" => Injection::Exit,
+        _ => return None,
+    };
+    Some((kind, step.parse().ok()?))
+}
+
+/// `inner` with the injected fault.
+pub struct Injected<C> {
+    pub inner: C,
+    pub fault: Option<(Injection, u64)>,
+}
+
+impl<C: Component> Component for Injected<C> {
+    fn model_description(&self) -> ModelDescription {
+        self.inner.model_description()
+    }
+    fn enter_initialization_mode(&mut self) -> Result<(), LifecycleError> {
+        self.inner.enter_initialization_mode()
+    }
+    fn exit_initialization_mode(&mut self, io: &mut Io) -> Result<(), LifecycleError> {
+        self.inner.exit_initialization_mode(io)
+    }
+    fn do_step(
+        &mut self,
+        step: u64,
+        time: f64,
+        dt: f64,
+        io: &mut Io,
+    ) -> Result<crate::lifecycle::StepReport, LifecycleError> {
+        match self.fault {
+            Some((Injection::Hang, at)) if at == step => loop {
+                std::thread::sleep(Duration::from_secs(3600));
+            },
+            Some((Injection::Exit, at)) if at == step => std::process::exit(3),
+            _ => {}
+        }
+        let r = self.inner.do_step(step, time, dt, io)?;
+        if let Some((Injection::NonFinite, at)) = self.fault {
+            if at == step {
+                match io.outputs.first_mut() {
+                    Some((_, PortSliceMut::Vec3(s))) if !s.is_empty() => s[0].v[0] = f64::NAN,
+                    Some((_, PortSliceMut::Marker(s))) if !s.is_empty() => {
+                        s[0].position[0] = f64::NAN
+                    }
+                    _ => {}
+                }
+            }
+        }
+        Ok(r)
+    }
+    fn get_state(&self) -> Result<Vec<u8>, LifecycleError> {
+        self.inner.get_state()
+    }
+    fn set_state(&mut self, state: &[u8]) -> Result<(), LifecycleError> {
+        self.inner.set_state(state)
+    }
+    fn terminate(&mut self) -> Result<(), LifecycleError> {
+        self.inner.terminate()
+    }
+}
+
+/// The first non-finite value among the output slices, as (port, element).
+fn non_finite_output(io: &Io) -> Option<(String, usize)> {
+    for (name, s) in &io.outputs {
+        let bad = match s {
+            PortSliceMut::Vec3(s) => s.iter().position(|v| v.v.iter().any(|x| !x.is_finite())),
+            PortSliceMut::Marker(s) => s
+                .iter()
+                .position(|m| m.position.iter().any(|x| !x.is_finite()) || !m.weight.is_finite()),
+        };
+        if let Some(k) = bad {
+            return Some((name.to_string(), k));
+        }
+    }
+    None
+}
+
+/// Command line of a node binary.
+#[derive(Debug, clap::Parser)]
+#[command(about = "A co-simulation node; normally started by `cosim run`")]
+pub struct NodeArgs {
+    /// The scene file of the run.
+    #[arg(long)]
+    pub scene: std::path::PathBuf,
+    /// The run to join (hexadecimal id), as spawned by the coordinator.
+    #[arg(long, value_parser = parse_hex, conflicts_with = "attach")]
+    pub run_id: Option<u64>,
+    /// The run to join when started by hand (`cosim run --attach` prints the id).
+    #[arg(long, value_parser = parse_hex)]
+    pub attach: Option<u64>,
+    /// Pin the process to this core.
+    #[arg(long)]
+    pub core: Option<usize>,
+    /// Poll for messages instead of sleeping on events.
+    #[arg(long)]
+    pub spin: bool,
+    /// Seconds without a command after which the coordinator is taken to be gone.
+    #[arg(long, default_value_t = 120.0)]
+    pub idle_timeout: f64,
+}
+
+fn parse_hex(s: &str) -> Result<u64, String> {
+    u64::from_str_radix(s.trim_start_matches("0x"), 16).map_err(|e| format!("{s:?}: {e}"))
+}
+
+/// The whole of a node binary: parse the arguments, build the component from the scene, pin,
+/// join the run over iceoryx2 and serve until stopped. Errors go to stderr with the node's name;
+/// the exit status is 0 only after a clean stop.
+pub fn node_main<C: Component>(
+    node: &str,
+    build: impl FnOnce(&crate::scene::Scene) -> Result<C, LifecycleError>,
+) -> std::process::ExitCode {
+    use clap::Parser;
+    let args = NodeArgs::parse();
+    let result = (|| -> Result<(), String> {
+        let run_id = args
+            .run_id
+            .or(args.attach)
+            .ok_or("give --run-id (spawned) or --attach (by hand)")?;
+        let text = std::fs::read_to_string(&args.scene)
+            .map_err(|e| format!("{}: {e}", args.scene.display()))?;
+        let scene = crate::scene::Scene::from_toml(&text).map_err(|e| e.to_string())?;
+        if let Some(core) = args.core {
+            let ok = core_affinity::set_for_current(core_affinity::CoreId { id: core });
+            if !ok {
+                return Err(format!("cannot pin to core {core}"));
+            }
+        }
+        let component = Injected {
+            inner: build(&scene).map_err(|e| e.to_string())?,
+            fault: injection(node),
+        };
+        let mode = if args.spin {
+            crate::ipc::WaitMode::Spin
+        } else {
+            crate::ipc::WaitMode::Event
+        };
+        let t = crate::ipc::Iceoryx2::new(run_id, node, mode).map_err(|e| e.to_string())?;
+        let opts = NodeOptions {
+            run_id,
+            idle_timeout: Duration::from_secs_f64(args.idle_timeout),
+            input_timeout: Duration::from_secs_f64(args.idle_timeout),
+        };
+        serve(&t, node, component, &opts).map_err(|e| e.to_string())
+    })();
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("{node}: {e}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
