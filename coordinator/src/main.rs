@@ -209,6 +209,18 @@ fn run(a: &RunArgs) -> Result<(), String> {
         record_interval: scene.record.interval,
     };
     let core = |n: &str| pins.iter().find(|(p, _)| p == n).map(|(_, c)| *c);
+    let terminal = std::io::stderr().is_terminal();
+    let steps = scene.run.steps;
+    let mut progress = |done: u64| {
+        let rate = done as f64 / started.elapsed().as_secs_f64();
+        let eta = (steps - done) as f64 / rate.max(1e-9);
+        let line = format!("step {done}/{steps}  {rate:.1} steps/s  ETA {eta:.0} s");
+        if terminal {
+            eprint!("\r{line}   ");
+        } else {
+            eprintln!("{line}");
+        }
+    };
     let mut stale = (0, 0);
     let (outcome, placement) = match a.transport {
         TransportKind::Iceoryx2 => {
@@ -244,12 +256,23 @@ fn run(a: &RunArgs) -> Result<(), String> {
                 let p = ProcessNode::spawn(bin, n, &scene_path, run_id, core(n), a.spin, out)?;
                 handles.push(Box::new(p));
             }
+            let early: serde_json::Map<_, _> = handles
+                .iter()
+                .map(|h| (h.name().to_string(), h.placement()))
+                .collect();
+            let nodes_file = out.join("nodes.json");
+            std::fs::write(
+                &nodes_file,
+                serde_json::to_string_pretty(&early).expect("json"),
+            )
+            .map_err(|e| format!("{}: {e}", nodes_file.display()))?;
             let o = drive(
                 &mut ports,
                 &mut handles,
                 &opts,
                 Some(&mut recorder),
                 &interrupted,
+                &mut progress,
             );
             let placement: serde_json::Map<_, _> = handles
                 .iter()
@@ -284,6 +307,7 @@ fn run(a: &RunArgs) -> Result<(), String> {
                 &opts,
                 Some(&mut recorder),
                 &interrupted,
+                &mut progress,
             );
             let placement: serde_json::Map<_, _> = handles
                 .iter()
@@ -292,8 +316,9 @@ fn run(a: &RunArgs) -> Result<(), String> {
             (o, placement)
         }
     };
-    let terminal = std::io::stderr().is_terminal();
-    let _ = terminal;
+    if terminal {
+        eprintln!();
+    }
     let finished = recorder.finish().map_err(|e| format!("run.mcap: {e}"));
     let wall = started.elapsed().as_secs_f64();
     let status = match &outcome.ending {

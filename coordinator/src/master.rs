@@ -152,6 +152,7 @@ pub fn drive<T: Transport>(
     opts: &Options,
     mut recorder: Option<&mut Recorder>,
     interrupted: &AtomicBool,
+    progress: &mut dyn FnMut(u64),
 ) -> Outcome {
     let mut out = Outcome {
         ending: Ending::Completed,
@@ -161,7 +162,16 @@ pub fn drive<T: Transport>(
         last: StepRecord::default(),
         last_nodes: vec![],
     };
-    out.ending = match drive_inner(ports, handles, opts, &mut recorder, interrupted, &mut out) {
+    let inner = drive_inner(
+        ports,
+        handles,
+        opts,
+        &mut recorder,
+        interrupted,
+        progress,
+        &mut out,
+    );
+    out.ending = match inner {
         Ok(e) => e,
         Err(e) => e,
     };
@@ -196,6 +206,7 @@ fn drive_inner<T: Transport>(
     opts: &Options,
     recorder: &mut Option<&mut Recorder>,
     interrupted: &AtomicBool,
+    progress: &mut dyn FnMut(u64),
     out: &mut Outcome,
 ) -> Result<Ending, Ending> {
     // Start-up: every node's model description, then the connections.
@@ -324,6 +335,7 @@ fn drive_inner<T: Transport>(
                 .map_err(|e| fail("coordinator", n, format!("recording: {e}")))?;
                 out.records += 1;
             }
+            progress(n + 1);
         }
         out.last = record;
     }

@@ -113,6 +113,7 @@ impl Iceoryx2 {
 /// Remove what crashed processes left in shared memory; returns how many dead nodes were
 /// cleaned and how many could not be.
 pub fn cleanup_stale() -> (usize, usize) {
+    set_log_level(LogLevel::Error);
     let CleanupState {
         cleanups,
         failed_cleanups,
@@ -212,9 +213,11 @@ impl<T: Element> Subscriber<T> for IceSub<T> {
                     // Wake on the publisher's notification (or recheck after a while: a
                     // notification sent before this listener existed is not replayed).
                     let nap = (deadline - now).min(Duration::from_millis(50));
-                    self.listener
-                        .timed_wait_all(|_| {}, nap)
-                        .map_err(|e| failed(&self.port, e))?;
+                    if self.listener.timed_wait_all(|_| {}, nap).is_err() {
+                        // A signal interrupted the wait (iceoryx2 reports it as an internal
+                        // failure): the caller decides what the signal means; wait again.
+                        std::thread::sleep(nap.min(Duration::from_millis(1)));
+                    }
                 }
                 WaitMode::Spin => std::hint::spin_loop(),
             }

@@ -1,0 +1,307 @@
+//! Real multi-process runs of `cosim`: both transports bit-identical, faults (SIGKILL, hang,
+//! non-finite, SIGINT) named and bounded with a readable record, a run after a crash, and two
+//! runs at once.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn cosim() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_cosim"))
+}
+
+fn dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("cosim-proc-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// The quickstart scene with `steps` steps, written into `d`.
+fn scene(d: &Path, steps: u64) -> PathBuf {
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../scenes/quickstart.toml"
+    ))
+    .unwrap()
+    .replace("steps = 400", &format!("steps = {steps}"));
+    let p = d.join("scene.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// The payloads of `topic` in a run's MCAP file, read with the mcap crate.
+fn messages(file: &Path, topic: &str) -> Vec<Vec<u8>> {
+    let bytes = std::fs::read(file).unwrap();
+    mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .filter(|m| m.channel.topic == topic)
+        .map(|m| m.data.into_owned())
+        .collect()
+}
+
+fn summary(d: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap()
+}
+
+/// Messages per topic as Python's mcap package reads them (the independent reader).
+fn python_counts(file: &Path) -> (u64, u64) {
+    let script = r#"
+import sys
+from mcap.reader import make_reader
+with open(sys.argv[1], "rb") as f:
+    counts = {}
+    for _, channel, _ in make_reader(f).iter_messages():
+        counts[channel.topic] = counts.get(channel.topic, 0) + 1
+print(counts.get("/filaments", 0), counts.get("/diagnostics", 0))
+"#;
+    let o = Command::new("python3")
+        .args(["-c", script])
+        .arg(file)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "python mcap could not read {}: {}",
+        file.display(),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let t = String::from_utf8_lossy(&o.stdout);
+    let mut it = t.split_whitespace().map(|v| v.parse::<u64>().unwrap());
+    (it.next().unwrap(), it.next().unwrap())
+}
+
+fn run(args: &[&str], env: &[(&str, &str)]) -> Output {
+    let mut c = cosim();
+    c.args(args);
+    for (k, v) in env {
+        c.env(k, v);
+    }
+    c.output().unwrap()
+}
+
+#[test]
+fn both_transports_give_bit_identical_records() {
+    let d = dir("transports");
+    let s = scene(&d, 120);
+    let mut records = vec![];
+    for t in ["iceoryx2", "in-process"] {
+        let out = d.join(t);
+        let o = run(
+            &[
+                "run",
+                s.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+                "--transport",
+                t,
+            ],
+            &[],
+        );
+        assert!(
+            o.status.success(),
+            "{t}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        records.push(messages(&out.join("run.mcap"), "/filaments"));
+    }
+    assert_eq!(records[0].len(), 12);
+    assert!(records[0] == records[1], "the transports' records differ");
+}
+
+/// Start a long run in the background and wait until its nodes are up.
+fn start_long(d: &Path, env: &[(&str, &str)], extra: &[&str]) -> (Child, serde_json::Value) {
+    let s = scene(d, 200_000);
+    let mut c = cosim();
+    c.args([
+        "run",
+        s.to_str().unwrap(),
+        "--out",
+        d.join("out").to_str().unwrap(),
+    ])
+    .args(extra)
+    .stdout(Stdio::piped())
+    .stderr(Stdio::piped());
+    for (k, v) in env {
+        c.env(k, v);
+    }
+    let child = c.spawn().unwrap();
+    let nodes = d.join("out/nodes.json");
+    let t0 = Instant::now();
+    while !nodes.exists() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "nodes never started"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(50));
+    let text = std::fs::read_to_string(&nodes).unwrap();
+    (child, serde_json::from_str(&text).unwrap())
+}
+
+/// Wait for `child` to exit within `limit`; its status and stderr.
+fn finish(mut child: Child, limit: Duration) -> (std::process::ExitStatus, String) {
+    let t0 = Instant::now();
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            let mut err = String::new();
+            use std::io::Read;
+            child
+                .stderr
+                .take()
+                .unwrap()
+                .read_to_string(&mut err)
+                .unwrap();
+            return (status, err);
+        }
+        if t0.elapsed() > limit {
+            child.kill().unwrap();
+            panic!("the coordinator did not exit within {limit:?}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn alive(pid: u64) -> bool {
+    Path::new(&format!("/proc/{pid}")).exists()
+        && !std::fs::read_to_string(format!("/proc/{pid}/stat"))
+            .unwrap_or_default()
+            .contains(") Z ")
+}
+
+fn signal(pid: u64, sig: &str) {
+    let ok = Command::new("kill")
+        .args([sig, &pid.to_string()])
+        .status()
+        .unwrap()
+        .success();
+    assert!(ok, "kill {sig} {pid}");
+}
+
+/// The record of a failed run is complete up to its last step and readable independently.
+fn check_record(d: &Path) {
+    let s = summary(&d.join("out"));
+    let records = s["records"].as_u64().unwrap();
+    assert!(records >= 1, "nothing was recorded: {s}");
+    assert_eq!(
+        python_counts(&d.join("out/run.mcap")),
+        (records, records),
+        "the record does not hold every complete step"
+    );
+}
+
+#[test]
+fn a_node_killed_mid_run_is_named_and_the_run_after_works() {
+    let d = dir("sigkill");
+    let (child, nodes) = start_long(&d, &[], &[]);
+    std::thread::sleep(Duration::from_millis(400));
+    let fluid = nodes["fluid"]["pid"].as_u64().unwrap();
+    let filaments = nodes["filaments"]["pid"].as_u64().unwrap();
+    signal(fluid, "-KILL");
+    let (status, err) = finish(child, Duration::from_secs(15));
+    assert!(!status.success());
+    assert!(err.contains("fluid") && err.contains("signal 9"), "{err}");
+    assert!(err.contains("at step"), "{err}");
+    assert!(!alive(filaments), "the other node was left running");
+    check_record(&d);
+    // A second run after the crash works (stale resources of the dead node cleaned).
+    let d2 = dir("after-crash");
+    let s = scene(&d2, 40);
+    let o = run(
+        &[
+            "run",
+            s.to_str().unwrap(),
+            "--out",
+            d2.join("out").to_str().unwrap(),
+        ],
+        &[],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+#[test]
+fn a_hung_node_is_named_within_the_step_timeout() {
+    let d = dir("hang");
+    let (child, nodes) = start_long(
+        &d,
+        &[("COSIM_FAULT", "filaments:hang:60")],
+        &["--step-timeout", "2"],
+    );
+    let (status, err) = finish(child, Duration::from_secs(20));
+    assert!(!status.success());
+    assert!(
+        err.contains("filaments at step 60") && err.contains("hung"),
+        "{err}"
+    );
+    for n in ["fluid", "filaments"] {
+        assert!(
+            !alive(nodes[n]["pid"].as_u64().unwrap()),
+            "{n} left running"
+        );
+    }
+    check_record(&d);
+}
+
+#[test]
+fn non_finite_values_are_named_with_the_step() {
+    let d = dir("nan");
+    let (child, _) = start_long(&d, &[("COSIM_FAULT", "fluid:nan:35")], &[]);
+    let (status, err) = finish(child, Duration::from_secs(20));
+    assert!(!status.success());
+    assert!(
+        err.contains("fluid at step 35") && err.contains("non-finite"),
+        "{err}"
+    );
+    check_record(&d);
+}
+
+#[test]
+fn sigint_stops_the_run_cleanly() {
+    let d = dir("sigint");
+    let (child, nodes) = start_long(&d, &[], &[]);
+    std::thread::sleep(Duration::from_millis(400));
+    signal(child.id() as u64, "-INT");
+    let (status, err) = finish(child, Duration::from_secs(15));
+    assert!(status.success(), "a clean SIGINT stop must exit 0: {err}");
+    let s = summary(&d.join("out"));
+    assert!(s["status"].as_str().unwrap().contains("interrupted"), "{s}");
+    for n in ["fluid", "filaments"] {
+        assert!(
+            !alive(nodes[n]["pid"].as_u64().unwrap()),
+            "{n} left running"
+        );
+    }
+    check_record(&d);
+}
+
+#[test]
+fn two_runs_at_once_do_not_interfere() {
+    let d = dir("concurrent");
+    let s = scene(&d, 150);
+    let spawn = |name: &str| {
+        cosim()
+            .args([
+                "run",
+                s.to_str().unwrap(),
+                "--out",
+                d.join(name).to_str().unwrap(),
+            ])
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let (a, b) = (spawn("a"), spawn("b"));
+    for c in [a, b] {
+        let (status, err) = finish(c, Duration::from_secs(60));
+        assert!(status.success(), "{err}");
+    }
+    let ra = messages(&d.join("a/run.mcap"), "/filaments");
+    let rb = messages(&d.join("b/run.mcap"), "/filaments");
+    assert_eq!(ra.len(), 15);
+    assert!(
+        ra == rb,
+        "two runs of one scene at once gave different records"
+    );
+}
