@@ -9,6 +9,7 @@
 //! after an initialisation in which the filaments publish markers(0) and the fluid answers
 //! with marker-velocities(0). One round trip per step; the coordinator owns time.
 
+pub mod bench;
 pub mod master;
 pub mod record;
 pub mod spawn;

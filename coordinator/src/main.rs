@@ -60,6 +60,9 @@ struct RunArgs {
     /// Do not start the nodes: print how to start them by hand and wait for them.
     #[arg(long)]
     attach: bool,
+    /// Record nothing but the summary (to measure what recording costs).
+    #[arg(long)]
+    no_record: bool,
 }
 
 #[derive(Subcommand)]
@@ -70,6 +73,23 @@ enum Command {
     Run(RunArgs),
     /// Channels, message counts, time span and scene of a run's MCAP file.
     Inspect { file: PathBuf },
+    /// Benchmarks: `transport` (round trip against marker count) or `coupled SCENE` (the same
+    /// run through iceoryx2 and in process, and with and without recording).
+    Bench {
+        #[command(subcommand)]
+        what: BenchKind,
+    },
+}
+
+#[derive(Subcommand)]
+enum BenchKind {
+    Transport,
+    Coupled {
+        scene: PathBuf,
+        /// Repetitions of each configuration (the minimum is reported).
+        #[arg(long, default_value_t = 3)]
+        reps: usize,
+    },
 }
 
 fn load(path: &Path) -> Result<Scene, String> {
@@ -172,7 +192,7 @@ impl NodeHandle for Attached {
     }
 }
 
-fn run(a: &RunArgs) -> Result<(), String> {
+fn run(a: &RunArgs) -> Result<serde_json::Value, String> {
     // Everything that can be refused is refused before any process starts.
     let scene = load(&a.scene)?;
     let pins = parse_pin(a.pin.as_deref().unwrap_or(""))?;
@@ -186,8 +206,14 @@ fn run(a: &RunArgs) -> Result<(), String> {
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
     let scene_path = std::fs::canonicalize(&a.scene).map_err(|e| e.to_string())?;
     let nodes = scene.filaments.as_ref().map_or(0, |f| f.nodes);
-    let mut recorder = Recorder::create(&out.join("run.mcap"), &scene.to_toml(), nodes)
-        .map_err(|e| format!("run.mcap: {e}"))?;
+    let mut recorder = if a.no_record {
+        None
+    } else {
+        Some(
+            Recorder::create(&out.join("run.mcap"), &scene.to_toml(), nodes)
+                .map_err(|e| format!("run.mcap: {e}"))?,
+        )
+    };
     let started = Instant::now();
     let interrupted = Arc::new(AtomicBool::new(false));
     signal_hook::flag::register(signal_hook::consts::SIGINT, interrupted.clone())
@@ -270,7 +296,7 @@ fn run(a: &RunArgs) -> Result<(), String> {
                 &mut ports,
                 &mut handles,
                 &opts,
-                Some(&mut recorder),
+                recorder.as_mut(),
                 &interrupted,
                 &mut progress,
             );
@@ -292,12 +318,23 @@ fn run(a: &RunArgs) -> Result<(), String> {
             let mut handles: Vec<Box<dyn NodeHandle>> = vec![];
             for n in &names {
                 let t = t.clone();
+                // Each node thread computes in a pool of the scene's size, as its process would.
+                let pool = |threads: usize| {
+                    rayon::ThreadPoolBuilder::new()
+                        .num_threads(threads)
+                        .build()
+                        .map_err(|e| e.to_string())
+                };
                 let h = if *n == "fluid" {
                     let c = FluidComponent::new(&scene).map_err(|e| e.to_string())?;
-                    ThreadNode::spawn(n, move || serve(&t, "fluid", c, &node_opts))
+                    let p = pool(scene.fluid.as_ref().map_or(1, |f| f.threads))?;
+                    ThreadNode::spawn(n, move || p.install(|| serve(&t, "fluid", c, &node_opts)))
                 } else {
                     let c = FilamentComponent::new(&scene).map_err(|e| e.to_string())?;
-                    ThreadNode::spawn(n, move || serve(&t, "filaments", c, &node_opts))
+                    let p = pool(scene.filaments.as_ref().map_or(1, |f| f.threads))?;
+                    ThreadNode::spawn(n, move || {
+                        p.install(|| serve(&t, "filaments", c, &node_opts))
+                    })
                 };
                 handles.push(Box::new(h));
             }
@@ -305,7 +342,7 @@ fn run(a: &RunArgs) -> Result<(), String> {
                 &mut ports,
                 &mut handles,
                 &opts,
-                Some(&mut recorder),
+                recorder.as_mut(),
                 &interrupted,
                 &mut progress,
             );
@@ -319,7 +356,10 @@ fn run(a: &RunArgs) -> Result<(), String> {
     if terminal {
         eprintln!();
     }
-    let finished = recorder.finish().map_err(|e| format!("run.mcap: {e}"));
+    let finished = match recorder {
+        Some(r) => r.finish().map_err(|e| format!("run.mcap: {e}")),
+        None => Ok(()),
+    };
     let wall = started.elapsed().as_secs_f64();
     let status = match &outcome.ending {
         Ending::Completed => "completed".to_string(),
@@ -351,7 +391,8 @@ fn run(a: &RunArgs) -> Result<(), String> {
         "steps_requested": scene.run.steps,
         "records": outcome.records,
         "wall_seconds": wall,
-        "seconds_per_step": wall / outcome.steps_completed.max(1) as f64,
+        "seconds_per_step": outcome.loop_seconds / outcome.steps_completed.max(1) as f64,
+        "startup_seconds": wall - outcome.loop_seconds,
         "transport": match a.transport { TransportKind::Iceoryx2 => if a.spin { "iceoryx2 (spin)" } else { "iceoryx2 (event)" }, TransportKind::InProcess => "in-process (threads)" },
         "placement": placement,
         "stale_nodes_cleaned": stale.0,
@@ -375,7 +416,7 @@ fn run(a: &RunArgs) -> Result<(), String> {
                 outcome.steps_completed,
                 out.display()
             );
-            Ok(())
+            Ok(summary)
         }
     }
 }
@@ -418,11 +459,85 @@ fn inspect(path: &Path) -> Result<(), String> {
     Ok(())
 }
 
+fn bench(what: &BenchKind) -> Result<(), String> {
+    match what {
+        BenchKind::Transport => {
+            coordinator::bench::transport_table(new_run_id());
+            Ok(())
+        }
+        BenchKind::Coupled { scene, reps } => {
+            let base = std::env::temp_dir().join(format!("cosim-bench-{}", std::process::id()));
+            let configs: [(&str, TransportKind, bool, bool); 4] = [
+                (
+                    "in-process, recording",
+                    TransportKind::InProcess,
+                    false,
+                    false,
+                ),
+                (
+                    "iceoryx2 event, recording",
+                    TransportKind::Iceoryx2,
+                    false,
+                    false,
+                ),
+                (
+                    "iceoryx2 spin, recording",
+                    TransportKind::Iceoryx2,
+                    true,
+                    false,
+                ),
+                (
+                    "iceoryx2 event, no recording",
+                    TransportKind::Iceoryx2,
+                    false,
+                    true,
+                ),
+            ];
+            let mut best = [f64::INFINITY; 4];
+            // Interleave the configurations so that drifts of the machine hit all alike.
+            for r in 0..*reps {
+                for (k, (name, transport, spin, no_record)) in configs.iter().enumerate() {
+                    let a = RunArgs {
+                        scene: scene.clone(),
+                        out: base.join(format!("{k}-{r}")),
+                        transport: *transport,
+                        pin: None,
+                        spin: *spin,
+                        step_timeout: 60.0,
+                        attach: false,
+                        no_record: *no_record,
+                    };
+                    let s = run(&a).map_err(|e| format!("{name}: {e}"))?;
+                    best[k] = best[k].min(s["seconds_per_step"].as_f64().unwrap_or(f64::NAN));
+                }
+            }
+            let _ = std::fs::remove_dir_all(&base);
+            println!(
+                "\nseconds per step (minimum of {reps} runs of {}):",
+                scene.display()
+            );
+            for (k, (name, ..)) in configs.iter().enumerate() {
+                println!(
+                    "  {name:<30} {:.6} s   {:.4}× in-process",
+                    best[k],
+                    best[k] / best[0]
+                );
+            }
+            println!(
+                "  recording costs {:+.2}% of the step (iceoryx2 event, with vs without)",
+                (best[1] / best[3] - 1.0) * 100.0
+            );
+            Ok(())
+        }
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Check { scene } => check(scene),
-        Command::Run(a) => run(a),
+        Command::Run(a) => run(a).map(|_| ()),
+        Command::Bench { what } => bench(what),
         Command::Inspect { file } => inspect(file),
     };
     match result {

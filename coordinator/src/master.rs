@@ -57,6 +57,8 @@ pub struct Outcome {
     pub timings: Vec<(String, [f64; 3])>,
     pub last: StepRecord,
     pub last_nodes: Vec<Vec3>,
+    /// Wall time of the step loop alone (start-up and initialisation excluded).
+    pub loop_seconds: f64,
 }
 
 struct Side<T: Transport> {
@@ -161,6 +163,7 @@ pub fn drive<T: Transport>(
         timings: vec![],
         last: StepRecord::default(),
         last_nodes: vec![],
+        loop_seconds: 0.0,
     };
     let inner = drive_inner(
         ports,
@@ -261,7 +264,9 @@ fn drive_inner<T: Transport>(
         })
         .map_err(|e| fail(&ports.sides[k].name, 0, e))?;
     }
+    let loop_start = Instant::now();
     for n in 0..opts.steps {
+        out.loop_seconds = loop_start.elapsed().as_secs_f64();
         if interrupted.load(Ordering::SeqCst) {
             return Ok(Ending::Interrupted);
         }
@@ -339,5 +344,6 @@ fn drive_inner<T: Transport>(
         }
         out.last = record;
     }
+    out.loop_seconds = loop_start.elapsed().as_secs_f64();
     Ok(Ending::Completed)
 }

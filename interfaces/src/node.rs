@@ -448,11 +448,13 @@ fn parse_hex(s: &str) -> Result<u64, String> {
 }
 
 /// The whole of a node binary: parse the arguments, build the component from the scene, pin,
-/// join the run over iceoryx2 and serve until stopped. Errors go to stderr with the node's name;
-/// the exit status is 0 only after a clean stop.
+/// join the run over iceoryx2 and serve until stopped, all inside a thread pool of
+/// `threads(scene)` threads (so the component's parallel loops run without hand-offs). Errors
+/// go to stderr with the node's name; the exit status is 0 only after a clean stop.
 pub fn node_main<C: Component>(
     node: &str,
-    build: impl FnOnce(&crate::scene::Scene) -> Result<C, LifecycleError>,
+    threads: fn(&crate::scene::Scene) -> usize,
+    build: impl FnOnce(&crate::scene::Scene) -> Result<C, LifecycleError> + Send,
 ) -> std::process::ExitCode {
     use clap::Parser;
     let args = NodeArgs::parse();
@@ -464,28 +466,40 @@ pub fn node_main<C: Component>(
         let text = std::fs::read_to_string(&args.scene)
             .map_err(|e| format!("{}: {e}", args.scene.display()))?;
         let scene = crate::scene::Scene::from_toml(&text).map_err(|e| e.to_string())?;
-        if let Some(core) = args.core {
-            let ok = core_affinity::set_for_current(core_affinity::CoreId { id: core });
-            if !ok {
+        let core = args.core;
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads(&scene))
+            .start_handler(move |_| {
+                if let Some(core) = core {
+                    core_affinity::set_for_current(core_affinity::CoreId { id: core });
+                }
+            })
+            .build()
+            .map_err(|e| e.to_string())?;
+        if let Some(core) = core {
+            if !core_affinity::set_for_current(core_affinity::CoreId { id: core }) {
                 return Err(format!("cannot pin to core {core}"));
             }
         }
-        let component = Injected {
-            inner: build(&scene).map_err(|e| e.to_string())?,
-            fault: injection(node),
-        };
-        let mode = if args.spin {
-            crate::ipc::WaitMode::Spin
-        } else {
-            crate::ipc::WaitMode::Event
-        };
-        let t = crate::ipc::Iceoryx2::new(run_id, node, mode).map_err(|e| e.to_string())?;
-        let opts = NodeOptions {
-            run_id,
-            idle_timeout: Duration::from_secs_f64(args.idle_timeout),
-            input_timeout: Duration::from_secs_f64(args.idle_timeout),
-        };
-        serve(&t, node, component, &opts).map_err(|e| e.to_string())
+        let (spin, idle) = (args.spin, args.idle_timeout);
+        pool.install(move || {
+            let component = Injected {
+                inner: build(&scene).map_err(|e| e.to_string())?,
+                fault: injection(node),
+            };
+            let mode = if spin {
+                crate::ipc::WaitMode::Spin
+            } else {
+                crate::ipc::WaitMode::Event
+            };
+            let t = crate::ipc::Iceoryx2::new(run_id, node, mode).map_err(|e| e.to_string())?;
+            let opts = NodeOptions {
+                run_id,
+                idle_timeout: Duration::from_secs_f64(idle),
+                input_timeout: Duration::from_secs_f64(idle),
+            };
+            serve(&t, node, component, &opts).map_err(|e| e.to_string())
+        })
     })();
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
