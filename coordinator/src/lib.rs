@@ -49,6 +49,8 @@ pub struct StepRecord {
     pub time: f64,
     pub fluid: Vec<(String, f64)>,
     pub filaments: Vec<(String, f64)>,
+    /// Per node: the step's wait (for inputs), compute and publish (transfer) time, seconds.
+    pub timings: Vec<(String, [f64; 3])>,
 }
 
 /// A run in progress: both components, the port buffers between them, and time.

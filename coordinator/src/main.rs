@@ -235,6 +235,7 @@ fn run(a: &RunArgs) -> Result<serde_json::Value, String> {
         record_interval: scene.record.interval,
     };
     let core = |n: &str| pins.iter().find(|(p, _)| p == n).map(|(_, c)| *c);
+    let markers = scene.record.markers && scene.marker_count() > 0 && !a.no_record;
     let terminal = std::io::stderr().is_terminal();
     let steps = scene.run.steps;
     let mut progress = |done: u64| {
@@ -257,8 +258,8 @@ fn run(a: &RunArgs) -> Result<serde_json::Value, String> {
                 WaitMode::Event
             };
             let t = Iceoryx2::new(run_id, "coordinator", mode).map_err(|e| e.to_string())?;
-            let mut ports =
-                Ports::open(&t, &names, scene.filaments.is_some()).map_err(|e| e.to_string())?;
+            let mut ports = Ports::open(&t, &names, scene.filaments.is_some(), markers)
+                .map_err(|e| e.to_string())?;
             let mut handles: Vec<Box<dyn NodeHandle>> = vec![];
             for n in &names {
                 if a.attach {
@@ -308,8 +309,8 @@ fn run(a: &RunArgs) -> Result<serde_json::Value, String> {
         }
         TransportKind::InProcess => {
             let t = InProcess::new();
-            let mut ports =
-                Ports::open(&t, &names, scene.filaments.is_some()).map_err(|e| e.to_string())?;
+            let mut ports = Ports::open(&t, &names, scene.filaments.is_some(), markers)
+                .map_err(|e| e.to_string())?;
             let node_opts = NodeOptions {
                 run_id,
                 idle_timeout: Duration::from_secs(120),

@@ -6,7 +6,7 @@ use crate::record::Recorder;
 use crate::StepRecord;
 use filament_node::component::NODES;
 use interfaces::lifecycle::{check_connections, ModelDescription};
-use interfaces::ports::{names, Command, CommandKind, Fault, Header, Report, Vec3};
+use interfaces::ports::{names, Command, CommandKind, Fault, Header, Marker, Report, Vec3};
 use interfaces::transport::{Publisher, Subscriber, Transport, TransportError};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -110,10 +110,28 @@ where
 pub struct Ports<T: Transport> {
     sides: Vec<Side<T>>,
     shapes: Option<T::Sub<Vec3>>,
+    markers: Option<MarkerTaps<T>>,
+}
+
+/// The coordinator's extra subscriptions to the coupling ports, for recording the marker
+/// arrays (a further subscriber of a shared-memory port costs no copy), with the latest of each.
+pub struct MarkerTaps<T: Transport> {
+    markers_sub: T::Sub<Marker>,
+    forces_sub: T::Sub<Vec3>,
+    velocities_sub: T::Sub<Vec3>,
+    pub markers: Vec<Marker>,
+    pub forces: Vec<Vec3>,
+    pub velocities: Vec<Vec3>,
 }
 
 impl<T: Transport> Ports<T> {
-    pub fn open(t: &T, nodes: &[&str], with_shapes: bool) -> Result<Ports<T>, TransportError> {
+    /// `with_shapes`: subscribe to the filament nodes; `with_markers`: to the coupling ports.
+    pub fn open(
+        t: &T,
+        nodes: &[&str],
+        with_shapes: bool,
+        with_markers: bool,
+    ) -> Result<Ports<T>, TransportError> {
         let mut sides = Vec::new();
         for n in nodes {
             sides.push(Side {
@@ -130,7 +148,23 @@ impl<T: Transport> Ports<T> {
         } else {
             None
         };
-        Ok(Ports { sides, shapes })
+        let markers = if with_markers {
+            Some(MarkerTaps {
+                markers_sub: t.subscriber::<Marker>(names::MARKERS)?,
+                forces_sub: t.subscriber::<Vec3>(names::MARKER_FORCES)?,
+                velocities_sub: t.subscriber::<Vec3>(names::MARKER_VELOCITIES)?,
+                markers: vec![],
+                forces: vec![],
+                velocities: vec![],
+            })
+        } else {
+            None
+        };
+        Ok(Ports {
+            sides,
+            shapes,
+            markers,
+        })
     }
 }
 
@@ -264,9 +298,23 @@ fn drive_inner<T: Transport>(
         })
         .map_err(|e| fail(&ports.sides[k].name, 0, e))?;
     }
+    let fluid_handle = ports.sides.iter().position(|s| s.name == "fluid");
+    let filament_handle = shape_handle;
+    if let (Some(m), Some(kf), Some(kl)) = (&mut ports.markers, fluid_handle, filament_handle) {
+        let to = opts.step_timeout;
+        m.markers = wait(&mut m.markers_sub, handles[kl].as_mut(), to, |_, s| {
+            s.to_vec()
+        })
+        .map_err(|e| fail("filaments", 0, e))?;
+        m.velocities = wait(&mut m.velocities_sub, handles[kf].as_mut(), to, |_, s| {
+            s.to_vec()
+        })
+        .map_err(|e| fail("fluid", 0, e))?;
+    }
     let loop_start = Instant::now();
     for n in 0..opts.steps {
         out.loop_seconds = loop_start.elapsed().as_secs_f64();
+        let step_start = Instant::now();
         if interrupted.load(Ordering::SeqCst) {
             return Ok(Ending::Interrupted);
         }
@@ -306,9 +354,11 @@ fn drive_inner<T: Transport>(
             }
             let d = side.description.as_ref().expect("described");
             let values: Vec<(String, f64)> = d.diagnostics.iter().cloned().zip(r.values).collect();
-            side.timing[0] += r.wait_ns as f64 * 1e-9;
-            side.timing[1] += r.compute_ns as f64 * 1e-9;
-            side.timing[2] += r.publish_ns as f64 * 1e-9;
+            let t = [r.wait_ns, r.compute_ns, r.publish_ns].map(|v| v as f64 * 1e-9);
+            for k in 0..3 {
+                side.timing[k] += t[k];
+            }
+            record.timings.push((side.name.clone(), t));
             if d.name == "fluid" {
                 record.fluid = values;
             } else {
@@ -323,21 +373,58 @@ fn drive_inner<T: Transport>(
             })
             .map_err(|e| fail(&ports.sides[k].name, n, e))?;
         }
+        if let (Some(m), Some(kf), Some(kl)) = (&mut ports.markers, fluid_handle, filament_handle) {
+            let to = opts.step_timeout;
+            fn copy_into<E: Copy>(dst: &mut Vec<E>) -> impl FnOnce(&Header, &[E]) + '_ {
+                move |_, s| {
+                    dst.clear();
+                    dst.extend_from_slice(s);
+                }
+            }
+            wait(
+                &mut m.forces_sub,
+                handles[kl].as_mut(),
+                to,
+                copy_into(&mut m.forces),
+            )
+            .map_err(|e| fail("filaments", n, e))?;
+            wait(
+                &mut m.markers_sub,
+                handles[kl].as_mut(),
+                to,
+                copy_into(&mut m.markers),
+            )
+            .map_err(|e| fail("filaments", n, e))?;
+            wait(
+                &mut m.velocities_sub,
+                handles[kf].as_mut(),
+                to,
+                copy_into(&mut m.velocities),
+            )
+            .map_err(|e| fail("fluid", n, e))?;
+        }
         out.steps_completed = n + 1;
         if (n + 1) % opts.record_interval == 0 || n + 1 == opts.steps {
             if let Some(r) = recorder.as_deref_mut() {
-                let wall: serde_json::Map<String, serde_json::Value> = ports
-                    .sides
-                    .iter()
-                    .map(|s| (s.name.clone(), serde_json::json!(s.timing)))
-                    .collect();
+                let coordinator =
+                    serde_json::json!({"step_seconds": step_start.elapsed().as_secs_f64()});
                 r.record(
                     &record,
                     (n + 1) as f64 * opts.dt,
                     &out.last_nodes,
-                    &serde_json::Value::Object(wall),
+                    &coordinator,
                 )
                 .map_err(|e| fail("coordinator", n, format!("recording: {e}")))?;
+                if let Some(m) = &ports.markers {
+                    r.record_markers(
+                        (n + 1) as f64 * opts.dt,
+                        n + 1,
+                        &m.markers,
+                        &m.velocities,
+                        &m.forces,
+                    )
+                    .map_err(|e| fail("coordinator", n, format!("recording: {e}")))?;
+                }
                 out.records += 1;
             }
             progress(n + 1);

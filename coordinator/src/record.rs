@@ -15,11 +15,19 @@ use std::path::Path;
 
 pub const TOPIC_FILAMENTS: &str = "/filaments";
 pub const TOPIC_DIAGNOSTICS: &str = "/diagnostics";
+pub const TOPIC_MARKERS: &str = "/markers";
+
+/// The layout of a `/markers` message (schema `cosim.Markers`, encoding `cosim-binary`).
+pub const MARKERS_LAYOUT: &str = "cosim.Markers v1, little-endian: u64 step, u64 count M, then \
+M records of 13 f64: position x y z, weight w, velocity u v w (interpolated at this step's \
+markers), force fx fy fz (of the step just taken, acting at the previous record's markers), \
+and 3 f64 reserved (0).";
 
 pub struct Recorder {
     writer: Writer<BufWriter<File>>,
     filaments: u16,
     diagnostics: u16,
+    markers: u16,
     sequence: u32,
     nodes_per_filament: usize,
     pub records: u64,
@@ -53,6 +61,9 @@ impl Recorder {
         let none = BTreeMap::new();
         let filaments = writer.add_channel(scene_schema, TOPIC_FILAMENTS, "json", &none)?;
         let diagnostics = writer.add_channel(diag_schema, TOPIC_DIAGNOSTICS, "json", &none)?;
+        let marker_schema =
+            writer.add_schema("cosim.Markers", "cosim-layout", MARKERS_LAYOUT.as_bytes())?;
+        let markers = writer.add_channel(marker_schema, TOPIC_MARKERS, "cosim-binary", &none)?;
         writer.write_metadata(&Metadata {
             name: "scene".into(),
             metadata: BTreeMap::from([("toml".into(), scene_toml.into())]),
@@ -66,6 +77,7 @@ impl Recorder {
             writer,
             filaments,
             diagnostics,
+            markers,
             sequence: 0,
             nodes_per_filament,
             records: 0,
@@ -132,15 +144,57 @@ impl Recorder {
                 .map(|(k, x)| (k.clone(), serde_json::json!(x)))
                 .collect()
         };
+        let timings: serde_json::Map<String, serde_json::Value> = record
+            .timings
+            .iter()
+            .map(|(n, t)| {
+                let v = serde_json::json!({"wait_s": t[0], "compute_s": t[1], "transfer_s": t[2]});
+                (n.clone(), v)
+            })
+            .collect();
         let diag = serde_json::json!({
             "step": record.step + 1, "time": time,
-            "fluid": map(&record.fluid), "filaments": map(&record.filaments), "wall": wall
+            "fluid": map(&record.fluid), "filaments": map(&record.filaments),
+            "timings": timings, "coordinator": wall
         });
         let data = serde_json::to_vec(&diag).expect("json");
         self.write(self.diagnostics, time, &data)?;
         self.writer.flush()?;
         self.records += 1;
         Ok(())
+    }
+
+    /// Record the marker arrays in the compact layout [`MARKERS_LAYOUT`].
+    pub fn record_markers(
+        &mut self,
+        time: f64,
+        step: u64,
+        markers: &[interfaces::ports::Marker],
+        velocities: &[Vec3],
+        forces: &[Vec3],
+    ) -> Result<(), mcap::McapError> {
+        let m = markers.len();
+        let mut data = Vec::with_capacity(16 + m * 13 * 8);
+        data.extend_from_slice(&step.to_le_bytes());
+        data.extend_from_slice(&(m as u64).to_le_bytes());
+        let zero = Vec3::default();
+        for k in 0..m {
+            let (mk, u, f) = (
+                markers[k],
+                velocities.get(k).unwrap_or(&zero),
+                forces.get(k).unwrap_or(&zero),
+            );
+            let p = mk.position;
+            let values = [
+                p[0], p[1], p[2], mk.weight, u.v[0], u.v[1], u.v[2], f.v[0], f.v[1], f.v[2], 0.0,
+                0.0, 0.0,
+            ];
+            for v in values {
+                data.extend_from_slice(&v.to_le_bytes());
+            }
+        }
+        self.write(self.markers, time, &data)?;
+        self.writer.flush()
     }
 
     pub fn finish(mut self) -> Result<(), mcap::McapError> {
