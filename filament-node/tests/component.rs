@@ -1,0 +1,65 @@
+//! The filament component passes interfaces' component conformance suite.
+
+use filament_node::component::{FilamentComponent, NODES};
+use interfaces::conformance;
+use interfaces::lifecycle::{Io, Lifecycled, PortSlice, PortSliceMut};
+use interfaces::ports::{names, Marker, Vec3};
+use interfaces::scene::Scene;
+
+#[test]
+fn the_filament_component_conforms() {
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../scenes/quickstart.toml"
+    ))
+    .unwrap();
+    let s = Scene::from_toml(&text).unwrap();
+    let m = s.marker_count();
+    let n = m / interfaces::scene::MARKERS_PER_NODE;
+    // A shear-like flow sampled at the markers.
+    let velocities: Vec<Vec3> = (0..m)
+        .map(|k| Vec3 {
+            v: [
+                0.3 * ((k / 5) as f64 / n as f64 - 0.5),
+                0.01 * (k % 5) as f64,
+                0.0,
+            ],
+        })
+        .collect();
+    let (mut nodes, mut forces, mut markers) = (
+        vec![Vec3::default(); n],
+        vec![Vec3::default(); m],
+        vec![Marker::default(); m],
+    );
+    let mut exit = |c: &mut Lifecycled<FilamentComponent>| {
+        let (mut a, mut b) = (vec![Vec3::default(); n], vec![Marker::default(); m]);
+        let mut io = Io {
+            inputs: vec![],
+            outputs: vec![
+                (NODES, PortSliceMut::Vec3(&mut a)),
+                (names::MARKERS, PortSliceMut::Marker(&mut b)),
+            ],
+        };
+        c.exit_initialization_mode(&mut io)
+    };
+    let mut step = |c: &mut Lifecycled<FilamentComponent>, k: u64, dt: f64| {
+        let mut io = Io {
+            inputs: vec![(names::MARKER_VELOCITIES, PortSlice::Vec3(&velocities))],
+            outputs: vec![
+                (NODES, PortSliceMut::Vec3(&mut nodes)),
+                (names::MARKER_FORCES, PortSliceMut::Vec3(&mut forces)),
+                (names::MARKERS, PortSliceMut::Marker(&mut markers)),
+            ],
+        };
+        let r = c.do_step(k, k as f64 * dt, dt, &mut io)?;
+        let mut bits: Vec<u64> = nodes
+            .iter()
+            .chain(&forces)
+            .flat_map(|v| v.v.map(f64::to_bits))
+            .collect();
+        bits.extend(markers.iter().flat_map(|mk| mk.position.map(f64::to_bits)));
+        bits.extend(r.diagnostics.iter().map(|(_, v)| v.to_bits()));
+        Ok(bits)
+    };
+    conformance::component(|| FilamentComponent::new(&s).unwrap(), &mut exit, &mut step).unwrap();
+}

@@ -1,0 +1,69 @@
+//! The fluid component passes interfaces' component conformance suite.
+
+use fluid_node::component::FluidComponent;
+use interfaces::conformance;
+use interfaces::lifecycle::{Io, Lifecycled, PortSlice, PortSliceMut};
+use interfaces::ports::{names, Marker, Vec3};
+use interfaces::scene::Scene;
+
+fn scene() -> Scene {
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../scenes/quickstart.toml"
+    ))
+    .unwrap()
+    .replace("cells = [32, 32, 32]", "cells = [16, 16, 16]")
+    .replace("diameter = 0.125", "diameter = 0.25");
+    Scene::from_toml(&text).unwrap()
+}
+
+#[test]
+fn the_fluid_component_conforms() {
+    let s = scene();
+    let m = s.marker_count();
+    // Markers along a line through the box, and forces on them that vary along it.
+    let markers: Vec<Marker> = (0..m)
+        .map(|k| Marker {
+            position: [
+                0.2 + 1.5 * k as f64 / m as f64,
+                0.6 + 0.01 * (k % 5) as f64,
+                1.0,
+            ],
+            weight: 1e-3,
+        })
+        .collect();
+    let forces: Vec<Vec3> = (0..m)
+        .map(|k| Vec3 {
+            v: [(k as f64 * 0.3).sin(), 0.2, -0.1],
+        })
+        .collect();
+    let mut velocities = vec![Vec3::default(); m];
+    let mut exit = |c: &mut Lifecycled<FluidComponent>| {
+        let mut v = vec![Vec3::default(); m];
+        let mut io = Io {
+            inputs: vec![(names::MARKERS, PortSlice::Marker(&markers))],
+            outputs: vec![(names::MARKER_VELOCITIES, PortSliceMut::Vec3(&mut v))],
+        };
+        c.exit_initialization_mode(&mut io)
+    };
+    let mut step = |c: &mut Lifecycled<FluidComponent>, k: u64, dt: f64| {
+        let mut io = Io {
+            inputs: vec![
+                (names::MARKERS, PortSlice::Marker(&markers)),
+                (names::MARKER_FORCES, PortSlice::Vec3(&forces)),
+            ],
+            outputs: vec![(
+                names::MARKER_VELOCITIES,
+                PortSliceMut::Vec3(&mut velocities),
+            )],
+        };
+        let r = c.do_step(k, k as f64 * dt, dt, &mut io)?;
+        let mut bits: Vec<u64> = velocities
+            .iter()
+            .flat_map(|v| v.v.map(f64::to_bits))
+            .collect();
+        bits.extend(r.diagnostics.iter().map(|(_, v)| v.to_bits()));
+        Ok(bits)
+    };
+    conformance::component(|| FluidComponent::new(&s).unwrap(), &mut exit, &mut step).unwrap();
+}
