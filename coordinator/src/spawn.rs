@@ -51,9 +51,13 @@ impl ProcessNode {
         if spin {
             c.arg("--spin");
         }
-        let child = c
-            .spawn()
-            .map_err(|e| format!("cannot start {}: {e}", path.display()))?;
+        let child = c.spawn().map_err(|e| {
+            format!(
+                "cannot start {}: {e} (the node binaries are built with \
+                     `cargo build --release --workspace`)",
+                path.display()
+            )
+        })?;
         Ok(ProcessNode {
             name: name.into(),
             child,

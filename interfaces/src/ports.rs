@@ -7,6 +7,7 @@ use iceoryx2::prelude::ZeroCopySend;
 /// A three-vector: a marker velocity (fluid → filament) or force (filament → fluid).
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
 #[repr(C)]
+#[type_name("cosim.Vec3")]
 pub struct Vec3 {
     pub v: [f64; 3],
 }
@@ -14,6 +15,7 @@ pub struct Vec3 {
 /// A marker as the fluid sees it: a position and a spreading weight w (the volume it stands for).
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
 #[repr(C)]
+#[type_name("cosim.Marker")]
 pub struct Marker {
     pub position: [f64; 3],
     pub weight: f64,
@@ -22,6 +24,7 @@ pub struct Marker {
 /// Status a node reports with each message.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
 #[repr(C)]
+#[type_name("cosim.Status")]
 pub struct Status {
     /// 0: ok; otherwise a [`Fault`] code.
     pub code: u32,
@@ -57,6 +60,7 @@ impl Fault {
 /// Header of every port message.
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
 #[repr(C)]
+#[type_name("cosim.Header")]
 pub struct Header {
     /// Identifies the run: messages of another run are refused.
     pub run_id: u64,
@@ -89,6 +93,7 @@ impl ElementType {
 /// What the coordinator asks of a node (one element on `control/<node>`).
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
 #[repr(C)]
+#[type_name("cosim.Command")]
 pub struct Command {
     /// A [`CommandKind`].
     pub kind: u32,
@@ -128,6 +133,7 @@ pub const REPORT_MESSAGE: usize = 240;
 /// What a node answers to each command (one element on `report/<node>`).
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
+#[type_name("cosim.Report")]
 pub struct Report {
     /// The [`CommandKind`] answered.
     pub kind: u32,

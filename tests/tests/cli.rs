@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 fn cosim() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_cosim"))
+    tests::binary("cosim")
 }
 
 fn scene(name: &str) -> PathBuf {

@@ -7,7 +7,7 @@ use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 fn cosim() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_cosim"))
+    tests::binary("cosim")
 }
 
 fn dir(name: &str) -> PathBuf {
