@@ -234,7 +234,30 @@ fn run(a: &RunArgs) -> Result<serde_json::Value, String> {
         dt: scene.run.dt,
         record_interval: scene.record.interval,
     };
-    let core = |n: &str| pins.iter().find(|(p, _)| p == n).map(|(_, c)| *c);
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    for (key, c) in [
+        ("fluid", scene.run.pin.fluid),
+        ("filaments", scene.run.pin.filaments),
+    ] {
+        if let Some(c) = c {
+            if c >= cores {
+                return Err(format!(
+                    "{}: run.pin.{key} = {c}: this machine has cores 0 to {}",
+                    a.scene.display(),
+                    cores - 1
+                ));
+            }
+        }
+    }
+    let core = |n: &str| {
+        pins.iter()
+            .find(|(p, _)| p == n)
+            .map(|(_, c)| *c)
+            .or(match n {
+                "fluid" => scene.run.pin.fluid,
+                _ => scene.run.pin.filaments,
+            })
+    };
     let markers = scene.record.markers && scene.marker_count() > 0 && !a.no_record;
     let terminal = std::io::stderr().is_terminal();
     let steps = scene.run.steps;
@@ -252,6 +275,17 @@ fn run(a: &RunArgs) -> Result<serde_json::Value, String> {
     let (outcome, placement) = match a.transport {
         TransportKind::Iceoryx2 => {
             stale = cleanup_stale();
+            if stale.0 > 0 || stale.1 > 0 {
+                eprintln!(
+                    "cleaned the shared memory of {} dead iceoryx2 node(s) of crashed runs{}",
+                    stale.0,
+                    if stale.1 > 0 {
+                        format!("; {} could not be cleaned", stale.1)
+                    } else {
+                        String::new()
+                    }
+                );
+            }
             let mode = if a.spin {
                 WaitMode::Spin
             } else {
@@ -395,7 +429,11 @@ fn run(a: &RunArgs) -> Result<serde_json::Value, String> {
         "seconds_per_step": outcome.loop_seconds / outcome.steps_completed.max(1) as f64,
         "startup_seconds": wall - outcome.loop_seconds,
         "transport": match a.transport { TransportKind::Iceoryx2 => if a.spin { "iceoryx2 (spin)" } else { "iceoryx2 (event)" }, TransportKind::InProcess => "in-process (threads)" },
-        "placement": placement,
+        "placement": if outcome.placement.is_empty() {
+            serde_json::Value::Object(placement)
+        } else {
+            outcome.placement.iter().cloned().collect::<serde_json::Map<_, _>>().into()
+        },
         "stale_nodes_cleaned": stale.0,
         "stale_nodes_not_cleaned": stale.1,
         "timings": timings,
@@ -435,6 +473,20 @@ fn inspect(path: &Path) -> Result<(), String> {
         e.2 = e.2.max(m.log_time);
     }
     println!("{}", path.display());
+    let mut steps = (u64::MAX, 0u64);
+    for m in mcap::MessageStream::new(&bytes).map_err(|e| e.to_string())? {
+        let m = m.map_err(|e| e.to_string())?;
+        if m.channel.topic == coordinator::record::TOPIC_DIAGNOSTICS {
+            if let Ok(v) = serde_json::from_slice::<serde_json::Value>(&m.data) {
+                if let Some(s) = v["step"].as_u64() {
+                    steps = (steps.0.min(s), steps.1.max(s));
+                }
+            }
+        }
+    }
+    if steps.0 <= steps.1 {
+        println!("  steps recorded: {} .. {}", steps.0, steps.1);
+    }
     for (topic, (count, first, last)) in &topics {
         println!(
             "  {topic}: {count} messages, t = {:.4} .. {:.4}",

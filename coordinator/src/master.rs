@@ -59,6 +59,8 @@ pub struct Outcome {
     pub last_nodes: Vec<Vec3>,
     /// Wall time of the step loop alone (start-up and initialisation excluded).
     pub loop_seconds: f64,
+    /// Where each node ran, taken once all had started.
+    pub placement: Vec<(String, serde_json::Value)>,
 }
 
 struct Side<T: Transport> {
@@ -198,6 +200,7 @@ pub fn drive<T: Transport>(
         last: StepRecord::default(),
         last_nodes: vec![],
         loop_seconds: 0.0,
+        placement: vec![],
     };
     let inner = drive_inner(
         ports,
@@ -264,6 +267,10 @@ fn drive_inner<T: Transport>(
         .map(|s| s.description.as_ref().expect("described"))
         .collect();
     check_connections(&descriptions).map_err(|e| fail("coordinator", 0, e.to_string()))?;
+    out.placement = handles
+        .iter()
+        .map(|h| (h.name().to_string(), h.placement()))
+        .collect();
     // Initialise producers of initial outputs first: nodes with no initial inputs.
     let mut order: Vec<usize> = (0..ports.sides.len()).collect();
     order.sort_by_key(|&k| {

@@ -107,7 +107,17 @@ impl NodeHandle for ProcessNode {
         let _ = self.child.wait();
     }
     fn placement(&self) -> serde_json::Value {
-        serde_json::json!({"pid": self.child.id(), "core": self.core, "log": self.log})
+        // Where the kernel lets it run, as it says itself.
+        let status = std::fs::read_to_string(format!("/proc/{}/status", self.child.id()));
+        let allowed = status.ok().and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("Cpus_allowed_list:"))
+                .map(|l| l["Cpus_allowed_list:".len()..].trim().to_string())
+        });
+        serde_json::json!({
+            "pid": self.child.id(), "core_requested": self.core,
+            "cpus_allowed": allowed, "log": self.log
+        })
     }
 }
 

@@ -7,6 +7,7 @@
 //! name = "quickstart"        # letters, digits, '-' and '_' (it names the run's services)
 //! steps = 200
 //! dt = 0.005
+//! pin = { fluid = 0, filaments = 1 }   # optional: cores of the node processes
 //!
 //! [fluid]                    # optional: a filament-only scene has none
 //! cells = [32, 32, 32]       # x (periodic), y (walls), z (periodic)
@@ -54,6 +55,16 @@ pub struct Run {
     pub name: String,
     pub steps: u64,
     pub dt: f64,
+    /// Cores to run the nodes on (`cosim run --pin` overrides).
+    #[serde(default)]
+    pub pin: Pin,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct Pin {
+    pub fluid: Option<usize>,
+    pub filaments: Option<usize>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -270,6 +281,11 @@ impl Scene {
             ));
         }
         within("run.steps", run.steps, 1, MAX_STEPS)?;
+        for (key, core) in [("fluid", run.pin.fluid), ("filaments", run.pin.filaments)] {
+            if let Some(c) = core {
+                within(&format!("run.pin.{key}"), c, 0, MAX_THREADS - 1)?;
+            }
+        }
         positive("run.dt", run.dt)?;
         if self.fluid.is_none() && self.filaments.is_none() {
             return Err(SceneError::Missing(

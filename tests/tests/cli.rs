@@ -113,3 +113,38 @@ fn bad_scenes_are_refused_by_check_and_run_naming_the_field() {
         );
     }
 }
+
+#[test]
+fn pinned_nodes_run_where_asked_and_bad_pins_are_refused() {
+    let out = out_dir("pinned");
+    let o = cosim()
+        .args(["run", scene("quickstart.toml").to_str().unwrap(), "--out"])
+        .arg(&out)
+        .args(["--pin", "fluid=0,filament=1"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if cores >= 2 {
+        assert_eq!(
+            summary["placement"]["fluid"]["cpus_allowed"], "0",
+            "{summary}"
+        );
+        assert_eq!(
+            summary["placement"]["filaments"]["cpus_allowed"], "1",
+            "{summary}"
+        );
+    }
+    for bad in ["fluid=999", "solver=0", "fluid:0"] {
+        let o = cosim()
+            .args(["run", scene("quickstart.toml").to_str().unwrap(), "--out"])
+            .arg(out_dir("badpin"))
+            .args(["--pin", bad])
+            .output()
+            .unwrap();
+        assert!(!o.status.success(), "--pin {bad} accepted");
+        assert!(String::from_utf8_lossy(&o.stderr).contains("--pin"));
+    }
+}
