@@ -546,7 +546,8 @@ fn bench(what: &BenchKind) -> Result<(), String> {
                     true,
                 ),
             ];
-            let mut best = [f64::INFINITY; 4];
+            let mut per_step = vec![vec![]; 4];
+            let mut overhead = vec![vec![]; 4];
             // Interleave the configurations so that drifts of the machine hit all alike.
             for r in 0..*reps {
                 for (k, (name, transport, spin, no_record)) in configs.iter().enumerate() {
@@ -561,24 +562,45 @@ fn bench(what: &BenchKind) -> Result<(), String> {
                         no_record: *no_record,
                     };
                     let s = run(&a).map_err(|e| format!("{name}: {e}"))?;
-                    best[k] = best[k].min(s["seconds_per_step"].as_f64().unwrap_or(f64::NAN));
+                    let step = s["seconds_per_step"].as_f64().unwrap_or(f64::NAN);
+                    let compute: f64 = ["fluid", "filaments"]
+                        .iter()
+                        .filter_map(|n| s["timings"][n]["compute_s_per_step"].as_f64())
+                        .sum();
+                    per_step[k].push(step);
+                    // What the step costs beyond the two components' own computing.
+                    overhead[k].push(step - compute);
                 }
             }
             let _ = std::fs::remove_dir_all(&base);
+            let median = |v: &mut Vec<f64>| {
+                v.sort_by(f64::total_cmp);
+                v[v.len() / 2]
+            };
             println!(
-                "\nseconds per step (minimum of {reps} runs of {}):",
+                "\n{} ({reps} interleaved runs each): seconds per step, and the part of it \
+                 beyond the nodes' own computing (coupling, waiting, recording)",
                 scene.display()
             );
+            let base_step = median(&mut per_step[0].clone());
+            let mut rows = vec![];
             for (k, (name, ..)) in configs.iter().enumerate() {
+                let (s, o) = (median(&mut per_step[k]), median(&mut overhead[k]));
+                rows.push((s, o));
                 println!(
-                    "  {name:<30} {:.6} s   {:.4}× in-process",
-                    best[k],
-                    best[k] / best[0]
+                    "  {name:<30} median {s:.6} s ({:.3}× in-process)   beyond compute {:.1} µs ({:.2}% of the step)",
+                    s / base_step,
+                    o * 1e6,
+                    100.0 * o / s
                 );
             }
             println!(
-                "  recording costs {:+.2}% of the step (iceoryx2 event, with vs without)",
-                (best[1] / best[3] - 1.0) * 100.0
+                "  iceoryx2 event vs in-process, beyond-compute time: {:+.2}% of the step",
+                100.0 * (rows[1].1 - rows[0].1) / rows[0].0
+            );
+            println!(
+                "  recording, beyond-compute time with vs without: {:+.2}% of the step",
+                100.0 * (rows[1].1 - rows[3].1) / rows[3].0
             );
             Ok(())
         }

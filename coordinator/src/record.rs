@@ -1,7 +1,7 @@
 //! The run's MCAP file: the scene and versions as metadata; per recorded step the filament
 //! shapes as `foxglove.SceneUpdate` (a line strip per filament, JSON-encoded, so a run opens in
 //! Foxglove's 3D panel) and the diagnostics as JSON (for the Plot panel). Log time is the
-//! simulated time in nanoseconds. Chunks are zstd-compressed and closed at every record, so a
+//! simulated time in nanoseconds. Chunks are LZ4-compressed (zstd cost 8× more per record here) and closed at every record, so a
 //! run that dies leaves a file readable up to its last complete step.
 
 use crate::StepRecord;
@@ -45,7 +45,7 @@ impl Recorder {
     ) -> Result<Recorder, mcap::McapError> {
         let file = BufWriter::new(File::create(path)?);
         let mut writer = WriteOptions::new()
-            .compression(Some(Compression::Zstd))
+            .compression(Some(Compression::Lz4))
             .profile("cosim")
             .create(file)?;
         let scene_schema = writer.add_schema(
