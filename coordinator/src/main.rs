@@ -63,6 +63,12 @@ struct RunArgs {
     /// Record nothing but the summary (to measure what recording costs).
     #[arg(long)]
     no_record: bool,
+    /// Write a checkpoint (DIR/checkpoint-<step>.json and a state per node) every N steps.
+    #[arg(long)]
+    checkpoint_every: Option<u64>,
+    /// Continue a run from a checkpoint (DIR/checkpoint-<step>.json of the same scene).
+    #[arg(long)]
+    restart: Option<PathBuf>,
 }
 
 #[derive(Subcommand)]
@@ -226,8 +232,52 @@ fn run(a: &RunArgs) -> Result<serde_json::Value, String> {
     if scene.fluid.is_some() {
         names.push("fluid");
     }
+    // A restart: the checkpoint must be complete and of this scene.
+    let restart = match &a.restart {
+        None => None,
+        Some(file) => {
+            let text = std::fs::read_to_string(file)
+                .map_err(|e| format!("--restart {}: {e}", file.display()))?;
+            let c: serde_json::Value = serde_json::from_str(&text)
+                .map_err(|e| format!("--restart {}: {e}", file.display()))?;
+            if c["scene"].as_str() != Some(scene.to_toml().as_str()) {
+                return Err(format!(
+                    "--restart {}: the checkpoint was written by another scene",
+                    file.display()
+                ));
+            }
+            let step = c["step"]
+                .as_u64()
+                .ok_or_else(|| format!("--restart {}: no step", file.display()))?;
+            if step >= scene.run.steps {
+                return Err(format!(
+                    "--restart {}: step {step} is not before run.steps = {}",
+                    file.display(),
+                    scene.run.steps
+                ));
+            }
+            let mut states = std::collections::BTreeMap::new();
+            for n in &names {
+                let p = c["states"][n]
+                    .as_str()
+                    .ok_or_else(|| format!("--restart {}: no state of {n}", file.display()))?;
+                states.insert(n.to_string(), PathBuf::from(p));
+            }
+            Some((step, states))
+        }
+    };
+    if a.checkpoint_every == Some(0) {
+        return Err("--checkpoint-every 0: must be at least 1 step".into());
+    }
+    let restore_of = |n: &str| restart.as_ref().map(|(_, s)| s[n].clone());
+    let out_abs = std::fs::canonicalize(out).map_err(|e| e.to_string())?;
     let opts = Options {
         run_id,
+        start_step: restart.as_ref().map_or(0, |(s, _)| *s),
+        restore: restart.is_some(),
+        checkpoint_every: a.checkpoint_every,
+        checkpoint_dir: Some(out_abs.clone()),
+        scene_toml: scene.to_toml(),
         startup_timeout: Duration::from_secs(60),
         step_timeout: Duration::from_secs_f64(a.step_timeout),
         steps: scene.run.steps,
@@ -314,7 +364,16 @@ fn run(a: &RunArgs) -> Result<serde_json::Value, String> {
                 } else {
                     "filament-node"
                 };
-                let p = ProcessNode::spawn(bin, n, &scene_path, run_id, core(n), a.spin, out)?;
+                let p = ProcessNode::spawn(
+                    bin,
+                    n,
+                    &scene_path,
+                    run_id,
+                    core(n),
+                    a.spin,
+                    &out_abs,
+                    restore_of(n).as_deref(),
+                )?;
                 handles.push(Box::new(p));
             }
             let early: serde_json::Map<_, _> = handles
@@ -345,8 +404,10 @@ fn run(a: &RunArgs) -> Result<serde_json::Value, String> {
             let t = InProcess::new();
             let mut ports = Ports::open(&t, &names, scene.filaments.is_some(), markers)
                 .map_err(|e| e.to_string())?;
-            let node_opts = NodeOptions {
+            let node_opts = |n: &str| NodeOptions {
                 run_id,
+                checkpoint_dir: Some(out_abs.clone()),
+                restore: restore_of(n),
                 idle_timeout: Duration::from_secs(120),
                 input_timeout: Duration::from_secs(120),
             };
@@ -363,13 +424,13 @@ fn run(a: &RunArgs) -> Result<serde_json::Value, String> {
                 let h = if *n == "fluid" {
                     let c = FluidComponent::new(&scene).map_err(|e| e.to_string())?;
                     let p = pool(scene.fluid.as_ref().map_or(1, |f| f.threads))?;
-                    ThreadNode::spawn(n, move || p.install(|| serve(&t, "fluid", c, &node_opts)))
+                    let o = node_opts(n);
+                    ThreadNode::spawn(n, move || p.install(|| serve(&t, "fluid", c, &o)))
                 } else {
                     let c = FilamentComponent::new(&scene).map_err(|e| e.to_string())?;
                     let p = pool(scene.filaments.as_ref().map_or(1, |f| f.threads))?;
-                    ThreadNode::spawn(n, move || {
-                        p.install(|| serve(&t, "filaments", c, &node_opts))
-                    })
+                    let o = node_opts(n);
+                    ThreadNode::spawn(n, move || p.install(|| serve(&t, "filaments", c, &o)))
                 };
                 handles.push(Box::new(h));
             }
@@ -422,11 +483,13 @@ fn run(a: &RunArgs) -> Result<serde_json::Value, String> {
         "scene": scene.run.name,
         "run_id": format!("{run_id:x}"),
         "status": status,
+        "start_step": opts.start_step,
         "steps_completed": outcome.steps_completed,
         "steps_requested": scene.run.steps,
         "records": outcome.records,
         "wall_seconds": wall,
-        "seconds_per_step": outcome.loop_seconds / outcome.steps_completed.max(1) as f64,
+        "seconds_per_step": outcome.loop_seconds
+            / (outcome.steps_completed - opts.start_step).max(1) as f64,
         "startup_seconds": wall - outcome.loop_seconds,
         "transport": match a.transport { TransportKind::Iceoryx2 => if a.spin { "iceoryx2 (spin)" } else { "iceoryx2 (event)" }, TransportKind::InProcess => "in-process (threads)" },
         "placement": if outcome.placement.is_empty() {
@@ -560,6 +623,8 @@ fn bench(what: &BenchKind) -> Result<(), String> {
                         step_timeout: 60.0,
                         attach: false,
                         no_record: *no_record,
+                        checkpoint_every: None,
+                        restart: None,
                     };
                     let s = run(&a).map_err(|e| format!("{name}: {e}"))?;
                     let step = s["seconds_per_step"].as_f64().unwrap_or(f64::NAN);

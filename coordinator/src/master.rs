@@ -22,9 +22,18 @@ pub trait NodeHandle {
     fn placement(&self) -> serde_json::Value;
 }
 
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct Options {
     pub run_id: u64,
+    /// The step the run starts from (0, or the step of the checkpoint it restarts from).
+    pub start_step: u64,
+    /// The nodes restore the states they were given before initialising.
+    pub restore: bool,
+    /// Write a checkpoint every this many steps, into `checkpoint_dir`.
+    pub checkpoint_every: Option<u64>,
+    pub checkpoint_dir: Option<std::path::PathBuf>,
+    /// The scene, stored in each checkpoint's description so that a restart can check it.
+    pub scene_toml: String,
     /// Longest wait for a node's start-up (its model description).
     pub startup_timeout: Duration,
     /// Longest wait for a step's reports: beyond it a node is declared hung.
@@ -183,6 +192,47 @@ fn command(side: &mut Side<impl Transport>, run_id: u64, c: Command) -> Result<(
         .map_err(|e| e.to_string())
 }
 
+/// Every node writes its state after `step` steps; then the coordinator writes
+/// `checkpoint-<step>.json` naming them (a restart reads only complete checkpoints).
+fn checkpoint<T: Transport>(
+    ports: &mut Ports<T>,
+    handles: &mut [Box<dyn NodeHandle>],
+    opts: &Options,
+    step: u64,
+    dir: &std::path::Path,
+) -> Result<(), Ending> {
+    let mut states = serde_json::Map::new();
+    for (side, h) in ports.sides.iter_mut().zip(handles.iter_mut()) {
+        let c = Command {
+            kind: CommandKind::Checkpoint as u32,
+            step,
+            ..Command::default()
+        };
+        command(side, opts.run_id, c).map_err(|e| fail(&side.name, step, e))?;
+        let r = wait(&mut side.report, h.as_mut(), opts.step_timeout, |_, s| s[0])
+            .map_err(|e| fail(&side.name, step, format!("checkpoint: {e}")))?;
+        if r.code != Fault::Ok as u32 {
+            return Err(fail(
+                &side.name,
+                step,
+                format!("checkpoint: {}", r.message()),
+            ));
+        }
+        let file = dir.join(format!("{}-{step}.state", side.name));
+        states.insert(side.name.clone(), serde_json::json!(file));
+    }
+    let description = serde_json::json!({
+        "step": step, "run_id": format!("{:x}", opts.run_id), "states": states,
+        "scene": opts.scene_toml,
+    });
+    let path = dir.join(format!("checkpoint-{step}.json"));
+    std::fs::write(
+        &path,
+        serde_json::to_string_pretty(&description).expect("json"),
+    )
+    .map_err(|e| fail("coordinator", step, format!("{}: {e}", path.display())))
+}
+
 /// Drive a run to its end. `handles[k]` is the node of `ports` side k.
 pub fn drive<T: Transport>(
     ports: &mut Ports<T>,
@@ -284,8 +334,14 @@ fn drive_inner<T: Transport>(
         let h = handles[k].as_mut();
         let init = Command {
             kind: CommandKind::Initialise as u32,
+            reserved: if opts.restore {
+                interfaces::ports::RESTORE
+            } else {
+                0
+            },
+            step: opts.start_step,
+            time: opts.start_step as f64 * opts.dt,
             dt: opts.dt,
-            ..Command::default()
         };
         command(side, opts.run_id, init).map_err(|e| fail(&side.name, 0, e))?;
         let r = wait(&mut side.report, h, opts.startup_timeout, |_, s| s[0])
@@ -319,7 +375,8 @@ fn drive_inner<T: Transport>(
         .map_err(|e| fail("fluid", 0, e))?;
     }
     let loop_start = Instant::now();
-    for n in 0..opts.steps {
+    out.steps_completed = opts.start_step;
+    for n in opts.start_step..opts.steps {
         out.loop_seconds = loop_start.elapsed().as_secs_f64();
         let step_start = Instant::now();
         if interrupted.load(Ordering::SeqCst) {
@@ -437,6 +494,11 @@ fn drive_inner<T: Transport>(
             progress(n + 1);
         }
         out.last = record;
+        if let (Some(every), Some(dir)) = (opts.checkpoint_every, &opts.checkpoint_dir) {
+            if (n + 1) % every == 0 && n + 1 < opts.steps {
+                checkpoint(ports, handles, opts, n + 1, dir)?;
+            }
+        }
     }
     out.loop_seconds = loop_start.elapsed().as_secs_f64();
     Ok(Ending::Completed)

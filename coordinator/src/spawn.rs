@@ -27,14 +27,15 @@ impl ProcessNode {
         run_id: u64,
         core: Option<usize>,
         spin: bool,
-        log_dir: &Path,
+        out_dir: &Path,
+        restore: Option<&Path>,
     ) -> Result<ProcessNode, String> {
         let exe = std::env::current_exe().map_err(|e| e.to_string())?;
         let path = exe
             .parent()
             .map(|d| d.join(binary))
             .ok_or("no directory for the node binaries")?;
-        let log = log_dir.join(format!("{name}.log"));
+        let log = out_dir.join(format!("{name}.log"));
         let stderr = std::fs::File::create(&log).map_err(|e| format!("{}: {e}", log.display()))?;
         let mut c = Command::new(&path);
         c.arg("--scene")
@@ -50,6 +51,10 @@ impl ProcessNode {
         }
         if spin {
             c.arg("--spin");
+        }
+        c.arg("--checkpoint-dir").arg(out_dir);
+        if let Some(r) = restore {
+            c.arg("--restore").arg(r);
         }
         let child = c.spawn().map_err(|e| {
             format!(

@@ -2,7 +2,7 @@
 //!
 //! ```text
 //!   instantiate → enter_initialization_mode → exit_initialization_mode → do_step* → terminate
-//!                                         get_state / set_state in step mode
+//!                 get_state in step mode, set_state in step or initialisation mode
 //! ```
 //!
 //! [`Lifecycled`] wraps any [`Component`] and refuses calls out of this order with
@@ -268,8 +268,12 @@ impl<C: Component> Lifecycled<C> {
         self.expect("get_state", State::StepMode)?;
         self.inner.get_state()
     }
+    /// In step mode (rollback) or, as FMI 3.0 allows, in initialisation mode (restart: the
+    /// initial outputs are then those of the restored state).
     pub fn set_state(&mut self, state: &[u8]) -> Result<(), LifecycleError> {
-        self.expect("set_state", State::StepMode)?;
+        if self.state != State::Initialization {
+            self.expect("set_state", State::StepMode)?;
+        }
         self.inner.set_state(state)
     }
     pub fn terminate(&mut self) -> Result<(), LifecycleError> {

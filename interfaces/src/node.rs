@@ -8,8 +8,10 @@
 //! input, lends every output slice to `do_step` (written in place) and sends them; `Stop`
 //! terminates. Each command is answered by one report: the timings, the diagnostics, and the
 //! fault (code and message) if any. A fault or an error ends the node after its report.
-//! Every data message is numbered by the steps its producer has completed (0 at
-//! initialisation), so each input port's numbers must follow one another.
+//! Every data message is numbered by the steps its producer has completed (the start step at
+//! initialisation: 0, or the checkpoint's step on a restart), so each input port's numbers must
+//! follow one another. `Checkpoint` writes the state to `<checkpoint dir>/<node>-<step>.state`;
+//! an `Initialise` with `reserved = RESTORE` first restores the state given with `--restore`.
 
 use crate::lifecycle::{
     Causality, Component, Io, LifecycleError, Lifecycled, ModelDescription, PortSlice, PortSliceMut,
@@ -19,9 +21,13 @@ use crate::ports::{names, Command, CommandKind, ElementType, Fault, Header, Mark
 use crate::transport::{Publisher, Subscriber, Transport, TransportError};
 use std::time::{Duration, Instant};
 
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct NodeOptions {
     pub run_id: u64,
+    /// Where Checkpoint commands write the state (`<node>-<step>.state`).
+    pub checkpoint_dir: Option<std::path::PathBuf>,
+    /// A state to restore when initialising with [`crate::ports::RESTORE`].
+    pub restore: Option<std::path::PathBuf>,
     /// How long to wait for the next command before concluding the coordinator is gone.
     pub idle_timeout: Duration,
     /// How long to wait for an input of a granted step.
@@ -252,12 +258,23 @@ pub fn serve<T: Transport, C: Component>(
         let outcome: Result<Option<String>, NodeError> = (|| match kind {
             CommandKind::Initialise => {
                 c.enter_initialization_mode()?;
+                if cmd.reserved == crate::ports::RESTORE {
+                    let path = opts.restore.as_ref().ok_or_else(|| {
+                        NodeError::Protocol(
+                            "asked to restore, but given no state (--restore)".into(),
+                        )
+                    })?;
+                    let state = std::fs::read(path).map_err(|e| {
+                        NodeError::Protocol(format!("state {}: {e}", path.display()))
+                    })?;
+                    c.set_state(&state)?;
+                }
                 let received = ports.receive(true, opts)?;
                 answer.wait_ns = nanos(started.elapsed());
                 let mut lent = ports.loan(true)?;
                 c.exit_initialization_mode(&mut io::<T>(&received, &mut lent))?;
                 drop(received);
-                ports.send(lent, header(0, cmd.time, cmd.dt))?;
+                ports.send(lent, header(cmd.step, cmd.time, cmd.dt))?;
                 Ok(None)
             }
             CommandKind::Step => {
@@ -292,6 +309,18 @@ pub fn serve<T: Transport, C: Component>(
             }
             CommandKind::Stop => {
                 c.terminate()?;
+                Ok(None)
+            }
+            CommandKind::Checkpoint => {
+                let dir = opts.checkpoint_dir.as_ref().ok_or_else(|| {
+                    NodeError::Protocol("asked to checkpoint, but given no --checkpoint-dir".into())
+                })?;
+                let state = c.get_state()?;
+                let path = dir.join(format!("{node}-{}.state", cmd.step));
+                let partial = path.with_extension("partial");
+                std::fs::write(&partial, &state)
+                    .and_then(|()| std::fs::rename(&partial, &path))
+                    .map_err(|e| NodeError::Protocol(format!("{}: {e}", path.display())))?;
                 Ok(None)
             }
         })();
@@ -441,6 +470,12 @@ pub struct NodeArgs {
     /// Seconds without a command after which the coordinator is taken to be gone.
     #[arg(long, default_value_t = 120.0)]
     pub idle_timeout: f64,
+    /// Folder for the states written by Checkpoint commands.
+    #[arg(long)]
+    pub checkpoint_dir: Option<std::path::PathBuf>,
+    /// A state written by a checkpoint, to restart from.
+    #[arg(long)]
+    pub restore: Option<std::path::PathBuf>,
 }
 
 fn parse_hex(s: &str) -> Result<u64, String> {
@@ -482,6 +517,7 @@ pub fn node_main<C: Component>(
             }
         }
         let (spin, idle) = (args.spin, args.idle_timeout);
+        let (checkpoint_dir, restore) = (args.checkpoint_dir.clone(), args.restore.clone());
         pool.install(move || {
             let component = Injected {
                 inner: build(&scene).map_err(|e| e.to_string())?,
@@ -495,6 +531,8 @@ pub fn node_main<C: Component>(
             let t = crate::ipc::Iceoryx2::new(run_id, node, mode).map_err(|e| e.to_string())?;
             let opts = NodeOptions {
                 run_id,
+                checkpoint_dir,
+                restore,
                 idle_timeout: Duration::from_secs_f64(idle),
                 input_timeout: Duration::from_secs_f64(idle),
             };

@@ -112,7 +112,12 @@ pub enum CommandKind {
     Step = 2,
     /// Terminate and exit.
     Stop = 3,
+    /// Write the state after `step` steps to the node's checkpoint folder.
+    Checkpoint = 4,
 }
+
+/// `Command.reserved` of an Initialise that restores the node's state first.
+pub const RESTORE: u32 = 1;
 
 impl CommandKind {
     pub fn from_code(code: u32) -> Option<CommandKind> {
@@ -120,6 +125,7 @@ impl CommandKind {
             1 => Some(CommandKind::Initialise),
             2 => Some(CommandKind::Step),
             3 => Some(CommandKind::Stop),
+            4 => Some(CommandKind::Checkpoint),
             _ => None,
         }
     }

@@ -305,3 +305,50 @@ fn two_runs_at_once_do_not_interfere() {
         "two runs of one scene at once gave different records"
     );
 }
+
+#[test]
+fn a_run_restarted_from_a_checkpoint_equals_the_straight_run_bit_for_bit() {
+    let d = dir("restart");
+    let s = scene(&d, 120);
+    let go = |out: &str, extra: &[&str]| {
+        let mut args = vec!["run", s.to_str().unwrap(), "--out"];
+        let out = d.join(out);
+        args.push(out.to_str().unwrap());
+        args.extend_from_slice(extra);
+        let o = run(&args, &[]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        messages(&out.join("run.mcap"), "/filaments")
+    };
+    let straight = go("straight", &[]);
+    let first = go("first", &["--checkpoint-every", "60"]);
+    assert_eq!(first, straight, "checkpointing changed the run");
+    let checkpoint = d.join("first/checkpoint-60.json");
+    let second = go("second", &["--restart", checkpoint.to_str().unwrap()]);
+    assert_eq!(second.len(), 6);
+    assert!(
+        second == straight[6..],
+        "the restarted run differs from the straight one"
+    );
+    // A checkpoint of another scene is refused before anything starts.
+    let other = d.join("other.toml");
+    std::fs::write(
+        &other,
+        std::fs::read_to_string(&s)
+            .unwrap()
+            .replace("bending = 0.05", "bending = 0.06"),
+    )
+    .unwrap();
+    let o = run(
+        &[
+            "run",
+            other.to_str().unwrap(),
+            "--out",
+            d.join("other").to_str().unwrap(),
+            "--restart",
+            checkpoint.to_str().unwrap(),
+        ],
+        &[],
+    );
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("another scene"));
+}
