@@ -136,8 +136,14 @@ fn check(path: &Path) -> Result<(), String> {
         .filaments
         .as_ref()
         .map_or(0, |f| f.nodes * f.placement.len());
-    // JSON of a line-strip point ≈ 60 bytes, diagnostics ≈ 400 bytes, before compression.
-    let bytes = records * (nodes as u64 * 60 + 400);
+    // JSON of a line-strip point ≈ 60 bytes, diagnostics ≈ 700 bytes, a marker record 104 bytes
+    // (13 f64), before compression.
+    let markers = if s.record.markers {
+        s.marker_count() as u64
+    } else {
+        0
+    };
+    let bytes = records * (nodes as u64 * 60 + 700 + markers * 104);
     println!(
         "  records: {records} (every {} steps), ≈ {:.1} MB uncompressed",
         s.record.interval,

@@ -302,6 +302,21 @@ impl Scene {
                 )?;
                 positive(&format!("fluid.size[{a}]"), f.size[a])?;
             }
+            // The fluid's direct solves transform x and z with FFTs of sizes 2^a 3^b 5^c 7^d.
+            for a in [0, 2] {
+                if !fft_friendly(f.cells[a]) {
+                    let next = (f.cells[a]..)
+                        .find(|&m| fft_friendly(m))
+                        .unwrap_or(f.cells[a]);
+                    return Err(invalid(
+                        format!("fluid.cells[{a}]"),
+                        f.cells[a],
+                        format!(
+                            "must have no prime factor above 7 (an FFT direction); {next} does"
+                        ),
+                    ));
+                }
+            }
             positive("fluid.reynolds", f.reynolds)?;
             finite("fluid.shear_rate", f.shear_rate)?;
             for a in 0..2 {
@@ -475,6 +490,15 @@ impl Scene {
 
 /// Node plus four ghost points, as the filament side lays them out.
 pub const MARKERS_PER_NODE: usize = 5;
+
+fn fft_friendly(mut n: usize) -> bool {
+    for p in [2, 3, 5, 7] {
+        while n > 0 && n % p == 0 {
+            n /= p;
+        }
+    }
+    n == 1
+}
 
 fn norm(a: [f64; 3]) -> f64 {
     (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
