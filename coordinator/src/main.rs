@@ -204,6 +204,14 @@ impl NodeHandle for Attached {
     }
 }
 
+/// Where each node runs, as its handle says.
+fn placement(handles: &[Box<dyn NodeHandle>]) -> serde_json::Map<String, serde_json::Value> {
+    handles
+        .iter()
+        .map(|h| (h.name().to_string(), h.placement()))
+        .collect()
+}
+
 fn run(a: &RunArgs) -> Result<serde_json::Value, String> {
     // Everything that can be refused is refused before any process starts.
     let scene = load(&a.scene)?;
@@ -328,7 +336,7 @@ fn run(a: &RunArgs) -> Result<serde_json::Value, String> {
         }
     };
     let mut stale = (0, 0);
-    let (outcome, placement) = match a.transport {
+    let (outcome, placed) = match a.transport {
         TransportKind::Iceoryx2 => {
             stale = cleanup_stale();
             if stale.0 > 0 || stale.1 > 0 {
@@ -382,10 +390,7 @@ fn run(a: &RunArgs) -> Result<serde_json::Value, String> {
                 )?;
                 handles.push(Box::new(p));
             }
-            let early: serde_json::Map<_, _> = handles
-                .iter()
-                .map(|h| (h.name().to_string(), h.placement()))
-                .collect();
+            let early = placement(&handles);
             let nodes_file = out.join("nodes.json");
             std::fs::write(
                 &nodes_file,
@@ -400,11 +405,7 @@ fn run(a: &RunArgs) -> Result<serde_json::Value, String> {
                 &interrupted,
                 &mut progress,
             );
-            let placement: serde_json::Map<_, _> = handles
-                .iter()
-                .map(|h| (h.name().to_string(), h.placement()))
-                .collect();
-            (o, placement)
+            (o, placement(&handles))
         }
         TransportKind::InProcess => {
             let t = InProcess::new();
@@ -448,11 +449,7 @@ fn run(a: &RunArgs) -> Result<serde_json::Value, String> {
                 &interrupted,
                 &mut progress,
             );
-            let placement: serde_json::Map<_, _> = handles
-                .iter()
-                .map(|h| (h.name().to_string(), h.placement()))
-                .collect();
-            (o, placement)
+            (o, placement(&handles))
         }
     };
     if terminal {
@@ -499,7 +496,7 @@ fn run(a: &RunArgs) -> Result<serde_json::Value, String> {
         "startup_seconds": wall - outcome.loop_seconds,
         "transport": match a.transport { TransportKind::Iceoryx2 => if a.spin { "iceoryx2 (spin)" } else { "iceoryx2 (event)" }, TransportKind::InProcess => "in-process (threads)" },
         "placement": if outcome.placement.is_empty() {
-            serde_json::Value::Object(placement)
+            serde_json::Value::Object(placed)
         } else {
             outcome.placement.iter().cloned().collect::<serde_json::Map<_, _>>().into()
         },

@@ -28,8 +28,7 @@ const DIAGNOSTICS: [&str; 3] = [
     "curvature_integral",
     "mean_end_to_end",
 ];
-/// The output port of the node positions.
-pub const NODES: &str = "nodes";
+pub use interfaces::ports::names::NODES;
 
 struct Coupling {
     layout: MarkerLayout,
@@ -172,44 +171,40 @@ impl FilamentComponent {
     }
 }
 
-fn port(
-    name: &str,
-    causality: Causality,
-    element: ElementType,
-    count: usize,
-    initial: bool,
-) -> PortDescription {
-    PortDescription {
-        name: name.into(),
-        causality,
-        element,
-        count,
-        initial,
-        units: match element {
-            ElementType::Marker => "L, L³".into(),
-            ElementType::Vec3 if name == names::MARKER_FORCES => "U/T (direct forcing)".into(),
-            ElementType::Vec3 if name == NODES => "L".into(),
-            ElementType::Vec3 => "U".into(),
-        },
-    }
-}
-
 impl Component for FilamentComponent {
     fn model_description(&self) -> ModelDescription {
         let n = self.suspension.nodes();
         let m = self.markers();
-        let mut ports = vec![port(NODES, Causality::Output, ElementType::Vec3, n, true)];
+        let mut ports = vec![PortDescription::coupling(
+            NODES,
+            Causality::Output,
+            ElementType::Vec3,
+            n,
+            true,
+        )];
         if m > 0 {
             let (i, o) = (Causality::Input, Causality::Output);
-            ports.push(port(
+            ports.push(PortDescription::coupling(
                 names::MARKER_VELOCITIES,
                 i,
                 ElementType::Vec3,
                 m,
                 false,
             ));
-            ports.push(port(names::MARKER_FORCES, o, ElementType::Vec3, m, false));
-            ports.push(port(names::MARKERS, o, ElementType::Marker, m, true));
+            ports.push(PortDescription::coupling(
+                names::MARKER_FORCES,
+                o,
+                ElementType::Vec3,
+                m,
+                false,
+            ));
+            ports.push(PortDescription::coupling(
+                names::MARKERS,
+                o,
+                ElementType::Marker,
+                m,
+                true,
+            ));
         }
         ModelDescription {
             name: "filaments".into(),

@@ -119,27 +119,6 @@ impl FluidComponent {
     }
 }
 
-fn port(
-    name: &str,
-    causality: Causality,
-    element: ElementType,
-    count: usize,
-    initial: bool,
-) -> PortDescription {
-    PortDescription {
-        name: name.into(),
-        causality,
-        element,
-        count,
-        initial,
-        units: match element {
-            ElementType::Marker => "L, L³".into(),
-            ElementType::Vec3 if name == names::MARKER_FORCES => "U/T (direct forcing)".into(),
-            ElementType::Vec3 => "U".into(),
-        },
-    }
-}
-
 impl Component for FluidComponent {
     fn model_description(&self) -> ModelDescription {
         let m = self.markers;
@@ -147,21 +126,21 @@ impl Component for FluidComponent {
             vec![]
         } else {
             vec![
-                port(
+                PortDescription::coupling(
                     names::MARKERS,
                     Causality::Input,
                     ElementType::Marker,
                     m,
                     true,
                 ),
-                port(
+                PortDescription::coupling(
                     names::MARKER_FORCES,
                     Causality::Input,
                     ElementType::Vec3,
                     m,
                     false,
                 ),
-                port(
+                PortDescription::coupling(
                     names::MARKER_VELOCITIES,
                     Causality::Output,
                     ElementType::Vec3,

@@ -31,6 +31,26 @@ pub struct PortDescription {
     pub initial: bool,
 }
 
+impl PortDescription {
+    /// A port of the coupling (its units from [`crate::ports::names::units`]).
+    pub fn coupling(
+        name: &str,
+        causality: Causality,
+        element: ElementType,
+        count: usize,
+        initial: bool,
+    ) -> PortDescription {
+        PortDescription {
+            name: name.into(),
+            causality,
+            element,
+            count,
+            units: crate::ports::names::units(name).into(),
+            initial,
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct Capabilities {
     /// Can take a granted step as several sub-steps.

@@ -196,6 +196,19 @@ pub mod names {
     pub const MARKER_FORCES: &str = "marker-forces";
     /// Filament → fluid: the markers for the next step (Marker).
     pub const MARKERS: &str = "markers";
+    /// Filament → coordinator: every filament's nodes (Vec3), for recording.
+    pub const NODES: &str = "nodes";
+
+    /// The units of a coupling port's values (L length, U velocity, T time of the scene).
+    pub fn units(port: &str) -> &'static str {
+        match port {
+            MARKERS => "L (position), L³ (weight)",
+            MARKER_FORCES => "U/T (direct forcing)",
+            MARKER_VELOCITIES => "U",
+            NODES => "L",
+            _ => "",
+        }
+    }
     /// Coordinator → node: commands (Command).
     pub fn control(node: &str) -> String {
         format!("control/{node}")

@@ -493,7 +493,7 @@ pub const MARKERS_PER_NODE: usize = 5;
 
 fn fft_friendly(mut n: usize) -> bool {
     for p in [2, 3, 5, 7] {
-        while n > 0 && n % p == 0 {
+        while n > 0 && n.is_multiple_of(p) {
             n /= p;
         }
     }
