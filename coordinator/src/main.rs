@@ -415,6 +415,7 @@ fn run(a: &RunArgs) -> Result<serde_json::Value, String> {
                 run_id,
                 checkpoint_dir: Some(out_abs.clone()),
                 restore: restore_of(n),
+                parent: None,
                 idle_timeout: Duration::from_secs(120),
                 input_timeout: Duration::from_secs(120),
             };
@@ -529,19 +530,24 @@ fn run(a: &RunArgs) -> Result<serde_json::Value, String> {
 fn inspect(path: &Path) -> Result<(), String> {
     let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let mut topics: std::collections::BTreeMap<String, (u64, u64, u64)> = Default::default();
-    for m in mcap::MessageStream::new(&bytes).map_err(|e| e.to_string())? {
-        let m = m.map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut steps = (u64::MAX, 0u64);
+    // Read in order, as far as the file goes: a run whose coordinator died leaves no footer and
+    // perhaps half a record at the end, and everything before it is still there.
+    let mut truncated = None;
+    for m in mcap::MessageStream::new(&bytes).map_err(|e| format!("{}: {e}", path.display()))? {
+        let m = match m {
+            Ok(m) => m,
+            Err(e) => {
+                truncated = Some(e.to_string());
+                break;
+            }
+        };
         let e = topics
             .entry(m.channel.topic.clone())
             .or_insert((0, u64::MAX, 0));
         e.0 += 1;
         e.1 = e.1.min(m.log_time);
         e.2 = e.2.max(m.log_time);
-    }
-    println!("{}", path.display());
-    let mut steps = (u64::MAX, 0u64);
-    for m in mcap::MessageStream::new(&bytes).map_err(|e| e.to_string())? {
-        let m = m.map_err(|e| e.to_string())?;
         if m.channel.topic == coordinator::record::TOPIC_DIAGNOSTICS {
             if let Ok(v) = serde_json::from_slice::<serde_json::Value>(&m.data) {
                 if let Some(s) = v["step"].as_u64() {
@@ -549,6 +555,10 @@ fn inspect(path: &Path) -> Result<(), String> {
                 }
             }
         }
+    }
+    println!("{}", path.display());
+    if let Some(why) = &truncated {
+        println!("  incomplete (the run did not close it: {why}); read up to there");
     }
     if steps.0 <= steps.1 {
         println!("  steps recorded: {} .. {}", steps.0, steps.1);
@@ -561,7 +571,8 @@ fn inspect(path: &Path) -> Result<(), String> {
         );
     }
     for record in mcap::read::LinearReader::new(&bytes).map_err(|e| e.to_string())? {
-        if let Ok(mcap::records::Record::Metadata(m)) = record {
+        let Ok(record) = record else { break };
+        if let mcap::records::Record::Metadata(m) = record {
             if m.name == "scene" {
                 if let Some(t) = m.metadata.get("toml") {
                     println!(

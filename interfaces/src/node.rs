@@ -30,6 +30,9 @@ pub struct NodeOptions {
     pub restore: Option<std::path::PathBuf>,
     /// How long to wait for the next command before concluding the coordinator is gone.
     pub idle_timeout: Duration,
+    /// The coordinator's process id when it spawned this node: if the node's parent changes
+    /// (the coordinator died), the node exits within a second instead of the idle timeout.
+    pub parent: Option<u32>,
     /// How long to wait for an input of a granted step.
     pub input_timeout: Duration,
 }
@@ -121,11 +124,11 @@ impl<T: Transport> Ports<T> {
             }
             let (header, sample) = match input {
                 Input::Vec3(s) => {
-                    let (h, x) = s.receive(opts.input_timeout)?;
+                    let (h, x) = receive_watching(s, opts.input_timeout, opts)?;
                     (h, Received::Vec3(x))
                 }
                 Input::Marker(s) => {
-                    let (h, x) = s.receive(opts.input_timeout)?;
+                    let (h, x) = receive_watching(s, opts.input_timeout, opts)?;
                     (h, Received::Marker(x))
                 }
             };
@@ -206,6 +209,39 @@ fn nanos(d: Duration) -> u64 {
     d.as_nanos().min(u64::MAX as u128) as u64
 }
 
+/// Wait up to `timeout` for the next message, in slices of a second, watching the coordinator.
+fn receive_watching<T: crate::transport::Element, S: Subscriber<T>>(
+    sub: &mut S,
+    timeout: Duration,
+    opts: &NodeOptions,
+) -> Result<(Header, S::Sample), NodeError> {
+    let deadline = Instant::now() + timeout;
+    loop {
+        let slice = deadline
+            .saturating_duration_since(Instant::now())
+            .min(Duration::from_secs(1));
+        match sub.receive(slice) {
+            Ok(got) => return Ok(got),
+            Err(TransportError::Timeout { .. }) => {
+                if let Some(p) = opts.parent {
+                    if std::os::unix::process::parent_id() != p {
+                        return Err(NodeError::Protocol(format!(
+                            "the coordinator (process {p}) is gone"
+                        )));
+                    }
+                }
+                if Instant::now() >= deadline {
+                    return Err(NodeError::Transport(TransportError::Timeout {
+                        port: "(input or command)".into(),
+                        waited: timeout,
+                    }));
+                }
+            }
+            Err(e) => return Err(NodeError::Transport(e)),
+        }
+    }
+}
+
 /// Serve `component` as the node `node` until the coordinator says stop (Ok) or something
 /// fails (Err, after the failure was reported when the report port could carry it).
 pub fn serve<T: Transport, C: Component>(
@@ -232,12 +268,15 @@ pub fn serve<T: Transport, C: Component>(
         s.copy_from_slice(&json)
     })?;
     loop {
-        let (h, cmd) = control.receive(opts.idle_timeout).map_err(|e| match e {
-            TransportError::Timeout { waited, .. } => NodeError::Protocol(format!(
-                "no command from the coordinator within {waited:?}: it is gone"
-            )),
-            e => NodeError::Transport(e),
-        })?;
+        let (h, cmd) =
+            receive_watching(&mut control, opts.idle_timeout, opts).map_err(|e| match e {
+                NodeError::Transport(TransportError::Timeout { waited, .. }) => {
+                    NodeError::Protocol(format!(
+                        "no command from the coordinator within {waited:?}: it is gone"
+                    ))
+                }
+                e => e,
+            })?;
         let cmd = *cmd
             .first()
             .ok_or_else(|| NodeError::Protocol("empty command".into()))?;
@@ -518,6 +557,7 @@ pub fn node_main<C: Component>(
         }
         let (spin, idle) = (args.spin, args.idle_timeout);
         let (checkpoint_dir, restore) = (args.checkpoint_dir.clone(), args.restore.clone());
+        let spawned = args.run_id.is_some();
         pool.install(move || {
             let component = Injected {
                 inner: build(&scene).map_err(|e| e.to_string())?,
@@ -533,6 +573,7 @@ pub fn node_main<C: Component>(
                 run_id,
                 checkpoint_dir,
                 restore,
+                parent: spawned.then(std::os::unix::process::parent_id),
                 idle_timeout: Duration::from_secs_f64(idle),
                 input_timeout: Duration::from_secs_f64(idle),
             };

@@ -352,3 +352,65 @@ fn a_run_restarted_from_a_checkpoint_equals_the_straight_run_bit_for_bit() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("another scene"));
 }
+
+#[test]
+fn a_crashed_coordinator_leaves_a_readable_record_and_the_next_run_cleans_up() {
+    let d = dir("coordinator-crash");
+    let (child, nodes) = start_long(&d, &[], &[]);
+    std::thread::sleep(Duration::from_millis(500));
+    signal(child.id() as u64, "-KILL");
+    let _ = finish(child, Duration::from_secs(5));
+    // The orphaned nodes notice their coordinator is gone and exit within a few seconds.
+    let t0 = Instant::now();
+    for n in ["fluid", "filaments"] {
+        let pid = nodes[n]["pid"].as_u64().unwrap();
+        while alive(pid) {
+            assert!(
+                t0.elapsed() < Duration::from_secs(10),
+                "{n} outlived its coordinator"
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+    // The record has no footer, but everything written before the crash reads in order.
+    let record = d.join("out/run.mcap");
+    let o = run(&["inspect", record.to_str().unwrap()], &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("incomplete") && text.contains("/filaments"),
+        "{text}"
+    );
+    let script = r#"
+import sys
+from mcap.stream_reader import StreamReader
+from mcap.records import Message
+n = 0
+try:
+    for r in StreamReader(open(sys.argv[1], "rb")).records:
+        n += isinstance(r, Message)
+except Exception:
+    pass
+print(n)
+"#;
+    let py = Command::new("python3")
+        .args(["-c", script])
+        .arg(&record)
+        .output()
+        .unwrap();
+    let n: u64 = String::from_utf8_lossy(&py.stdout).trim().parse().unwrap();
+    assert!(n >= 2, "Python read {n} messages of the crashed run");
+    // The next run starts, cleans what the dead run left in shared memory, and completes.
+    let d2 = dir("after-coordinator-crash");
+    let s = scene(&d2, 40);
+    let o = run(
+        &[
+            "run",
+            s.to_str().unwrap(),
+            "--out",
+            d2.join("out").to_str().unwrap(),
+        ],
+        &[],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
