@@ -39,6 +39,12 @@ pub enum FilamentError {
     InvalidMarkerWeight { value: f64 },
     #[error("ghost radius is {value}; it must be finite and > 0")]
     InvalidGhostRadius { value: f64 },
+    #[error("{what} is {value}; it must be {allowed}")]
+    InvalidInteraction {
+        what: &'static str,
+        value: f64,
+        allowed: &'static str,
+    },
     #[error("clamped-end direction {value:?} must be a finite non-zero vector")]
     InvalidDirection { value: [f64; 3] },
 }

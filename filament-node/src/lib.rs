@@ -8,6 +8,7 @@ pub mod component;
 pub mod error;
 pub mod filament;
 pub mod ibm;
+pub mod interactions;
 pub mod reference;
 pub mod vec3;
 

@@ -1,0 +1,667 @@
+//! Short-range interactions between filaments and with the walls (the paper's §2.3.2): the
+//! lubrication correction of Lindström & Uesaka (2008) built from the Yamane (non-parallel) and
+//! Kromkamp (parallel) cylinder forces, the Morse repulsion, optional friction. The result is
+//! F^f, a force per unit length at every node, in the units of the filament equation.
+//!
+//! Geometry. Filaments are cylinders of diameter d around their segments. For two segments of
+//! different filaments the closest points P (on a, parameter s) and Q (on b, parameter t) give
+//! the centreline distance r = |Q − P|, the gap h = r − d, the unit normal n = (Q − P)/r, the
+//! contact angle α between the axes and the gap rate ḣ = n·(v_Q − v_P) from the node velocities
+//! (Xⁿ − Xⁿ⁻¹)/Δt. x and z are periodic (minimum image), y is bounded by the walls.
+//!
+//! Which pairs. Every segment a interacts with the closest segment of every other filament B in
+//! range, with weight ½, and symmetrically every segment of B with the closest of A, so that a
+//! parallel overlap of length ℓ receives the per-length force over ℓ once, and a crossing is
+//! shared by the segments at it. No self-interaction (the paper's choice).
+//!
+//! Forces on a (on b: the opposite), per unit length, along n, acting at P:
+//!
+//! ```text
+//!   lubrication   K(h) = min(K₁/Δs, K₂),  K₁ = 12/(Re sin α h),
+//!                 K₂ = 4/(π Re r_p²) (A₀ + A₁ h/r)(h/r)^(−3/2),  A₀ = 3π√2/8, A₁ = 207π√2/160
+//!                 F = (K(h) − K(h_a)) ḣ n   for h < h_a (zero, and continuous, at h ≥ h_a)
+//!   repulsion     φ(r) = D_e [e^(−2a(r−r_e)) − 2e^(−a(r−r_e))],  F = π d φ'(r) n   for r < r_e
+//!   friction      |F| = μ_f |F_repulsion| against the tangential relative velocity (off by default)
+//! ```
+//!
+//! The force on the segment (per length × Δs) goes to its nodes with weights 1 − s and s, divided
+//! by each node's share of length: total force and total torque of every pair are zero to
+//! round-off (the force is central and the distribution linear). Walls are cylinders of infinite
+//! radius with the equivalent radius r_eq = r/2, per node: h = y − r (or L_y − y − r), sin α the
+//! tangent's component normal to the wall, and the repulsion with r_e − d/2 for the node's
+//! centre.
+
+use crate::error::FilamentError;
+use crate::filament::Filament;
+use crate::vec3::{add, dot, norm, scale, sub, V3};
+
+/// A₀ and A₁ of the Kromkamp et al. (2005) parallel-cylinder force.
+pub const KROMKAMP_A0: f64 = 3.0 * std::f64::consts::PI * std::f64::consts::SQRT_2 / 8.0;
+pub const KROMKAMP_A1: f64 = 207.0 * std::f64::consts::PI * std::f64::consts::SQRT_2 / 160.0;
+
+/// The Morse repulsion φ(r) = D_e [e^(−2a(r−r_e)) − 2e^(−a(r−r_e))] (Liu & Wu 2004, the
+/// paper's eq. morse), applied below the cut-off r_e only, where it repels.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Morse {
+    /// D_e, force per unit area times length. The paper gives no value (and reports its results
+    /// insensitive to it); this project's default is 1e-3, which with the default width stores
+    /// π d D_e (e^(a(r_e−d)) − 1)² ≈ 0.56 per unit length between the cut-off and contact
+    /// (d = 1/16): enough to stop two filaments meeting at a relative speed of 1.5 γ̇L.
+    pub strength: f64,
+    /// a, 1/length. Default 16/d (this project's choice): the potential varies over d/16, a
+    /// quarter of the activation gap, so it is felt only close to contact.
+    pub width: f64,
+    /// r_e, centreline distance (default 1.25 d: repulsion from a gap of d/4, where the
+    /// lubrication correction starts).
+    pub cutoff: f64,
+}
+
+/// Every coefficient of the interactions.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InteractionParams {
+    /// Filament diameter d.
+    pub diameter: f64,
+    /// Reynolds number of the fluid (the lubrication forces scale with 1/Re).
+    pub reynolds: f64,
+    /// r_p = L/d of eq. kromkamp.
+    pub aspect_ratio: f64,
+    /// Lubrication on (default) or off.
+    pub lubrication: bool,
+    /// h_a: the correction acts below this gap (default d/4, the paper's; it reports d changes
+    /// the viscosity by < 1.5%).
+    pub activation_gap: f64,
+    /// The repulsion; `None` switches it off.
+    pub repulsion: Option<Morse>,
+    /// μ_f of eq. friction (default 0: off, as in the paper).
+    pub friction: f64,
+    /// Box [L_x, L_y, L_z]: periodic in x and z; walls at y = 0 and L_y when `walls`.
+    pub domain: [f64; 3],
+    pub walls: bool,
+}
+
+impl InteractionParams {
+    /// The paper's choices for filaments of diameter `d`, aspect ratio `r_p` at Reynolds number
+    /// `re` in the box `domain` with walls.
+    pub fn paper(d: f64, r_p: f64, re: f64, domain: [f64; 3]) -> InteractionParams {
+        InteractionParams {
+            diameter: d,
+            reynolds: re,
+            aspect_ratio: r_p,
+            lubrication: true,
+            activation_gap: 0.25 * d,
+            repulsion: Some(Morse {
+                strength: 1e-3,
+                width: 16.0 / d,
+                cutoff: 1.25 * d,
+            }),
+            friction: 0.0,
+            domain,
+            walls: true,
+        }
+    }
+
+    pub fn validate(&self) -> Result<(), FilamentError> {
+        let positive = [
+            ("interactions.diameter", self.diameter),
+            ("interactions.reynolds", self.reynolds),
+            ("interactions.aspect_ratio", self.aspect_ratio),
+            ("interactions.activation_gap", self.activation_gap),
+            ("interactions.domain[0]", self.domain[0]),
+            ("interactions.domain[1]", self.domain[1]),
+            ("interactions.domain[2]", self.domain[2]),
+        ];
+        for (what, value) in positive {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(FilamentError::InvalidInteraction {
+                    what,
+                    value,
+                    allowed: "finite and > 0",
+                });
+            }
+        }
+        if !(self.friction.is_finite() && self.friction >= 0.0) {
+            return Err(FilamentError::InvalidInteraction {
+                what: "interactions.friction",
+                value: self.friction,
+                allowed: "finite and >= 0",
+            });
+        }
+        if let Some(m) = self.repulsion {
+            for (what, value) in [
+                ("interactions.repulsion.strength", m.strength),
+                ("interactions.repulsion.width", m.width),
+            ] {
+                if !(value.is_finite() && value >= 0.0) {
+                    return Err(FilamentError::InvalidInteraction {
+                        what,
+                        value,
+                        allowed: "finite and >= 0",
+                    });
+                }
+            }
+            if !(m.cutoff.is_finite() && m.cutoff > self.diameter) {
+                return Err(FilamentError::InvalidInteraction {
+                    what: "interactions.repulsion.cutoff",
+                    value: m.cutoff,
+                    allowed: "finite and > the diameter (it is a centreline distance)",
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Largest centreline distance at which anything acts.
+    pub fn range(&self) -> f64 {
+        let lub = if self.lubrication {
+            self.diameter + self.activation_gap
+        } else {
+            0.0
+        };
+        let rep = self.repulsion.map_or(0.0, |m| m.cutoff);
+        lub.max(rep)
+    }
+
+    /// K(h) = min(K₁/Δs, K₂) for a pair of cylinders of radius `radius` at gap h > 0 and
+    /// sin α, for segments of length Δs.
+    pub fn lubrication_coefficient(&self, h: f64, sin_alpha: f64, ds: f64, radius: f64) -> f64 {
+        let re = self.reynolds;
+        let k1 = if sin_alpha > 0.0 {
+            12.0 / (re * sin_alpha * h) / ds
+        } else {
+            f64::INFINITY
+        };
+        let x = h / radius;
+        let k2 = 4.0 / (std::f64::consts::PI * re * self.aspect_ratio * self.aspect_ratio)
+            * (KROMKAMP_A0 + KROMKAMP_A1 * x)
+            * x.powf(-1.5);
+        k1.min(k2)
+    }
+
+    /// The correction's coefficient K(h) − K(h_a) (zero at and beyond h_a).
+    pub fn correction_coefficient(&self, h: f64, sin_alpha: f64, ds: f64, radius: f64) -> f64 {
+        if !self.lubrication || h >= self.activation_gap {
+            return 0.0;
+        }
+        let h = h.max(MIN_GAP_FRACTION * radius);
+        self.lubrication_coefficient(h, sin_alpha, ds, radius)
+            - self.lubrication_coefficient(self.activation_gap, sin_alpha, ds, radius)
+    }
+
+    /// π d φ'(r) of the repulsion at centreline distance r with cut-off `cutoff` (≤ 0 below the
+    /// cut-off, 0 above it).
+    pub fn repulsion_slope(&self, r: f64, cutoff: f64) -> f64 {
+        match self.repulsion {
+            Some(m) if r < cutoff => {
+                let x = (-m.width * (r - cutoff)).exp();
+                std::f64::consts::PI * self.diameter * 2.0 * m.width * m.strength * (x - x * x)
+            }
+            _ => 0.0,
+        }
+    }
+}
+
+/// Gaps below this fraction of the radius are taken at it in the lubrication force (an overlap
+/// is reported in the diagnostics, never turned into an infinite force).
+pub const MIN_GAP_FRACTION: f64 = 1e-3;
+
+/// Closest points of the segments p1–q1 and p2–q2: parameters (s, t) in [0, 1]. For (nearly)
+/// parallel segments the middle of their overlap is taken, so that the force acts there.
+pub fn closest_points(p1: V3, q1: V3, p2: V3, q2: V3) -> (f64, f64) {
+    let (d1, d2, r) = (sub(q1, p1), sub(q2, p2), sub(p1, p2));
+    let (a, e, f) = (dot(d1, d1), dot(d2, d2), dot(d2, r));
+    let clamp = |v: f64| v.clamp(0.0, 1.0);
+    let eps = 1e-30;
+    if a <= eps && e <= eps {
+        return (0.0, 0.0);
+    }
+    if a <= eps {
+        return (0.0, clamp(f / e));
+    }
+    let c = dot(d1, r);
+    if e <= eps {
+        return (clamp(-c / a), 0.0);
+    }
+    let b = dot(d1, d2);
+    let denom = a * e - b * b;
+    let s = if denom > 1e-12 * a * e {
+        clamp((b * f - c * e) / denom)
+    } else {
+        // Parallel: the middle of the overlap of b's projection on a.
+        let (u0, u1) = (-c / a, (b - c) / a);
+        let (lo, hi) = (clamp(u0.min(u1)), clamp(u0.max(u1)));
+        0.5 * (lo + hi)
+    };
+    let t = (b * s + f) / e;
+    if t < 0.0 {
+        (clamp(-c / a), 0.0)
+    } else if t > 1.0 {
+        (clamp((b - c) / a), 1.0)
+    } else {
+        (s, t)
+    }
+}
+
+fn lerp(a: V3, b: V3, s: f64) -> V3 {
+    add(a, scale(sub(b, a), s))
+}
+
+fn cross(a: V3, b: V3) -> V3 {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+/// A pair of segments (global indices) within range, with the image shift that brings b next
+/// to a, their closest points and distance.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SegmentPair {
+    pub a: usize,
+    pub b: usize,
+    pub shift: V3,
+    pub s: f64,
+    pub t: f64,
+    pub distance: f64,
+}
+
+/// What one evaluation found.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct InteractionReport {
+    /// Segment pairs within range.
+    pub pairs: usize,
+    /// Contacts (pair sides) with a lubrication correction, with repulsion; nodes near a wall.
+    pub lubricated: usize,
+    pub repelled: usize,
+    pub wall_contacts: usize,
+    /// Smallest gap between filaments (+∞ when none in range) and to a wall.
+    pub min_gap: f64,
+    pub min_wall_gap: f64,
+    /// Pairs whose gap was ≤ 0 (overlap).
+    pub overlaps: usize,
+}
+
+/// The neighbour search and the forces, with their buffers (nothing allocated per step once
+/// warm).
+#[derive(Debug, Clone)]
+pub struct Interactions {
+    params: InteractionParams,
+    /// Segment endpoints (global segment k = filament f, segment i), filament of each, Δs.
+    seg: Vec<(V3, V3)>,
+    vel: Vec<(V3, V3)>,
+    /// Node velocities (Xⁿ − Xⁿ⁻¹)/Δt, all filaments one after another.
+    node_vel: Vec<V3>,
+    owner: Vec<u32>,
+    first_node: Vec<usize>,
+    ds: Vec<f64>,
+    cell_of: Vec<u32>,
+    cell_start: Vec<u32>,
+    cell_items: Vec<u32>,
+    cells: [usize; 3],
+    origin_y: f64,
+    cell_size: [f64; 3],
+    pairs: Vec<SegmentPair>,
+    sides: Vec<(u64, usize)>,
+}
+
+impl Interactions {
+    pub fn new(params: InteractionParams) -> Result<Interactions, FilamentError> {
+        params.validate()?;
+        Ok(Interactions {
+            params,
+            seg: vec![],
+            vel: vec![],
+            node_vel: vec![],
+            owner: vec![],
+            first_node: vec![],
+            ds: vec![],
+            cell_of: vec![],
+            cell_start: vec![],
+            cell_items: vec![],
+            cells: [1; 3],
+            origin_y: 0.0,
+            cell_size: [1.0; 3],
+            pairs: vec![],
+            sides: vec![],
+        })
+    }
+
+    pub fn params(&self) -> &InteractionParams {
+        &self.params
+    }
+
+    /// The pairs found by the last search.
+    pub fn pairs(&self) -> &[SegmentPair] {
+        &self.pairs
+    }
+
+    /// Minimum-image shift (in x and z) bringing point `b` nearest to point `a`.
+    fn image_shift(&self, a: V3, b: V3) -> V3 {
+        let [lx, _, lz] = self.params.domain;
+        let d = sub(a, b);
+        [lx * (d[0] / lx).round(), 0.0, lz * (d[2] / lz).round()]
+    }
+
+    /// Load the segments and node velocities of `filaments` (step Δt).
+    fn load(&mut self, filaments: &[Filament], dt: f64) {
+        self.seg.clear();
+        self.vel.clear();
+        self.node_vel.clear();
+        self.owner.clear();
+        self.first_node.clear();
+        self.ds.clear();
+        let mut node = 0;
+        for (k, f) in filaments.iter().enumerate() {
+            let (x, x1) = (f.positions(), f.previous_positions());
+            self.first_node.push(node);
+            self.ds.push(f.spacing());
+            node += x.len();
+            let v = |j: usize| scale(sub(x[j], x1[j]), 1.0 / dt);
+            self.node_vel.extend((0..x.len()).map(v));
+            for i in 0..x.len() - 1 {
+                self.seg.push((x[i], x[i + 1]));
+                self.vel.push((v(i), v(i + 1)));
+                self.owner.push(k as u32);
+            }
+        }
+    }
+
+    /// Segment pairs of different filaments whose centrelines come closer than the range, by a
+    /// cell list over segment midpoints (periodic in x and z): O(N).
+    pub fn search(&mut self, filaments: &[Filament], dt: f64) {
+        self.load(filaments, dt);
+        self.pairs.clear();
+        let n = self.seg.len();
+        if n == 0 {
+            return;
+        }
+        let ds_max = self.ds.iter().fold(0.0_f64, |m, v| m.max(*v));
+        let reach = ds_max + self.params.range();
+        let [lx, ly, lz] = self.params.domain;
+        // y extent: the walls, or the midpoints' own extent.
+        let (mut ylo, mut yhi) = (0.0_f64, ly);
+        if !self.params.walls {
+            ylo = f64::INFINITY;
+            yhi = f64::NEG_INFINITY;
+            for (a, b) in &self.seg {
+                let y = 0.5 * (a[1] + b[1]);
+                ylo = ylo.min(y);
+                yhi = yhi.max(y);
+            }
+        }
+        let extent = [lx, (yhi - ylo).max(reach), lz];
+        for k in 0..3 {
+            self.cells[k] = ((extent[k] / reach).floor() as usize).clamp(1, 1 << 10);
+            self.cell_size[k] = extent[k] / self.cells[k] as f64;
+        }
+        self.origin_y = ylo;
+        let [cx, cy, cz] = self.cells;
+        let count = cx * cy * cz;
+        let cell_index = |p: V3, size: [f64; 3], oy: f64| -> [usize; 3] {
+            let wrap = |v: f64, l: f64| v - l * (v / l).floor();
+            let ix = ((wrap(p[0], lx) / size[0]) as usize).min(cx - 1);
+            let iy = (((p[1] - oy) / size[1]).max(0.0) as usize).min(cy - 1);
+            let iz = ((wrap(p[2], lz) / size[2]) as usize).min(cz - 1);
+            [ix, iy, iz]
+        };
+        // Counting sort of the segments by cell.
+        self.cell_of.clear();
+        self.cell_start.clear();
+        self.cell_start.resize(count + 1, 0);
+        for (a, b) in &self.seg {
+            let [ix, iy, iz] = cell_index(scale(add(*a, *b), 0.5), self.cell_size, self.origin_y);
+            let c = (iz * cy + iy) * cx + ix;
+            self.cell_of.push(c as u32);
+            self.cell_start[c + 1] += 1;
+        }
+        for c in 0..count {
+            self.cell_start[c + 1] += self.cell_start[c];
+        }
+        self.cell_items.clear();
+        self.cell_items.resize(n, 0);
+        let mut fill: Vec<u32> = self.cell_start[..count].to_vec();
+        for (k, &c) in self.cell_of.iter().enumerate() {
+            self.cell_items[fill[c as usize] as usize] = k as u32;
+            fill[c as usize] += 1;
+        }
+        // Each segment against the segments of the 27 cells around its own (each neighbour
+        // cell once, even when the grid has fewer than three cells along a direction).
+        let mut around: Vec<usize> = Vec::with_capacity(27);
+        let range = self.params.range();
+        for a in 0..n {
+            let c = self.cell_of[a] as usize;
+            let (ix, iy, iz) = (c % cx, (c / cx) % cy, c / (cx * cy));
+            around.clear();
+            for dz in [cz - 1, 0, 1] {
+                for dy in [-1_i64, 0, 1] {
+                    let jy = iy as i64 + dy;
+                    if jy < 0 || jy >= cy as i64 {
+                        continue;
+                    }
+                    for dx in [cx - 1, 0, 1] {
+                        let jx = (ix + dx) % cx;
+                        let jz = (iz + dz) % cz;
+                        around.push((jz * cy + jy as usize) * cx + jx);
+                    }
+                }
+            }
+            around.sort_unstable();
+            around.dedup();
+            let (pa, qa) = self.seg[a];
+            let ma = scale(add(pa, qa), 0.5);
+            let ha = 0.5 * self.ds[self.owner[a] as usize];
+            for &cell in &around {
+                let (lo, hi) = (self.cell_start[cell], self.cell_start[cell + 1]);
+                for &b in &self.cell_items[lo as usize..hi as usize] {
+                    let b = b as usize;
+                    if b <= a || self.owner[b] == self.owner[a] {
+                        continue;
+                    }
+                    let (pb, qb) = self.seg[b];
+                    let mb = scale(add(pb, qb), 0.5);
+                    let shift = self.image_shift(ma, mb);
+                    let gap = sub(ma, add(mb, shift));
+                    let reach_ab = ha + 0.5 * self.ds[self.owner[b] as usize] + range;
+                    if dot(gap, gap) > reach_ab * reach_ab {
+                        continue;
+                    }
+                    let (pb, qb) = (add(pb, shift), add(qb, shift));
+                    let (s, t) = closest_points(pa, qa, pb, qb);
+                    let distance = norm(sub(lerp(pb, qb, t), lerp(pa, qa, s)));
+                    if distance < range {
+                        self.pairs.push(SegmentPair {
+                            a,
+                            b,
+                            shift,
+                            s,
+                            t,
+                            distance,
+                        });
+                    }
+                }
+            }
+        }
+        self.pairs.sort_unstable_by_key(|p| (p.a, p.b));
+    }
+
+    /// The same pairs by checking every pair of segments (for tests: O(N²)).
+    pub fn search_brute_force(&mut self, filaments: &[Filament], dt: f64) {
+        self.load(filaments, dt);
+        self.pairs.clear();
+        let range = self.params.range();
+        for a in 0..self.seg.len() {
+            for b in a + 1..self.seg.len() {
+                if self.owner[a] == self.owner[b] {
+                    continue;
+                }
+                let (pa, qa) = self.seg[a];
+                let (pb, qb) = self.seg[b];
+                let shift = self.image_shift(scale(add(pa, qa), 0.5), scale(add(pb, qb), 0.5));
+                let (pb, qb) = (add(pb, shift), add(qb, shift));
+                let (s, t) = closest_points(pa, qa, pb, qb);
+                let distance = norm(sub(lerp(pb, qb, t), lerp(pa, qa, s)));
+                if distance < range {
+                    self.pairs.push(SegmentPair {
+                        a,
+                        b,
+                        shift,
+                        s,
+                        t,
+                        distance,
+                    });
+                }
+            }
+        }
+    }
+
+    /// F^f per unit length at every node (all filaments, one after another) from the pairs of
+    /// the last [`Interactions::search`] and the walls. `forces` is overwritten.
+    pub fn forces(&mut self, filaments: &[Filament], forces: &mut [V3]) -> InteractionReport {
+        let p = self.params;
+        let (d, r) = (p.diameter, 0.5 * p.diameter);
+        forces.fill([0.0; 3]);
+        let mut report = InteractionReport {
+            pairs: self.pairs.len(),
+            min_gap: f64::INFINITY,
+            min_wall_gap: f64::INFINITY,
+            ..InteractionReport::default()
+        };
+        // The closest segment of every other filament, for each segment: side (a, filament of b)
+        // and side (b, filament of a), each with weight ½.
+        self.sides.clear();
+        for (k, q) in self.pairs.iter().enumerate() {
+            let (fa, fb) = (self.owner[q.a] as u64, self.owner[q.b] as u64);
+            self.sides.push(((q.a as u64) << 32 | fb, k));
+            self.sides.push(((q.b as u64) << 32 | fa, k));
+        }
+        self.sides.sort_unstable_by(|x, y| {
+            x.0.cmp(&y.0).then(
+                self.pairs[x.1]
+                    .distance
+                    .total_cmp(&self.pairs[y.1].distance),
+            )
+        });
+        let node_share = |f: &Filament, i: usize| {
+            if i == 0 || i == f.nodes() - 1 {
+                0.5 * f.spacing()
+            } else {
+                f.spacing()
+            }
+        };
+        let mut last_key = u64::MAX;
+        for &(key, k) in &self.sides {
+            if key == last_key {
+                continue; // not the closest segment of that filament
+            }
+            last_key = key;
+            let q = self.pairs[k];
+            let (pa, qa) = self.seg[q.a];
+            let (pb, qb) = self.seg[q.b];
+            let (pb, qb) = (add(pb, q.shift), add(qb, q.shift));
+            let (pp, pq) = (lerp(pa, qa, q.s), lerp(pb, qb, q.t));
+            let dist = q.distance;
+            let h = dist - d;
+            report.min_gap = report.min_gap.min(h);
+            if h <= 0.0 {
+                report.overlaps += 1;
+            }
+            let n = scale(sub(pq, pp), 1.0 / dist.max(1e-300));
+            let (va, vb) = (self.vel[q.a], self.vel[q.b]);
+            let (vp, vq) = (lerp(va.0, va.1, q.s), lerp(vb.0, vb.1, q.t));
+            let hdot = dot(n, sub(vq, vp));
+            let (ta, tb) = (sub(qa, pa), sub(qb, pb));
+            let sin_alpha = norm(cross(ta, tb)) / (norm(ta) * norm(tb));
+            let ds = self.ds[self.owner[q.a] as usize];
+            let kc = p.correction_coefficient(h, sin_alpha, ds, r);
+            let slope = p.repulsion_slope(dist, p.repulsion.map_or(0.0, |m| m.cutoff));
+            if kc > 0.0 {
+                report.lubricated += 1;
+            }
+            if slope != 0.0 {
+                report.repelled += 1;
+            }
+            // Force per unit length on a's side, along n.
+            let mut f = scale(n, kc * hdot + slope);
+            if p.friction > 0.0 && slope != 0.0 {
+                let rel = sub(vp, vq);
+                let tangential = sub(rel, scale(n, dot(rel, n)));
+                let speed = norm(tangential);
+                if speed > 0.0 {
+                    let mag = p.friction * slope.abs();
+                    f = add(f, scale(tangential, -mag / speed));
+                }
+            }
+            // Half of the contact, as force (per length × Δs), to the four nodes.
+            let total = scale(f, 0.5 * ds);
+            let (fa, fb) = (self.owner[q.a] as usize, self.owner[q.b] as usize);
+            // Filament k's segments start at global segment first_node[k] − k.
+            let (la, lb) = (
+                q.a + fa - self.first_node[fa],
+                q.b + fb - self.first_node[fb],
+            );
+            let (ia, ib) = (self.first_node[fa] + la, self.first_node[fb] + lb);
+            let (filament_a, filament_b) = (&filaments[fa], &filaments[fb]);
+            for (node, w, fil, local, sign) in [
+                (ia, 1.0 - q.s, filament_a, la, 1.0),
+                (ia + 1, q.s, filament_a, la + 1, 1.0),
+                (ib, 1.0 - q.t, filament_b, lb, -1.0),
+                (ib + 1, q.t, filament_b, lb + 1, -1.0),
+            ] {
+                let add_f = scale(total, sign * w / node_share(fil, local));
+                forces[node] = add(forces[node], add_f);
+            }
+        }
+        if p.walls {
+            self.wall_forces(filaments, forces, &mut report);
+        }
+        report
+    }
+
+    fn wall_forces(
+        &self,
+        filaments: &[Filament],
+        forces: &mut [V3],
+        report: &mut InteractionReport,
+    ) {
+        let p = self.params;
+        let (d, r) = (p.diameter, 0.5 * p.diameter);
+        let r_eq = 0.5 * r;
+        let cutoff = p.repulsion.map_or(0.0, |m| m.cutoff) - 0.5 * d;
+        let ly = p.domain[1];
+        let mut node = 0;
+        for f in filaments {
+            let x = f.positions();
+            let m = x.len();
+            for i in 0..m {
+                let y = x[i][1];
+                let vy = self.node_vel[node + i][1];
+                let t = {
+                    let (a, b) = if i == 0 {
+                        (x[0], x[1])
+                    } else if i == m - 1 {
+                        (x[m - 2], x[m - 1])
+                    } else {
+                        (x[i - 1], x[i + 1])
+                    };
+                    let t = sub(b, a);
+                    scale(t, 1.0 / norm(t))
+                };
+                let sin_alpha = t[1].abs();
+                // (centre-to-wall distance, normal towards the wall, gap rate).
+                for (dist, toward, hdot) in [(y, -1.0, vy), (ly - y, 1.0, -vy)] {
+                    let h = dist - r;
+                    if h >= p.activation_gap && dist >= cutoff {
+                        continue;
+                    }
+                    report.wall_contacts += 1;
+                    report.min_wall_gap = report.min_wall_gap.min(h);
+                    let kc = p.correction_coefficient(h, sin_alpha, f.spacing(), r_eq);
+                    let slope = p.repulsion_slope(dist, cutoff);
+                    let along = kc * hdot + slope;
+                    forces[node + i][1] += toward * along;
+                }
+            }
+            node += m;
+        }
+    }
+}

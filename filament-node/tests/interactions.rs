@@ -1,0 +1,420 @@
+//! Short-range interactions: the neighbour search against brute force, action–reaction, the
+//! formulas for parallel and crossed cylinders, no overlap in driven collisions.
+
+use filament_node::filament::shape_from_angle;
+use filament_node::interactions::{InteractionParams, Interactions, Morse};
+use filament_node::{End, Filament, FilamentParams, Inertia, Workspace};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+const D: f64 = 1.0 / 16.0;
+const BOX: [f64; 3] = [5.0, 8.0, 5.0];
+
+fn params() -> FilamentParams {
+    FilamentParams {
+        length: 1.0,
+        bending: 0.1,
+        inertia: Inertia::Inertial { coefficient: 1.0 },
+        gravity: [0.0; 3],
+        ends: [End::Free, End::Free],
+    }
+}
+
+fn straight(start: [f64; 3], dir: [f64; 3]) -> Filament {
+    let n = (dir[0] * dir[0] + dir[1] * dir[1] + dir[2] * dir[2]).sqrt();
+    let e1 = dir.map(|v| v / n);
+    let e2 = if e1[0].abs() < 0.9 {
+        [0.0, -e1[2], e1[1]]
+    } else {
+        [-e1[1], e1[0], 0.0]
+    };
+    let m = (e2[0] * e2[0] + e2[1] * e2[1] + e2[2] * e2[2]).sqrt();
+    let x = shape_from_angle(17, 1.0, start, e1, e2.map(|v| v / m), |_| 0.0);
+    Filament::new(params(), &x).unwrap()
+}
+
+/// `count` straight filaments placed at random in a sub-box (dense, so that many are in
+/// contact), some across the periodic seams and near the walls, with random velocities.
+fn random_suspension(seed: u64, count: usize, dt: f64) -> Vec<Filament> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    (0..count)
+        .map(|k| {
+            let start = match k % 4 {
+                // Near the seam x = 0 (pointing out of the box) and z = L_z.
+                0 => [
+                    rng.gen_range(0.0..0.3),
+                    rng.gen_range(1.0..2.0),
+                    rng.gen_range(0.0..1.0),
+                ],
+                1 => [
+                    rng.gen_range(0.0..1.0),
+                    rng.gen_range(1.0..2.0),
+                    rng.gen_range(4.7..5.0),
+                ],
+                // Near the bottom wall.
+                2 => [
+                    rng.gen_range(0.0..1.0),
+                    rng.gen_range(0.04..0.2),
+                    rng.gen_range(0.0..1.0),
+                ],
+                _ => [
+                    rng.gen_range(0.0..1.0),
+                    rng.gen_range(0.5..1.5),
+                    rng.gen_range(0.0..1.0),
+                ],
+            };
+            let mut dir: [f64; 3] = [
+                rng.gen_range(-1.0..1.0),
+                rng.gen_range(-1.0..1.0),
+                rng.gen_range(-1.0..1.0),
+            ];
+            if k % 4 == 0 {
+                dir[0] = -dir[0].abs() - 0.2;
+            }
+            if k % 4 == 2 {
+                dir[1] = 0.05 * dir[1];
+            }
+            let mut f = straight(start, dir);
+            let v: Vec<[f64; 3]> = (0..17)
+                .map(|_| [0.0; 3].map(|_: f64| rng.gen_range(-0.5..0.5)))
+                .collect();
+            f.set_velocity(&v, dt).unwrap();
+            f
+        })
+        .collect()
+}
+
+fn interactions(walls: bool) -> Interactions {
+    let mut p = InteractionParams::paper(D, 16.0, 1.0, BOX);
+    p.walls = walls;
+    Interactions::new(p).unwrap()
+}
+
+#[test]
+fn the_cell_list_finds_exactly_the_pairs_of_brute_force() {
+    let dt = 1e-3;
+    let mut total = 0;
+    let mut across_seam = 0;
+    for seed in 0..6 {
+        let fs = random_suspension(seed, 60 + 20 * seed as usize, dt);
+        let mut cells = interactions(true);
+        cells.search(&fs, dt);
+        let mut brute = interactions(true);
+        brute.search_brute_force(&fs, dt);
+        let key = |i: &Interactions| -> Vec<(usize, usize, u64)> {
+            let mut v: Vec<_> = i
+                .pairs()
+                .iter()
+                .map(|p| (p.a, p.b, p.distance.to_bits()))
+                .collect();
+            v.sort_unstable();
+            v
+        };
+        assert_eq!(key(&cells), key(&brute), "seed {seed}");
+        total += cells.pairs().len();
+        across_seam += cells.pairs().iter().filter(|p| p.shift != [0.0; 3]).count();
+    }
+    assert!(total > 100, "too few pairs ({total}) to test the search");
+    assert!(
+        across_seam > 5,
+        "no pairs across the periodic seams ({across_seam})"
+    );
+}
+
+/// Σ ℓ_i f_i (total force) and Σ ℓ_i X_i × f_i (torque) of per-length nodal forces.
+fn totals(fs: &[Filament], forces: &[[f64; 3]]) -> ([f64; 3], [f64; 3], f64) {
+    let (mut f, mut m, mut size) = ([0.0; 3], [0.0; 3], 0.0);
+    let mut k = 0;
+    for fil in fs {
+        let n = fil.nodes();
+        for (i, x) in fil.positions().iter().enumerate() {
+            let l = if i == 0 || i == n - 1 { 0.5 } else { 1.0 } * fil.spacing();
+            let g = forces[k].map(|v| v * l);
+            let t = [
+                x[1] * g[2] - x[2] * g[1],
+                x[2] * g[0] - x[0] * g[2],
+                x[0] * g[1] - x[1] * g[0],
+            ];
+            for c in 0..3 {
+                f[c] += g[c];
+                m[c] += t[c];
+            }
+            size += g.iter().map(|v| v.abs()).sum::<f64>();
+            k += 1;
+        }
+    }
+    (f, m, size)
+}
+
+#[test]
+fn pair_forces_obey_action_and_reaction() {
+    let dt = 1e-3;
+    for seed in 10..14 {
+        let fs = random_suspension(seed, 120, dt);
+        let mut it = interactions(false);
+        it.search(&fs, dt);
+        let mut forces = vec![[0.0; 3]; fs.len() * 17];
+        let report = it.forces(&fs, &mut forces);
+        assert!(report.lubricated > 5 && report.repelled > 5, "{report:?}");
+        let (f, _, size) = totals(&fs, &forces);
+        for c in 0..3 {
+            assert!(
+                f[c].abs() < 1e-13 * size,
+                "seed {seed}: net force {f:?} of {size:e}"
+            );
+        }
+    }
+    // Torque: about any point, for pairs that do not straddle a seam (across a seam the pair
+    // is balanced in the frame of the image it was computed in).
+    let mut rng = ChaCha8Rng::seed_from_u64(99);
+    let fs: Vec<Filament> = (0..80)
+        .map(|_| {
+            let start = [
+                rng.gen_range(1.5..2.5),
+                rng.gen_range(3.5..4.5),
+                rng.gen_range(1.5..2.5),
+            ];
+            let dir = [0.0; 3].map(|_: f64| rng.gen_range(-1.0..1.0));
+            let mut f = straight(start, dir);
+            let v: Vec<[f64; 3]> = (0..17)
+                .map(|_| [0.0; 3].map(|_: f64| rng.gen_range(-0.5..0.5)))
+                .collect();
+            f.set_velocity(&v, dt).unwrap();
+            f
+        })
+        .collect();
+    let mut it = interactions(false);
+    it.search(&fs, dt);
+    assert!(it.pairs().iter().all(|p| p.shift == [0.0; 3]));
+    let mut forces = vec![[0.0; 3]; fs.len() * 17];
+    let report = it.forces(&fs, &mut forces);
+    assert!(report.pairs > 20, "{report:?}");
+    let (f, m, size) = totals(&fs, &forces);
+    for c in 0..3 {
+        assert!(f[c].abs() < 1e-13 * size, "net force {f:?}");
+        assert!(
+            m[c].abs() < 1e-12 * size * 5.0,
+            "net torque {m:?} of {size:e}"
+        );
+    }
+}
+
+/// Two filaments along x, `gap` apart in y (surface to surface), approaching at `rate` (ḣ).
+fn parallel_pair(gap: f64, rate: f64, dt: f64) -> Vec<Filament> {
+    let mut a = straight([1.0, 3.0, 2.0], [1.0, 0.0, 0.0]);
+    let mut b = straight([1.0, 3.0 + D + gap, 2.0], [1.0, 0.0, 0.0]);
+    a.set_velocity(&vec![[0.0, -0.5 * rate, 0.0]; 17], dt)
+        .unwrap();
+    b.set_velocity(&vec![[0.0, 0.5 * rate, 0.0]; 17], dt)
+        .unwrap();
+    vec![a, b]
+}
+
+#[test]
+fn parallel_cylinders_feel_the_kromkamp_correction_and_the_morse_repulsion() {
+    let dt = 1e-3;
+    let it0 = interactions(false);
+    let p = *it0.params();
+    let r = 0.5 * D;
+    for (gap, rate) in [(0.1 * r, -0.3), (0.02 * r, -0.05), (0.3 * r, 0.2)] {
+        let fs = parallel_pair(gap, rate, dt);
+        let mut it = interactions(false);
+        it.search(&fs, dt);
+        let mut forces = vec![[0.0; 3]; 34];
+        it.forces(&fs, &mut forces);
+        let (fa, _, _) = totals(&fs[..1], &forces[..17]);
+        // The positions (and so the gap) are those of Xⁿ; the rate is the velocity difference.
+        let h = fs[1].positions()[0][1] - fs[0].positions()[0][1] - D;
+        let kc = p.correction_coefficient(h, 0.0, 1.0 / 16.0, r);
+        let k2 = 4.0 / (std::f64::consts::PI * p.reynolds * 256.0)
+            * (filament_node::interactions::KROMKAMP_A0
+                + filament_node::interactions::KROMKAMP_A1 * h / r)
+            * (h / r).powf(-1.5);
+        let k2a = 4.0 / (std::f64::consts::PI * p.reynolds * 256.0)
+            * (filament_node::interactions::KROMKAMP_A0
+                + filament_node::interactions::KROMKAMP_A1 * p.activation_gap / r)
+            * (p.activation_gap / r).powf(-1.5);
+        assert!(
+            (kc - (k2 - k2a)).abs() < 1e-12 * k2,
+            "sin α = 0 takes the parallel branch"
+        );
+        let slope = p.repulsion_slope(D + h, p.repulsion.unwrap().cutoff);
+        // On a (below b, n = +y): per length (K_c ḣ + π d φ') over the whole length L = 1.
+        let want = kc * rate + slope;
+        // Round-off: the gap h is a difference of positions ≈ 3 (relative error ε·3/h), raised
+        // to the power −3/2, plus the sums over the nodes.
+        let tol = 4.0 * (1.5 * f64::EPSILON * 3.0 / h + 34.0 * f64::EPSILON);
+        assert!(
+            (fa[1] - want).abs() < tol * want.abs(),
+            "gap {gap:e}: force {} against {want}",
+            fa[1]
+        );
+        assert!(fa[0].abs() < 1e-12 * want.abs() && fa[2].abs() < 1e-12 * want.abs());
+    }
+}
+
+#[test]
+fn crossed_cylinders_take_the_smaller_of_the_two_forces() {
+    // Thin filaments, so that only the two segments at the crossing are in range; crossing at
+    // the middle of a segment of each.
+    let dt = 1e-3;
+    let d = 0.01;
+    let mut p = InteractionParams::paper(d, 100.0, 1.0, BOX);
+    p.walls = false;
+    let r = 0.5 * d;
+    let s = 1.0 / 16.0;
+    for (r_p, gap) in [(100.0, 0.2 * r), (0.001, 0.2 * r), (0.001, 0.05 * r)] {
+        p.aspect_ratio = r_p;
+        let rate = -0.4;
+        let mut a = straight([1.0, 3.0, 2.0 + 7.5 * s], [1.0, 0.0, 0.0]);
+        let mut b = straight([1.0 + 7.5 * s, 3.0 + d + gap, 2.0], [0.0, 0.0, 1.0]);
+        a.set_velocity(&vec![[0.0, -0.5 * rate, 0.0]; 17], dt)
+            .unwrap();
+        b.set_velocity(&vec![[0.0, 0.5 * rate, 0.0]; 17], dt)
+            .unwrap();
+        let fs = vec![a, b];
+        let mut it = Interactions::new(p).unwrap();
+        it.search(&fs, dt);
+        assert_eq!(it.pairs().len(), 1, "only the crossing segments");
+        let mut forces = vec![[0.0; 3]; 34];
+        it.forces(&fs, &mut forces);
+        let (fa, _, _) = totals(&fs[..1], &forces[..17]);
+        let h = fs[1].positions()[0][1] - fs[0].positions()[0][1] - d;
+        let k1 = 12.0 / (p.reynolds * h) / s;
+        let k1a = 12.0 / (p.reynolds * p.activation_gap) / s;
+        let kk = |h: f64| {
+            4.0 / (std::f64::consts::PI * p.reynolds * r_p * r_p)
+                * (filament_node::interactions::KROMKAMP_A0
+                    + filament_node::interactions::KROMKAMP_A1 * h / r)
+                * (h / r).powf(-1.5)
+        };
+        let kc = k1.min(kk(h)) - k1a.min(kk(p.activation_gap));
+        let slope = p.repulsion_slope(d + h, p.repulsion.unwrap().cutoff);
+        // The force per length acts over one segment (Δs).
+        let want = (kc * rate + slope) * s;
+        let tol = 4.0 * (1.5 * f64::EPSILON * 3.0 / h + 34.0 * f64::EPSILON);
+        assert!(
+            (fa[1] - want).abs() < tol * want.abs(),
+            "r_p {r_p}, gap {gap:e}: {} against {want}",
+            fa[1]
+        );
+        if r_p < 1.0 {
+            assert!(k1 < kk(h), "the Yamane branch should be the smaller here");
+        }
+    }
+}
+
+#[test]
+fn the_correction_vanishes_at_the_activation_gap_and_is_continuous_there() {
+    let p = InteractionParams::paper(D, 16.0, 1.0, BOX);
+    let (r, ha) = (0.5 * D, p.activation_gap);
+    for sin_alpha in [0.0, 0.3, 1.0] {
+        assert_eq!(p.correction_coefficient(ha, sin_alpha, 1.0 / 16.0, r), 0.0);
+        assert_eq!(
+            p.correction_coefficient(2.0 * ha, sin_alpha, 1.0 / 16.0, r),
+            0.0
+        );
+        let near = p.correction_coefficient(ha * (1.0 - 1e-9), sin_alpha, 1.0 / 16.0, r);
+        let k = p.lubrication_coefficient(ha, sin_alpha, 1.0 / 16.0, r);
+        assert!(
+            near >= 0.0 && near < 1e-7 * k,
+            "jump {near:e} at h_a ({sin_alpha})"
+        );
+        // Monotone: larger the closer.
+        let a = p.correction_coefficient(0.5 * ha, sin_alpha, 1.0 / 16.0, r);
+        let b = p.correction_coefficient(0.1 * ha, sin_alpha, 1.0 / 16.0, r);
+        assert!(b > a && a > 0.0);
+    }
+    // The repulsion is zero from its cut-off on, repulsive below it.
+    let m: Morse = p.repulsion.unwrap();
+    assert_eq!(p.repulsion_slope(m.cutoff, m.cutoff), 0.0);
+    assert!(p.repulsion_slope(0.999 * m.cutoff, m.cutoff) < 0.0);
+}
+
+/// Step two filaments (inertial, no fluid) under their interactions and `drive` (per length, on
+/// the first; minus on the second); the smallest gap and the final gap rate.
+fn collide(
+    mut fs: Vec<Filament>,
+    drive: [f64; 3],
+    steps: usize,
+    dt: f64,
+    walls: bool,
+) -> (f64, f64, f64) {
+    let mut it = interactions(walls);
+    let mut work = Workspace::default();
+    let mut forces = vec![[0.0; 3]; 17 * fs.len()];
+    let mut min_gap = f64::INFINITY;
+    let mut min_wall = f64::INFINITY;
+    let mut gap = 0.0;
+    for _ in 0..steps {
+        it.search(&fs, dt);
+        let report = it.forces(&fs, &mut forces);
+        min_gap = min_gap.min(report.min_gap);
+        min_wall = min_wall.min(report.min_wall_gap);
+        for (k, f) in fs.iter_mut().enumerate() {
+            let sign = if k == 0 { 1.0 } else { -1.0 };
+            let extra: Vec<[f64; 3]> = (0..17)
+                .map(|i| {
+                    let g = forces[17 * k + i];
+                    [0, 1, 2].map(|c| g[c] + sign * drive[c])
+                })
+                .collect();
+            f.step(dt, &extra, &mut work).unwrap();
+        }
+        gap = report.min_gap;
+    }
+    (min_gap, gap, min_wall)
+}
+
+#[test]
+fn filaments_driven_together_never_overlap_and_separate() {
+    let dt = 1e-4;
+    // Head-on (side by side, approaching along their normal) and crosswise.
+    let r = 0.5 * D;
+    let head_on = {
+        let mut a = straight([1.0, 3.0, 2.0], [1.0, 0.0, 0.0]);
+        let mut b = straight([1.0, 3.0 + D + 3.0 * r, 2.0], [1.0, 0.0, 0.0]);
+        a.set_velocity(&vec![[0.0, 0.5, 0.0]; 17], dt).unwrap();
+        b.set_velocity(&vec![[0.0, -0.5, 0.0]; 17], dt).unwrap();
+        vec![a, b]
+    };
+    let crosswise = {
+        let mut a = straight([1.0, 3.0, 2.5], [1.0, 0.0, 0.0]);
+        let mut b = straight([1.5, 3.0 + D + 3.0 * r, 2.0], [0.0, 0.0, 1.0]);
+        a.set_velocity(&vec![[0.0, 0.5, 0.0]; 17], dt).unwrap();
+        b.set_velocity(&vec![[0.0, -0.5, 0.0]; 17], dt).unwrap();
+        vec![a, b]
+    };
+    for (name, fs) in [("head-on", head_on), ("crosswise", crosswise)] {
+        let (min_gap, _, _) = collide(fs.clone(), [0.0; 3], 3000, dt, false);
+        assert!(
+            min_gap > 0.0,
+            "{name}: the filaments overlapped (gap {min_gap:e})"
+        );
+        // Then pulled apart by a small force: the gap grows.
+        let (_, end_gap, _) = collide(fs, [0.0, -2.0, 0.0], 6000, dt, false);
+        assert!(
+            end_gap > min_gap,
+            "{name}: did not separate ({end_gap:e} ≤ {min_gap:e})"
+        );
+    }
+}
+
+#[test]
+fn a_filament_driven_at_a_wall_never_crosses_it() {
+    // Arriving at 0.1 and pushed by 1 per length. The Morse barrier is finite: it stops what
+    // arrives with less energy than it stores (0.56 per unit length of contact; 0.0175 when only
+    // an end node touches, as for the inclined filament, against 0.005 of kinetic energy) and a
+    // steady push below its largest force (≈ 9 at one end node against 1); the lubrication adds
+    // dissipation.
+    let dt = 1e-4;
+    for dir in [[1.0, 0.0, 0.0], [1.0, 0.3, 0.0]] {
+        let mut f = straight([1.0, 0.5 * D + 0.02, 2.0], dir);
+        f.set_velocity(&vec![[0.0, -0.1, 0.0]; 17], dt).unwrap();
+        let (_, _, min_wall) = collide(vec![f], [0.0, -1.0, 0.0], 4000, dt, true);
+        assert!(
+            min_wall > 0.0,
+            "{dir:?}: crossed the wall (gap {min_wall:e})"
+        );
+    }
+}
