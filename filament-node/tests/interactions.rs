@@ -72,7 +72,7 @@ fn random_suspension(seed: u64, count: usize, dt: f64) -> Vec<Filament> {
                 dir[0] = -dir[0].abs() - 0.2;
             }
             if k % 4 == 2 {
-                dir[1] = 0.05 * dir[1];
+                dir[1] *= 0.05;
             }
             let mut f = straight(start, dir);
             let v: Vec<[f64; 3]> = (0..17)
