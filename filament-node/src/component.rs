@@ -9,6 +9,7 @@
 
 use crate::filament::shape_from_angle;
 use crate::ibm::{step_coupled, CouplingScratch, MarkerLayout, MARKERS_PER_NODE};
+use crate::interactions::{InteractionParams, Interactions, Morse};
 use crate::suspension::{summarise, Suspension};
 use crate::vec3::V3;
 use crate::{Diagnostics, End, Filament, FilamentParams, Inertia};
@@ -44,9 +45,19 @@ struct Coupling {
 pub struct FilamentComponent {
     suspension: Suspension,
     diagnostics: Vec<Diagnostics>,
-    zero: Vec<V3>,
+    /// F^f per node (all filaments): zero without interactions.
+    extra: Vec<V3>,
     coupling: Option<Coupling>,
+    interactions: Option<Interactions>,
 }
+
+/// Diagnostics added by the interactions.
+const INTERACTION_DIAGNOSTICS: [&str; 4] = [
+    "interaction_pairs",
+    "min_gap",
+    "search_seconds",
+    "interaction_force_seconds",
+];
 
 fn component_error(e: impl std::fmt::Display) -> LifecycleError {
     LifecycleError::Component(e.to_string())
@@ -124,13 +135,56 @@ impl FilamentComponent {
             }
             _ => None,
         };
+        let interactions = match (&fs.interactions, fs.diameter) {
+            (Some(it), Some(d)) => {
+                let re = scene
+                    .fluid
+                    .as_ref()
+                    .map(|f| f.reynolds)
+                    .or(it.reynolds)
+                    .unwrap_or(1.0);
+                let domain = scene.fluid.as_ref().map_or([1.0; 3], |f| f.size);
+                let params = InteractionParams {
+                    diameter: d,
+                    reynolds: re,
+                    aspect_ratio: fs.length / d,
+                    lubrication: it.lubrication,
+                    activation_gap: it.activation_gap * d,
+                    repulsion: it.repulsion.then_some(Morse {
+                        strength: it.repulsion_strength,
+                        width: it.repulsion_width / d,
+                        cutoff: it.repulsion_cutoff * d,
+                    }),
+                    friction: it.friction,
+                    domain,
+                    periodic: scene.fluid.is_some(),
+                    walls: scene.fluid.is_some(),
+                };
+                Some(Interactions::new(params).map_err(component_error)?)
+            }
+            _ => None,
+        };
         let diagnostics = filaments.iter().map(Filament::diagnostics).collect();
         Ok(FilamentComponent {
             suspension: Suspension::new(filaments),
             diagnostics,
-            zero: vec![[0.0; 3]; nodes],
+            extra: vec![[0.0; 3]; nodes],
             coupling,
+            interactions,
         })
+    }
+
+    fn diagnostic_names(&self) -> Vec<String> {
+        let extra: &[&str] = if self.interactions.is_some() {
+            &INTERACTION_DIAGNOSTICS
+        } else {
+            &[]
+        };
+        DIAGNOSTICS
+            .iter()
+            .chain(extra)
+            .map(|d| d.to_string())
+            .collect()
     }
 
     pub fn filaments(&self) -> &[Filament] {
@@ -213,7 +267,7 @@ impl Component for FilamentComponent {
                 can_substep: true,
                 can_roll_back: true,
             },
-            diagnostics: DIAGNOSTICS.iter().map(|d| d.to_string()).collect(),
+            diagnostics: self.diagnostic_names(),
         }
     }
 
@@ -232,10 +286,24 @@ impl Component for FilamentComponent {
         dt: f64,
         io: &mut Io,
     ) -> Result<StepReport, LifecycleError> {
+        // F^f from the positions and velocities at the start of the step.
+        let mut interaction_values = vec![];
+        if let Some(it) = &mut self.interactions {
+            let t0 = std::time::Instant::now();
+            it.search(self.suspension.filaments(), dt);
+            let t1 = std::time::Instant::now();
+            let r = it.forces(self.suspension.filaments(), &mut self.extra);
+            interaction_values = vec![
+                r.pairs as f64,
+                r.min_gap.min(r.min_wall_gap),
+                (t1 - t0).as_secs_f64(),
+                t1.elapsed().as_secs_f64(),
+            ];
+        }
         match &mut self.coupling {
             None => {
                 self.suspension
-                    .step(dt, &self.zero, &mut self.diagnostics)
+                    .step(dt, &self.extra, &mut self.diagnostics)
                     .map_err(component_error)?;
             }
             Some(c) => {
@@ -261,7 +329,6 @@ impl Component for FilamentComponent {
                 let per = self.suspension.filaments()[0].nodes() * MARKERS_PER_NODE;
                 let (layout, substeps) = (c.layout, c.substeps);
                 let nodes = per / MARKERS_PER_NODE;
-                let zero = &self.zero[..nodes];
                 self.suspension
                     .filaments_mut()
                     .par_iter_mut()
@@ -269,8 +336,9 @@ impl Component for FilamentComponent {
                     .zip(c.u_ib.par_chunks(per))
                     .zip(c.forces.par_chunks_mut(per))
                     .zip(self.diagnostics.par_iter_mut())
-                    .try_for_each(|((((f, s), u), out), d)| {
-                        *d = step_coupled(f, &layout, dt, substeps, u, zero, out, s)?;
+                    .zip(self.extra.par_chunks(nodes))
+                    .try_for_each(|(((((f, s), u), out), d), extra)| {
+                        *d = step_coupled(f, &layout, dt, substeps, u, extra, out, s)?;
                         Ok::<(), crate::FilamentError>(())
                     })
                     .map_err(component_error)?;
@@ -281,15 +349,17 @@ impl Component for FilamentComponent {
             }
         }
         let s = summarise(&self.diagnostics);
+        let values = [
+            s.max_inextensibility_error,
+            s.curvature_integral,
+            s.mean_end_to_end,
+        ];
         let mut report = StepReport {
-            diagnostics: vec![
-                (
-                    "max_inextensibility_error".into(),
-                    s.max_inextensibility_error,
-                ),
-                ("curvature_integral".into(), s.curvature_integral),
-                ("mean_end_to_end".into(), s.mean_end_to_end),
-            ],
+            diagnostics: self
+                .diagnostic_names()
+                .into_iter()
+                .zip(values.into_iter().chain(interaction_values))
+                .collect(),
             fault: None,
         };
         if let Some(k) = s.non_finite {

@@ -74,8 +74,11 @@ pub struct InteractionParams {
     pub repulsion: Option<Morse>,
     /// μ_f of eq. friction (default 0: off, as in the paper).
     pub friction: f64,
-    /// Box [L_x, L_y, L_z]: periodic in x and z; walls at y = 0 and L_y when `walls`.
+    /// Box [L_x, L_y, L_z]: periodic in x and z when `periodic`; walls at y = 0 and L_y when
+    /// `walls`. Without either (a scene without fluid) the search covers the filaments' own
+    /// extent.
     pub domain: [f64; 3],
+    pub periodic: bool,
     pub walls: bool,
 }
 
@@ -96,6 +99,7 @@ impl InteractionParams {
             }),
             friction: 0.0,
             domain,
+            periodic: true,
             walls: true,
         }
     }
@@ -298,7 +302,7 @@ pub struct Interactions {
     cell_start: Vec<u32>,
     cell_items: Vec<u32>,
     cells: [usize; 3],
-    origin_y: f64,
+    origin: [f64; 3],
     cell_size: [f64; 3],
     pairs: Vec<SegmentPair>,
     sides: Vec<(u64, usize)>,
@@ -319,7 +323,7 @@ impl Interactions {
             cell_start: vec![],
             cell_items: vec![],
             cells: [1; 3],
-            origin_y: 0.0,
+            origin: [0.0; 3],
             cell_size: [1.0; 3],
             pairs: vec![],
             sides: vec![],
@@ -337,6 +341,9 @@ impl Interactions {
 
     /// Minimum-image shift (in x and z) bringing point `b` nearest to point `a`.
     fn image_shift(&self, a: V3, b: V3) -> V3 {
+        if !self.params.periodic {
+            return [0.0; 3];
+        }
         let [lx, _, lz] = self.params.domain;
         let d = sub(a, b);
         [lx * (d[0] / lx).round(), 0.0, lz * (d[2] / lz).round()]
@@ -377,31 +384,47 @@ impl Interactions {
         }
         let ds_max = self.ds.iter().fold(0.0_f64, |m, v| m.max(*v));
         let reach = ds_max + self.params.range();
-        let [lx, ly, lz] = self.params.domain;
-        // y extent: the walls, or the midpoints' own extent.
-        let (mut ylo, mut yhi) = (0.0_f64, ly);
-        if !self.params.walls {
-            ylo = f64::INFINITY;
-            yhi = f64::NEG_INFINITY;
-            for (a, b) in &self.seg {
-                let y = 0.5 * (a[1] + b[1]);
-                ylo = ylo.min(y);
-                yhi = yhi.max(y);
+        // The extent of the cell grid: the periodic box in x and z and the walls in y, or the
+        // midpoints' own extent along a direction without them.
+        let mut lo = [0.0; 3];
+        let mut extent = self.params.domain;
+        let bounded = [
+            self.params.periodic,
+            self.params.walls,
+            self.params.periodic,
+        ];
+        for k in 0..3 {
+            if !bounded[k] {
+                let (mut a, mut b) = (f64::INFINITY, f64::NEG_INFINITY);
+                for (p, q) in &self.seg {
+                    let m = 0.5 * (p[k] + q[k]);
+                    a = a.min(m);
+                    b = b.max(m);
+                }
+                lo[k] = a;
+                extent[k] = (b - a).max(reach);
             }
         }
-        let extent = [lx, (yhi - ylo).max(reach), lz];
         for k in 0..3 {
             self.cells[k] = ((extent[k] / reach).floor() as usize).clamp(1, 1 << 10);
             self.cell_size[k] = extent[k] / self.cells[k] as f64;
         }
-        self.origin_y = ylo;
+        self.origin = lo;
+        let periodic = self.params.periodic;
+        let (lx, lz) = (extent[0], extent[2]);
         let [cx, cy, cz] = self.cells;
         let count = cx * cy * cz;
-        let cell_index = |p: V3, size: [f64; 3], oy: f64| -> [usize; 3] {
-            let wrap = |v: f64, l: f64| v - l * (v / l).floor();
-            let ix = ((wrap(p[0], lx) / size[0]) as usize).min(cx - 1);
-            let iy = (((p[1] - oy) / size[1]).max(0.0) as usize).min(cy - 1);
-            let iz = ((wrap(p[2], lz) / size[2]) as usize).min(cz - 1);
+        let cell_index = |p: V3, size: [f64; 3], o: [f64; 3]| -> [usize; 3] {
+            let wrap = |v: f64, l: f64| {
+                if periodic {
+                    v - l * (v / l).floor()
+                } else {
+                    v
+                }
+            };
+            let ix = (((wrap(p[0], lx) - o[0]) / size[0]).max(0.0) as usize).min(cx - 1);
+            let iy = (((p[1] - o[1]) / size[1]).max(0.0) as usize).min(cy - 1);
+            let iz = (((wrap(p[2], lz) - o[2]) / size[2]).max(0.0) as usize).min(cz - 1);
             [ix, iy, iz]
         };
         // Counting sort of the segments by cell.
@@ -409,7 +432,7 @@ impl Interactions {
         self.cell_start.clear();
         self.cell_start.resize(count + 1, 0);
         for (a, b) in &self.seg {
-            let [ix, iy, iz] = cell_index(scale(add(*a, *b), 0.5), self.cell_size, self.origin_y);
+            let [ix, iy, iz] = cell_index(scale(add(*a, *b), 0.5), self.cell_size, self.origin);
             let c = (iz * cy + iy) * cx + ix;
             self.cell_of.push(c as u32);
             self.cell_start[c + 1] += 1;
@@ -432,16 +455,30 @@ impl Interactions {
             let c = self.cell_of[a] as usize;
             let (ix, iy, iz) = (c % cx, (c / cx) % cy, c / (cx * cy));
             around.clear();
-            for dz in [cz - 1, 0, 1] {
+            // Neighbour index along a direction: wrapped when periodic, else clipped.
+            let step = |i: usize, d: i64, n: usize, wraps: bool| -> Option<usize> {
+                let j = i as i64 + d;
+                if wraps {
+                    Some(j.rem_euclid(n as i64) as usize)
+                } else if j < 0 || j >= n as i64 {
+                    None
+                } else {
+                    Some(j as usize)
+                }
+            };
+            for dz in [-1_i64, 0, 1] {
+                let Some(jz) = step(iz, dz, cz, periodic) else {
+                    continue;
+                };
                 for dy in [-1_i64, 0, 1] {
-                    let jy = iy as i64 + dy;
-                    if jy < 0 || jy >= cy as i64 {
+                    let Some(jy) = step(iy, dy, cy, false) else {
                         continue;
-                    }
-                    for dx in [cx - 1, 0, 1] {
-                        let jx = (ix + dx) % cx;
-                        let jz = (iz + dz) % cz;
-                        around.push((jz * cy + jy as usize) * cx + jx);
+                    };
+                    for dx in [-1_i64, 0, 1] {
+                        let Some(jx) = step(ix, dx, cx, periodic) else {
+                            continue;
+                        };
+                        around.push((jz * cy + jy) * cx + jx);
                     }
                 }
             }

@@ -63,3 +63,73 @@ fn the_filament_component_conforms() {
     };
     conformance::component(|| FilamentComponent::new(&s).unwrap(), &mut exit, &mut step).unwrap();
 }
+
+/// Node positions after `steps` steps of the filament-only `scene`.
+fn run_alone(scene: &Scene, steps: u64) -> Vec<u64> {
+    let mut c = Lifecycled::new(FilamentComponent::new(scene).unwrap());
+    let n = c.model_description().port(NODES).unwrap().count;
+    let mut nodes = vec![Vec3::default(); n];
+    c.enter_initialization_mode().unwrap();
+    let mut io = Io {
+        inputs: vec![],
+        outputs: vec![(NODES, PortSliceMut::Vec3(&mut nodes))],
+    };
+    c.exit_initialization_mode(&mut io).unwrap();
+    let dt = scene.run.dt;
+    for k in 0..steps {
+        let mut io = Io {
+            inputs: vec![],
+            outputs: vec![(NODES, PortSliceMut::Vec3(&mut nodes))],
+        };
+        c.do_step(k, k as f64 * dt, dt, &mut io).unwrap();
+    }
+    nodes.iter().flat_map(|v| v.v.map(f64::to_bits)).collect()
+}
+
+#[test]
+fn interactions_that_find_no_pair_change_nothing() {
+    let base = r#"
+[run]
+name = "two"
+steps = 300
+dt = 0.001
+
+[filaments]
+model = "inertial"
+inertia_coefficient = 1.0
+gravity = [0.0, -1.0, 0.0]
+nodes = 17
+length = 1.0
+bending = 0.01
+ends = ["hinged", "free"]
+
+[[filaments.placement]]
+start = [0.0, 0.0, 0.0]
+direction = [0.3, -0.95, 0.0]
+
+[[filaments.placement]]
+start = [SEPARATION, 0.0, 0.0]
+direction = [-0.3, -0.95, 0.0]
+"#;
+    let with = "\ndiameter = 0.0625\n[filaments.interactions]\nreynolds = 1.0\n";
+    let scene = |sep: &str, interactions: bool| {
+        let mut text = base.replace("SEPARATION", sep);
+        if interactions {
+            text = text.replace(
+                "ends = [\"hinged\", \"free\"]",
+                &format!("ends = [\"hinged\", \"free\"]{with}"),
+            );
+        }
+        Scene::from_toml(&text).unwrap()
+    };
+    // Far apart: bit for bit the solver without the module.
+    assert_eq!(
+        run_alone(&scene("3.0", false), 300),
+        run_alone(&scene("3.0", true), 300)
+    );
+    // Swinging into each other: the interactions act (the comparison above can fail).
+    assert_ne!(
+        run_alone(&scene("0.62", false), 300),
+        run_alone(&scene("0.62", true), 300)
+    );
+}

@@ -97,9 +97,17 @@ fn the_cell_list_finds_exactly_the_pairs_of_brute_force() {
     let mut across_seam = 0;
     for seed in 0..6 {
         let fs = random_suspension(seed, 60 + 20 * seed as usize, dt);
-        let mut cells = interactions(true);
+        // Periodic with walls, as in a channel; and unbounded, as without a fluid.
+        let periodic = seed % 2 == 0;
+        let make = || {
+            let mut p = InteractionParams::paper(D, 16.0, 1.0, BOX);
+            p.periodic = periodic;
+            p.walls = periodic;
+            Interactions::new(p).unwrap()
+        };
+        let mut cells = make();
         cells.search(&fs, dt);
-        let mut brute = interactions(true);
+        let mut brute = make();
         brute.search_brute_force(&fs, dt);
         let key = |i: &Interactions| -> Vec<(usize, usize, u64)> {
             let mut v: Vec<_> = i
@@ -113,6 +121,9 @@ fn the_cell_list_finds_exactly_the_pairs_of_brute_force() {
         assert_eq!(key(&cells), key(&brute), "seed {seed}");
         total += cells.pairs().len();
         across_seam += cells.pairs().iter().filter(|p| p.shift != [0.0; 3]).count();
+        if !periodic {
+            assert!(cells.pairs().iter().all(|p| p.shift == [0.0; 3]));
+        }
     }
     assert!(total > 100, "too few pairs ({total}) to test the search");
     assert!(

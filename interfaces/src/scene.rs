@@ -143,7 +143,54 @@ pub struct FilamentScene {
     pub substeps: usize,
     #[serde(default = "one")]
     pub threads: usize,
+    /// Short-range interactions between filaments and with the walls; none when absent.
+    #[serde(default)]
+    pub interactions: Option<InteractionScene>,
     pub placement: Vec<Placement>,
+}
+
+/// `[filaments.interactions]`: lengths in units of the diameter d. Defaults: the paper's
+/// (activation gap d/4, friction off) and this project's for the Morse repulsion, which the
+/// paper does not give (see filament-node's `interactions.rs`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InteractionScene {
+    #[serde(default = "yes")]
+    pub lubrication: bool,
+    #[serde(default = "quarter")]
+    pub activation_gap: f64,
+    #[serde(default = "yes")]
+    pub repulsion: bool,
+    #[serde(default = "morse_strength")]
+    pub repulsion_strength: f64,
+    /// a d.
+    #[serde(default = "morse_width")]
+    pub repulsion_width: f64,
+    /// r_e / d.
+    #[serde(default = "morse_cutoff")]
+    pub repulsion_cutoff: f64,
+    #[serde(default)]
+    pub friction: f64,
+    /// Reynolds number of the lubrication forces when the scene has no fluid (with a fluid,
+    /// the fluid's).
+    #[serde(default)]
+    pub reynolds: Option<f64>,
+}
+
+fn yes() -> bool {
+    true
+}
+fn quarter() -> f64 {
+    0.25
+}
+fn morse_strength() -> f64 {
+    1e-3
+}
+fn morse_width() -> f64 {
+    16.0
+}
+fn morse_cutoff() -> f64 {
+    1.25
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -406,15 +453,65 @@ impl Scene {
                 ));
             }
         }
-        let Some(fluid) = &self.fluid else {
-            for key in ["diameter"] {
-                if fs.diameter.is_some() {
+        if let Some(it) = &fs.interactions {
+            let d = fs.diameter.ok_or_else(|| {
+                SceneError::Missing(
+                    "filaments.diameter is required by [filaments.interactions] (finite and > 0)"
+                        .into(),
+                )
+            })?;
+            positive("filaments.diameter", d)?;
+            within(
+                "filaments.interactions.activation_gap",
+                it.activation_gap,
+                1e-3,
+                4.0,
+            )?;
+            if !(it.repulsion_strength.is_finite() && it.repulsion_strength >= 0.0) {
+                return Err(invalid(
+                    "filaments.interactions.repulsion_strength",
+                    it.repulsion_strength,
+                    "must be finite and >= 0",
+                ));
+            }
+            within(
+                "filaments.interactions.repulsion_width",
+                it.repulsion_width,
+                0.1,
+                1e4,
+            )?;
+            within(
+                "filaments.interactions.repulsion_cutoff",
+                it.repulsion_cutoff,
+                1.0001,
+                4.0,
+            )?;
+            within("filaments.interactions.friction", it.friction, 0.0, 10.0)?;
+            match (self.fluid.is_some(), it.reynolds) {
+                (true, Some(re)) => {
                     return Err(invalid(
-                        format!("filaments.{key}"),
-                        fs.diameter,
-                        "only with a [fluid] section",
-                    ));
+                        "filaments.interactions.reynolds",
+                        re,
+                        "only without a [fluid] section (with one, the fluid's Reynolds number is used)",
+                    ))
                 }
+                (false, None) => {
+                    return Err(SceneError::Missing(
+                        "filaments.interactions.reynolds is required without a [fluid] section"
+                            .into(),
+                    ))
+                }
+                (false, Some(re)) => positive("filaments.interactions.reynolds", re)?,
+                (true, None) => {}
+            }
+        }
+        let Some(fluid) = &self.fluid else {
+            if fs.diameter.is_some() && fs.interactions.is_none() {
+                return Err(invalid(
+                    "filaments.diameter",
+                    fs.diameter,
+                    "only with a [fluid] section or [filaments.interactions]",
+                ));
             }
             return Ok(());
         };
