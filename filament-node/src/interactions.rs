@@ -177,7 +177,7 @@ impl InteractionParams {
         let x = h / radius;
         let k2 = 4.0 / (std::f64::consts::PI * re * self.aspect_ratio * self.aspect_ratio)
             * (KROMKAMP_A0 + KROMKAMP_A1 * x)
-            * x.powf(-1.5);
+            / (x * x.sqrt());
         k1.min(k2)
     }
 
@@ -201,6 +201,21 @@ impl InteractionParams {
             }
             _ => 0.0,
         }
+    }
+}
+
+/// Index of the neighbour `d` ∈ {−1, 0, 1} of cell `i` of `n` along a direction, and the number
+/// of periods its image is shifted by (wrapped when `wraps`, none past the ends otherwise).
+fn neighbour(i: usize, d: i64, n: usize, wraps: bool) -> Option<(usize, i64)> {
+    let j = i as i64 + d;
+    if (0..n as i64).contains(&j) {
+        Some((j as usize, 0))
+    } else if wraps {
+        // Past the high end the neighbour is cell 0 of the next period: its image lies one
+        // period further on (+1); past the low end, one period back (−1).
+        Some((j.rem_euclid(n as i64) as usize, if j < 0 { -1 } else { 1 }))
+    } else {
+        None
     }
 }
 
@@ -305,7 +320,14 @@ pub struct Interactions {
     origin: [f64; 3],
     cell_size: [f64; 3],
     pairs: Vec<SegmentPair>,
-    sides: Vec<(u64, usize)>,
+    sorted_mid: Vec<V3>,
+    sorted_offset: Vec<V3>,
+    sorted_wrapped: Vec<V3>,
+    sorted_owner: Vec<u32>,
+    side_start: Vec<u32>,
+    side_fill: Vec<u32>,
+    side_items: Vec<u32>,
+    weight: Vec<f64>,
 }
 
 impl Interactions {
@@ -326,7 +348,14 @@ impl Interactions {
             origin: [0.0; 3],
             cell_size: [1.0; 3],
             pairs: vec![],
-            sides: vec![],
+            sorted_mid: vec![],
+            sorted_offset: vec![],
+            sorted_wrapped: vec![],
+            sorted_owner: vec![],
+            side_start: vec![],
+            side_fill: vec![],
+            side_items: vec![],
+            weight: vec![],
         })
     }
 
@@ -447,78 +476,153 @@ impl Interactions {
             self.cell_items[fill[c as usize] as usize] = k as u32;
             fill[c as usize] += 1;
         }
-        // Each segment against the segments of the 27 cells around its own (each neighbour
-        // cell once, even when the grid has fewer than three cells along a direction).
-        let mut around: Vec<usize> = Vec::with_capacity(27);
+        // Segments in cell order, with their midpoints and owners side by side.
+        self.sorted_mid.clear();
+        self.sorted_mid.extend(self.cell_items.iter().map(|&k| {
+            let (p, q) = self.seg[k as usize];
+            scale(add(p, q), 0.5)
+        }));
+        // How far each segment lies from the box's own image (filaments are not wrapped), and
+        // the midpoints brought into the box, with the owners, in cell order.
+        self.sorted_offset.clear();
+        self.sorted_offset.extend(self.sorted_mid.iter().map(|m| {
+            if periodic {
+                [lx * (m[0] / lx).floor(), 0.0, lz * (m[2] / lz).floor()]
+            } else {
+                [0.0; 3]
+            }
+        }));
+        self.sorted_wrapped.clear();
+        self.sorted_wrapped.extend(
+            self.sorted_mid
+                .iter()
+                .zip(&self.sorted_offset)
+                .map(|(m, o)| sub(*m, *o)),
+        );
+        self.sorted_owner.clear();
+        self.sorted_owner
+            .extend(self.cell_items.iter().map(|&k| self.owner[k as usize]));
+        // Cell by cell against the cells of its neighbourhood (each neighbour once, with the
+        // periodic shift of its image), pairs counted once (b after a in cell order).
         let range = self.params.range();
-        for a in 0..n {
-            let c = self.cell_of[a] as usize;
+        let reach2 = {
+            let r = ds_max + range;
+            r * r
+        };
+        let mut around: Vec<(usize, V3)> = Vec::with_capacity(27);
+        let (period_x, period_z) = (lx, lz);
+        for c in 0..count {
+            let (lo_c, hi_c) = (self.cell_start[c] as usize, self.cell_start[c + 1] as usize);
+            if lo_c == hi_c {
+                continue;
+            }
             let (ix, iy, iz) = (c % cx, (c / cx) % cy, c / (cx * cy));
             around.clear();
-            // Neighbour index along a direction: wrapped when periodic, else clipped.
-            let step = |i: usize, d: i64, n: usize, wraps: bool| -> Option<usize> {
-                let j = i as i64 + d;
-                if wraps {
-                    Some(j.rem_euclid(n as i64) as usize)
-                } else if j < 0 || j >= n as i64 {
-                    None
-                } else {
-                    Some(j as usize)
-                }
-            };
             for dz in [-1_i64, 0, 1] {
-                let Some(jz) = step(iz, dz, cz, periodic) else {
-                    continue;
+                let (jz, sz) = match neighbour(iz, dz, cz, periodic) {
+                    Some(v) => v,
+                    None => continue,
                 };
                 for dy in [-1_i64, 0, 1] {
-                    let Some(jy) = step(iy, dy, cy, false) else {
-                        continue;
+                    let (jy, _) = match neighbour(iy, dy, cy, false) {
+                        Some(v) => v,
+                        None => continue,
                     };
                     for dx in [-1_i64, 0, 1] {
-                        let Some(jx) = step(ix, dx, cx, periodic) else {
-                            continue;
+                        let (jx, sx) = match neighbour(ix, dx, cx, periodic) {
+                            Some(v) => v,
+                            None => continue,
                         };
-                        around.push((jz * cy + jy) * cx + jx);
+                        let cell = (jz * cy + jy) * cx + jx;
+                        // The shift that brings the neighbour's segments next to this cell's.
+                        let shift = [sx as f64 * period_x, 0.0, sz as f64 * period_z];
+                        around.push((cell, shift));
                     }
                 }
             }
-            around.sort_unstable();
-            around.dedup();
-            let (pa, qa) = self.seg[a];
-            let ma = scale(add(pa, qa), 0.5);
-            let ha = 0.5 * self.ds[self.owner[a] as usize];
-            for &cell in &around {
-                let (lo, hi) = (self.cell_start[cell], self.cell_start[cell + 1]);
-                for &b in &self.cell_items[lo as usize..hi as usize] {
-                    let b = b as usize;
-                    if b <= a || self.owner[b] == self.owner[a] {
-                        continue;
-                    }
-                    let (pb, qb) = self.seg[b];
-                    let mb = scale(add(pb, qb), 0.5);
-                    let shift = self.image_shift(ma, mb);
-                    let gap = sub(ma, add(mb, shift));
-                    let reach_ab = ha + 0.5 * self.ds[self.owner[b] as usize] + range;
-                    if dot(gap, gap) > reach_ab * reach_ab {
-                        continue;
-                    }
-                    let (pb, qb) = (add(pb, shift), add(qb, shift));
-                    let (s, t) = closest_points(pa, qa, pb, qb);
-                    let distance = norm(sub(lerp(pb, qb, t), lerp(pa, qa, s)));
-                    if distance < range {
-                        self.pairs.push(SegmentPair {
-                            a,
-                            b,
-                            shift,
-                            s,
-                            t,
-                            distance,
-                        });
+            around.sort_unstable_by_key(|x| x.0);
+            around.dedup_by_key(|x| x.0);
+            // With fewer than three cells along a periodic direction a neighbour cell can be
+            // reached both ways: take the image per pair then.
+            let exact_shift = periodic && (cx < 3 || cz < 3);
+            let (items, mids, offsets) = (
+                &self.cell_items[..],
+                &self.sorted_mid[..],
+                &self.sorted_offset[..],
+            );
+            let (wrapped, owners) = (&self.sorted_wrapped[..], &self.sorted_owner[..]);
+            let (seg, starts) = (&self.seg[..], &self.cell_start[..]);
+            let pairs = &mut self.pairs;
+            let image = |a: V3, b: V3| {
+                let d = sub(a, b);
+                [
+                    period_x * (d[0] / period_x).round(),
+                    0.0,
+                    period_z * (d[2] / period_z).round(),
+                ]
+            };
+            for &(cell, cell_shift) in &around {
+                if cell < c {
+                    continue; // that cell's own pass found these pairs
+                }
+                let (lo, hi) = (starts[cell] as usize, starts[cell + 1] as usize);
+                for ka in lo_c..hi_c {
+                    let a = items[ka] as usize;
+                    let (ma, off_a, owner_a) = (mids[ka], offsets[ka], owners[ka]);
+                    let wa_cell = sub(wrapped[ka], cell_shift);
+                    let base = add(cell_shift, off_a);
+                    let start = if cell == c { ka + 1 } else { lo };
+                    for kb in start..hi {
+                        if owners[kb] == owner_a {
+                            continue;
+                        }
+                        let shift = if exact_shift {
+                            let shift = image(ma, mids[kb]);
+                            let gap = sub(ma, add(mids[kb], shift));
+                            if dot(gap, gap) > reach2 {
+                                continue;
+                            }
+                            shift
+                        } else {
+                            // |(m_a − o_a) − (m_b − o_b) − cell shift|, on the wrapped midpoints.
+                            let gap = sub(wa_cell, wrapped[kb]);
+                            if dot(gap, gap) > reach2 {
+                                continue;
+                            }
+                            sub(base, offsets[kb])
+                        };
+                        let b = items[kb] as usize;
+                        let (pa, qa) = seg[a];
+                        let (pb, qb) = seg[b];
+                        let (pb, qb) = (add(pb, shift), add(qb, shift));
+                        let (s, t) = closest_points(pa, qa, pb, qb);
+                        let distance = norm(sub(lerp(pb, qb, t), lerp(pa, qa, s)));
+                        if distance < range {
+                            // Keep a before b in global order, as the brute force does.
+                            pairs.push(if a < b {
+                                SegmentPair {
+                                    a,
+                                    b,
+                                    shift,
+                                    s,
+                                    t,
+                                    distance,
+                                }
+                            } else {
+                                SegmentPair {
+                                    a: b,
+                                    b: a,
+                                    shift: scale(shift, -1.0),
+                                    s: t,
+                                    t: s,
+                                    distance,
+                                }
+                            });
+                        }
                     }
                 }
             }
         }
-        self.pairs.sort_unstable_by_key(|p| (p.a, p.b));
     }
 
     /// The same pairs by checking every pair of segments (for tests: O(N²)).
@@ -564,20 +668,50 @@ impl Interactions {
             ..InteractionReport::default()
         };
         // The closest segment of every other filament, for each segment: side (a, filament of b)
-        // and side (b, filament of a), each with weight ½.
-        self.sides.clear();
-        for (k, q) in self.pairs.iter().enumerate() {
-            let (fa, fb) = (self.owner[q.a] as u64, self.owner[q.b] as u64);
-            self.sides.push(((q.a as u64) << 32 | fb, k));
-            self.sides.push(((q.b as u64) << 32 | fa, k));
+        // and side (b, filament of a), each with weight ½. Pairs listed per segment (CSR), the
+        // few of each segment compared among themselves: linear in the number of pairs.
+        let nseg = self.seg.len();
+        self.side_start.clear();
+        self.side_start.resize(nseg + 1, 0);
+        for q in &self.pairs {
+            self.side_start[q.a + 1] += 1;
+            self.side_start[q.b + 1] += 1;
         }
-        self.sides.sort_unstable_by(|x, y| {
-            x.0.cmp(&y.0).then(
-                self.pairs[x.1]
-                    .distance
-                    .total_cmp(&self.pairs[y.1].distance),
-            )
-        });
+        for g in 0..nseg {
+            self.side_start[g + 1] += self.side_start[g];
+        }
+        self.side_items.clear();
+        self.side_items.resize(2 * self.pairs.len(), 0);
+        self.side_fill.clear();
+        self.side_fill.extend_from_slice(&self.side_start[..nseg]);
+        for (k, q) in self.pairs.iter().enumerate() {
+            for g in [q.a, q.b] {
+                self.side_items[self.side_fill[g] as usize] = k as u32;
+                self.side_fill[g] += 1;
+            }
+        }
+        self.weight.clear();
+        self.weight.resize(self.pairs.len(), 0.0);
+        for g in 0..nseg {
+            let list =
+                &self.side_items[self.side_start[g] as usize..self.side_start[g + 1] as usize];
+            let other = |k: u32| {
+                let q = &self.pairs[k as usize];
+                self.owner[if q.a == g { q.b } else { q.a }]
+            };
+            for &k in list {
+                let (fk, dk) = (other(k), self.pairs[k as usize].distance);
+                let closest = list.iter().all(|&j| {
+                    j == k || other(j) != fk || {
+                        let dj = self.pairs[j as usize].distance;
+                        dj > dk || (dj == dk && j > k)
+                    }
+                });
+                if closest {
+                    self.weight[k as usize] += 0.5;
+                }
+            }
+        }
         let node_share = |f: &Filament, i: usize| {
             if i == 0 || i == f.nodes() - 1 {
                 0.5 * f.spacing()
@@ -585,12 +719,11 @@ impl Interactions {
                 f.spacing()
             }
         };
-        let mut last_key = u64::MAX;
-        for &(key, k) in &self.sides {
-            if key == last_key {
-                continue; // not the closest segment of that filament
+        for k in 0..self.pairs.len() {
+            let weight = self.weight[k];
+            if weight == 0.0 {
+                continue; // not the closest segment of that filament on either side
             }
-            last_key = key;
             let q = self.pairs[k];
             let (pa, qa) = self.seg[q.a];
             let (pb, qb) = self.seg[q.b];
@@ -628,8 +761,8 @@ impl Interactions {
                     f = add(f, scale(tangential, -mag / speed));
                 }
             }
-            // Half of the contact, as force (per length × Δs), to the four nodes.
-            let total = scale(f, 0.5 * ds);
+            // The contact's share, as force (per length × Δs), to the four nodes.
+            let total = scale(f, weight * ds);
             let (fa, fb) = (self.owner[q.a] as usize, self.owner[q.b] as usize);
             // Filament k's segments start at global segment first_node[k] − k.
             let (la, lb) = (

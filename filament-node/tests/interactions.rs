@@ -109,16 +109,21 @@ fn the_cell_list_finds_exactly_the_pairs_of_brute_force() {
         cells.search(&fs, dt);
         let mut brute = make();
         brute.search_brute_force(&fs, dt);
-        let key = |i: &Interactions| -> Vec<(usize, usize, u64)> {
-            let mut v: Vec<_> = i
-                .pairs()
-                .iter()
-                .map(|p| (p.a, p.b, p.distance.to_bits()))
-                .collect();
-            v.sort_unstable();
+        let key = |i: &Interactions| -> Vec<(usize, usize, f64)> {
+            let mut v: Vec<_> = i.pairs().iter().map(|p| (p.a, p.b, p.distance)).collect();
+            v.sort_unstable_by_key(|x| (x.0, x.1));
             v
         };
-        assert_eq!(key(&cells), key(&brute), "seed {seed}");
+        let (kc, kb) = (key(&cells), key(&brute));
+        let pairs = |v: &[(usize, usize, f64)]| v.iter().map(|x| (x.0, x.1)).collect::<Vec<_>>();
+        assert_eq!(pairs(&kc), pairs(&kb), "seed {seed}: other pairs");
+        // The same distances, to the round-off of computing them from either segment.
+        for (x, y) in kc.iter().zip(&kb) {
+            assert!(
+                (x.2 - y.2).abs() <= 8.0 * f64::EPSILON * x.2.max(1.0),
+                "{x:?} vs {y:?}"
+            );
+        }
         total += cells.pairs().len();
         across_seam += cells.pairs().iter().filter(|p| p.shift != [0.0; 3]).count();
         if !periodic {

@@ -4,10 +4,13 @@
 //!   filament-bench cost [STEPS]      3455 filaments of 17 nodes: ms per step, 1 and 2 threads
 //!   filament-bench stability DIR     largest stable Δt against B and Δs, vs the explicit estimate
 //!   filament-bench accuracy DIR      hanging-filament period error against wall time (chart)
+//!   filament-bench contacts [REPS]   neighbour search + interaction forces at the paper's densities
+//!   filament-bench lubrication       largest stable Δt against the gap, lubrication on
 //! ```
 use filament_node::cases::hanging_filament;
 use filament_node::filament::shape_from_angle;
 use filament_node::ibm::{step_coupled, CouplingScratch, MarkerLayout, MARKERS_PER_NODE};
+use filament_node::interactions::{InteractionParams, Interactions};
 use filament_node::reference::{period, rod_chain_tip};
 use filament_node::{Diagnostics, End, Filament, FilamentParams, Inertia, Suspension, Workspace};
 use std::fmt::Write as _;
@@ -371,6 +374,221 @@ fn plot(rows: &[Row], path: &PathBuf) -> Result<(), Box<dyn std::error::Error>> 
     Ok(())
 }
 
+/// splitmix64: a seeded stream of uniform numbers in [0, 1) for the random suspensions.
+struct Uniform(u64);
+
+impl Uniform {
+    fn next(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        (z ^ (z >> 31)) as f64 / (u64::MAX as f64 + 1.0)
+    }
+}
+
+/// `count` straight filaments of 17 nodes and length 1, placed and oriented at random (seeded)
+/// in a box of `size` between its walls, with random node velocities of ±0.05.
+fn random_in(count: usize, seed: u64, dt: f64, size: [f64; 3]) -> Vec<Filament> {
+    let mut u = Uniform(seed);
+    let d = 1.0 / 16.0;
+    let mut out = Vec::with_capacity(count);
+    while out.len() < count {
+        let start = [size[0] * u.next(), size[1] * u.next(), size[2] * u.next()];
+        let (z, phi) = (2.0 * u.next() - 1.0, 2.0 * std::f64::consts::PI * u.next());
+        let rho = (1.0 - z * z).sqrt();
+        let e1 = [rho * phi.cos(), z, rho * phi.sin()];
+        let end_y = start[1] + e1[1];
+        if start[1].min(end_y) < d || start[1].max(end_y) > size[1] - d {
+            continue;
+        }
+        let e2 = if e1[0].abs() < 0.9 {
+            let n = (e1[1] * e1[1] + e1[2] * e1[2]).sqrt();
+            [0.0, -e1[2] / n, e1[1] / n]
+        } else {
+            let n = (e1[0] * e1[0] + e1[1] * e1[1]).sqrt();
+            [-e1[1] / n, e1[0] / n, 0.0]
+        };
+        let x = shape_from_angle(17, 1.0, start, e1, e2, |_| 0.0);
+        let mut f = Filament::new(free_params(0.02), &x).expect("filament");
+        let v: Vec<[f64; 3]> = (0..17)
+            .map(|_| [0.0; 3].map(|_: f64| 0.1 * (u.next() - 0.5)))
+            .collect();
+        f.set_velocity(&v, dt).expect("velocity");
+        out.push(f);
+    }
+    out
+}
+
+fn bench_contacts(reps: usize) {
+    let dt = 1e-4;
+    let d = 1.0 / 16.0;
+    println!(
+        "neighbour search + interaction forces, one thread, median of {reps} (after one warm-up)"
+    );
+    println!(
+        "{:>6} {:>9} {:>8} {:>8} {:>12} {:>12} {:>12} {:>10}",
+        "phi", "filaments", "nodes", "pairs", "search µs", "forces µs", "ns/node", "×previous"
+    );
+    let mut previous: Option<f64> = None;
+    let time = |count: usize, size: [f64; 3]| {
+        let fs = random_in(count, 7, dt, size);
+        let mut it =
+            Interactions::new(InteractionParams::paper(d, 16.0, 1.0, size)).expect("params");
+        let mut forces = vec![[0.0; 3]; count * 17];
+        let (mut search, mut force) = (vec![], vec![]);
+        let mut pairs = 0;
+        for k in 0..reps + 1 {
+            let t0 = Instant::now();
+            it.search(&fs, dt);
+            let t1 = Instant::now();
+            let r = it.forces(&fs, &mut forces);
+            let t2 = Instant::now();
+            pairs = r.pairs;
+            if k > 0 {
+                search.push((t1 - t0).as_secs_f64());
+                force.push((t2 - t1).as_secs_f64());
+            }
+        }
+        let median = |v: &mut Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            v[v.len() / 2]
+        };
+        (median(&mut search), median(&mut force), pairs)
+    };
+    let row = |count: usize, size: [f64; 3], previous: &mut Option<f64>| {
+        let (s, f, pairs) = time(count, size);
+        let volume = size[0] * size[1] * size[2];
+        let phi = count as f64 * std::f64::consts::FRAC_PI_4 * d * d / volume;
+        let total = s + f;
+        let ratio = previous
+            .map(|p| format!("{:.2}", total / p))
+            .unwrap_or_else(|| "-".into());
+        *previous = Some(total);
+        println!(
+            "{phi:>6.4} {count:>9} {:>8} {pairs:>8} {:>12.0} {:>12.0} {:>12.1} {ratio:>10}",
+            count * 17,
+            s * 1e6,
+            f * 1e6,
+            total * 1e9 / (count * 17) as f64
+        );
+    };
+    for count in [1728, 3455, 6910] {
+        row(count, [5.0, 8.0, 5.0], &mut previous);
+    }
+    println!("fixed φ = 0.053, the box doubled twice (5×8×5, 10×8×5, 10×8×10): linear in N");
+    let mut previous = None;
+    for (count, size) in [
+        (3455, [5.0, 8.0, 5.0]),
+        (6910, [10.0, 8.0, 5.0]),
+        (13820, [10.0, 8.0, 10.0]),
+    ] {
+        row(count, size, &mut previous);
+    }
+}
+
+/// Two parallel filaments (inertial, no fluid) at gap `h`, approaching slowly, lubrication only:
+/// does the relative velocity stay bounded over 400 steps of Δt?
+fn lubrication_stable(params: InteractionParams, h: f64, dt: f64) -> bool {
+    let d = params.diameter;
+    let straight = |y: f64| {
+        let x = shape_from_angle(
+            17,
+            1.0,
+            [1.0, y, 2.0],
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            |_| 0.0,
+        );
+        Filament::new(free_params(0.02), &x).expect("filament")
+    };
+    let rate = -1e-6 / dt.max(1e-12) * dt; // ḣ = −1e-6: the gap hardly moves in 400 steps
+    let mut fs = vec![straight(3.0), straight(3.0 + d + h)];
+    fs[0]
+        .set_velocity(&[[0.0, -0.5 * rate, 0.0]; 17], dt)
+        .expect("v");
+    fs[1]
+        .set_velocity(&[[0.0, 0.5 * rate, 0.0]; 17], dt)
+        .expect("v");
+    let mut it = Interactions::new(params).expect("params");
+    let mut forces = vec![[0.0; 3]; 34];
+    let mut work = Workspace::default();
+    for _ in 0..400 {
+        it.search(&fs, dt);
+        it.forces(&fs, &mut forces);
+        for (k, f) in fs.iter_mut().enumerate() {
+            if f.step(dt, &forces[17 * k..17 * k + 17], &mut work).is_err() {
+                return false;
+            }
+        }
+    }
+    let v = |f: &Filament| (f.positions()[8][1] - f.previous_positions()[8][1]) / dt;
+    let hdot = v(&fs[1]) - v(&fs[0]);
+    hdot.is_finite() && hdot.abs() <= rate.abs() * 1.0001
+}
+
+fn bench_lubrication() {
+    let d = 1.0 / 16.0;
+    let r = 0.5 * d;
+    println!("largest stable Δt with the lubrication correction (repulsion off), two parallel");
+    println!("filaments of 17 nodes, L = 1, d = 1/16, r_p = 16, mass 1 per length, no fluid;");
+    println!("predicted: the explicit damping of the relative velocity, Δt < 1/K_c(h)");
+    for re in [0.1, 1.0, 10.0] {
+        let mut p = InteractionParams::paper(d, 16.0, re, [5.0, 8.0, 5.0]);
+        p.repulsion = None;
+        p.walls = false;
+        println!("Re = {re}");
+        println!(
+            "{:>10} {:>14} {:>14} {:>8}",
+            "h/r", "measured Δt", "1/K_c(h)", "ratio"
+        );
+        for x in [0.3, 0.1, 0.03, 0.01, 0.003, 0.001] {
+            let h = x * r;
+            let predicted = 1.0 / p.correction_coefficient(h, 0.0, 1.0 / 16.0, r);
+            // Bisection in log Δt between a stable and an unstable step.
+            let (mut lo, mut hi) = (predicted * 1e-3, predicted * 1e3);
+            if !lubrication_stable(p, h, lo) {
+                println!("{x:>10} unstable even at {lo:.3e}");
+                continue;
+            }
+            for _ in 0..30 {
+                let mid = (lo * hi).sqrt();
+                if lubrication_stable(p, h, mid) {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            println!(
+                "{x:>10} {lo:>14.4e} {predicted:>14.4e} {:>8.3}",
+                lo / predicted
+            );
+        }
+    }
+    // What the paper's Δt ≈ 1e-5 allows: the gap at which 1/K_c(h) = 1e-5, from the formula
+    // itself (the solver caps the gap at 1e-3 r, where 1/K_c is larger than 1e-5 at every Re).
+    for re in [0.1, 1.0, 10.0] {
+        let p = InteractionParams::paper(d, 16.0, re, [5.0, 8.0, 5.0]);
+        let k = |h: f64| {
+            p.lubrication_coefficient(h, 0.0, 1.0 / 16.0, r)
+                - p.lubrication_coefficient(p.activation_gap, 0.0, 1.0 / 16.0, r)
+        };
+        let (mut lo, mut hi) = (1e-12 * r, p.activation_gap);
+        for _ in 0..200 {
+            let mid = (lo * hi).sqrt();
+            if 1.0 / k(mid) < 1e-5 {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        println!(
+            "Re = {re}: Δt = 1e-5 keeps the lubrication stable down to gaps h/r ≈ {:.2e}",
+            hi / r
+        );
+    }
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let dir = || {
@@ -384,8 +602,13 @@ fn main() {
         Some("cost") => bench_cost(args.get(2).and_then(|s| s.parse().ok()).unwrap_or(50)),
         Some("stability") => bench_stability(&dir()),
         Some("accuracy") => bench_accuracy(&dir()),
+        Some("contacts") => bench_contacts(args.get(2).and_then(|s| s.parse().ok()).unwrap_or(20)),
+        Some("lubrication") => bench_lubrication(),
         _ => {
-            eprintln!("usage: filament-bench cost [STEPS] | stability [DIR] | accuracy [DIR]");
+            eprintln!(
+                "usage: filament-bench cost [STEPS] | stability [DIR] | accuracy [DIR] | \
+                 contacts [REPS] | lubrication"
+            );
             std::process::exit(2);
         }
     }
