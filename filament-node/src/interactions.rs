@@ -326,7 +326,7 @@ pub struct Interactions {
     sorted_owner: Vec<u32>,
     side_start: Vec<u32>,
     side_fill: Vec<u32>,
-    side_items: Vec<u32>,
+    side_items: Vec<(f64, u32, u32)>,
     weight: Vec<f64>,
 }
 
@@ -509,70 +509,82 @@ impl Interactions {
             let r = ds_max + range;
             r * r
         };
-        let mut around: Vec<(usize, V3)> = Vec::with_capacity(27);
         let (period_x, period_z) = (lx, lz);
+        // With fewer than three cells along a periodic direction a neighbour cell can be
+        // reached both ways: then every pair is tested, with the image taken per pair (a box
+        // that small holds few segments).
+        let exact_shift = periodic && (cx < 3 || cz < 3);
+        let (items, mids, offsets) = (
+            &self.cell_items[..],
+            &self.sorted_mid[..],
+            &self.sorted_offset[..],
+        );
+        let (wrapped, owners) = (&self.sorted_wrapped[..], &self.sorted_owner[..]);
+        let (seg, starts) = (&self.seg[..], &self.cell_start[..]);
+        let pairs = &mut self.pairs;
+        let image = |a: V3, b: V3| {
+            let d = sub(a, b);
+            [
+                period_x * (d[0] / period_x).round(),
+                0.0,
+                period_z * (d[2] / period_z).round(),
+            ]
+        };
+        // Ranges of the sorted items in the neighbourhood of a cell, each with the periodic
+        // shift of its image: a row of three cells along x is one contiguous range (two where
+        // it wraps around the seam).
+        let mut ranges: Vec<(usize, usize, V3)> = Vec::with_capacity(18);
         for c in 0..count {
-            let (lo_c, hi_c) = (self.cell_start[c] as usize, self.cell_start[c + 1] as usize);
+            let (lo_c, hi_c) = (starts[c] as usize, starts[c + 1] as usize);
             if lo_c == hi_c {
                 continue;
             }
-            let (ix, iy, iz) = (c % cx, (c / cx) % cy, c / (cx * cy));
-            around.clear();
-            for dz in [-1_i64, 0, 1] {
-                let (jz, sz) = match neighbour(iz, dz, cz, periodic) {
-                    Some(v) => v,
-                    None => continue,
-                };
-                for dy in [-1_i64, 0, 1] {
-                    let (jy, _) = match neighbour(iy, dy, cy, false) {
-                        Some(v) => v,
-                        None => continue,
+            ranges.clear();
+            if exact_shift {
+                ranges.push((0, n, [0.0; 3]));
+            } else {
+                let (ix, iy, iz) = (c % cx, (c / cx) % cy, c / (cx * cy));
+                for dz in [-1_i64, 0, 1] {
+                    let Some((jz, sz)) = neighbour(iz, dz, cz, periodic) else {
+                        continue;
                     };
-                    for dx in [-1_i64, 0, 1] {
-                        let (jx, sx) = match neighbour(ix, dx, cx, periodic) {
-                            Some(v) => v,
-                            None => continue,
+                    for dy in [-1_i64, 0, 1] {
+                        let Some((jy, _)) = neighbour(iy, dy, cy, false) else {
+                            continue;
                         };
-                        let cell = (jz * cy + jy) * cx + jx;
-                        // The shift that brings the neighbour's segments next to this cell's.
-                        let shift = [sx as f64 * period_x, 0.0, sz as f64 * period_z];
-                        around.push((cell, shift));
+                        let row = (jz * cy + jy) * cx;
+                        let shift_z = sz as f64 * period_z;
+                        let span = |first: usize, last: usize, sx: i64| {
+                            (
+                                starts[row + first] as usize,
+                                starts[row + last + 1] as usize,
+                                [sx as f64 * period_x, 0.0, shift_z],
+                            )
+                        };
+                        let (x0, x1) = (ix.saturating_sub(1), (ix + 1).min(cx - 1));
+                        ranges.push(span(x0, x1, 0));
+                        if periodic && ix == 0 {
+                            ranges.push(span(cx - 1, cx - 1, -1));
+                        }
+                        if periodic && ix == cx - 1 {
+                            ranges.push(span(0, 0, 1));
+                        }
                     }
                 }
             }
-            around.sort_unstable_by_key(|x| x.0);
-            around.dedup_by_key(|x| x.0);
-            // With fewer than three cells along a periodic direction a neighbour cell can be
-            // reached both ways: take the image per pair then.
-            let exact_shift = periodic && (cx < 3 || cz < 3);
-            let (items, mids, offsets) = (
-                &self.cell_items[..],
-                &self.sorted_mid[..],
-                &self.sorted_offset[..],
-            );
-            let (wrapped, owners) = (&self.sorted_wrapped[..], &self.sorted_owner[..]);
-            let (seg, starts) = (&self.seg[..], &self.cell_start[..]);
-            let pairs = &mut self.pairs;
-            let image = |a: V3, b: V3| {
-                let d = sub(a, b);
-                [
-                    period_x * (d[0] / period_x).round(),
-                    0.0,
-                    period_z * (d[2] / period_z).round(),
-                ]
-            };
-            for &(cell, cell_shift) in &around {
-                if cell < c {
-                    continue; // that cell's own pass found these pairs
-                }
-                let (lo, hi) = (starts[cell] as usize, starts[cell + 1] as usize);
-                for ka in lo_c..hi_c {
-                    let a = items[ka] as usize;
-                    let (ma, off_a, owner_a) = (mids[ka], offsets[ka], owners[ka]);
+            for ka in lo_c..hi_c {
+                let a = items[ka] as usize;
+                let (ma, off_a, owner_a) = (mids[ka], offsets[ka], owners[ka]);
+                let (pa, qa) = seg[a];
+                for &(lo, hi, cell_shift) in &ranges {
+                    // b after a in the sorted order: each pair once.
+                    let first = lo.max(ka + 1);
+                    if first >= hi {
+                        continue;
+                    }
                     let wa_cell = sub(wrapped[ka], cell_shift);
                     let base = add(cell_shift, off_a);
-                    let start = if cell == c { ka + 1 } else { lo };
-                    for kb in start..hi {
+                    for kb in first..hi {
                         if owners[kb] == owner_a {
                             continue;
                         }
@@ -592,7 +604,6 @@ impl Interactions {
                             sub(base, offsets[kb])
                         };
                         let b = items[kb] as usize;
-                        let (pa, qa) = seg[a];
                         let (pb, qb) = seg[b];
                         let (pb, qb) = (add(pb, shift), add(qb, shift));
                         let (s, t) = closest_points(pa, qa, pb, qb);
@@ -680,13 +691,15 @@ impl Interactions {
         for g in 0..nseg {
             self.side_start[g + 1] += self.side_start[g];
         }
+        // Each side's entry: (distance, pair, the other filament), so that the choice below
+        // reads only the segment's own contiguous list.
         self.side_items.clear();
-        self.side_items.resize(2 * self.pairs.len(), 0);
+        self.side_items.resize(2 * self.pairs.len(), (0.0, 0, 0));
         self.side_fill.clear();
         self.side_fill.extend_from_slice(&self.side_start[..nseg]);
         for (k, q) in self.pairs.iter().enumerate() {
-            for g in [q.a, q.b] {
-                self.side_items[self.side_fill[g] as usize] = k as u32;
+            for (g, other) in [(q.a, self.owner[q.b]), (q.b, self.owner[q.a])] {
+                self.side_items[self.side_fill[g] as usize] = (q.distance, k as u32, other);
                 self.side_fill[g] += 1;
             }
         }
@@ -695,18 +708,11 @@ impl Interactions {
         for g in 0..nseg {
             let list =
                 &self.side_items[self.side_start[g] as usize..self.side_start[g + 1] as usize];
-            let other = |k: u32| {
-                let q = &self.pairs[k as usize];
-                self.owner[if q.a == g { q.b } else { q.a }]
-            };
-            for &k in list {
-                let (fk, dk) = (other(k), self.pairs[k as usize].distance);
-                let closest = list.iter().all(|&j| {
-                    j == k || other(j) != fk || {
-                        let dj = self.pairs[j as usize].distance;
-                        dj > dk || (dj == dk && j > k)
-                    }
-                });
+            for &(dk, k, fk) in list {
+                // The closest of this segment's pairs with filament fk (ties: the lower pair).
+                let closest = list
+                    .iter()
+                    .all(|&(dj, j, fj)| j == k || fj != fk || dj > dk || (dj == dk && j > k));
                 if closest {
                     self.weight[k as usize] += 0.5;
                 }
@@ -804,6 +810,11 @@ impl Interactions {
             let m = x.len();
             for i in 0..m {
                 let y = x[i][1];
+                // Most nodes are far from both walls.
+                let near = (y - r).min(ly - y - r);
+                if near >= p.activation_gap && near + r >= cutoff {
+                    continue;
+                }
                 let vy = self.node_vel[node + i][1];
                 let t = {
                     let (a, b) = if i == 0 {
