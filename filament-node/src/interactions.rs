@@ -316,6 +316,9 @@ pub struct Interactions {
     cell_of: Vec<u32>,
     cell_start: Vec<u32>,
     cell_items: Vec<u32>,
+    cell_fill: Vec<u32>,
+    /// Item ranges of a cell's neighbourhood, with their image shifts.
+    ranges: Vec<(usize, usize, V3)>,
     cells: [usize; 3],
     origin: [f64; 3],
     cell_size: [f64; 3],
@@ -344,6 +347,8 @@ impl Interactions {
             cell_of: vec![],
             cell_start: vec![],
             cell_items: vec![],
+            cell_fill: vec![],
+            ranges: Vec::with_capacity(18),
             cells: [1; 3],
             origin: [0.0; 3],
             cell_size: [1.0; 3],
@@ -471,10 +476,11 @@ impl Interactions {
         }
         self.cell_items.clear();
         self.cell_items.resize(n, 0);
-        let mut fill: Vec<u32> = self.cell_start[..count].to_vec();
+        self.cell_fill.clear();
+        self.cell_fill.extend_from_slice(&self.cell_start[..count]);
         for (k, &c) in self.cell_of.iter().enumerate() {
-            self.cell_items[fill[c as usize] as usize] = k as u32;
-            fill[c as usize] += 1;
+            self.cell_items[self.cell_fill[c as usize] as usize] = k as u32;
+            self.cell_fill[c as usize] += 1;
         }
         // Segments in cell order, with their midpoints and owners side by side.
         self.sorted_mid.clear();
@@ -533,7 +539,7 @@ impl Interactions {
         // Ranges of the sorted items in the neighbourhood of a cell, each with the periodic
         // shift of its image: a row of three cells along x is one contiguous range (two where
         // it wraps around the seam).
-        let mut ranges: Vec<(usize, usize, V3)> = Vec::with_capacity(18);
+        let ranges = &mut self.ranges;
         for c in 0..count {
             let (lo_c, hi_c) = (starts[c] as usize, starts[c + 1] as usize);
             if lo_c == hi_c {
@@ -576,7 +582,7 @@ impl Interactions {
                 let a = items[ka] as usize;
                 let (ma, off_a, owner_a) = (mids[ka], offsets[ka], owners[ka]);
                 let (pa, qa) = seg[a];
-                for &(lo, hi, cell_shift) in &ranges {
+                for &(lo, hi, cell_shift) in ranges.iter() {
                     // b after a in the sorted order: each pair once.
                     let first = lo.max(ka + 1);
                     if first >= hi {

@@ -110,6 +110,18 @@ fn both_transports_give_bit_identical_records() {
     assert!(records[0] == records[1], "the transports' records differ");
 }
 
+/// A short run in a new folder `name` completes.
+fn fresh_run_completes(name: &str) {
+    let d = dir(name);
+    let s = scene(&d, 40);
+    let out = d.join("out");
+    let o = run(
+        &["run", s.to_str().unwrap(), "--out", out.to_str().unwrap()],
+        &[],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
 /// Start a long run in the background and wait until its nodes are up.
 fn start_long(d: &Path, env: &[(&str, &str)], extra: &[&str]) -> (Child, serde_json::Value) {
     let s = scene(d, 200_000);
@@ -207,18 +219,7 @@ fn a_node_killed_mid_run_is_named_and_the_run_after_works() {
     assert!(!alive(filaments), "the other node was left running");
     check_record(&d);
     // A second run after the crash works (stale resources of the dead node cleaned).
-    let d2 = dir("after-crash");
-    let s = scene(&d2, 40);
-    let o = run(
-        &[
-            "run",
-            s.to_str().unwrap(),
-            "--out",
-            d2.join("out").to_str().unwrap(),
-        ],
-        &[],
-    );
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    fresh_run_completes("after-crash");
 }
 
 #[test]
@@ -401,16 +402,5 @@ print(n)
     let n: u64 = String::from_utf8_lossy(&py.stdout).trim().parse().unwrap();
     assert!(n >= 2, "Python read {n} messages of the crashed run");
     // The next run starts, cleans what the dead run left in shared memory, and completes.
-    let d2 = dir("after-coordinator-crash");
-    let s = scene(&d2, 40);
-    let o = run(
-        &[
-            "run",
-            s.to_str().unwrap(),
-            "--out",
-            d2.join("out").to_str().unwrap(),
-        ],
-        &[],
-    );
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    fresh_run_completes("after-coordinator-crash");
 }

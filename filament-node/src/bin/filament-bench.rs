@@ -502,7 +502,7 @@ fn lubrication_stable(params: InteractionParams, h: f64, dt: f64) -> bool {
         );
         Filament::new(free_params(0.02), &x).expect("filament")
     };
-    let rate = -1e-6 / dt.max(1e-12) * dt; // ḣ = −1e-6: the gap hardly moves in 400 steps
+    let rate = -1e-6; // ḣ: the gap hardly moves in 400 steps
     let mut fs = vec![straight(3.0), straight(3.0 + d + h)];
     fs[0]
         .set_velocity(&[[0.0, -0.5 * rate, 0.0]; 17], dt)
