@@ -416,8 +416,17 @@ impl Interactions {
         if n == 0 {
             return;
         }
-        let ds_max = self.ds.iter().fold(0.0_f64, |m, v| m.max(*v));
-        let reach = ds_max + self.params.range();
+        // Midpoints farther apart than the range plus both half-lengths cannot be in range:
+        // the longest segment as it is (stretched by the inextensibility error), not Δs.
+        let len_max = self
+            .seg
+            .iter()
+            .fold(0.0_f64, |m, (p, q)| {
+                let d = sub(*q, *p);
+                m.max(dot(d, d))
+            })
+            .sqrt();
+        let reach = len_max + self.params.range();
         // The extent of the cell grid: the periodic box in x and z and the walls in y, or the
         // midpoints' own extent along a direction without them.
         let mut lo = [0.0; 3];
@@ -511,10 +520,7 @@ impl Interactions {
         // Cell by cell against the cells of its neighbourhood (each neighbour once, with the
         // periodic shift of its image), pairs counted once (b after a in cell order).
         let range = self.params.range();
-        let reach2 = {
-            let r = ds_max + range;
-            r * r
-        };
+        let reach2 = reach * reach;
         let (period_x, period_z) = (lx, lz);
         // With fewer than three cells along a periodic direction a neighbour cell can be
         // reached both ways: then every pair is tested, with the image taken per pair (a box

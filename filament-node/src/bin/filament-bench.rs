@@ -5,12 +5,14 @@
 //!   filament-bench stability DIR     largest stable Δt against B and Δs, vs the explicit estimate
 //!   filament-bench accuracy DIR      hanging-filament period error against wall time (chart)
 //!   filament-bench contacts [REPS]   neighbour search + interaction forces at the paper's densities
+//!   filament-bench contacts REPS crossing|suspension   only φ = 0.106, one placement
 //!   filament-bench lubrication       largest stable Δt against the gap, lubrication on
 //! ```
 use filament_node::cases::hanging_filament;
 use filament_node::filament::shape_from_angle;
 use filament_node::ibm::{step_coupled, CouplingScratch, MarkerLayout, MARKERS_PER_NODE};
 use filament_node::interactions::{InteractionParams, Interactions};
+use filament_node::placement::{random_placement, PlacementSpec};
 use filament_node::reference::{period, rod_chain_tip};
 use filament_node::{Diagnostics, End, Filament, FilamentParams, Inertia, Suspension, Workspace};
 use std::fmt::Write as _;
@@ -388,11 +390,43 @@ impl Uniform {
 }
 
 /// `count` straight filaments of 17 nodes and length 1, placed and oriented at random (seeded)
-/// in a box of `size` between its walls, with random node velocities of ±0.05.
-fn random_in(count: usize, seed: u64, dt: f64, size: [f64; 3]) -> Vec<Filament> {
+/// in a box of `size` between its walls, with random node velocities of ±0.05: crossing each
+/// other freely (`Overlap::Allowed`, the most pairs in range) or non-overlapping as a
+/// suspension is (random sequential addition, touching allowed).
+fn random_in(count: usize, seed: u64, dt: f64, size: [f64; 3], overlap: Overlap) -> Vec<Filament> {
     let mut u = Uniform(seed);
     let d = 1.0 / 16.0;
     let mut out = Vec::with_capacity(count);
+    if overlap == Overlap::Forbidden {
+        let placed = random_placement(&PlacementSpec {
+            count,
+            length: 1.0,
+            diameter: d,
+            domain: size,
+            min_gap: 0.0,
+            seed,
+            trials_per_filament: 1000,
+        })
+        .expect("placement");
+        for p in placed {
+            let e1 = p.direction;
+            let e2 = if e1[0].abs() < 0.9 {
+                let n = (e1[1] * e1[1] + e1[2] * e1[2]).sqrt();
+                [0.0, -e1[2] / n, e1[1] / n]
+            } else {
+                let n = (e1[0] * e1[0] + e1[1] * e1[1]).sqrt();
+                [-e1[1] / n, e1[0] / n, 0.0]
+            };
+            let x = shape_from_angle(17, 1.0, p.start, e1, e2, |_| 0.0);
+            let mut f = Filament::new(free_params(0.02), &x).expect("filament");
+            let v: Vec<[f64; 3]> = (0..17)
+                .map(|_| [0.0; 3].map(|_: f64| 0.1 * (u.next() - 0.5)))
+                .collect();
+            f.set_velocity(&v, dt).expect("velocity");
+            out.push(f);
+        }
+        return out;
+    }
     while out.len() < count {
         let start = [size[0] * u.next(), size[1] * u.next(), size[2] * u.next()];
         let (z, phi) = (2.0 * u.next() - 1.0, 2.0 * std::f64::consts::PI * u.next());
@@ -420,23 +454,38 @@ fn random_in(count: usize, seed: u64, dt: f64, size: [f64; 3]) -> Vec<Filament> 
     out
 }
 
-fn bench_contacts(reps: usize) {
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Overlap {
+    Allowed,
+    Forbidden,
+}
+
+fn bench_contacts(reps: usize, dense_only: Option<Overlap>) {
     let dt = 1e-4;
     let d = 1.0 / 16.0;
     println!(
-        "neighbour search + interaction forces, one thread, median of {reps} (after one warm-up)"
+        "neighbour search + interaction forces, one thread, median of {reps} (after one warm-up); \
+         ns/node also as the fastest call (the cost without interference on a shared machine)"
     );
     println!(
-        "{:>6} {:>9} {:>8} {:>8} {:>12} {:>12} {:>12} {:>10}",
-        "phi", "filaments", "nodes", "pairs", "search µs", "forces µs", "ns/node", "×previous"
+        "{:>6} {:>9} {:>8} {:>8} {:>12} {:>12} {:>12} {:>8} {:>10}",
+        "phi",
+        "filaments",
+        "nodes",
+        "pairs",
+        "search µs",
+        "forces µs",
+        "ns/node",
+        "fastest",
+        "×previous"
     );
     let mut previous: Option<f64> = None;
-    let time = |count: usize, size: [f64; 3]| {
-        let fs = random_in(count, 7, dt, size);
+    let time = |count: usize, size: [f64; 3], overlap: Overlap| {
+        let fs = random_in(count, 7, dt, size, overlap);
         let mut it =
             Interactions::new(InteractionParams::paper(d, 16.0, 1.0, size)).expect("params");
         let mut forces = vec![[0.0; 3]; count * 17];
-        let (mut search, mut force) = (vec![], vec![]);
+        let (mut search, mut force, mut both) = (vec![], vec![], vec![]);
         let mut pairs = 0;
         for k in 0..reps + 1 {
             let t0 = Instant::now();
@@ -448,16 +497,18 @@ fn bench_contacts(reps: usize) {
             if k > 0 {
                 search.push((t1 - t0).as_secs_f64());
                 force.push((t2 - t1).as_secs_f64());
+                both.push((t2 - t0).as_secs_f64());
             }
         }
         let median = |v: &mut Vec<f64>| {
             v.sort_by(f64::total_cmp);
             v[v.len() / 2]
         };
-        (median(&mut search), median(&mut force), pairs)
+        let fastest = both.iter().copied().fold(f64::INFINITY, f64::min);
+        (median(&mut search), median(&mut force), fastest, pairs)
     };
-    let row = |count: usize, size: [f64; 3], previous: &mut Option<f64>| {
-        let (s, f, pairs) = time(count, size);
+    let row = |count: usize, size: [f64; 3], overlap: Overlap, previous: &mut Option<f64>| {
+        let (s, f, fastest, pairs) = time(count, size, overlap);
         let volume = size[0] * size[1] * size[2];
         let phi = count as f64 * std::f64::consts::FRAC_PI_4 * d * d / volume;
         let total = s + f;
@@ -466,24 +517,39 @@ fn bench_contacts(reps: usize) {
             .unwrap_or_else(|| "-".into());
         *previous = Some(total);
         println!(
-            "{phi:>6.4} {count:>9} {:>8} {pairs:>8} {:>12.0} {:>12.0} {:>12.1} {ratio:>10}",
+            "{phi:>6.4} {count:>9} {:>8} {pairs:>8} {:>12.0} {:>12.0} {:>12.1} {:>8.1} {ratio:>10}",
             count * 17,
             s * 1e6,
             f * 1e6,
-            total * 1e9 / (count * 17) as f64
+            total * 1e9 / (count * 17) as f64,
+            fastest * 1e9 / (count * 17) as f64
         );
     };
-    for count in [1728, 3455, 6910] {
-        row(count, [5.0, 8.0, 5.0], &mut previous);
+    if let Some(overlap) = dense_only {
+        row(6910, [5.0, 8.0, 5.0], overlap, &mut previous);
+        return;
     }
-    println!("fixed φ = 0.053, the box doubled twice (5×8×5, 10×8×5, 10×8×10): linear in N");
-    let mut previous = None;
-    for (count, size) in [
-        (3455, [5.0, 8.0, 5.0]),
-        (6910, [10.0, 8.0, 5.0]),
-        (13820, [10.0, 8.0, 10.0]),
-    ] {
-        row(count, size, &mut previous);
+    for overlap in [Overlap::Allowed, Overlap::Forbidden] {
+        println!(
+            "{}",
+            match overlap {
+                Overlap::Allowed => "random, crossing each other freely (the most pairs in range)",
+                Overlap::Forbidden => "random, non-overlapping (random sequential addition)",
+            }
+        );
+        let mut previous = None;
+        for count in [1728, 3455, 6910] {
+            row(count, [5.0, 8.0, 5.0], overlap, &mut previous);
+        }
+        println!("fixed φ = 0.053, the box doubled twice (5×8×5, 10×8×5, 10×8×10): linear in N");
+        let mut previous = None;
+        for (count, size) in [
+            (3455, [5.0, 8.0, 5.0]),
+            (6910, [10.0, 8.0, 5.0]),
+            (13820, [10.0, 8.0, 10.0]),
+        ] {
+            row(count, size, overlap, &mut previous);
+        }
     }
 }
 
@@ -602,7 +668,14 @@ fn main() {
         Some("cost") => bench_cost(args.get(2).and_then(|s| s.parse().ok()).unwrap_or(50)),
         Some("stability") => bench_stability(&dir()),
         Some("accuracy") => bench_accuracy(&dir()),
-        Some("contacts") => bench_contacts(args.get(2).and_then(|s| s.parse().ok()).unwrap_or(20)),
+        Some("contacts") => bench_contacts(
+            args.get(2).and_then(|s| s.parse().ok()).unwrap_or(20),
+            match args.get(3).map(String::as_str) {
+                Some("crossing") => Some(Overlap::Allowed),
+                Some("suspension") => Some(Overlap::Forbidden),
+                _ => None,
+            },
+        ),
         Some("lubrication") => bench_lubrication(),
         _ => {
             eprintln!(
