@@ -52,11 +52,12 @@ pub struct FilamentComponent {
 }
 
 /// Diagnostics added by the interactions.
-const INTERACTION_DIAGNOSTICS: [&str; 4] = [
+const INTERACTION_DIAGNOSTICS: [&str; 5] = [
     "interaction_pairs",
     "min_gap",
     "search_seconds",
     "interaction_force_seconds",
+    "pair_list_rebuilt",
 ];
 
 fn component_error(e: impl std::fmt::Display) -> LifecycleError {
@@ -156,6 +157,7 @@ impl FilamentComponent {
                         cutoff: it.repulsion_cutoff * d,
                     }),
                     friction: it.friction,
+                    skin: it.skin * d,
                     domain,
                     periodic: scene.fluid.is_some(),
                     walls: scene.fluid.is_some(),
@@ -298,6 +300,7 @@ impl Component for FilamentComponent {
                 r.min_gap.min(r.min_wall_gap),
                 (t1 - t0).as_secs_f64(),
                 t1.elapsed().as_secs_f64(),
+                f64::from(u8::from(r.rebuilt)),
             ];
         }
         match &mut self.coupling {

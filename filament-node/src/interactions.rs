@@ -72,6 +72,12 @@ pub struct InteractionParams {
     pub activation_gap: f64,
     /// The repulsion; `None` switches it off.
     pub repulsion: Option<Morse>,
+    /// Skin of the pair list (a Verlet list, this project's choice): the list holds the
+    /// segment pairs closer than the range plus the skin and is rebuilt once a node has moved
+    /// by half the skin; 0 rebuilds it every step. Default d/4: at the paper's Δt ≈ 1e-5 a
+    /// node moves ≈ 1e-5 × its speed a step, so the list lasts ≈ 200 steps at the walls of
+    /// the paper's Couette flow (speed γ̇ L_y / 2 = 4 γ̇L).
+    pub skin: f64,
     /// μ_f of eq. friction (default 0: off, as in the paper).
     pub friction: f64,
     /// Box [L_x, L_y, L_z]: periodic in x and z when `periodic`; walls at y = 0 and L_y when
@@ -97,6 +103,7 @@ impl InteractionParams {
                 width: 16.0 / d,
                 cutoff: 1.25 * d,
             }),
+            skin: 0.25 * d,
             friction: 0.0,
             domain,
             periodic: true,
@@ -122,6 +129,13 @@ impl InteractionParams {
                     allowed: "finite and > 0",
                 });
             }
+        }
+        if !(self.skin.is_finite() && self.skin >= 0.0) {
+            return Err(FilamentError::InvalidInteraction {
+                what: "interactions.skin",
+                value: self.skin,
+                allowed: "finite and >= 0",
+            });
         }
         if !(self.friction.is_finite() && self.friction >= 0.0) {
             return Err(FilamentError::InvalidInteraction {
@@ -272,6 +286,15 @@ fn cross(a: V3, b: V3) -> V3 {
     ]
 }
 
+/// What the forces need of a segment besides its ends: the filament's Δs, 1/(length share)
+/// of its two nodes (Δs inside, Δs/2 at a filament's end), its first node (global).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct SegmentInfo {
+    ds: f64,
+    inv_share: [f64; 2],
+    node: u32,
+}
+
 /// A pair of segments (global indices) within range, with the image shift that brings b next
 /// to a, their closest points and distance.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -287,8 +310,11 @@ pub struct SegmentPair {
 /// What one evaluation found.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct InteractionReport {
-    /// Segment pairs within range.
+    /// Segment pairs within range, and in the pair list (within range plus the skin).
     pub pairs: usize,
+    pub listed: usize,
+    /// Whether the last search rebuilt the pair list.
+    pub rebuilt: bool,
     /// Contacts (pair sides) with a lubrication correction, with repulsion; nodes near a wall.
     pub lubricated: usize,
     pub repelled: usize,
@@ -305,14 +331,14 @@ pub struct InteractionReport {
 #[derive(Debug, Clone)]
 pub struct Interactions {
     params: InteractionParams,
-    /// Segment endpoints (global segment k = filament f, segment i), filament of each, Δs.
+    /// Segment endpoints (global segment k = filament f, segment i), their node velocities,
+    /// filament of each, and what the forces need.
     seg: Vec<(V3, V3)>,
     vel: Vec<(V3, V3)>,
     /// Node velocities (Xⁿ − Xⁿ⁻¹)/Δt, all filaments one after another.
     node_vel: Vec<V3>,
     owner: Vec<u32>,
-    first_node: Vec<usize>,
-    ds: Vec<f64>,
+    info: Vec<SegmentInfo>,
     cell_of: Vec<u32>,
     cell_start: Vec<u32>,
     cell_items: Vec<u32>,
@@ -323,6 +349,15 @@ pub struct Interactions {
     origin: [f64; 3],
     cell_size: [f64; 3],
     pairs: Vec<SegmentPair>,
+    /// The pair list: pairs closer than the range plus the skin when it was built, at the node
+    /// positions `reference`; how often it was built, and whether by the last search.
+    list: Vec<SegmentPair>,
+    list_scratch: Vec<SegmentPair>,
+    sort_start: Vec<u32>,
+    sort_fill: Vec<u32>,
+    reference: Vec<V3>,
+    rebuilds: u64,
+    rebuilt: bool,
     sorted_mid: Vec<V3>,
     sorted_offset: Vec<V3>,
     sorted_wrapped: Vec<V3>,
@@ -342,8 +377,7 @@ impl Interactions {
             vel: vec![],
             node_vel: vec![],
             owner: vec![],
-            first_node: vec![],
-            ds: vec![],
+            info: vec![],
             cell_of: vec![],
             cell_start: vec![],
             cell_items: vec![],
@@ -353,6 +387,13 @@ impl Interactions {
             origin: [0.0; 3],
             cell_size: [1.0; 3],
             pairs: vec![],
+            list: vec![],
+            list_scratch: vec![],
+            sort_start: vec![],
+            sort_fill: vec![],
+            reference: vec![],
+            rebuilds: 0,
+            rebuilt: false,
             sorted_mid: vec![],
             sorted_offset: vec![],
             sorted_wrapped: vec![],
@@ -389,33 +430,138 @@ impl Interactions {
         self.vel.clear();
         self.node_vel.clear();
         self.owner.clear();
-        self.first_node.clear();
-        self.ds.clear();
+        self.info.clear();
         let mut node = 0;
         for (k, f) in filaments.iter().enumerate() {
             let (x, x1) = (f.positions(), f.previous_positions());
-            self.first_node.push(node);
-            self.ds.push(f.spacing());
             node += x.len();
             let v = |j: usize| scale(sub(x[j], x1[j]), 1.0 / dt);
             self.node_vel.extend((0..x.len()).map(v));
-            for i in 0..x.len() - 1 {
+            let (m, ds) = (x.len(), f.spacing());
+            let inv_share = |j: usize| {
+                if j == 0 || j == m - 1 {
+                    2.0 / ds
+                } else {
+                    1.0 / ds
+                }
+            };
+            for i in 0..m - 1 {
                 self.seg.push((x[i], x[i + 1]));
                 self.vel.push((v(i), v(i + 1)));
                 self.owner.push(k as u32);
+                self.info.push(SegmentInfo {
+                    ds,
+                    inv_share: [inv_share(i), inv_share(i + 1)],
+                    node: (node - m + i) as u32,
+                });
             }
         }
     }
 
-    /// Segment pairs of different filaments whose centrelines come closer than the range, by a
-    /// cell list over segment midpoints (periodic in x and z): O(N).
+    /// Segment pairs of different filaments whose centrelines come closer than the range: from
+    /// the pair list (a Verlet list), rebuilt by the cell-list search when a node has moved by
+    /// half the skin since it was built. O(N) either way.
     pub fn search(&mut self, filaments: &[Filament], dt: f64) {
         self.load(filaments, dt);
         self.pairs.clear();
+        self.rebuilt = self.list_is_stale(filaments);
+        if self.rebuilt {
+            self.build_list();
+            self.sort_list();
+            self.reference.clear();
+            for f in filaments {
+                self.reference.extend_from_slice(f.positions());
+            }
+            self.rebuilds += 1;
+        }
+        // Every listed pair at the current positions, computed as the brute force does.
+        let range = self.params.range();
+        for q in &self.list {
+            let (pa, qa) = self.seg[q.a];
+            let (pb, qb) = self.seg[q.b];
+            let (pb, qb) = (add(pb, q.shift), add(qb, q.shift));
+            let (s, t) = closest_points(pa, qa, pb, qb);
+            let distance = norm(sub(lerp(pb, qb, t), lerp(pa, qa, s)));
+            if distance < range {
+                self.pairs.push(SegmentPair {
+                    s,
+                    t,
+                    distance,
+                    ..*q
+                });
+            }
+        }
+    }
+
+    /// Whether the pair list must be rebuilt: never built, other filaments, no skin, or a node
+    /// has moved by half the skin or more since (two segments then may have closed in by the
+    /// whole skin: every point of a segment moves at most as far as its farthest node).
+    fn list_is_stale(&self, filaments: &[Filament]) -> bool {
+        let half = 0.5 * self.params.skin;
+        let nodes: usize = filaments.iter().map(Filament::nodes).sum();
+        if self.rebuilds == 0 || half == 0.0 || nodes != self.reference.len() {
+            return true;
+        }
+        let mut reference = self.reference.iter();
+        filaments.iter().flat_map(|f| f.positions()).any(|x| {
+            let r = reference.next().expect("one reference per node");
+            let d = sub(*x, *r);
+            dot(d, d) >= half * half
+        })
+    }
+
+    /// Mark the pair list stale: the next search rebuilds it.
+    pub fn invalidate(&mut self) {
+        self.reference.clear();
+    }
+
+    /// The list in canonical order (a, then b), so that the pairs, and so the sums of the
+    /// forces, do not depend on when it was built (a restored run repeats the original): a
+    /// counting sort by a, then each a's few pairs by b.
+    fn sort_list(&mut self) {
+        let n = self.seg.len();
+        self.sort_start.clear();
+        self.sort_start.resize(n + 1, 0);
+        for p in &self.list {
+            self.sort_start[p.a + 1] += 1;
+        }
+        for g in 0..n {
+            self.sort_start[g + 1] += self.sort_start[g];
+        }
+        let Some(&first) = self.list.first() else {
+            return;
+        };
+        self.list_scratch.clear();
+        self.list_scratch.resize(self.list.len(), first);
+        self.sort_fill.clear();
+        self.sort_fill.extend_from_slice(&self.sort_start[..n]);
+        for p in &self.list {
+            self.list_scratch[self.sort_fill[p.a] as usize] = *p;
+            self.sort_fill[p.a] += 1;
+        }
+        for g in 0..n {
+            let (lo, hi) = (self.sort_start[g] as usize, self.sort_start[g + 1] as usize);
+            if hi - lo > 1 {
+                self.list_scratch[lo..hi].sort_unstable_by_key(|p| p.b);
+            }
+        }
+        std::mem::swap(&mut self.list, &mut self.list_scratch);
+    }
+
+    /// Times the pair list was built.
+    pub fn rebuilds(&self) -> u64 {
+        self.rebuilds
+    }
+
+    /// The cell-list search over segment midpoints (periodic in x and z): every pair of
+    /// segments of different filaments closer than the range plus the skin, into `list`.
+    fn build_list(&mut self) {
+        self.list.clear();
         let n = self.seg.len();
         if n == 0 {
             return;
         }
+        let range = self.params.range() + self.params.skin;
         // Midpoints farther apart than the range plus both half-lengths cannot be in range:
         // the longest segment as it is (stretched by the inextensibility error), not Δs.
         let len_max = self
@@ -426,7 +572,7 @@ impl Interactions {
                 m.max(dot(d, d))
             })
             .sqrt();
-        let reach = len_max + self.params.range();
+        let reach = len_max + range;
         // The extent of the cell grid: the periodic box in x and z and the walls in y, or the
         // midpoints' own extent along a direction without them.
         let mut lo = [0.0; 3];
@@ -519,7 +665,6 @@ impl Interactions {
             .extend(self.cell_items.iter().map(|&k| self.owner[k as usize]));
         // Cell by cell against the cells of its neighbourhood (each neighbour once, with the
         // periodic shift of its image), pairs counted once (b after a in cell order).
-        let range = self.params.range();
         let reach2 = reach * reach;
         let (period_x, period_z) = (lx, lz);
         // With fewer than three cells along a periodic direction a neighbour cell can be
@@ -533,7 +678,7 @@ impl Interactions {
         );
         let (wrapped, owners) = (&self.sorted_wrapped[..], &self.sorted_owner[..]);
         let (seg, starts) = (&self.seg[..], &self.cell_start[..]);
-        let pairs = &mut self.pairs;
+        let pairs = &mut self.list;
         let image = |a: V3, b: V3| {
             let d = sub(a, b);
             [
@@ -652,6 +797,10 @@ impl Interactions {
     pub fn search_brute_force(&mut self, filaments: &[Filament], dt: f64) {
         self.load(filaments, dt);
         self.pairs.clear();
+        // The next search builds its list afresh.
+        self.list.clear();
+        self.reference.clear();
+        self.rebuilt = false;
         let range = self.params.range();
         for a in 0..self.seg.len() {
             for b in a + 1..self.seg.len() {
@@ -686,57 +835,72 @@ impl Interactions {
         forces.fill([0.0; 3]);
         let mut report = InteractionReport {
             pairs: self.pairs.len(),
+            listed: self.list.len(),
+            rebuilt: self.rebuilt,
             min_gap: f64::INFINITY,
             min_wall_gap: f64::INFINITY,
             ..InteractionReport::default()
         };
         // The closest segment of every other filament, for each segment: side (a, filament of b)
-        // and side (b, filament of a), each with weight ½. Pairs listed per segment (CSR), the
-        // few of each segment compared among themselves: linear in the number of pairs.
+        // and side (b, filament of a), each with weight ½ (ties: the lower pair). The pairs are
+        // in (a, b) order, so a segment's pairs with one filament are consecutive on side a; on
+        // side b they are gathered per b (CSR, in pair order: again consecutive per filament of
+        // a). One pass each: linear in the number of pairs.
+        let (pairs, owner) = (&self.pairs, &self.owner);
+        debug_assert!(pairs
+            .windows(2)
+            .all(|w| (w[0].a, w[0].b) < (w[1].a, w[1].b)));
+        self.weight.clear();
+        self.weight.resize(pairs.len(), 0.0);
+        let mut k = 0;
+        while k < pairs.len() {
+            let (a, fb) = (pairs[k].a, owner[pairs[k].b]);
+            let mut best = k;
+            let mut j = k + 1;
+            while j < pairs.len() && pairs[j].a == a && owner[pairs[j].b] == fb {
+                if pairs[j].distance < pairs[best].distance {
+                    best = j;
+                }
+                j += 1;
+            }
+            self.weight[best] += 0.5;
+            k = j;
+        }
         let nseg = self.seg.len();
         self.side_start.clear();
         self.side_start.resize(nseg + 1, 0);
-        for q in &self.pairs {
-            self.side_start[q.a + 1] += 1;
+        for q in pairs {
             self.side_start[q.b + 1] += 1;
         }
         for g in 0..nseg {
             self.side_start[g + 1] += self.side_start[g];
         }
-        // Each side's entry: (distance, pair, the other filament), so that the choice below
-        // reads only the segment's own contiguous list.
+        // Side b's entries: (distance, pair, filament of a).
         self.side_items.clear();
-        self.side_items.resize(2 * self.pairs.len(), (0.0, 0, 0));
+        self.side_items.resize(pairs.len(), (0.0, 0, 0));
         self.side_fill.clear();
         self.side_fill.extend_from_slice(&self.side_start[..nseg]);
-        for (k, q) in self.pairs.iter().enumerate() {
-            for (g, other) in [(q.a, self.owner[q.b]), (q.b, self.owner[q.a])] {
-                self.side_items[self.side_fill[g] as usize] = (q.distance, k as u32, other);
-                self.side_fill[g] += 1;
-            }
+        for (k, q) in pairs.iter().enumerate() {
+            self.side_items[self.side_fill[q.b] as usize] = (q.distance, k as u32, owner[q.a]);
+            self.side_fill[q.b] += 1;
         }
-        self.weight.clear();
-        self.weight.resize(self.pairs.len(), 0.0);
         for g in 0..nseg {
             let list =
                 &self.side_items[self.side_start[g] as usize..self.side_start[g + 1] as usize];
-            for &(dk, k, fk) in list {
-                // The closest of this segment's pairs with filament fk (ties: the lower pair).
-                let closest = list
-                    .iter()
-                    .all(|&(dj, j, fj)| j == k || fj != fk || dj > dk || (dj == dk && j > k));
-                if closest {
-                    self.weight[k as usize] += 0.5;
+            let mut i = 0;
+            while i < list.len() {
+                let mut best = i;
+                let mut j = i + 1;
+                while j < list.len() && list[j].2 == list[i].2 {
+                    if list[j].0 < list[best].0 {
+                        best = j;
+                    }
+                    j += 1;
                 }
+                self.weight[list[best].1 as usize] += 0.5;
+                i = j;
             }
         }
-        let node_share = |f: &Filament, i: usize| {
-            if i == 0 || i == f.nodes() - 1 {
-                0.5 * f.spacing()
-            } else {
-                f.spacing()
-            }
-        };
         for k in 0..self.pairs.len() {
             let weight = self.weight[k];
             if weight == 0.0 {
@@ -759,7 +923,8 @@ impl Interactions {
             let hdot = dot(n, sub(vq, vp));
             let (ta, tb) = (sub(qa, pa), sub(qb, pb));
             let sin_alpha = norm(cross(ta, tb)) / (norm(ta) * norm(tb));
-            let ds = self.ds[self.owner[q.a] as usize];
+            let (ia, ib) = (self.info[q.a], self.info[q.b]);
+            let ds = ia.ds;
             let kc = p.correction_coefficient(h, sin_alpha, ds, r);
             let slope = p.repulsion_slope(dist, p.repulsion.map_or(0.0, |m| m.cutoff));
             if kc > 0.0 {
@@ -779,24 +944,17 @@ impl Interactions {
                     f = add(f, scale(tangential, -mag / speed));
                 }
             }
-            // The contact's share, as force (per length × Δs), to the four nodes.
+            // The contact's share, as force (per length × Δs), to the four nodes, each divided
+            // by its share of length.
             let total = scale(f, weight * ds);
-            let (fa, fb) = (self.owner[q.a] as usize, self.owner[q.b] as usize);
-            // Filament k's segments start at global segment first_node[k] − k.
-            let (la, lb) = (
-                q.a + fa - self.first_node[fa],
-                q.b + fb - self.first_node[fb],
-            );
-            let (ia, ib) = (self.first_node[fa] + la, self.first_node[fb] + lb);
-            let (filament_a, filament_b) = (&filaments[fa], &filaments[fb]);
-            for (node, w, fil, local, sign) in [
-                (ia, 1.0 - q.s, filament_a, la, 1.0),
-                (ia + 1, q.s, filament_a, la + 1, 1.0),
-                (ib, 1.0 - q.t, filament_b, lb, -1.0),
-                (ib + 1, q.t, filament_b, lb + 1, -1.0),
+            let (na, nb) = (ia.node as usize, ib.node as usize);
+            for (node, w) in [
+                (na, (1.0 - q.s) * ia.inv_share[0]),
+                (na + 1, q.s * ia.inv_share[1]),
+                (nb, -(1.0 - q.t) * ib.inv_share[0]),
+                (nb + 1, -q.t * ib.inv_share[1]),
             ] {
-                let add_f = scale(total, sign * w / node_share(fil, local));
-                forces[node] = add(forces[node], add_f);
+                forces[node] = add(forces[node], scale(total, w));
             }
         }
         if p.walls {

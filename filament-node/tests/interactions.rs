@@ -2,7 +2,7 @@
 //! formulas for parallel and crossed cylinders, no overlap in driven collisions.
 
 use filament_node::filament::shape_from_angle;
-use filament_node::interactions::{InteractionParams, Interactions, Morse};
+use filament_node::interactions::{closest_points, InteractionParams, Interactions, Morse};
 use filament_node::{End, Filament, FilamentParams, Inertia, Workspace};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -135,6 +135,91 @@ fn the_cell_list_finds_exactly_the_pairs_of_brute_force() {
         across_seam > 5,
         "no pairs across the periodic seams ({across_seam})"
     );
+}
+
+#[test]
+fn the_pair_list_gives_the_pairs_of_brute_force_while_filaments_move() {
+    // Straight filaments translating and turning at random (speeds up to ≈ 0.9, so that a
+    // node moves half the skin, d/8, in ≈ 10 steps of 1e-3): at every step the pairs from the
+    // list are those of brute force, to the bit, and the list is reused between rebuilds.
+    let dt = 1e-3;
+    let steps = 80;
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let start = random_suspension(5, 120, dt);
+    // (first node, direction, velocity, rate of change of the direction)
+    type Motion = ([f64; 3], [f64; 3], [f64; 3], [f64; 3]);
+    let motion: Vec<Motion> = start
+        .iter()
+        .map(|f| {
+            let x = f.positions();
+            let dir = [0, 1, 2].map(|k| x[16][k] - x[0][k]);
+            let v = [0.0; 3].map(|_: f64| rng.gen_range(-0.5..0.5));
+            let w = [0.0; 3].map(|_: f64| rng.gen_range(-0.5..0.5));
+            (x[0], dir, v, w)
+        })
+        .collect();
+    let at = |t: f64| -> Vec<Filament> {
+        motion
+            .iter()
+            .map(|(x0, dir, v, w)| {
+                let s = [0, 1, 2].map(|k| x0[k] + v[k] * t);
+                let e = [0, 1, 2].map(|k| dir[k] + w[k] * t);
+                straight(s, e)
+            })
+            .collect()
+    };
+    let mut listed = interactions(true);
+    let mut every_step = Interactions::new(InteractionParams {
+        skin: 0.0,
+        ..*listed.params()
+    })
+    .unwrap();
+    let mut brute = interactions(true);
+    let mut seen = std::collections::BTreeSet::new();
+    let mut changes = 0;
+    let mut previous: Vec<(usize, usize)> = vec![];
+    for step in 0..steps {
+        let fs = at(step as f64 * dt);
+        listed.search(&fs, dt);
+        every_step.search(&fs, dt);
+        brute.search_brute_force(&fs, dt);
+        assert!(!brute.pairs().is_empty());
+        for (what, found) in [("the list", &listed), ("no list", &every_step)] {
+            let first_difference = found
+                .pairs()
+                .iter()
+                .zip(brute.pairs())
+                .position(|(x, y)| x != y);
+            assert!(
+                found.pairs().len() == brute.pairs().len() && first_difference.is_none(),
+                "step {step}, {what}: {} pairs against {} by brute force, first difference at {:?}",
+                found.pairs().len(),
+                brute.pairs().len(),
+                first_difference
+            );
+        }
+        let now: Vec<_> = brute.pairs().iter().map(|p| (p.a, p.b)).collect();
+        if step > 0 && now != previous {
+            changes += 1;
+        }
+        seen.extend(now.iter().copied());
+        previous = now;
+    }
+    assert_eq!(
+        every_step.rebuilds(),
+        steps as u64,
+        "skin 0: rebuilt every step"
+    );
+    let rebuilds = listed.rebuilds();
+    assert!(
+        rebuilds > 2 && rebuilds < steps as u64 / 3,
+        "{rebuilds} rebuilds in {steps} steps"
+    );
+    assert!(
+        changes > steps / 2,
+        "the pairs in range changed at only {changes} steps: the test does not move enough"
+    );
+    assert!(seen.len() > previous.len(), "no pair came or went");
 }
 
 /// Σ ℓ_i f_i (total force) and Σ ℓ_i X_i × f_i (torque) of per-length nodal forces.
@@ -317,6 +402,81 @@ fn crossed_cylinders_take_the_smaller_of_the_two_forces() {
         if r_p < 1.0 {
             assert!(k1 < kk(h), "the Yamane branch should be the smaller here");
         }
+    }
+}
+
+#[test]
+fn each_segment_takes_the_closest_segment_of_the_other_filament() {
+    // Two filaments crossing at right angles off their nodes (at 0.45 of a segment of one,
+    // 0.55 of the other), close enough that both neighbouring segments are in range too (the
+    // closest in the middle of its list, whichever way it is ordered): each segment
+    // of either filament counts only its closest segment of the other, with weight ½. At rest
+    // only the repulsion acts, so the total force on the first filament is
+    //   Σ_sides ½ Δs φ'(r) n   (n from the first filament's closest point to the other's),
+    // evaluated here pair by pair from the closest points.
+    let dt = 1e-3;
+    let s = 1.0 / 16.0;
+    let a = straight([1.0, 3.0, 2.0], [1.0, 0.0, 0.0]);
+    let b = straight(
+        [1.0 + 7.45 * s, 3.0 + 1.05 * D, 2.0 - 8.55 * s],
+        [0.0, 0.0, 1.0],
+    );
+    let fs = vec![a, b];
+    let mut it = interactions(false);
+    it.search(&fs, dt);
+    let mut forces = vec![[0.0; 3]; 34];
+    it.forces(&fs, &mut forces);
+    let p = *it.params();
+    let cutoff = p.repulsion.unwrap().cutoff;
+    let segment = |f: &Filament, i: usize| (f.positions()[i], f.positions()[i + 1]);
+    let mut want = [0.0; 3];
+    let mut in_range = [0, 0];
+    for (side, (this, other)) in [(0, 1), (1, 0)].into_iter().enumerate() {
+        for i in 0..16 {
+            let (p1, q1) = segment(&fs[this], i);
+            let closest = (0..16)
+                .map(|j| {
+                    let (p2, q2) = segment(&fs[other], j);
+                    let (u, v) = closest_points(p1, q1, p2, q2);
+                    let x1 = [0, 1, 2].map(|k| p1[k] + u * (q1[k] - p1[k]));
+                    let x2 = [0, 1, 2].map(|k| p2[k] + v * (q2[k] - p2[k]));
+                    // From the first filament's point to the second's.
+                    let g = if this == 0 {
+                        [0, 1, 2].map(|k| x2[k] - x1[k])
+                    } else {
+                        [0, 1, 2].map(|k| x1[k] - x2[k])
+                    };
+                    let r = g.iter().map(|v| v * v).sum::<f64>().sqrt();
+                    (r, g.map(|v| v / r))
+                })
+                .min_by(|x, y| x.0.total_cmp(&y.0))
+                .unwrap();
+            if closest.0 < p.range() {
+                in_range[side] += 1;
+                let slope = p.repulsion_slope(closest.0, cutoff);
+                for k in 0..3 {
+                    want[k] += 0.5 * s * slope * closest.1[k];
+                }
+            }
+        }
+    }
+    assert!(
+        in_range[0] >= 3 && in_range[1] >= 3,
+        "several segments of each filament in range: {in_range:?}"
+    );
+    assert!(
+        it.pairs().len() > in_range[0].max(in_range[1]),
+        "segments with more than one segment of the other filament in range"
+    );
+    let (fa, _, _) = totals(&fs[..1], &forces[..17]);
+    let size = want.iter().map(|v| v.abs()).sum::<f64>();
+    for k in 0..3 {
+        assert!(
+            (fa[k] - want[k]).abs() <= 1e-12 * size,
+            "component {k}: {} against {} (the closest-segment rule)",
+            fa[k],
+            want[k]
+        );
     }
 }
 

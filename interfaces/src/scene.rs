@@ -171,6 +171,10 @@ pub struct InteractionScene {
     pub repulsion_cutoff: f64,
     #[serde(default)]
     pub friction: f64,
+    /// Skin of the pair list / d: the list of segment pairs within range plus the skin is
+    /// rebuilt once a node has moved by half the skin (0: every step).
+    #[serde(default = "quarter")]
+    pub skin: f64,
     /// Reynolds number of the lubrication forces when the scene has no fluid (with a fluid,
     /// the fluid's).
     #[serde(default)]
@@ -487,6 +491,7 @@ impl Scene {
                 4.0,
             )?;
             within("filaments.interactions.friction", it.friction, 0.0, 10.0)?;
+            within("filaments.interactions.skin", it.skin, 0.0, 4.0)?;
             match (self.fluid.is_some(), it.reynolds) {
                 (true, Some(re)) => {
                     return Err(invalid(

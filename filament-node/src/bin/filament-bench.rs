@@ -464,72 +464,94 @@ fn bench_contacts(reps: usize, dense_only: Option<Overlap>) {
     let dt = 1e-4;
     let d = 1.0 / 16.0;
     println!(
-        "neighbour search + interaction forces, one thread, median of {reps} (after one warm-up); \
-         ns/node also as the fastest call (the cost without interference on a shared machine)"
+        "neighbour search + interaction forces per node, one thread, median of {reps} calls after \
+         a warm-up (and the fastest call)"
     );
     println!(
-        "{:>6} {:>9} {:>8} {:>8} {:>12} {:>12} {:>12} {:>8} {:>10}",
+        "  every step: no pair list (skin 0), the cell search at every step; rebuild: the step \
+         that builds the list (skin d/4); reuse: a step on the list"
+    );
+    println!(
+        "{:>6} {:>9} {:>8} {:>8} {:>8} {:>11} {:>9} {:>9} {:>8} {:>10}",
         "phi",
         "filaments",
         "nodes",
         "pairs",
-        "search µs",
-        "forces µs",
-        "ns/node",
+        "listed",
+        "every step",
+        "rebuild",
+        "reuse",
         "fastest",
         "×previous"
     );
-    let mut previous: Option<f64> = None;
-    let time = |count: usize, size: [f64; 3], overlap: Overlap| {
-        let fs = random_in(count, 7, dt, size, overlap);
-        let mut it =
-            Interactions::new(InteractionParams::paper(d, 16.0, 1.0, size)).expect("params");
-        let mut forces = vec![[0.0; 3]; count * 17];
-        let (mut search, mut force, mut both) = (vec![], vec![], vec![]);
-        let mut pairs = 0;
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    // Seconds of search + forces: median and fastest of `reps` after a warm-up.
+    let time = |it: &mut Interactions, fs: &[Filament], forces: &mut [[f64; 3]], fresh: bool| {
+        let mut t = vec![];
+        let mut report = None;
         for k in 0..reps + 1 {
+            if fresh {
+                it.invalidate();
+            }
             let t0 = Instant::now();
-            it.search(&fs, dt);
-            let t1 = Instant::now();
-            let r = it.forces(&fs, &mut forces);
-            let t2 = Instant::now();
-            pairs = r.pairs;
+            it.search(fs, dt);
+            let r = it.forces(fs, forces);
+            let elapsed = t0.elapsed().as_secs_f64();
+            if fresh || k > 0 {
+                assert_eq!(r.rebuilt, fresh, "the list was (not) rebuilt");
+            }
+            report = Some(r);
             if k > 0 {
-                search.push((t1 - t0).as_secs_f64());
-                force.push((t2 - t1).as_secs_f64());
-                both.push((t2 - t0).as_secs_f64());
+                t.push(elapsed);
             }
         }
-        let median = |v: &mut Vec<f64>| {
-            v.sort_by(f64::total_cmp);
-            v[v.len() / 2]
-        };
-        let fastest = both.iter().copied().fold(f64::INFINITY, f64::min);
-        (median(&mut search), median(&mut force), fastest, pairs)
+        let fastest = t.iter().copied().fold(f64::INFINITY, f64::min);
+        (median(&mut t), fastest, report.expect("one call"))
     };
     let row = |count: usize, size: [f64; 3], overlap: Overlap, previous: &mut Option<f64>| {
-        let (s, f, fastest, pairs) = time(count, size, overlap);
+        let fs = random_in(count, 7, dt, size, overlap);
+        let mut forces = vec![[0.0; 3]; count * 17];
+        let params = InteractionParams::paper(d, 16.0, 1.0, size);
+        let mut every = Interactions::new(InteractionParams {
+            skin: 0.0,
+            ..params
+        })
+        .expect("ok");
+        let (every_step, _, r) = time(&mut every, &fs, &mut forces, true);
+        let mut listed = Interactions::new(params).expect("params");
+        let (rebuild, _, _) = time(&mut listed, &fs, &mut forces, true);
+        let (reuse, fastest, with_list) = time(&mut listed, &fs, &mut forces, false);
+        assert_eq!(
+            r.pairs, with_list.pairs,
+            "the list finds the pairs of the cell search"
+        );
         let volume = size[0] * size[1] * size[2];
         let phi = count as f64 * std::f64::consts::FRAC_PI_4 * d * d / volume;
-        let total = s + f;
         let ratio = previous
-            .map(|p| format!("{:.2}", total / p))
+            .map(|p| format!("{:.2}", reuse / p))
             .unwrap_or_else(|| "-".into());
-        *previous = Some(total);
+        *previous = Some(reuse);
+        let per_node = |t: f64| t * 1e9 / (count * 17) as f64;
         println!(
-            "{phi:>6.4} {count:>9} {:>8} {pairs:>8} {:>12.0} {:>12.0} {:>12.1} {:>8.1} {ratio:>10}",
+            "{phi:>6.4} {count:>9} {:>8} {:>8} {:>8} {:>11.1} {:>9.1} {:>9.1} {:>8.1} {ratio:>10}",
             count * 17,
-            s * 1e6,
-            f * 1e6,
-            total * 1e9 / (count * 17) as f64,
-            fastest * 1e9 / (count * 17) as f64
+            with_list.pairs,
+            with_list.listed,
+            per_node(every_step),
+            per_node(rebuild),
+            per_node(reuse),
+            per_node(fastest),
         );
+        (per_node(rebuild), per_node(reuse))
     };
     if let Some(overlap) = dense_only {
-        row(6910, [5.0, 8.0, 5.0], overlap, &mut previous);
+        row(6910, [5.0, 8.0, 5.0], overlap, &mut None);
         return;
     }
-    for overlap in [Overlap::Allowed, Overlap::Forbidden] {
+    for overlap in [Overlap::Forbidden, Overlap::Allowed] {
         println!(
             "{}",
             match overlap {
@@ -538,8 +560,20 @@ fn bench_contacts(reps: usize, dense_only: Option<Overlap>) {
             }
         );
         let mut previous = None;
+        let mut dense = (0.0, 0.0);
         for count in [1728, 3455, 6910] {
-            row(count, [5.0, 8.0, 5.0], overlap, &mut previous);
+            dense = row(count, [5.0, 8.0, 5.0], overlap, &mut previous);
+        }
+        // A node moves at most the wall speed γ̇ L_y / 2 = 4 (γ̇ = 1, L = 1): the list lasts
+        // (skin / 2) / (4 Δt) steps.
+        let skin = InteractionParams::paper(d, 16.0, 1.0, [5.0, 8.0, 5.0]).skin;
+        for dt_run in [1e-5, 1e-4, 1e-3] {
+            let k = ((0.5 * skin / (4.0 * dt_run)).floor()).max(1.0);
+            println!(
+                "  φ = 0.106, Δt = {dt_run:e} (list rebuilt every {k} steps at the wall speed): \
+                 {:.1} ns per node per step",
+                (dense.0 + (k - 1.0) * dense.1) / k
+            );
         }
         println!("fixed φ = 0.053, the box doubled twice (5×8×5, 10×8×5, 10×8×10): linear in N");
         let mut previous = None;
