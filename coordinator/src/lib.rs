@@ -11,6 +11,7 @@
 
 pub mod bench;
 pub mod master;
+pub mod models;
 pub mod record;
 pub mod spawn;
 
@@ -114,10 +115,7 @@ impl Run {
             .collect();
         check_connections(&descriptions.iter().collect::<Vec<_>>()).map_err(RunError::Ports)?;
         let m = scene.marker_count();
-        let n = scene
-            .filaments
-            .as_ref()
-            .map_or(0, |f| f.nodes * f.placement.len());
+        let n = scene.filaments.as_ref().map_or(0, |f| f.nodes) * scene.filament_count();
         let mut run = Run {
             scene: scene.clone(),
             fluid,

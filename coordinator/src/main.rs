@@ -100,7 +100,18 @@ enum BenchKind {
 
 fn load(path: &Path) -> Result<Scene, String> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    Scene::from_toml(&text).map_err(|e| format!("{}: {e}", path.display()))
+    let scene = Scene::from_toml(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+    // A random suspension is placed here once, so that an unreachable volume fraction is
+    // refused before any process starts (the filament node places it again, identically).
+    if scene
+        .filaments
+        .as_ref()
+        .is_some_and(|f| f.suspension.is_some())
+    {
+        filament_node::placement::resolve(&scene)
+            .map_err(|e| format!("{}: filaments.suspension: {e}", path.display()))?;
+    }
+    Ok(scene)
 }
 
 fn check(path: &Path) -> Result<(), String> {
@@ -122,7 +133,7 @@ fn check(path: &Path) -> Result<(), String> {
     if let Some(f) = &s.filaments {
         println!(
             "  filaments: {} × {} nodes, {:?}, L = {}, B = {}, ends {:?}",
-            f.placement.len(),
+            s.filament_count(),
             f.nodes,
             f.model,
             f.length,
@@ -131,11 +142,12 @@ fn check(path: &Path) -> Result<(), String> {
         );
     }
     println!("  markers: {}", s.marker_count());
+    println!("  models:");
+    for line in coordinator::models::summary(&s) {
+        println!("    {line}");
+    }
     let records = s.run.steps.div_ceil(s.record.interval);
-    let nodes = s
-        .filaments
-        .as_ref()
-        .map_or(0, |f| f.nodes * f.placement.len());
+    let nodes = s.filaments.as_ref().map_or(0, |f| f.nodes) * s.filament_count();
     // JSON of a line-strip point ≈ 60 bytes, diagnostics ≈ 700 bytes, a marker record 104 bytes
     // (13 f64), before compression.
     let markers = if s.record.markers {

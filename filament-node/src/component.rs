@@ -97,8 +97,9 @@ impl FilamentComponent {
                 coefficient: fs.inertia_coefficient.unwrap_or(1.0),
             },
         };
-        let mut filaments = Vec::with_capacity(fs.placement.len());
-        for p in &fs.placement {
+        let placement = crate::placement::resolve(scene).map_err(component_error)?;
+        let mut filaments = Vec::with_capacity(placement.len());
+        for p in &placement {
             let t = unit(p.direction);
             let end = |e: EndKind| match e {
                 EndKind::Free => End::Free,

@@ -11,6 +11,7 @@
 
 use crate::interactions::closest_points;
 use crate::vec3::{add, dot, norm, scale, sub, V3};
+use interfaces::scene::{Placement, Scene};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -25,6 +26,9 @@ pub struct PlacementSpec {
     /// Smallest surface gap allowed between two filaments and between a filament and a wall
     /// (0: touching allowed, never overlapping).
     pub min_gap: f64,
+    /// Smallest distance of the centreline from a wall besides d/2 + `min_gap` (the coupled
+    /// filament's ghost markers must stay inside the channel).
+    pub wall_clearance: f64,
     pub seed: u64,
     /// Trials allowed per filament on average before giving up.
     pub trials_per_filament: usize,
@@ -95,12 +99,19 @@ impl PlacementSpec {
                 allowed: "finite and >= 0",
             });
         }
-        let room = self.domain[1] - self.diameter - 2.0 * self.min_gap;
-        if room < 0.0 {
+        if !(self.wall_clearance.is_finite() && self.wall_clearance >= 0.0) {
+            return Err(PlacementError::Invalid {
+                what: "wall_clearance",
+                value: self.wall_clearance,
+                allowed: "finite and >= 0",
+            });
+        }
+        let wall = (0.5 * self.diameter + self.min_gap).max(self.wall_clearance);
+        if self.domain[1] < 2.0 * wall {
             return Err(PlacementError::Invalid {
                 what: "domain[1]",
                 value: self.domain[1],
-                allowed: "at least the diameter plus twice the minimum gap",
+                allowed: "at least twice the clearance from the walls (d/2 + the minimum gap)",
             });
         }
         if self.trials_per_filament == 0 {
@@ -122,7 +133,7 @@ pub fn random_placement(spec: &PlacementSpec) -> Result<Vec<Placed>, PlacementEr
     // Centrelines closer than this overlap (or come closer than the gap).
     let clear = d + spec.min_gap;
     // Centre of the cross-section at least this far from a wall.
-    let wall = 0.5 * d + spec.min_gap;
+    let wall = (0.5 * d + spec.min_gap).max(spec.wall_clearance);
     let reach = l + clear;
     let cells = [lx, ly, lz].map(|e| ((e / reach).floor() as usize).max(1));
     // Along a direction with fewer than three cells every cell is a neighbour; the images of a
@@ -229,4 +240,37 @@ pub fn random_placement(spec: &PlacementSpec) -> Result<Vec<Placed>, PlacementEr
         });
     }
     Ok(placed)
+}
+
+/// The straight filaments of a scene: its explicit placements, or its random suspension
+/// (starts brought into the periodic box).
+pub fn resolve(scene: &Scene) -> Result<Vec<Placement>, PlacementError> {
+    let Some(fs) = &scene.filaments else {
+        return Ok(vec![]);
+    };
+    let (Some(sp), Some(fluid), Some(d)) = (&fs.suspension, &scene.fluid, fs.diameter) else {
+        return Ok(fs.placement.clone());
+    };
+    let spec = PlacementSpec {
+        count: fs.count(Some(fluid.size)),
+        length: fs.length,
+        diameter: d,
+        domain: fluid.size,
+        min_gap: sp.min_gap * d,
+        wall_clearance: scene.dx().map_or(0.0, |dx| fs.ghost_radius * dx),
+        seed: sp.seed,
+        trials_per_filament: 1000,
+    };
+    let [lx, _, lz] = fluid.size;
+    Ok(random_placement(&spec)?
+        .into_iter()
+        .map(|p| Placement {
+            start: [
+                p.start[0].rem_euclid(lx),
+                p.start[1],
+                p.start[2].rem_euclid(lz),
+            ],
+            direction: p.direction,
+        })
+        .collect())
 }

@@ -14,6 +14,7 @@ fn spec(count: usize, domain: [f64; 3], min_gap: f64, seed: u64) -> PlacementSpe
         diameter: D,
         domain,
         min_gap,
+        wall_clearance: 0.0,
         seed,
         trials_per_filament: 1000,
     }
@@ -127,4 +128,39 @@ fn an_unreachable_volume_fraction_is_a_clear_error() {
     bad = spec(10, [2.0, 0.05, 2.0], 0.0, 3);
     let message = random_placement(&bad).unwrap_err().to_string();
     assert!(message.contains("domain[1]"), "{message}");
+}
+
+#[test]
+fn a_scene_suspension_resolves_to_filaments_inside_the_box_clear_of_the_walls() {
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../scenes/suspension-reduced.toml"
+    ))
+    .unwrap();
+    let scene = interfaces::scene::Scene::from_toml(&text).unwrap();
+    let fluid = scene.fluid.clone().unwrap();
+    let fs = scene.filaments.clone().unwrap();
+    let placed = filament_node::placement::resolve(&scene).unwrap();
+    assert_eq!(placed.len(), scene.filament_count());
+    assert_eq!(placed, filament_node::placement::resolve(&scene).unwrap());
+    let d = fs.diameter.unwrap();
+    let phi = volume_fraction(placed.len(), fs.length, d, fluid.size);
+    assert!((phi - 0.053).abs() < volume_fraction(1, fs.length, d, fluid.size));
+    // Every node's ghosts (at the ghost radius) and its surface (at d/2) inside the channel.
+    let clearance = (fs.ghost_radius * scene.dx().unwrap()).max(0.5 * d);
+    for p in &placed {
+        assert!((0.0..fluid.size[0]).contains(&p.start[0]), "{:?}", p.start);
+        assert!((0.0..fluid.size[2]).contains(&p.start[2]), "{:?}", p.start);
+        for y in [p.start[1], p.start[1] + fs.length * p.direction[1]] {
+            assert!(y >= clearance && y <= fluid.size[1] - clearance, "y = {y}");
+        }
+    }
+    let as_placed: Vec<Placed> = placed
+        .iter()
+        .map(|p| Placed {
+            start: p.start,
+            direction: p.direction,
+        })
+        .collect();
+    assert!(closest_approach(&as_placed, fluid.size) >= d);
 }

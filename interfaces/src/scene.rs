@@ -28,6 +28,12 @@
 //! [[filaments.placement]]
 //! start = [0.5, 1.0, 1.0]
 //! direction = [1.0, 0.0, 0.0]
+//! # or, instead of placements, a seeded random non-overlapping suspension:
+//! # [filaments.suspension]
+//! # volume_fraction = 0.053  # φ = n π d² L / (4V), or count = n
+//! # seed = 1
+//! # min_gap = 0.0            # surface gap at the start, in d
+//! # [filaments.interactions] # lubrication, repulsion (defaults: the paper's / this project's)
 //!
 //! [record]
 //! interval = 10              # steps between records
@@ -146,7 +152,57 @@ pub struct FilamentScene {
     /// Short-range interactions between filaments and with the walls; none when absent.
     #[serde(default)]
     pub interactions: Option<InteractionScene>,
+    /// Explicit straight filaments, or (instead) `suspension`.
+    #[serde(default)]
     pub placement: Vec<Placement>,
+    #[serde(default)]
+    pub suspension: Option<SuspensionScene>,
+}
+
+/// `[filaments.suspension]`: straight filaments at random positions and orientations (seeded,
+/// non-overlapping: random sequential addition), as many as `count` or as the paper's volume
+/// fraction φ = n π d² L / (4 V) gives in the fluid's box; one of the two.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SuspensionScene {
+    #[serde(default)]
+    pub count: Option<usize>,
+    #[serde(default)]
+    pub volume_fraction: Option<f64>,
+    #[serde(default = "one_u64")]
+    pub seed: u64,
+    /// Smallest surface gap between filaments and to the walls at the start, in units of d.
+    #[serde(default)]
+    pub min_gap: f64,
+}
+
+fn one_u64() -> u64 {
+    1
+}
+
+/// Filaments of a box: φ = n π d² L / (4 V) (the paper's eq. volf with L = 1, d = r_p).
+pub fn volume_fraction(count: usize, length: f64, diameter: f64, size: [f64; 3]) -> f64 {
+    count as f64 * std::f64::consts::PI * diameter * diameter * length
+        / (4.0 * size[0] * size[1] * size[2])
+}
+
+impl FilamentScene {
+    /// How many filaments: the placements, or the suspension's count (given, or the nearest to
+    /// its volume fraction in the box `size`).
+    pub fn count(&self, size: Option<[f64; 3]>) -> usize {
+        match (&self.suspension, self.diameter, size) {
+            (Some(SuspensionScene { count: Some(n), .. }), _, _) => *n,
+            (
+                Some(SuspensionScene {
+                    volume_fraction: Some(phi),
+                    ..
+                }),
+                Some(d),
+                Some(size),
+            ) => (phi / volume_fraction(1, self.length, d, size)).round() as usize,
+            _ => self.placement.len(),
+        }
+    }
 }
 
 /// `[filaments.interactions]`: lengths in units of the diameter d. Defaults: the paper's
@@ -436,10 +492,49 @@ impl Scene {
         }
         within("filaments.substeps", fs.substeps, 1, MAX_SUBSTEPS)?;
         within("filaments.threads", fs.threads, 1, MAX_THREADS)?;
-        if fs.placement.is_empty() {
-            return Err(SceneError::Missing(
-                "filaments.placement is empty: give at least one [[filaments.placement]]".into(),
-            ));
+        match (&fs.suspension, fs.placement.is_empty()) {
+            (None, true) => {
+                return Err(SceneError::Missing(
+                    "filaments.placement is empty: give at least one [[filaments.placement]] \
+                     or a [filaments.suspension]"
+                        .into(),
+                ))
+            }
+            (Some(_), false) => {
+                return Err(invalid(
+                    "filaments.suspension",
+                    "with [[filaments.placement]]",
+                    "give either explicit placements or a random suspension, not both",
+                ))
+            }
+            (Some(sp), true) => {
+                if self.fluid.is_none() {
+                    return Err(SceneError::Missing(
+                        "filaments.suspension needs a [fluid] section (its box)".into(),
+                    ));
+                }
+                match (sp.count, sp.volume_fraction) {
+                    (Some(n), None) => within("filaments.suspension.count", n, 1, 1_000_000)?,
+                    (None, Some(phi)) => {
+                        if !(phi.is_finite() && phi > 0.0 && phi <= 0.3) {
+                            return Err(invalid(
+                                "filaments.suspension.volume_fraction",
+                                phi,
+                                "must be in (0, 0.3]",
+                            ));
+                        }
+                    }
+                    _ => {
+                        return Err(invalid(
+                            "filaments.suspension",
+                            "count and volume_fraction",
+                            "give exactly one of count and volume_fraction",
+                        ))
+                    }
+                }
+                within("filaments.suspension.min_gap", sp.min_gap, 0.0, 4.0)?;
+            }
+            (None, false) => {}
         }
         for (k, p) in fs.placement.iter().enumerate() {
             for a in 0..3 {
@@ -582,9 +677,16 @@ impl Scene {
     }
 
     /// Number of markers the fluid sees (node plus four ghosts per node), 0 without a fluid.
+    /// Filaments of the scene (see [`FilamentScene::count`]).
+    pub fn filament_count(&self) -> usize {
+        self.filaments
+            .as_ref()
+            .map_or(0, |f| f.count(self.fluid.as_ref().map(|f| f.size)))
+    }
+
     pub fn marker_count(&self) -> usize {
         match (&self.fluid, &self.filaments) {
-            (Some(_), Some(f)) => f.placement.len() * f.nodes * MARKERS_PER_NODE,
+            (Some(_), Some(f)) => self.filament_count() * f.nodes * MARKERS_PER_NODE,
             _ => 0,
         }
     }

@@ -138,3 +138,44 @@ fn models_need_what_they_use() {
     let e = refused("[run]\nname = \"x\"\nsteps = 1\ndt = 0.1\n");
     assert!(e.to_string().contains("nothing to run"), "{e}");
 }
+
+#[test]
+fn a_random_suspension_is_counted_and_its_bad_input_refused() {
+    let explicit =
+        "[[filaments.placement]]\nstart = [0.5, 0.65, 1.0]\ndirection = [1.0, 0.7, 0.0]\n";
+    let random =
+        |body: &str| quickstart().replace(explicit, &format!("[filaments.suspension]\n{body}\n"));
+    // φ = n π d² L / (4 V): d = 1/8, L = 1, V = 8 → n = 0.01 · 32 / (π/64) ≈ 6.52 → 7.
+    let scene = Scene::from_toml(&random("volume_fraction = 0.01\nseed = 3")).unwrap();
+    assert_eq!(scene.filament_count(), 7);
+    assert_eq!(scene.marker_count(), 7 * 17 * 5);
+    let scene = Scene::from_toml(&random("count = 4")).unwrap();
+    assert_eq!(scene.filament_count(), 4);
+    for (body, path) in [
+        ("count = 4\nvolume_fraction = 0.01", "filaments.suspension"),
+        ("seed = 2", "filaments.suspension"),
+        ("count = 0", "filaments.suspension.count"),
+        (
+            "volume_fraction = 0.5",
+            "filaments.suspension.volume_fraction",
+        ),
+        (
+            "volume_fraction = -0.1",
+            "filaments.suspension.volume_fraction",
+        ),
+        ("count = 3\nmin_gap = -1.0", "filaments.suspension.min_gap"),
+    ] {
+        assert_names(&refused(&random(body)), path);
+    }
+    // Both explicit placements and a suspension.
+    let both = quickstart().replace(
+        explicit,
+        &format!("{explicit}\n[filaments.suspension]\ncount = 3\n"),
+    );
+    assert_names(&refused(&both), "filaments.suspension");
+    // Neither.
+    let neither = quickstart().replace(explicit, "");
+    assert!(refused(&neither)
+        .to_string()
+        .contains("filaments.placement"));
+}

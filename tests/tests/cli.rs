@@ -89,6 +89,14 @@ fn bad_scenes_are_refused_by_check_and_run_naming_the_field() {
             good.replace("start = [0.5, 0.65, 1.0]", "start = [0.5, 1.95, 1.0]"),
             "filaments.placement[0]",
         ),
+        // A volume fraction that random sequential addition cannot reach in this box.
+        (
+            good.replace(
+                "[[filaments.placement]]\nstart = [0.5, 0.65, 1.0]\ndirection = [1.0, 0.7, 0.0]\n",
+                "[filaments.suspension]\nvolume_fraction = 0.3\n",
+            ),
+            "could not be reached",
+        ),
     ];
     for (k, (text, field)) in cases.iter().enumerate() {
         let dir = out_dir(&format!("bad{k}"));
@@ -147,4 +155,32 @@ fn pinned_nodes_run_where_asked_and_bad_pins_are_refused() {
         assert!(!o.status.success(), "--pin {bad} accepted");
         assert!(String::from_utf8_lossy(&o.stderr).contains("--pin"));
     }
+}
+
+#[test]
+fn check_states_which_models_are_on_and_why() {
+    let models = |name: &str| {
+        let o = cosim().arg("check").arg(scene(name)).output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    let one = models("quickstart.toml");
+    for line in [
+        "fluid: on",
+        "coupling: on",
+        "gravity: off (neutrally buoyant",
+        "interactions: off (a single filament has no partner)",
+    ] {
+        assert!(one.contains(line), "quickstart: no {line:?} in\n{one}");
+    }
+    let many = models("suspension-reduced.toml");
+    for line in [
+        "placement: random suspension of 324 filaments, φ = 0.0530",
+        "interactions: on, lubrication below h = 0.25 d",
+    ] {
+        assert!(many.contains(line), "suspension: no {line:?} in\n{many}");
+    }
+    let vacuum = models("hanging-filament.toml");
+    assert!(vacuum.contains("fluid: off"), "{vacuum}");
+    assert!(vacuum.contains("gravity: on"), "{vacuum}");
 }

@@ -404,6 +404,7 @@ fn random_in(count: usize, seed: u64, dt: f64, size: [f64; 3], overlap: Overlap)
             diameter: d,
             domain: size,
             min_gap: 0.0,
+            wall_clearance: 0.0,
             seed,
             trials_per_filament: 1000,
         })
