@@ -1,0 +1,87 @@
+//! The coupled step, in process (fast, small grids): what must hold whatever the resolution.
+
+use coordinator::Run;
+use interfaces::scene::Scene;
+
+fn quickstart() -> String {
+    std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../scenes/quickstart.toml"
+    ))
+    .unwrap()
+}
+
+/// Orientation of the end-to-end vector in the shear plane, and its length.
+fn orientation(run: &Run) -> (f64, f64) {
+    let x = run.nodes();
+    let (a, b) = (x[0].v, x[x.len() - 1].v);
+    let (dx, dy, dz) = (b[0] - a[0], b[1] - a[1], b[2] - a[2]);
+    (dy.atan2(dx), (dx * dx + dy * dy + dz * dz).sqrt())
+}
+
+#[test]
+fn a_filament_at_rest_in_a_fluid_at_rest_stays_at_rest() {
+    let text = quickstart()
+        .replace("shear_rate = 1.0", "shear_rate = 0.0")
+        .replace("initial = \"couette\"", "initial = \"rest\"");
+    let scene = Scene::from_toml(&text).unwrap();
+    let mut run = Run::new(&scene).unwrap();
+    let start: Vec<[f64; 3]> = run.nodes().iter().map(|n| n.v).collect();
+    for _ in 0..20 {
+        run.step().unwrap();
+    }
+    let moved = run
+        .nodes()
+        .iter()
+        .zip(&start)
+        .map(|(n, s)| (0..3).map(|k| (n.v[k] - s[k]).abs()).fold(0.0, f64::max))
+        .fold(0.0, f64::max);
+    let flow = run.fluid().unwrap().solver().velocity();
+    let speed = [&flow.u, &flow.v, &flow.w]
+        .iter()
+        .map(|c| c.max_abs())
+        .fold(0.0, f64::max);
+    // Only the round-off of a straight shape's discrete curvature can act.
+    assert!(moved < 1e-12, "the filament moved by {moved:e}");
+    assert!(speed < 1e-12, "the fluid moved at {speed:e}");
+}
+
+#[test]
+fn a_free_rigid_filament_in_shear_keeps_its_length_and_turns_with_the_shear() {
+    // B = 150 (the paper's rigid filament), started at 30° in the shear plane of
+    // u = γ̇ (y − L_y/2): it must turn clockwise (φ decreasing), at a rate between the slender
+    // limit of Jeffery's orbit, γ̇ sin²φ (r_e → ∞), and that of a sphere, γ̇/2 (r_e = 1).
+    let text = quickstart()
+        .replace("bending = 0.05", "bending = 150.0")
+        .replace("start = [0.5, 0.65, 1.0]", "start = [0.5669873, 0.75, 1.0]")
+        .replace(
+            "direction = [1.0, 0.7, 0.0]",
+            "direction = [0.8660254, 0.5, 0.0]",
+        );
+    let scene = Scene::from_toml(&text).unwrap();
+    let mut run = Run::new(&scene).unwrap();
+    let (phi0, length0) = orientation(&run);
+    assert!((phi0.to_degrees() - 30.0).abs() < 1e-6);
+    let dt = scene.run.dt;
+    let mut previous = phi0;
+    let steps = 60;
+    for _ in 0..steps {
+        run.step().unwrap();
+        let (phi, length) = orientation(&run);
+        assert!(phi < previous, "φ = {phi} after {previous}: not clockwise");
+        assert!(
+            (length - length0).abs() < 1e-4 * length0,
+            "the end-to-end length changed from {length0} to {length}"
+        );
+        previous = phi;
+    }
+    // The mean rate over the first 0.3 time units (φ from 30° to ≈ 26°).
+    let rate = (phi0 - previous) / (steps as f64 * dt);
+    let mid = 0.5 * (phi0 + previous);
+    let (slender, sphere) = (mid.sin().powi(2), 0.5);
+    assert!(
+        rate > slender && rate < sphere,
+        "dφ/dt = −{rate}: outside (−{sphere}, −{slender}) at φ ≈ {:.1}°",
+        mid.to_degrees()
+    );
+}
