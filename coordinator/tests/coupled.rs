@@ -85,3 +85,45 @@ fn a_free_rigid_filament_in_shear_keeps_its_length_and_turns_with_the_shear() {
         mid.to_degrees()
     );
 }
+
+#[test]
+fn a_rigid_filament_along_the_extensional_axis_raises_the_shear_stress() {
+    // A rigid rod resists the straining part of the flow: at 45° (the extensional axis of
+    // u = γ̇ y) it is pulled along its axis p, and a slender rod's stresslet is a tension
+    // along it, S ∝ p ⊗ p: Σ^f_xy > 0 (it adds shear stress) with Σ^f_xx ≈ Σ^f_yy ≈ Σ^f_xy
+    // (to its finite thickness and its turning away from 45°); aligned with the flow it feels
+    // only the weak rotational part: |Σ^f_xy| far smaller.
+    let stress = |start: &str, direction: &str| {
+        let text = quickstart()
+            .replace("bending = 0.05", "bending = 150.0")
+            .replace("start = [0.5, 0.65, 1.0]", start)
+            .replace("direction = [1.0, 0.7, 0.0]", direction);
+        let mut run = Run::new(&Scene::from_toml(&text).unwrap()).unwrap();
+        let mut last = vec![];
+        for _ in 0..10 {
+            last = run.step().unwrap().filaments;
+        }
+        let get = |name: &str| last.iter().find(|(n, _)| n == name).unwrap().1;
+        (
+            get("filament_stress_xy"),
+            get("filament_stress_xx"),
+            get("filament_stress_yy"),
+        )
+    };
+    let (xy45, xx45, yy45) = stress(
+        "start = [0.6464466, 0.6464466, 1.0]",
+        "direction = [1.0, 1.0, 0.0]",
+    );
+    let (xy0, _, _) = stress("start = [0.5, 1.0, 1.0]", "direction = [1.0, 0.0, 0.0]");
+    assert!(xy45 > 0.0, "Σ^f_xy = {xy45} at 45°");
+    for (what, v) in [("xx", xx45), ("yy", yy45)] {
+        assert!(
+            (v - xy45).abs() < 0.2 * xy45,
+            "Σ^f_{what} = {v} against Σ^f_xy = {xy45} at 45°: not a tension along the rod"
+        );
+    }
+    assert!(
+        xy0.abs() < 0.1 * xy45,
+        "aligned: Σ^f_xy = {xy0} against {xy45} at 45°"
+    );
+}

@@ -8,7 +8,7 @@
 //! of the suspension under gravity.
 
 use crate::filament::shape_from_angle;
-use crate::ibm::{step_coupled, CouplingScratch, MarkerLayout, MARKERS_PER_NODE};
+use crate::ibm::{step_coupled, stresslet, CouplingScratch, MarkerLayout, MARKERS_PER_NODE};
 use crate::interactions::{InteractionParams, Interactions, Morse};
 use crate::suspension::{summarise, Suspension};
 use crate::vec3::V3;
@@ -24,10 +24,20 @@ use rayon::prelude::*;
 
 const TAG: &str = "filament-node/1";
 /// The diagnostics of every step, in order.
-const DIAGNOSTICS: [&str; 3] = [
+const DIAGNOSTICS: [&str; 4] = [
     "max_inextensibility_error",
     "curvature_integral",
     "mean_end_to_end",
+    "mean_orientation_deg",
+];
+
+/// Added when coupled: the filament stress Σ^f_ij = S_ij / V (the stresslet per volume, in the
+/// fluid's stress units), before the paper's factor Re: η − 1 = Re Σ^f_xy / γ̇.
+const STRESS_DIAGNOSTICS: [&str; 4] = [
+    "filament_stress_xy",
+    "filament_stress_xx",
+    "filament_stress_yy",
+    "filament_stress_zz",
 ];
 pub use interfaces::ports::names::NODES;
 
@@ -49,6 +59,29 @@ pub struct FilamentComponent {
     extra: Vec<V3>,
     coupling: Option<Coupling>,
     interactions: Option<Interactions>,
+    /// Volume of the fluid's box (1 without a fluid).
+    volume: f64,
+}
+
+/// Mean angle of the end-to-end vectors in the shear plane (x, y) from the flow direction, in
+/// degrees in (−90, 90] (a filament has no head).
+fn mean_orientation(filaments: &[Filament]) -> f64 {
+    let sum: f64 = filaments
+        .iter()
+        .map(|f| {
+            let x = f.positions();
+            let (a, b) = (x[0], x[x.len() - 1]);
+            let t = (b[1] - a[1]).atan2(b[0] - a[0]).to_degrees();
+            if t > 90.0 {
+                t - 180.0
+            } else if t <= -90.0 {
+                t + 180.0
+            } else {
+                t
+            }
+        })
+        .sum();
+    sum / filaments.len().max(1) as f64
 }
 
 /// Diagnostics added by the interactions.
@@ -174,6 +207,10 @@ impl FilamentComponent {
             extra: vec![[0.0; 3]; nodes],
             coupling,
             interactions,
+            volume: scene
+                .fluid
+                .as_ref()
+                .map_or(1.0, |f| f.size[0] * f.size[1] * f.size[2]),
         })
     }
 
@@ -183,8 +220,14 @@ impl FilamentComponent {
         } else {
             &[]
         };
+        let stress: &[&str] = if self.coupling.is_some() {
+            &STRESS_DIAGNOSTICS
+        } else {
+            &[]
+        };
         DIAGNOSTICS
             .iter()
+            .chain(stress)
             .chain(extra)
             .map(|d| d.to_string())
             .collect()
@@ -357,24 +400,39 @@ impl Component for FilamentComponent {
             s.max_inextensibility_error,
             s.curvature_integral,
             s.mean_end_to_end,
+            mean_orientation(self.suspension.filaments()),
         ];
-        let mut report = StepReport {
+        let fault = s.non_finite.map(|k| StepFault {
+            code: Fault::NonFinite,
+            message: format!("filament {k} has a non-finite position"),
+        });
+        if fault.is_none() {
+            self.write_outputs(io)?;
+        }
+        // The fluid spreads this step's forces at the markers just written.
+        let stress_values = match (&self.coupling, &fault) {
+            (Some(c), None) => {
+                let per = self.suspension.filaments()[0].nodes() * MARKERS_PER_NODE;
+                let s = stresslet(&c.positions, &c.weights, &c.forces, per);
+                let v = self.volume;
+                vec![s[0][1] / v, s[0][0] / v, s[1][1] / v, s[2][2] / v]
+            }
+            (Some(_), Some(_)) => vec![f64::NAN; STRESS_DIAGNOSTICS.len()],
+            (None, _) => vec![],
+        };
+        Ok(StepReport {
             diagnostics: self
                 .diagnostic_names()
                 .into_iter()
-                .zip(values.into_iter().chain(interaction_values))
+                .zip(
+                    values
+                        .into_iter()
+                        .chain(stress_values)
+                        .chain(interaction_values),
+                )
                 .collect(),
-            fault: None,
-        };
-        if let Some(k) = s.non_finite {
-            report.fault = Some(StepFault {
-                code: Fault::NonFinite,
-                message: format!("filament {k} has a non-finite position"),
-            });
-            return Ok(report);
-        }
-        self.write_outputs(io)?;
-        Ok(report)
+            fault,
+        })
     }
 
     fn get_state(&self) -> Result<Vec<u8>, LifecycleError> {

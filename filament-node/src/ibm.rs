@@ -393,3 +393,33 @@ pub fn step_coupled(
     }
     diagnostics.ok_or(FilamentError::NoSubsteps)
 }
+
+/// First moment of the forces exerted on the fluid by one filament's markers about their
+/// (weighted) centre, with the sign of the particle stress: S_ij = −Σ_k w_k F_k,i (x_k,j − x̄_j)
+/// (Batchelor's stresslet, the paper's eq. batchelor1 before its factor Re/V: the force the
+/// fluid exerts on the filament is −w_k F_k). Summed over all filaments of `positions` (groups
+/// of `per` markers). Zero for forces that are a uniform translation's or a rigid rotation's
+/// reaction only when they vanish: a filament that resists the strain gives S_xy > 0 in shear.
+pub fn stresslet(positions: &[V3], weights: &[f64], forces: &[V3], per: usize) -> [[f64; 3]; 3] {
+    let mut s = [[0.0; 3]; 3];
+    for ((x, w), f) in positions
+        .chunks(per)
+        .zip(weights.chunks(per))
+        .zip(forces.chunks(per))
+    {
+        let total: f64 = w.iter().sum();
+        let mut centre = [0.0; 3];
+        for (xk, wk) in x.iter().zip(w) {
+            centre = add(centre, scale(*xk, wk / total));
+        }
+        for ((xk, wk), fk) in x.iter().zip(w).zip(f) {
+            let r = sub(*xk, centre);
+            for i in 0..3 {
+                for j in 0..3 {
+                    s[i][j] -= wk * fk[i] * r[j];
+                }
+            }
+        }
+    }
+    s
+}

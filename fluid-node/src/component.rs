@@ -22,12 +22,16 @@ use interfaces::state::{StateReader, StateWriter};
 
 const TAG: &str = "fluid-node/1";
 /// The diagnostics of every step, in order.
-const DIAGNOSTICS: [&str; 5] = [
+const DIAGNOSTICS: [&str; 9] = [
     "kinetic_energy",
     "cfl",
     "relative_divergence",
     "wall_shear_bottom",
     "wall_shear_top",
+    "mean_uv",
+    "rms_u",
+    "rms_v",
+    "rms_w",
 ];
 
 pub struct FluidComponent {
@@ -222,6 +226,7 @@ impl Component for FluidComponent {
             None
         };
         let health = self.solver.step(force);
+        let fluctuations = self.solver.fluctuations();
         let mut report = StepReport {
             diagnostics: DIAGNOSTICS
                 .iter()
@@ -232,6 +237,10 @@ impl Component for FluidComponent {
                     health.relative_divergence,
                     health.wall_shear.bottom[0],
                     health.wall_shear.top[0],
+                    fluctuations.uv,
+                    fluctuations.uu.sqrt(),
+                    fluctuations.vv.sqrt(),
+                    fluctuations.ww.sqrt(),
                 ])
                 .collect(),
             fault: None,

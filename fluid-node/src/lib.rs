@@ -20,4 +20,4 @@ pub use boundary::{Harmonic, WallVelocity, Walls};
 pub use error::FluidError;
 pub use field::{Field, Velocity};
 pub use grid::{Axis, Component, Grid, Location};
-pub use timestepper::{FluidParams, FluidSolver, FluidState, Health, WallShear};
+pub use timestepper::{Fluctuations, FluidParams, FluidSolver, FluidState, Health, WallShear};

@@ -76,6 +76,15 @@ pub struct NonFinite {
 }
 
 /// Health of the solution after a step, for the driver to act on.
+/// Volume means of products of velocity fluctuations (see [`FluidSolver::fluctuations`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Fluctuations {
+    pub uv: f64,
+    pub uu: f64,
+    pub vv: f64,
+    pub ww: f64,
+}
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Health {
     pub step: u64,
@@ -459,6 +468,55 @@ impl FluidSolver {
 
     /// (1/Re) ∂u/∂y at the walls with the one-sided stencil of the solver's wall rows,
     /// (9 u_0 - u_1 - 8 u_wall)/(3 Δy): the flux the discrete momentum balance uses.
+    /// Volume means of the velocity fluctuations about the plane (x–z) means of each y-cell:
+    /// ⟨u′v′⟩ with both at cell centres (the Reynolds shear stress is −⟨u′v′⟩), and ⟨u′²⟩,
+    /// ⟨v′²⟩, ⟨w′²⟩ on each component's own points (v at the interior faces).
+    pub fn fluctuations(&self) -> Fluctuations {
+        let g = &self.grid;
+        let (nx, ny, nz, plane) = (g.nx, g.ny, g.nz, g.plane());
+        let (u, v, w) = (&self.vel.u, &self.vel.v, &self.vel.w);
+        let mean = |f: &Field, j: usize| f.plane_slice(j).iter().sum::<f64>() / plane as f64;
+        let variance = |f: &Field, j: usize| {
+            let m = mean(f, j);
+            f.plane_slice(j)
+                .iter()
+                .map(|x| (x - m) * (x - m))
+                .sum::<f64>()
+        };
+        let (mut uv, mut uu, mut vv, mut ww) = (0.0, 0.0, 0.0, 0.0);
+        for j in 0..ny {
+            uu += variance(u, j);
+            ww += variance(w, j);
+            if j > 0 {
+                vv += variance(v, j);
+            }
+            // u and v brought to the cell centres of plane j.
+            let (uj, vb, vt) = (u.plane_slice(j), v.plane_slice(j), v.plane_slice(j + 1));
+            let centre = |k: usize, i: usize| {
+                let (a, b) = (k * nx + i, k * nx + (i + 1) % nx);
+                (0.5 * (uj[a] + uj[b]), 0.5 * (vb[a] + vt[a]))
+            };
+            let (mut su, mut sv, mut suv) = (0.0, 0.0, 0.0);
+            for k in 0..nz {
+                for i in 0..nx {
+                    let (uc, vc) = centre(k, i);
+                    su += uc;
+                    sv += vc;
+                    suv += uc * vc;
+                }
+            }
+            let n = plane as f64;
+            uv += suv - su * sv / n;
+        }
+        let cells = (plane * ny) as f64;
+        Fluctuations {
+            uv: uv / cells,
+            uu: uu / cells,
+            vv: vv / (plane * (ny - 1)).max(1) as f64,
+            ww: ww / cells,
+        }
+    }
+
     pub fn wall_shear(&self) -> WallShear {
         let g = &self.grid;
         let (plane, ny) = (g.plane(), g.ny);

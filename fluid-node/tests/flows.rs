@@ -270,3 +270,39 @@ fn non_finite_velocity_is_reported_with_its_place() {
     // A step from that state spreads it, and the report still names a non-finite value.
     assert!(!s.step(None).is_finite());
 }
+
+#[test]
+fn velocity_fluctuations_are_measured_about_the_plane_means() {
+    // u = γ̇ y + A cos(2πz/L_z), v = B cos(2πz/L_z), w = C sin(2πx/L_x): the mean shear is
+    // removed plane by plane; the discrete means of cos² and sin² over whole periods are ½,
+    // so ⟨u′²⟩ = A²/2, ⟨v′²⟩ = B²/2 (interior faces), ⟨w′²⟩ = C²/2, and ⟨u′v′⟩ = AB/2 but for
+    // the two cell planes at the walls, where v (zero on the wall) averages to half:
+    // AB/2 · (n_y − 1)/n_y, to round-off.
+    let g = Grid::new([8, 12, 16], [2.0, 1.0, 1.5]).unwrap();
+    let (a, b, c) = (0.3, -0.2, 0.1);
+    let two_pi = 2.0 * std::f64::consts::PI;
+    let mut u0 = Velocity::zeros(&g);
+    u0.set_from(&g, |comp, x| match comp {
+        Component::U => 1.7 * x[1] + a * (two_pi * x[2] / 1.5).cos(),
+        Component::V => b * (two_pi * x[2] / 1.5).cos(),
+        Component::W => c * (two_pi * x[0] / 2.0).sin(),
+    });
+    let walls = Walls {
+        bottom: WallVelocity::at_rest(),
+        top: WallVelocity::at_rest(),
+    };
+    let mut s = FluidSolver::new(g, FluidParams::new(1.0, 0.01, walls)).unwrap();
+    s.set_velocity(&u0);
+    let f = s.fluctuations();
+    for (what, got, want) in [
+        ("⟨u′v′⟩", f.uv, 0.5 * a * b * 11.0 / 12.0),
+        ("⟨u′²⟩", f.uu, 0.5 * a * a),
+        ("⟨v′²⟩", f.vv, 0.5 * b * b),
+        ("⟨w′²⟩", f.ww, 0.5 * c * c),
+    ] {
+        assert!(
+            (got - want).abs() < 1e-15,
+            "{what} = {got}, expected {want}"
+        );
+    }
+}

@@ -132,7 +132,7 @@ impl CommandKind {
 }
 
 /// Diagnostic values a report carries (named by the model description).
-pub const REPORT_VALUES: usize = 8;
+pub const REPORT_VALUES: usize = 16;
 /// Bytes of a report's message (UTF-8, zero-padded).
 pub const REPORT_MESSAGE: usize = 240;
 
