@@ -13,6 +13,7 @@ pub mod bench;
 pub mod master;
 pub mod models;
 pub mod record;
+pub mod report;
 pub mod spawn;
 
 use filament_node::component::{FilamentComponent, NODES};

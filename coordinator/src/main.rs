@@ -79,6 +79,17 @@ enum Command {
     Run(RunArgs),
     /// Channels, message counts, time span and scene of a run's MCAP file.
     Inspect { file: PathBuf },
+    /// Rheology of a recorded run: viscosity from the wall stress and from the stresslet (with
+    /// the Reynolds stress), N1, N2, filament statistics, averaged after the transient;
+    /// writes DIR/report.json, DIR/series.csv, DIR/viscosity.png, DIR/shapes.png.
+    Report {
+        file: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        /// Start of the averaging window (default: half the recorded time).
+        #[arg(long)]
+        from: Option<f64>,
+    },
     /// Benchmarks: `transport` (round trip against marker count) or `coupled SCENE` (the same
     /// run through iceoryx2 and in process, and with and without recording).
     Bench {
@@ -539,6 +550,39 @@ fn run(a: &RunArgs) -> Result<serde_json::Value, String> {
     }
 }
 
+fn report(file: &Path, out: &Path, from: Option<f64>) -> Result<(), String> {
+    let recorded = coordinator::report::read(file)?;
+    let r = coordinator::report::write(&recorded, out, from)?;
+    let w = &r["window"];
+    println!(
+        "{}: averaged over t = {} .. {} ({} batches)",
+        file.display(),
+        w["from"],
+        w["to"],
+        w["batches"]
+    );
+    for name in [
+        "eta_wall",
+        "eta_stress",
+        "eta_filaments",
+        "eta_reynolds",
+        "n1",
+        "n2",
+    ] {
+        if let Some(a) = r["averages"].get(name) {
+            println!("  {name:>14} = {} ± {}", a["mean"], a["stderr"]);
+        }
+    }
+    if !recorded.complete {
+        println!("  (the record is incomplete: read up to where it ends)");
+    }
+    println!(
+        "  wrote {}/report.json, series.csv, viscosity.png, shapes.png",
+        out.display()
+    );
+    Ok(())
+}
+
 fn inspect(path: &Path) -> Result<(), String> {
     let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let mut topics: std::collections::BTreeMap<String, (u64, u64, u64)> = Default::default();
@@ -705,6 +749,7 @@ fn main() -> ExitCode {
         Command::Run(a) => run(a).map(|_| ()),
         Command::Bench { what } => bench(what),
         Command::Inspect { file } => inspect(file),
+        Command::Report { file, out, from } => report(file, out, *from),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -69,6 +69,56 @@ print(topics.get("/filaments", 0), topics.get("/diagnostics", 0), ",".join(names
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(text.contains("/filaments: 40 messages"), "{text}");
     assert!(text.contains("name = \"quickstart\""), "{text}");
+    // The report: averages after the transient with errors, the time series and the plots.
+    let report = out.join("report");
+    let o = cosim()
+        .arg("report")
+        .arg(out.join("run.mcap"))
+        .arg("--out")
+        .arg(&report)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(report.join("report.json")).unwrap())
+            .unwrap();
+    assert_eq!(
+        r["window"]["from"], 1.0,
+        "half the recorded time by default"
+    );
+    for name in [
+        "eta_wall",
+        "eta_stress",
+        "eta_filaments",
+        "eta_reynolds",
+        "n1",
+        "n2",
+    ] {
+        let a = &r["averages"][name];
+        assert!(
+            a["mean"].as_f64().is_some_and(f64::is_finite),
+            "{name}: {a}"
+        );
+        assert!(a["stderr"].as_f64().is_some(), "{name}: {a}");
+        assert_eq!(a["records"], 21, "{name}: t = 1.0, 1.05 .. 2.0: {a}");
+    }
+    let csv = std::fs::read_to_string(report.join("series.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 41, "a header and one line per record");
+    assert!(csv.lines().next().unwrap().contains("eta_wall"));
+    for png in ["viscosity.png", "shapes.png"] {
+        let bytes = std::fs::read(report.join(png)).unwrap();
+        assert_eq!(&bytes[1..4], b"PNG", "{png}");
+    }
+    // From after the end: refused, naming the option.
+    let o = cosim()
+        .arg("report")
+        .arg(out.join("run.mcap"))
+        .args(["--from", "99", "--out"])
+        .arg(&report)
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--from 99"));
 }
 
 #[test]

@@ -1,0 +1,433 @@
+//! `cosim report`: the rheology of a recorded run. Reads the diagnostics of run.mcap, derives
+//! the relative viscosity from the mean wall shear stress and, independently, from the filament
+//! stresslet with the Reynolds-stress term beside it (the paper's eq. batchelor1), the normal
+//! stress differences and the filament statistics, averages them over a window after the
+//! transient with a batch-means error estimate, and writes report.json, series.csv and plots.
+//!
+//! In the scene's units (length L, velocity U, the fluid's viscosity 1/Re) stresses are in ρU²
+//! and μγ̇ = γ̇/Re, so every stress below is divided by γ̇/Re:
+//!
+//! ```text
+//!   η_wall        = Re (τ_bottom + τ_top) / (2 γ̇)        the momentum the walls put in
+//!   η_filaments   = Re Σ^f_xy / γ̇                          the stresslet (batchelor1, 1st term)
+//!   η_reynolds    = −Re ⟨u′v′⟩ / γ̇                         the Reynolds stress (2nd term)
+//!   η_stress      = 1 + η_filaments + η_reynolds            to compare with η_wall
+//!   N1 = Re (Σ^f_xx − Σ^f_yy) / γ̇,  N2 = Re (Σ^f_yy − Σ^f_zz) / γ̇
+//! ```
+
+use interfaces::scene::Scene;
+use serde_json::{json, Value};
+use std::path::Path;
+
+/// Time series of every numeric diagnostic ("node.name"), one row per record.
+#[derive(Debug, Clone, Default)]
+pub struct Series {
+    pub names: Vec<String>,
+    pub times: Vec<f64>,
+    pub rows: Vec<Vec<f64>>,
+}
+
+impl Series {
+    pub fn column(&self, name: &str) -> Option<Vec<f64>> {
+        let k = self.names.iter().position(|n| n == name)?;
+        Some(self.rows.iter().map(|r| r[k]).collect())
+    }
+
+    fn push_column(&mut self, name: &str, values: Vec<f64>) {
+        self.names.push(name.to_string());
+        for (r, v) in self.rows.iter_mut().zip(values) {
+            r.push(v);
+        }
+    }
+}
+
+/// Mean of `values` over the records at or after `from`, with the standard error of the mean
+/// from `batches` batch means (None with fewer than two records a batch).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Average {
+    pub mean: f64,
+    pub stderr: Option<f64>,
+    pub records: usize,
+}
+
+pub fn average(times: &[f64], values: &[f64], from: f64, batches: usize) -> Option<Average> {
+    let window: Vec<f64> = times
+        .iter()
+        .zip(values)
+        .filter(|(t, v)| **t >= from && v.is_finite())
+        .map(|(_, v)| *v)
+        .collect();
+    if window.is_empty() {
+        return None;
+    }
+    let n = window.len();
+    let mean = window.iter().sum::<f64>() / n as f64;
+    let per = n / batches.max(1);
+    let stderr = (batches >= 2 && per >= 2).then(|| {
+        let means: Vec<f64> = (0..batches)
+            .map(|b| window[b * per..(b + 1) * per].iter().sum::<f64>() / per as f64)
+            .collect();
+        let m = means.iter().sum::<f64>() / batches as f64;
+        let var = means.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (batches - 1) as f64;
+        (var / batches as f64).sqrt()
+    });
+    Some(Average {
+        mean,
+        stderr,
+        records: n,
+    })
+}
+
+/// The recorded run: its scene, diagnostics and the filament shapes of the last record.
+pub struct Recorded {
+    pub scene: Scene,
+    pub series: Series,
+    pub last_shapes: Vec<Vec<[f64; 3]>>,
+    pub complete: bool,
+}
+
+pub fn read(path: &Path) -> Result<Recorded, String> {
+    let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut scene = None;
+    for record in mcap::read::LinearReader::new(&bytes).map_err(|e| e.to_string())? {
+        let Ok(record) = record else { break };
+        if let mcap::records::Record::Metadata(m) = record {
+            if m.name == "scene" {
+                if let Some(t) = m.metadata.get("toml") {
+                    scene = Some(Scene::from_toml(t).map_err(|e| format!("recorded scene: {e}"))?);
+                }
+            }
+        }
+    }
+    let scene = scene.ok_or_else(|| format!("{}: no scene recorded", path.display()))?;
+    let mut series = Series::default();
+    let mut last_shapes = vec![];
+    let mut complete = true;
+    let stream =
+        mcap::MessageStream::new(&bytes).map_err(|e| format!("{}: {e}", path.display()))?;
+    for m in stream {
+        let Ok(m) = m else {
+            complete = false;
+            break;
+        };
+        if m.channel.topic == crate::record::TOPIC_DIAGNOSTICS {
+            let v: Value = serde_json::from_slice(&m.data).map_err(|e| e.to_string())?;
+            let mut row = vec![];
+            let mut names = vec![];
+            for node in ["fluid", "filaments"] {
+                if let Some(obj) = v[node].as_object() {
+                    for (k, x) in obj {
+                        if let Some(x) = x.as_f64() {
+                            names.push(format!("{node}.{k}"));
+                            row.push(x);
+                        }
+                    }
+                }
+            }
+            if series.names.is_empty() {
+                series.names = names;
+            } else if names != series.names {
+                return Err(format!(
+                    "{}: the diagnostics change at t = {}",
+                    path.display(),
+                    v["time"]
+                ));
+            }
+            series.times.push(v["time"].as_f64().unwrap_or(f64::NAN));
+            series.rows.push(row);
+        } else if m.channel.topic == crate::record::TOPIC_FILAMENTS {
+            let v: Value = serde_json::from_slice(&m.data).map_err(|e| e.to_string())?;
+            last_shapes = v["entities"][0]["lines"]
+                .as_array()
+                .map(|lines| {
+                    lines
+                        .iter()
+                        .map(|l| {
+                            l["points"]
+                                .as_array()
+                                .map(|ps| {
+                                    ps.iter()
+                                        .map(|p| {
+                                            [
+                                                p["x"].as_f64().unwrap_or(f64::NAN),
+                                                p["y"].as_f64().unwrap_or(f64::NAN),
+                                                p["z"].as_f64().unwrap_or(f64::NAN),
+                                            ]
+                                        })
+                                        .collect()
+                                })
+                                .unwrap_or_default()
+                        })
+                        .collect()
+                })
+                .unwrap_or_default();
+        }
+    }
+    Ok(Recorded {
+        scene,
+        series,
+        last_shapes,
+        complete,
+    })
+}
+
+/// Add the derived quantities of the module's table (those whose inputs were recorded).
+pub fn derive(series: &mut Series, reynolds: f64, shear_rate: f64) {
+    let scale = reynolds / shear_rate;
+    let col = |s: &Series, n: &str| s.column(n);
+    if let (Some(b), Some(t)) = (
+        col(series, "fluid.wall_shear_bottom"),
+        col(series, "fluid.wall_shear_top"),
+    ) {
+        let eta: Vec<f64> = b
+            .iter()
+            .zip(&t)
+            .map(|(b, t)| scale * 0.5 * (b + t))
+            .collect();
+        series.push_column("eta_wall", eta);
+    }
+    let sxy = col(series, "filaments.filament_stress_xy");
+    if let Some(sxy) = &sxy {
+        series.push_column("eta_filaments", sxy.iter().map(|s| scale * s).collect());
+    }
+    let uv = col(series, "fluid.mean_uv");
+    if let Some(uv) = &uv {
+        series.push_column("eta_reynolds", uv.iter().map(|x| -scale * x).collect());
+    }
+    if let (Some(sxy), Some(uv)) = (&sxy, &uv) {
+        let total = sxy
+            .iter()
+            .zip(uv)
+            .map(|(s, x)| 1.0 + scale * (s - x))
+            .collect();
+        series.push_column("eta_stress", total);
+    }
+    if let (Some(xx), Some(yy), Some(zz)) = (
+        col(series, "filaments.filament_stress_xx"),
+        col(series, "filaments.filament_stress_yy"),
+        col(series, "filaments.filament_stress_zz"),
+    ) {
+        series.push_column(
+            "n1",
+            xx.iter().zip(&yy).map(|(a, b)| scale * (a - b)).collect(),
+        );
+        series.push_column(
+            "n2",
+            yy.iter().zip(&zz).map(|(a, b)| scale * (a - b)).collect(),
+        );
+    }
+}
+
+/// The report: averages of every column over the window, the viscosity balance, files.
+pub fn write(recorded: &Recorded, out: &Path, from: Option<f64>) -> Result<Value, String> {
+    let fluid = recorded
+        .scene
+        .fluid
+        .as_ref()
+        .ok_or("the recorded scene has no fluid: no rheology to report")?;
+    if recorded.series.times.is_empty() {
+        return Err("no diagnostics recorded".into());
+    }
+    let mut series = recorded.series.clone();
+    derive(&mut series, fluid.reynolds, fluid.shear_rate);
+    let t_end = *series.times.last().unwrap();
+    // The transient: by default the first half of the run.
+    let from = from.unwrap_or(0.5 * t_end);
+    if from > t_end {
+        return Err(format!(
+            "--from {from}: after the last record (t = {t_end})"
+        ));
+    }
+    const BATCHES: usize = 10;
+    let mut averages = serde_json::Map::new();
+    for name in &series.names {
+        let v = series.column(name).unwrap();
+        if let Some(a) = average(&series.times, &v, from, BATCHES) {
+            averages.insert(
+                name.clone(),
+                json!({"mean": a.mean, "stderr": a.stderr, "records": a.records}),
+            );
+        }
+    }
+    let mean = |n: &str| averages.get(n).and_then(|a| a["mean"].as_f64());
+    let balance = match (mean("eta_wall"), mean("eta_stress")) {
+        (Some(w), Some(s)) => json!({
+            "eta_wall": w,
+            "eta_stress": s,
+            "relative_difference": (s - w) / w,
+            "viscous_share": 1.0 / w,
+            "filament_share": mean("eta_filaments").map(|f| f / w),
+            "reynolds_share": mean("eta_reynolds").map(|r| r / w),
+        }),
+        _ => Value::Null,
+    };
+    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    let report = json!({
+        "run": recorded.scene.run.name,
+        "complete": recorded.complete,
+        "reynolds": fluid.reynolds,
+        "shear_rate": fluid.shear_rate,
+        "window": {"from": from, "to": t_end, "batches": BATCHES,
+                   "error": "standard error of the mean of 10 batch means over the window"},
+        "averages": averages,
+        "viscosity_balance": balance,
+    });
+    std::fs::write(
+        out.join("report.json"),
+        serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?,
+    )
+    .map_err(|e| format!("report.json: {e}"))?;
+    let mut csv = format!("time,{}\n", series.names.join(","));
+    for (t, r) in series.times.iter().zip(&series.rows) {
+        let cells: Vec<String> = r.iter().map(|v| format!("{v:e}")).collect();
+        csv += &format!("{t},{}\n", cells.join(","));
+    }
+    std::fs::write(out.join("series.csv"), csv).map_err(|e| format!("series.csv: {e}"))?;
+    plot_series(&series, from, &out.join("viscosity.png"))
+        .map_err(|e| format!("viscosity.png: {e}"))?;
+    plot_shapes(&recorded.last_shapes, &out.join("shapes.png"))
+        .map_err(|e| format!("shapes.png: {e}"))?;
+    Ok(report)
+}
+
+fn plot_series(series: &Series, from: f64, path: &Path) -> Result<(), Box<dyn std::error::Error>> {
+    use plotters::prelude::*;
+    let lines: Vec<(&str, Vec<(f64, f64)>)> = ["eta_wall", "eta_stress", "eta_filaments"]
+        .iter()
+        .filter_map(|n| {
+            series.column(n).map(|v| {
+                (
+                    *n,
+                    series
+                        .times
+                        .iter()
+                        .copied()
+                        .zip(v)
+                        .filter(|(_, v)| v.is_finite())
+                        .collect(),
+                )
+            })
+        })
+        .collect();
+    let root = BitMapBackend::new(path, (900, 520)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let t_end = series.times.last().copied().unwrap_or(1.0);
+    let (lo, hi) = lines
+        .iter()
+        .flat_map(|(_, p)| p.iter().map(|q| q.1))
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(v), b.max(v))
+        });
+    let (lo, hi) = if lo.is_finite() {
+        (lo, hi.max(lo + 1e-9))
+    } else {
+        (0.0, 1.0)
+    };
+    let pad = 0.05 * (hi - lo);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            "relative viscosity (the shaded part is averaged)",
+            ("sans-serif", 18),
+        )
+        .margin(14)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..t_end, (lo - pad)..(hi + pad))?;
+    chart
+        .configure_mesh()
+        .x_desc("t γ̇")
+        .y_desc("η / μ")
+        .draw()?;
+    chart.draw_series(std::iter::once(Rectangle::new(
+        [(from, lo - pad), (t_end, hi + pad)],
+        RGBColor(235, 235, 235).filled(),
+    )))?;
+    for (k, (name, pts)) in lines.into_iter().enumerate() {
+        let color = Palette99::pick(k).to_rgba();
+        chart
+            .draw_series(LineSeries::new(pts, color.stroke_width(2)))?
+            .label(name)
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(2))
+            });
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
+
+/// Every filament's shape about its own centre, projected on the shear plane (x, y), all
+/// drawn on one pair of axes (the paper's figure of co-located filaments).
+fn plot_shapes(shapes: &[Vec<[f64; 3]>], path: &Path) -> Result<(), Box<dyn std::error::Error>> {
+    use plotters::prelude::*;
+    let root = BitMapBackend::new(path, (560, 560)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let centred: Vec<Vec<(f64, f64)>> = shapes
+        .iter()
+        .filter(|s| !s.is_empty())
+        .map(|s| {
+            let n = s.len() as f64;
+            let (cx, cy) = s
+                .iter()
+                .fold((0.0, 0.0), |(a, b), p| (a + p[0] / n, b + p[1] / n));
+            s.iter().map(|p| (p[0] - cx, p[1] - cy)).collect()
+        })
+        .collect();
+    let r = centred
+        .iter()
+        .flatten()
+        .fold(0.0_f64, |m, p| m.max(p.0.abs()).max(p.1.abs()))
+        .max(1e-9)
+        * 1.05;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            "filaments at the last record, co-located (x, y)",
+            ("sans-serif", 16),
+        )
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(48)
+        .build_cartesian_2d(-r..r, -r..r)?;
+    chart
+        .configure_mesh()
+        .x_desc("x − x_c (filament centre)")
+        .y_desc("y − y_c")
+        .draw()?;
+    for line in centred {
+        chart.draw_series(LineSeries::new(line, BLUE.mix(0.5)))?;
+    }
+    root.present()?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn batch_means_give_the_error_of_the_mean_of_independent_samples() {
+        // Alternating ±1 about 2 in batches of even length: every batch mean is exactly 2.
+        let t: Vec<f64> = (0..200).map(f64::from).collect();
+        let v: Vec<f64> = (0..200)
+            .map(|k| 2.0 + if k % 2 == 0 { 1.0 } else { -1.0 })
+            .collect();
+        let a = average(&t, &v, 0.0, 10).unwrap();
+        assert_eq!(a.mean, 2.0);
+        assert_eq!(a.stderr, Some(0.0));
+        // The window starts where asked.
+        let b = average(&t, &t, 100.0, 10).unwrap();
+        assert_eq!((b.records, b.mean), (100, 149.5));
+        // Batch means 100 + 10b + 4.5 for b = 0..9: their spread gives the error.
+        let sd = (0..10)
+            .map(|b| (10.0 * b as f64 - 45.0).powi(2))
+            .sum::<f64>()
+            / 9.0;
+        assert!((b.stderr.unwrap() - (sd / 10.0).sqrt()).abs() < 1e-12);
+        // Too few records for batches: a mean, no error.
+        assert_eq!(average(&t, &t, 195.0, 10).unwrap().stderr, None);
+    }
+}
