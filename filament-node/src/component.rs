@@ -84,13 +84,14 @@ fn mean_orientation(filaments: &[Filament]) -> f64 {
     sum / filaments.len().max(1) as f64
 }
 
-/// Diagnostics added by the interactions.
+/// Diagnostics added by the interactions (`pair_list_rebuilds`: times the pair list was built
+/// so far).
 const INTERACTION_DIAGNOSTICS: [&str; 5] = [
     "interaction_pairs",
     "min_gap",
     "search_seconds",
     "interaction_force_seconds",
-    "pair_list_rebuilt",
+    "pair_list_rebuilds",
 ];
 
 fn component_error(e: impl std::fmt::Display) -> LifecycleError {
@@ -344,7 +345,7 @@ impl Component for FilamentComponent {
                 r.min_gap.min(r.min_wall_gap),
                 (t1 - t0).as_secs_f64(),
                 t1.elapsed().as_secs_f64(),
-                f64::from(u8::from(r.rebuilt)),
+                it.rebuilds() as f64,
             ];
         }
         match &mut self.coupling {
