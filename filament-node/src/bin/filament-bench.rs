@@ -396,47 +396,9 @@ impl Uniform {
 fn random_in(count: usize, seed: u64, dt: f64, size: [f64; 3], overlap: Overlap) -> Vec<Filament> {
     let mut u = Uniform(seed);
     let d = 1.0 / 16.0;
-    let mut out = Vec::with_capacity(count);
-    if overlap == Overlap::Forbidden {
-        let placed = random_placement(&PlacementSpec {
-            count,
-            length: 1.0,
-            diameter: d,
-            domain: size,
-            min_gap: 0.0,
-            wall_clearance: 0.0,
-            seed,
-            trials_per_filament: 1000,
-        })
-        .expect("placement");
-        for p in placed {
-            let e1 = p.direction;
-            let e2 = if e1[0].abs() < 0.9 {
-                let n = (e1[1] * e1[1] + e1[2] * e1[2]).sqrt();
-                [0.0, -e1[2] / n, e1[1] / n]
-            } else {
-                let n = (e1[0] * e1[0] + e1[1] * e1[1]).sqrt();
-                [-e1[1] / n, e1[0] / n, 0.0]
-            };
-            let x = shape_from_angle(17, 1.0, p.start, e1, e2, |_| 0.0);
-            let mut f = Filament::new(free_params(0.02), &x).expect("filament");
-            let v: Vec<[f64; 3]> = (0..17)
-                .map(|_| [0.0; 3].map(|_: f64| 0.1 * (u.next() - 0.5)))
-                .collect();
-            f.set_velocity(&v, dt).expect("velocity");
-            out.push(f);
-        }
-        return out;
-    }
-    while out.len() < count {
-        let start = [size[0] * u.next(), size[1] * u.next(), size[2] * u.next()];
-        let (z, phi) = (2.0 * u.next() - 1.0, 2.0 * std::f64::consts::PI * u.next());
-        let rho = (1.0 - z * z).sqrt();
-        let e1 = [rho * phi.cos(), z, rho * phi.sin()];
-        let end_y = start[1] + e1[1];
-        if start[1].min(end_y) < d || start[1].max(end_y) > size[1] - d {
-            continue;
-        }
+    // A straight filament from `start` along the unit vector `e1`, its node velocities drawn
+    // from `u`.
+    let moving = |start: [f64; 3], e1: [f64; 3], u: &mut Uniform| {
         let e2 = if e1[0].abs() < 0.9 {
             let n = (e1[1] * e1[1] + e1[2] * e1[2]).sqrt();
             [0.0, -e1[2] / n, e1[1] / n]
@@ -450,7 +412,36 @@ fn random_in(count: usize, seed: u64, dt: f64, size: [f64; 3], overlap: Overlap)
             .map(|_| [0.0; 3].map(|_: f64| 0.1 * (u.next() - 0.5)))
             .collect();
         f.set_velocity(&v, dt).expect("velocity");
-        out.push(f);
+        f
+    };
+    if overlap == Overlap::Forbidden {
+        let placed = random_placement(&PlacementSpec {
+            count,
+            length: 1.0,
+            diameter: d,
+            domain: size,
+            min_gap: 0.0,
+            wall_clearance: 0.0,
+            seed,
+            trials_per_filament: 1000,
+        })
+        .expect("placement");
+        return placed
+            .into_iter()
+            .map(|p| moving(p.start, p.direction, &mut u))
+            .collect();
+    }
+    let mut out = Vec::with_capacity(count);
+    while out.len() < count {
+        let start = [size[0] * u.next(), size[1] * u.next(), size[2] * u.next()];
+        let (z, phi) = (2.0 * u.next() - 1.0, 2.0 * std::f64::consts::PI * u.next());
+        let rho = (1.0 - z * z).sqrt();
+        let e1 = [rho * phi.cos(), z, rho * phi.sin()];
+        let end_y = start[1] + e1[1];
+        if start[1].min(end_y) < d || start[1].max(end_y) > size[1] - d {
+            continue;
+        }
+        out.push(moving(start, e1, &mut u));
     }
     out
 }
