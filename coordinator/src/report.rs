@@ -174,10 +174,9 @@ pub fn read(path: &Path) -> Result<Recorded, String> {
 /// Add the derived quantities of the module's table (those whose inputs were recorded).
 pub fn derive(series: &mut Series, reynolds: f64, shear_rate: f64) {
     let scale = reynolds / shear_rate;
-    let col = |s: &Series, n: &str| s.column(n);
     if let (Some(b), Some(t)) = (
-        col(series, "fluid.wall_shear_bottom"),
-        col(series, "fluid.wall_shear_top"),
+        series.column("fluid.wall_shear_bottom"),
+        series.column("fluid.wall_shear_top"),
     ) {
         let eta: Vec<f64> = b
             .iter()
@@ -186,11 +185,11 @@ pub fn derive(series: &mut Series, reynolds: f64, shear_rate: f64) {
             .collect();
         series.push_column("eta_wall", eta);
     }
-    let sxy = col(series, "filaments.filament_stress_xy");
+    let sxy = series.column("filaments.filament_stress_xy");
     if let Some(sxy) = &sxy {
         series.push_column("eta_filaments", sxy.iter().map(|s| scale * s).collect());
     }
-    let uv = col(series, "fluid.mean_uv");
+    let uv = series.column("fluid.mean_uv");
     if let Some(uv) = &uv {
         series.push_column("eta_reynolds", uv.iter().map(|x| -scale * x).collect());
     }
@@ -203,9 +202,9 @@ pub fn derive(series: &mut Series, reynolds: f64, shear_rate: f64) {
         series.push_column("eta_stress", total);
     }
     if let (Some(xx), Some(yy), Some(zz)) = (
-        col(series, "filaments.filament_stress_xx"),
-        col(series, "filaments.filament_stress_yy"),
-        col(series, "filaments.filament_stress_zz"),
+        series.column("filaments.filament_stress_xx"),
+        series.column("filaments.filament_stress_yy"),
+        series.column("filaments.filament_stress_zz"),
     ) {
         series.push_column(
             "n1",

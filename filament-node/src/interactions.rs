@@ -331,10 +331,9 @@ pub struct InteractionReport {
 #[derive(Debug, Clone)]
 pub struct Interactions {
     params: InteractionParams,
-    /// Segment endpoints (global segment k = filament f, segment i), their node velocities,
-    /// filament of each, and what the forces need.
+    /// Segment endpoints (global segment k = filament f, segment i), filament of each, and what
+    /// the forces need (its nodes' velocities are in `node_vel`).
     seg: Vec<(V3, V3)>,
-    vel: Vec<(V3, V3)>,
     /// Node velocities (Xⁿ − Xⁿ⁻¹)/Δt, all filaments one after another.
     node_vel: Vec<V3>,
     owner: Vec<u32>,
@@ -374,7 +373,6 @@ impl Interactions {
         Ok(Interactions {
             params,
             seg: vec![],
-            vel: vec![],
             node_vel: vec![],
             owner: vec![],
             info: vec![],
@@ -427,7 +425,6 @@ impl Interactions {
     /// Load the segments and node velocities of `filaments` (step Δt).
     fn load(&mut self, filaments: &[Filament], dt: f64) {
         self.seg.clear();
-        self.vel.clear();
         self.node_vel.clear();
         self.owner.clear();
         self.info.clear();
@@ -447,7 +444,6 @@ impl Interactions {
             };
             for i in 0..m - 1 {
                 self.seg.push((x[i], x[i + 1]));
-                self.vel.push((v(i), v(i + 1)));
                 self.owner.push(k as u32);
                 self.info.push(SegmentInfo {
                     ds,
@@ -918,12 +914,14 @@ impl Interactions {
                 report.overlaps += 1;
             }
             let n = scale(sub(pq, pp), 1.0 / dist.max(1e-300));
-            let (va, vb) = (self.vel[q.a], self.vel[q.b]);
-            let (vp, vq) = (lerp(va.0, va.1, q.s), lerp(vb.0, vb.1, q.t));
+            let (ia, ib) = (self.info[q.a], self.info[q.b]);
+            let (na, nb) = (ia.node as usize, ib.node as usize);
+            let vel = &self.node_vel;
+            let vp = lerp(vel[na], vel[na + 1], q.s);
+            let vq = lerp(vel[nb], vel[nb + 1], q.t);
             let hdot = dot(n, sub(vq, vp));
             let (ta, tb) = (sub(qa, pa), sub(qb, pb));
             let sin_alpha = norm(cross(ta, tb)) / (norm(ta) * norm(tb));
-            let (ia, ib) = (self.info[q.a], self.info[q.b]);
             let ds = ia.ds;
             let kc = p.correction_coefficient(h, sin_alpha, ds, r);
             let slope = p.repulsion_slope(dist, p.repulsion.map_or(0.0, |m| m.cutoff));
@@ -947,7 +945,6 @@ impl Interactions {
             // The contact's share, as force (per length × Δs), to the four nodes, each divided
             // by its share of length.
             let total = scale(f, weight * ds);
-            let (na, nb) = (ia.node as usize, ib.node as usize);
             for (node, w) in [
                 (na, (1.0 - q.s) * ia.inv_share[0]),
                 (na + 1, q.s * ia.inv_share[1]),

@@ -63,11 +63,8 @@ pub enum PlacementError {
     },
 }
 
-/// φ = n π d² L / (4 V).
-pub fn volume_fraction(count: usize, length: f64, diameter: f64, domain: [f64; 3]) -> f64 {
-    count as f64 * std::f64::consts::PI * diameter * diameter * length
-        / (4.0 * domain[0] * domain[1] * domain[2])
-}
+/// φ = n π d² L / (4 V), as the scene defines it.
+pub use interfaces::scene::volume_fraction;
 
 /// The number of filaments nearest to volume fraction φ.
 pub fn count_for(phi: f64, length: f64, diameter: f64, domain: [f64; 3]) -> usize {
