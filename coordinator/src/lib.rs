@@ -184,6 +184,10 @@ impl Run {
     pub fn marker_velocities(&self) -> &[Vec3] {
         &self.velocities
     }
+    /// The marker forces of the last step (what the fluid spread).
+    pub fn marker_forces(&self) -> &[Vec3] {
+        &self.forces
+    }
     pub fn fluid(&self) -> Option<&FluidComponent> {
         self.fluid.as_ref().map(|f| f.inner())
     }

@@ -518,6 +518,7 @@ fn run(a: &RunArgs) -> Result<serde_json::Value, String> {
         "seconds_per_step": outcome.loop_seconds
             / (outcome.steps_completed - opts.start_step).max(1) as f64,
         "startup_seconds": wall - outcome.loop_seconds,
+        "recording_seconds": outcome.recording_seconds,
         "transport": match a.transport { TransportKind::Iceoryx2 => if a.spin { "iceoryx2 (spin)" } else { "iceoryx2 (event)" }, TransportKind::InProcess => "in-process (threads)" },
         "placement": if outcome.placement.is_empty() {
             serde_json::Value::Object(placed)

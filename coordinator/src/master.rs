@@ -68,6 +68,8 @@ pub struct Outcome {
     pub last_nodes: Vec<Vec3>,
     /// Wall time of the step loop alone (start-up and initialisation excluded).
     pub loop_seconds: f64,
+    /// Of it, the time spent writing records to run.mcap.
+    pub recording_seconds: f64,
     /// Where each node ran, taken once all had started.
     pub placement: Vec<(String, serde_json::Value)>,
 }
@@ -250,6 +252,7 @@ pub fn drive<T: Transport>(
         last: StepRecord::default(),
         last_nodes: vec![],
         loop_seconds: 0.0,
+        recording_seconds: 0.0,
         placement: vec![],
     };
     let inner = drive_inner(
@@ -470,8 +473,12 @@ fn drive_inner<T: Transport>(
         out.steps_completed = n + 1;
         if (n + 1) % opts.record_interval == 0 || n + 1 == opts.steps {
             if let Some(r) = recorder.as_deref_mut() {
-                let coordinator =
-                    serde_json::json!({"step_seconds": step_start.elapsed().as_secs_f64()});
+                let recording_start = Instant::now();
+                // The recording time so far, before this record's own.
+                let coordinator = serde_json::json!({
+                    "step_seconds": step_start.elapsed().as_secs_f64(),
+                    "recording_seconds": out.recording_seconds,
+                });
                 r.record(
                     &record,
                     (n + 1) as f64 * opts.dt,
@@ -489,6 +496,7 @@ fn drive_inner<T: Transport>(
                     )
                     .map_err(|e| fail("coordinator", n, format!("recording: {e}")))?;
                 }
+                out.recording_seconds += recording_start.elapsed().as_secs_f64();
                 out.records += 1;
             }
             progress(n + 1);

@@ -124,6 +124,30 @@ pub fn read(path: &Path) -> Result<Recorded, String> {
                     }
                 }
             }
+            // The cost of the recorded step: each node's wait, compute and transfer seconds,
+            // and the coordinator's step and cumulative recording seconds.
+            if let Some(obj) = v["timings"].as_object() {
+                for (node, t) in obj {
+                    for k in ["wait_s", "compute_s", "transfer_s"] {
+                        if let Some(x) = t[k].as_f64() {
+                            names.push(format!("timing.{node}.{k}"));
+                            row.push(x);
+                        }
+                    }
+                }
+            }
+            if let Some(obj) = v["coordinator"].as_object() {
+                for (k, x) in obj {
+                    if let Some(x) = x.as_f64() {
+                        names.push(format!("coordinator.{k}"));
+                        row.push(x);
+                    }
+                }
+            }
+            if let Some(x) = v["step"].as_f64() {
+                names.push("step".into());
+                row.push(x);
+            }
             if series.names.is_empty() {
                 series.names = names;
             } else if names != series.names {
@@ -260,6 +284,7 @@ pub fn write(recorded: &Recorded, out: &Path, from: Option<f64>) -> Result<Value
         }),
         _ => Value::Null,
     };
+    let cost = cost_per_step(&series, from, recorded.scene.run.dt);
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
     let report = json!({
         "run": recorded.scene.run.name,
@@ -270,6 +295,7 @@ pub fn write(recorded: &Recorded, out: &Path, from: Option<f64>) -> Result<Value
                    "error": "standard error of the mean of 10 batch means over the window"},
         "averages": averages,
         "viscosity_balance": balance,
+        "cost_per_step": cost,
     });
     std::fs::write(
         out.join("report.json"),
@@ -287,6 +313,60 @@ pub fn write(recorded: &Recorded, out: &Path, from: Option<f64>) -> Result<Value
     plot_shapes(&recorded.last_shapes, &out.join("shapes.png"))
         .map_err(|e| format!("shapes.png: {e}"))?;
     Ok(report)
+}
+
+/// Where a step's wall time goes, in seconds per step over the window: the means of the
+/// recorded steps' timings (one step in every record interval), split by the nodes' own timers,
+/// and the recording (the coordinator's cumulative time writing run.mcap, per step). Null
+/// when the run recorded no timings.
+pub fn cost_per_step(series: &Series, from: f64, dt: f64) -> Value {
+    let window = |name: &str| -> Option<Vec<f64>> {
+        let v = series.column(name)?;
+        let w: Vec<f64> = series
+            .times
+            .iter()
+            .zip(v)
+            .filter(|(t, x)| **t >= from && x.is_finite())
+            .map(|(_, x)| x)
+            .collect();
+        (!w.is_empty()).then_some(w)
+    };
+    let mean = |name: &str| window(name).map(|w| w.iter().sum::<f64>() / w.len() as f64);
+    let Some(step) = mean("coordinator.step_seconds") else {
+        return Value::Null;
+    };
+    let recording = match (window("coordinator.recording_seconds"), window("step")) {
+        (Some(r), Some(n)) if n.len() >= 2 && n[n.len() - 1] > n[0] => {
+            Some((r[r.len() - 1] - r[0]) / (n[n.len() - 1] - n[0]))
+        }
+        _ => None,
+    };
+    let or0 = |v: Option<f64>| v.unwrap_or(0.0);
+    let fluid = mean("timing.fluid.compute_s");
+    let spread = mean("fluid.spread_seconds");
+    let interpolate = mean("fluid.interpolate_seconds");
+    let filaments = mean("timing.filaments.compute_s");
+    let search = mean("filaments.search_seconds");
+    let interaction_forces = mean("filaments.interaction_force_seconds");
+    let transfer = or0(mean("timing.fluid.transfer_s")) + or0(mean("timing.filaments.transfer_s"));
+    let total = step + or0(recording);
+    json!({
+        "step": step,
+        "fluid_compute": fluid,
+        "fluid_navier_stokes": fluid.map(|f| f - or0(spread) - or0(interpolate)),
+        "ibm_spread": spread,
+        "ibm_interpolate": interpolate,
+        "filament_compute": filaments,
+        "filament_structure_and_coupling": filaments.map(|f| f - or0(search) - or0(interaction_forces)),
+        "interaction_search": search,
+        "interaction_forces": interaction_forces,
+        "transfer": transfer,
+        "fluid_waiting": mean("timing.fluid.wait_s"),
+        "filaments_waiting": mean("timing.filaments.wait_s"),
+        "recording": recording,
+        "simulated_time_per_wall_hour": 3600.0 * dt / total,
+        "note": "seconds per step; the nodes compute in series (lockstep), so the step is about the sum of the two computes, the transfers and the coordinator's share; recording per step is the recording time over the window divided by its steps",
+    })
 }
 
 fn plot_series(series: &Series, from: f64, path: &Path) -> Result<(), Box<dyn std::error::Error>> {

@@ -47,6 +47,118 @@ fn a_filament_at_rest_in_a_fluid_at_rest_stays_at_rest() {
 }
 
 #[test]
+fn a_filament_moving_with_a_uniform_flow_feels_no_force() {
+    // The channel's frame moves at U = (0.3, 0, 0.2), walls included, and there is no shear:
+    // the flow is uniform. A straight filament moving with it must feel no force (Galilean
+    // invariance of the coupled step: the interpolated velocity is U, the kernel's weights
+    // summing to one), move rigidly by U t and leave the flow uniform. Started at rest instead,
+    // the same filament is forced at once: the measure can fail.
+    let u = [0.3, 0.0, 0.2];
+    let scene = |initial: [f64; 3]| {
+        let text = quickstart()
+            .replace(
+                "shear_rate = 1.0",
+                "shear_rate = 0.0\nframe_velocity = [0.3, 0.2]",
+            )
+            .replace(
+                "ghost_radius = 1.0",
+                &format!("ghost_radius = 1.0\ninitial_velocity = {initial:?}"),
+            );
+        Scene::from_toml(&text).unwrap()
+    };
+    let max_force = |run: &Run| {
+        run.marker_forces()
+            .iter()
+            .flat_map(|f| f.v)
+            .fold(0.0, |m: f64, v| m.max(v.abs()))
+    };
+    let s = scene(u);
+    let dt = s.run.dt;
+    // The force a marker lagging the flow by U would get: |U|/Δt.
+    let scale = (u[0] * u[0] + u[2] * u[2]).sqrt() / dt;
+    let mut run = Run::new(&s).unwrap();
+    let start: Vec<[f64; 3]> = run.nodes().iter().map(|n| n.v).collect();
+    let steps = 20;
+    for _ in 0..steps {
+        run.step().unwrap();
+        let f = max_force(&run);
+        assert!(f < 1e-12 * scale, "a marker force of {f:e} (scale {scale})");
+    }
+    let t = steps as f64 * dt;
+    let drift = run
+        .nodes()
+        .iter()
+        .zip(&start)
+        .map(|(n, s)| {
+            (0..3)
+                .map(|k| (n.v[k] - s[k] - u[k] * t).abs())
+                .fold(0.0, f64::max)
+        })
+        .fold(0.0, f64::max);
+    assert!(
+        drift < 1e-12,
+        "the filament strayed from X₀ + U t by {drift:e}"
+    );
+    let flow = run.fluid().unwrap().solver().velocity();
+    for (name, c, expected) in [("u", &flow.u, u[0]), ("w", &flow.w, u[2])] {
+        let off = c
+            .data
+            .iter()
+            .map(|v| (v - expected).abs())
+            .fold(0.0, f64::max);
+        assert!(off < 1e-12, "{name} departs from uniform by {off:e}");
+    }
+    let off = flow.v.max_abs();
+    assert!(off < 1e-12, "v departs from zero by {off:e}");
+    let mut at_rest = Run::new(&scene([0.0; 3])).unwrap();
+    at_rest.step().unwrap();
+    let f = max_force(&at_rest);
+    assert!(
+        f > 0.1 * scale,
+        "started at rest: a largest marker force of only {f:e}"
+    );
+}
+
+#[test]
+fn the_force_spread_into_the_fluid_is_the_force_the_filaments_feel() {
+    // Action–reaction across the ports: each step the fluid reports the force it spread onto
+    // its grid (Σ ΔV f, wall faces included) and the filaments the force the fluid exerts on
+    // them (−Σ w_k F_k, from the marker forces they sent): equal and opposite to round-off. A
+    // flexible filament in shear, the other started 0.075 from the bottom wall (its ghosts at Δx = 0.0625 around it), whose kernel
+    // stencils are cut and renormalised there.
+    let text = quickstart().replace(
+        "[record]",
+        "[[filaments.placement]]\nstart = [0.2, 0.075, 0.4]\ndirection = [1.0, 0.2, 0.3]\n\n[record]",
+    );
+    let mut run = Run::new(&Scene::from_toml(&text).unwrap()).unwrap();
+    let mut largest = 0.0_f64;
+    for n in 0..20 {
+        let r = run.step().unwrap();
+        let get = |values: &[(String, f64)], name: &str| {
+            values.iter().find(|(k, _)| k == name).unwrap().1
+        };
+        // The scale of the sum's round-off: Σ_k w_k |F_k|.
+        let markers = run.markers();
+        let magnitude: f64 = run
+            .marker_forces()
+            .iter()
+            .zip(markers)
+            .map(|(f, m)| m.weight * f.v.iter().map(|x| x.abs()).sum::<f64>())
+            .sum();
+        for c in ["x", "y", "z"] {
+            let spread = get(&r.fluid, &format!("spread_force_{c}"));
+            let felt = get(&r.filaments, &format!("fluid_force_{c}"));
+            largest = largest.max(felt.abs());
+            assert!(
+                (spread + felt).abs() < 1e-12 * magnitude,
+                "step {n}, {c}: spread {spread:e}, felt {felt:e} (Σ w|F| = {magnitude:e})"
+            );
+        }
+    }
+    assert!(largest > 1e-6, "no force was exchanged ({largest:e})");
+}
+
+#[test]
 fn a_free_rigid_filament_in_shear_keeps_its_length_and_turns_with_the_shear() {
     // B = 150 (the paper's rigid filament), started at 30° in the shear plane of
     // u = γ̇ (y − L_y/2): it must turn clockwise (φ decreasing), at a rate between the slender

@@ -32,12 +32,17 @@ const DIAGNOSTICS: [&str; 4] = [
 ];
 
 /// Added when coupled: the filament stress Σ^f_ij = S_ij / V (the stresslet per volume, in the
-/// fluid's stress units), before the paper's factor Re: η − 1 = Re Σ^f_xy / γ̇.
-const STRESS_DIAGNOSTICS: [&str; 4] = [
+/// fluid's stress units), before the paper's factor Re: η − 1 = Re Σ^f_xy / γ̇; and the total
+/// force the fluid exerts on the filaments, −Σ_k w_k F_k (the fluid's `spread_force` is the
+/// reaction it received).
+const COUPLED_DIAGNOSTICS: [&str; 7] = [
     "filament_stress_xy",
     "filament_stress_xx",
     "filament_stress_yy",
     "filament_stress_zz",
+    "fluid_force_x",
+    "fluid_force_y",
+    "fluid_force_z",
 ];
 pub use interfaces::ports::names::NODES;
 
@@ -148,7 +153,14 @@ impl FilamentComponent {
                 ends: [end(fs.ends[0]), end(fs.ends[1])],
             };
             let x = shape_from_angle(fs.nodes, fs.length, p.start, t, normal_to(t), |_| 0.0);
-            filaments.push(Filament::new(params, &x).map_err(component_error)?);
+            let mut f = Filament::new(params, &x).map_err(component_error)?;
+            if fs.initial_velocity != [0.0; 3] {
+                // The history of the (sub-)step the scheme advances with.
+                let h = scene.run.dt / fs.substeps as f64;
+                f.set_velocity(&vec![fs.initial_velocity; fs.nodes], h)
+                    .map_err(component_error)?;
+            }
+            filaments.push(f);
         }
         let nodes = fs.nodes * filaments.len();
         let coupling = match (scene.dx(), fs.diameter) {
@@ -221,14 +233,14 @@ impl FilamentComponent {
         } else {
             &[]
         };
-        let stress: &[&str] = if self.coupling.is_some() {
-            &STRESS_DIAGNOSTICS
+        let coupled: &[&str] = if self.coupling.is_some() {
+            &COUPLED_DIAGNOSTICS
         } else {
             &[]
         };
         DIAGNOSTICS
             .iter()
-            .chain(stress)
+            .chain(coupled)
             .chain(extra)
             .map(|d| d.to_string())
             .collect()
@@ -243,15 +255,8 @@ impl FilamentComponent {
     }
 
     /// Write the node positions and, coupled, the markers of the current positions.
-    fn write_outputs(&mut self, io: &mut Io) -> Result<(), LifecycleError> {
-        let out = io.vec3_out(NODES)?;
-        let mut k = 0;
-        for f in self.suspension.filaments() {
-            for p in f.positions() {
-                out[k].v = *p;
-                k += 1;
-            }
-        }
+    /// The markers (and weights) of the filaments as they are now.
+    fn place_markers(&mut self) -> Result<(), LifecycleError> {
         if let Some(c) = &mut self.coupling {
             let per = self.suspension.filaments()[0].nodes() * MARKERS_PER_NODE;
             for (f, (x, w)) in self
@@ -262,6 +267,21 @@ impl FilamentComponent {
             {
                 c.layout.markers(f, x, w).map_err(component_error)?;
             }
+        }
+        Ok(())
+    }
+
+    fn write_outputs(&mut self, io: &mut Io) -> Result<(), LifecycleError> {
+        let out = io.vec3_out(NODES)?;
+        let mut k = 0;
+        for f in self.suspension.filaments() {
+            for p in f.positions() {
+                out[k].v = *p;
+                k += 1;
+            }
+        }
+        self.place_markers()?;
+        if let Some(c) = &self.coupling {
             let out = io.markers_out(names::MARKERS)?;
             for (o, (x, w)) in out.iter_mut().zip(c.positions.iter().zip(&c.weights)) {
                 o.position = *x;
@@ -407,20 +427,28 @@ impl Component for FilamentComponent {
             code: Fault::NonFinite,
             message: format!("filament {k} has a non-finite position"),
         });
-        if fault.is_none() {
-            self.write_outputs(io)?;
-        }
-        // The fluid spreads this step's forces at the markers just written.
-        let stress_values = match (&self.coupling, &fault) {
+        // The fluid spreads this step's forces at the markers of the step's start, which
+        // `c.positions` holds until the outputs are written.
+        let coupled_values = match (&self.coupling, &fault) {
             (Some(c), None) => {
                 let per = self.suspension.filaments()[0].nodes() * MARKERS_PER_NODE;
                 let s = stresslet(&c.positions, &c.weights, &c.forces, per);
                 let v = self.volume;
-                vec![s[0][1] / v, s[0][0] / v, s[1][1] / v, s[2][2] / v]
+                let mut on_filaments = [0.0; 3];
+                for (f, w) in c.forces.iter().zip(&c.weights) {
+                    for k in 0..3 {
+                        on_filaments[k] -= w * f[k];
+                    }
+                }
+                let stress = [s[0][1] / v, s[0][0] / v, s[1][1] / v, s[2][2] / v];
+                stress.into_iter().chain(on_filaments).collect()
             }
-            (Some(_), Some(_)) => vec![f64::NAN; STRESS_DIAGNOSTICS.len()],
+            (Some(_), Some(_)) => vec![f64::NAN; COUPLED_DIAGNOSTICS.len()],
             (None, _) => vec![],
         };
+        if fault.is_none() {
+            self.write_outputs(io)?;
+        }
         Ok(StepReport {
             diagnostics: self
                 .diagnostic_names()
@@ -428,7 +456,7 @@ impl Component for FilamentComponent {
                 .zip(
                     values
                         .into_iter()
-                        .chain(stress_values)
+                        .chain(coupled_values)
                         .chain(interaction_values),
                 )
                 .collect(),
@@ -482,7 +510,8 @@ impl Component for FilamentComponent {
             .iter()
             .map(Filament::diagnostics)
             .collect();
-        Ok(())
+        // The markers of the restored step's start, where its forces will act.
+        self.place_markers()
     }
 
     fn terminate(&mut self) -> Result<(), LifecycleError> {

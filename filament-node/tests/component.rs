@@ -58,7 +58,13 @@ fn the_filament_component_conforms() {
             .flat_map(|v| v.v.map(f64::to_bits))
             .collect();
         bits.extend(markers.iter().flat_map(|mk| mk.position.map(f64::to_bits)));
-        bits.extend(r.diagnostics.iter().map(|(_, v)| v.to_bits()));
+        // Every diagnostic but the timers (wall-clock seconds are not state).
+        bits.extend(
+            r.diagnostics
+                .iter()
+                .filter(|(name, _)| !name.ends_with("_seconds"))
+                .map(|(_, v)| v.to_bits()),
+        );
         Ok(bits)
     };
     conformance::component(|| FilamentComponent::new(&s).unwrap(), &mut exit, &mut step).unwrap();

@@ -34,6 +34,17 @@ const DIAGNOSTICS: [&str; 9] = [
     "rms_w",
 ];
 
+/// Added with markers: the total force spread into the fluid this step, Σ ΔV f over every
+/// face (the wall faces' share of `spread_force_y` is taken by the walls), and the seconds the
+/// IBM transfer took (spreading this step's forces; interpolating at the next step's markers).
+const IBM_DIAGNOSTICS: [&str; 5] = [
+    "spread_force_x",
+    "spread_force_y",
+    "spread_force_z",
+    "spread_seconds",
+    "interpolate_seconds",
+];
+
 pub struct FluidComponent {
     solver: FluidSolver,
     markers: usize,
@@ -58,11 +69,13 @@ impl FluidComponent {
             .as_ref()
             .ok_or_else(|| component_error("the scene has no [fluid] section"))?;
         let grid = Grid::new(f.cells, f.size).map_err(component_error)?;
-        let mut params = FluidParams::new(
-            f.reynolds,
-            scene.run.dt,
-            Walls::couette(f.shear_rate, f.size[1]),
-        );
+        let [fu, fw] = f.frame_velocity;
+        let mut walls = Walls::couette(f.shear_rate, f.size[1]);
+        for wall in [&mut walls.bottom, &mut walls.top] {
+            wall.u.mean += fu;
+            wall.w.mean += fw;
+        }
+        let mut params = FluidParams::new(f.reynolds, scene.run.dt, walls);
         params.pressure_gradient = f.pressure_gradient.map(Harmonic::constant);
         let mut solver = FluidSolver::new(grid, params).map_err(component_error)?;
         if f.initial == InitialFlow::Couette {
@@ -70,8 +83,9 @@ impl FluidComponent {
             let (nx, nz) = (grid.nx, grid.nz);
             for j in 0..grid.ny {
                 let y = Location::Centre.offset() * grid.dy() + j as f64 * grid.dy();
-                let u = f.shear_rate * (y - 0.5 * grid.ly);
+                let u = fu + f.shear_rate * (y - 0.5 * grid.ly);
                 vel.u.data[j * nz * nx..(j + 1) * nz * nx].fill(u);
+                vel.w.data[j * nz * nx..(j + 1) * nz * nx].fill(fw);
             }
             solver.set_velocity(&vel);
         }
@@ -92,9 +106,9 @@ impl FluidComponent {
     }
 
     /// Take the markers of the next step from `io` and interpolate the velocity there.
-    fn receive_markers_and_interpolate(&mut self, io: &mut Io) -> Result<(), LifecycleError> {
+    fn receive_markers_and_interpolate(&mut self, io: &mut Io) -> Result<f64, LifecycleError> {
         if self.markers == 0 {
-            return Ok(());
+            return Ok(0.0);
         }
         let markers = io.markers(names::MARKERS)?;
         if markers.len() != self.markers {
@@ -109,6 +123,7 @@ impl FluidComponent {
         }
         validate_markers(self.solver.grid(), &self.positions, &self.weights)
             .map_err(component_error)?;
+        let started = std::time::Instant::now();
         interpolate(
             self.solver.grid(),
             self.solver.velocity(),
@@ -119,7 +134,20 @@ impl FluidComponent {
         for (o, v) in out.iter_mut().zip(&self.velocities) {
             o.v = *v;
         }
-        Ok(())
+        Ok(started.elapsed().as_secs_f64())
+    }
+
+    fn diagnostic_names(&self) -> Vec<String> {
+        let ibm: &[&str] = if self.markers > 0 {
+            &IBM_DIAGNOSTICS
+        } else {
+            &[]
+        };
+        DIAGNOSTICS
+            .iter()
+            .chain(ibm)
+            .map(|d| d.to_string())
+            .collect()
     }
 }
 
@@ -160,7 +188,7 @@ impl Component for FluidComponent {
                 can_substep: false,
                 can_roll_back: true,
             },
-            diagnostics: DIAGNOSTICS.iter().map(|d| d.to_string()).collect(),
+            diagnostics: self.diagnostic_names(),
         }
     }
 
@@ -169,7 +197,7 @@ impl Component for FluidComponent {
     }
 
     fn exit_initialization_mode(&mut self, io: &mut Io) -> Result<(), LifecycleError> {
-        self.receive_markers_and_interpolate(io)
+        self.receive_markers_and_interpolate(io).map(|_| ())
     }
 
     fn do_step(
@@ -182,6 +210,7 @@ impl Component for FluidComponent {
         if dt != self.solver.params().dt {
             self.solver.set_dt(dt).map_err(component_error)?;
         }
+        let (mut spread_seconds, mut spread_force) = (0.0, [0.0; 3]);
         let force = if self.markers > 0 {
             let forces = io.vec3(names::MARKER_FORCES)?;
             if forces.len() != self.markers {
@@ -214,6 +243,7 @@ impl Component for FluidComponent {
                 c.data.fill(0.0);
             }
             let grid = *self.solver.grid();
+            let started = std::time::Instant::now();
             spread(
                 &grid,
                 &self.positions,
@@ -221,39 +251,60 @@ impl Component for FluidComponent {
                 &self.forces,
                 &mut self.force_field,
             );
+            spread_seconds = started.elapsed().as_secs_f64();
+            let dv = grid.cell_volume();
+            spread_force = [
+                &self.force_field.u,
+                &self.force_field.v,
+                &self.force_field.w,
+            ]
+            .map(|c| c.data.iter().sum::<f64>() * dv);
             Some(&self.force_field)
         } else {
             None
         };
         let health = self.solver.step(force);
         let fluctuations = self.solver.fluctuations();
-        let mut report = StepReport {
-            diagnostics: DIAGNOSTICS
-                .iter()
-                .map(|d| d.to_string())
-                .zip([
-                    health.kinetic_energy,
-                    health.cfl,
-                    health.relative_divergence,
-                    health.wall_shear.bottom[0],
-                    health.wall_shear.top[0],
-                    fluctuations.uv,
-                    fluctuations.uu.sqrt(),
-                    fluctuations.vv.sqrt(),
-                    fluctuations.ww.sqrt(),
-                ])
+        let values = [
+            health.kinetic_energy,
+            health.cfl,
+            health.relative_divergence,
+            health.wall_shear.bottom[0],
+            health.wall_shear.top[0],
+            fluctuations.uv,
+            fluctuations.uu.sqrt(),
+            fluctuations.vv.sqrt(),
+            fluctuations.ww.sqrt(),
+        ];
+        if let Some(nf) = health.non_finite {
+            return Ok(StepReport {
+                diagnostics: self
+                    .diagnostic_names()
+                    .into_iter()
+                    .zip(values.into_iter().chain([f64::NAN; IBM_DIAGNOSTICS.len()]))
+                    .collect(),
+                fault: Some(StepFault {
+                    code: Fault::NonFinite,
+                    message: format!("fluid velocity is non-finite: {nf:?}"),
+                }),
+            });
+        }
+        let interpolate_seconds = self.receive_markers_and_interpolate(io)?;
+        let ibm = [
+            spread_force[0],
+            spread_force[1],
+            spread_force[2],
+            spread_seconds,
+            interpolate_seconds,
+        ];
+        Ok(StepReport {
+            diagnostics: self
+                .diagnostic_names()
+                .into_iter()
+                .zip(values.into_iter().chain(ibm))
                 .collect(),
             fault: None,
-        };
-        if let Some(nf) = health.non_finite {
-            report.fault = Some(StepFault {
-                code: Fault::NonFinite,
-                message: format!("fluid velocity is non-finite: {nf:?}"),
-            });
-            return Ok(report);
-        }
-        self.receive_markers_and_interpolate(io)?;
-        Ok(report)
+        })
     }
 
     fn get_state(&self) -> Result<Vec<u8>, LifecycleError> {

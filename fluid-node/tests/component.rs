@@ -62,7 +62,13 @@ fn the_fluid_component_conforms() {
             .iter()
             .flat_map(|v| v.v.map(f64::to_bits))
             .collect();
-        bits.extend(r.diagnostics.iter().map(|(_, v)| v.to_bits()));
+        // Every diagnostic but the timers (wall-clock seconds are not state).
+        bits.extend(
+            r.diagnostics
+                .iter()
+                .filter(|(name, _)| !name.ends_with("_seconds"))
+                .map(|(_, v)| v.to_bits()),
+        );
         Ok(bits)
     };
     conformance::component(|| FluidComponent::new(&s).unwrap(), &mut exit, &mut step).unwrap();

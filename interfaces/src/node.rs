@@ -251,6 +251,13 @@ pub fn serve<T: Transport, C: Component>(
     opts: &NodeOptions,
 ) -> Result<(), NodeError> {
     let description = component.model_description();
+    if description.diagnostics.len() > REPORT_VALUES {
+        return Err(NodeError::Protocol(format!(
+            "{} describes {} diagnostics; a report carries at most {REPORT_VALUES}",
+            description.name,
+            description.diagnostics.len()
+        )));
+    }
     let mut c = Lifecycled::new(component);
     let mut ports = Ports::open(t, &description)?;
     let mut control = t.subscriber::<Command>(&names::control(node))?;

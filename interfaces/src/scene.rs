@@ -15,6 +15,7 @@
 //! reynolds = 0.1
 //! shear_rate = 1.0           # plane Couette: walls at ∓ γ̇ Ly/2
 //! initial = "couette"        # or "rest"
+//! frame_velocity = [0.0, 0.0]  # (u, w) added to both walls and the initial flow
 //!
 //! [filaments]                # optional: a fluid-only scene has none
 //! model = "neutrally-buoyant"  # or "inertial" (with inertia_coefficient, gravity)
@@ -25,6 +26,7 @@
 //! diameter = 0.125           # spreading weight per unit length (π/4) d²
 //! ghost_radius = 1.0         # in units of the grid spacing Δx
 //! substeps = 1
+//! initial_velocity = [0.0, 0.0, 0.0]  # of every node at t = 0
 //! [[filaments.placement]]
 //! start = [0.5, 1.0, 1.0]
 //! direction = [1.0, 0.0, 0.0]
@@ -78,7 +80,7 @@ pub struct Pin {
 pub enum InitialFlow {
     /// u = 0.
     Rest,
-    /// The steady Couette profile of the walls (u = 0 without shear).
+    /// The steady Couette profile of the walls (with `frame_velocity`; uniform without shear).
     #[default]
     Couette,
 }
@@ -96,6 +98,10 @@ pub struct FluidScene {
     pub pressure_gradient: [f64; 2],
     #[serde(default)]
     pub initial: InitialFlow,
+    /// Velocity (u, w) of the channel's frame, added to both walls and to the initial flow: a
+    /// Galilean shift (with `shear_rate = 0` and the initial Couette flow, a uniform flow).
+    #[serde(default)]
+    pub frame_velocity: [f64; 2],
     #[serde(default = "one")]
     pub threads: usize,
 }
@@ -149,6 +155,9 @@ pub struct FilamentScene {
     pub substeps: usize,
     #[serde(default = "one")]
     pub threads: usize,
+    /// Velocity of every node at t = 0 (at rest by default).
+    #[serde(default)]
+    pub initial_velocity: [f64; 3],
     /// Short-range interactions between filaments and with the walls; none when absent.
     #[serde(default)]
     pub interactions: Option<InteractionScene>,
@@ -431,6 +440,7 @@ impl Scene {
                     &format!("fluid.pressure_gradient[{a}]"),
                     f.pressure_gradient[a],
                 )?;
+                finite(&format!("fluid.frame_velocity[{a}]"), f.frame_velocity[a])?;
             }
             within("fluid.threads", f.threads, 1, MAX_THREADS)?;
         }
@@ -480,6 +490,10 @@ impl Scene {
         }
         for a in 0..3 {
             finite(&format!("filaments.gravity[{a}]"), fs.gravity[a])?;
+            finite(
+                &format!("filaments.initial_velocity[{a}]"),
+                fs.initial_velocity[a],
+            )?;
         }
         within("filaments.nodes", fs.nodes, 5, MAX_NODES)?;
         positive("filaments.length", fs.length)?;

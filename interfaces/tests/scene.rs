@@ -78,6 +78,16 @@ fn bad_values_name_the_field_value_and_range() {
         ),
         ("interval = 10", "interval = 0", "record.interval"),
         (
+            "shear_rate = 1.0",
+            "shear_rate = 1.0\nframe_velocity = [0.0, inf]",
+            "fluid.frame_velocity[1]",
+        ),
+        (
+            "ghost_radius = 1.0",
+            "ghost_radius = 1.0\ninitial_velocity = [nan, 0.0, 0.0]",
+            "filaments.initial_velocity[0]",
+        ),
+        (
             "direction = [1.0, 0.7, 0.0]",
             "direction = [0.0, 0.0, 0.0]",
             "filaments.placement[0].direction",

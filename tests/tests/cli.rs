@@ -105,6 +105,39 @@ print(topics.get("/filaments", 0), topics.get("/diagnostics", 0), ",".join(names
     let csv = std::fs::read_to_string(report.join("series.csv")).unwrap();
     assert_eq!(csv.lines().count(), 41, "a header and one line per record");
     assert!(csv.lines().next().unwrap().contains("eta_wall"));
+    // Across the process boundary too, the force the fluid spread is minus the force the
+    // filament felt, in every record, to the round-off of the sums over 85 markers of forces
+    // w|F| ≲ 1e-3 each (the filament's drag here: the residuals are ~1e-16).
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let column = |name: &str| header.iter().position(|h| *h == name).expect(name);
+    for line in csv.lines().skip(1) {
+        let cells: Vec<f64> = line.split(',').map(|c| c.parse().unwrap()).collect();
+        for c in ["x", "y", "z"] {
+            let spread = cells[column(&format!("fluid.spread_force_{c}"))];
+            let felt = cells[column(&format!("filaments.fluid_force_{c}"))];
+            assert!(
+                (spread + felt).abs() <= 1e-12 * spread.abs().max(felt.abs()).max(1e-3),
+                "{c}: spread {spread:e}, felt {felt:e} ({line})"
+            );
+        }
+    }
+    // The cost of a step, split: every part measured, the parts within the step.
+    let cost = &r["cost_per_step"];
+    let step = cost["step"].as_f64().unwrap();
+    for part in [
+        "fluid_navier_stokes",
+        "ibm_spread",
+        "ibm_interpolate",
+        "filament_structure_and_coupling",
+        "transfer",
+        "recording",
+    ] {
+        let v = cost[part].as_f64().unwrap_or(f64::NAN);
+        assert!(
+            v >= 0.0 && v < step,
+            "{part}: {v} s of a {step} s step ({cost})"
+        );
+    }
     for png in ["viscosity.png", "shapes.png"] {
         let bytes = std::fs::read(report.join(png)).unwrap();
         assert_eq!(&bytes[1..4], b"PNG", "{png}");
