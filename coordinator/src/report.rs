@@ -363,9 +363,10 @@ pub fn cost_per_step(series: &Series, from: f64, dt: f64) -> Value {
         "transfer": transfer,
         "fluid_waiting": mean("timing.fluid.wait_s"),
         "filaments_waiting": mean("timing.filaments.wait_s"),
+        "coordination": fluid.zip(filaments).map(|(a, b)| step - a - b - transfer),
         "recording": recording,
         "simulated_time_per_wall_hour": 3600.0 * dt / total,
-        "note": "seconds per step; the nodes compute in series (lockstep), so the step is about the sum of the two computes, the transfers and the coordinator's share; recording per step is the recording time over the window divided by its steps",
+        "note": "seconds per step; the nodes compute in series (lockstep): step = fluid_compute + filament_compute + transfer + coordination (commands, reports, wake-ups); recording per step is the recording time over the window divided by its steps",
     })
 }
 

@@ -1,0 +1,95 @@
+"""Accuracy of the coupled step against Δt: the stresslet of one filament that resists the
+strain. A filament of L = 1 (17 nodes, d = Δx = 1/16, ghosts at r_g Δx) in plane Couette flow
+(2 × 2 × 2 L, 32³ cells, Re = 1, γ̇ = 1), started straight at 45° in the shear plane (the
+extensional axis), B = 6.52 (B̃ = 0.02, the suspension's); the filament stress Σ^f_xy at
+t = 0.05 and 0.5 for Δt halving from 4e-3. The direct forcing F = (U − U_ib)/Δt spread with
+the weight (π/4) d² per length (the paper's eqs. for F and f) is a penalty of stiffness
+(π/4) d² / Δt per unit slip, so the force it transmits depends on Δt until that stiffness is
+large against the fluid's resistance.
+
+    cargo build --release --workspace
+    python3 validation/stability/stresslet_dt.py [OUT [GHOSTS]]
+    # OUT default: out/stresslet-dt; GHOSTS: ghost radii in Δx, comma-separated (default 0.5)
+"""
+import csv
+import pathlib
+import subprocess
+import sys
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+OUT = pathlib.Path(sys.argv[1] if len(sys.argv) > 1 else "out/stresslet-dt")
+GHOSTS = [float(g) for g in (sys.argv[2] if len(sys.argv) > 2 else "0.5").split(",")]
+COSIM = ROOT / "target/release/cosim"
+DTS = [4e-3 / 2**k for k in range(10)]
+T_END = 0.5
+
+
+def scene(name, dt, ghost):
+    steps = int(round(T_END / dt))
+    return f"""[run]
+name = "{name}"
+steps = {steps}
+dt = {dt!r}
+
+[fluid]
+cells = [32, 32, 32]
+size = [2.0, 2.0, 2.0]
+reynolds = 1.0
+shear_rate = 1.0
+initial = "couette"
+
+[filaments]
+model = "neutrally-buoyant"
+nodes = 17
+length = 1.0
+bending = 6.52
+diameter = 0.0625
+ghost_radius = {ghost}
+
+[[filaments.placement]]
+start = [0.6464466, 0.6464466, 1.0]
+direction = [1.0, 1.0, 0.0]
+
+[record]
+interval = {steps // 10}
+"""
+
+
+def run(dt, ghost):
+    name = f"g{ghost:g}-dt{dt:.6g}".replace(".", "p").replace("-0", "-m0")
+    d = OUT / name
+    d.mkdir(parents=True, exist_ok=True)
+    (d / "scene.toml").write_text(scene(name, dt, ghost))
+    p = subprocess.run(
+        [str(COSIM), "run", str(d / "scene.toml"), "--out", str(d / "run")],
+        capture_output=True,
+        text=True,
+    )
+    if p.returncode != 0:
+        raise SystemExit(f"Δt = {dt}: {p.stderr.strip()}")
+    subprocess.run(
+        [str(COSIM), "report", str(d / "run/run.mcap"), "--out", str(d / "report"), "--from", "0"],
+        check=True,
+        capture_output=True,
+    )
+    rows = list(csv.DictReader((d / "report/series.csv").open()))
+    at = lambda t: min(rows, key=lambda r: abs(float(r["time"]) - t))
+    sxy = lambda r: float(r["filaments.filament_stress_xy"])
+    return sxy(at(0.05)), sxy(at(T_END)), float(at(T_END)["filaments.max_inextensibility_error"])
+
+
+def main():
+    print("one filament at 45° in shear (32³ on 2³, Re = 1, B̃ = 0.02): Σ^f_xy against Δt")
+    for ghost in GHOSTS:
+        print(f"ghosts at {ghost:g} Δx")
+        print(f"{'Δt':>10} {'Σxy(0.05)':>11} {'Σxy(0.5)':>11} {'ratio to Δt×2':>13} {'max strain':>10}")
+        previous = None
+        for dt in DTS:
+            s1, s2, strain = run(dt, ghost)
+            ratio = f"{s2 / previous:13.3f}" if previous else f"{'':13}"
+            print(f"{dt:>10.4g} {s1:>11.4e} {s2:>11.4e} {ratio} {strain:>10.2e}", flush=True)
+            previous = s2
+
+
+if __name__ == "__main__":
+    main()
