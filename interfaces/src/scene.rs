@@ -495,6 +495,16 @@ impl Scene {
                 fs.initial_velocity[a],
             )?;
         }
+        if fs.ends.iter().all(|e| *e != EndKind::Free) {
+            // Anchored at both ends exactly L apart, a straight inextensible filament has no
+            // determined tension (any uniform tension balances): the tension system is singular.
+            return Err(invalid(
+                "filaments.ends",
+                fs.ends,
+                "must leave at least one end free: anchored at both ends, an inextensible \
+                 filament's tension is undetermined",
+            ));
+        }
         within("filaments.nodes", fs.nodes, 5, MAX_NODES)?;
         positive("filaments.length", fs.length)?;
         if !(fs.bending.is_finite() && fs.bending >= 0.0) {

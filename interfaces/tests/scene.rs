@@ -78,6 +78,11 @@ fn bad_values_name_the_field_value_and_range() {
         ),
         ("interval = 10", "interval = 0", "record.interval"),
         (
+            "ghost_radius = 1.0",
+            "ghost_radius = 1.0\nends = [\"hinged\", \"clamped\"]",
+            "filaments.ends",
+        ),
+        (
             "shear_rate = 1.0",
             "shear_rate = 1.0\nframe_velocity = [0.0, inf]",
             "fluid.frame_velocity[1]",
