@@ -510,4 +510,44 @@ mod tests {
         // Too few records for batches: a mean, no error.
         assert_eq!(average(&t, &t, 195.0, 10).unwrap().stderr, None);
     }
+
+    #[test]
+    fn the_cost_of_a_step_is_split_into_parts_that_add_up() {
+        // Records every 10 steps of Δt = 0.01; the window from t = 1 keeps the last two.
+        let names = [
+            "step",
+            "coordinator.step_seconds",
+            "coordinator.recording_seconds",
+            "timing.fluid.compute_s",
+            "fluid.spread_seconds",
+            "fluid.interpolate_seconds",
+            "timing.filaments.compute_s",
+            "filaments.search_seconds",
+            "filaments.interaction_force_seconds",
+            "timing.fluid.transfer_s",
+            "timing.filaments.transfer_s",
+        ];
+        let series = Series {
+            names: names.iter().map(|n| n.to_string()).collect(),
+            times: vec![0.1, 1.0, 1.1],
+            rows: vec![
+                vec![10.0, 9.0, 0.0, 9.0, 9.0, 9.0, 9.0, 9.0, 9.0, 9.0, 9.0],
+                vec![100.0, 1.0, 0.5, 0.6, 0.1, 0.05, 0.3, 0.02, 0.01, 0.01, 0.02],
+                vec![110.0, 1.2, 0.7, 0.6, 0.1, 0.05, 0.5, 0.02, 0.01, 0.01, 0.02],
+            ],
+        };
+        let c = cost_per_step(&series, 1.0, 0.01);
+        let get = |k: &str| c[k].as_f64().unwrap();
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
+        assert!(close(get("step"), 1.1));
+        assert!(close(get("fluid_navier_stokes"), 0.45));
+        assert!(close(get("filament_structure_and_coupling"), 0.37));
+        assert!(close(get("transfer"), 0.03));
+        assert!(close(get("coordination"), 1.1 - 0.6 - 0.4 - 0.03));
+        // 0.2 s of recording over the 10 steps between the two records.
+        assert!(close(get("recording"), 0.02));
+        assert!(close(get("simulated_time_per_wall_hour"), 36.0 / 1.12));
+        // Nothing timed: no cost.
+        assert!(cost_per_step(&Series::default(), 0.0, 0.01).is_null());
+    }
 }
