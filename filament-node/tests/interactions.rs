@@ -919,4 +919,17 @@ fn closest_points_of_segments_are_those_found_by_hand() {
     );
     let (s, t) = closest_points(p1, long, [0.5, 3.0, 0.0], [0.5, 3.0, 0.0]);
     assert!((s - 0.25).abs() < 1e-15 && t == 0.0, "({s}, {t})");
+    // Nearly parallel, at lengths 2 and 3 (|d1|² = 4, |d2|² = 9, so that the parallel test
+    // sin²θ = (ae − b²)/(ae) ≤ 1e-12 is relative to both lengths): b from (0.5, 1, 0) at an
+    // angle θ = 5e-7 towards a, sin²θ = 2.5e-13. Parallel, so the middle of the overlap of b's
+    // projection, x ∈ [0.5, 2] → s = 1.25/2 = 0.625, and b's point above x = 1.25, t = 0.25
+    // (to O(θ)). Taken as skew lines, they would meet near x = 0.5 + 1/θ: s = 1, t = 0.5.
+    let theta: f64 = 5e-7;
+    let p2 = [0.5, 1.0, 0.0];
+    let q2 = [0.5 + 3.0 * theta.cos(), 1.0 - 3.0 * theta.sin(), 0.0];
+    let (s, t) = closest_points(p1, long, p2, q2);
+    assert!(
+        (s - 0.625).abs() < 1e-6 && (t - 0.25).abs() < 1e-6,
+        "nearly parallel: ({s}, {t}), by hand (0.625, 0.25)"
+    );
 }
