@@ -1,6 +1,6 @@
 //! Properties every filament model must have.
 
-use filament_node::{End, Filament, FilamentError, FilamentParams, Inertia, Workspace};
+use filament_node::{Drag, End, Filament, FilamentError, FilamentParams, Inertia, Workspace};
 
 fn params(ends: [End; 2], inertia: Inertia) -> FilamentParams {
     FilamentParams {
@@ -176,6 +176,97 @@ fn invalid_filaments_are_refused_with_the_value() {
             ..
         })
     ));
+    // Non-finite values are refused as well as out-of-range ones, each naming its value.
+    for v in [f64::NAN, f64::INFINITY] {
+        assert!(matches!(
+            bad(FilamentParams { length: v, ..p }),
+            Some(FilamentError::NonPositiveLength { .. })
+        ));
+        assert!(matches!(
+            bad(FilamentParams { bending: v, ..p }),
+            Some(FilamentError::InvalidStiffness { .. })
+        ));
+        assert!(matches!(
+            bad(FilamentParams {
+                inertia: Inertia::Inertial { coefficient: v },
+                ..p
+            }),
+            Some(FilamentError::InvalidInertia { .. })
+        ));
+        assert!(matches!(
+            bad(FilamentParams {
+                gravity: [0.0, v, 0.0],
+                ..p
+            }),
+            Some(FilamentError::NonFinite {
+                what: "gravity",
+                ..
+            })
+        ));
+        let clamped = End::Clamped {
+            direction: [1.0, 0.0, v],
+        };
+        assert!(matches!(
+            bad(FilamentParams {
+                ends: [End::Free, clamped],
+                ..p
+            }),
+            Some(FilamentError::InvalidDirection { .. })
+        ));
+        assert!(matches!(
+            f.step(v, &[[0.0; 3]; 9], &mut work),
+            Err(FilamentError::NonPositiveTimeStep { .. })
+        ));
+    }
+    // A stiffness of zero (a limp filament) is allowed; a zero clamping direction is not.
+    assert!(bad(FilamentParams { bending: 0.0, ..p }).is_none());
+    assert_eq!(
+        bad(FilamentParams {
+            ends: [
+                End::Clamped {
+                    direction: [0.0; 3]
+                },
+                End::Free
+            ],
+            ..p
+        }),
+        Some(FilamentError::InvalidDirection { value: [0.0; 3] })
+    );
+    assert_eq!(
+        f.step(0.0, &[[0.0; 3]; 9], &mut work).err(),
+        Some(FilamentError::NonPositiveTimeStep { value: 0.0 })
+    );
+    // Drag coefficients: finite and ≥ 0, each named.
+    for (kappa, rotation, what, value) in [
+        (-1.0, 0.0, "drag coefficient κ", -1.0),
+        (f64::INFINITY, 0.0, "drag coefficient κ", f64::INFINITY),
+        (0.0, -2.0, "rotational drag c", -2.0),
+    ] {
+        let drag = Drag {
+            kappa,
+            target: None,
+            rotation,
+        };
+        assert_eq!(
+            f.step_with_drag(1e-3, &[[0.0; 3]; 9], drag, &mut work)
+                .err(),
+            Some(FilamentError::InvalidDrag { what, value })
+        );
+    }
+    let short = [[0.0; 3]; 8];
+    let drag = Drag {
+        kappa: 1.0,
+        target: Some(&short),
+        rotation: 0.0,
+    };
+    assert!(matches!(
+        f.step_with_drag(1e-3, &[[0.0; 3]; 9], drag, &mut work),
+        Err(FilamentError::LengthMismatch {
+            what: "drag target velocities",
+            got: 8,
+            expected: 9
+        })
+    ));
     let msg = FilamentError::TooFewNodes { nodes: 2, min: 5 }.to_string();
     assert!(msg.contains('2') && msg.contains('5'), "{msg}");
 }
@@ -191,4 +282,139 @@ fn a_non_finite_force_is_reported_by_the_diagnostics() {
         let d = f.step(1e-3, &force, &mut work).unwrap();
         assert!(!d.finite, "{bad} force not reported: {d:?}");
     }
+}
+
+#[test]
+fn the_diagnostics_of_a_shape_are_its_hand_computed_strain_curvature_and_extent() {
+    // Shapes set through `restore`, which takes any positions, and measured by `diagnostics`.
+    let p = params([End::Free, End::Free], Inertia::NeutrallyBuoyant);
+    let nodes = 9;
+    let ds: f64 = 1.0 / 8.0;
+    let mut f = Filament::new(p, &straight(nodes, [1.0, 2.0, 2.0], [0.5, 0.0, 0.0])).unwrap();
+    let tension = vec![0.0; nodes - 1];
+
+    // Straight along (1, 2, 2)/3: no strain, no curvature, end to end the length, to round-off
+    // (strain: a few ε; curvature: (n − 2) (ε/Δs)² / Δs ≈ 1e-27).
+    let d = f.diagnostics();
+    assert!(
+        d.inextensibility_error < 1e-14 && d.curvature_integral < 1e-25,
+        "{d:?}"
+    );
+    assert!((d.end_to_end - 1.0).abs() < 1e-15, "{d:?}");
+    for (c, want) in d.orientation.iter().zip([1.0 / 3.0, 2.0 / 3.0, 2.0 / 3.0]) {
+        assert!((c - want).abs() < 1e-15, "{d:?}");
+    }
+    assert!(d.finite);
+
+    // An arc of radius R, chords of length Δs turning by Δθ = 2 asin(Δs/2R): at each of the
+    // n − 2 interior nodes X_ss = (d_k − d_{k−1})/Δs², |d_k − d_{k−1}| = 2Δs sin(Δθ/2) = Δs²/R,
+    // so ∫|X_ss|² ds = (n − 2) Δs / R² exactly (→ L/R² as Δs → 0); the chord, 2R sin(8Δθ/2).
+    let r = 0.4;
+    let dtheta = 2.0 * (ds / (2.0 * r)).asin();
+    let arc: Vec<[f64; 3]> = (0..nodes)
+        .map(|i| {
+            let th = i as f64 * dtheta;
+            [r * th.sin(), 0.0, r * (1.0 - th.cos())]
+        })
+        .collect();
+    f.restore([&arc, &arc, &arc], &tension).unwrap();
+    let d = f.diagnostics();
+    let want = (nodes - 2) as f64 * ds / (r * r);
+    assert!(
+        (d.curvature_integral - want).abs() < 1e-12 * want,
+        "arc: ∫|X_ss|² ds = {}, by hand {want}",
+        d.curvature_integral
+    );
+    let chord = 2.0 * r * (4.0 * dtheta).sin();
+    assert!((d.end_to_end - chord).abs() < 1e-14, "{d:?}");
+    let half = 4.0 * dtheta;
+    let dir = [half.cos(), 0.0, half.sin()];
+    for (c, want) in d.orientation.iter().zip(dir) {
+        assert!(
+            (c - want).abs() < 1e-14,
+            "arc orientation {d:?}, by hand {dir:?}"
+        );
+    }
+    assert!(d.inextensibility_error < 1e-14, "{d:?}");
+
+    // One segment stretched by 1 %, the last one shortened by 2 %: the worst strain is
+    // |0.98² − 1| = 0.0396.
+    let mut x = straight(nodes, [1.0, 0.0, 0.0], [0.0; 3]);
+    for node in x.iter_mut().skip(4) {
+        node[0] += 0.01 * ds;
+    }
+    x[8][0] -= 0.02 * ds;
+    f.restore([&x, &x, &x], &tension).unwrap();
+    let d = f.diagnostics();
+    assert!(
+        (d.inextensibility_error - (1.0 - 0.98f64.powi(2))).abs() < 1e-12,
+        "{d:?}"
+    );
+
+    // Both ends at one point (a closed loop): no orientation, zero rather than NaN.
+    let loop_: Vec<[f64; 3]> = (0..nodes)
+        .map(|i| {
+            let th = 2.0 * std::f64::consts::PI * i as f64 / (nodes - 1) as f64;
+            [th.cos(), th.sin(), 0.0]
+        })
+        .collect();
+    let mut closed = loop_.clone();
+    closed[nodes - 1] = closed[0];
+    f.restore([&closed, &closed, &closed], &tension).unwrap();
+    let d = f.diagnostics();
+    assert_eq!((d.end_to_end, d.orientation), (0.0, [0.0; 3]), "{d:?}");
+    assert!(d.finite);
+
+    // A NaN or an infinity anywhere is not finite.
+    for bad in [f64::NAN, f64::INFINITY] {
+        let mut x = straight(nodes, [1.0, 0.0, 0.0], [0.0; 3]);
+        x[6][2] = bad;
+        f.restore([&x, &x, &x], &tension).unwrap();
+        assert!(!f.diagnostics().finite, "{bad}");
+    }
+}
+
+#[test]
+fn set_velocity_gives_a_past_of_that_velocity_and_restore_checks_lengths() {
+    let p = params([End::Free, End::Free], Inertia::NeutrallyBuoyant);
+    let x = straight(9, [1.0, 0.0, 0.0], [0.0; 3]);
+    let mut f = Filament::new(p, &x).unwrap();
+    let v: Vec<[f64; 3]> = (0..9).map(|i| [0.1 * i as f64, -0.3, 2.0]).collect();
+    let dt = 0.25;
+    f.set_velocity(&v, dt).unwrap();
+    let [now, one, two] = f.state().map(|l| l.to_vec());
+    for i in 0..9 {
+        for c in 0..3 {
+            assert_eq!(now[i][c], x[i][c]);
+            assert!((one[i][c] - (x[i][c] - dt * v[i][c])).abs() < 1e-15);
+            assert!((two[i][c] - (x[i][c] - 2.0 * dt * v[i][c])).abs() < 1e-15);
+        }
+    }
+    assert_eq!(f.previous_positions(), &one[..]);
+    assert!(matches!(
+        f.set_velocity(&v[..8], dt),
+        Err(FilamentError::LengthMismatch {
+            what: "velocity",
+            got: 8,
+            expected: 9
+        })
+    ));
+    let short = &x[..8];
+    assert!(matches!(
+        f.restore([&x, short, &x], &[0.0; 8]),
+        Err(FilamentError::LengthMismatch { got: 8, .. })
+    ));
+    assert!(matches!(
+        f.restore([&x, &x, &x], &[0.0; 9]),
+        Err(FilamentError::LengthMismatch {
+            what: "restored tension",
+            got: 9,
+            expected: 8
+        })
+    ));
+    // A failed restore leaves the state as it was.
+    assert_eq!(f.previous_positions(), &one[..]);
+    f.restore([&x, &x, &x], &[0.5; 8]).unwrap();
+    assert_eq!(f.tension(), &[0.5; 8]);
+    assert_eq!(f.previous_positions(), &x[..]);
 }
