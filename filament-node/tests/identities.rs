@@ -418,3 +418,81 @@ fn set_velocity_gives_a_past_of_that_velocity_and_restore_checks_lengths() {
     assert_eq!(f.tension(), &[0.5; 8]);
     assert_eq!(f.previous_positions(), &x[..]);
 }
+
+#[test]
+fn a_step_with_implicit_drag_solves_the_documented_equation_in_the_new_velocity() {
+    // A limp (B = 0) straight filament along x at rest, pushed across its axis by a force f and
+    // the drag towards V, both perpendicular to it: no tension arises (X_s · (F_ext)_s = 0), and
+    // one step must satisfy, node by node, Filament::step_with_drag's equation
+    //   a (Xⁿ⁺¹ − 2Xⁿ + Xⁿ⁻¹)/Δt² = a U/Δt = f + κ (V − U) + c ∂s²U,   U = (Xⁿ⁺¹ − Xⁿ)/Δt,
+    // with ∂s² the documented three-point difference (one-sided, doubled, at the two ends),
+    // written out here.
+    let nodes = 9;
+    let ds = 1.0 / 8.0;
+    let a = 2.0;
+    let p = FilamentParams {
+        bending: 0.0,
+        ..params([End::Free, End::Free], Inertia::Inertial { coefficient: a })
+    };
+    let x0 = straight(nodes, [1.0, 0.0, 0.0], [0.0; 3]);
+    let s = |i: usize| i as f64 * ds;
+    let force: Vec<[f64; 3]> = (0..nodes)
+        .map(|i| [0.0, 0.3 + s(i) * s(i), 0.1 * s(i)])
+        .collect();
+    let target: Vec<[f64; 3]> = (0..nodes)
+        .map(|i| [0.0, 0.2 * (3.0 * s(i)).cos(), -0.1])
+        .collect();
+    let (dt, kappa, c) = (1e-2, 50.0, 0.01);
+    for (kappa, c) in [(kappa, 0.0), (0.0, c), (kappa, c)] {
+        let mut f = Filament::new(p, &x0).unwrap();
+        let drag = Drag {
+            kappa,
+            target: Some(&target),
+            rotation: c,
+        };
+        f.step_with_drag(dt, &force, drag, &mut Workspace::default())
+            .unwrap();
+        let u: Vec<[f64; 3]> = f
+            .positions()
+            .iter()
+            .zip(&x0)
+            .map(|(x, x0)| [0, 1, 2].map(|k| (x[k] - x0[k]) / dt))
+            .collect();
+        let d2 = |i: usize, k: usize| {
+            let v = if i == 0 {
+                2.0 * (u[1][k] - u[0][k])
+            } else if i == nodes - 1 {
+                2.0 * (u[nodes - 2][k] - u[nodes - 1][k])
+            } else {
+                u[i + 1][k] - 2.0 * u[i][k] + u[i - 1][k]
+            };
+            v / (ds * ds)
+        };
+        let tmax = f.tension().iter().fold(0.0_f64, |m, t| m.max(t.abs()));
+        assert!(tmax < 1e-12, "κ = {kappa}, c = {c}: tension {tmax:e}");
+        for i in 0..nodes {
+            for k in 0..3 {
+                let lhs = a * u[i][k] / dt;
+                let rhs = force[i][k] + kappa * (target[i][k] - u[i][k]) + c * d2(i, k);
+                // Terms of size ≤ 100 (a U/Δt, κ V, c ∂s²U); the solve leaves a few ulps of the
+                // largest of them.
+                assert!(
+                    (lhs - rhs).abs() < 1e-11,
+                    "κ = {kappa}, c = {c}, node {i}, component {k}: {lhs} against {rhs}"
+                );
+            }
+        }
+        if c != 0.0 {
+            // The couple term must bend the velocity profile: U is not that of c = 0.
+            let bare = (0..nodes).map(|i| (force[i][1] + kappa * target[i][1]) / (a / dt + kappa));
+            let gap = u
+                .iter()
+                .zip(bare)
+                .fold(0.0_f64, |m, (u, b)| m.max((u[1] - b).abs()));
+            assert!(
+                gap > 1e-6,
+                "κ = {kappa}, c = {c}: the rotational drag had no effect"
+            );
+        }
+    }
+}
