@@ -235,6 +235,30 @@ fn bad_markers_are_refused_with_the_value() {
             ..
         })
     ));
+    // The walls themselves and a zero weight are allowed; just beyond the top, an infinite
+    // weight or a non-finite z are not, and the offending marker is the one named.
+    let walls = [[0.1, 0.0, 0.1], [0.1, 1.0, 0.1], [0.1, 0.5, 0.1]];
+    assert_eq!(validate_markers(&g, &walls, &[1.0, 1.0, 0.0]), Ok(()));
+    assert_eq!(
+        validate_markers(&g, &[[0.1, 0.5, 0.1], [0.1, 1.0 + 1e-12, 0.1]], &[1.0, 1.0]),
+        Err(FluidError::MarkerOutsideDomain {
+            marker: 1,
+            y: 1.0 + 1e-12,
+            ly: 1.0
+        })
+    );
+    assert!(matches!(
+        validate_markers(&g, &walls, &[1.0, f64::INFINITY, 1.0]),
+        Err(FluidError::InvalidMarkerWeight { marker: 1, .. })
+    ));
+    assert!(matches!(
+        validate_markers(
+            &g,
+            &[[0.1, 0.5, 0.1], [0.1, 0.5, f64::INFINITY]],
+            &[1.0, 1.0]
+        ),
+        Err(FluidError::NonFiniteMarker { marker: 1, .. })
+    ));
     let msg = FluidError::MarkerOutsideDomain {
         marker: 3,
         y: 1.5,
@@ -242,4 +266,128 @@ fn bad_markers_are_refused_with_the_value() {
     }
     .to_string();
     assert!(msg.contains("marker 3") && msg.contains("1.5"), "{msg}");
+}
+
+/// Roma, Peskin & Berger (1999) eq. 22, written out here from the paper.
+fn roma_by_hand(r: f64) -> f64 {
+    let a = r.abs();
+    if a <= 0.5 {
+        (1.0 + (1.0 - 3.0 * r * r).sqrt()) / 3.0
+    } else if a <= 1.5 {
+        (5.0 - 3.0 * a - (1.0 - 3.0 * (1.0 - a) * (1.0 - a)).max(0.0).sqrt()) / 6.0
+    } else {
+        0.0
+    }
+}
+
+#[test]
+fn the_kernel_has_the_values_and_the_second_moment_of_roma_et_al() {
+    // Values at the nodes of the formula, and the third condition that fixes the three-point
+    // kernel, Σ_i φ(s − i)² = 1/2 for every s.
+    for (r, want) in [
+        (0.0, 2.0 / 3.0),
+        (0.5, 0.5),
+        (1.0, 1.0 / 6.0),
+        (1.5, 0.0),
+        (2.0, 0.0),
+    ] {
+        for r in [r, -r] {
+            assert!((roma(r) - want).abs() < 1e-15, "φ({r}) = {}", roma(r));
+        }
+    }
+    let mut rand = rng(11);
+    for _ in 0..1000 {
+        let s: f64 = rand.gen_range(-5.0..5.0);
+        let c = s.round();
+        let m2: f64 = (-3..=3).map(|i| roma(s - (c + i as f64)).powi(2)).sum();
+        assert!((m2 - 0.5).abs() < 1e-15, "Σφ² = {m2} at s = {s}");
+        assert!((roma(s - c) - roma_by_hand(s - c)).abs() < 1e-15);
+    }
+}
+
+#[test]
+fn each_grid_point_gets_the_product_of_roma_weights_renormalised_at_the_walls() {
+    // One marker at a time, weight ΔV and force F = (1, 2, 3): every stored point p of each
+    // component c must receive F_c φ(r_x) φ̂(r_y) φ(r_z), r = (X − p)/h, with r_x, r_z the
+    // nearest periodic image and φ̂ the y-weights over the points inside the walls (wall faces of
+    // v included) divided by their sum (KernelGrid::wall). Interpolation reads the same weights.
+    let g = grid();
+    let h = [g.dx(), g.dy(), g.dz()];
+    let len = [g.lx, g.ly, g.lz];
+    let force = [1.0, 2.0, 3.0];
+    let mut rand = rng(21);
+    let mut xs: Vec<[f64; 3]> = (0..40)
+        .map(|_| {
+            [
+                rand.gen_range(-g.lx..2.0 * g.lx),
+                rand.gen_range(0.0..g.ly),
+                rand.gen_range(0.0..g.lz),
+            ]
+        })
+        .collect();
+    // At and next to each wall, and on a seam.
+    for y in [
+        0.0,
+        0.3 * h[1],
+        0.5 * h[1],
+        1.2 * h[1],
+        g.ly - 0.7 * h[1],
+        g.ly,
+    ] {
+        xs.push([0.05 * h[0], y, g.lz - 0.3 * h[2]]);
+    }
+    let u = random_velocity(&g, 33);
+    for x in xs {
+        let mut f = Velocity::zeros(&g);
+        spread(&g, &[x], &[g.cell_volume()], &[force], &mut f);
+        let mut iu = [[0.0; 3]];
+        interpolate(&g, &u, &[x], &mut iu);
+        let mut absorbed_by_hand = [0.0; 2];
+        for c in Component::ALL {
+            let field = f.component(c);
+            let planes = field.planes;
+            let periodic = |axis: usize, p: f64| {
+                let r = (x[axis] - p) / h[axis];
+                let n = len[axis] / h[axis];
+                roma_by_hand(r - n * (r / n).round())
+            };
+            let y_of = |j: usize| c.position(&g, 0, j, 0)[1];
+            let y_sum: f64 = (0..planes)
+                .map(|j| roma_by_hand((x[1] - y_of(j)) / h[1]))
+                .sum();
+            let mut interpolated = 0.0;
+            for j in 0..planes {
+                let wy = roma_by_hand((x[1] - y_of(j)) / h[1]) / y_sum;
+                for k in 0..g.nz {
+                    for i in 0..g.nx {
+                        let p = c.position(&g, i, j, k);
+                        let w = periodic(0, p[0]) * wy * periodic(2, p[2]);
+                        let got = field.data[g.index(i, j, k)];
+                        let want = force[c.index()] * w;
+                        assert!(
+                            (got - want).abs() < 1e-14,
+                            "{c} at ({i}, {j}, {k}) from a marker at {x:?}: {got}, by hand {want}"
+                        );
+                        interpolated += w * u.component(c).data[g.index(i, j, k)];
+                    }
+                }
+                if c == Component::V && (j == 0 || j == planes - 1) {
+                    let side = usize::from(j != 0);
+                    absorbed_by_hand[side] = force[1] * wy * g.cell_volume();
+                }
+            }
+            let got = iu[0][c.index()];
+            assert!(
+                (got - interpolated).abs() < 1e-13,
+                "{c} interpolated at {x:?}: {got}, by hand {interpolated}"
+            );
+        }
+        let absorbed = wall_absorbed_force(&g, &f.v);
+        for side in 0..2 {
+            assert!(
+                (absorbed[side] - absorbed_by_hand[side]).abs() < 1e-15,
+                "wall {side}, marker at {x:?}: {absorbed:?}, by hand {absorbed_by_hand:?}"
+            );
+        }
+    }
 }
