@@ -496,3 +496,93 @@ fn a_step_with_implicit_drag_solves_the_documented_equation_in_the_new_velocity(
         }
     }
 }
+
+#[test]
+fn numbering_the_nodes_from_the_other_end_gives_the_same_motion() {
+    // The same filament described from s = L backwards: the ends swap, a clamped end's tangent
+    // (which points along increasing s) flips, and every node must follow the same path. This
+    // holds each end condition at the end it is not tested at elsewhere. A bent filament in
+    // vacuum under gravity and a non-uniform force, 150 steps.
+    let nodes = 11;
+    let shape = filament_node::filament::shape_from_angle(
+        nodes,
+        1.0,
+        [0.2, 0.5, -0.1],
+        [1.0, 0.0, 0.0],
+        [0.0, 0.6, 0.8],
+        |s| 0.4 + 0.9 * s * s,
+    );
+    let tangent = |x: &[[f64; 3]], i: usize, j: usize| {
+        let d = [0, 1, 2].map(|c| x[j][c] - x[i][c]);
+        let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        d.map(|c| c / n)
+    };
+    let t0 = tangent(&shape, 0, 1);
+    let t1 = tangent(&shape, nodes - 2, nodes - 1);
+    let flip = |t: [f64; 3]| t.map(|c| -c);
+    let clamped = |t: [f64; 3]| End::Clamped { direction: t };
+    let force: Vec<[f64; 3]> = (0..nodes)
+        .map(|i| [0.3 * (i as f64).sin(), 0.1, -0.2 * i as f64 / 10.0])
+        .collect();
+    let cases = [
+        ([clamped(t0), End::Free], [End::Free, clamped(flip(t0))]),
+        ([End::Hinged, End::Free], [End::Free, End::Hinged]),
+        ([clamped(t0), End::Hinged], [End::Hinged, clamped(flip(t0))]),
+        ([End::Hinged, clamped(t1)], [clamped(flip(t1)), End::Hinged]),
+        ([End::Free, End::Free], [End::Free, End::Free]),
+    ];
+    for (ends, reversed_ends) in cases {
+        let p = |ends| FilamentParams {
+            length: 1.0,
+            bending: 0.05,
+            inertia: Inertia::Inertial { coefficient: 1.0 },
+            gravity: [0.0, -2.0, 0.5],
+            ends,
+        };
+        let reversed: Vec<[f64; 3]> = shape.iter().rev().copied().collect();
+        let reversed_force: Vec<[f64; 3]> = force.iter().rev().copied().collect();
+        let mut f = Filament::new(p(ends), &shape).unwrap();
+        let mut g = Filament::new(p(reversed_ends), &reversed).unwrap();
+        let (mut wf, mut wg) = (Workspace::default(), Workspace::default());
+        let mut moved = 0.0_f64;
+        for step in 0..150 {
+            f.step(1e-3, &force, &mut wf).unwrap();
+            g.step(1e-3, &reversed_force, &mut wg).unwrap();
+            for i in 0..nodes {
+                let (a, b) = (f.positions()[i], g.positions()[nodes - 1 - i]);
+                for c in 0..3 {
+                    // Two solves of one system in opposite orders: round-off of O(1) positions.
+                    assert!(
+                        (a[c] - b[c]).abs() < 1e-11,
+                        "{ends:?}, step {step}, node {i}: {a:?} against {b:?} numbered backwards"
+                    );
+                    moved = moved.max((a[c] - shape[i][c]).abs());
+                }
+            }
+        }
+        assert!(
+            moved > 1e-3,
+            "{ends:?}: the filament did not move ({moved:e})"
+        );
+    }
+    // A clamped end's direction is a direction: its length does not matter.
+    let p = |direction| FilamentParams {
+        length: 1.0,
+        bending: 0.05,
+        inertia: Inertia::Inertial { coefficient: 1.0 },
+        gravity: [0.0, -2.0, 0.5],
+        ends: [End::Hinged, End::Clamped { direction }],
+    };
+    let mut f = Filament::new(p(t1), &shape).unwrap();
+    let mut g = Filament::new(p(t1.map(|c| 3.0 * c)), &shape).unwrap();
+    let mut work = Workspace::default();
+    for _ in 0..50 {
+        f.step(1e-3, &force, &mut work).unwrap();
+        g.step(1e-3, &force, &mut work).unwrap();
+    }
+    for (a, b) in f.positions().iter().zip(g.positions()) {
+        for c in 0..3 {
+            assert!((a[c] - b[c]).abs() < 1e-12, "{a:?} against {b:?}");
+        }
+    }
+}
