@@ -33,7 +33,8 @@
 //!
 //! Ends, through ghost nodes: free X_ss = X_sss = 0, T = 0; hinged X fixed, X_ss = 0; clamped X
 //! and X_s fixed. At a fixed end the tension obeys the end node's force balance,
-//! (T X_s)_s + F_ext = 0, with the bending force there extrapolated from the next two nodes.
+//! (T X_s)_s + F_ext = 0; the end node's own F_ext then cancels from the first tension row (the
+//! support carries it), so the bending force at a fixed node is never needed.
 
 use crate::banded::{solve_tridiagonal, Penta};
 use crate::error::FilamentError;
@@ -516,7 +517,7 @@ impl Filament {
         }
 
         // 2. F_ext = b X_f,tt - B X*_ssss + g + f (+ the drag at the predicted velocity).
-        bending_term(&d4, [start, end], bending, predicted, external);
+        bending_term(&d4, bending, predicted, external);
         {
             let x = &x[..n];
             for i in 0..n {
@@ -663,9 +664,9 @@ impl Filament {
     }
 }
 
-/// B X_ssss at every node of `x`, from the rows `d4` (rows of fixed ends extrapolated from the
-/// next two nodes).
-fn bending_term(d4: &D4Rows, ends: [End; 2], b: f64, x: &[V3], out: &mut [V3]) {
+/// B X_ssss at every node of `x`, from the rows `d4`. At a fixed end the value is not used (see
+/// the module notes: that node's force cancels from the tension equation).
+fn bending_term(d4: &D4Rows, b: f64, x: &[V3], out: &mut [V3]) {
     let n = x.len();
     let out = &mut out[..n];
     let row = |i: usize| {
@@ -687,13 +688,6 @@ fn bending_term(d4: &D4Rows, ends: [End; 2], b: f64, x: &[V3], out: &mut [V3]) {
     for (o, w) in out[2..n - 2].iter_mut().zip(x.windows(5)) {
         let (a, b) = (add(w[0], w[4]), add(w[1], w[3]));
         *o = add(add(scale(a, c[0]), scale(b, c[1])), scale(w[2], c[2]));
-    }
-    let [start, end] = ends;
-    if start.is_fixed() {
-        out[0] = sub(scale(out[1], 2.0), out[2]);
-    }
-    if end.is_fixed() {
-        out[n - 1] = sub(scale(out[n - 2], 2.0), out[n - 3]);
     }
 }
 
