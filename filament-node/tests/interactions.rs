@@ -713,6 +713,37 @@ fn the_force_laws_give_their_hand_computed_values() {
     let fs = vec![a, b];
     let f = force_on_first(written_out(dc, 2.0, 0.001, true, None), &fs, dt);
     close(f[1], -1662.7687752661225, "Yamane, crossed at 60°");
+    // 3b. The same crossing turned about the crossing point by a rotation R (30° about x, then
+    //    20° about z), so that neither filament nor the gap lies along an axis: the force is
+    //    R (0, −1662.7687752661225, 0).
+    let (c1, s1) = (30f64.to_radians().cos(), 30f64.to_radians().sin());
+    let (c2, s2) = (20f64.to_radians().cos(), 20f64.to_radians().sin());
+    let rot = |v: [f64; 3]| {
+        let v = [v[0], c1 * v[1] - s1 * v[2], s1 * v[1] + c1 * v[2]];
+        [c2 * v[0] - s2 * v[1], s2 * v[0] + c2 * v[1], v[2]]
+    };
+    let about = |x: [f64; 3]| {
+        let r = rot([0, 1, 2].map(|k| x[k] - cross[k]));
+        [0, 1, 2].map(|k| cross[k] + r[k])
+    };
+    let mut a = straight(about([1.0, 3.0, 2.0 + 7.5 * s]), rot([1.0, 0.0, 0.0]));
+    let mut b = straight(
+        about([0, 1, 2].map(|k| cross[k] - 7.5 * s * dir[k])),
+        rot(dir),
+    );
+    a.set_velocity(&vec![rot([0.0, -0.5 * rate, 0.0]); 17], dt)
+        .unwrap();
+    b.set_velocity(&vec![rot([0.0, 0.5 * rate, 0.0]); 17], dt)
+        .unwrap();
+    let fs = vec![a, b];
+    let f = force_on_first(written_out(dc, 2.0, 0.001, true, None), &fs, dt);
+    let want = rot([0.0, -1662.7687752661225, 0.0]);
+    for k in 0..3 {
+        assert!(
+            (f[k] - want[k]).abs() < 1e-10 * 1662.8,
+            "Yamane, turned: {f:?} against {want:?}"
+        );
+    }
 
     // 4. A filament parallel to the bottom wall (a cylinder of infinite radius: r_eq = r/2,
     //    sin α = 0), its centre at y = r + 0.2 r, moving down at 2 (ḣ = −2), lubrication and
