@@ -713,14 +713,14 @@ fn the_force_laws_give_their_hand_computed_values() {
     let fs = vec![a, b];
     let f = force_on_first(written_out(dc, 2.0, 0.001, true, None), &fs, dt);
     close(f[1], -1662.7687752661225, "Yamane, crossed at 60°");
-    // 3b. The same crossing turned about the crossing point by a rotation R (30° about x, then
-    //    20° about z), so that neither filament nor the gap lies along an axis: the force is
+    // 3b. The same crossing turned about the crossing point by a rotation R (20° about z, then
+    //    30° about x), so that no component of either filament or of the gap is zero: the force is
     //    R (0, −1662.7687752661225, 0).
     let (c1, s1) = (30f64.to_radians().cos(), 30f64.to_radians().sin());
     let (c2, s2) = (20f64.to_radians().cos(), 20f64.to_radians().sin());
     let rot = |v: [f64; 3]| {
-        let v = [v[0], c1 * v[1] - s1 * v[2], s1 * v[1] + c1 * v[2]];
-        [c2 * v[0] - s2 * v[1], s2 * v[0] + c2 * v[1], v[2]]
+        let v = [c2 * v[0] - s2 * v[1], s2 * v[0] + c2 * v[1], v[2]];
+        [v[0], c1 * v[1] - s1 * v[2], s1 * v[1] + c1 * v[2]]
     };
     let about = |x: [f64; 3]| {
         let r = rot([0, 1, 2].map(|k| x[k] - cross[k]));
