@@ -773,6 +773,31 @@ fn the_force_laws_give_their_hand_computed_values() {
         -0.08551170885874025,
         "top wall, lubrication and repulsion",
     );
+    // 6. A filament inclined at 30° to the bottom wall, its first node at y = r + 0.2 r (the
+    //    only node within h_a), moving down at 2, lubrication only, r_p = 0.001 (the Yamane
+    //    branch: K₁/Δs = 3.1e4 against K₂ = 1.0e7): sin α = 1/2, h = 0.00625, h_a = d/4,
+    //    per length K₁/Δs = 12/(Re sin α h Δs), and the end node carries Δs/2:
+    //    F_y = −ḣ · 12/(Re sin α)(1/h − 1/h_a) / 2 = 2 · 12 (160 − 64)/2 = 1152 (up).
+    let (c30, s30) = (30f64.to_radians().cos(), 0.5);
+    let mut p = written_out(d, 2.0, 0.001, true, None);
+    p.walls = true;
+    let mut f = straight([1.0, 1.2 * r, 2.0], [c30, s30, 0.0]);
+    f.set_velocity(&vec![[0.0, -2.0, 0.0]; 17], dt).unwrap();
+    close(
+        force_on_first(p, &[f], dt)[1],
+        1152.0,
+        "inclined, first node at the wall",
+    );
+    // 7. The same filament coming down to the wall, its last node there (the end's tangent is
+    //    its last segment; sin α = |t_y| = 1/2): the same force.
+    let start = [1.0 - c30, 1.2 * r + s30, 2.0];
+    let mut f = straight(start, [c30, -s30, 0.0]);
+    f.set_velocity(&vec![[0.0, -2.0, 0.0]; 17], dt).unwrap();
+    close(
+        force_on_first(p, &[f], dt)[1],
+        1152.0,
+        "inclined, last node at the wall",
+    );
 }
 
 #[test]
