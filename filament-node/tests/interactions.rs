@@ -137,6 +137,91 @@ fn the_cell_list_finds_exactly_the_pairs_of_brute_force() {
     );
 }
 
+/// The filaments `fs` with every position (and so every velocity) multiplied by `k`.
+fn scaled(fs: &[Filament], k: f64, dt: f64) -> Vec<Filament> {
+    fs.iter()
+        .map(|f| {
+            let x: Vec<[f64; 3]> = f.positions().iter().map(|p| p.map(|c| k * c)).collect();
+            let p = FilamentParams {
+                length: k * f.params().length,
+                ..*f.params()
+            };
+            let mut g = Filament::new(p, &x).unwrap();
+            let v: Vec<[f64; 3]> = f
+                .positions()
+                .iter()
+                .zip(f.previous_positions())
+                .map(|(a, b)| [0, 1, 2].map(|c| k * (a[c] - b[c]) / dt))
+                .collect();
+            g.set_velocity(&v, dt).unwrap();
+            g
+        })
+        .collect()
+}
+
+/// Sorted (a, b, image shift) of the pairs of `i`.
+fn pair_keys(i: &Interactions) -> Vec<(usize, usize, [i64; 3])> {
+    let mut v: Vec<_> = i
+        .pairs()
+        .iter()
+        .map(|p| (p.a, p.b, p.shift.map(|c| c.round() as i64)))
+        .collect();
+    v.sort_unstable();
+    v
+}
+
+#[test]
+fn the_cell_list_finds_the_pairs_of_brute_force_at_any_scale_and_in_boxes_of_few_cells() {
+    // The cell list must not depend on the unit of length (cells wider than 1, reach > 2) nor
+    // on the box holding many cells: in a periodic direction with one or two cells a
+    // neighbour can be reached both ways and every pair takes its own image.
+    let dt = 1e-3;
+    let mut checked = 0;
+    for (what, k, domain, periodic) in [
+        ("×20, periodic with walls", 20.0, BOX, true),
+        ("×20, unbounded", 20.0, BOX, false),
+        ("x one cell wide", 1.0, [0.12, 8.0, 5.0], true),
+        ("x two cells wide", 1.0, [0.45, 8.0, 5.0], true),
+        ("z two cells wide", 1.0, [5.0, 8.0, 0.45], true),
+    ] {
+        for seed in 0..3 {
+            let fs = scaled(&random_suspension(seed + 20, 90, dt), k, dt);
+            let mut p = InteractionParams::paper(k * D, 16.0, 1.0, domain.map(|c| k * c));
+            p.periodic = periodic;
+            p.walls = periodic;
+            let mut cells = Interactions::new(p).unwrap();
+            let mut brute = Interactions::new(p).unwrap();
+            cells.search(&fs, dt);
+            brute.search_brute_force(&fs, dt);
+            let (kc, kb) = (pair_keys(&cells), pair_keys(&brute));
+            assert!(
+                kc == kb,
+                "{what}, seed {seed}: {} pairs against {} by brute force",
+                kc.len(),
+                kb.len()
+            );
+            checked += kb.len();
+        }
+    }
+    assert!(
+        checked > 300,
+        "too few pairs ({checked}) to test the search"
+    );
+}
+
+#[test]
+fn an_invalidated_list_is_rebuilt_at_the_next_search() {
+    let dt = 1e-3;
+    let fs = random_suspension(3, 60, dt);
+    let mut it = interactions(true);
+    it.search(&fs, dt);
+    it.search(&fs, dt);
+    assert_eq!(it.rebuilds(), 1, "unmoved filaments reuse the list");
+    it.invalidate();
+    it.search(&fs, dt);
+    assert_eq!(it.rebuilds(), 2, "invalidated, the list is built again");
+}
+
 #[test]
 fn the_pair_list_gives_the_pairs_of_brute_force_while_filaments_move() {
     // Straight filaments translating and turning at random (speeds up to ≈ 0.9, so that a
