@@ -210,16 +210,42 @@ fn the_cell_list_finds_the_pairs_of_brute_force_at_any_scale_and_in_boxes_of_few
 }
 
 #[test]
-fn an_invalidated_list_is_rebuilt_at_the_next_search() {
+fn the_report_counts_the_listed_pairs_and_says_when_the_list_was_rebuilt() {
+    // The list holds the pairs within the range plus the skin when it was built: the pairs of
+    // a brute-force search whose range is longer by the skin (the lubrication reach and the
+    // repulsion cut-off both lengthened by it).
     let dt = 1e-3;
     let fs = random_suspension(3, 60, dt);
     let mut it = interactions(true);
+    let p = *it.params();
+    let mut longer = p;
+    longer.activation_gap += p.skin;
+    if let Some(m) = longer.repulsion.as_mut() {
+        m.cutoff += p.skin;
+    }
+    assert_eq!(longer.range(), p.range() + p.skin);
+    let mut brute = Interactions::new(longer).unwrap();
+    brute.search_brute_force(&fs, dt);
+    let mut forces = vec![[0.0; 3]; fs.len() * 17];
     it.search(&fs, dt);
+    let first = it.forces(&fs, &mut forces);
+    assert!(first.rebuilt, "the first search builds the list");
+    assert_eq!(first.listed, brute.pairs().len(), "listed pairs");
+    assert!(first.pairs > 0 && first.pairs < first.listed, "{first:?}");
     it.search(&fs, dt);
+    let second = it.forces(&fs, &mut forces);
+    assert!(
+        !second.rebuilt && second.listed == first.listed,
+        "{second:?}"
+    );
     assert_eq!(it.rebuilds(), 1, "unmoved filaments reuse the list");
     it.invalidate();
     it.search(&fs, dt);
-    assert_eq!(it.rebuilds(), 2, "invalidated, the list is built again");
+    assert!(
+        it.forces(&fs, &mut forces).rebuilt,
+        "invalidated, the list is built again"
+    );
+    assert_eq!(it.rebuilds(), 2);
 }
 
 #[test]
