@@ -794,6 +794,11 @@ fn the_force_laws_give_their_hand_computed_values() {
     let f = force_on_first(p, &fs, dt);
     close(f[0], -23.21511338159607, "friction, sliding");
     close(f[1], -58.037783453990166, "Morse, sliding");
+    // 2d. The same pair at rest with friction: no tangential velocity, no friction force.
+    let fs = parallel_pair(0.1 * r, 0.0, dt);
+    let f = force_on_first(p, &fs, dt);
+    assert_eq!(f[0], 0.0, "friction at rest");
+    close(f[1], -58.037783453990166, "Morse, at rest with friction");
 
     // 2c. Beyond the cut-off the Morse potential would attract (φ′ > 0 for r > r_e): it is not
     //    applied. The pair at rest at r = 1.2 d, inside the lubrication range (1.25 d) but
@@ -824,6 +829,23 @@ fn the_force_laws_give_their_hand_computed_values() {
     let fs = vec![a, b];
     let f = force_on_first(written_out(dc, 2.0, 0.001, true, None), &fs, dt);
     close(f[1], -1662.7687752661225, "Yamane, crossed at 60°");
+    // 3c. The same crossing with velocities that vary along both filaments, equal to those of
+    //    case 3 at the crossing (the middle of segment 7 of each, s = 7.5/16): ḣ is the gap rate
+    //    there, interpolated between each segment's two nodes, and the force is the same.
+    let profile = |v: f64, slope: f64| -> Vec<[f64; 3]> {
+        (0..17)
+            .map(|i| [0.0, v + slope * (i as f64 - 7.5) / 16.0, 0.0])
+            .collect()
+    };
+    let mut fs = fs;
+    fs[0].set_velocity(&profile(-0.5 * rate, 0.32), dt).unwrap();
+    fs[1].set_velocity(&profile(0.5 * rate, -0.16), dt).unwrap();
+    let f = force_on_first(written_out(dc, 2.0, 0.001, true, None), &fs, dt);
+    close(
+        f[1],
+        -1662.7687752661225,
+        "Yamane, crossed, velocities varying",
+    );
     // 3b. The same crossing turned about the crossing point by a rotation R (20° about z, then
     //    30° about x), so that no component of either filament or of the gap is zero: the force is
     //    R (0, −1662.7687752661225, 0).
@@ -884,30 +906,75 @@ fn the_force_laws_give_their_hand_computed_values() {
         -0.08551170885874025,
         "top wall, lubrication and repulsion",
     );
-    // 6. A filament inclined at 30° to the bottom wall, its first node at y = r + 0.2 r (the
-    //    only node within h_a), moving down at 2, lubrication only, r_p = 0.001 (the Yamane
-    //    branch: K₁/Δs = 3.1e4 against K₂ = 1.0e7): sin α = 1/2, h = 0.00625, h_a = d/4,
-    //    per length K₁/Δs = 12/(Re sin α h Δs), and the end node carries Δs/2:
+    // 6. A filament bent at its middle, its first half inclined at 30° to the bottom wall, its
+    //    first node at y = r + 0.2 r (the only node within h_a), moving down at 2, lubrication
+    //    only, r_p = 0.001 (the Yamane branch: K₁/Δs = 3.1e4 against K₂ = 1.0e7): the end's
+    //    tangent is its first segment, sin α = 1/2, h = 0.00625, h_a = d/4, per length
+    //    K₁/Δs = 12/(Re sin α h Δs), and the end node carries Δs/2:
     //    F_y = −ḣ · 12/(Re sin α)(1/h − 1/h_a) / 2 = 2 · 12 (160 − 64)/2 = 1152 (up).
-    let (c30, s30) = (30f64.to_radians().cos(), 0.5);
+    let (e1, e2) = ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0]);
+    let bent = |start: [f64; 3], angle: &dyn Fn(f64) -> f64| {
+        let x = shape_from_angle(17, 1.0, start, e1, e2, angle);
+        let mut f = Filament::new(params(), &x).unwrap();
+        f.set_velocity(&vec![[0.0, -2.0, 0.0]; 17], dt).unwrap();
+        f
+    };
+    let pi6 = std::f64::consts::FRAC_PI_6;
     let mut p = written_out(d, 2.0, 0.001, true, None);
     p.walls = true;
-    let mut f = straight([1.0, 1.2 * r, 2.0], [c30, s30, 0.0]);
-    f.set_velocity(&vec![[0.0, -2.0, 0.0]; 17], dt).unwrap();
+    let first = bent([1.0, 1.2 * r, 2.0], &|s| if s < 0.5 { pi6 } else { 0.0 });
     close(
-        force_on_first(p, &[f], dt)[1],
+        force_on_first(p, &[first], dt)[1],
         1152.0,
-        "inclined, first node at the wall",
+        "first node at the wall",
     );
-    // 7. The same filament coming down to the wall, its last node there (the end's tangent is
-    //    its last segment; sin α = |t_y| = 1/2): the same force.
-    let start = [1.0 - c30, 1.2 * r + s30, 2.0];
-    let mut f = straight(start, [c30, -s30, 0.0]);
-    f.set_velocity(&vec![[0.0, -2.0, 0.0]; 17], dt).unwrap();
+    // 7. Mirrored: level, then coming down at 30° to the wall, its last node there (the end's
+    //    tangent is its last segment): the same force.
+    let start = [1.0, 1.2 * r + 0.5 * pi6.sin(), 2.0];
+    let last = bent(start, &|s| if s < 0.5 { 0.0 } else { -pi6 });
+    let at = last.positions()[16][1];
+    assert!((at - 1.2 * r).abs() < 1e-15, "last node at {at}");
     close(
-        force_on_first(p, &[f], dt)[1],
+        force_on_first(p, &[last], dt)[1],
         1152.0,
-        "inclined, last node at the wall",
+        "last node at the wall",
+    );
+    // 8. A V with a rounded bottom, θ(s) = 12 (s − 1/2) within ±1.2, its middle node lowest at
+    //    y = r + 0.2 r (its neighbours 0.023 higher, beyond h_a): that node's tangent, from its
+    //    two neighbours, is parallel to the wall, sin α = 0, so Kromkamp with r_eq = r/2:
+    //    K₂(h) − K₂(h_a) = 4/(π Re r_p²)[(A₀ + 0.4 A₁)/0.4^(3/2) − (A₀ + A₁)]
+    //                    = 9978453.34959281 − 4719937.764420205 = 5258515.585172606,
+    //    F_y = −ḣ (K₂(h) − K₂(h_a)) Δs = 2 · 5258515.585172606/16 = 657314.4481465757.
+    let theta = |s: f64| (12.0 * (s - 0.5)).clamp(-1.2, 1.2);
+    let v = bent([0.0; 3], &theta);
+    let x8 = v.positions()[8];
+    let lift = [1.0 - x8[0], 1.2 * r - x8[1], 2.0 - x8[2]];
+    let x: Vec<[f64; 3]> = v
+        .positions()
+        .iter()
+        .map(|q| [0, 1, 2].map(|k| q[k] + lift[k]))
+        .collect();
+    let mut v = Filament::new(params(), &x).unwrap();
+    v.set_velocity(&vec![[0.0, -2.0, 0.0]; 17], dt).unwrap();
+    close(
+        force_on_first(p, std::slice::from_ref(&v), dt)[1],
+        657314.4481465757,
+        "middle node at the wall",
+    );
+    // 9. Case 6's filament behind one far from the walls (second in the list): the force is
+    //    on the second filament's nodes, the first feels none.
+    let far = straight([2.0, 4.0, 2.0], [1.0, 0.0, 0.0]);
+    let first = bent([1.0, 1.2 * r, 2.0], &|s| if s < 0.5 { pi6 } else { 0.0 });
+    let fs = [far, first];
+    let mut it = Interactions::new(p).unwrap();
+    it.search(&fs, dt);
+    let mut forces = vec![[0.0; 3]; 34];
+    it.forces(&fs, &mut forces);
+    assert_eq!(totals(&fs[..1], &forces[..17]).0, [0.0; 3]);
+    close(
+        totals(&fs[1..], &forces[17..]).0[1],
+        1152.0,
+        "at the wall, second filament",
     );
 }
 
