@@ -906,7 +906,7 @@ fn the_force_laws_give_their_hand_computed_values() {
         -0.08551170885874025,
         "top wall, lubrication and repulsion",
     );
-    // 6. A filament bent at its middle, its first half inclined at 30° to the bottom wall, its
+    // 6. A filament bent at s = 1/4, its first quarter inclined at 30° to the bottom wall, its
     //    first node at y = r + 0.2 r (the only node within h_a), moving down at 2, lubrication
     //    only, r_p = 0.001 (the Yamane branch: K₁/Δs = 3.1e4 against K₂ = 1.0e7): the end's
     //    tangent is its first segment, sin α = 1/2, h = 0.00625, h_a = d/4, per length
@@ -922,16 +922,16 @@ fn the_force_laws_give_their_hand_computed_values() {
     let pi6 = std::f64::consts::FRAC_PI_6;
     let mut p = written_out(d, 2.0, 0.001, true, None);
     p.walls = true;
-    let first = bent([1.0, 1.2 * r, 2.0], &|s| if s < 0.5 { pi6 } else { 0.0 });
+    let first = bent([1.0, 1.2 * r, 2.0], &|s| if s < 0.25 { pi6 } else { 0.0 });
     close(
         force_on_first(p, &[first], dt)[1],
         1152.0,
         "first node at the wall",
     );
-    // 7. Mirrored: level, then coming down at 30° to the wall, its last node there (the end's
-    //    tangent is its last segment): the same force.
-    let start = [1.0, 1.2 * r + 0.5 * pi6.sin(), 2.0];
-    let last = bent(start, &|s| if s < 0.5 { 0.0 } else { -pi6 });
+    // 7. Level, then from s = 3/4 coming down at 30° to the wall, its last node there (the end's
+    //    tangent is its last segment, not the chord from the middle): the same force.
+    let start = [1.0, 1.2 * r + 0.25 * pi6.sin(), 2.0];
+    let last = bent(start, &|s| if s < 0.75 { 0.0 } else { -pi6 });
     let at = last.positions()[16][1];
     assert!((at - 1.2 * r).abs() < 1e-15, "last node at {at}");
     close(
@@ -964,7 +964,7 @@ fn the_force_laws_give_their_hand_computed_values() {
     // 9. Case 6's filament behind one far from the walls (second in the list): the force is
     //    on the second filament's nodes, the first feels none.
     let far = straight([2.0, 4.0, 2.0], [1.0, 0.0, 0.0]);
-    let first = bent([1.0, 1.2 * r, 2.0], &|s| if s < 0.5 { pi6 } else { 0.0 });
+    let first = bent([1.0, 1.2 * r, 2.0], &|s| if s < 0.25 { pi6 } else { 0.0 });
     let fs = [far, first];
     let mut it = Interactions::new(p).unwrap();
     it.search(&fs, dt);
