@@ -315,7 +315,8 @@ pub struct InteractionReport {
     pub listed: usize,
     /// Whether the last search rebuilt the pair list.
     pub rebuilt: bool,
-    /// Contacts (pair sides) with a lubrication correction, with repulsion; nodes near a wall.
+    /// Acting pairs (the closest pair of either side) with a lubrication correction, with
+    /// repulsion; (node, wall) contacts within the lubrication or repulsion reach.
     pub lubricated: usize,
     pub repelled: usize,
     pub wall_contacts: usize,

@@ -979,6 +979,72 @@ fn the_force_laws_give_their_hand_computed_values() {
 }
 
 #[test]
+fn the_report_counts_what_acted_and_the_smallest_gaps() {
+    // Case 3's crossing at 60° (d = 0.01, one segment pair within the range 1.4 d), with
+    // lubrication and repulsion (cut-off 1.4 d): one pair, lubricated and repelled, its gap.
+    let dt = 1e-3;
+    let (dc, s) = (0.01, 1.0 / 16.0);
+    let dir = [0.5, 0.0, 3f64.sqrt() / 2.0];
+    let crossing = |gap: f64| {
+        let cross = [1.0 + 7.5 * s, 3.0 + dc + gap, 2.0 + 7.5 * s];
+        let a = straight([1.0, 3.0, 2.0 + 7.5 * s], [1.0, 0.0, 0.0]);
+        let b = straight([0, 1, 2].map(|k| cross[k] - 7.5 * s * dir[k]), dir);
+        vec![a, b]
+    };
+    let report = |p: InteractionParams, fs: &[Filament]| {
+        let mut it = Interactions::new(p).unwrap();
+        it.search(fs, dt);
+        let mut forces = vec![[0.0; 3]; fs.len() * 17];
+        it.forces(fs, &mut forces)
+    };
+    let p = written_out(dc, 2.0, 16.0, true, Some([1e-3, 16.0 / dc, 1.4 * dc]));
+    let r = report(p, &crossing(0.001));
+    assert_eq!(
+        (
+            r.pairs,
+            r.lubricated,
+            r.repelled,
+            r.overlaps,
+            r.wall_contacts
+        ),
+        (1, 1, 1, 0, 0),
+        "{r:?}"
+    );
+    assert!((r.min_gap - 0.001).abs() < 1e-15, "{r:?}");
+    assert_eq!(r.min_wall_gap, f64::INFINITY, "no walls: {r:?}");
+    // Overlapping by 0.002: counted, and the gap negative.
+    let r = report(p, &crossing(-0.002));
+    assert_eq!((r.pairs, r.overlaps), (1, 1), "{r:?}");
+    assert!((r.min_gap + 0.002).abs() < 1e-15, "{r:?}");
+    // Beyond h_a = d/4 but inside the cut-off: repelled, not lubricated.
+    let r = report(p, &crossing(0.0024));
+    assert_eq!((r.pairs, r.lubricated, r.repelled), (1, 1, 1), "{r:?}");
+    let r = report(p, &crossing(0.0026));
+    assert_eq!((r.pairs, r.lubricated, r.repelled), (1, 0, 1), "{r:?}");
+    // A filament with one node at 0.2 r from the bottom wall, another far from both: one wall
+    // contact, at that gap.
+    let (d, rad) = (D, 0.5 * D);
+    let mut p = written_out(d, 2.0, 16.0, true, None);
+    p.walls = true;
+    let x = shape_from_angle(
+        17,
+        1.0,
+        [1.0, 1.2 * rad, 2.0],
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        |s| if s < 0.25 { 0.5 } else { 0.0 },
+    );
+    let fs = [
+        straight([2.0, 4.0, 2.0], [1.0, 0.0, 0.0]),
+        Filament::new(params(), &x).unwrap(),
+    ];
+    let r = report(p, &fs);
+    assert_eq!((r.pairs, r.wall_contacts), (0, 1), "{r:?}");
+    assert!((r.min_wall_gap - 0.2 * rad).abs() < 1e-15, "{r:?}");
+    assert_eq!(r.min_gap, f64::INFINITY, "no pairs: {r:?}");
+}
+
+#[test]
 fn interaction_parameters_out_of_range_are_refused_naming_the_field() {
     use filament_node::FilamentError::InvalidInteraction;
     let good = InteractionParams::paper(D, 16.0, 1.0, BOX);
