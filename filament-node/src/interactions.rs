@@ -315,8 +315,7 @@ pub struct InteractionReport {
     pub listed: usize,
     /// Whether the last search rebuilt the pair list.
     pub rebuilt: bool,
-    /// Acting pairs (the closest pair of either side) with a lubrication correction, with
-    /// repulsion; (node, wall) contacts within the lubrication or repulsion reach.
+    /// Acting pairs with a lubrication correction, with repulsion; (node, wall) contacts.
     pub lubricated: usize,
     pub repelled: usize,
     pub wall_contacts: usize,
