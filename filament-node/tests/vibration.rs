@@ -21,12 +21,14 @@ fn mode(kind: &str, s: f64) -> (f64, f64) {
     }
 }
 
-/// An inextensible shape with tangent angle θ(s) = ε φ'(s) from the x axis.
+/// An inextensible shape with tangent angle θ(s) = ε φ'(s) from the x axis, starting away from
+/// the origin (at the origin a force on the clamp's neighbour along its position vector would
+/// lie along the first segment and vanish into the tension).
 fn shape(kind: &str, nodes: usize, eps: f64) -> Vec<[f64; 3]> {
     shape_from_angle(
         nodes,
         1.0,
-        [0.0; 3],
+        [0.3, -0.2, 0.5],
         [1.0, 0.0, 0.0],
         [0.0, 1.0, 0.0],
         |s| eps * mode(kind, s).1,
