@@ -586,3 +586,89 @@ fn numbering_the_nodes_from_the_other_end_gives_the_same_motion() {
         }
     }
 }
+
+#[test]
+fn the_tension_sees_the_drag_at_the_predicted_velocity() {
+    // Filament::step_with_drag takes the drag into the tension equation at the predicted
+    // velocity u* = (X* − Xⁿ)/Δt = (Xⁿ − Xⁿ⁻¹)/Δt: its tension must be the one a plain step
+    // computes under the explicit force κ (V − u*) + c ∂s²u* (the tension equation sees
+    // only F_ext). A bent, moving filament (u* neither rigid nor zero), random V.
+    let nodes = 13;
+    let ds: f64 = 1.0 / 12.0;
+    let x = filament_node::filament::shape_from_angle(
+        nodes,
+        1.0,
+        [0.1, 0.4, -0.3],
+        [1.0, 0.0, 0.0],
+        [0.0, 0.8, 0.6],
+        |s| 1.5 * s * s,
+    );
+    let wave = |i: usize, k: usize, a: f64| a * ((i * 7 + k * 3) as f64 * 0.37).sin();
+    let u: Vec<[f64; 3]> = (0..nodes)
+        .map(|i| [0, 1, 2].map(|k| wave(i, k, 0.4)))
+        .collect();
+    let target: Vec<[f64; 3]> = (0..nodes)
+        .map(|i| [0, 1, 2].map(|k| wave(i + 5, k, 0.7)))
+        .collect();
+    let force: Vec<[f64; 3]> = (0..nodes)
+        .map(|i| [0, 1, 2].map(|k| wave(i + 2, k + 1, 0.3)))
+        .collect();
+    let (dt, kappa, c) = (1e-3, 1e3, 0.02);
+    let d2 = |i: usize, k: usize| {
+        let v = if i == 0 {
+            2.0 * (u[1][k] - u[0][k])
+        } else if i == nodes - 1 {
+            2.0 * (u[nodes - 2][k] - u[nodes - 1][k])
+        } else {
+            u[i + 1][k] - 2.0 * u[i][k] + u[i - 1][k]
+        };
+        v / (ds * ds)
+    };
+    for inertia in [
+        Inertia::NeutrallyBuoyant,
+        Inertia::Inertial { coefficient: 2.0 },
+    ] {
+        for (kappa, c) in [(kappa, 0.0), (0.0, c), (kappa, c)] {
+            let p = params([End::Free, End::Free], inertia);
+            let mut implicit = Filament::new(p, &x).unwrap();
+            implicit.set_velocity(&u, dt).unwrap();
+            let mut explicit = implicit.clone();
+            let drag = Drag {
+                kappa,
+                target: Some(&target),
+                rotation: c,
+            };
+            implicit
+                .step_with_drag(dt, &force, drag, &mut Workspace::default())
+                .unwrap();
+            let total: Vec<[f64; 3]> = (0..nodes)
+                .map(|i| {
+                    [0, 1, 2].map(|k| force[i][k] + kappa * (target[i][k] - u[i][k]) + c * d2(i, k))
+                })
+                .collect();
+            explicit
+                .step(dt, &total, &mut Workspace::default())
+                .unwrap();
+            let scale = explicit
+                .tension()
+                .iter()
+                .fold(0.0_f64, |m, t| m.max(t.abs()));
+            assert!(
+                scale > 1e-3,
+                "{inertia:?}, κ = {kappa}, c = {c}: no tension ({scale:e})"
+            );
+            for (m, (a, b)) in implicit
+                .tension()
+                .iter()
+                .zip(explicit.tension())
+                .enumerate()
+            {
+                // The same tension equation, its right-hand side summed in another order.
+                assert!(
+                    (a - b).abs() < 1e-9 * scale,
+                    "{inertia:?}, κ = {kappa}, c = {c}, mid-node {m}: {a} against {b}"
+                );
+            }
+        }
+    }
+}
