@@ -672,3 +672,51 @@ fn the_tension_sees_the_drag_at_the_predicted_velocity() {
         }
     }
 }
+
+#[test]
+fn a_rigidly_accelerating_filament_keeps_the_acceleration_its_model_says() {
+    // A straight filament whose last three levels translate with velocity v and acceleration
+    // A, no force: the neutrally buoyant model (a = b = 1, X_f,tt = the last acceleration)
+    // keeps accelerating, Xⁿ⁺¹ = 2Xⁿ − Xⁿ⁻¹ + A Δt²; the inertial one (b = 0) under gravity
+    // g with coefficient a does Xⁿ⁺¹ = 2Xⁿ − Xⁿ⁻¹ + g Δt²/a. No tension either way.
+    let nodes = 9;
+    let x0 = straight(nodes, [1.0, 2.0, 2.0], [0.5, 0.0, 0.0]);
+    let (v, acc, g) = ([0.3, -0.1, 0.2], [2.0, 1.0, -3.0], [0.0, -4.0, 1.0]);
+    let dt = 1e-2;
+    let level = |k: f64| -> Vec<[f64; 3]> {
+        x0.iter()
+            .map(|x| [0, 1, 2].map(|c| x[c] + k * v[c] * dt + 0.5 * k * k * acc[c] * dt * dt))
+            .collect()
+    };
+    let (now, one, two) = (level(2.0), level(1.0), level(0.0));
+    for (inertia, gravity, extra) in [
+        (Inertia::NeutrallyBuoyant, [0.0; 3], acc),
+        (
+            Inertia::Inertial { coefficient: 2.0 },
+            g,
+            g.map(|c| c / 2.0),
+        ),
+    ] {
+        let p = FilamentParams {
+            gravity,
+            ..params([End::Free, End::Free], inertia)
+        };
+        let mut f = Filament::new(p, &x0).unwrap();
+        f.restore([&now, &one, &two], &vec![0.0; nodes - 1])
+            .unwrap();
+        f.step(dt, &vec![[0.0; 3]; nodes], &mut Workspace::default())
+            .unwrap();
+        for i in 0..nodes {
+            for c in 0..3 {
+                let want = 2.0 * now[i][c] - one[i][c] + extra[c] * dt * dt;
+                let got = f.positions()[i][c];
+                assert!(
+                    (got - want).abs() < 1e-14,
+                    "{inertia:?}, node {i}: {got} against {want}"
+                );
+            }
+        }
+        let tmax = f.tension().iter().fold(0.0_f64, |m, t| m.max(t.abs()));
+        assert!(tmax < 1e-10, "{inertia:?}: tension {tmax:e}");
+    }
+}
