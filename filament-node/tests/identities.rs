@@ -720,3 +720,44 @@ fn a_rigidly_accelerating_filament_keeps_the_acceleration_its_model_says() {
         assert!(tmax < 1e-10, "{inertia:?}: tension {tmax:e}");
     }
 }
+
+#[test]
+fn a_stretched_filament_recovers_its_length_in_one_step_whatever_its_inertia() {
+    // HSS's penalty (a/2Δt²)(1 − 2|X_sⁿ|² + |X_sⁿ⁻¹|²) asks the step to undo the strain of a
+    // stretched segment at once, for any inertia coefficient a (it scales with the a/Δt² of
+    // the position update). The correction is linearised: what remains is second order in
+    // the initial strain ε₀, so it must fall 4× when ε₀ halves (measured: 2.1 ε₀²).
+    let nodes = 9;
+    let ds = 1.0 / 8.0;
+    let x0: Vec<[f64; 3]> = (0..nodes).map(|i| [i as f64 * ds, 0.3, -0.2]).collect();
+    for a in [0.5, 1.0, 2.0] {
+        let mut remains = vec![];
+        for stretch in [0.01, 0.005] {
+            let p = FilamentParams {
+                bending: 0.01,
+                ..params([End::Free, End::Free], Inertia::Inertial { coefficient: a })
+            };
+            let mut f = Filament::new(p, &x0).unwrap();
+            let mut x = x0.clone();
+            for node in x.iter_mut().skip(4) {
+                node[0] += stretch * ds;
+            }
+            f.restore([&x, &x, &x], &vec![0.0; nodes - 1]).unwrap();
+            let e0 = f.diagnostics().inextensibility_error;
+            let d = f
+                .step(1e-3, &vec![[0.0; 3]; nodes], &mut Workspace::default())
+                .unwrap();
+            let e1 = d.inextensibility_error;
+            assert!(
+                e1 < 4.0 * e0 * e0,
+                "a = {a}, stretch {stretch}: strain {e0:e} → {e1:e}, not O(ε₀²)"
+            );
+            remains.push(e1);
+        }
+        let ratio = remains[0] / remains[1];
+        assert!(
+            (ratio - 4.0).abs() < 0.5,
+            "a = {a}: the remaining strain falls {ratio}× when ε₀ halves, not 4×"
+        );
+    }
+}
