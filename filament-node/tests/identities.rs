@@ -419,6 +419,20 @@ fn set_velocity_gives_a_past_of_that_velocity_and_restore_checks_lengths() {
     assert_eq!(f.previous_positions(), &x[..]);
 }
 
+/// Component k of Filament::step_with_drag's documented ∂s²u at node i: the three-point
+/// difference, one-sided and doubled at the two ends (written out here, not the library's).
+fn second_difference(u: &[[f64; 3]], i: usize, k: usize, ds: f64) -> f64 {
+    let n = u.len();
+    let v = if i == 0 {
+        2.0 * (u[1][k] - u[0][k])
+    } else if i == n - 1 {
+        2.0 * (u[n - 2][k] - u[n - 1][k])
+    } else {
+        u[i + 1][k] - 2.0 * u[i][k] + u[i - 1][k]
+    };
+    v / (ds * ds)
+}
+
 #[test]
 fn a_step_with_implicit_drag_solves_the_documented_equation_in_the_new_velocity() {
     // A limp (B = 0) straight filament along x at rest, pushed across its axis by a force f and
@@ -458,16 +472,7 @@ fn a_step_with_implicit_drag_solves_the_documented_equation_in_the_new_velocity(
             .zip(&x0)
             .map(|(x, x0)| [0, 1, 2].map(|k| (x[k] - x0[k]) / dt))
             .collect();
-        let d2 = |i: usize, k: usize| {
-            let v = if i == 0 {
-                2.0 * (u[1][k] - u[0][k])
-            } else if i == nodes - 1 {
-                2.0 * (u[nodes - 2][k] - u[nodes - 1][k])
-            } else {
-                u[i + 1][k] - 2.0 * u[i][k] + u[i - 1][k]
-            };
-            v / (ds * ds)
-        };
+        let d2 = |i: usize, k: usize| second_difference(&u, i, k, ds);
         let tmax = f.tension().iter().fold(0.0_f64, |m, t| m.max(t.abs()));
         assert!(tmax < 1e-12, "κ = {kappa}, c = {c}: tension {tmax:e}");
         for i in 0..nodes {
@@ -614,16 +619,7 @@ fn the_tension_sees_the_drag_at_the_predicted_velocity() {
         .map(|i| [0, 1, 2].map(|k| wave(i + 2, k + 1, 0.3)))
         .collect();
     let (dt, kappa, c) = (1e-3, 1e3, 0.02);
-    let d2 = |i: usize, k: usize| {
-        let v = if i == 0 {
-            2.0 * (u[1][k] - u[0][k])
-        } else if i == nodes - 1 {
-            2.0 * (u[nodes - 2][k] - u[nodes - 1][k])
-        } else {
-            u[i + 1][k] - 2.0 * u[i][k] + u[i - 1][k]
-        };
-        v / (ds * ds)
-    };
+    let d2 = |i: usize, k: usize| second_difference(&u, i, k, ds);
     for inertia in [
         Inertia::NeutrallyBuoyant,
         Inertia::Inertial { coefficient: 2.0 },
