@@ -311,7 +311,15 @@ fn each_grid_point_gets_the_product_of_roma_weights_renormalised_at_the_walls() 
     // component c must receive F_c φ(r_x) φ̂(r_y) φ(r_z), r = (X − p)/h, with r_x, r_z the
     // nearest periodic image and φ̂ the y-weights over the points inside the walls (wall faces of
     // v included) divided by their sum (KernelGrid::wall). Interpolation reads the same weights.
-    let g = grid();
+    // Also on a grid four cells wide in x and z, where a stencil across the seam, [3, 0, 1], has
+    // its last index two below its first.
+    for g in [grid(), Grid::new([4, 10, 4], [0.4, 1.0, 0.4]).unwrap()] {
+        weights_by_hand(&g);
+    }
+}
+
+fn weights_by_hand(g: &Grid) {
+    let g = *g;
     let h = [g.dx(), g.dy(), g.dz()];
     let len = [g.lx, g.ly, g.lz];
     let force = [1.0, 2.0, 3.0];
