@@ -182,6 +182,7 @@ fn the_cell_list_finds_the_pairs_of_brute_force_at_any_scale_and_in_boxes_of_few
         ("×20, unbounded", 20.0, BOX, false),
         ("x one cell wide", 1.0, [0.12, 8.0, 5.0], true),
         ("x two cells wide", 1.0, [0.45, 8.0, 5.0], true),
+        ("z one cell wide", 1.0, [5.0, 8.0, 0.12], true),
         ("z two cells wide", 1.0, [5.0, 8.0, 0.45], true),
     ] {
         for seed in 0..3 {
