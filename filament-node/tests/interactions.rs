@@ -977,6 +977,22 @@ fn the_force_laws_give_their_hand_computed_values() {
         1152.0,
         "at the wall, second filament",
     );
+    // 10. A straight filament at sin α = 0.08 to the bottom wall, its first node at h₀ = 0.2 r
+    //    and its second, an interior node, at h₁ = h₀ + Δs sin α = 0.01125 < h_a: both act,
+    //    each with the tangent from its neighbours (sin α = 0.08 for both), Yamane:
+    //    F_y = −ḣ · 12/(Re sin α) [(1/h₀ − 1/h_a)/2 + (1/h₁ − 1/h_a)]
+    //        = 2 · 75 · (48 + 224/9) = 98400/9 = 10933.333333333334.
+    let sin_a: f64 = 0.08;
+    let mut f = straight(
+        [1.0, 1.2 * r, 2.0],
+        [(1.0 - sin_a * sin_a).sqrt(), sin_a, 0.0],
+    );
+    f.set_velocity(&vec![[0.0, -2.0, 0.0]; 17], dt).unwrap();
+    close(
+        force_on_first(p, &[f], dt)[1],
+        98400.0 / 9.0,
+        "first and second nodes at the wall",
+    );
 }
 
 #[test]
