@@ -977,6 +977,18 @@ fn the_force_laws_give_their_hand_computed_values() {
         1152.0,
         "at the wall, second filament",
     );
+    // 9b. Repulsion beyond the lubrication's reach: a filament parallel to the bottom wall at
+    //    h = 0.02 > h_a, cut-off 1.5 d (the node centre's d), D_e = 4e-6, a = 256, at rest:
+    //    x = e^(−256 (0.05125 − 0.0625)) = e^2.88 = 17.81427317961218,
+    //    F_y · L = π d · 2·256·4e-6 (x² − x) = 0.12044979059292196 (up, no lubrication).
+    let mut q = written_out(d, 2.0, 16.0, true, Some([4e-6, 256.0, 1.5 * d]));
+    q.walls = true;
+    let f = straight([1.0, r + 0.02, 2.0], [1.0, 0.0, 0.0]);
+    close(
+        force_on_first(q, &[f], dt)[1],
+        0.12044979059292196,
+        "wall repulsion beyond h_a",
+    );
     // 10. A straight filament at sin α = 0.08 to the bottom wall, its first node at h₀ = 0.2 r
     //    and its second, an interior node, at h₁ = h₀ + Δs sin α = 0.01125 < h_a: both act,
     //    each with the tangent from its neighbours (sin α = 0.08 for both), Yamane:
