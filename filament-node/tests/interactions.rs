@@ -989,6 +989,20 @@ fn the_force_laws_give_their_hand_computed_values() {
         0.12044979059292196,
         "wall repulsion beyond h_a",
     );
+    // 9c. The same law at ×100 (r = 3.125 > 1, so that no step of the wall test may assume a
+    //    radius below 1): d = 6.25, L = 100, a = 2.56, cut-off 1.5 d, h = 2.5 (> h_a = d/4):
+    //    x = e^(−2.56 (5.625 − 6.25)) = e^1.6 = 4.953032424395115,
+    //    F_y · L = π d · 2 · 2.56 · 4e-6 (x² − x) · 100 = 0.7873383214558305.
+    let k = 100.0;
+    let mut q = written_out(k * d, 2.0, 16.0, true, Some([4e-6, 2.56, 1.5 * k * d]));
+    q.domain = BOX.map(|c| k * c);
+    q.walls = true;
+    let f = scaled(&[straight([0.01, r + 0.025, 0.02], [1.0, 0.0, 0.0])], k, dt);
+    close(
+        force_on_first(q, &f, dt)[1],
+        0.7873383214558305,
+        "wall repulsion beyond h_a at ×100",
+    );
     // 10. A straight filament at sin α = 0.08 to the bottom wall, its first node at h₀ = 0.2 r
     //    and its second, an interior node, at h₁ = h₀ + Δs sin α = 0.01125 < h_a: both act,
     //    each with the tangent from its neighbours (sin α = 0.08 for both), Yamane:
