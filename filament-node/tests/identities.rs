@@ -1,5 +1,6 @@
 //! Properties every filament model must have.
 
+use filament_node::filament::shape_from_angle;
 use filament_node::{Drag, End, Filament, FilamentError, FilamentParams, Inertia, Workspace};
 
 fn params(ends: [End; 2], inertia: Inertia) -> FilamentParams {
@@ -352,13 +353,12 @@ fn the_diagnostics_of_a_shape_are_its_hand_computed_strain_curvature_and_extent(
     );
 
     // Both ends at one point (a closed loop): no orientation, zero rather than NaN.
-    let loop_: Vec<[f64; 3]> = (0..nodes)
+    let mut closed: Vec<[f64; 3]> = (0..nodes)
         .map(|i| {
             let th = 2.0 * std::f64::consts::PI * i as f64 / (nodes - 1) as f64;
             [th.cos(), th.sin(), 0.0]
         })
         .collect();
-    let mut closed = loop_.clone();
     closed[nodes - 1] = closed[0];
     f.restore([&closed, &closed, &closed], &tension).unwrap();
     let d = f.diagnostics();
@@ -509,7 +509,7 @@ fn numbering_the_nodes_from_the_other_end_gives_the_same_motion() {
     // holds each end condition at the end it is not tested at elsewhere. A bent filament in
     // vacuum under gravity and a non-uniform force, 150 steps.
     let nodes = 11;
-    let shape = filament_node::filament::shape_from_angle(
+    let shape = shape_from_angle(
         nodes,
         1.0,
         [0.2, 0.5, -0.1],
@@ -600,7 +600,7 @@ fn the_tension_sees_the_drag_at_the_predicted_velocity() {
     // only F_ext). A bent, moving filament (u* neither rigid nor zero), random V.
     let nodes = 13;
     let ds: f64 = 1.0 / 12.0;
-    let x = filament_node::filament::shape_from_angle(
+    let x = shape_from_angle(
         nodes,
         1.0,
         [0.1, 0.4, -0.3],
