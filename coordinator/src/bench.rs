@@ -1,21 +1,35 @@
 //! Transport benchmark: the cost of one coupling round trip (a slice of M markers' Vec3 there
 //! and back, as the marker velocities and forces travel each step) against M, for iceoryx2 in
 //! event and spin mode and for the in-process transport, with the cost of writing the payload
-//! measured on its own in the same run.
+//! measured on its own in the same run, and the CPU time each configuration burns.
 
 use interfaces::ipc::{Iceoryx2, WaitMode};
 use interfaces::ports::{Header, Vec3};
-use interfaces::transport::{InProcess, Publisher, Subscriber, Transport};
+use interfaces::transport::{InProcess, Loan, Publisher, Subscriber, Transport, WriteFn};
 use std::time::{Duration, Instant};
 
 /// Marker counts of the table: one filament of 17 nodes' node markers up to the paper's
 /// largest suspension (3455 × 17 × 5 = 293 775) and beyond.
 pub const COUNTS: [usize; 6] = [17, 85, 1_000, 10_000, 100_000, 300_000];
 
-fn fill(s: &mut [Vec3], k: usize) {
-    for (j, v) in s.iter_mut().enumerate() {
-        let x = (k + j) as f64;
-        v.v = [x, -x, 0.5 * x];
+/// Element j of message k.
+fn value(k: usize, j: usize) -> Vec3 {
+    let x = (k + j) as f64;
+    Vec3 {
+        v: [x, -x, 0.5 * x],
+    }
+}
+
+/// Send message k of `len` elements: straight in (`publish_fn`), or as a component does,
+/// through the loan's chunks (`write_fn` on a `dyn Loan`).
+fn send<P: Publisher<Vec3>>(tx: &mut P, header: Header, len: usize, k: usize, chunked: bool) {
+    if chunked {
+        let mut loan = tx.loan(len).expect("loan");
+        let lent: &mut dyn Loan<Vec3> = &mut loan;
+        lent.write_fn(|j| value(k, j));
+        tx.send(loan, header).expect("send");
+    } else {
+        tx.publish_fn(header, len, |j| value(k, j)).expect("send");
     }
 }
 
@@ -26,6 +40,7 @@ fn ping_pong<T: Transport>(
     prefix: &str,
     len: usize,
     reps: usize,
+    chunked: bool,
 ) -> f64 {
     let (there, back) = (format!("{prefix}/there"), format!("{prefix}/back"));
     let (ready_tx, ready_rx) = std::sync::mpsc::channel();
@@ -39,9 +54,7 @@ fn ping_pong<T: Transport>(
             let (h, s) = rx.receive(Duration::from_secs(30)).expect("receive");
             let first = s[0].v[0];
             drop(s);
-            let mut loan = tx.loan(len).expect("loan");
-            fill(&mut loan, k + first as usize);
-            tx.send(loan, h).expect("send");
+            send(&mut tx, h, len, k + first as usize, chunked);
         }
     });
     let t = make("ping");
@@ -51,9 +64,7 @@ fn ping_pong<T: Transport>(
     let mut times = Vec::with_capacity(reps);
     for k in 0..reps + 1 {
         let t0 = Instant::now();
-        let mut loan = tx.loan(len).expect("loan");
-        fill(&mut loan, k);
-        tx.send(loan, Header::default()).expect("send");
+        send(&mut tx, Header::default(), len, k, chunked);
         let (_, s) = rx.receive(Duration::from_secs(30)).expect("receive");
         std::hint::black_box(s[len - 1].v[2]);
         drop(s);
@@ -73,7 +84,9 @@ fn payload_write(len: usize, reps: usize) -> f64 {
     let mut times: Vec<f64> = (0..reps)
         .map(|k| {
             let t0 = Instant::now();
-            fill(&mut buf, k);
+            for (j, v) in buf.iter_mut().enumerate() {
+                *v = value(k, j);
+            }
             std::hint::black_box(&buf);
             t0.elapsed().as_secs_f64()
         })
@@ -82,48 +95,128 @@ fn payload_write(len: usize, reps: usize) -> f64 {
     times[times.len() / 2]
 }
 
-/// Print the table; returns its rows (count, payload write, in-process, event, spin), seconds.
-pub fn transport_table(run_id: u64) -> Vec<[f64; 5]> {
-    println!("coupling round trip (Vec3 slice there and back), median of repeated trips");
+/// CPU time of this process so far, all threads (ns), from /proc; `None` where unavailable.
+fn cpu_ns() -> Option<u64> {
+    let mut total = 0;
+    for task in std::fs::read_dir("/proc/self/task").ok()? {
+        let stat = std::fs::read_to_string(task.ok()?.path().join("schedstat")).ok()?;
+        total += stat.split_whitespace().next()?.parse::<u64>().ok()?;
+    }
+    Some(total)
+}
+
+/// One configuration's round trip: median seconds, and CPU seconds per round trip (both sides).
+#[derive(Debug, Clone, Copy)]
+pub struct Trip {
+    pub seconds: f64,
+    pub cpu_seconds: f64,
+}
+
+fn timed(trip: impl FnOnce() -> f64, reps: usize) -> Trip {
+    let c0 = cpu_ns();
+    let seconds = trip();
+    let cpu_seconds = match (c0, cpu_ns()) {
+        (Some(a), Some(b)) => (b - a) as f64 * 1e-9 / (reps + 1) as f64,
+        _ => f64::NAN,
+    };
+    Trip {
+        seconds,
+        cpu_seconds,
+    }
+}
+
+/// One row of the table.
+#[derive(Debug, Clone, Copy)]
+pub struct Row {
+    pub markers: usize,
+    /// Writing the payload into local memory, once.
+    pub write: f64,
+    pub in_process: Trip,
+    /// iceoryx2, sleeping on the event at once (no poll before sleeping).
+    pub event: Trip,
+    /// iceoryx2, the default: poll up to `DEFAULT_SPIN`, then sleep.
+    pub hybrid: Trip,
+    pub spin: Trip,
+    /// Spin mode, each side writing as a component does (`dyn Loan` chunks).
+    pub spin_chunked: Trip,
+}
+
+/// Print the table; returns its rows.
+pub fn transport_table(run_id: u64) -> Vec<Row> {
     println!(
-        "{:>8} {:>12} {:>14} {:>14} {:>14} {:>12} {:>12}",
+        "coupling round trip (Vec3 slice there and back), median of repeated trips; \
+         cpu: CPU time of both sides per round trip"
+    );
+    println!(
+        "{:>8} {:>9} {:>10} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}",
         "markers",
         "write µs",
-        "in-process µs",
-        "ice event µs",
-        "ice spin µs",
-        "event-2w µs",
-        "spin-2w µs"
+        "in-proc µs",
+        "event µs",
+        "cpu µs",
+        "hybrid µs",
+        "cpu µs",
+        "spin µs",
+        "cpu µs",
+        "chunked µs",
+        "hyb-2w µs",
     );
     let mut rows = vec![];
     for (i, &m) in COUNTS.iter().enumerate() {
         let reps = if m >= 100_000 { 40 } else { 400 };
-        let w = payload_write(m, reps);
-        let inproc = {
+        let write = payload_write(m, reps);
+        let in_process = {
             let shared = InProcess::new();
-            ping_pong(move |_| shared.clone(), "bench", m, reps)
-        };
-        let ice = |mode: WaitMode, salt: u64| {
-            let id = run_id ^ (salt << 8) ^ i as u64;
-            ping_pong(
-                move |who| Iceoryx2::new(id, who, mode).expect("iceoryx2"),
-                "bench",
-                m,
+            timed(
+                || ping_pong(move |_| shared.clone(), "bench", m, reps, false),
                 reps,
             )
         };
-        let event = ice(WaitMode::Event, 1);
-        let spin = ice(WaitMode::Spin, 2);
+        let ice = |mode: WaitMode, salt: u64, chunked: bool| {
+            let id = run_id ^ (salt << 8) ^ i as u64;
+            timed(
+                || {
+                    ping_pong(
+                        move |who| Iceoryx2::new(id, who, mode).expect("iceoryx2"),
+                        "bench",
+                        m,
+                        reps,
+                        chunked,
+                    )
+                },
+                reps,
+            )
+        };
+        let row = Row {
+            markers: m,
+            write,
+            in_process,
+            event: ice(
+                WaitMode::Event {
+                    spin: Duration::ZERO,
+                },
+                1,
+                false,
+            ),
+            hybrid: ice(WaitMode::default(), 3, false),
+            spin: ice(WaitMode::Spin, 2, false),
+            spin_chunked: ice(WaitMode::Spin, 4, true),
+        };
+        let us = |x: f64| x * 1e6;
         println!(
-            "{m:>8} {:>12.2} {:>14.2} {:>14.2} {:>14.2} {:>12.2} {:>12.2}",
-            w * 1e6,
-            inproc * 1e6,
-            event * 1e6,
-            spin * 1e6,
-            (event - 2.0 * w) * 1e6,
-            (spin - 2.0 * w) * 1e6
+            "{m:>8} {:>9.2} {:>10.2} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>9.2}",
+            us(write),
+            us(row.in_process.seconds),
+            us(row.event.seconds),
+            us(row.event.cpu_seconds),
+            us(row.hybrid.seconds),
+            us(row.hybrid.cpu_seconds),
+            us(row.spin.seconds),
+            us(row.spin.cpu_seconds),
+            us(row.spin_chunked.seconds),
+            us(row.hybrid.seconds - 2.0 * write),
         );
-        rows.push([m as f64, w, inproc, event, spin]);
+        rows.push(row);
     }
     rows
 }

@@ -54,6 +54,9 @@ struct RunArgs {
     /// Nodes and coordinator poll instead of sleeping on events.
     #[arg(long)]
     spin: bool,
+    /// In event mode, how long each wait polls before it sleeps (µs; 0: sleep at once).
+    #[arg(long, default_value_t = interfaces::ipc::DEFAULT_SPIN.as_micros() as u64, conflicts_with = "spin")]
+    spin_us: u64,
     /// Seconds a node may take over one step before it is declared hung.
     #[arg(long, default_value_t = 60.0)]
     step_timeout: f64,
@@ -361,7 +364,7 @@ fn run(a: &RunArgs) -> Result<serde_json::Value, String> {
     let mut stale = (0, 0);
     let (outcome, placed) = match a.transport {
         TransportKind::Iceoryx2 => {
-            stale = cleanup_stale();
+            stale = cleanup_stale().map_err(|e| format!("iceoryx2: {e}"))?;
             if stale.0 > 0 || stale.1 > 0 {
                 eprintln!(
                     "cleaned the shared memory of {} dead iceoryx2 node(s) of crashed runs{}",
@@ -373,11 +376,7 @@ fn run(a: &RunArgs) -> Result<serde_json::Value, String> {
                     }
                 );
             }
-            let mode = if a.spin {
-                WaitMode::Spin
-            } else {
-                WaitMode::Event
-            };
+            let mode = WaitMode::new(a.spin, a.spin_us);
             let t = Iceoryx2::new(run_id, "coordinator", mode).map_err(|e| e.to_string())?;
             let mut ports = Ports::open(&t, &names, scene.filaments.is_some(), markers)
                 .map_err(|e| e.to_string())?;
@@ -407,7 +406,7 @@ fn run(a: &RunArgs) -> Result<serde_json::Value, String> {
                     &scene_path,
                     run_id,
                     core(n),
-                    a.spin,
+                    mode,
                     &out_abs,
                     restore_of(n).as_deref(),
                 )?;
@@ -696,6 +695,7 @@ fn bench(what: &BenchKind) -> Result<(), String> {
                         transport: *transport,
                         pin: None,
                         spin: *spin,
+                        spin_us: interfaces::ipc::DEFAULT_SPIN.as_micros() as u64,
                         step_timeout: 60.0,
                         attach: false,
                         no_record: *no_record,

@@ -190,7 +190,7 @@ fn command(side: &mut Side<impl Transport>, run_id: u64, c: Command) -> Result<(
         ..Header::default()
     };
     side.control
-        .publish_with(header, 1, &mut |s| s[0] = c)
+        .publish_slice(header, &[c])
         .map_err(|e| e.to_string())
 }
 

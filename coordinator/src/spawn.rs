@@ -1,6 +1,7 @@
 //! Node handles: child processes (iceoryx2 transport) and threads (in-process transport).
 
 use crate::master::NodeHandle;
+use interfaces::ipc::WaitMode;
 use interfaces::node::NodeError;
 use std::os::unix::process::{CommandExt, ExitStatusExt};
 use std::path::Path;
@@ -26,7 +27,7 @@ impl ProcessNode {
         scene: &Path,
         run_id: u64,
         core: Option<usize>,
-        spin: bool,
+        mode: WaitMode,
         out_dir: &Path,
         restore: Option<&Path>,
     ) -> Result<ProcessNode, String> {
@@ -49,9 +50,10 @@ impl ProcessNode {
         if let Some(core) = core {
             c.arg("--core").arg(core.to_string());
         }
-        if spin {
-            c.arg("--spin");
-        }
+        match mode {
+            WaitMode::Spin => c.arg("--spin"),
+            WaitMode::Event { spin } => c.arg("--spin-us").arg(spin.as_micros().to_string()),
+        };
         c.arg("--checkpoint-dir").arg(out_dir);
         if let Some(r) = restore {
             c.arg("--restore").arg(r);

@@ -17,9 +17,10 @@ use interfaces::lifecycle::{
     Capabilities, Causality, Component, Io, LifecycleError, ModelDescription, PortDescription,
     StepFault, StepReport,
 };
-use interfaces::ports::{names, ElementType, Fault};
+use interfaces::ports::{names, ElementType, Fault, Marker, Vec3};
 use interfaces::scene::{EndKind, FilamentModel, Scene};
 use interfaces::state::{StateReader, StateWriter};
+use interfaces::transport::WriteFn;
 use rayon::prelude::*;
 
 const TAG: &str = "filament-node/1";
@@ -272,21 +273,21 @@ impl FilamentComponent {
     }
 
     fn write_outputs(&mut self, io: &mut Io) -> Result<(), LifecycleError> {
-        let out = io.vec3_out(NODES)?;
-        let mut k = 0;
-        for f in self.suspension.filaments() {
-            for p in f.positions() {
-                out[k].v = *p;
-                k += 1;
-            }
-        }
+        // `write_fn` asks for the elements in order: the nodes of filament 0, then 1, ...
+        let mut nodes = self
+            .suspension
+            .filaments()
+            .iter()
+            .flat_map(|f| f.positions().iter());
+        io.vec3_out(NODES)?.write_fn(|_| Vec3 {
+            v: *nodes.next().expect("the port holds every node"),
+        });
         self.place_markers()?;
         if let Some(c) = &self.coupling {
-            let out = io.markers_out(names::MARKERS)?;
-            for (o, (x, w)) in out.iter_mut().zip(c.positions.iter().zip(&c.weights)) {
-                o.position = *x;
-                o.weight = *w;
-            }
+            io.markers_out(names::MARKERS)?.write_fn(|k| Marker {
+                position: c.positions[k],
+                weight: c.weights[k],
+            });
         }
         Ok(())
     }
@@ -410,10 +411,9 @@ impl Component for FilamentComponent {
                         Ok::<(), crate::FilamentError>(())
                     })
                     .map_err(component_error)?;
-                let out = io.vec3_out(names::MARKER_FORCES)?;
-                for (o, f) in out.iter_mut().zip(&c.forces) {
-                    o.v = *f;
-                }
+                io.vec3_out(names::MARKER_FORCES)?
+                    .write_slice(Vec3::cast(&c.forces))
+                    .map_err(component_error)?;
             }
         }
         let s = summarise(&self.diagnostics);

@@ -16,7 +16,7 @@ use interfaces::lifecycle::{
     Capabilities, Causality, Component, Io, LifecycleError, ModelDescription, PortDescription,
     StepFault, StepReport,
 };
-use interfaces::ports::{names, ElementType, Fault};
+use interfaces::ports::{names, ElementType, Fault, Vec3};
 use interfaces::scene::{FluidScene, InitialFlow, Scene};
 use interfaces::state::{StateReader, StateWriter};
 
@@ -130,10 +130,9 @@ impl FluidComponent {
             &self.positions,
             &mut self.velocities,
         );
-        let out = io.vec3_out(names::MARKER_VELOCITIES)?;
-        for (o, v) in out.iter_mut().zip(&self.velocities) {
-            o.v = *v;
-        }
+        io.vec3_out(names::MARKER_VELOCITIES)?
+            .write_slice(Vec3::cast(&self.velocities))
+            .map_err(component_error)?;
         Ok(started.elapsed().as_secs_f64())
     }
 

@@ -3,7 +3,7 @@
 
 use crate::lifecycle::{Causality, Component, LifecycleError, Lifecycled, State};
 use crate::ports::{Header, Vec3};
-use crate::transport::{Publisher, Subscriber, Transport};
+use crate::transport::{Loan, Publisher, Subscriber, Transport, WriteFn};
 use std::time::Duration;
 
 /// Slice lengths the transport suite sends, from one element to the largest marker count.
@@ -19,7 +19,9 @@ fn pattern(k: usize, j: usize) -> Vec3 {
 
 /// Send one message of each of [`LENGTHS`] (twice over), each acknowledged before the next
 /// (lockstep), from a thread with its own transport to one with another; check every header and
-/// element, the order, and that nothing is skipped or repeated.
+/// element, the order, and that nothing is skipped or repeated. Loans are written element by
+/// element and by copying a slice, once or twice over (the second write wins); a loan never
+/// written, or given a slice of another length, is refused, and nothing of it arrives.
 pub fn transport<T, F>(make: F, prefix: &str) -> Result<(), String>
 where
     T: Transport,
@@ -67,8 +69,7 @@ where
                 step: k as u64,
                 ..Header::default()
             };
-            back.publish_with(header, 0, &mut |_| {})
-                .map_err(|e| e.to_string())?;
+            back.publish_slice(header, &[]).map_err(|e| e.to_string())?;
         }
         Ok(())
     });
@@ -78,6 +79,13 @@ where
     ready_rx
         .recv_timeout(timeout)
         .map_err(|_| "receiver never got ready".to_string())?;
+    let mut unwritten = tx.loan(5).map_err(|e| e.to_string())?;
+    if unwritten.write_slice(&[Vec3::default(); 4]).is_ok() {
+        return Err("a loan of 5 took a slice of 4".into());
+    }
+    if tx.send(unwritten, Header::default()).is_ok() {
+        return Err("a loan never written was sent".into());
+    }
     for (k, &len) in messages.iter().enumerate() {
         let header = Header {
             run_id: 7,
@@ -86,11 +94,26 @@ where
             dt: 0.5,
             ..Header::default()
         };
-        tx.publish_with(header, len, &mut |s| {
-            for (j, v) in s.iter_mut().enumerate() {
-                *v = pattern(k, j);
+        match k % 3 {
+            0 => tx.publish_fn(header, len, |j| pattern(k, j)),
+            1 => {
+                let data: Vec<Vec3> = (0..len).map(|j| pattern(k, j)).collect();
+                tx.publish_slice(header, &data)
             }
-        })
+            _ => {
+                let mut loan = tx.loan(len).map_err(|e| e.to_string())?;
+                if k % 2 == 0 {
+                    loan.write_fn(|j| pattern(k + 1, j));
+                    let data: Vec<Vec3> = (0..len).map(|j| pattern(k, j)).collect();
+                    loan.write_slice(&data).map_err(|e| e.to_string())?;
+                } else {
+                    let data: Vec<Vec3> = (0..len).map(|j| pattern(k + 1, j)).collect();
+                    loan.write_slice(&data).map_err(|e| e.to_string())?;
+                    loan.write_fn(|j| pattern(k, j));
+                }
+                tx.send(loan, header)
+            }
+        }
         .map_err(|e| e.to_string())?;
         let step = acks
             .receive_with(timeout, |h, _| h.step)
@@ -100,7 +123,7 @@ where
         }
     }
     if tx
-        .publish_with(Header::default(), max + 1, &mut |_| {})
+        .publish_fn(Header::default(), max + 1, |_| Vec3::default())
         .is_ok()
     {
         return Err("a message longer than the port's maximum was accepted".into());

@@ -2,33 +2,62 @@
 //! memory between processes. Every port of a run is the service `cosim/<run id>/<port>`, with
 //! the [`Header`] as iceoryx2 user header, and an event service `cosim/<run id>/<port>/sent` that
 //! the publisher notifies after each send, so a waiting subscriber sleeps (event mode) instead
-//! of polling; spin mode polls instead, for the lowest latency on a dedicated core.
+//! of polling. Event mode first polls for a short, bounded time ([`DEFAULT_SPIN`]) before it
+//! sleeps, so that a reply that comes at once costs no wake-up (a hybrid wait); spin mode polls
+//! without end, for the lowest latency on a dedicated core.
 //!
 //! Nothing is dropped or overwritten: safe overflow is off and a full subscriber buffer blocks
 //! the publisher, so under lockstep every message arrives once, in order.
 
 use crate::ports::Header;
-use crate::transport::{Element, Publisher, Subscriber, Transport, TransportError};
+use crate::transport::{
+    Element, Loan, LoanLengthError, Publisher, Subscriber, Transport, TransportError, CHUNK,
+};
 use iceoryx2::node::CleanupState;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher as IcePublisher;
 use iceoryx2::port::subscriber::Subscriber as IceSubscriber;
-use iceoryx2::port::unable_to_deliver_strategy::UnableToDeliverStrategy;
 use iceoryx2::prelude::*;
 use iceoryx2::sample::Sample;
 use iceoryx2::sample_mut::SampleMut;
-use std::ops::{Deref, DerefMut};
+use iceoryx2::sample_mut_uninit::SampleMutUninit;
+use std::mem::MaybeUninit;
+use std::ops::Deref;
 use std::rc::Rc;
 use std::time::{Duration, Instant};
 
 /// How a subscriber waits for the next message.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum WaitMode {
-    /// Sleep on an event until the publisher notifies (no busy spinning).
-    Event,
+    /// Poll for up to `spin`, then sleep on an event until the publisher notifies.
+    Event { spin: Duration },
     /// Poll without sleeping.
     Spin,
+}
+
+/// How long event mode polls before it sleeps, unless told otherwise: above a round trip
+/// between two waiting processes on one machine (a few µs), far below a step's computation,
+/// so a wait costs at most this much CPU beyond what sleeping would.
+pub const DEFAULT_SPIN: Duration = Duration::from_micros(50);
+
+impl WaitMode {
+    /// Spin mode, or event mode polling `spin_us` µs first.
+    pub fn new(spin: bool, spin_us: u64) -> WaitMode {
+        if spin {
+            WaitMode::Spin
+        } else {
+            WaitMode::Event {
+                spin: Duration::from_micros(spin_us),
+            }
+        }
+    }
+}
+
+impl Default for WaitMode {
+    fn default() -> WaitMode {
+        WaitMode::Event { spin: DEFAULT_SPIN }
+    }
 }
 
 /// Messages a subscriber can hold before the publisher blocks.
@@ -112,13 +141,17 @@ impl Iceoryx2 {
 
 /// Remove what crashed processes left in shared memory; returns how many dead nodes were
 /// cleaned and how many could not be.
-pub fn cleanup_stale() -> (usize, usize) {
+pub fn cleanup_stale() -> Result<(u64, u64), TransportError> {
     set_log_level(LogLevel::Error);
+    let node = NodeBuilder::new()
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .map_err(|e| failed("(cleanup)", e))?;
     let CleanupState {
         cleanups,
         failed_cleanups,
-    } = Node::<ipc::Service>::cleanup_dead_nodes(Config::global_config());
-    (cleanups, failed_cleanups)
+    } = node.try_cleanup_dead_nodes();
+    Ok((cleanups, failed_cleanups))
 }
 
 pub struct IcePub<T: Element> {
@@ -135,18 +168,75 @@ pub struct IceSub<T: Element> {
     mode: WaitMode,
 }
 
-/// A slice of shared memory lent for writing.
-pub struct IceLoan<T: Element>(SampleMut<ipc::Service, [T], Header>);
+/// A slice of shared memory lent for writing: uninitialised until written in place through
+/// iceoryx2's safe `write_from_fn` / `write_from_slice`, so the payload is written once.
+pub struct IceLoan<T: Element> {
+    len: usize,
+    sample: Lent<T>,
+}
 
-impl<T: Element> Deref for IceLoan<T> {
-    type Target = [T];
-    fn deref(&self) -> &[T] {
-        self.0.payload()
+enum Lent<T: Element> {
+    Uninit(SampleMutUninit<ipc::Service, [MaybeUninit<T>], Header>),
+    Written(SampleMut<ipc::Service, [T], Header>),
+    /// Only while a write is in progress.
+    Moving,
+}
+
+impl<T: Element> IceLoan<T> {
+    fn write(&mut self, write: impl FnOnce(Lent<T>) -> SampleMut<ipc::Service, [T], Header>) {
+        let lent = std::mem::replace(&mut self.sample, Lent::Moving);
+        self.sample = Lent::Written(write(lent));
     }
 }
-impl<T: Element> DerefMut for IceLoan<T> {
-    fn deref_mut(&mut self) -> &mut [T] {
-        self.0.payload_mut()
+
+impl<T: Element> Loan<T> for IceLoan<T> {
+    fn len(&self) -> usize {
+        self.len
+    }
+    fn write_chunks(&mut self, fill: &mut dyn FnMut(usize, &mut [T])) {
+        let len = self.len;
+        self.write(|lent| match lent {
+            Lent::Uninit(s) => {
+                // Each element of the chunk in cache, once into shared memory.
+                let mut chunk = [T::default(); CHUNK];
+                s.write_from_fn(|k| {
+                    let j = k % CHUNK;
+                    if j == 0 {
+                        let n = CHUNK.min(len - k);
+                        fill(k, &mut chunk[..n]);
+                    }
+                    chunk[j]
+                })
+            }
+            Lent::Written(mut s) => {
+                fill(0, s.payload_mut());
+                s
+            }
+            Lent::Moving => unreachable!("a write completes before the next"),
+        });
+    }
+    fn write_slice(&mut self, data: &[T]) -> Result<(), LoanLengthError> {
+        if data.len() != self.len {
+            return Err(LoanLengthError {
+                given: data.len(),
+                len: self.len,
+            });
+        }
+        self.write(|lent| match lent {
+            Lent::Uninit(s) => s.write_from_slice(data),
+            Lent::Written(mut s) => {
+                s.payload_mut().copy_from_slice(data);
+                s
+            }
+            Lent::Moving => unreachable!("a write completes before the next"),
+        });
+        Ok(())
+    }
+    fn written(&self) -> Option<&[T]> {
+        match &self.sample {
+            Lent::Written(s) => Some(s.payload()),
+            _ => None,
+        }
     }
 }
 
@@ -173,15 +263,37 @@ impl<T: Element> Publisher<T> for IcePub<T> {
         }
         let sample = self
             .publisher
-            .loan_slice(len)
+            .loan_slice_uninit(len)
             .map_err(|e| failed(&self.port, e))?;
-        Ok(IceLoan(sample))
+        Ok(IceLoan {
+            len,
+            sample: Lent::Uninit(sample),
+        })
     }
 
-    fn send(&mut self, mut loan: IceLoan<T>, mut header: Header) -> Result<(), TransportError> {
-        header.count = loan.0.payload().len() as u64;
-        *loan.0.user_header_mut() = header;
-        loan.0.send().map_err(|e| failed(&self.port, e))?;
+    fn publish_fn(
+        &mut self,
+        header: Header,
+        len: usize,
+        value: impl FnMut(usize) -> T,
+    ) -> Result<(), TransportError> {
+        let mut loan = self.loan(len)?;
+        loan.write(|lent| match lent {
+            Lent::Uninit(s) => s.write_from_fn(value),
+            _ => unreachable!("a new loan is not written"),
+        });
+        self.send(loan, header)
+    }
+
+    fn send(&mut self, loan: IceLoan<T>, mut header: Header) -> Result<(), TransportError> {
+        let Lent::Written(mut sample) = loan.sample else {
+            return Err(TransportError::Unwritten {
+                port: self.port.clone(),
+            });
+        };
+        header.count = loan.len as u64;
+        *sample.user_header_mut() = header;
+        sample.send().map_err(|e| failed(&self.port, e))?;
         self.notifier.notify().map_err(|e| failed(&self.port, e))?;
         Ok(())
     }
@@ -191,7 +303,8 @@ impl<T: Element> Subscriber<T> for IceSub<T> {
     type Sample = IceSample<T>;
 
     fn receive(&mut self, timeout: Duration) -> Result<(Header, IceSample<T>), TransportError> {
-        let deadline = Instant::now() + timeout;
+        let started = Instant::now();
+        let deadline = started + timeout;
         loop {
             if let Some(sample) = self
                 .subscriber
@@ -209,11 +322,12 @@ impl<T: Element> Subscriber<T> for IceSub<T> {
                 });
             }
             match self.mode {
-                WaitMode::Event => {
+                WaitMode::Event { spin } if now - started < spin => std::hint::spin_loop(),
+                WaitMode::Event { .. } => {
                     // Wake on the publisher's notification (or recheck after a while: a
                     // notification sent before this listener existed is not replayed).
                     let nap = (deadline - now).min(Duration::from_millis(50));
-                    if self.listener.timed_wait_all(|_| {}, nap).is_err() {
+                    if self.listener.timed_wait(|_| {}, nap).is_err() {
                         // A signal interrupted the wait (iceoryx2 reports it as an internal
                         // failure): the caller decides what the signal means; wait again.
                         std::thread::sleep(nap.min(Duration::from_millis(1)));
@@ -239,7 +353,7 @@ impl Transport for Iceoryx2 {
             .publisher_builder()
             .initial_max_slice_len(max_len.max(1))
             .allocation_strategy(AllocationStrategy::Static)
-            .unable_to_deliver_strategy(UnableToDeliverStrategy::Block)
+            .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
             .create()
             .map_err(|e| failed(port, e))?;
         let notifier = self

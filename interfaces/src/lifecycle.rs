@@ -11,6 +11,7 @@
 //! two descriptions whose connected ports disagree, naming the port.
 
 use crate::ports::{ElementType, Marker, Vec3};
+use crate::transport::Loan;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Causality {
@@ -142,10 +143,27 @@ pub enum PortSlice<'a> {
     Marker(&'a [Marker]),
 }
 
-#[derive(Debug)]
+/// An output: a loan of the port's length, written once in place (see [`Loan`]).
 pub enum PortSliceMut<'a> {
-    Vec3(&'a mut [Vec3]),
-    Marker(&'a mut [Marker]),
+    Vec3(&'a mut dyn Loan<Vec3>),
+    Marker(&'a mut dyn Loan<Marker>),
+}
+
+impl std::fmt::Debug for PortSliceMut<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (kind, l): (&str, Option<usize>) = match self {
+            PortSliceMut::Vec3(l) => ("Vec3", l.written().map(<[Vec3]>::len)),
+            PortSliceMut::Marker(l) => ("Marker", l.written().map(<[Marker]>::len)),
+        };
+        write!(
+            f,
+            "{kind} output ({})",
+            match l {
+                Some(n) => format!("{n} written"),
+                None => "not written".into(),
+            }
+        )
+    }
 }
 
 /// The input and output slices of one step, by port name.
@@ -177,16 +195,16 @@ impl<'a> Io<'a> {
             None => Err(port_error(port, "is not among the inputs")),
         }
     }
-    pub fn vec3_out(&mut self, port: &str) -> Result<&mut [Vec3], LifecycleError> {
+    pub fn vec3_out(&mut self, port: &str) -> Result<&mut dyn Loan<Vec3>, LifecycleError> {
         match self.outputs.iter_mut().find(|(n, _)| *n == port) {
-            Some((_, PortSliceMut::Vec3(s))) => Ok(s),
+            Some((_, PortSliceMut::Vec3(s))) => Ok(&mut **s),
             Some(_) => Err(port_error(port, "is not a Vec3 port")),
             None => Err(port_error(port, "is not among the outputs")),
         }
     }
-    pub fn markers_out(&mut self, port: &str) -> Result<&mut [Marker], LifecycleError> {
+    pub fn markers_out(&mut self, port: &str) -> Result<&mut dyn Loan<Marker>, LifecycleError> {
         match self.outputs.iter_mut().find(|(n, _)| *n == port) {
-            Some((_, PortSliceMut::Marker(s))) => Ok(s),
+            Some((_, PortSliceMut::Marker(s))) => Ok(&mut **s),
             Some(_) => Err(port_error(port, "is not a Marker port")),
             None => Err(port_error(port, "is not among the outputs")),
         }

@@ -271,9 +271,7 @@ pub fn serve<T: Transport, C: Component>(
         dt,
         ..Header::default()
     };
-    describe.publish_with(header(0, 0.0, 0.0), json.len(), &mut |s| {
-        s.copy_from_slice(&json)
-    })?;
+    describe.publish_slice(header(0, 0.0, 0.0), &json)?;
     loop {
         let (h, cmd) =
             receive_watching(&mut control, opts.idle_timeout, opts).map_err(|e| match e {
@@ -384,9 +382,7 @@ pub fn serve<T: Transport, C: Component>(
         if let Some(e) = &fault {
             answer.set_message(&format!("{node}: {e}"));
         }
-        report.publish_with(header(cmd.step, cmd.time, cmd.dt), 1, &mut |s| {
-            s[0] = answer
-        })?;
+        report.publish_slice(header(cmd.step, cmd.time, cmd.dt), &[answer])?;
         if let Some(e) = fault {
             return Err(e);
         }
@@ -456,12 +452,25 @@ impl<C: Component> Component for Injected<C> {
         let r = self.inner.do_step(step, time, dt, io)?;
         if let Some((Injection::NonFinite, at)) = self.fault {
             if at == step {
+                // Rewrite the first output with its first element spoiled.
                 match io.outputs.first_mut() {
-                    Some((_, PortSliceMut::Vec3(s))) if !s.is_empty() => s[0].v[0] = f64::NAN,
-                    Some((_, PortSliceMut::Marker(s))) if !s.is_empty() => {
-                        s[0].position[0] = f64::NAN
+                    Some((_, PortSliceMut::Vec3(s))) => {
+                        if let Some(mut v) = s.written().map(<[Vec3]>::to_vec) {
+                            if let Some(first) = v.first_mut() {
+                                first.v[0] = f64::NAN;
+                            }
+                            s.write_slice(&v).expect("the loan's own length");
+                        }
                     }
-                    _ => {}
+                    Some((_, PortSliceMut::Marker(s))) => {
+                        if let Some(mut v) = s.written().map(<[Marker]>::to_vec) {
+                            if let Some(first) = v.first_mut() {
+                                first.position[0] = f64::NAN;
+                            }
+                            s.write_slice(&v).expect("the loan's own length");
+                        }
+                    }
+                    None => {}
                 }
             }
         }
@@ -482,10 +491,14 @@ impl<C: Component> Component for Injected<C> {
 fn non_finite_output(io: &Io) -> Option<(String, usize)> {
     for (name, s) in &io.outputs {
         let bad = match s {
-            PortSliceMut::Vec3(s) => s.iter().position(|v| v.v.iter().any(|x| !x.is_finite())),
-            PortSliceMut::Marker(s) => s
-                .iter()
-                .position(|m| m.position.iter().any(|x| !x.is_finite()) || !m.weight.is_finite()),
+            PortSliceMut::Vec3(s) => s
+                .written()
+                .and_then(|s| s.iter().position(|v| v.v.iter().any(|x| !x.is_finite()))),
+            PortSliceMut::Marker(s) => s.written().and_then(|s| {
+                s.iter().position(|m| {
+                    m.position.iter().any(|x| !x.is_finite()) || !m.weight.is_finite()
+                })
+            }),
         };
         if let Some(k) = bad {
             return Some((name.to_string(), k));
@@ -513,6 +526,9 @@ pub struct NodeArgs {
     /// Poll for messages instead of sleeping on events.
     #[arg(long)]
     pub spin: bool,
+    /// In event mode, poll this many µs before sleeping (0: sleep at once).
+    #[arg(long, default_value_t = crate::ipc::DEFAULT_SPIN.as_micros() as u64, conflicts_with = "spin")]
+    pub spin_us: u64,
     /// Seconds without a command after which the coordinator is taken to be gone.
     #[arg(long, default_value_t = 120.0)]
     pub idle_timeout: f64,
@@ -562,18 +578,14 @@ pub fn node_main<C: Component>(
                 return Err(format!("cannot pin to core {core}"));
             }
         }
-        let (spin, idle) = (args.spin, args.idle_timeout);
+        let mode = crate::ipc::WaitMode::new(args.spin, args.spin_us);
+        let idle = args.idle_timeout;
         let (checkpoint_dir, restore) = (args.checkpoint_dir.clone(), args.restore.clone());
         let spawned = args.run_id.is_some();
         pool.install(move || {
             let component = Injected {
                 inner: build(&scene).map_err(|e| e.to_string())?,
                 fault: injection(node),
-            };
-            let mode = if spin {
-                crate::ipc::WaitMode::Spin
-            } else {
-                crate::ipc::WaitMode::Event
             };
             let t = crate::ipc::Iceoryx2::new(run_id, node, mode).map_err(|e| e.to_string())?;
             let opts = NodeOptions {

@@ -5,11 +5,25 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 /// A three-vector: a marker velocity (fluid → filament) or force (filament → fluid).
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable,
+)]
 #[repr(C)]
 #[type_name("cosim.Vec3")]
 pub struct Vec3 {
     pub v: [f64; 3],
+}
+
+impl Vec3 {
+    /// Plain three-vectors seen as a slice of `Vec3`, without copying (the layouts are one),
+    /// e.g. to write them into a loan with one copy.
+    pub fn cast(v: &[[f64; 3]]) -> &[Vec3] {
+        bytemuck::cast_slice(v)
+    }
+    /// A port's slice seen as plain three-vectors, without copying.
+    pub fn arrays(v: &[Vec3]) -> &[[f64; 3]] {
+        bytemuck::cast_slice(v)
+    }
 }
 
 /// A marker as the fluid sees it: a position and a spreading weight w (the volume it stands for).

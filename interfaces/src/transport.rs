@@ -1,8 +1,11 @@
 //! The transport a node talks through: one publisher or subscriber per port, each message a
-//! [`Header`] and a slice of elements. Publishers lend slices of the transport's memory and
+//! [`Header`] and a slice of elements. Publishers lend slices of the transport's memory, not
+//! initialised, that the numerics write once in place (`write_fn`, [`Loan::write_chunks`],
+//! [`Loan::write_slice`]);
 //! subscribers hand out the received ones in place, so the numerics write and read straight in
-//! shared memory (for iceoryx2) and never see the transport. Messages of a port arrive in order, none skipped
-//! or repeated; `receive_with` waits for the next one without spinning, up to a timeout.
+//! shared memory (for iceoryx2) and never see the transport: a message of n elements costs one
+//! write of n elements. Messages of a port arrive in order, none skipped or repeated;
+//! `receive_with` waits for the next one without spinning, up to a timeout.
 //!
 //! [`InProcess`] implements it for nodes that are threads of one process: for tests, and to
 //! measure what the process boundary costs.
@@ -12,7 +15,7 @@ use iceoryx2::prelude::ZeroCopySend;
 use std::any::Any;
 use std::collections::{HashMap, VecDeque};
 use std::fmt::Debug;
-use std::ops::{Deref, DerefMut};
+use std::ops::Deref;
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
@@ -30,27 +33,115 @@ pub enum TransportError {
         len: usize,
         max: usize,
     },
+    #[error("port {port}: a loan was sent without being written")]
+    Unwritten { port: String },
     #[error("port {port}: {why}")]
     Failed { port: String, why: String },
 }
 
+/// A slice of `len()` elements lent for writing: its memory is not initialised until written,
+/// and it is written whole, once (a second write replaces the first).
+pub trait Loan<T: Element> {
+    fn len(&self) -> usize;
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// Write the elements a chunk at a time, in order: `fill(start, chunk)` sets the elements
+    /// `start .. start + chunk.len()` (a chunk holds what it held before; its length is up to
+    /// [`CHUNK`], or the whole loan where the loan is plain memory). One call per chunk keeps
+    /// the per-element work inlined; the chunk lives in cache, and the loan's memory is
+    /// written once.
+    fn write_chunks(&mut self, fill: &mut dyn FnMut(usize, &mut [T]));
+    /// Copy `data` in; it must hold exactly `len()` elements.
+    fn write_slice(&mut self, data: &[T]) -> Result<(), LoanLengthError>;
+    /// The elements written, or `None` while the loan is not written.
+    fn written(&self) -> Option<&[T]>;
+}
+
+/// Elements per chunk of [`Loan::write_chunks`] where the loan's memory is not initialised:
+/// 12 KiB of Vec3, well inside a core's L1 cache.
+pub const CHUNK: usize = 512;
+
+/// Element-wise writing of any loan, through its chunks.
+pub trait WriteFn<T: Element>: Loan<T> {
+    /// Write element k as `value(k)`, for k = 0, 1, … `len() − 1` in order.
+    fn write_fn(&mut self, mut value: impl FnMut(usize) -> T) {
+        self.write_chunks(&mut |start, chunk| {
+            for (j, v) in chunk.iter_mut().enumerate() {
+                *v = value(start + j);
+            }
+        });
+    }
+}
+impl<T: Element, L: Loan<T> + ?Sized> WriteFn<T> for L {}
+
+/// A slice written into a loan of another length.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("{given} elements written into a loan of {len}")]
+pub struct LoanLengthError {
+    pub given: usize,
+    pub len: usize,
+}
+
+/// Vectors and arrays are loans of their length, always written (for components run without a
+/// transport: tests and the in-process harness).
+macro_rules! owned_loan {
+    ($($t:ty, $($n:ident)?;)*) => {$(
+        impl<T: Element, $(const $n: usize)?> Loan<T> for $t {
+            fn len(&self) -> usize {
+                self[..].len()
+            }
+            fn write_chunks(&mut self, fill: &mut dyn FnMut(usize, &mut [T])) {
+                fill(0, &mut self[..]);
+            }
+            fn write_slice(&mut self, data: &[T]) -> Result<(), LoanLengthError> {
+                check_length(data.len(), self[..].len())?;
+                self.copy_from_slice(data);
+                Ok(())
+            }
+            fn written(&self) -> Option<&[T]> {
+                Some(&self[..])
+            }
+        }
+    )*};
+}
+owned_loan!(Vec<T>, ; [T; N], N;);
+
+fn check_length(given: usize, len: usize) -> Result<(), LoanLengthError> {
+    if given == len {
+        Ok(())
+    } else {
+        Err(LoanLengthError { given, len })
+    }
+}
+
 pub trait Publisher<T: Element> {
-    /// A slice of the transport's memory, lent until it is sent.
-    type Loan: DerefMut<Target = [T]>;
-    /// Lend a slice of `len` elements (default-initialised).
+    /// A slice of the transport's memory, lent until it is sent or dropped.
+    type Loan: Loan<T>;
+    /// Lend a slice of `len` elements, not initialised.
     fn loan(&mut self, len: usize) -> Result<Self::Loan, TransportError>;
-    /// Publish a lent slice with `header` (its `count` set to the slice's length).
+    /// Publish a written loan with `header` (its `count` set to the slice's length); a loan
+    /// never written is refused ([`TransportError::Unwritten`]).
     fn send(&mut self, loan: Self::Loan, header: Header) -> Result<(), TransportError>;
 
-    /// Loan, fill and send in one call.
-    fn publish_with(
+    /// Loan, write element k as `value(k)` and send, in one call (transports write the
+    /// elements straight in, without the chunk of [`Loan::write_chunks`]).
+    fn publish_fn(
         &mut self,
         header: Header,
         len: usize,
-        fill: &mut dyn FnMut(&mut [T]),
+        value: impl FnMut(usize) -> T,
     ) -> Result<(), TransportError> {
         let mut loan = self.loan(len)?;
-        fill(&mut loan);
+        loan.write_fn(value);
+        self.send(loan, header)
+    }
+
+    /// Loan, copy `data` in and send, in one call.
+    fn publish_slice(&mut self, header: Header, data: &[T]) -> Result<(), TransportError> {
+        let mut loan = self.loan(data.len())?;
+        loan.write_slice(data)
+            .expect("a loan of the data's own length takes it");
         self.send(loan, header)
     }
 }
@@ -152,19 +243,37 @@ fn poisoned(port: &str) -> TransportError {
     }
 }
 
-/// A buffer of an in-process port, lent to the publisher.
+/// A buffer of an in-process port (reused, emptied), lent to the publisher.
 #[derive(Debug)]
-pub struct InProcessLoan<T>(Vec<T>);
-
-impl<T> Deref for InProcessLoan<T> {
-    type Target = [T];
-    fn deref(&self) -> &[T] {
-        &self.0
-    }
+pub struct InProcessLoan<T> {
+    buffer: Vec<T>,
+    len: usize,
 }
-impl<T> DerefMut for InProcessLoan<T> {
-    fn deref_mut(&mut self) -> &mut [T] {
-        &mut self.0
+
+impl<T: Element> Loan<T> for InProcessLoan<T> {
+    fn len(&self) -> usize {
+        self.len
+    }
+    fn write_chunks(&mut self, fill: &mut dyn FnMut(usize, &mut [T])) {
+        self.buffer.clear();
+        let buffer = &mut self.buffer;
+        let mut chunk = [T::default(); CHUNK];
+        let mut start = 0;
+        while start < self.len {
+            let n = CHUNK.min(self.len - start);
+            fill(start, &mut chunk[..n]);
+            buffer.extend_from_slice(&chunk[..n]);
+            start += n;
+        }
+    }
+    fn write_slice(&mut self, data: &[T]) -> Result<(), LoanLengthError> {
+        check_length(data.len(), self.len)?;
+        self.buffer.clear();
+        self.buffer.extend_from_slice(data);
+        Ok(())
+    }
+    fn written(&self) -> Option<&[T]> {
+        (self.buffer.len() == self.len).then_some(&self.buffer[..])
     }
 }
 
@@ -210,18 +319,34 @@ impl<T: Element> Publisher<T> for InProcessPublisher<T> {
             q.free.pop().unwrap_or_default()
         };
         buffer.clear();
-        buffer.resize(len, T::default());
-        Ok(InProcessLoan(buffer))
+        buffer.reserve(len);
+        Ok(InProcessLoan { buffer, len })
+    }
+
+    fn publish_fn(
+        &mut self,
+        header: Header,
+        len: usize,
+        value: impl FnMut(usize) -> T,
+    ) -> Result<(), TransportError> {
+        let mut loan = self.loan(len)?;
+        loan.buffer.extend((0..len).map(value));
+        self.send(loan, header)
     }
 
     fn send(&mut self, loan: InProcessLoan<T>, mut header: Header) -> Result<(), TransportError> {
-        header.count = loan.0.len() as u64;
+        if loan.written().is_none() {
+            return Err(TransportError::Unwritten {
+                port: self.port.clone(),
+            });
+        }
+        header.count = loan.len as u64;
         let mut q = self
             .channel
             .state
             .lock()
             .map_err(|_| poisoned(&self.port))?;
-        q.messages.push_back((header, loan.0));
+        q.messages.push_back((header, loan.buffer));
         drop(q);
         self.channel.arrived.notify_all();
         Ok(())

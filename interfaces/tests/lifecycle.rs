@@ -7,6 +7,7 @@ use interfaces::lifecycle::{
     ModelDescription, PortDescription, PortSlice, PortSliceMut, StepReport,
 };
 use interfaces::ports::{ElementType, Vec3};
+use interfaces::transport::WriteFn;
 
 #[derive(Debug, Default)]
 struct Oscillator {
@@ -45,7 +46,9 @@ impl Component for Oscillator {
         Ok(())
     }
     fn exit_initialization_mode(&mut self, io: &mut Io) -> Result<(), LifecycleError> {
-        io.vec3_out("state")?[0].v = [self.x, self.v, 0.0];
+        io.vec3_out("state")?.write_fn(|_| Vec3 {
+            v: [self.x, self.v, 0.0],
+        });
         Ok(())
     }
     fn do_step(
@@ -58,7 +61,9 @@ impl Component for Oscillator {
         let a = io.vec3("drive")?[0].v[0];
         self.v += dt * (-self.x - 0.1 * self.v + a);
         self.x += dt * self.v;
-        io.vec3_out("state")?[0].v = [self.x, self.v, 0.0];
+        io.vec3_out("state")?.write_fn(|_| Vec3 {
+            v: [self.x, self.v, 0.0],
+        });
         Ok(StepReport {
             diagnostics: vec![("energy".into(), 0.5 * (self.x * self.x + self.v * self.v))],
             fault: None,
@@ -152,7 +157,7 @@ impl Component for Faulty {
             outputs: vec![("state", PortSliceMut::Vec3(&mut state))],
         };
         let r = self.inner.do_step(s, t, dt, &mut own)?;
-        io.vec3_out("state")?[0] = state[0];
+        io.vec3_out("state")?.write_fn(|_| state[0]);
         Ok(r)
     }
     fn get_state(&self) -> Result<Vec<u8>, LifecycleError> {

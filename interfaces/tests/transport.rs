@@ -21,8 +21,10 @@ fn receiving_with_nothing_sent_times_out_and_types_are_checked() {
     assert!(matches!(e, TransportError::Timeout { .. }), "{e}");
     assert!(t.publisher::<interfaces::Marker>("quiet", 1).is_err());
     let mut tx = t.publisher::<Vec3>("quiet", 4).unwrap();
-    tx.publish_with(Header::default(), 3, &mut |s| s[2].v[0] = 1.0)
-        .unwrap();
+    tx.publish_fn(Header::default(), 3, |j| Vec3 {
+        v: [if j == 2 { 1.0 } else { 0.0 }, 0.0, 0.0],
+    })
+    .unwrap();
     let got = sub
         .receive_with(Duration::from_millis(20), |h, s| (h.count, s[2].v[0]))
         .unwrap();
@@ -40,7 +42,13 @@ fn run_id(salt: u64) -> u64 {
 #[test]
 fn iceoryx2_transport_conforms_in_event_and_spin_mode() {
     use interfaces::ipc::{Iceoryx2, WaitMode};
-    for (k, mode) in [WaitMode::Event, WaitMode::Spin].into_iter().enumerate() {
+    let sleep_at_once = WaitMode::Event {
+        spin: Duration::ZERO,
+    };
+    for (k, mode) in [sleep_at_once, WaitMode::default(), WaitMode::Spin]
+        .into_iter()
+        .enumerate()
+    {
         let id = run_id(k as u64);
         let who = std::sync::atomic::AtomicUsize::new(0);
         let who = std::sync::Arc::new(who);
