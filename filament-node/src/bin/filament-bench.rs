@@ -681,34 +681,64 @@ fn bench_lubrication() {
     }
 }
 
+#[derive(clap::Parser)]
+#[command(
+    name = "filament-bench",
+    about = "Benchmarks and measured maps of the filament solver (release build)"
+)]
+struct Cli {
+    #[command(subcommand)]
+    what: What,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy)]
+enum ContactCase {
+    Crossing,
+    Suspension,
+}
+
+#[derive(clap::Subcommand)]
+enum What {
+    /// 3455 filaments of 17 nodes: ms per step, 1 and 2 threads.
+    Cost {
+        #[arg(default_value_t = 50)]
+        steps: usize,
+    },
+    /// Largest stable Δt against B and Δs, vs the explicit estimate, into DIR.
+    Stability {
+        #[arg(default_value = "validation/filament")]
+        dir: PathBuf,
+    },
+    /// Hanging-filament period error against wall time (chart), into DIR.
+    Accuracy {
+        #[arg(default_value = "validation/filament")]
+        dir: PathBuf,
+    },
+    /// Neighbour search + interaction forces at the paper's densities; with a case, only
+    /// φ = 0.106, one placement.
+    Contacts {
+        #[arg(default_value_t = 20)]
+        reps: usize,
+        #[arg(value_enum)]
+        case: Option<ContactCase>,
+    },
+    /// Largest stable Δt against the gap, lubrication on.
+    Lubrication,
+}
+
 fn main() {
-    let args: Vec<String> = std::env::args().collect();
-    let dir = || {
-        PathBuf::from(
-            args.get(2)
-                .cloned()
-                .unwrap_or_else(|| "validation/filament".into()),
-        )
-    };
-    match args.get(1).map(String::as_str) {
-        Some("cost") => bench_cost(args.get(2).and_then(|s| s.parse().ok()).unwrap_or(50)),
-        Some("stability") => bench_stability(&dir()),
-        Some("accuracy") => bench_accuracy(&dir()),
-        Some("contacts") => bench_contacts(
-            args.get(2).and_then(|s| s.parse().ok()).unwrap_or(20),
-            match args.get(3).map(String::as_str) {
-                Some("crossing") => Some(Overlap::Allowed),
-                Some("suspension") => Some(Overlap::Forbidden),
-                _ => None,
-            },
+    use clap::Parser;
+    match Cli::parse().what {
+        What::Cost { steps } => bench_cost(steps),
+        What::Stability { dir } => bench_stability(&dir),
+        What::Accuracy { dir } => bench_accuracy(&dir),
+        What::Contacts { reps, case } => bench_contacts(
+            reps,
+            case.map(|c| match c {
+                ContactCase::Crossing => Overlap::Allowed,
+                ContactCase::Suspension => Overlap::Forbidden,
+            }),
         ),
-        Some("lubrication") => bench_lubrication(),
-        _ => {
-            eprintln!(
-                "usage: filament-bench cost [STEPS] | stability [DIR] | accuracy [DIR] | \
-                 contacts [REPS] | lubrication"
-            );
-            std::process::exit(2);
-        }
+        What::Lubrication => bench_lubrication(),
     }
 }

@@ -531,25 +531,52 @@ fn bench_stability(dir: &Path) {
     println!("wrote {}", dir.join("stability.md").display());
 }
 
+#[derive(clap::Parser)]
+#[command(
+    name = "fluid-bench",
+    about = "Benchmarks and measured maps of the fluid solver (release build)"
+)]
+struct Cli {
+    #[command(subcommand)]
+    what: What,
+}
+
+#[derive(clap::Subcommand)]
+enum What {
+    /// Cost per cell per step on the paper's grid, 1 and 2 threads.
+    Step {
+        #[arg(default_value_t = 20)]
+        steps: usize,
+    },
+    /// Cost of each stage of a step, 1 thread.
+    Breakdown {
+        #[arg(default_value_t = 10)]
+        reps: usize,
+    },
+    /// Interpolation + spreading cost per marker, 1 thread.
+    Ibm {
+        #[arg(default_value_t = 60_000)]
+        markers: usize,
+    },
+    /// Speed–accuracy table (CSV, Markdown) and chart (PNG) into DIR.
+    Accuracy {
+        #[arg(default_value = "validation/fluid")]
+        dir: PathBuf,
+    },
+    /// Largest stable Δt against the advective CFL, Re = 10 and 0.1, into DIR.
+    Stability {
+        #[arg(default_value = "validation/fluid")]
+        dir: PathBuf,
+    },
+}
+
 fn main() {
-    let args: Vec<String> = std::env::args().collect();
-    let num = |i: usize, d: usize| args.get(i).and_then(|s| s.parse().ok()).unwrap_or(d);
-    let dir = || {
-        PathBuf::from(
-            args.get(2)
-                .cloned()
-                .unwrap_or_else(|| "validation/fluid".into()),
-        )
-    };
-    match args.get(1).map(String::as_str) {
-        Some("step") => bench_step(num(2, 20)),
-        Some("breakdown") => bench_breakdown(num(2, 10)),
-        Some("ibm") => bench_ibm(num(2, 60_000)),
-        Some("accuracy") => bench_accuracy(&dir()),
-        Some("stability") => bench_stability(&dir()),
-        _ => {
-            eprintln!("usage: fluid-bench step [STEPS] | breakdown [REPS] | ibm [MARKERS] | accuracy [DIR] | stability [DIR]");
-            std::process::exit(2);
-        }
+    use clap::Parser;
+    match Cli::parse().what {
+        What::Step { steps } => bench_step(steps),
+        What::Breakdown { reps } => bench_breakdown(reps),
+        What::Ibm { markers } => bench_ibm(markers),
+        What::Accuracy { dir } => bench_accuracy(&dir),
+        What::Stability { dir } => bench_stability(&dir),
     }
 }
