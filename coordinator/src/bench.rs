@@ -142,12 +142,14 @@ pub struct Row {
 }
 
 /// Print the table; returns its rows.
-pub fn transport_table(run_id: u64) -> Vec<Row> {
-    println!(
+pub fn transport_table(run_id: u64, out: &mut dyn std::io::Write) -> std::io::Result<Vec<Row>> {
+    writeln!(
+        out,
         "coupling round trip (Vec3 slice there and back), median of repeated trips; \
          cpu: CPU time of both sides per round trip"
-    );
-    println!(
+    )?;
+    writeln!(
+        out,
         "{:>8} {:>9} {:>10} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}",
         "markers",
         "write µs",
@@ -160,7 +162,7 @@ pub fn transport_table(run_id: u64) -> Vec<Row> {
         "cpu µs",
         "chunked µs",
         "hyb-2w µs",
-    );
+    )?;
     let mut rows = vec![];
     for (i, &m) in COUNTS.iter().enumerate() {
         let reps = if m >= 100_000 { 40 } else { 400 };
@@ -203,7 +205,8 @@ pub fn transport_table(run_id: u64) -> Vec<Row> {
             spin_chunked: ice(WaitMode::Spin, 4, true),
         };
         let us = |x: f64| x * 1e6;
-        println!(
+        writeln!(
+        out,
             "{m:>8} {:>9.2} {:>10.2} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>9.2}",
             us(write),
             us(row.in_process.seconds),
@@ -215,8 +218,8 @@ pub fn transport_table(run_id: u64) -> Vec<Row> {
             us(row.spin.cpu_seconds),
             us(row.spin_chunked.seconds),
             us(row.hybrid.seconds - 2.0 * write),
-        );
+        )?;
         rows.push(row);
     }
-    rows
+    Ok(rows)
 }

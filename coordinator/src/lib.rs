@@ -10,6 +10,7 @@
 //! with marker-velocities(0). One round trip per step; the coordinator owns time.
 
 pub mod bench;
+pub mod commands;
 pub mod master;
 pub mod models;
 pub mod record;

@@ -20,6 +20,10 @@ pub trait NodeHandle {
     fn stop(&mut self, grace: Duration);
     /// Where it runs (process id, core), for the summary.
     fn placement(&self) -> serde_json::Value;
+    /// The node's peak resident memory so far (bytes), where it is a process of its own.
+    fn peak_memory(&self) -> Option<u64> {
+        None
+    }
 }
 
 #[derive(Debug, Clone)]
@@ -47,7 +51,7 @@ pub struct Options {
 #[derive(Debug, Clone, PartialEq)]
 pub enum Ending {
     Completed,
-    /// Stopped by the user (SIGINT) after this many steps.
+    /// Stopped by a signal (SIGINT, SIGTERM, SIGHUP).
     Interrupted,
     /// A node failed: which, at which step, why.
     Failed {
@@ -72,6 +76,8 @@ pub struct Outcome {
     pub recording_seconds: f64,
     /// Where each node ran, taken once all had started.
     pub placement: Vec<(String, serde_json::Value)>,
+    /// Each node's peak resident memory (bytes), taken before it was stopped.
+    pub peak_memory: Vec<(String, Option<u64>)>,
 }
 
 struct Side<T: Transport> {
@@ -256,6 +262,7 @@ pub fn drive<T: Transport>(
         loop_seconds: 0.0,
         recording_seconds: 0.0,
         placement: vec![],
+        peak_memory: vec![],
     };
     let inner = drive_inner(
         ports,
@@ -270,6 +277,10 @@ pub fn drive<T: Transport>(
         Ok(e) => e,
         Err(e) => e,
     };
+    out.peak_memory = handles
+        .iter()
+        .map(|h| (h.name().to_string(), h.peak_memory()))
+        .collect();
     // Stop every node: a Stop command (ignored by a dead one), then make sure.
     for (side, h) in ports.sides.iter_mut().zip(handles.iter_mut()) {
         let stop = Command {

@@ -1,4 +1,6 @@
-//! The run's MCAP file: the scene and versions as metadata; per recorded step the filament
+//! The run's MCAP file: the scene, the versions and the run's settings as metadata records
+//! (`scene`, `versions`, `run`), the scene file as the attachment `scene.toml`; per recorded
+//! step the filament
 //! shapes as `foxglove.SceneUpdate` (a line strip per filament, JSON-encoded, so a run opens in
 //! Foxglove's 3D panel) and the diagnostics as JSON (for the Plot panel). Log time is the
 //! simulated time in nanoseconds. Chunks are LZ4-compressed (zstd cost 8× more per record here) and closed at every record, so a
@@ -33,15 +35,38 @@ pub struct Recorder {
     pub records: u64,
 }
 
+/// The versions of cosim and of the crates that shape its results or its files, as built.
+pub fn versions() -> BTreeMap<String, String> {
+    let mut v = BTreeMap::from([
+        ("cosim".to_string(), env!("CARGO_PKG_VERSION").to_string()),
+        (
+            "git_commit".to_string(),
+            env!("COSIM_GIT_COMMIT").to_string(),
+        ),
+    ]);
+    for pair in env!("COSIM_CRATE_VERSIONS")
+        .split(',')
+        .filter(|p| !p.is_empty())
+    {
+        if let Some((name, version)) = pair.split_once('=') {
+            v.insert(name.to_string(), version.to_string());
+        }
+    }
+    v
+}
+
 fn json_object_schema(title: &str) -> Vec<u8> {
     format!(r#"{{"title":"{title}","type":"object"}}"#).into_bytes()
 }
 
 impl Recorder {
+    /// A new record at `path` of the scene `scene_toml`, with the run's settings `run` (scene
+    /// hash, commit, machine, threads, pins, ...) as the metadata record `run`.
     pub fn create(
         path: &Path,
         scene_toml: &str,
         nodes_per_filament: usize,
+        run: &BTreeMap<String, String>,
     ) -> Result<Recorder, mcap::McapError> {
         let file = BufWriter::new(File::create(path)?);
         let mut writer = WriteOptions::new()
@@ -70,7 +95,18 @@ impl Recorder {
         })?;
         writer.write_metadata(&Metadata {
             name: "versions".into(),
-            metadata: BTreeMap::from([("cosim".into(), env!("CARGO_PKG_VERSION").into())]),
+            metadata: versions(),
+        })?;
+        writer.write_metadata(&Metadata {
+            name: "run".into(),
+            metadata: run.clone(),
+        })?;
+        writer.attach(&mcap::Attachment {
+            log_time: 0,
+            create_time: 0,
+            name: "scene.toml".into(),
+            media_type: "application/toml".into(),
+            data: std::borrow::Cow::Borrowed(scene_toml.as_bytes()),
         })?;
         writer.flush()?;
         Ok(Recorder {

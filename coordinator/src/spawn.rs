@@ -126,6 +126,22 @@ impl NodeHandle for ProcessNode {
             "cpus_allowed": allowed, "log": self.log
         })
     }
+    fn peak_memory(&self) -> Option<u64> {
+        peak_memory(self.child.id())
+    }
+}
+
+/// The peak resident memory (VmHWM, bytes) of process `pid`, from /proc.
+pub fn peak_memory(pid: u32) -> Option<u64> {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: u64 = line["VmHWM:".len()..]
+        .trim()
+        .trim_end_matches("kB")
+        .trim()
+        .parse()
+        .ok()?;
+    Some(kb * 1024)
 }
 
 pub struct ThreadNode {

@@ -9,6 +9,7 @@ pub mod error;
 pub mod filament;
 pub mod ibm;
 pub mod interactions;
+pub mod memory;
 pub mod placement;
 pub mod reference;
 pub mod vec3;

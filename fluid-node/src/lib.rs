@@ -12,6 +12,7 @@ pub mod exact;
 pub mod field;
 pub mod grid;
 pub mod ibm;
+pub mod memory;
 pub mod operators;
 pub mod spectral;
 pub mod timestepper;

@@ -62,6 +62,19 @@ impl Default for WaitMode {
 
 /// Messages a subscriber can hold before the publisher blocks.
 const BUFFER: usize = 4;
+/// Subscribers a port can have: its consumer node and the coordinator's recorder.
+const SUBSCRIBERS: usize = 2;
+/// Samples a subscriber holds at once, and loans a publisher holds at once: one per port.
+const HELD: usize = 1;
+
+/// The shared memory a port of messages of up to `max_len` elements of `element_bytes` takes:
+/// iceoryx2 preallocates max subscribers × (buffer + borrowed) + history + loans samples per
+/// publisher's data segment (`required_amount_of_samples_per_data_segment`), each with its
+/// user header ([`Header`]).
+pub fn port_bytes(max_len: usize, element_bytes: usize) -> u64 {
+    let samples = SUBSCRIBERS * (BUFFER + HELD) + HELD;
+    (samples * (max_len.max(1) * element_bytes + std::mem::size_of::<Header>() + 64)) as u64
+}
 
 fn failed(port: &str, e: impl std::fmt::Debug) -> TransportError {
     TransportError::Failed {
@@ -133,7 +146,8 @@ impl Iceoryx2 {
             .subscriber_max_buffer_size(BUFFER)
             .history_size(0)
             .max_publishers(1)
-            .max_subscribers(4)
+            .max_subscribers(SUBSCRIBERS)
+            .subscriber_max_borrowed_samples(HELD)
             .open_or_create()
             .map_err(|e| failed(port, e))
     }
@@ -352,6 +366,7 @@ impl Transport for Iceoryx2 {
             .service::<T>(port)?
             .publisher_builder()
             .initial_max_slice_len(max_len.max(1))
+            .max_loaned_samples(HELD)
             .allocation_strategy(AllocationStrategy::Static)
             .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
             .create()

@@ -58,8 +58,15 @@ with open(sys.argv[1], "rb") as f:
     for schema, channel, message in r.iter_messages():
         topics[channel.topic] = topics.get(channel.topic, 0) + 1
     f.seek(0)
-    names = sorted(m.name for m in make_reader(f).iter_metadata())
-print(topics.get("/filaments", 0), topics.get("/diagnostics", 0), ",".join(names))
+    meta = {m.name: m.metadata for m in make_reader(f).iter_metadata()}
+    f.seek(0)
+    attached = {a.name: a.data for a in make_reader(f).iter_attachments()}
+names = ",".join(sorted(meta))
+run = meta["run"]
+print(topics.get("/filaments", 0), topics.get("/diagnostics", 0), names)
+print(run["scene.sha256"], run["transport"], run["fluid.threads"], run["machine.cores"])
+print(meta["versions"]["iceoryx2"], meta["versions"]["mcap"], "git_commit" in meta["versions"])
+print(attached["scene.toml"].decode() == meta["scene"]["toml"])
 "#;
     let py = Command::new("python3")
         .args(["-c", script])
@@ -72,7 +79,18 @@ print(topics.get("/filaments", 0), topics.get("/diagnostics", 0), ",".join(names
         String::from_utf8_lossy(&py.stderr)
     );
     let text = String::from_utf8_lossy(&py.stdout);
-    assert_eq!(text.trim(), format!("{records} {records} scene,versions"));
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines[0], format!("{records} {records} run,scene,versions"));
+    // The run's settings: the scene's sha256 (64 hex digits), transport, threads, machine.
+    let run: Vec<&str> = lines[1].split_whitespace().collect();
+    assert_eq!(run[0].len(), 64, "{text}");
+    assert!(run[0].chars().all(|c| c.is_ascii_hexdigit()), "{text}");
+    assert!(lines[1].contains("iceoryx2 (event, polls 50 µs)"), "{text}");
+    assert_eq!(lines[2], "0.10.0 0.26.0 True", "{text}");
+    assert_eq!(
+        lines[3], "True",
+        "the attached scene is not the recorded one: {text}"
+    );
     let o = cosim()
         .args(["inspect"])
         .arg(out.join("run.mcap"))
@@ -82,6 +100,15 @@ print(topics.get("/filaments", 0), topics.get("/diagnostics", 0), ",".join(names
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(text.contains("/filaments: 40 messages"), "{text}");
     assert!(text.contains("name = \"quickstart\""), "{text}");
+    assert!(
+        text.contains("metadata run:") && text.contains("scene.sha256: "),
+        "{text}"
+    );
+    assert!(
+        text.contains("attachment scene.toml (application/toml"),
+        "{text}"
+    );
+    layout_paths_exist(&out.join("run.mcap"));
     // The report: averages after the transient with errors, the time series and the plots.
     let report_dir = out.join("report");
     let r = report(&out.join("run.mcap"), &report_dir);
@@ -197,7 +224,11 @@ fn bad_scenes_are_refused_by_check_and_run_naming_the_field() {
             }
             let o = c.output().unwrap();
             let err = String::from_utf8_lossy(&o.stderr);
-            assert!(!o.status.success(), "{args:?} accepted a bad scene");
+            assert_eq!(
+                o.status.code(),
+                Some(2),
+                "{args:?} accepted a bad scene: {err}"
+            );
             assert!(err.contains(field), "{args:?}: {err} does not name {field}");
         }
         // Refused before any work: no output directory was made.
@@ -269,4 +300,157 @@ fn check_states_which_models_are_on_and_why() {
     let vacuum = models("hanging-filament.toml");
     assert!(vacuum.contains("fluid: off"), "{vacuum}");
     assert!(vacuum.contains("gravity: on"), "{vacuum}");
+}
+
+#[test]
+fn a_scene_too_large_for_the_machine_is_refused_naming_estimate_and_limit() {
+    let good = std::fs::read_to_string(scene("quickstart.toml")).unwrap();
+    let cells = good
+        .lines()
+        .find(|l| l.starts_with("cells = "))
+        .expect("the quickstart gives its cells")
+        .to_string();
+    let text = good.replace(&cells, "cells = [4096, 4096, 4096]");
+    let dir = out_dir("huge");
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("scene.toml");
+    std::fs::write(&path, text).unwrap();
+    for args in [vec!["check"], vec!["run"]] {
+        let mut c = cosim();
+        c.args(&args).arg(&path);
+        if args[0] == "run" {
+            c.arg("--out").arg(dir.join("out"));
+        }
+        let o = c.output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(
+            err.contains("needs ≈") && err.contains("available") && err.contains("fluid.cells"),
+            "{args:?}: {err}"
+        );
+    }
+    assert!(
+        !dir.join("out").exists(),
+        "the refused run made its directory"
+    );
+}
+
+#[test]
+fn inspect_refuses_a_file_that_is_not_mcap() {
+    let dir = out_dir("not-mcap");
+    std::fs::create_dir_all(&dir).unwrap();
+    let cases: [(&str, Vec<u8>); 3] = [
+        ("empty.mcap", vec![]),
+        (
+            "random.mcap",
+            (0..4096u32)
+                .map(|k| (k.wrapping_mul(2654435761) >> 13) as u8)
+                .collect(),
+        ),
+        ("text.mcap", b"name = \"not a record\"\n".to_vec()),
+    ];
+    for (name, bytes) in cases {
+        let path = dir.join(name);
+        std::fs::write(&path, bytes).unwrap();
+        for cmd in [vec!["inspect"], vec!["report"]] {
+            let mut c = cosim();
+            c.args(&cmd).arg(&path);
+            if cmd[0] == "report" {
+                c.arg("--out").arg(dir.join("report"));
+            }
+            let o = c.output().unwrap();
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert_eq!(o.status.code(), Some(2), "{cmd:?} {name}: {err}");
+            assert!(
+                err.contains("not an MCAP file") && err.contains(name),
+                "{err}"
+            );
+        }
+    }
+    assert!(!dir.join("report").exists());
+}
+
+#[test]
+fn a_closed_output_pipe_ends_a_command_quietly() {
+    use std::process::Stdio;
+    for args in [
+        vec!["check", "quickstart.toml"],
+        vec!["check", "paper-couette.toml"],
+    ] {
+        let mut c = cosim();
+        c.arg(args[0]).arg(scene(args[1]));
+        let mut child = c
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        // Close the reading end before the command writes (as `| head -0` would).
+        drop(child.stdout.take());
+        let o = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+}
+
+#[test]
+fn every_binary_and_subcommand_prints_its_help() {
+    for (bin, args) in [
+        ("cosim", vec!["--help"]),
+        ("cosim", vec!["run", "--help"]),
+        ("cosim", vec!["bench", "transport", "--help"]),
+        ("fluid-bench", vec!["step", "--help"]),
+        ("fluid-bench", vec!["--help"]),
+        ("filament-bench", vec!["cost", "--help"]),
+        ("fluid-node", vec!["--help"]),
+        ("filament-node", vec!["--help"]),
+    ] {
+        let o = tests::binary(bin).args(&args).output().unwrap();
+        let text = String::from_utf8_lossy(&o.stdout);
+        assert!(
+            o.status.success(),
+            "{bin} {args:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        // Help, not the work: a benchmark's output has no usage line.
+        assert!(text.contains("Usage:"), "{bin} {args:?}: {text}");
+    }
+}
+
+/// Every `/diagnostics` path the Foxglove layout plots is a field of the recorded diagnostics.
+fn layout_paths_exist(record: &Path) {
+    let layout: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../docs/foxglove-layout.json"
+        ))
+        .unwrap(),
+    )
+    .unwrap();
+    let bytes = std::fs::read(record).unwrap();
+    let diagnostics: serde_json::Value = mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .find(|m| m.channel.topic == "/diagnostics")
+        .map(|m| serde_json::from_slice(&m.data).unwrap())
+        .expect("a diagnostics message");
+    let mut plotted = 0;
+    for (id, panel) in layout["configById"].as_object().unwrap() {
+        for p in panel["paths"].as_array().into_iter().flatten() {
+            let path = p["value"].as_str().unwrap();
+            let mut fields = path.split('.');
+            assert_eq!(fields.next(), Some("/diagnostics"), "{id}: {path}");
+            let mut v = &diagnostics;
+            for f in fields {
+                v = &v[f];
+            }
+            assert!(
+                v.is_number(),
+                "{id} plots {path}, which the record lacks: {diagnostics}"
+            );
+            plotted += 1;
+        }
+    }
+    assert!(plotted >= 10, "the layout plots {plotted} paths");
+    assert!(layout["configById"]["3D!filaments"]["topics"]["/filaments"]["visible"] == true);
 }

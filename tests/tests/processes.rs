@@ -1,6 +1,6 @@
 //! Real multi-process runs of `cosim`: both transports bit-identical, faults (SIGKILL, hang,
-//! non-finite, SIGINT) named and bounded with a readable record, a run after a crash, and two
-//! runs at once.
+//! non-finite) named and bounded with a readable record, signals (SIGINT, SIGTERM, SIGHUP)
+//! ending a run cleanly, run directories claimed, a run after a crash, and two runs at once.
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
@@ -193,6 +193,8 @@ fn start_long(d: &Path, env: &[(&str, &str)], extra: &[&str]) -> Running {
         s.to_str().unwrap(),
         "--out",
         d.join("out").to_str().unwrap(),
+        "--progress-every",
+        "0",
     ])
     .args(extra);
     for (k, v) in env {
@@ -322,24 +324,134 @@ fn non_finite_values_are_named_with_the_step() {
     check_record(&d);
 }
 
+/// SIGINT, SIGTERM and SIGHUP to the coordinator, and SIGTERM to the coordinator and its nodes
+/// at once (what `docker stop` or systemd send): the run stops with status 128 + the signal,
+/// the nodes are stopped, the summary says which signal, and the record is complete.
 #[test]
-fn sigint_stops_the_run_cleanly() {
-    let d = dir("sigint");
-    let mut run = start_long(&d, &[], &[]);
-    run.wait_for_step(20);
-    signal(run.child.id() as u64, "-INT");
-    let nodes = run.nodes.clone();
-    let (status, err) = finish(run, Duration::from_secs(15));
-    assert!(status.success(), "a clean SIGINT stop must exit 0: {err}");
-    let s = summary(&d.join("out"));
-    assert!(s["status"].as_str().unwrap().contains("interrupted"), "{s}");
-    for n in ["fluid", "filaments"] {
-        assert!(
-            !alive(nodes[n]["pid"].as_u64().unwrap()),
-            "{n} left running"
+fn signals_stop_the_run_cleanly_with_a_finalised_record() {
+    for (sig, number, whole_group) in [
+        ("INT", 2, false),
+        ("TERM", 15, false),
+        ("HUP", 1, false),
+        ("TERM", 15, true),
+    ] {
+        let d = dir(&format!("signal-{sig}-{whole_group}"));
+        let mut run = start_long(&d, &[], &[]);
+        run.wait_for_step(20);
+        let nodes = run.nodes.clone();
+        signal(run.child.id() as u64, &format!("-{sig}"));
+        if whole_group {
+            for n in ["fluid", "filaments"] {
+                signal(run.pid(n), &format!("-{sig}"));
+            }
+        }
+        let (status, err) = finish(run, Duration::from_secs(15));
+        assert_eq!(
+            status.code(),
+            Some(128 + number),
+            "SIG{sig} (group: {whole_group}): {err}"
         );
+        let s = summary(&d.join("out"));
+        assert_eq!(
+            s["status"].as_str().unwrap(),
+            format!("interrupted (SIG{sig})"),
+            "{s}"
+        );
+        for n in ["fluid", "filaments"] {
+            assert!(
+                !alive(nodes[n]["pid"].as_u64().unwrap()),
+                "SIG{sig}: {n} left running"
+            );
+        }
+        assert!(
+            !String::from_utf8_lossy(&std::fs::read(d.join("out/fluid.log")).unwrap())
+                .contains("panicked"),
+            "SIG{sig}: the fluid node panicked"
+        );
+        check_record(&d);
     }
+}
+
+/// A second run into a directory that a run is writing into is refused at once, naming the
+/// first (its pid and run id), and changes nothing there; a finished run's directory is
+/// refused unless `--overwrite`, which replaces it.
+#[test]
+fn run_directories_are_claimed_and_never_silently_overwritten() {
+    let d = dir("rundir");
+    let mut long = start_long(&d, &[], &[]);
+    long.wait_for_step(10);
+    let s = scene(&d, 30);
+    let out = d.join("out");
+    let listing = |p: &Path| {
+        let mut v: Vec<String> = std::fs::read_dir(p)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v
+    };
+    let before = listing(&out);
+    let t0 = Instant::now();
+    let o = run(
+        &["run", s.to_str().unwrap(), "--out", out.to_str().unwrap()],
+        &[],
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(t0.elapsed() < Duration::from_secs(5), "not refused at once");
+    let first = format!("pid {} run ", long.child.id());
+    assert!(err.contains("another run") && err.contains(&first), "{err}");
+    // --overwrite does not break a lock either.
+    let o = run(
+        &[
+            "run",
+            s.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--overwrite",
+        ],
+        &[],
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert_eq!(
+        listing(&out),
+        before,
+        "the refused run wrote into the directory"
+    );
+    signal(long.child.id() as u64, "-INT");
+    let (status, err) = finish(long, Duration::from_secs(15));
+    assert_eq!(status.code(), Some(130), "{err}");
     check_record(&d);
+    // The finished run's directory: refused, nothing changed...
+    let mcap_before = std::fs::read(out.join("run.mcap")).unwrap();
+    let o = run(
+        &["run", s.to_str().unwrap(), "--out", out.to_str().unwrap()],
+        &[],
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("already holds a run")
+            && err.contains("run.mcap")
+            && err.contains("--overwrite"),
+        "{err}"
+    );
+    assert_eq!(std::fs::read(out.join("run.mcap")).unwrap(), mcap_before);
+    // ...unless --overwrite: then the new run replaces the old one.
+    let o = run(
+        &[
+            "run",
+            s.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--overwrite",
+        ],
+        &[],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = summary(&out);
+    assert_eq!(s["steps_completed"].as_u64(), Some(30), "{s}");
+    assert_eq!(messages(&out.join("run.mcap"), "/filaments").len(), 3);
 }
 
 #[test]

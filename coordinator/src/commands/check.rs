@@ -1,0 +1,262 @@
+//! `cosim check SCENE`: validate the scene and print the plan (models, grid, markers, steps,
+//! output size, memory), refusing a scene that cannot fit in this machine's memory.
+
+use super::{load, OutputError, SceneError};
+use interfaces::scene::Scene;
+use std::io::Write;
+use std::path::Path;
+
+#[derive(Debug, thiserror::Error)]
+pub enum CheckError {
+    #[error(transparent)]
+    Scene(#[from] SceneError),
+    #[error("{path}: {source}")]
+    TooLarge {
+        path: std::path::PathBuf,
+        source: MemoryError,
+    },
+    #[error(transparent)]
+    Output(#[from] OutputError),
+}
+
+impl super::CommandError for CheckError {
+    fn exit_code(&self) -> u8 {
+        match self {
+            CheckError::Output(_) => super::exit::ENVIRONMENT,
+            _ => super::exit::INVALID,
+        }
+    }
+    fn closed_pipe(&self) -> bool {
+        matches!(self, CheckError::Output(o) if o.is_closed_pipe())
+    }
+}
+
+impl From<std::io::Error> for CheckError {
+    fn from(e: std::io::Error) -> CheckError {
+        CheckError::Output(OutputError(e))
+    }
+}
+
+/// Validate `path` and print its plan to `out`.
+pub fn check(path: &Path, out: &mut dyn Write) -> Result<Scene, CheckError> {
+    let s = load(path)?;
+    writeln!(out, "scene {} ({}): valid", s.run.name, path.display())?;
+    writeln!(
+        out,
+        "  steps {} of Δt = {} (t = 0 .. {})",
+        s.run.steps,
+        s.run.dt,
+        s.run.steps as f64 * s.run.dt
+    )?;
+    if let Some(f) = &s.fluid {
+        let cells: usize = f.cells.iter().product();
+        writeln!(
+            out,
+            "  fluid: Navier–Stokes, {} × {} × {} cells ({cells}) on {:?}, Re = {}, γ̇ = {}",
+            f.cells[0], f.cells[1], f.cells[2], f.size, f.reynolds, f.shear_rate
+        )?;
+    }
+    if let Some(f) = &s.filaments {
+        writeln!(
+            out,
+            "  filaments: {} × {} nodes, {:?}, L = {}, B = {}, ends {:?}",
+            s.filament_count(),
+            f.nodes,
+            f.model,
+            f.length,
+            f.bending,
+            f.ends
+        )?;
+    }
+    writeln!(out, "  markers: {}", s.marker_count())?;
+    writeln!(out, "  models:")?;
+    for line in crate::models::summary(&s) {
+        writeln!(out, "    {line}")?;
+    }
+    let records = s.run.steps.div_ceil(s.record.interval);
+    let nodes = s.filaments.as_ref().map_or(0, |f| f.nodes) * s.filament_count();
+    // JSON of a line-strip point ≈ 60 bytes, diagnostics ≈ 700 bytes, a marker record 104 bytes
+    // (13 f64), before compression.
+    let markers = if s.record.markers {
+        s.marker_count() as u64
+    } else {
+        0
+    };
+    let bytes = records * (nodes as u64 * 60 + 700 + markers * 104);
+    writeln!(
+        out,
+        "  records: {records} (every {} steps), ≈ {:.1} MB uncompressed",
+        s.record.interval,
+        bytes as f64 / 1e6
+    )?;
+    let mb = |b: u64| b as f64 / 1e6;
+    writeln!(out, "  memory:")?;
+    for (name, e) in estimates(&s) {
+        writeln!(
+            out,
+            "    {name}: ≈ {:.1} MB resident ({:.1} MB own, shared memory {:.1} MB published + {:.1} MB read)",
+            mb(e.total()),
+            mb(e.own),
+            mb(e.shm_published),
+            mb(e.shm_read)
+        )?;
+        for p in &e.parts {
+            writeln!(out, "      {p}")?;
+        }
+    }
+    let (total, shm) = need(&s);
+    let a = available();
+    let show = |b: Option<u64>| b.map_or("unknown".to_string(), |b| format!("{:.1} MB", mb(b)));
+    writeln!(
+        out,
+        "    the run: ≈ {:.1} MB, of it {:.1} MB shared; available {}, /dev/shm free {}",
+        mb(total),
+        mb(shm),
+        show(a.memory),
+        show(a.shm)
+    )?;
+    fits_in(&s, a).map_err(|source| CheckError::TooLarge {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    Ok(s)
+}
+
+/// What a node process needs: its own memory (fields, solver scratch, fixed cost), as its
+/// crate estimates it, and the shared memory of the ports it publishes and reads.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NodeMemory {
+    pub own: u64,
+    /// Its own estimate, part by part.
+    pub parts: Vec<String>,
+    pub shm_published: u64,
+    pub shm_read: u64,
+}
+
+impl NodeMemory {
+    /// The node's resident memory once every shared sample it uses has been touched.
+    pub fn total(&self) -> u64 {
+        self.own + self.shm_published + self.shm_read
+    }
+}
+
+/// Shared memory of each data port of `scene`: (port, bytes), from the port's maximum length.
+pub fn port_memory(scene: &Scene) -> Vec<(&'static str, u64)> {
+    use interfaces::ipc::port_bytes;
+    use interfaces::ports::{names, Marker, Vec3};
+    let (vec3, marker) = (std::mem::size_of::<Vec3>(), std::mem::size_of::<Marker>());
+    let nodes = scene.filaments.as_ref().map_or(0, |f| f.nodes) * scene.filament_count();
+    let m = scene.marker_count();
+    let mut ports = vec![];
+    if scene.filaments.is_some() {
+        ports.push(("nodes", port_bytes(nodes, vec3)));
+    }
+    if m > 0 {
+        ports.push((names::MARKERS, port_bytes(m, marker)));
+        ports.push((names::MARKER_FORCES, port_bytes(m, vec3)));
+        ports.push((names::MARKER_VELOCITIES, port_bytes(m, vec3)));
+    }
+    ports
+}
+
+/// Each node's memory for `scene`.
+pub fn estimates(scene: &Scene) -> Vec<(&'static str, NodeMemory)> {
+    use interfaces::ports::names;
+    let ports = port_memory(scene);
+    let sum = |which: &[&str]| -> u64 {
+        ports
+            .iter()
+            .filter(|(p, _)| which.contains(p))
+            .map(|(_, b)| b)
+            .sum()
+    };
+    let mut out = vec![];
+    if let Some(e) = fluid_node::memory::estimate(scene) {
+        out.push((
+            "fluid",
+            NodeMemory {
+                own: e.total(),
+                parts: e.lines(),
+                shm_published: sum(&[names::MARKER_VELOCITIES]),
+                shm_read: sum(&[names::MARKERS, names::MARKER_FORCES]),
+            },
+        ));
+    }
+    if let Some(e) = filament_node::memory::estimate(scene) {
+        out.push((
+            "filaments",
+            NodeMemory {
+                own: e.total(),
+                parts: e.lines(),
+                shm_published: sum(&["nodes", names::MARKERS, names::MARKER_FORCES]),
+                shm_read: sum(&[names::MARKER_VELOCITIES]),
+            },
+        ));
+    }
+    out
+}
+
+/// What this machine has free: available memory (MemAvailable) and free space on /dev/shm.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Available {
+    pub memory: Option<u64>,
+    pub shm: Option<u64>,
+}
+
+pub fn available() -> Available {
+    let memory = std::fs::read_to_string("/proc/meminfo").ok().and_then(|m| {
+        let l = m.lines().find(|l| l.starts_with("MemAvailable:"))?;
+        let kb: u64 = l["MemAvailable:".len()..]
+            .trim()
+            .trim_end_matches("kB")
+            .trim()
+            .parse()
+            .ok()?;
+        Some(kb * 1024)
+    });
+    let shm = rustix::fs::statvfs("/dev/shm")
+        .ok()
+        .map(|s| s.f_bavail * s.f_frsize);
+    Available { memory, shm }
+}
+
+/// A scene too large for this machine.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MemoryError {
+    #[error("needs ≈ {need:.2} GB of memory (fluid, filaments and shared memory), but {available:.2} GB is available (MemAvailable); reduce fluid.cells or the filaments")]
+    Memory { need: f64, available: f64 },
+    #[error("needs ≈ {need:.3} GB of shared memory for its ports, but /dev/shm has {free:.3} GB free; reduce the markers, or enlarge /dev/shm (e.g. docker --shm-size)")]
+    SharedMemory { need: f64, free: f64 },
+}
+
+/// The memory the whole run needs: every node's own memory, every shared segment once, and
+/// the coordinator's fixed cost.
+pub fn need(scene: &Scene) -> (u64, u64) {
+    const COORDINATOR: u64 = 32 << 20;
+    let shm: u64 = port_memory(scene).iter().map(|(_, b)| b).sum();
+    let own: u64 = estimates(scene).iter().map(|(_, e)| e.own).sum();
+    (own + shm + COORDINATOR, shm)
+}
+
+/// Refuse `scene` if it cannot fit in what this machine has available now.
+pub fn fits(scene: &Scene) -> Result<(), MemoryError> {
+    fits_in(scene, available())
+}
+
+pub fn fits_in(scene: &Scene, a: Available) -> Result<(), MemoryError> {
+    let (total, shm) = need(scene);
+    let gb = |b: u64| b as f64 / 1e9;
+    if let Some(m) = a.memory.filter(|&m| total > m) {
+        return Err(MemoryError::Memory {
+            need: gb(total),
+            available: gb(m),
+        });
+    }
+    if let Some(s) = a.shm.filter(|&s| shm > s) {
+        return Err(MemoryError::SharedMemory {
+            need: gb(shm),
+            free: gb(s),
+        });
+    }
+    Ok(())
+}

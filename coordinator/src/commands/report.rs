@@ -1,0 +1,81 @@
+//! `cosim report FILE --out DIR`: the rheology of a recorded run (see [`crate::report`]).
+
+use super::OutputError;
+use std::io::Write;
+use std::path::Path;
+
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    #[error(transparent)]
+    NotMcap(#[from] super::inspect::NotMcap),
+    /// The record cannot be read or is not a run's record.
+    #[error("{0}")]
+    Record(String),
+    /// The averaging window or the output cannot be made.
+    #[error("{0}")]
+    Analysis(String),
+    #[error(transparent)]
+    Output(#[from] OutputError),
+}
+
+impl super::CommandError for ReportError {
+    fn exit_code(&self) -> u8 {
+        match self {
+            ReportError::Output(_) => super::exit::ENVIRONMENT,
+            _ => super::exit::INVALID,
+        }
+    }
+    fn closed_pipe(&self) -> bool {
+        matches!(self, ReportError::Output(o) if o.is_closed_pipe())
+    }
+}
+
+impl From<std::io::Error> for ReportError {
+    fn from(e: std::io::Error) -> ReportError {
+        ReportError::Output(OutputError(e))
+    }
+}
+
+pub fn report(
+    file: &Path,
+    dir: &Path,
+    from: Option<f64>,
+    out: &mut dyn Write,
+) -> Result<(), ReportError> {
+    super::inspect::require_mcap(file)?;
+    let recorded = crate::report::read(file).map_err(ReportError::Record)?;
+    let r = crate::report::write(&recorded, dir, from).map_err(ReportError::Analysis)?;
+    let w = &r["window"];
+    writeln!(
+        out,
+        "{}: averaged over t = {} .. {} ({} batches)",
+        file.display(),
+        w["from"],
+        w["to"],
+        w["batches"]
+    )?;
+    for name in [
+        "eta_wall",
+        "eta_stress",
+        "eta_filaments",
+        "eta_reynolds",
+        "n1",
+        "n2",
+    ] {
+        if let Some(a) = r["averages"].get(name) {
+            writeln!(out, "  {name:>14} = {} ± {}", a["mean"], a["stderr"])?;
+        }
+    }
+    if !recorded.complete {
+        writeln!(
+            out,
+            "  (the record is incomplete: read up to where it ends)"
+        )?;
+    }
+    writeln!(
+        out,
+        "  wrote {}/report.json, series.csv, viscosity.png, shapes.png",
+        dir.display()
+    )?;
+    Ok(())
+}
