@@ -6,11 +6,11 @@
 //! `M = 5 N` markers (coupled to a fluid) and `T = filaments.threads`:
 //!
 //! ```text
-//!   filaments      = F (Filament + Diagnostics + offset + heap of x, x¹, x², T) + 24 N + workspaces
+//!   filaments      = F (Filament + Diagnostics + offset + heap of x, x¹, x², tension) + 24 N + workspaces
 //!   solver_scratch = F (CouplingScratch + its heap and its Workspace's)          coupled only
 //!   markers        = 80 M                                                       coupled only
 //!   interactions   = 184 S + 48 N + 8 cells + 128 listed + 88 acting pairs      with [interactions]
-//!   baseline       = 2 MiB T + 10 MiB
+//!   baseline       = 5 MiB + 2 MiB T + 0.3 MiB × ports (nodes; markers, forces, velocities)
 //! ```
 //!
 //! Struct sizes are `size_of` of the real types; the heap blocks of the small per-filament
@@ -30,11 +30,18 @@ const V3_BYTES: u64 = size_of::<V3>() as u64;
 const F64: u64 = 8;
 const MIB: u64 = 1 << 20;
 
-/// Fixed cost of a filament-node process without its threads' stacks: the resident text and
-/// data of the binary and libc, the iceoryx2 node and its service and event ports (control,
-/// report, describe), rayon's registry, the malloc arenas. Measured: the peak resident set of
-/// a node with one free filament of 5 nodes, less its 2 MiB thread stack allowance.
-pub const PROCESS_BASE: u64 = 10 * MIB;
+/// Fixed cost of a filament-node process without its threads' stacks and data ports: the
+/// resident text and data of the binary and libc (≈ 6 MiB file-backed), the iceoryx2 node with
+/// its control, report and describe ports, rayon's registry, the malloc arenas (≈ 1.3 MiB
+/// anonymous). Measured: the peak resident set (VmHWM) of a node with one filament of 5 nodes
+/// and no fluid, 7.2 to 7.4 MiB, less the 2 MiB stack allowance of its one thread and its
+/// `nodes` port.
+pub const PROCESS_BASE: u64 = 5 * MIB;
+
+/// Resident cost of one data port (iceoryx2's port state and the mapped service and event
+/// configuration), without its samples (the coordinator counts those): measured as the
+/// difference between nodes with one port and with four, 0.2 to 0.4 MiB a port.
+pub const PORT_BASE: u64 = 3 * MIB / 10;
 
 /// Stack allowance per rayon worker thread (`filaments.threads`, see `node_main`): std's
 /// default of 2 MiB; an upper bound, only the pages touched are resident.
@@ -86,7 +93,8 @@ pub struct MemoryEstimate {
     pub markers: u64,
     /// Neighbour search and pair lists: [`interaction_bytes`].
     pub interactions: u64,
-    /// Process fixed cost: [`PROCESS_BASE`] + [`THREAD_STACK`] per thread.
+    /// Process fixed cost: [`PROCESS_BASE`] + [`THREAD_STACK`] per thread + [`PORT_BASE`] per
+    /// data port (`nodes`; coupled also markers, marker-forces, marker-velocities).
     pub baseline: u64,
 }
 
@@ -100,20 +108,20 @@ impl MemoryEstimate {
         let mb = |b: u64| b as f64 / 1e6;
         vec![
             format!(
-                "filaments {:.1} MB (positions at three levels, tension, interaction forces)",
+                "filaments {:.2} MB (positions at three levels, tension, interaction forces)",
                 mb(self.filaments)
             ),
             format!(
-                "solver scratch {:.1} MB (coupled step: frames, couples, marker forces, banded systems)",
+                "solver scratch {:.2} MB (coupled step: frames, couples, marker forces, banded systems)",
                 mb(self.solver_scratch)
             ),
-            format!("markers {:.1} MB", mb(self.markers)),
+            format!("markers {:.2} MB", mb(self.markers)),
             format!(
-                "interactions {:.1} MB (segments, cell list, pair list)",
+                "interactions {:.2} MB (segments, cell list, pair list)",
                 mb(self.interactions)
             ),
             format!(
-                "baseline {:.1} MB (process, thread stacks)",
+                "baseline {:.2} MB (process, thread stacks)",
                 mb(self.baseline)
             ),
         ]
@@ -146,7 +154,9 @@ pub fn estimate(scene: &Scene) -> Option<MemoryEstimate> {
         },
         markers: markers * MARKER_BYTES,
         interactions,
-        baseline: PROCESS_BASE + THREAD_STACK * fs.threads.max(1) as u64,
+        baseline: PROCESS_BASE
+            + THREAD_STACK * fs.threads.max(1) as u64
+            + PORT_BASE * if coupled { 4 } else { 1 },
     })
 }
 
@@ -190,23 +200,40 @@ pub fn coupling_scratch_bytes(n: usize, count: usize) -> u64 {
     count as u64 * (size_of::<CouplingScratch>() as u64 + heap)
 }
 
-/// Mean number of unordered pairs of segments of different filaments whose centrelines come
-/// closer than `r` but not closer than `d`, for `segments` randomly placed and oriented
-/// segments of length `l` in a volume `v`: ½ S² (V(r) − V(d))/v with the excluded volume of two
-/// segments at random orientations (Steiner's formula for the parallelogram they span
-/// thickened by a ball of radius r, averaged over the angle: ⟨sin γ⟩ = π/4)
+/// Segment pairs found in range per pair the random-rod count [`random_pairs`] predicts: the
+/// search of the scenes' own placements (random sequential addition, which leaves the
+/// filaments more often near contact than independent rods would be) finds 1.43 to 1.55
+/// times as many (test `the_pair_count_matches_the_search_of_a_placement`), and the shear
+/// brings more into contact (suspension-reduced: 1.4 times the acting pairs at t = 1).
+pub const PAIR_CORRELATION: f64 = 1.5;
+
+/// Mean number of unordered pairs of segments (length `l`) of different filaments whose
+/// centrelines come closer than `r`, for `segments` segments of straight filaments placed and
+/// oriented at random in a volume `v`, none closer than `d` to another: ½ S² V(r, d)/v with
+/// V the volume of relative positions of segment b that bring it within r of segment a while
+/// the lines of their filaments stay at least d apart (distance h along their common normal).
+/// In the plane of the parallelogram P the two segments span (sides l, angle γ) the points
+/// within ρ = √(r² − h²) of P cover l² sin γ + 4 l ρ + π ρ² (Steiner), so
 ///
 /// ```text
-///   V(r) = (4π/3) r³ + 2π l r² + (π/2) l² r
+///   V(r, d) = 2 ∫_d^r [(π/4) l² + 4 l √(r² − h²) + π (r² − h²)] dh        (⟨sin γ⟩ = π/4)
+///           = 2 [(π/4) l² (r − d) + 4 l I + π (r² (r − d) − (r³ − d³)/3)],
+///   I = ½ [r² (π/2 − asin(d/r)) − d √(r² − d²)]
 /// ```
 ///
-/// Centrelines closer than d (overlaps) are taken as absent: the placement leaves none and the
-/// repulsion keeps them apart.
+/// (d = 0: the excluded volume (4π/3) r³ + 2π l r² + (π/2) l² r of two random segments).
 pub fn random_pairs(segments: u64, l: f64, r: f64, d: f64, v: f64) -> u64 {
     use std::f64::consts::PI;
-    let ex = |r: f64| 4.0 * PI / 3.0 * r * r * r + 2.0 * PI * l * r * r + 0.5 * PI * l * l * r;
+    if r <= d {
+        return 0;
+    }
+    let i = 0.5 * (r * r * (0.5 * PI - (d / r).asin()) - d * (r * r - d * d).sqrt());
+    let volume = 2.0
+        * (0.25 * PI * l * l * (r - d)
+            + 4.0 * l * i
+            + PI * (r * r * (r - d) - (r * r * r - d * d * d) / 3.0));
     let s = segments as f64;
-    (0.5 * s * s * (ex(r) - ex(d.min(r))).max(0.0) / v).round() as u64
+    (0.5 * s * s * volume / v).round() as u64
 }
 
 /// `Interactions` (interactions.rs) for `count` filaments of `n` nodes, length `length` and
@@ -217,8 +244,8 @@ pub fn random_pairs(segments: u64, l: f64, r: f64, d: f64, v: f64) -> u64 {
 ///   least reach = Δs + range + skin along the box (`build_list`); without a box the grid
 ///   spans the filaments, taken as at most one cell per segment;
 /// - [`LISTED_PAIR_BYTES`] per pair closer than range + skin and [`ACTING_PAIR_BYTES`] per
-///   pair closer than the range, their numbers from [`random_pairs`] in the box (without a
-///   box, none are estimated).
+///   pair closer than the range, their numbers [`PAIR_CORRELATION`] times [`random_pairs`] in
+///   the box, filaments at least d apart (without a box, none are estimated).
 pub fn interaction_bytes(
     n: usize,
     count: usize,
@@ -249,11 +276,9 @@ pub fn interaction_bytes(
                 .iter()
                 .product::<u64>();
             let v = b[0] * b[1] * b[2];
-            (
-                cells,
-                random_pairs(segments, ds, range + skin, d, v),
-                random_pairs(segments, ds, range, d, v),
-            )
+            let pairs =
+                |r: f64| (PAIR_CORRELATION * random_pairs(segments, ds, r, d, v) as f64) as u64;
+            (cells, pairs(range + skin), pairs(range))
         }
         None => (segments, 0, 0),
     };
@@ -389,8 +414,8 @@ mod tests {
         // The pairs grow as the square of the segments: 4 × from one count to twice it.
         let pairs = |count: u64| {
             let s = 16 * count;
-            LISTED_PAIR_BYTES * random_pairs(s, 1.0 / 16.0, 0.09375, 0.0625, 200.0)
-                + ACTING_PAIR_BYTES * random_pairs(s, 1.0 / 16.0, 0.078125, 0.0625, 200.0)
+            let n = |r: f64| (1.5 * random_pairs(s, 1.0 / 16.0, r, 0.0625, 200.0) as f64) as u64;
+            LISTED_PAIR_BYTES * n(0.09375) + ACTING_PAIR_BYTES * n(0.078125)
         };
         let linear = |count: u64| b(count as usize) - pairs(count);
         assert_eq!(linear(2000) - linear(1000), linear(1000) - linear(0));
@@ -400,10 +425,18 @@ mod tests {
         );
         let (p1, p2) = (pairs(1000) as f64, pairs(2000) as f64);
         assert!((p2 / p1 - 4.0).abs() < 1e-3);
-        // Excluded volume of two segments at distance < r: a ball for l = 0.
+        // Without exclusion, Steiner's excluded volume of two segments: a ball for l = 0, and
+        // (4π/3) r³ + 2π l r² + (π/2) l² r otherwise.
+        let pi = std::f64::consts::PI;
         let ball = random_pairs(1000, 0.0, 0.1, 0.0, 1.0);
-        let expect = 0.5 * 1e6 * 4.0 / 3.0 * std::f64::consts::PI * 1e-3;
-        assert_eq!(ball, expect.round() as u64);
+        assert_eq!(ball, (0.5 * 1e6 * 4.0 / 3.0 * pi * 1e-3).round() as u64);
+        let (l, r) = (0.0625, 0.09375);
+        let steiner = 4.0 / 3.0 * pi * r * r * r + 2.0 * pi * l * r * r + 0.5 * pi * l * l * r;
+        let expect = (0.5 * 1e6 * steiner / 1.0).round() as u64;
+        assert_eq!(random_pairs(1000, l, r, 0.0, 1.0), expect);
+        // Excluding the filaments closer than d removes pairs; none are left for r <= d.
+        assert!(random_pairs(1000, l, r, 0.0625, 1.0) < expect / 3);
+        assert_eq!(random_pairs(1000, l, 0.05, 0.0625, 1.0), 0);
         // A scene with interactions counts them, one without does not.
         let with = estimate(&scene(17, 100, true, true)).unwrap();
         let without = estimate(&scene(17, 100, true, false)).unwrap();
@@ -416,12 +449,94 @@ mod tests {
     fn without_a_fluid_nothing_is_coupled() {
         let e = estimate(&scene(9, 3, false, false)).unwrap();
         assert_eq!((e.markers, e.solver_scratch, e.interactions), (0, 0, 0));
+        assert_eq!(e.baseline, PROCESS_BASE + THREAD_STACK + PORT_BASE);
+        let coupled = estimate(&scene(9, 3, true, false)).unwrap();
+        assert_eq!(coupled.baseline, e.baseline + 3 * PORT_BASE);
         let e = estimate(&scene(9, 3, false, true)).unwrap();
         assert_eq!(e.markers, 0);
         assert!(e.interactions >= 24 * SEGMENT_BYTES);
         let mut fluid_only = scene(9, 3, true, false);
         fluid_only.filaments = None;
         assert_eq!(estimate(&fluid_only), None);
+    }
+
+    /// The pair counts against the search of a real placement (suspension-reduced's): the
+    /// estimate is within 25 % of the pairs the cell-list search finds, listed and acting.
+    #[test]
+    fn the_pair_count_matches_the_search_of_a_placement() {
+        use crate::interactions::{InteractionParams, Interactions, Morse};
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../scenes/suspension-reduced.toml"
+        );
+        let text = std::fs::read_to_string(path).expect("the project's scene");
+        let s = Scene::from_toml(&text).expect("a valid scene");
+        let fs = s.filaments.as_ref().expect("filaments");
+        let (it, d) = (fs.interactions.as_ref().expect("interactions"), 0.0625);
+        let domain = s.fluid.as_ref().expect("a fluid").size;
+        let filaments: Vec<Filament> = crate::placement::resolve(&s)
+            .expect("placed")
+            .iter()
+            .map(|p| {
+                let norm = p.direction.iter().map(|v| v * v).sum::<f64>().sqrt();
+                let t = p.direction.map(|v| v / norm);
+                let x = crate::filament::shape_from_angle(
+                    fs.nodes,
+                    fs.length,
+                    p.start,
+                    t,
+                    [0.0, 0.0, 1.0],
+                    |_| 0.0,
+                );
+                let params = crate::FilamentParams {
+                    length: fs.length,
+                    bending: fs.bending,
+                    inertia: crate::Inertia::NeutrallyBuoyant,
+                    gravity: [0.0; 3],
+                    ends: [crate::End::Free, crate::End::Free],
+                };
+                Filament::new(params, &x).expect("a filament")
+            })
+            .collect();
+        let mut search = Interactions::new(InteractionParams {
+            diameter: d,
+            reynolds: 1.0,
+            aspect_ratio: fs.length / d,
+            lubrication: it.lubrication,
+            activation_gap: it.activation_gap * d,
+            repulsion: Some(Morse {
+                strength: it.repulsion_strength,
+                width: it.repulsion_width / d,
+                cutoff: it.repulsion_cutoff * d,
+            }),
+            friction: 0.0,
+            skin: it.skin * d,
+            domain,
+            periodic: true,
+            walls: true,
+        })
+        .expect("valid parameters");
+        search.search(&filaments, 1e-3);
+        let mut forces = vec![[0.0; 3]; filaments.len() * fs.nodes];
+        let found = search.forces(&filaments, &mut forces);
+        let segments = (filaments.len() * (fs.nodes - 1)) as u64;
+        let v = domain.iter().product::<f64>();
+        let estimated =
+            |r: f64| PAIR_CORRELATION * random_pairs(segments, 1.0 / 16.0, r, d, v) as f64;
+        let (listed, acting) = (estimated(1.5 * d), estimated(1.25 * d));
+        assert!(found.listed > 1000 && found.pairs > 300, "{found:?}");
+        println!(
+            "pairs: listed {listed:.0} estimated, {} found; acting {acting:.0}, {}",
+            found.listed, found.pairs
+        );
+        assert!(
+            (listed / found.listed as f64 - 1.0).abs() < 0.25,
+            "{listed} vs {found:?}"
+        );
+        assert!(
+            (acting / found.pairs as f64 - 1.0).abs() < 0.25,
+            "{acting} vs {found:?}"
+        );
     }
 
     /// Prints the estimates of the project's scenes (`--nocapture`).
@@ -440,7 +555,7 @@ mod tests {
             let s = Scene::from_toml(&text).expect("the project's scenes are valid");
             let e = estimate(&s).expect("these scenes have filaments");
             println!(
-                "filaments {name}: {:.1} MB {:?}",
+                "filaments {name}: {:.2} MB {:?}",
                 e.total() as f64 / 1e6,
                 e.lines()
             );

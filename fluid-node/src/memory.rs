@@ -7,9 +7,10 @@
 //!
 //! ```text
 //!   fields         = 8 plane [(4 + f)(3 ny + 1) + 3 ny]        f = 1 with markers, else 0
-//!   solver_scratch = 3 spectral solvers + (1 + [T > 1]) SpectralWork + advection + small tables
+//!   solver_scratch = 3 spectral solvers + SpectralWork + advection + small tables
+//!                    + [T > 1] (SpectralWork + the Poisson solver it builds and drops)
 //!   markers        = 80 M
-//!   baseline       = 2 MiB T + 10 MiB
+//!   baseline       = 5.5 MiB + 2 MiB T + 0.3 MiB × 3 coupling ports (with markers)
 //! ```
 //!
 //! What it counts is what becomes resident: every array here is written at construction or in
@@ -24,12 +25,17 @@ const F64: u64 = 8;
 const COMPLEX: u64 = 16;
 const MIB: u64 = 1 << 20;
 
-/// Fixed cost of a fluid-node process, without its threads' stacks: the mapped text and data of
-/// the binary (≈ 40 MB on disk with debug info, of which the pages executed are resident), libc,
-/// the iceoryx2 node and its service and event ports (control, report, describe: a few small
-/// samples each), rayon's registry, the malloc arenas. Measured: the peak resident set of a
-/// fluid node on a 4 × 4 × 4 grid without markers, less its 2 MiB thread stack allowance.
-pub const PROCESS_BASE: u64 = 10 * MIB;
+/// Fixed cost of a fluid-node process, without its threads' stacks: the resident text and data
+/// of the binary and libc (≈ 6.4 MiB file-backed), the iceoryx2 node with its control, report
+/// and describe ports, rayon's registry, the malloc arenas (≈ 1.3 MiB anonymous). Measured:
+/// the peak resident set (VmHWM) of a fluid node on a 4 × 4 × 4 grid without markers, 7.6 MiB,
+/// less the 2 MiB stack allowance of its one thread.
+pub const PROCESS_BASE: u64 = 11 * MIB / 2;
+
+/// Resident cost of one coupling port (publisher or subscriber: iceoryx2's port state and the
+/// mapped service and event configuration), without its samples (the coordinator counts those):
+/// measured as the difference between nodes with and without markers, 0.2 to 0.4 MiB a port.
+pub const PORT_BASE: u64 = 3 * MIB / 10;
 
 /// Stack allowance per rayon worker thread (`fluid.threads` of them, see `node_main`): std's
 /// default of 2 MiB. An upper bound: only the pages a thread touches are resident.
@@ -48,7 +54,8 @@ pub struct MemoryEstimate {
     pub solver_scratch: u64,
     /// Marker arrays of the component: [`MARKER_BYTES`] per marker.
     pub markers: u64,
-    /// Process fixed cost: [`PROCESS_BASE`] + [`THREAD_STACK`] per thread.
+    /// Process fixed cost: [`PROCESS_BASE`] + [`THREAD_STACK`] per thread + [`PORT_BASE`] per
+    /// coupling port (markers, marker-forces, marker-velocities when there are markers).
     pub baseline: u64,
 }
 
@@ -62,16 +69,16 @@ impl MemoryEstimate {
         let mb = |b: u64| b as f64 / 1e6;
         vec![
             format!(
-                "fields {:.1} MB (velocity, advection, history, u*, force; p, φ, D u*)",
+                "fields {:.2} MB (velocity, advection, history, u*, force; p, φ, D u*)",
                 mb(self.fields)
             ),
             format!(
-                "solver scratch {:.1} MB (Thomas factors, FFT spectra, advection fluxes)",
+                "solver scratch {:.2} MB (Thomas factors, FFT spectra, advection fluxes)",
                 mb(self.solver_scratch)
             ),
-            format!("markers {:.1} MB", mb(self.markers)),
+            format!("markers {:.2} MB", mb(self.markers)),
             format!(
-                "baseline {:.1} MB (process, thread stacks)",
+                "baseline {:.2} MB (process, thread stacks)",
                 mb(self.baseline)
             ),
         ]
@@ -86,7 +93,9 @@ pub fn estimate(scene: &Scene) -> Option<MemoryEstimate> {
         fields: field_bytes(f.cells, markers > 0),
         solver_scratch: solver_scratch_bytes(f.cells, f.threads),
         markers: markers * MARKER_BYTES,
-        baseline: PROCESS_BASE + THREAD_STACK * f.threads.max(1) as u64,
+        baseline: PROCESS_BASE
+            + THREAD_STACK * f.threads.max(1) as u64
+            + if markers > 0 { 3 * PORT_BASE } else { 0 },
     })
 }
 
@@ -147,7 +156,10 @@ pub fn spectral_solver_bytes(cells: [usize; 3], stencil: YStencil) -> u64 {
 /// - `helmholtz_centre` (DirichletCentre, ny unknowns), `helmholtz_face` (DirichletFace,
 ///   ny − 1), `poisson` (NeumannCentre, ny): [`spectral_solver_bytes`];
 /// - `work`: [`spectral_work_bytes`], and `work_second`, the same again, made on the first step
-///   that runs on more than one thread (`fluid.threads > 1`);
+///   that runs on more than one thread (`fluid.threads > 1`). `SpectralWork::new` builds a
+///   Poisson solver to size its scratch and drops it: in `FluidSolver::new` that happens
+///   before any field is written, but for `work_second` it happens with every field resident,
+///   so its Thomas factors count in the peak too;
 /// - `advection_scratch` (operators.rs, `advection`): `4 · groups · plane` f64 with
 ///   `groups = threads` clamped to [1, ny − 1];
 /// - `nb` (operators.rs, `Neighbours`): `kzm`, `kzp` of nz usize;
@@ -162,12 +174,16 @@ pub fn solver_scratch_bytes(cells: [usize; 3], threads: usize) -> u64 {
     .map(|s| spectral_solver_bytes(cells, s))
     .iter()
     .sum::<u64>();
-    let works = if threads > 1 { 2 } else { 1 };
+    let second = if threads > 1 {
+        spectral_work_bytes(cells) + spectral_solver_bytes(cells, YStencil::NeumannCentre)
+    } else {
+        0
+    };
     let groups = threads.clamp(1, ny.saturating_sub(1).max(1)) as u64;
     let advection = F64 * 4 * groups * (nx * nz) as u64;
     let neighbours = 2 * 8 * nz as u64;
     let health = 56 * ny as u64;
-    solvers + works * spectral_work_bytes(cells) + advection + neighbours + health
+    solvers + spectral_work_bytes(cells) + second + advection + neighbours + health
 }
 
 #[cfg(test)]
@@ -230,6 +246,10 @@ mod tests {
         assert_eq!(e.markers, 0);
         assert_eq!(e.baseline, PROCESS_BASE + THREAD_STACK);
         assert_eq!(
+            estimate(&scene([32, 32, 32], 1, Some(1))).unwrap().baseline,
+            PROCESS_BASE + THREAD_STACK + 3 * PORT_BASE
+        );
+        assert_eq!(
             e.total(),
             e.fields + e.solver_scratch + e.markers + e.baseline
         );
@@ -260,7 +280,7 @@ mod tests {
     }
 
     #[test]
-    fn threads_add_the_second_spectral_work_and_flux_planes() {
+    fn threads_add_the_second_spectral_work_its_transient_solver_and_flux_planes() {
         let cells = [32, 48, 40];
         let plane = 32 * 40;
         let one = estimate(&scene(cells, 1, None)).unwrap();
@@ -268,9 +288,18 @@ mod tests {
         // SpectralWork: spec, sol, tmp of ny·nxh·nz Complex64 and ny·scratch_len.
         let work = 16 * 48 * (3 * 17 * 40 + 40);
         assert_eq!(spectral_work_bytes(cells), work);
-        // Advection: 4 flux planes per thread group.
+        // The Poisson solver SpectralWork::new builds: cprime and inv of ny·nxh·nz f64, lower
+        // of ny, the eigenvalues of nxh + nz, and its plans.
+        let poisson = 8 * (2 * 48 * 17 * 40 + 48 + 17 + 40) + fft_plan_bytes(32, 40);
+        // Advection: 4 flux planes per thread group (3 more groups).
         let advection = 8 * 4 * 3 * plane;
-        assert_eq!(four.solver_scratch - one.solver_scratch, work + advection);
+        assert_eq!(
+            four.solver_scratch - one.solver_scratch,
+            work + poisson + advection
+        );
+        // Two threads make the same second work; only the flux planes differ from four.
+        let two = estimate(&scene(cells, 2, None)).unwrap();
+        assert_eq!(four.solver_scratch - two.solver_scratch, 8 * 4 * 2 * plane);
         assert_eq!(four.baseline - one.baseline, 3 * THREAD_STACK);
         assert_eq!(four.fields, one.fields);
     }
@@ -308,7 +337,7 @@ mod tests {
             let s = Scene::from_toml(&text).expect("the project's scenes are valid");
             let e = estimate(&s).expect("these scenes have a fluid");
             println!(
-                "fluid {name}: {:.1} MB {:?}",
+                "fluid {name}: {:.2} MB {:?}",
                 e.total() as f64 / 1e6,
                 e.lines()
             );

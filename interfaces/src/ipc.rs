@@ -73,7 +73,14 @@ const HELD: usize = 1;
 /// user header ([`Header`]).
 pub fn port_bytes(max_len: usize, element_bytes: usize) -> u64 {
     let samples = SUBSCRIBERS * (BUFFER + HELD) + HELD;
-    (samples * (max_len.max(1) * element_bytes + std::mem::size_of::<Header>() + 64)) as u64
+    samples as u64 * sample_bytes(max_len, element_bytes)
+}
+
+/// One sample of such a port: what a process that writes or reads the port keeps resident,
+/// since under lockstep the publisher takes the same sample again each step (iceoryx2 lends
+/// the last one returned).
+pub fn sample_bytes(max_len: usize, element_bytes: usize) -> u64 {
+    (max_len.max(1) * element_bytes + std::mem::size_of::<Header>() + 64) as u64
 }
 
 fn failed(port: &str, e: impl std::fmt::Debug) -> TransportError {

@@ -62,3 +62,39 @@ fn iceoryx2_transport_conforms_in_event_and_spin_mode() {
         .unwrap_or_else(|e| panic!("{mode:?}: {e}"));
     }
 }
+
+/// The shared memory a port takes, as `port_bytes` counts it for `cosim check`, is what
+/// iceoryx2 allocates: the data segment that appears on /dev/shm when the publisher is made.
+#[test]
+fn a_ports_shared_memory_is_what_port_bytes_counts() {
+    use interfaces::ipc::{port_bytes, Iceoryx2};
+    let segments = || -> std::collections::BTreeMap<String, u64> {
+        std::fs::read_dir("/dev/shm")
+            .unwrap()
+            .filter_map(|e| {
+                let e = e.ok()?;
+                let name = e.file_name().to_string_lossy().into_owned();
+                name.ends_with(".data")
+                    .then(|| (name, e.metadata().map_or(0, |m| m.len())))
+            })
+            .collect()
+    };
+    for len in [100_000, 300_000] {
+        let t = Iceoryx2::new(run_id(len as u64), "sizes", Default::default()).unwrap();
+        let before = segments();
+        let _sub = t.subscriber::<Vec3>("sized").unwrap();
+        let _publisher = t.publisher::<Vec3>("sized", len).unwrap();
+        let new: Vec<u64> = segments()
+            .into_iter()
+            .filter(|(name, _)| !before.contains_key(name))
+            .map(|(_, size)| size)
+            .collect();
+        let expected = port_bytes(len, std::mem::size_of::<Vec3>());
+        // Other tests of this binary may make segments meanwhile: one new segment must match.
+        let off = |size: u64| (size as f64 - expected as f64).abs() / expected as f64;
+        assert!(
+            new.iter().any(|&size| off(size) < 0.01),
+            "{len} elements: port_bytes {expected} B, new segments {new:?}"
+        );
+    }
+}

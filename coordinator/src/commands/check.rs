@@ -94,7 +94,7 @@ pub fn check(path: &Path, out: &mut dyn Write) -> Result<Scene, CheckError> {
     for (name, e) in estimates(&s) {
         writeln!(
             out,
-            "    {name}: ≈ {:.1} MB resident ({:.1} MB own, shared memory {:.1} MB published + {:.1} MB read)",
+            "    {name}: ≈ {:.1} MB resident ({:.1} MB own, shared samples {:.1} MB published + {:.1} MB read)",
             mb(e.total()),
             mb(e.own),
             mb(e.shm_published),
@@ -109,7 +109,7 @@ pub fn check(path: &Path, out: &mut dyn Write) -> Result<Scene, CheckError> {
     let show = |b: Option<u64>| b.map_or("unknown".to_string(), |b| format!("{:.1} MB", mb(b)));
     writeln!(
         out,
-        "    the run: ≈ {:.1} MB, of it {:.1} MB shared; available {}, /dev/shm free {}",
+        "    the run: at most {:.1} MB, of it {:.1} MB of shared segments; available {}, /dev/shm free {}",
         mb(total),
         mb(shm),
         show(a.memory),
@@ -123,7 +123,9 @@ pub fn check(path: &Path, out: &mut dyn Write) -> Result<Scene, CheckError> {
 }
 
 /// What a node process needs: its own memory (fields, solver scratch, fixed cost), as its
-/// crate estimates it, and the shared memory of the ports it publishes and reads.
+/// crate estimates it, and the shared memory of the ports it publishes and reads: one sample of
+/// each is resident (validation/runtime/memory.md), though each port reserves its whole
+/// segment on /dev/shm.
 #[derive(Debug, Clone, PartialEq)]
 pub struct NodeMemory {
     pub own: u64,
@@ -140,21 +142,23 @@ impl NodeMemory {
     }
 }
 
-/// Shared memory of each data port of `scene`: (port, bytes), from the port's maximum length.
-pub fn port_memory(scene: &Scene) -> Vec<(&'static str, u64)> {
-    use interfaces::ipc::port_bytes;
+/// Shared memory of each data port of `scene`: (port, segment bytes, sample bytes), from the
+/// port's maximum length.
+pub fn port_memory(scene: &Scene) -> Vec<(&'static str, u64, u64)> {
+    use interfaces::ipc::{port_bytes, sample_bytes};
+    let port = |name, len, element| (name, port_bytes(len, element), sample_bytes(len, element));
     use interfaces::ports::{names, Marker, Vec3};
     let (vec3, marker) = (std::mem::size_of::<Vec3>(), std::mem::size_of::<Marker>());
     let nodes = scene.filaments.as_ref().map_or(0, |f| f.nodes) * scene.filament_count();
     let m = scene.marker_count();
     let mut ports = vec![];
     if scene.filaments.is_some() {
-        ports.push(("nodes", port_bytes(nodes, vec3)));
+        ports.push(port("nodes", nodes, vec3));
     }
     if m > 0 {
-        ports.push((names::MARKERS, port_bytes(m, marker)));
-        ports.push((names::MARKER_FORCES, port_bytes(m, vec3)));
-        ports.push((names::MARKER_VELOCITIES, port_bytes(m, vec3)));
+        ports.push(port(names::MARKERS, m, marker));
+        ports.push(port(names::MARKER_FORCES, m, vec3));
+        ports.push(port(names::MARKER_VELOCITIES, m, vec3));
     }
     ports
 }
@@ -166,8 +170,8 @@ pub fn estimates(scene: &Scene) -> Vec<(&'static str, NodeMemory)> {
     let sum = |which: &[&str]| -> u64 {
         ports
             .iter()
-            .filter(|(p, _)| which.contains(p))
-            .map(|(_, b)| b)
+            .filter(|(p, ..)| which.contains(p))
+            .map(|(.., sample)| sample)
             .sum()
     };
     let mut out = vec![];
@@ -229,11 +233,11 @@ pub enum MemoryError {
     SharedMemory { need: f64, free: f64 },
 }
 
-/// The memory the whole run needs: every node's own memory, every shared segment once, and
-/// the coordinator's fixed cost.
+/// The memory the whole run needs at most: every node's own memory, every shared segment once
+/// and whole, and the coordinator's fixed cost; and, of it, the shared memory.
 pub fn need(scene: &Scene) -> (u64, u64) {
     const COORDINATOR: u64 = 32 << 20;
-    let shm: u64 = port_memory(scene).iter().map(|(_, b)| b).sum();
+    let shm: u64 = port_memory(scene).iter().map(|(_, segment, _)| segment).sum();
     let own: u64 = estimates(scene).iter().map(|(_, e)| e.own).sum();
     (own + shm + COORDINATOR, shm)
 }
