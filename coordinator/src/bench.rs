@@ -134,7 +134,7 @@ pub struct Row {
     pub in_process: Trip,
     /// iceoryx2, sleeping on the event at once (no poll before sleeping).
     pub event: Trip,
-    /// iceoryx2, the default: poll up to `DEFAULT_SPIN`, then sleep.
+    /// iceoryx2, polling a while (by default `DEFAULT_SPIN`), then sleeping.
     pub hybrid: Trip,
     pub spin: Trip,
     /// Spin mode, each side writing as a component does (`dyn Loan` chunks).
@@ -142,7 +142,11 @@ pub struct Row {
 }
 
 /// Print the table; returns its rows.
-pub fn transport_table(run_id: u64, out: &mut dyn std::io::Write) -> std::io::Result<Vec<Row>> {
+pub fn transport_table(
+    run_id: u64,
+    hybrid: WaitMode,
+    out: &mut dyn std::io::Write,
+) -> std::io::Result<Vec<Row>> {
     writeln!(
         out,
         "coupling round trip (Vec3 slice there and back), median of repeated trips; \
@@ -200,7 +204,7 @@ pub fn transport_table(run_id: u64, out: &mut dyn std::io::Write) -> std::io::Re
                 1,
                 false,
             ),
-            hybrid: ice(WaitMode::default(), 3, false),
+            hybrid: ice(hybrid, 3, false),
             spin: ice(WaitMode::Spin, 2, false),
             spin_chunked: ice(WaitMode::Spin, 4, true),
         };

@@ -52,7 +52,11 @@ enum Command {
 #[derive(Subcommand)]
 enum BenchKind {
     /// Round trip of a Vec3 slice against marker count, per transport and wait mode.
-    Transport,
+    Transport {
+        /// How long the hybrid (default) event mode polls before it sleeps, µs.
+        #[arg(long, default_value_t = interfaces::ipc::DEFAULT_SPIN.as_micros() as u64)]
+        spin_us: u64,
+    },
     /// The same run through iceoryx2 and in process, with and without recording.
     Coupled {
         scene: PathBuf,
@@ -92,7 +96,9 @@ fn main() -> ExitCode {
             from,
         } => status(commands::report::report(file, dir, *from, &mut out), ok),
         Command::Bench { what } => match what {
-            BenchKind::Transport => status(commands::bench::transport(&mut out), ok),
+            BenchKind::Transport { spin_us } => {
+                status(commands::bench::transport(*spin_us, &mut out), ok)
+            }
             BenchKind::Coupled { scene, reps } => {
                 status(commands::bench::coupled(scene, *reps, &mut out), ok)
             }

@@ -36,10 +36,13 @@ pub enum WaitMode {
     Spin,
 }
 
-/// How long event mode polls before it sleeps, unless told otherwise: above a round trip
-/// between two waiting processes on one machine (a few µs), far below a step's computation,
-/// so a wait costs at most this much CPU beyond what sleeping would.
-pub const DEFAULT_SPIN: Duration = Duration::from_micros(50);
+/// How long event mode polls before it sleeps, unless told otherwise: far above a round trip
+/// between two waiting processes (a few µs) and above a sleeping process's wake-up (30–70 µs
+/// on the 2-core VM), so that two sides that both fell asleep once do not keep waking each
+/// other (measured: with 50 µs a third of the table's rows stayed at ≈ 120 µs, with 100 and
+/// 200 µs none; validation/runtime/README.md); far below a step's computation, so a wait
+/// costs at most this much CPU beyond what sleeping would.
+pub const DEFAULT_SPIN: Duration = Duration::from_micros(200);
 
 impl WaitMode {
     /// Spin mode, or event mode polling `spin_us` µs first.

@@ -85,7 +85,10 @@ print(attached["scene.toml"].decode() == meta["scene"]["toml"])
     let run: Vec<&str> = lines[1].split_whitespace().collect();
     assert_eq!(run[0].len(), 64, "{text}");
     assert!(run[0].chars().all(|c| c.is_ascii_hexdigit()), "{text}");
-    assert!(lines[1].contains("iceoryx2 (event, polls 50 µs)"), "{text}");
+    assert!(
+        lines[1].contains("iceoryx2 (event, polls 200 µs)"),
+        "{text}"
+    );
     assert_eq!(lines[2], "0.10.0 0.26.0 True", "{text}");
     assert_eq!(
         lines[3], "True",

@@ -39,8 +39,10 @@ impl From<std::io::Error> for BenchError {
     }
 }
 
-pub fn transport(out: &mut dyn Write) -> Result<(), BenchError> {
-    crate::bench::transport_table(super::new_run_id(), out).map_err(OutputError)?;
+/// The transport table, the hybrid wait polling `spin_us` µs before it sleeps.
+pub fn transport(spin_us: u64, out: &mut dyn Write) -> Result<(), BenchError> {
+    let hybrid = interfaces::ipc::WaitMode::new(false, spin_us);
+    crate::bench::transport_table(super::new_run_id(), hybrid, out).map_err(OutputError)?;
     Ok(())
 }
 

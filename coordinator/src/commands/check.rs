@@ -237,7 +237,10 @@ pub enum MemoryError {
 /// and whole, and the coordinator's fixed cost; and, of it, the shared memory.
 pub fn need(scene: &Scene) -> (u64, u64) {
     const COORDINATOR: u64 = 32 << 20;
-    let shm: u64 = port_memory(scene).iter().map(|(_, segment, _)| segment).sum();
+    let shm: u64 = port_memory(scene)
+        .iter()
+        .map(|(_, segment, _)| segment)
+        .sum();
     let own: u64 = estimates(scene).iter().map(|(_, e)| e.own).sum();
     (own + shm + COORDINATOR, shm)
 }
