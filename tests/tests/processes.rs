@@ -339,12 +339,15 @@ fn signals_stop_the_run_cleanly_with_a_finalised_record() {
         let mut run = start_long(&d, &[], &[]);
         run.wait_for_step(20);
         let nodes = run.nodes.clone();
-        signal(run.child.id() as u64, &format!("-{sig}"));
         if whole_group {
+            // The nodes first, and the coordinator a while later: a group's signal reaches
+            // its processes in no set order, and a node must not die under its coordinator.
             for n in ["fluid", "filaments"] {
                 signal(run.pid(n), &format!("-{sig}"));
             }
+            std::thread::sleep(Duration::from_millis(300));
         }
+        signal(run.child.id() as u64, &format!("-{sig}"));
         let (status, err) = finish(run, Duration::from_secs(15));
         assert_eq!(
             status.code(),
