@@ -94,21 +94,56 @@ where
             dt: 0.5,
             ..Header::default()
         };
-        match k % 3 {
+        let data: Vec<Vec3> = (0..len).map(|j| pattern(k, j)).collect();
+        match k % 4 {
             0 => tx.publish_fn(header, len, |j| pattern(k, j)),
-            1 => {
-                let data: Vec<Vec3> = (0..len).map(|j| pattern(k, j)).collect();
-                tx.publish_slice(header, &data)
+            1 => tx.publish_slice(header, &data),
+            // As a component writes: through `dyn Loan`, by chunks, each asked for in order,
+            // inside the loan, once.
+            2 => {
+                let mut loan = tx.loan(len).map_err(|e| e.to_string())?;
+                let lent: &mut dyn Loan<Vec3> = &mut loan;
+                if lent.len() != len || lent.written().is_some() {
+                    return Err(format!(
+                        "a new loan of {len}: len {}, written {:?}",
+                        lent.len(),
+                        lent.written().map(<[Vec3]>::len)
+                    ));
+                }
+                let mut next = 0;
+                let mut problem = None;
+                lent.write_chunks(&mut |start, chunk| {
+                    if start != next || chunk.is_empty() || start + chunk.len() > len {
+                        problem.get_or_insert(format!(
+                            "loan of {len}: chunk {start}..{} after {next}",
+                            start + chunk.len()
+                        ));
+                    }
+                    for (j, v) in chunk.iter_mut().enumerate() {
+                        *v = pattern(k, start + j);
+                    }
+                    next = start + chunk.len();
+                });
+                if next != len {
+                    problem.get_or_insert(format!("loan of {len}: chunks ended at {next}"));
+                }
+                if let Some(p) = problem {
+                    return Err(p);
+                }
+                if lent.written() != Some(&data[..]) {
+                    return Err(format!("loan of {len}: written() is not what was written"));
+                }
+                tx.send(loan, header)
             }
+            // Written twice over, element-wise and by copy: the second write wins.
             _ => {
                 let mut loan = tx.loan(len).map_err(|e| e.to_string())?;
-                if k % 2 == 0 {
+                let other: Vec<Vec3> = (0..len).map(|j| pattern(k + 1, j)).collect();
+                if k % 8 == 3 {
                     loan.write_fn(|j| pattern(k + 1, j));
-                    let data: Vec<Vec3> = (0..len).map(|j| pattern(k, j)).collect();
                     loan.write_slice(&data).map_err(|e| e.to_string())?;
                 } else {
-                    let data: Vec<Vec3> = (0..len).map(|j| pattern(k + 1, j)).collect();
-                    loan.write_slice(&data).map_err(|e| e.to_string())?;
+                    loan.write_slice(&other).map_err(|e| e.to_string())?;
                     loan.write_fn(|j| pattern(k, j));
                 }
                 tx.send(loan, header)

@@ -76,10 +76,14 @@ const HELD: usize = 1;
 /// user header ([`Header`]).
 pub fn port_bytes(max_len: usize, element_bytes: usize) -> u64 {
     let samples = SUBSCRIBERS * (BUFFER + HELD) + HELD;
-    samples as u64 * sample_bytes(max_len, element_bytes)
+    samples as u64 * sample_bytes(max_len, element_bytes) + SEGMENT_BYTES
 }
 
-/// One sample of such a port: what a process that writes or reads the port keeps resident,
+/// What a data segment holds besides its samples (measured: iceoryx2 0.10.0 on Linux).
+const SEGMENT_BYTES: u64 = 18;
+
+/// One sample of such a port, its header and iceoryx2's 64 bytes of its own (measured): what a
+/// process that writes or reads the port keeps resident,
 /// since under lockstep the publisher takes the same sample again each step (iceoryx2 lends
 /// the last one returned).
 pub fn sample_bytes(max_len: usize, element_bytes: usize) -> u64 {
@@ -118,10 +122,6 @@ impl Iceoryx2 {
             run_id,
             mode,
         })
-    }
-
-    pub fn run_id(&self) -> u64 {
-        self.run_id
     }
 
     fn service_name(&self, port: &str, suffix: &str) -> Result<ServiceName, TransportError> {

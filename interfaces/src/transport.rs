@@ -43,9 +43,6 @@ pub enum TransportError {
 /// and it is written whole, once (a second write replaces the first).
 pub trait Loan<T: Element> {
     fn len(&self) -> usize;
-    fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
     /// Write the elements a chunk at a time, in order: `fill(start, chunk)` sets the elements
     /// `start .. start + chunk.len()` (a chunk holds what it held before; its length is up to
     /// [`CHUNK`], or the whole loan where the loan is plain memory). One call per chunk keeps
@@ -124,18 +121,14 @@ pub trait Publisher<T: Element> {
     /// never written is refused ([`TransportError::Unwritten`]).
     fn send(&mut self, loan: Self::Loan, header: Header) -> Result<(), TransportError>;
 
-    /// Loan, write element k as `value(k)` and send, in one call (transports write the
-    /// elements straight in, without the chunk of [`Loan::write_chunks`]).
+    /// Loan, write element k as `value(k)` and send, in one call, the elements written
+    /// straight in (without the chunk of [`Loan::write_chunks`]).
     fn publish_fn(
         &mut self,
         header: Header,
         len: usize,
         value: impl FnMut(usize) -> T,
-    ) -> Result<(), TransportError> {
-        let mut loan = self.loan(len)?;
-        loan.write_fn(value);
-        self.send(loan, header)
-    }
+    ) -> Result<(), TransportError>;
 
     /// Loan, copy `data` in and send, in one call.
     fn publish_slice(&mut self, header: Header, data: &[T]) -> Result<(), TransportError> {

@@ -79,7 +79,7 @@ fn a_ports_shared_memory_is_what_port_bytes_counts() {
             })
             .collect()
     };
-    for len in [100_000, 300_000] {
+    for len in [1, 1000, 100_000, 300_000] {
         let t = Iceoryx2::new(run_id(len as u64), "sizes", Default::default()).unwrap();
         let before = segments();
         let _sub = t.subscriber::<Vec3>("sized").unwrap();
@@ -90,10 +90,10 @@ fn a_ports_shared_memory_is_what_port_bytes_counts() {
             .map(|(_, size)| size)
             .collect();
         let expected = port_bytes(len, std::mem::size_of::<Vec3>());
-        // Other tests of this binary may make segments meanwhile: one new segment must match.
-        let off = |size: u64| (size as f64 - expected as f64).abs() / expected as f64;
+        // Other tests of this binary may make segments meanwhile: one new segment must match,
+        // to the byte.
         assert!(
-            new.iter().any(|&size| off(size) < 0.01),
+            new.contains(&expected),
             "{len} elements: port_bytes {expected} B, new segments {new:?}"
         );
     }
