@@ -69,7 +69,13 @@ where
                 step: k as u64,
                 ..Header::default()
             };
-            back.publish_slice(header, &[]).map_err(|e| e.to_string())?;
+            // An empty acknowledgement: a loan of nothing, written (with nothing) and sent.
+            let mut empty = back.loan(0).map_err(|e| e.to_string())?;
+            if !empty.is_empty() || empty.len() != 0 {
+                return Err(format!("a loan of 0 holds {}", empty.len()));
+            }
+            empty.write_slice(&[]).map_err(|e| e.to_string())?;
+            back.send(empty, header).map_err(|e| e.to_string())?;
         }
         Ok(())
     });
@@ -103,7 +109,7 @@ where
             2 => {
                 let mut loan = tx.loan(len).map_err(|e| e.to_string())?;
                 let lent: &mut dyn Loan<Vec3> = &mut loan;
-                if lent.len() != len || lent.written().is_some() {
+                if lent.len() != len || lent.is_empty() != (len == 0) || lent.written().is_some() {
                     return Err(format!(
                         "a new loan of {len}: len {}, written {:?}",
                         lent.len(),

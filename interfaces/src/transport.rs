@@ -43,6 +43,9 @@ pub enum TransportError {
 /// and it is written whole, once (a second write replaces the first).
 pub trait Loan<T: Element> {
     fn len(&self) -> usize;
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
     /// Write the elements a chunk at a time, in order: `fill(start, chunk)` sets the elements
     /// `start .. start + chunk.len()` (a chunk holds what it held before; its length is up to
     /// [`CHUNK`], or the whole loan where the loan is plain memory). One call per chunk keeps
