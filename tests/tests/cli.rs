@@ -457,3 +457,48 @@ fn layout_paths_exist(record: &Path) {
     assert!(plotted >= 10, "the layout plots {plotted} paths");
     assert!(layout["configById"]["3D!filaments"]["topics"]["/filaments"]["visible"] == true);
 }
+
+/// Progress: an updating bar on a terminal (a pseudo-terminal from util-linux `script`),
+/// plain lines at most every `--progress-every` seconds otherwise (the first record and the
+/// end, for a run shorter than that), nothing with `--quiet`.
+#[test]
+fn progress_is_a_bar_on_a_terminal_lines_otherwise_and_nothing_when_quiet() {
+    let steps = |err: &str| err.lines().filter(|l| l.starts_with("step ")).count();
+    let run = |name: &str, extra: &[&str]| {
+        let o = cosim()
+            .args(["run", scene("quickstart.toml").to_str().unwrap(), "--out"])
+            .arg(out_dir(name))
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    let quiet = run("progress-quiet", &["--quiet"]);
+    assert_eq!(steps(&quiet), 0, "{quiet}");
+    let plain = run("progress-plain", &["--progress-every", "60"]);
+    assert_eq!(steps(&plain), 2, "the first record and the last: {plain}");
+    assert!(plain.contains("step 400/400  t = 2.000000"), "{plain}");
+    let every = run("progress-every", &["--progress-every", "0"]);
+    assert_eq!(steps(&every), 40, "every record: {every}");
+    // On a terminal: one line redrawn in place (carriage returns), ending at the last step.
+    let cosim = tests::binary("cosim").get_program().to_owned();
+    let command = format!(
+        "{} run {} --out {}",
+        cosim.to_string_lossy(),
+        scene("quickstart.toml").display(),
+        out_dir("progress-tty").display()
+    );
+    let o = std::process::Command::new("script")
+        .args(["-qec", &command, "/dev/null"])
+        .output()
+        .expect("util-linux `script`, for a pseudo-terminal");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let tty = String::from_utf8_lossy(&o.stdout);
+    assert!(tty.matches('\r').count() > 5, "not redrawn in place: {tty}");
+    assert!(tty.contains("step 400/400  t = 2.000000"), "{tty}");
+    assert!(
+        !tty.contains("steps/s  ETA"),
+        "plain lines on a terminal: {tty}"
+    );
+}

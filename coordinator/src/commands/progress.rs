@@ -55,8 +55,8 @@ impl Progress {
     pub fn update(&mut self, done: u64) {
         match self {
             Progress::Bar { bar, dt } => {
-                bar.set_position(done);
                 bar.set_message(format!("{:.6}", done as f64 * *dt));
+                bar.set_position(done);
             }
             Progress::Lines {
                 started,
@@ -85,7 +85,9 @@ impl Progress {
 
     pub fn finish(&mut self) {
         if let Progress::Bar { bar, .. } = self {
+            // Leave the last state on the terminal, and the cursor on the next line.
             bar.abandon();
+            let _ = writeln!(std::io::stderr());
         }
     }
 }
