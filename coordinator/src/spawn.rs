@@ -134,8 +134,13 @@ impl NodeHandle for ProcessNode {
 /// The peak resident memory (VmHWM, bytes) of process `pid`, from /proc.
 pub fn peak_memory(pid: u32) -> Option<u64> {
     let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
-    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
-    let kb: u64 = line["VmHWM:".len()..]
+    kilobytes(&status, "VmHWM:")
+}
+
+/// The value of the `key` line of a /proc table in kB (`VmHWM:   1234 kB`), in bytes.
+pub fn kilobytes(table: &str, key: &str) -> Option<u64> {
+    let line = table.lines().find(|l| l.starts_with(key))?;
+    let kb: u64 = line[key.len()..]
         .trim()
         .trim_end_matches("kB")
         .trim()

@@ -538,28 +538,4 @@ mod tests {
             "{acting} vs {found:?}"
         );
     }
-
-    /// Prints the estimates of the project's scenes (`--nocapture`).
-    #[test]
-    fn print_scene_estimates() {
-        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes");
-        for name in [
-            "quickstart",
-            "suspension-reduced",
-            "paper-couette",
-            "hanging-filament",
-        ] {
-            let Ok(text) = std::fs::read_to_string(format!("{dir}/{name}.toml")) else {
-                continue;
-            };
-            let s = Scene::from_toml(&text).expect("the project's scenes are valid");
-            let e = estimate(&s).expect("these scenes have filaments");
-            println!(
-                "filaments {name}: {:.2} MB {:?}",
-                e.total() as f64 / 1e6,
-                e.lines()
-            );
-            assert!(e.total() > e.baseline);
-        }
-    }
 }

@@ -320,28 +320,4 @@ mod tests {
         .sum();
         assert!(solvers >= factors && solvers < factors + factors / 50);
     }
-
-    /// Prints the estimates of the project's scenes (`--nocapture`).
-    #[test]
-    fn print_scene_estimates() {
-        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes");
-        for name in [
-            "quickstart",
-            "suspension-reduced",
-            "paper-couette",
-            "couette-startup",
-        ] {
-            let Ok(text) = std::fs::read_to_string(format!("{dir}/{name}.toml")) else {
-                continue;
-            };
-            let s = Scene::from_toml(&text).expect("the project's scenes are valid");
-            let e = estimate(&s).expect("these scenes have a fluid");
-            println!(
-                "fluid {name}: {:.2} MB {:?}",
-                e.total() as f64 / 1e6,
-                e.lines()
-            );
-            assert!(e.total() > e.baseline);
-        }
-    }
 }

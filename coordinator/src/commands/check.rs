@@ -208,16 +208,9 @@ pub struct Available {
 }
 
 pub fn available() -> Available {
-    let memory = std::fs::read_to_string("/proc/meminfo").ok().and_then(|m| {
-        let l = m.lines().find(|l| l.starts_with("MemAvailable:"))?;
-        let kb: u64 = l["MemAvailable:".len()..]
-            .trim()
-            .trim_end_matches("kB")
-            .trim()
-            .parse()
-            .ok()?;
-        Some(kb * 1024)
-    });
+    let memory = std::fs::read_to_string("/proc/meminfo")
+        .ok()
+        .and_then(|m| crate::spawn::kilobytes(&m, "MemAvailable:"));
     let shm = rustix::fs::statvfs("/dev/shm")
         .ok()
         .map(|s| s.f_bavail * s.f_frsize);
@@ -266,4 +259,99 @@ pub fn fits_in(scene: &Scene, a: Available) -> Result<(), MemoryError> {
         });
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn quickstart() -> Scene {
+        let text = std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../scenes/quickstart.toml"
+        ))
+        .unwrap();
+        Scene::from_toml(&text).unwrap()
+    }
+
+    #[test]
+    fn a_scene_is_refused_by_memory_or_by_dev_shm_and_the_message_says_which() {
+        let s = quickstart();
+        let (total, shm) = need(&s);
+        // The quickstart's ports: 4 segments, each 11 samples of its slice and header.
+        assert_eq!(port_memory(&s).len(), 4);
+        assert!(shm > 11 * 85 * 24 && shm < total);
+        let plenty = Some(total * 10);
+        assert_eq!(
+            fits_in(
+                &s,
+                Available {
+                    memory: plenty,
+                    shm: plenty
+                }
+            ),
+            Ok(())
+        );
+        assert_eq!(
+            fits_in(
+                &s,
+                Available {
+                    memory: None,
+                    shm: None
+                }
+            ),
+            Ok(())
+        );
+        let e = fits_in(
+            &s,
+            Available {
+                memory: Some(total - 1),
+                shm: plenty,
+            },
+        )
+        .unwrap_err();
+        assert!(matches!(e, MemoryError::Memory { .. }), "{e}");
+        assert!(e.to_string().contains("MemAvailable"), "{e}");
+        let e = fits_in(
+            &s,
+            Available {
+                memory: plenty,
+                shm: Some(shm - 1),
+            },
+        )
+        .unwrap_err();
+        assert!(matches!(e, MemoryError::SharedMemory { .. }), "{e}");
+        assert!(e.to_string().contains("/dev/shm"), "{e}");
+        assert_eq!(
+            fits_in(
+                &s,
+                Available {
+                    memory: Some(total),
+                    shm: Some(shm)
+                }
+            ),
+            Ok(())
+        );
+    }
+
+    #[test]
+    fn each_node_keeps_one_sample_of_the_ports_it_writes_or_reads() {
+        use interfaces::ipc::sample_bytes;
+        let s = quickstart();
+        let (m, n) = (s.marker_count(), 17);
+        let e = estimates(&s);
+        let fluid = &e.iter().find(|(n, _)| *n == "fluid").unwrap().1;
+        let filaments = &e.iter().find(|(n, _)| *n == "filaments").unwrap().1;
+        assert_eq!(fluid.shm_published, sample_bytes(m, 24));
+        assert_eq!(fluid.shm_read, sample_bytes(m, 32) + sample_bytes(m, 24));
+        assert_eq!(
+            filaments.shm_published,
+            sample_bytes(n, 24) + sample_bytes(m, 32) + sample_bytes(m, 24)
+        );
+        assert_eq!(filaments.shm_read, sample_bytes(m, 24));
+        assert_eq!(
+            fluid.total(),
+            fluid.own + fluid.shm_published + fluid.shm_read
+        );
+    }
 }
