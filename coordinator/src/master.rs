@@ -99,11 +99,17 @@ fn fail(node: &str, step: u64, cause: impl Into<String>) -> Ending {
     }
 }
 
-/// Wait for the next message on `sub`, in slices of [`POLL`], checking `handle` between them.
+/// Why a wait ended without its message when a stop was asked for (a signal): the run then
+/// ends as interrupted, also in the middle of start-up or of a hung step.
+const INTERRUPTED: &str = "interrupted by a signal";
+
+/// Wait for the next message on `sub`, in slices of [`POLL`], checking `handle` and `stop`
+/// between them.
 fn wait<T, S: Subscriber<T>, R>(
     sub: &mut S,
     handle: &mut dyn NodeHandle,
     timeout: Duration,
+    stop: Option<&AtomicBool>,
     read: impl FnOnce(&Header, &[T]) -> R,
 ) -> Result<R, String>
 where
@@ -114,6 +120,9 @@ where
         match sub.receive(POLL.min(deadline.saturating_duration_since(Instant::now()))) {
             Ok((h, s)) => return Ok(read(&h, &s)),
             Err(TransportError::Timeout { .. }) => {
+                if stop.is_some_and(|s| s.load(Ordering::SeqCst)) {
+                    return Err(INTERRUPTED.into());
+                }
                 handle.check()?;
                 if Instant::now() >= deadline {
                     return Err(format!("no answer within {timeout:?}: hung"));
@@ -217,8 +226,14 @@ fn checkpoint<T: Transport>(
             ..Command::default()
         };
         command(side, opts.run_id, c).map_err(|e| fail(&side.name, step, e))?;
-        let r = wait(&mut side.report, h.as_mut(), opts.step_timeout, |_, s| s[0])
-            .map_err(|e| fail(&side.name, step, format!("checkpoint: {e}")))?;
+        let r = wait(
+            &mut side.report,
+            h.as_mut(),
+            opts.step_timeout,
+            None,
+            |_, s| s[0],
+        )
+        .map_err(|e| fail(&side.name, step, format!("checkpoint: {e}")))?;
         if r.code != Fault::Ok as u32 {
             return Err(fail(
                 &side.name,
@@ -275,6 +290,7 @@ pub fn drive<T: Transport>(
     );
     out.ending = match inner {
         Ok(e) => e,
+        Err(Ending::Failed { cause, .. }) if cause.ends_with(INTERRUPTED) => Ending::Interrupted,
         Err(e) => e,
     };
     out.peak_memory = handles
@@ -293,6 +309,7 @@ pub fn drive<T: Transport>(
                 &mut side.report,
                 h.as_mut(),
                 Duration::from_secs(2),
+                None,
                 |_, _| (),
             );
         }
@@ -321,6 +338,7 @@ fn drive_inner<T: Transport>(
             &mut side.describe,
             h.as_mut(),
             opts.startup_timeout,
+            Some(interrupted),
             |_, s| serde_json::from_slice::<ModelDescription>(s),
         )
         .map_err(|e| fail(&side.name, 0, format!("start-up: {e}")))?
@@ -360,8 +378,14 @@ fn drive_inner<T: Transport>(
             dt: opts.dt,
         };
         command(side, opts.run_id, init).map_err(|e| fail(&side.name, 0, e))?;
-        let r = wait(&mut side.report, h, opts.startup_timeout, |_, s| s[0])
-            .map_err(|e| fail(&side.name, 0, format!("initialisation: {e}")))?;
+        let r = wait(
+            &mut side.report,
+            h,
+            opts.startup_timeout,
+            Some(interrupted),
+            |_, s| s[0],
+        )
+        .map_err(|e| fail(&side.name, 0, format!("initialisation: {e}")))?;
         if r.code != Fault::Ok as u32 {
             return Err(fail(&side.name, 0, r.message()));
         }
@@ -372,22 +396,34 @@ fn drive_inner<T: Transport>(
             .is_some_and(|d| d.port(NODES).is_some())
     });
     if let (Some(sub), Some(k)) = (&mut ports.shapes, shape_handle) {
-        out.last_nodes = wait(sub, handles[k].as_mut(), opts.step_timeout, |_, s| {
-            s.to_vec()
-        })
+        out.last_nodes = wait(
+            sub,
+            handles[k].as_mut(),
+            opts.step_timeout,
+            Some(interrupted),
+            |_, s| s.to_vec(),
+        )
         .map_err(|e| fail(&ports.sides[k].name, 0, e))?;
     }
     let fluid_handle = ports.sides.iter().position(|s| s.name == "fluid");
     let filament_handle = shape_handle;
     if let (Some(m), Some(kf), Some(kl)) = (&mut ports.markers, fluid_handle, filament_handle) {
         let to = opts.step_timeout;
-        m.markers = wait(&mut m.markers_sub, handles[kl].as_mut(), to, |_, s| {
-            s.to_vec()
-        })
+        m.markers = wait(
+            &mut m.markers_sub,
+            handles[kl].as_mut(),
+            to,
+            Some(interrupted),
+            |_, s| s.to_vec(),
+        )
         .map_err(|e| fail("filaments", 0, e))?;
-        m.velocities = wait(&mut m.velocities_sub, handles[kf].as_mut(), to, |_, s| {
-            s.to_vec()
-        })
+        m.velocities = wait(
+            &mut m.velocities_sub,
+            handles[kf].as_mut(),
+            to,
+            Some(interrupted),
+            |_, s| s.to_vec(),
+        )
         .map_err(|e| fail("fluid", 0, e))?;
     }
     let loop_start = Instant::now();
@@ -415,8 +451,14 @@ fn drive_inner<T: Transport>(
             ..StepRecord::default()
         };
         for (side, h) in ports.sides.iter_mut().zip(handles.iter_mut()) {
-            let r = wait(&mut side.report, h.as_mut(), opts.step_timeout, |_, s| s[0])
-                .map_err(|e| fail(&side.name, n, e))?;
+            let r = wait(
+                &mut side.report,
+                h.as_mut(),
+                opts.step_timeout,
+                Some(interrupted),
+                |_, s| s[0],
+            )
+            .map_err(|e| fail(&side.name, n, e))?;
             if r.step != n || r.kind != CommandKind::Step as u32 {
                 return Err(fail(
                     &side.name,
@@ -447,10 +489,16 @@ fn drive_inner<T: Transport>(
         }
         if let (Some(sub), Some(k)) = (&mut ports.shapes, shape_handle) {
             let nodes = &mut out.last_nodes;
-            wait(sub, handles[k].as_mut(), opts.step_timeout, |_, s| {
-                nodes.clear();
-                nodes.extend_from_slice(s);
-            })
+            wait(
+                sub,
+                handles[k].as_mut(),
+                opts.step_timeout,
+                Some(interrupted),
+                |_, s| {
+                    nodes.clear();
+                    nodes.extend_from_slice(s);
+                },
+            )
             .map_err(|e| fail(&ports.sides[k].name, n, e))?;
         }
         if let (Some(m), Some(kf), Some(kl)) = (&mut ports.markers, fluid_handle, filament_handle) {
@@ -465,6 +513,7 @@ fn drive_inner<T: Transport>(
                 &mut m.forces_sub,
                 handles[kl].as_mut(),
                 to,
+                Some(interrupted),
                 copy_into(&mut m.forces),
             )
             .map_err(|e| fail("filaments", n, e))?;
@@ -472,6 +521,7 @@ fn drive_inner<T: Transport>(
                 &mut m.markers_sub,
                 handles[kl].as_mut(),
                 to,
+                Some(interrupted),
                 copy_into(&mut m.markers),
             )
             .map_err(|e| fail("filaments", n, e))?;
@@ -479,6 +529,7 @@ fn drive_inner<T: Transport>(
                 &mut m.velocities_sub,
                 handles[kf].as_mut(),
                 to,
+                Some(interrupted),
                 copy_into(&mut m.velocities),
             )
             .map_err(|e| fail("fluid", n, e))?;

@@ -583,3 +583,35 @@ print(n)
     // The next run starts, cleans what the dead run left in shared memory, and completes.
     fresh_run_completes("after-coordinator-crash");
 }
+
+/// A signal during a hung step stops the run at once as interrupted (not failed after the step
+/// timeout), with its record finalised.
+#[test]
+fn a_signal_during_a_hung_step_stops_the_run_at_once() {
+    let d = dir("signal-hung");
+    let mut run = start_long(
+        &d,
+        &[("COSIM_FAULT", "filaments:hang:30")],
+        &["--step-timeout", "60"],
+    );
+    run.wait_for_step(30);
+    std::thread::sleep(Duration::from_millis(300));
+    let nodes = run.nodes.clone();
+    signal(run.child.id() as u64, "-TERM");
+    // Well within the 60 s step timeout.
+    let (status, err) = finish(run, Duration::from_secs(20));
+    assert_eq!(status.code(), Some(143), "{err}");
+    let s = summary(&d.join("out"));
+    assert_eq!(
+        s["status"].as_str().unwrap(),
+        "interrupted (SIGTERM)",
+        "{s}"
+    );
+    for n in ["fluid", "filaments"] {
+        assert!(
+            !alive(nodes[n]["pid"].as_u64().unwrap()),
+            "{n} left running"
+        );
+    }
+    check_record(&d);
+}
