@@ -143,7 +143,7 @@ impl NodeMemory {
 }
 
 /// Shared memory of each data port of `scene`: (port, segment bytes, sample bytes), from the
-/// port's maximum length.
+/// port's maximum length (the command, report and description ports, a few kB each, left out).
 pub fn port_memory(scene: &Scene) -> Vec<(&'static str, u64, u64)> {
     use interfaces::ipc::{port_bytes, sample_bytes};
     let port = |name, len, element| (name, port_bytes(len, element), sample_bytes(len, element));
@@ -153,7 +153,7 @@ pub fn port_memory(scene: &Scene) -> Vec<(&'static str, u64, u64)> {
     let m = scene.marker_count();
     let mut ports = vec![];
     if scene.filaments.is_some() {
-        ports.push(port("nodes", nodes, vec3));
+        ports.push(port(names::NODES, nodes, vec3));
     }
     if m > 0 {
         ports.push(port(names::MARKERS, m, marker));
@@ -192,7 +192,7 @@ pub fn estimates(scene: &Scene) -> Vec<(&'static str, NodeMemory)> {
             NodeMemory {
                 own: e.total(),
                 parts: e.lines(),
-                shm_published: sum(&["nodes", names::MARKERS, names::MARKER_FORCES]),
+                shm_published: sum(&[names::NODES, names::MARKERS, names::MARKER_FORCES]),
                 shm_read: sum(&[names::MARKER_VELOCITIES]),
             },
         ));
@@ -238,9 +238,17 @@ pub fn need(scene: &Scene) -> (u64, u64) {
     (own + shm + COORDINATOR, shm)
 }
 
-/// Refuse `scene` if it cannot fit in what this machine has available now.
-pub fn fits(scene: &Scene) -> Result<(), MemoryError> {
-    fits_in(scene, available())
+/// Refuse `scene` if it cannot fit in what this machine has available now; `shared`: its
+/// nodes talk through shared memory (not so for threads over the in-process transport).
+pub fn fits(scene: &Scene, shared: bool) -> Result<(), MemoryError> {
+    let a = available();
+    fits_in(
+        scene,
+        Available {
+            shm: a.shm.filter(|_| shared),
+            ..a
+        },
+    )
 }
 
 pub fn fits_in(scene: &Scene, a: Available) -> Result<(), MemoryError> {

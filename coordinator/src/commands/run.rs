@@ -228,11 +228,13 @@ fn placement(handles: &[Box<dyn NodeHandle>]) -> serde_json::Map<String, serde_j
         .collect()
 }
 
-/// The signals that stop a run, and which one did.
+/// The signals that stop a run, and which one did: registered once per process and never
+/// removed (signal-hook cannot give a signal its default action back), so a signal between
+/// two runs of one process (`cosim bench coupled`) stops the next at once instead of being
+/// lost.
 struct Signals {
     stop: Arc<AtomicBool>,
     which: Arc<AtomicUsize>,
-    ids: Vec<signal_hook::SigId>,
 }
 
 const STOPPING: [(i32, &str); 3] = [
@@ -241,38 +243,33 @@ const STOPPING: [(i32, &str); 3] = [
     (signal_hook::consts::SIGHUP, "SIGHUP"),
 ];
 
+static SIGNALS: std::sync::OnceLock<Signals> = std::sync::OnceLock::new();
+
 impl Signals {
-    fn register() -> Result<Signals, RunCommandError> {
+    fn get() -> Result<&'static Signals, RunCommandError> {
+        if let Some(s) = SIGNALS.get() {
+            return Ok(s);
+        }
         let (stop, which) = (
             Arc::new(AtomicBool::new(false)),
             Arc::new(AtomicUsize::new(0)),
         );
-        let mut ids = vec![];
         for (sig, name) in STOPPING {
             let err = |source| RunCommandError::Signal {
                 signal: name,
                 source,
             };
-            ids.push(
-                signal_hook::flag::register_usize(sig, which.clone(), sig as usize).map_err(err)?,
-            );
-            ids.push(signal_hook::flag::register(sig, stop.clone()).map_err(err)?);
+            // `which` before `stop`: whoever sees the stop sees which signal it was.
+            signal_hook::flag::register_usize(sig, which.clone(), sig as usize).map_err(err)?;
+            signal_hook::flag::register(sig, stop.clone()).map_err(err)?;
         }
-        Ok(Signals { stop, which, ids })
+        Ok(SIGNALS.get_or_init(|| Signals { stop, which }))
     }
 
     fn received(&self) -> Option<i32> {
         self.stop
             .load(Ordering::SeqCst)
             .then(|| self.which.load(Ordering::SeqCst) as i32)
-    }
-}
-
-impl Drop for Signals {
-    fn drop(&mut self) {
-        for id in self.ids.drain(..) {
-            signal_hook::low_level::unregister(id);
-        }
     }
 }
 
@@ -408,14 +405,22 @@ pub fn run(a: &RunArgs) -> Result<Finished, RunCommandError> {
         None => None,
         Some(file) => Some(read_restart(file, &scene, &names)?),
     };
-    super::check::fits(&scene).map_err(|e| {
+    let shared = a.transport == TransportKind::Iceoryx2;
+    super::check::fits(&scene, shared).map_err(|e| {
         RunCommandError::Scene(SceneError {
             path: a.scene.clone(),
             why: e.to_string(),
         })
     })?;
     let run_id = super::new_run_id();
-    let dir = RunDir::claim(&a.out, a.overwrite, a.restart.as_deref(), run_id)?;
+    // What --overwrite must not delete: the checkpoint a restart reads and its states.
+    let keep: Vec<PathBuf> = match (&a.restart, &restart) {
+        (Some(file), Some((_, states))) => std::iter::once(file.clone())
+            .chain(states.values().cloned())
+            .collect(),
+        _ => vec![],
+    };
+    let dir = RunDir::claim(&a.out, a.overwrite, &keep, run_id)?;
     let out = &dir.path;
     let io = |path: &Path| {
         let path = path.to_path_buf();
@@ -423,7 +428,7 @@ pub fn run(a: &RunArgs) -> Result<Finished, RunCommandError> {
     };
     let scene_path = std::fs::canonicalize(&a.scene).map_err(io(&a.scene))?;
     let out_abs = std::fs::canonicalize(out).map_err(io(out))?;
-    let signals = Signals::register()?;
+    let signals = Signals::get()?;
     let core = |n: &str| {
         pins.iter()
             .find(|(p, _)| p == n)
@@ -618,13 +623,14 @@ pub fn run(a: &RunArgs) -> Result<Finished, RunCommandError> {
         None => Ok(()),
     };
     let signal = signals.received();
-    drop(signals);
     let wall = started.elapsed().as_secs_f64();
     let status = match &outcome.ending {
         Ending::Completed => "completed".to_string(),
         Ending::Interrupted => format!("interrupted ({})", signal.map_or("a signal", signal_name)),
         Ending::Failed { node, step, cause } => format!("failed: {node} at step {step}: {cause}"),
     };
+    // Steps taken by this run (a restart that fails at start-up has taken none).
+    let taken = outcome.steps_completed.saturating_sub(opts.start_step);
     let map = |v: &[(String, f64)]| -> serde_json::Map<String, serde_json::Value> {
         v.iter()
             .map(|(k, x)| (k.clone(), serde_json::json!(x)))
@@ -634,7 +640,7 @@ pub fn run(a: &RunArgs) -> Result<Finished, RunCommandError> {
         .timings
         .iter()
         .map(|(n, t)| {
-            let per = 1.0 / outcome.steps_completed.max(1) as f64;
+            let per = 1.0 / taken.max(1) as f64;
             (
                 n.clone(),
                 serde_json::json!({"wait_s": t[0], "compute_s": t[1], "publish_s": t[2],
@@ -659,8 +665,7 @@ pub fn run(a: &RunArgs) -> Result<Finished, RunCommandError> {
         "steps_requested": scene.run.steps,
         "records": outcome.records,
         "wall_seconds": wall,
-        "seconds_per_step": outcome.loop_seconds
-            / (outcome.steps_completed - opts.start_step).max(1) as f64,
+        "seconds_per_step": outcome.loop_seconds / taken.max(1) as f64,
         "startup_seconds": wall - outcome.loop_seconds,
         "recording_seconds": outcome.recording_seconds,
         "transport": transport_name,

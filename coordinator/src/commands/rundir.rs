@@ -18,7 +18,7 @@ pub enum DirError {
     Locked { path: PathBuf, holder: String },
     #[error("--out {path} already holds a run ({files}); give --overwrite to replace it, or choose another --out")]
     HoldsRun { path: PathBuf, files: String },
-    #[error("--out {path}: --overwrite would delete the checkpoint --restart {restart} reads; restart into another --out")]
+    #[error("--out {path}: --overwrite would delete {restart}, which --restart reads; restart into another --out")]
     RestartInside { path: PathBuf, restart: PathBuf },
     #[error("--out {path}: {source}")]
     Io {
@@ -34,13 +34,27 @@ pub struct RunDir {
     _lock: File,
 }
 
-/// Whether `name` is a file a run writes into its directory.
+/// Whether `name` is a file a run writes into its directory: run.mcap, summary.json,
+/// nodes.json, `<node>.log`, `<node>-<step>.state`, `checkpoint-<step>.json`, and any of these
+/// half-written (`.partial`). Nothing else in the directory is looked at or deleted.
 fn is_run_file(name: &str) -> bool {
-    matches!(name, "run.mcap" | "summary.json" | "nodes.json")
-        || (name.starts_with("checkpoint-") && name.ends_with(".json"))
-        || name.ends_with(".state")
-        || name.ends_with(".partial")
-        || name.ends_with(".log")
+    let name = name.strip_suffix(".partial").unwrap_or(name);
+    let step = |s: &str| !s.is_empty() && s.bytes().all(|b| b.is_ascii_digit());
+    let node_state = |n: &str| {
+        name.strip_prefix(n)
+            .and_then(|r| r.strip_prefix('-'))
+            .and_then(|r| r.strip_suffix(".state"))
+            .is_some_and(step)
+    };
+    matches!(
+        name,
+        "run.mcap" | "summary.json" | "nodes.json" | "fluid.log" | "filaments.log"
+    ) || node_state("fluid")
+        || node_state("filaments")
+        || name
+            .strip_prefix("checkpoint-")
+            .and_then(|r| r.strip_suffix(".json"))
+            .is_some_and(step)
 }
 
 /// The run files in `dir`, sorted.
@@ -80,78 +94,67 @@ fn holder(f: &mut File) -> String {
 
 impl RunDir {
     /// Claim `path` for the run `run_id`: made if missing; refused if locked by another run or
-    /// if it holds a run's files (unless `overwrite`, which deletes them first, but never the
-    /// checkpoint `restart` reads).
+    /// if it holds a run's files (unless `overwrite`, which deletes them first, but never one
+    /// of `keep`: the checkpoint a restart reads and its states). The lock is taken before
+    /// anything is looked at; a lock file made by a refused claim is removed again.
     pub fn claim(
         path: &Path,
         overwrite: bool,
-        restart: Option<&Path>,
+        keep: &[PathBuf],
         run_id: u64,
     ) -> Result<RunDir, DirError> {
         let io = |source| DirError::Io {
             path: path.to_path_buf(),
             source,
         };
-        let lock_path = path.join(LOCK);
-        let mut lock = None;
-        if path.exists() {
-            if !path.is_dir() {
-                return Err(DirError::NotADirectory {
-                    path: path.to_path_buf(),
-                });
-            }
-            // An existing lock file is opened without writing to it.
-            if let Ok(mut f) = OpenOptions::new().read(true).write(true).open(&lock_path) {
-                if !try_lock(&f, path)? {
-                    return Err(DirError::Locked {
-                        path: path.to_path_buf(),
-                        holder: holder(&mut f),
-                    });
-                }
-                lock = Some(f);
-            }
-            let files = run_files(path).map_err(io)?;
-            if !files.is_empty() {
-                if !overwrite {
-                    return Err(DirError::HoldsRun {
-                        path: path.to_path_buf(),
-                        files: files.join(", "),
-                    });
-                }
-                if let Some(r) = restart {
-                    let (dir, r_abs) = (path.canonicalize().map_err(io)?, r.canonicalize());
-                    if r_abs.is_ok_and(|r| r.starts_with(&dir)) {
-                        return Err(DirError::RestartInside {
-                            path: path.to_path_buf(),
-                            restart: r.to_path_buf(),
-                        });
-                    }
-                }
-                for f in &files {
-                    std::fs::remove_file(path.join(f)).map_err(io)?;
-                }
-            }
+        if path.exists() && !path.is_dir() {
+            return Err(DirError::NotADirectory {
+                path: path.to_path_buf(),
+            });
         }
         std::fs::create_dir_all(path).map_err(io)?;
-        let mut f = match lock {
-            Some(f) => f,
-            None => {
-                let mut f = OpenOptions::new()
-                    .read(true)
-                    .write(true)
-                    .create(true)
-                    .truncate(false)
-                    .open(&lock_path)
-                    .map_err(io)?;
-                if !try_lock(&f, path)? {
-                    return Err(DirError::Locked {
-                        path: path.to_path_buf(),
-                        holder: holder(&mut f),
-                    });
-                }
-                f
+        let lock_path = path.join(LOCK);
+        let made = !lock_path.exists();
+        let mut f = OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&lock_path)
+            .map_err(io)?;
+        let refuse = |e: DirError| {
+            if made {
+                let _ = std::fs::remove_file(&lock_path);
             }
+            e
         };
+        if !try_lock(&f, path)? {
+            return Err(DirError::Locked {
+                path: path.to_path_buf(),
+                holder: holder(&mut f),
+            });
+        }
+        let files = run_files(path).map_err(|e| refuse(io(e)))?;
+        if !files.is_empty() {
+            if !overwrite {
+                return Err(refuse(DirError::HoldsRun {
+                    path: path.to_path_buf(),
+                    files: files.join(", "),
+                }));
+            }
+            let dir = path.canonicalize().map_err(io)?;
+            for k in keep {
+                if k.canonicalize().is_ok_and(|k| k.starts_with(&dir)) {
+                    return Err(refuse(DirError::RestartInside {
+                        path: path.to_path_buf(),
+                        restart: k.clone(),
+                    }));
+                }
+            }
+            for f in &files {
+                std::fs::remove_file(path.join(f)).map_err(io)?;
+            }
+        }
         f.set_len(0).map_err(io)?;
         f.rewind().map_err(io)?;
         writeln!(f, "pid {} run {run_id:x}", std::process::id()).map_err(io)?;
@@ -160,5 +163,124 @@ impl RunDir {
             path: path.to_path_buf(),
             _lock: f,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn temp(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("cosim-rundir-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    fn names(d: &Path) -> Vec<String> {
+        let mut v: Vec<String> = std::fs::read_dir(d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v
+    }
+
+    #[test]
+    fn only_the_files_a_run_writes_are_its_files() {
+        for yes in [
+            "run.mcap",
+            "summary.json",
+            "nodes.json",
+            "fluid.log",
+            "filaments.log",
+            "fluid-120.state",
+            "filaments-0.state",
+            "checkpoint-60.json",
+            "checkpoint-60.json.partial",
+            "summary.json.partial",
+        ] {
+            assert!(is_run_file(yes), "{yes}");
+        }
+        for no in [
+            "notes.log",
+            "my.state",
+            "fluid-.state",
+            "fluid-x.state",
+            "checkpoint-.json",
+            "checkpoint-a.json",
+            "scene.toml",
+            "report",
+            "x.partial",
+            LOCK,
+        ] {
+            assert!(!is_run_file(no), "{no}");
+        }
+    }
+
+    #[test]
+    fn overwrite_deletes_the_runs_files_and_nothing_else() {
+        let d = temp("overwrite");
+        for f in [
+            "run.mcap",
+            "summary.json",
+            "fluid.log",
+            "notes.log",
+            "scene.toml",
+        ] {
+            std::fs::write(d.join(f), f).unwrap();
+        }
+        let e = RunDir::claim(&d, false, &[], 1).unwrap_err();
+        assert!(matches!(e, DirError::HoldsRun { .. }), "{e}");
+        assert!(
+            e.to_string().contains("fluid.log, run.mcap, summary.json"),
+            "{e}"
+        );
+        // Refused: nothing written, not even the lock file.
+        assert_eq!(
+            names(&d),
+            [
+                "fluid.log",
+                "notes.log",
+                "run.mcap",
+                "scene.toml",
+                "summary.json"
+            ]
+        );
+        let claimed = RunDir::claim(&d, true, &[], 1).unwrap();
+        assert_eq!(names(&d), [LOCK, "notes.log", "scene.toml"]);
+        let text = std::fs::read_to_string(d.join(LOCK)).unwrap();
+        assert_eq!(text, format!("pid {} run 1\n", std::process::id()));
+        drop(claimed);
+        // Claimed again once released: the lock is the kernel's, not the file's presence.
+        RunDir::claim(&d, false, &[], 2).unwrap();
+    }
+
+    #[test]
+    fn overwrite_never_deletes_what_a_restart_reads() {
+        let d = temp("keep");
+        for f in ["run.mcap", "checkpoint-60.json", "fluid-60.state"] {
+            std::fs::write(d.join(f), f).unwrap();
+        }
+        for kept in ["checkpoint-60.json", "fluid-60.state"] {
+            let e = RunDir::claim(&d, true, &[d.join(kept)], 1).unwrap_err();
+            assert!(matches!(e, DirError::RestartInside { .. }), "{e}");
+            assert!(e.to_string().contains(kept), "{e}");
+        }
+        assert_eq!(
+            names(&d),
+            ["checkpoint-60.json", "fluid-60.state", "run.mcap"]
+        );
+        let elsewhere = temp("keep-elsewhere").join("checkpoint-60.json");
+        RunDir::claim(&d, true, &[elsewhere], 1).unwrap();
+    }
+
+    #[test]
+    fn a_file_is_not_a_run_directory() {
+        let d = temp("file");
+        let f = d.join("out");
+        std::fs::write(&f, "").unwrap();
+        let e = RunDir::claim(&f, true, &[], 1).unwrap_err();
+        assert!(matches!(e, DirError::NotADirectory { .. }), "{e}");
     }
 }
