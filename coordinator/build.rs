@@ -16,9 +16,21 @@ fn git(args: &[&str]) -> Option<String> {
 }
 
 fn main() {
+    // Rerun on a new commit (HEAD, the branch it names, packed refs), on staging, and on an
+    // edit of any crate's sources (for `-dirty`).
     println!("cargo:rerun-if-changed=../Cargo.lock");
-    println!("cargo:rerun-if-changed=../.git/HEAD");
-    println!("cargo:rerun-if-changed=../.git/index");
+    for p in ["HEAD", "index", "packed-refs"] {
+        println!("cargo:rerun-if-changed=../.git/{p}");
+    }
+    if let Some(r) = std::fs::read_to_string("../.git/HEAD")
+        .ok()
+        .and_then(|h| h.strip_prefix("ref: ").map(|r| r.trim().to_string()))
+    {
+        println!("cargo:rerun-if-changed=../.git/{r}");
+    }
+    for c in ["coordinator", "interfaces", "fluid-node", "filament-node"] {
+        println!("cargo:rerun-if-changed=../{c}/src");
+    }
     let commit = match git(&["rev-parse", "HEAD"]) {
         Some(c) if !c.is_empty() => {
             let dirty = git(&["status", "--porcelain", "--untracked-files=no"])

@@ -60,9 +60,9 @@ enum BenchKind {
     /// The same run through iceoryx2 and in process, with and without recording.
     Coupled {
         scene: PathBuf,
-        /// Repetitions of each configuration (the median is reported).
-        #[arg(long, default_value_t = 3)]
-        reps: usize,
+        /// Repetitions of each configuration (the median is reported), at least 1.
+        #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u64).range(1..))]
+        reps: u64,
     },
 }
 
@@ -99,9 +99,10 @@ fn main() -> ExitCode {
             BenchKind::Transport { spin_us } => {
                 status(commands::bench::transport(*spin_us, &mut out), ok)
             }
-            BenchKind::Coupled { scene, reps } => {
-                status(commands::bench::coupled(scene, *reps, &mut out), ok)
-            }
+            BenchKind::Coupled { scene, reps } => status(
+                commands::bench::coupled(scene, *reps as usize, &mut out),
+                ok,
+            ),
         },
     }
 }

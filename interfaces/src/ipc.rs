@@ -14,7 +14,7 @@ use crate::transport::{
     Element, Loan, LoanLengthError, Publisher, Subscriber, Transport, TransportError, CHUNK,
 };
 use iceoryx2::node::CleanupState;
-use iceoryx2::port::listener::Listener;
+use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher as IcePublisher;
 use iceoryx2::port::subscriber::Subscriber as IceSubscriber;
@@ -233,7 +233,9 @@ impl<T: Element> Loan<T> for IceLoan<T> {
                 })
             }
             Lent::Written(mut s) => {
-                fill(0, s.payload_mut());
+                if len > 0 {
+                    fill(0, s.payload_mut());
+                }
                 s
             }
             Lent::Moving => unreachable!("a write completes before the next"),
@@ -289,10 +291,13 @@ impl<T: Element> Publisher<T> for IcePub<T> {
             .publisher
             .loan_slice_uninit(len)
             .map_err(|e| failed(&self.port, e))?;
-        Ok(IceLoan {
-            len,
-            sample: Lent::Uninit(sample),
-        })
+        // A loan of nothing is written as it is made, as an empty vector is.
+        let sample = if len == 0 {
+            Lent::Written(sample.write_from_slice(&[]))
+        } else {
+            Lent::Uninit(sample)
+        };
+        Ok(IceLoan { len, sample })
     }
 
     fn publish_fn(
@@ -351,10 +356,11 @@ impl<T: Element> Subscriber<T> for IceSub<T> {
                     // Wake on the publisher's notification (or recheck after a while: a
                     // notification sent before this listener existed is not replayed).
                     let nap = (deadline - now).min(Duration::from_millis(50));
-                    if self.listener.timed_wait(|_| {}, nap).is_err() {
-                        // A signal interrupted the wait (iceoryx2 reports it as an internal
-                        // failure): the caller decides what the signal means; wait again.
-                        std::thread::sleep(nap.min(Duration::from_millis(1)));
+                    match self.listener.timed_wait(|_| {}, nap) {
+                        // A signal interrupted the wait: the caller decides what the signal
+                        // means (the loop checks the deadline and receives again).
+                        Ok(_) | Err(ListenerWaitError::InterruptSignal) => {}
+                        Err(e) => return Err(failed(&self.port, e)),
                     }
                 }
                 WaitMode::Spin => std::hint::spin_loop(),

@@ -556,6 +556,22 @@ pub fn node_main<C: Component>(
     use clap::Parser;
     let args = NodeArgs::parse();
     let result = (|| -> Result<(), String> {
+        let spawned = args.run_id.is_some();
+        if spawned {
+            // A spawned node is stopped by its coordinator, which finalises the records: a
+            // SIGINT, SIGTERM or SIGHUP sent to the whole group (systemd, docker stop, a batch
+            // scheduler) must not kill the node under it. Without a coordinator the node exits
+            // within a second anyway (its parent changes).
+            let ignored = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+            for sig in [
+                signal_hook::consts::SIGINT,
+                signal_hook::consts::SIGTERM,
+                signal_hook::consts::SIGHUP,
+            ] {
+                signal_hook::flag::register(sig, ignored.clone())
+                    .map_err(|e| format!("cannot handle signal {sig}: {e}"))?;
+            }
+        }
         let run_id = args
             .run_id
             .or(args.attach)
@@ -581,22 +597,6 @@ pub fn node_main<C: Component>(
         let mode = crate::ipc::WaitMode::new(args.spin, args.spin_us);
         let idle = args.idle_timeout;
         let (checkpoint_dir, restore) = (args.checkpoint_dir.clone(), args.restore.clone());
-        let spawned = args.run_id.is_some();
-        if spawned {
-            // A spawned node is stopped by its coordinator, which finalises the records: a
-            // SIGINT, SIGTERM or SIGHUP sent to the whole group (systemd, docker stop, a batch
-            // scheduler) must not kill the node under it. Without a coordinator the node exits
-            // within a second anyway (its parent changes).
-            let ignored = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-            for sig in [
-                signal_hook::consts::SIGINT,
-                signal_hook::consts::SIGTERM,
-                signal_hook::consts::SIGHUP,
-            ] {
-                signal_hook::flag::register(sig, ignored.clone())
-                    .map_err(|e| format!("cannot handle signal {sig}: {e}"))?;
-            }
-        }
         pool.install(move || {
             let component = Injected {
                 inner: build(&scene).map_err(|e| e.to_string())?,

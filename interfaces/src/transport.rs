@@ -5,7 +5,8 @@
 //! subscribers hand out the received ones in place, so the numerics write and read straight in
 //! shared memory (for iceoryx2) and never see the transport: a message of n elements costs one
 //! write of n elements. Messages of a port arrive in order, none skipped or repeated;
-//! `receive_with` waits for the next one without spinning, up to a timeout.
+//! `receive_with` waits for the next one up to a timeout (how it waits is the transport's:
+//! iceoryx2 polls briefly, then sleeps on an event).
 //!
 //! [`InProcess`] implements it for nodes that are threads of one process: for tests, and to
 //! measure what the process boundary costs.
@@ -92,7 +93,9 @@ macro_rules! owned_loan {
                 self[..].len()
             }
             fn write_chunks(&mut self, fill: &mut dyn FnMut(usize, &mut [T])) {
-                fill(0, &mut self[..]);
+                if !self[..].is_empty() {
+                    fill(0, &mut self[..]);
+                }
             }
             fn write_slice(&mut self, data: &[T]) -> Result<(), LoanLengthError> {
                 check_length(data.len(), self[..].len())?;

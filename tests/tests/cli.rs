@@ -375,24 +375,26 @@ fn inspect_refuses_a_file_that_is_not_mcap() {
 
 #[test]
 fn a_closed_output_pipe_ends_a_command_quietly() {
-    use std::process::Stdio;
     for args in [
         vec!["check", "quickstart.toml"],
         vec!["check", "paper-couette.toml"],
     ] {
-        let mut c = cosim();
-        c.arg(args[0]).arg(scene(args[1]));
-        let mut child = c
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
+        // Standard output is a pipe whose reading end is closed before the command starts
+        // (as `| head -0` becomes): every write fails with EPIPE.
+        let (reader, writer) = std::io::pipe().unwrap();
+        drop(reader);
+        let o = cosim()
+            .arg(args[0])
+            .arg(scene(args[1]))
+            .stdout(writer)
+            .output()
             .unwrap();
-        // Close the reading end before the command writes (as `| head -0` would).
-        drop(child.stdout.take());
-        let o = child.wait_with_output().unwrap();
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(o.status.success(), "{args:?}: {err}");
-        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        assert!(
+            !err.contains("panicked") && err.is_empty(),
+            "{args:?}: {err}"
+        );
     }
 }
 

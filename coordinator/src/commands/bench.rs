@@ -14,8 +14,8 @@ pub enum BenchError {
         config: &'static str,
         source: RunCommandError,
     },
-    #[error("{config}: stopped by a signal")]
-    Interrupted { config: &'static str },
+    #[error("{config}: stopped by signal {signal}")]
+    Interrupted { config: &'static str, signal: i32 },
     #[error(transparent)]
     Output(#[from] OutputError),
 }
@@ -24,7 +24,7 @@ impl super::CommandError for BenchError {
     fn exit_code(&self) -> u8 {
         match self {
             BenchError::Run { source, .. } => super::CommandError::exit_code(source),
-            BenchError::Interrupted { .. } => super::exit::FAILED,
+            BenchError::Interrupted { signal, .. } => super::exit::SIGNALLED + *signal as u8,
             BenchError::Output(_) => super::exit::ENVIRONMENT,
         }
     }
@@ -84,12 +84,19 @@ pub fn coupled(scene: &Path, reps: usize, out: &mut dyn Write) -> Result<(), Ben
             a.spin = *spin;
             a.no_record = *no_record;
             a.quiet = true;
-            let f = run(&a).map_err(|source| BenchError::Run {
-                config: name,
-                source,
+            let f = run(&a).map_err(|source| {
+                let _ = std::fs::remove_dir_all(&base);
+                BenchError::Run {
+                    config: name,
+                    source,
+                }
             })?;
-            if f.signal.is_some() {
-                return Err(BenchError::Interrupted { config: name });
+            if let Some(signal) = f.signal {
+                let _ = std::fs::remove_dir_all(&base);
+                return Err(BenchError::Interrupted {
+                    config: name,
+                    signal,
+                });
             }
             let s = f.summary;
             let step = s["seconds_per_step"].as_f64().unwrap_or(f64::NAN);
