@@ -289,3 +289,24 @@ impl Run {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod write_whole_tests {
+    #[test]
+    fn a_file_written_whole_replaces_the_old_one_and_leaves_no_partial() {
+        let d = std::env::temp_dir().join(format!("cosim-whole-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        let p = d.join("summary.json");
+        super::write_whole(&p, b"first").unwrap();
+        super::write_whole(&p, b"second, longer").unwrap();
+        assert_eq!(std::fs::read(&p).unwrap(), b"second, longer");
+        let names: Vec<_> = std::fs::read_dir(&d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(names, ["summary.json"], "a partial file was left");
+        // Into a directory that is gone: an error, nothing made.
+        assert!(super::write_whole(&d.join("missing/summary.json"), b"x").is_err());
+    }
+}
