@@ -309,7 +309,9 @@ impl<T: Element> Publisher<T> for IcePub<T> {
         let mut loan = self.loan(len)?;
         loan.write(|lent| match lent {
             Lent::Uninit(s) => s.write_from_fn(value),
-            _ => unreachable!("a new loan is not written"),
+            // Only a loan of nothing is written as it is made.
+            Lent::Written(s) => s,
+            Lent::Moving => unreachable!("a write completes before the next"),
         });
         self.send(loan, header)
     }
