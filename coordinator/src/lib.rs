@@ -7,10 +7,13 @@
 //! ```
 //!
 //! after an initialisation in which the filaments publish markers(0) and the fluid answers
-//! with marker-velocities(0). One round trip per step; the coordinator owns time.
+//! with marker-velocities(0). One round trip per step with the explicit scheme; with the
+//! implicit one (the default) the pair is taken again from the step's start, and the
+//! filaments measure the slip of each iterate ([`coupling`]), until it holds the tolerance.
 
 pub mod bench;
 pub mod commands;
+pub mod coupling;
 pub mod master;
 pub mod models;
 pub mod record;
@@ -20,7 +23,8 @@ pub mod spawn;
 use filament_node::component::{FilamentComponent, NODES};
 use fluid_node::component::FluidComponent;
 use interfaces::lifecycle::{
-    check_connections, Io, LifecycleError, Lifecycled, PortSlice, PortSliceMut, StepReport,
+    check_connections, Convergence, Io, LifecycleError, Lifecycled, PortSlice, PortSliceMut,
+    StepReport,
 };
 use interfaces::ports::{names, Marker, Vec3};
 use interfaces::scene::{Scene, SceneError};
@@ -69,6 +73,8 @@ pub struct StepRecord {
     pub filaments: Vec<(String, f64)>,
     /// Per node: the step's wait (for inputs), compute and publish (transfer) time, seconds.
     pub timings: Vec<(String, [f64; 3])>,
+    /// The coupling's iterations (coupled scenes).
+    pub coupling: Option<coupling::CouplingStep>,
 }
 
 /// A run in progress: both components, the port buffers between them, and time.
@@ -208,8 +214,32 @@ impl Run {
         self.fluid.as_ref().map(|f| f.inner())
     }
 
-    /// One lockstep step.
+    /// One lockstep step: its iterations under the scene's coupling scheme.
     pub fn step(&mut self) -> Result<StepRecord, RunError> {
+        let (n, dt) = (self.step, self.scene.run.dt);
+        let coupled = !self.markers.is_empty();
+        let implicit = coupled && self.scene.coupling.is_implicit();
+        let config = self.scene.coupling.clone();
+        let mut step = InProcessStep {
+            run: self,
+            record: StepRecord {
+                step: n,
+                time: n as f64 * dt,
+                ..StepRecord::default()
+            },
+            implicit,
+        };
+        let c = coupling::run_step(&config, implicit, &mut step)?;
+        let mut record = step.record;
+        if coupled {
+            record.coupling = Some(c);
+        }
+        self.step += 1;
+        Ok(record)
+    }
+
+    /// One iteration of step `self.step`: the filaments, then the fluid.
+    fn iteration(&mut self, k: u32, implicit: bool) -> Result<StepRecord, RunError> {
         let (n, dt) = (self.step, self.scene.run.dt);
         let t = n as f64 * dt;
         let coupled = !self.markers.is_empty();
@@ -219,6 +249,11 @@ impl Run {
             ..StepRecord::default()
         };
         if let Some(f) = &mut self.filaments {
+            if k > 0 {
+                f.return_to_step_start().map_err(wrap("filaments", n))?;
+            } else if implicit {
+                f.keep_step_start().map_err(wrap("filaments", n))?;
+            }
             let mut io = Io {
                 inputs: vec![],
                 outputs: vec![(NODES, PortSliceMut::Vec3(&mut self.nodes))],
@@ -236,6 +271,11 @@ impl Run {
             record.filaments = r.diagnostics;
         }
         if let Some(f) = &mut self.fluid {
+            if k > 0 {
+                f.return_to_step_start().map_err(wrap("fluid", n))?;
+            } else if implicit {
+                f.keep_step_start().map_err(wrap("fluid", n))?;
+            }
             let mut io = Io::default();
             if coupled {
                 io.inputs
@@ -251,7 +291,6 @@ impl Run {
             fault("fluid", n, &r)?;
             record.fluid = r.diagnostics;
         }
-        self.step += 1;
         Ok(record)
     }
 
@@ -287,6 +326,44 @@ impl Run {
         self.nodes.clone_from(&c.nodes);
         self.step = c.step;
         Ok(())
+    }
+}
+
+/// The iterations of one in-process step.
+struct InProcessStep<'a> {
+    run: &'a mut Run,
+    record: StepRecord,
+    implicit: bool,
+}
+
+impl coupling::Iterations for InProcessStep<'_> {
+    type Error = RunError;
+    fn take(&mut self, k: u32) -> Result<(), RunError> {
+        self.record = self.run.iteration(k, self.implicit)?;
+        Ok(())
+    }
+    fn converge(&mut self) -> Result<Convergence, RunError> {
+        let n = self.run.step;
+        let f = self
+            .run
+            .filaments
+            .as_mut()
+            .expect("a coupled scene has filaments");
+        let io = Io {
+            inputs: vec![(
+                names::MARKER_VELOCITIES,
+                PortSlice::Vec3(&self.run.velocities),
+            )],
+            outputs: vec![],
+        };
+        f.converge(&io).map_err(wrap("filaments", n))
+    }
+    fn diverged(&self, step: &coupling::CouplingStep, tolerance: f64) -> RunError {
+        RunError::Fault {
+            node: "filaments",
+            step: self.run.step,
+            message: coupling::divergence_message(step, tolerance),
+        }
     }
 }
 

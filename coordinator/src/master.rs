@@ -6,7 +6,10 @@ use crate::record::Recorder;
 use crate::StepRecord;
 use filament_node::component::NODES;
 use interfaces::lifecycle::{check_connections, ModelDescription};
-use interfaces::ports::{names, Command, CommandKind, Fault, Header, Marker, Report, Vec3};
+use interfaces::lifecycle::Convergence;
+use interfaces::ports::{
+    names, Command, CommandKind, Fault, Header, Marker, Report, Vec3, ITERATIVE,
+};
 use interfaces::transport::{Publisher, Subscriber, Transport, TransportError};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -45,6 +48,8 @@ pub struct Options {
     pub steps: u64,
     pub dt: f64,
     pub record_interval: u64,
+    /// The scene's coupling scheme.
+    pub coupling: interfaces::coupling::CouplingScene,
 }
 
 /// How a run ended.
@@ -78,6 +83,11 @@ pub struct Outcome {
     pub placement: Vec<(String, serde_json::Value)>,
     /// Each node's peak resident memory (bytes), taken before it was stopped.
     pub peak_memory: Vec<(String, Option<u64>)>,
+    /// Steps committed without converging (`on_divergence = "continue"`).
+    pub unconverged_steps: u64,
+    /// Coupling iterations over all steps of this run, and the most in one step.
+    pub coupling_iterations: u64,
+    pub coupling_max_iterations: u32,
 }
 
 struct Side<T: Transport> {
@@ -278,6 +288,9 @@ pub fn drive<T: Transport>(
         recording_seconds: 0.0,
         placement: vec![],
         peak_memory: vec![],
+        unconverged_steps: 0,
+        coupling_iterations: 0,
+        coupling_max_iterations: 0,
     };
     let inner = drive_inner(
         ports,
@@ -321,6 +334,232 @@ pub fn drive<T: Transport>(
         .map(|s| (s.name.clone(), s.timing))
         .collect();
     out
+}
+
+/// How the steps are coupled: implicit (iterated) or not, and the node that measures the
+/// convergence.
+struct SchemeSetup {
+    /// Some node has coupling ports.
+    coupled: bool,
+    implicit: bool,
+    measuring: Option<usize>,
+    fluid: Option<usize>,
+    filaments: Option<usize>,
+}
+
+/// One step's iterations over the transport.
+struct MasterStep<'a, T: Transport> {
+    ports: &'a mut Ports<T>,
+    handles: &'a mut [Box<dyn NodeHandle>],
+    opts: &'a Options,
+    interrupted: &'a AtomicBool,
+    step: u64,
+    record: &'a mut StepRecord,
+    last_nodes: &'a mut Vec<Vec3>,
+    scheme: &'a SchemeSetup,
+}
+
+impl<T: Transport> crate::coupling::Iterations for MasterStep<'_, T> {
+    type Error = Ending;
+
+    /// Grant iteration k of the step to every node, take every report (the diagnostics of the
+    /// last iteration are the step's; the timings add up), and read the recorded ports.
+    fn take(&mut self, k: u32) -> Result<(), Ending> {
+        let (n, opts, interrupted) = (self.step, self.opts, self.interrupted);
+        let ports = &mut *self.ports;
+        let handles = &mut *self.handles;
+        let grant = Command {
+            kind: CommandKind::Step as u32,
+            reserved: k | if self.scheme.implicit { ITERATIVE } else { 0 },
+            step: n,
+            time: n as f64 * opts.dt,
+            dt: opts.dt,
+        };
+        for side in ports.sides.iter_mut() {
+            command(side, opts.run_id, grant).map_err(|e| fail(&side.name, n, e))?;
+        }
+        let record = &mut *self.record;
+        for (side, h) in ports.sides.iter_mut().zip(handles.iter_mut()) {
+            let r = wait(
+                &mut side.report,
+                h.as_mut(),
+                opts.step_timeout,
+                Some(interrupted),
+                |_, s| s[0],
+            )
+            .map_err(|e| fail(&side.name, n, e))?;
+            if r.step != n || r.kind != CommandKind::Step as u32 {
+                return Err(fail(
+                    &side.name,
+                    n,
+                    format!("answered step {} kind {} to step {n}", r.step, r.kind),
+                ));
+            }
+            if r.code != Fault::Ok as u32 {
+                let kind = match Fault::from_code(r.code) {
+                    Some(Fault::NonFinite) => "non-finite values",
+                    Some(Fault::Unstable) => "unstable",
+                    _ => "error",
+                };
+                let at = if k > 0 {
+                    format!(" (iteration {k})")
+                } else {
+                    String::new()
+                };
+                return Err(fail(&side.name, n, format!("{kind}{at}: {}", r.message())));
+            }
+            let d = side.description.as_ref().expect("described");
+            let values: Vec<(String, f64)> = d.diagnostics.iter().cloned().zip(r.values).collect();
+            let t = [r.wait_ns, r.compute_ns, r.publish_ns].map(|v| v as f64 * 1e-9);
+            for k in 0..3 {
+                side.timing[k] += t[k];
+            }
+            match record.timings.iter_mut().find(|(name, _)| *name == side.name) {
+                Some((_, sum)) => {
+                    for k in 0..3 {
+                        sum[k] += t[k];
+                    }
+                }
+                None => record.timings.push((side.name.clone(), t)),
+            }
+            if d.name == "fluid" {
+                record.fluid = values;
+            } else {
+                record.filaments = values;
+            }
+        }
+        let (fluid_handle, filament_handle) = (self.scheme.fluid, self.scheme.filaments);
+        if let (Some(sub), Some(k)) = (&mut ports.shapes, filament_handle) {
+            let nodes = &mut *self.last_nodes;
+            wait(
+                sub,
+                handles[k].as_mut(),
+                opts.step_timeout,
+                Some(interrupted),
+                |_, s| {
+                    nodes.clear();
+                    nodes.extend_from_slice(s);
+                },
+            )
+            .map_err(|e| fail(&ports.sides[k].name, n, e))?;
+        }
+        if let (Some(m), Some(kf), Some(kl)) = (&mut ports.markers, fluid_handle, filament_handle) {
+            let to = opts.step_timeout;
+            fn copy_into<E: Copy>(dst: &mut Vec<E>) -> impl FnOnce(&Header, &[E]) + '_ {
+                move |_, s| {
+                    dst.clear();
+                    dst.extend_from_slice(s);
+                }
+            }
+            wait(
+                &mut m.forces_sub,
+                handles[kl].as_mut(),
+                to,
+                Some(interrupted),
+                copy_into(&mut m.forces),
+            )
+            .map_err(|e| fail("filaments", n, e))?;
+            wait(
+                &mut m.markers_sub,
+                handles[kl].as_mut(),
+                to,
+                Some(interrupted),
+                copy_into(&mut m.markers),
+            )
+            .map_err(|e| fail("filaments", n, e))?;
+            wait(
+                &mut m.velocities_sub,
+                handles[kf].as_mut(),
+                to,
+                Some(interrupted),
+                copy_into(&mut m.velocities),
+            )
+            .map_err(|e| fail("fluid", n, e))?;
+        }
+        Ok(())
+    }
+
+    /// Ask the measuring node for the convergence measure of the iteration just taken.
+    fn converge(&mut self) -> Result<Convergence, Ending> {
+        let n = self.step;
+        let k = self.scheme.measuring.expect("an implicit scheme has a measuring node");
+        let side = &mut self.ports.sides[k];
+        let c = Command {
+            kind: CommandKind::Converge as u32,
+            step: n,
+            time: n as f64 * self.opts.dt,
+            dt: self.opts.dt,
+            ..Command::default()
+        };
+        command(side, self.opts.run_id, c).map_err(|e| fail(&side.name, n, e))?;
+        let r = wait(
+            &mut side.report,
+            self.handles[k].as_mut(),
+            self.opts.step_timeout,
+            Some(self.interrupted),
+            |_, s| s[0],
+        )
+        .map_err(|e| fail(&side.name, n, format!("converge: {e}")))?;
+        if r.code != Fault::Ok as u32 || r.kind != CommandKind::Converge as u32 {
+            return Err(fail(&side.name, n, format!("converge: {}", r.message())));
+        }
+        side.timing[0] += r.wait_ns as f64 * 1e-9;
+        side.timing[1] += r.compute_ns as f64 * 1e-9;
+        Ok(Convergence {
+            residual: r.values[0],
+            absolute: r.values[1],
+            columns: r.values[2] as usize,
+        })
+    }
+
+    fn diverged(&self, step: &crate::coupling::CouplingStep, tolerance: f64) -> Ending {
+        let k = self.scheme.measuring.expect("an implicit scheme has a measuring node");
+        fail(
+            &self.ports.sides[k].name,
+            self.step,
+            crate::coupling::divergence_message(step, tolerance),
+        )
+    }
+}
+
+/// Whether the steps iterate, and which node measures: implicit coupling needs every coupled
+/// node to iterate (refused by name otherwise) and one node that measures the convergence.
+fn scheme_setup<T: Transport>(ports: &Ports<T>, opts: &Options) -> Result<SchemeSetup, Ending> {
+    let described = |k: usize| ports.sides[k].description.as_ref().expect("described");
+    let fluid = ports.sides.iter().position(|s| s.name == "fluid");
+    let filaments = ports.sides.iter().position(|s| {
+        s.description
+            .as_ref()
+            .is_some_and(|d| d.port(NODES).is_some())
+    });
+    let coupled: Vec<usize> = (0..ports.sides.len())
+        .filter(|&k| !described(k).ports.is_empty())
+        .collect();
+    let measuring = coupled
+        .iter()
+        .copied()
+        .find(|&k| described(k).capabilities.measures_convergence);
+    let implicit = opts.coupling.is_implicit() && measuring.is_some();
+    if implicit {
+        for &k in &coupled {
+            if !described(k).capabilities.can_iterate {
+                return Err(fail(
+                    &ports.sides[k].name,
+                    0,
+                    "the scene's coupling is implicit ([coupling] scheme = \"implicit\", the \
+                     default), but this node cannot iterate within a step (can_iterate = false \
+                     in its model description): give scheme = \"explicit\", or a node that can",
+                ));
+            }
+        }
+    }
+    Ok(SchemeSetup {
+        coupled: !coupled.is_empty(),
+        implicit,
+        measuring: if implicit { measuring } else { None },
+        fluid,
+        filaments,
+    })
 }
 
 fn drive_inner<T: Transport>(
@@ -405,8 +644,8 @@ fn drive_inner<T: Transport>(
         )
         .map_err(|e| fail(&ports.sides[k].name, 0, e))?;
     }
-    let fluid_handle = ports.sides.iter().position(|s| s.name == "fluid");
-    let filament_handle = shape_handle;
+    let scheme = scheme_setup(ports, opts)?;
+    let (fluid_handle, filament_handle) = (scheme.fluid, scheme.filaments);
     if let (Some(m), Some(kf), Some(kl)) = (&mut ports.markers, fluid_handle, filament_handle) {
         let to = opts.step_timeout;
         m.markers = wait(
@@ -434,105 +673,33 @@ fn drive_inner<T: Transport>(
         if interrupted.load(Ordering::SeqCst) {
             return Ok(Ending::Interrupted);
         }
-        let time = n as f64 * opts.dt;
-        let grant = Command {
-            kind: CommandKind::Step as u32,
-            reserved: 0,
-            step: n,
-            time,
-            dt: opts.dt,
-        };
-        for side in ports.sides.iter_mut() {
-            command(side, opts.run_id, grant).map_err(|e| fail(&side.name, n, e))?;
-        }
         let mut record = StepRecord {
             step: n,
-            time,
+            time: n as f64 * opts.dt,
             ..StepRecord::default()
         };
-        for (side, h) in ports.sides.iter_mut().zip(handles.iter_mut()) {
-            let r = wait(
-                &mut side.report,
-                h.as_mut(),
-                opts.step_timeout,
-                Some(interrupted),
-                |_, s| s[0],
-            )
-            .map_err(|e| fail(&side.name, n, e))?;
-            if r.step != n || r.kind != CommandKind::Step as u32 {
-                return Err(fail(
-                    &side.name,
-                    n,
-                    format!("answered step {} kind {} to step {n}", r.step, r.kind),
-                ));
-            }
-            if r.code != Fault::Ok as u32 {
-                let kind = match Fault::from_code(r.code) {
-                    Some(Fault::NonFinite) => "non-finite values",
-                    Some(Fault::Unstable) => "unstable",
-                    _ => "error",
-                };
-                return Err(fail(&side.name, n, format!("{kind}: {}", r.message())));
-            }
-            let d = side.description.as_ref().expect("described");
-            let values: Vec<(String, f64)> = d.diagnostics.iter().cloned().zip(r.values).collect();
-            let t = [r.wait_ns, r.compute_ns, r.publish_ns].map(|v| v as f64 * 1e-9);
-            for k in 0..3 {
-                side.timing[k] += t[k];
-            }
-            record.timings.push((side.name.clone(), t));
-            if d.name == "fluid" {
-                record.fluid = values;
-            } else {
-                record.filaments = values;
-            }
+        let mut step = MasterStep {
+            ports: &mut *ports,
+            handles: &mut *handles,
+            opts,
+            interrupted,
+            step: n,
+            record: &mut record,
+            last_nodes: &mut out.last_nodes,
+            scheme: &scheme,
+        };
+        let c = crate::coupling::run_step(&opts.coupling, scheme.implicit, &mut step)?;
+        if !c.converged {
+            out.unconverged_steps += 1;
         }
-        if let (Some(sub), Some(k)) = (&mut ports.shapes, shape_handle) {
-            let nodes = &mut out.last_nodes;
-            wait(
-                sub,
-                handles[k].as_mut(),
-                opts.step_timeout,
-                Some(interrupted),
-                |_, s| {
-                    nodes.clear();
-                    nodes.extend_from_slice(s);
-                },
-            )
-            .map_err(|e| fail(&ports.sides[k].name, n, e))?;
+        out.coupling_iterations += c.iterations as u64;
+        out.coupling_max_iterations = out.coupling_max_iterations.max(c.iterations);
+        if let (Some(r), true) = (recorder.as_deref_mut(), scheme.coupled) {
+            r.record_coupling((n + 1) as f64 * opts.dt, n + 1, &c)
+                .map_err(|e| fail("coordinator", n, format!("recording: {e}")))?;
         }
-        if let (Some(m), Some(kf), Some(kl)) = (&mut ports.markers, fluid_handle, filament_handle) {
-            let to = opts.step_timeout;
-            fn copy_into<E: Copy>(dst: &mut Vec<E>) -> impl FnOnce(&Header, &[E]) + '_ {
-                move |_, s| {
-                    dst.clear();
-                    dst.extend_from_slice(s);
-                }
-            }
-            wait(
-                &mut m.forces_sub,
-                handles[kl].as_mut(),
-                to,
-                Some(interrupted),
-                copy_into(&mut m.forces),
-            )
-            .map_err(|e| fail("filaments", n, e))?;
-            wait(
-                &mut m.markers_sub,
-                handles[kl].as_mut(),
-                to,
-                Some(interrupted),
-                copy_into(&mut m.markers),
-            )
-            .map_err(|e| fail("filaments", n, e))?;
-            wait(
-                &mut m.velocities_sub,
-                handles[kf].as_mut(),
-                to,
-                Some(interrupted),
-                copy_into(&mut m.velocities),
-            )
-            .map_err(|e| fail("fluid", n, e))?;
+        if scheme.coupled {
+            record.coupling = Some(c);
         }
         out.steps_completed = n + 1;
         if (n + 1) % opts.record_interval == 0 || n + 1 == opts.steps {

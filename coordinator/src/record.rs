@@ -18,6 +18,9 @@ use std::path::Path;
 pub const TOPIC_FILAMENTS: &str = "/filaments";
 pub const TOPIC_DIAGNOSTICS: &str = "/diagnostics";
 pub const TOPIC_MARKERS: &str = "/markers";
+/// Every step's coupling iterations (JSON: step, iterations, residual, absolute, residuals,
+/// columns, converged), at the step's end time.
+pub const TOPIC_COUPLING: &str = "/coupling";
 
 /// The layout of a `/markers` message (schema `cosim.Markers`, encoding `cosim-binary`).
 pub const MARKERS_LAYOUT: &str = "cosim.Markers v1, little-endian: u64 step, u64 count M, then \
@@ -30,6 +33,7 @@ pub struct Recorder {
     filaments: u16,
     diagnostics: u16,
     markers: u16,
+    coupling: u16,
     sequence: u32,
     nodes_per_filament: usize,
     pub records: u64,
@@ -89,6 +93,12 @@ impl Recorder {
         let marker_schema =
             writer.add_schema("cosim.Markers", "cosim-layout", MARKERS_LAYOUT.as_bytes())?;
         let markers = writer.add_channel(marker_schema, TOPIC_MARKERS, "cosim-binary", &none)?;
+        let coupling_schema = writer.add_schema(
+            "cosim.Coupling",
+            "jsonschema",
+            &json_object_schema("cosim.Coupling"),
+        )?;
+        let coupling = writer.add_channel(coupling_schema, TOPIC_COUPLING, "json", &none)?;
         writer.write_metadata(&Metadata {
             name: "scene".into(),
             metadata: BTreeMap::from([("toml".into(), scene_toml.into())]),
@@ -114,6 +124,7 @@ impl Recorder {
             filaments,
             diagnostics,
             markers,
+            coupling,
             sequence: 0,
             nodes_per_filament,
             records: 0,
@@ -231,6 +242,19 @@ impl Recorder {
         }
         self.write(self.markers, time, &data)?;
         self.writer.flush()
+    }
+
+    /// Record one step's coupling (every step; the chunk is closed with the next record).
+    pub fn record_coupling(
+        &mut self,
+        time: f64,
+        step: u64,
+        c: &crate::coupling::CouplingStep,
+    ) -> Result<(), mcap::McapError> {
+        let mut v = serde_json::to_value(c).expect("json");
+        v["step"] = serde_json::json!(step);
+        let data = serde_json::to_vec(&v).expect("json");
+        self.write(self.coupling, time, &data)
     }
 
     pub fn finish(mut self) -> Result<(), mcap::McapError> {

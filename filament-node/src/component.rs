@@ -8,14 +8,17 @@
 //! of the suspension under gravity.
 
 use crate::filament::shape_from_angle;
-use crate::ibm::{step_coupled, stresslet, CouplingScratch, MarkerLayout, MARKERS_PER_NODE};
+use crate::ibm::{
+    step_coupled, stresslet, CouplingScratch, MarkerLayout, Rigid, MARKERS_PER_NODE,
+};
+use interfaces::coupling::Accelerator;
 use crate::interactions::{InteractionParams, Interactions, Morse};
 use crate::suspension::{summarise, Suspension};
 use crate::vec3::V3;
 use crate::{Diagnostics, End, Filament, FilamentParams, Inertia};
 use interfaces::lifecycle::{
-    Capabilities, Causality, Component, Io, LifecycleError, ModelDescription, PortDescription,
-    StepFault, StepReport,
+    Capabilities, Causality, Component, Convergence, Io, LifecycleError, ModelDescription,
+    PortDescription, StepFault, StepReport,
 };
 use interfaces::ports::{names, ElementType, Fault, Marker, Vec3};
 use interfaces::scene::{EndKind, FilamentModel, Scene};
@@ -23,7 +26,7 @@ use interfaces::state::{StateReader, StateWriter};
 use interfaces::transport::WriteFn;
 use rayon::prelude::*;
 
-const TAG: &str = "filament-node/1";
+const TAG: &str = "filament-node/2";
 /// The diagnostics of every step, in order.
 const DIAGNOSTICS: [&str; 4] = [
     "max_inextensibility_error",
@@ -56,6 +59,42 @@ struct Coupling {
     forces: Vec<V3>,
     positions: Vec<V3>,
     weights: Vec<f64>,
+    /// Present with implicit coupling.
+    implicit: Option<Implicit>,
+}
+
+/// The implicit coupling of the filaments: the fixed point of the step on the velocity x
+/// (per node, a rigid cross-section motion, [`crate::ibm::Rigid`]) the direct forcing acts
+/// against. The filaments step with u_ib = expand(x) and send F = (U − u_ib)/Δt; the fluid
+/// answers V = J u at the step's end, and H(x) = P V − Δt P F (P: [`MarkerLayout::reduce`]).
+/// H(x) − x = P V − (x + Δt F) is the slip of the rigid cross-section motions, zero at the fixed
+/// point, where the filaments move with the fluid and F is the force that makes them. Every
+/// iterate is consistent (the filaments feel −F, the fluid is given F), so action and reaction
+/// balance in every iteration, the committed one included.
+struct Implicit {
+    config: interfaces::coupling::CouplingScene,
+    /// The velocity scale the slip is measured against.
+    scale: f64,
+    acceleration: Accelerator,
+    /// The filaments at the step's start.
+    start: Vec<Filament>,
+    /// The iterate of the step's last iteration and the next one.
+    x: Vec<f64>,
+    next: Option<Vec<f64>>,
+    /// P F of the last iteration: between steps, of the committed one (the warm start).
+    force: Vec<f64>,
+    /// The marker velocities a Converge command read, for the following step.
+    held: Option<Vec<V3>>,
+    /// The step is being taken again (from its start).
+    repeating: bool,
+    /// Δt of the step.
+    dt: f64,
+    /// Scratch: per-node rigid motions.
+    rigid: Vec<Rigid>,
+}
+
+fn flat(r: &[Rigid]) -> &[f64] {
+    r.as_flattened().as_flattened()
 }
 
 pub struct FilamentComponent {
@@ -67,6 +106,8 @@ pub struct FilamentComponent {
     interactions: Option<Interactions>,
     /// Volume of the fluid's box (1 without a fluid).
     volume: f64,
+    /// The interactions' diagnostics of the step (kept for its repeats).
+    interaction_values: Vec<f64>,
 }
 
 /// Mean angle of the end-to-end vectors in the shear plane (x, y) from the flow direction, in
@@ -122,6 +163,51 @@ fn normal_to(t: V3) -> V3 {
         t[0] * axis[1] - t[1] * axis[0],
     ];
     unit(c)
+}
+
+/// The marker velocities of the input port into `u_ib`.
+fn read_velocities(io: &Io, u_ib: &mut [V3]) -> Result<(), LifecycleError> {
+    let u = io.vec3(names::MARKER_VELOCITIES)?;
+    if u.len() != u_ib.len() {
+        return Err(LifecycleError::Port {
+            port: names::MARKER_VELOCITIES.into(),
+            why: format!("{} velocities; {} expected", u.len(), u_ib.len()),
+        });
+    }
+    for (a, b) in u_ib.iter_mut().zip(u) {
+        *a = b.v;
+    }
+    Ok(())
+}
+
+/// [`MarkerLayout::reduce`] for every filament (`nodes` each) of the node positions `x`.
+fn reduce_all(
+    layout: &MarkerLayout,
+    x: &[V3],
+    nodes: usize,
+    a: &[V3],
+    out: &mut [Rigid],
+) -> Result<(), LifecycleError> {
+    let per = nodes * MARKERS_PER_NODE;
+    for ((x, a), o) in x.chunks(nodes).zip(a.chunks(per)).zip(out.chunks_mut(nodes)) {
+        layout.reduce(x, a, o).map_err(component_error)?;
+    }
+    Ok(())
+}
+
+/// [`MarkerLayout::expand`] for every filament.
+fn expand_all(
+    layout: &MarkerLayout,
+    x: &[V3],
+    nodes: usize,
+    rigid: &[Rigid],
+    out: &mut [V3],
+) -> Result<(), LifecycleError> {
+    let per = nodes * MARKERS_PER_NODE;
+    for ((x, r), o) in x.chunks(nodes).zip(rigid.chunks(nodes)).zip(out.chunks_mut(per)) {
+        layout.expand(x, r, o).map_err(component_error)?;
+    }
+    Ok(())
 }
 
 impl FilamentComponent {
@@ -180,6 +266,19 @@ impl FilamentComponent {
                     forces: vec![[0.0; 3]; m],
                     positions: vec![[0.0; 3]; m],
                     weights: vec![0.0; m],
+                    implicit: scene.coupling.is_implicit().then(|| Implicit {
+                        config: scene.coupling.clone(),
+                        scale: scene.velocity_scale(),
+                        acceleration: Accelerator::new(&scene.coupling),
+                        start: vec![],
+                        x: vec![0.0; 6 * nodes],
+                        next: None,
+                        force: vec![0.0; 6 * nodes],
+                        held: None,
+                        repeating: false,
+                        dt: scene.run.dt,
+                        rigid: vec![[[0.0; 3]; 2]; nodes],
+                    }),
                 })
             }
             _ => None,
@@ -225,6 +324,7 @@ impl FilamentComponent {
                 .fluid
                 .as_ref()
                 .map_or(1.0, |f| f.size[0] * f.size[1] * f.size[2]),
+            interaction_values: vec![],
         })
     }
 
@@ -334,6 +434,8 @@ impl Component for FilamentComponent {
             capabilities: Capabilities {
                 can_substep: true,
                 can_roll_back: true,
+                can_iterate: true,
+                measures_convergence: m > 0,
             },
             diagnostics: self.diagnostic_names(),
         }
@@ -355,13 +457,18 @@ impl Component for FilamentComponent {
         io: &mut Io,
     ) -> Result<StepReport, LifecycleError> {
         // F^f from the positions and velocities at the start of the step.
-        let mut interaction_values = vec![];
-        if let Some(it) = &mut self.interactions {
+        let repeating = self
+            .coupling
+            .as_ref()
+            .and_then(|c| c.implicit.as_ref())
+            .is_some_and(|i| i.repeating);
+        // F^f depends on the step's start alone: a repeated step keeps it.
+        if let (Some(it), false) = (&mut self.interactions, repeating) {
             let t0 = std::time::Instant::now();
             it.search(self.suspension.filaments(), dt);
             let t1 = std::time::Instant::now();
             let r = it.forces(self.suspension.filaments(), &mut self.extra);
-            interaction_values = vec![
+            self.interaction_values = vec![
                 r.pairs as f64,
                 r.min_gap.min(r.min_wall_gap),
                 (t1 - t0).as_secs_f64(),
@@ -376,15 +483,10 @@ impl Component for FilamentComponent {
                     .map_err(component_error)?;
             }
             Some(c) => {
-                let u = io.vec3(names::MARKER_VELOCITIES)?;
-                if u.len() != c.u_ib.len() {
-                    return Err(LifecycleError::Port {
-                        port: names::MARKER_VELOCITIES.into(),
-                        why: format!("{} velocities; {} expected", u.len(), c.u_ib.len()),
-                    });
-                }
-                for (a, b) in c.u_ib.iter_mut().zip(u) {
-                    *a = b.v;
+                // With implicit coupling the velocities were read by the Converge before.
+                match c.implicit.as_mut().and_then(|i| i.held.take()) {
+                    Some(v) => c.u_ib = v,
+                    None => read_velocities(io, &mut c.u_ib)?,
                 }
                 if let Some(k) = c.u_ib.iter().position(|v| v.iter().any(|x| !x.is_finite())) {
                     return Ok(StepReport {
@@ -398,6 +500,33 @@ impl Component for FilamentComponent {
                 let per = self.suspension.filaments()[0].nodes() * MARKERS_PER_NODE;
                 let (layout, substeps) = (c.layout, c.substeps);
                 let nodes = per / MARKERS_PER_NODE;
+                let start: Vec<V3> = self
+                    .suspension
+                    .filaments()
+                    .iter()
+                    .flat_map(|f| f.positions().iter().copied())
+                    .collect();
+                if let Some(imp) = &mut c.implicit {
+                    imp.dt = dt;
+                    if !std::mem::take(&mut imp.repeating) {
+                        // A new step: the warm start x₀ = P V − Δt P F of the last committed
+                        // step's force, with V the velocities at this step's markers.
+                        imp.acceleration.new_window();
+                        reduce_all(&layout, &start, nodes, &c.u_ib, &mut imp.rigid)?;
+                        for ((x, v), f) in imp.x.iter_mut().zip(flat(&imp.rigid)).zip(&imp.force) {
+                            *x = v - dt * f;
+                        }
+                    } else {
+                        let next = imp.next.take().ok_or_else(|| {
+                            component_error("a repeated step without a converge before it")
+                        })?;
+                        imp.x = next;
+                    }
+                    for (r, x) in imp.rigid.iter_mut().zip(imp.x.chunks_exact(6)) {
+                        *r = [[x[0], x[1], x[2]], [x[3], x[4], x[5]]];
+                    }
+                    expand_all(&layout, &start, nodes, &imp.rigid, &mut c.u_ib)?;
+                }
                 self.suspension
                     .filaments_mut()
                     .par_iter_mut()
@@ -411,6 +540,10 @@ impl Component for FilamentComponent {
                         Ok::<(), crate::FilamentError>(())
                     })
                     .map_err(component_error)?;
+                if let Some(imp) = &mut c.implicit {
+                    reduce_all(&layout, &start, nodes, &c.forces, &mut imp.rigid)?;
+                    imp.force.copy_from_slice(flat(&imp.rigid));
+                }
                 io.vec3_out(names::MARKER_FORCES)?
                     .write_slice(Vec3::cast(&c.forces))
                     .map_err(component_error)?;
@@ -457,7 +590,7 @@ impl Component for FilamentComponent {
                     values
                         .into_iter()
                         .chain(coupled_values)
-                        .chain(interaction_values),
+                        .chain(self.interaction_values.iter().copied()),
                 )
                 .collect(),
             fault,
@@ -473,6 +606,10 @@ impl Component for FilamentComponent {
                 w.f64s(level.as_flattened());
             }
             w.f64s(f.tension());
+        }
+        if let Some(imp) = self.coupling.as_ref().and_then(|c| c.implicit.as_ref()) {
+            w.f64s(&imp.force);
+            imp.acceleration.save(&mut w);
         }
         Ok(w.finish())
     }
@@ -499,7 +636,25 @@ impl Component for FilamentComponent {
             r.f64s_into(&mut tension, "filament tension")?;
             read.push((levels, tension));
         }
+        let mut implicit = None;
+        if let Some(imp) = self.coupling.as_ref().and_then(|c| c.implicit.as_ref()) {
+            let mut force = vec![0.0; imp.force.len()];
+            r.f64s_into(&mut force, "committed coupling force")?;
+            let mut acceleration = Accelerator::new(&imp.config);
+            acceleration.load(&mut r)?;
+            implicit = Some((force, acceleration));
+        }
         r.finish()?;
+        if let (Some((force, acceleration)), Some(imp)) = (
+            implicit,
+            self.coupling.as_mut().and_then(|c| c.implicit.as_mut()),
+        ) {
+            imp.force = force;
+            imp.acceleration = acceleration;
+            imp.next = None;
+            imp.held = None;
+            imp.repeating = false;
+        }
         for (f, (levels, tension)) in self.suspension.filaments_mut().iter_mut().zip(&read) {
             f.restore([&levels[0], &levels[1], &levels[2]], tension)
                 .map_err(component_error)?;
@@ -517,4 +672,75 @@ impl Component for FilamentComponent {
     fn terminate(&mut self) -> Result<(), LifecycleError> {
         Ok(())
     }
+
+    fn keep_step_start(&mut self) -> Result<(), LifecycleError> {
+        let imp = implicit(&mut self.coupling)?;
+        imp.start.clear();
+        imp.start.extend_from_slice(self.suspension.filaments());
+        Ok(())
+    }
+
+    fn return_to_step_start(&mut self) -> Result<(), LifecycleError> {
+        let imp = implicit(&mut self.coupling)?;
+        if imp.start.len() != self.suspension.filaments().len() {
+            return Err(component_error(
+                "asked to repeat a step whose start was not kept",
+            ));
+        }
+        self.suspension.filaments_mut().clone_from_slice(&imp.start);
+        imp.repeating = true;
+        Ok(())
+    }
+
+    /// The slip of the iteration just taken: with V the velocities the fluid answered (at the
+    /// markers of the step's end), H(x) = P V − Δt P F and the slip per node
+    /// |H(x) − x| = |P V − P U| over its rigid cross-section motion (translation, and rotation
+    /// times the ghost radius); the residual is its rms over the nodes against the velocity
+    /// scale (the scene's, or the rms of P V where that is larger). The next iterate is
+    /// prepared by the acceleration.
+    fn converge(&mut self, io: &Io) -> Result<Convergence, LifecycleError> {
+        let nodes = self.suspension.filaments().first().map_or(0, Filament::nodes);
+        let end: Vec<V3> = self
+            .suspension
+            .filaments()
+            .iter()
+            .flat_map(|f| f.positions().iter().copied())
+            .collect();
+        let layout = self
+            .coupling
+            .as_ref()
+            .map(|c| c.layout)
+            .ok_or_else(|| component_error("converge: the filaments are not coupled"))?;
+        let markers = self.markers();
+        let imp = implicit(&mut self.coupling)?;
+        let mut v = vec![[0.0; 3]; markers];
+        read_velocities(io, &mut v)?;
+        let finite = v.iter().all(|u| u.iter().all(|x| x.is_finite()));
+        reduce_all(&layout, &end, nodes, &v, &mut imp.rigid)?;
+        let h: Vec<f64> = flat(&imp.rigid)
+            .iter()
+            .zip(&imp.force)
+            .map(|(v, f)| v - imp.dt * f)
+            .collect();
+        let slip: f64 = h.iter().zip(&imp.x).map(|(a, b)| (a - b) * (a - b)).sum();
+        let speed: f64 = imp.rigid.iter().map(|r| r[0].iter().map(|c| c * c).sum::<f64>()).sum();
+        let count = imp.rigid.len().max(1) as f64;
+        let absolute = (slip / count).sqrt();
+        let scale = imp.scale.max((speed / count).sqrt());
+        let residual = if finite { absolute / scale } else { f64::NAN };
+        imp.next = Some(imp.acceleration.next(&imp.x, &h));
+        imp.held = Some(v);
+        Ok(Convergence {
+            residual,
+            absolute,
+            columns: imp.acceleration.columns_used(),
+        })
+    }
+}
+
+/// The implicit coupling, or why there is none.
+fn implicit(c: &mut Option<Coupling>) -> Result<&mut Implicit, LifecycleError> {
+    c.as_mut()
+        .and_then(|c| c.implicit.as_mut())
+        .ok_or_else(|| component_error("the filaments' coupling is not implicit"))
 }

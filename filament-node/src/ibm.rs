@@ -197,6 +197,67 @@ impl MarkerLayout {
 /// A node's unit tangent and the offsets of its ghosts.
 type Frame = (V3, [V3; GHOSTS]);
 
+/// Values per node of the rigid motions of a cross-section: the translation and the
+/// rotation times the ghost radius (both in the units of the marker values).
+pub type Rigid = [V3; 2];
+
+impl MarkerLayout {
+    /// The rigid cross-section motion nearest to the marker values `a` at each node of `x`
+    /// (the orthogonal projection, equal weights, of the node's five markers on the
+    /// translations and rotations of its cross-section): the mean ā and r ω with
+    /// ω = G⁻¹ Σ_g r_g × a_g, G = Σ_g [r_g]ₓᵀ[r_g]ₓ = 2r²(I + t tᵀ), so ω = s⊥/(2r²) + t (t·s)/(4r²).
+    /// What a filament feels of the marker values (the mean and the ghosts' moment) depends
+    /// on this projection alone; the rest (strain and squeeze of the cross-section) it
+    /// cannot resist.
+    pub fn reduce(&self, x: &[V3], a: &[V3], out: &mut [Rigid]) -> Result<(), FilamentError> {
+        let n = x.len();
+        check_len("marker values", a.len(), n * MARKERS_PER_NODE)?;
+        check_len("rigid motions", out.len(), n)?;
+        let r = self.ghost_radius;
+        let r2 = r * r;
+        for i in 0..n {
+            let (t, offsets) = self.ghosts(x, i);
+            let k = i * MARKERS_PER_NODE;
+            let mut mean = [0.0; 3];
+            for v in &a[k..k + MARKERS_PER_NODE] {
+                mean = add(mean, *v);
+            }
+            let mut s = [0.0; 3];
+            for (g, rg) in offsets.iter().enumerate() {
+                s = add(s, cross(*rg, a[k + 1 + g]));
+            }
+            let axial = dot(s, t);
+            let omega = add(
+                scale(normal_part(s, t), 1.0 / (2.0 * r2)),
+                scale(t, axial / (4.0 * r2)),
+            );
+            out[i] = [scale(mean, 1.0 / MARKERS_PER_NODE as f64), scale(omega, r)];
+        }
+        Ok(())
+    }
+
+    /// The marker values of the rigid cross-section motions `rigid` at each node of `x`:
+    /// ā at the node, ā + ω × r_g at its ghosts (the inverse of [`MarkerLayout::reduce`] on
+    /// rigid motions).
+    pub fn expand(&self, x: &[V3], rigid: &[Rigid], out: &mut [V3]) -> Result<(), FilamentError> {
+        let n = x.len();
+        check_len("rigid motions", rigid.len(), n)?;
+        check_len("marker values", out.len(), n * MARKERS_PER_NODE)?;
+        let r = self.ghost_radius;
+        for i in 0..n {
+            let (_, offsets) = self.ghosts(x, i);
+            let [mean, rw] = rigid[i];
+            let omega = scale(rw, 1.0 / r);
+            let k = i * MARKERS_PER_NODE;
+            out[k] = mean;
+            for (g, rg) in offsets.iter().enumerate() {
+                out[k + 1 + g] = add(mean, cross(omega, *rg));
+            }
+        }
+        Ok(())
+    }
+}
+
 fn check_len(what: &'static str, got: usize, expected: usize) -> Result<(), FilamentError> {
     if got != expected {
         return Err(FilamentError::LengthMismatch {
@@ -461,6 +522,96 @@ mod tests {
                 assert!((n2[k] - t_n1[k]).abs() < 1e-15, "t = {t:?}: n₂ = {n2:?}");
             }
             assert!(dot(n1, t).abs() < 1e-15 && dot(n2, t).abs() < 1e-15);
+        }
+    }
+
+    /// A bent filament (so that the node frames differ) of `n` nodes.
+    fn bent(n: usize) -> Vec<V3> {
+        (0..n)
+            .map(|i| {
+                let s = i as f64 / (n - 1) as f64;
+                [0.3 + 0.8 * s, 0.5 + 0.2 * s * s, 0.4 + 0.1 * (3.0 * s).sin()]
+            })
+            .collect()
+    }
+
+    #[test]
+    fn reduce_recovers_rigid_cross_section_motions_and_is_a_projection() {
+        // Marker values of a rigid motion per node (translation U_i, rotation ω_i) are
+        // U_i at the node and U_i + ω_i × r_g at the ghosts; reduce must return (U_i, r ω_i)
+        // exactly (to round-off), and expand must rebuild the values. For any other values
+        // the remainder a − expand(reduce(a)) must be orthogonal to every rigid motion of the
+        // node (a projection), which is checked against the six basis motions.
+        let n = 7;
+        let x = bent(n);
+        let layout = MarkerLayout {
+            weight_per_length: 1e-3,
+            ghost_radius: 0.03,
+        };
+        let r = layout.ghost_radius;
+        let rigid: Vec<Rigid> = (0..n)
+            .map(|i| {
+                let f = i as f64;
+                [[0.1 * f, -0.3, 0.2 + f], [r * (1.0 - f), r * 0.5 * f, r * 2.0]]
+            })
+            .collect();
+        let m = n * MARKERS_PER_NODE;
+        let mut a = vec![[0.0; 3]; m];
+        // Built here from the definition, not with expand.
+        for i in 0..n {
+            let (_, offsets) = layout.ghosts(&x, i);
+            let omega = scale(rigid[i][1], 1.0 / r);
+            a[i * MARKERS_PER_NODE] = rigid[i][0];
+            for (g, rg) in offsets.iter().enumerate() {
+                a[i * MARKERS_PER_NODE + 1 + g] = add(rigid[i][0], cross(omega, *rg));
+            }
+        }
+        let mut back = vec![[[0.0; 3]; 2]; n];
+        layout.reduce(&x, &a, &mut back).unwrap();
+        for i in 0..n {
+            for j in 0..2 {
+                for c in 0..3 {
+                    assert!(
+                        (back[i][j][c] - rigid[i][j][c]).abs() < 1e-13,
+                        "node {i}: {:?} against {:?}",
+                        back[i],
+                        rigid[i]
+                    );
+                }
+            }
+        }
+        let mut again = vec![[0.0; 3]; m];
+        layout.expand(&x, &back, &mut again).unwrap();
+        for (p, q) in again.iter().zip(&a) {
+            for c in 0..3 {
+                assert!((p[c] - q[c]).abs() < 1e-13);
+            }
+        }
+        // Arbitrary values: the remainder is orthogonal to the rigid motions.
+        let b: Vec<V3> = (0..m)
+            .map(|k| {
+                let f = k as f64;
+                [(1.3 * f).sin(), (0.7 * f).cos(), (2.1 * f + 0.3).sin()]
+            })
+            .collect();
+        layout.reduce(&x, &b, &mut back).unwrap();
+        layout.expand(&x, &back, &mut again).unwrap();
+        for i in 0..n {
+            let (_, offsets) = layout.ghosts(&x, i);
+            let k = i * MARKERS_PER_NODE;
+            for e in [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]] {
+                let mut translation = 0.0;
+                let mut rotation = 0.0;
+                for q in 0..MARKERS_PER_NODE {
+                    let rem = sub(b[k + q], again[k + q]);
+                    translation += dot(rem, e);
+                    if q > 0 {
+                        rotation += dot(rem, cross(e, offsets[q - 1]));
+                    }
+                }
+                assert!(translation.abs() < 1e-13, "node {i}: {translation}");
+                assert!(rotation.abs() < 1e-15, "node {i}: {rotation}");
+            }
         }
     }
 

@@ -54,6 +54,9 @@ pub struct FluidComponent {
     forces: Vec<[f64; 3]>,
     velocities: Vec<[f64; 3]>,
     force_field: Velocity,
+    /// The start of a step that may be repeated (implicit coupling): the solver's state and
+    /// the markers its forces act at.
+    start: Option<(FluidState, Vec<[f64; 3]>, Vec<f64>)>,
 }
 
 fn component_error(e: impl std::fmt::Display) -> LifecycleError {
@@ -98,6 +101,7 @@ impl FluidComponent {
             weights: vec![0.0; m],
             forces: vec![[0.0; 3]; m],
             velocities: vec![[0.0; 3]; m],
+            start: None,
         })
     }
 
@@ -186,6 +190,8 @@ impl Component for FluidComponent {
             capabilities: Capabilities {
                 can_substep: false,
                 can_roll_back: true,
+                can_iterate: true,
+                measures_convergence: false,
             },
             diagnostics: self.diagnostic_names(),
         }
@@ -349,6 +355,30 @@ impl Component for FluidComponent {
     }
 
     fn terminate(&mut self) -> Result<(), LifecycleError> {
+        Ok(())
+    }
+
+    fn keep_step_start(&mut self) -> Result<(), LifecycleError> {
+        let s = self.solver.checkpoint();
+        match &mut self.start {
+            Some((state, positions, weights)) => {
+                *state = s;
+                positions.clone_from(&self.positions);
+                weights.clone_from(&self.weights);
+            }
+            None => self.start = Some((s, self.positions.clone(), self.weights.clone())),
+        }
+        Ok(())
+    }
+
+    fn return_to_step_start(&mut self) -> Result<(), LifecycleError> {
+        let (state, positions, weights) = self
+            .start
+            .as_ref()
+            .ok_or_else(|| component_error("asked to repeat a step whose start was not kept"))?;
+        self.solver.restore(state);
+        self.positions.clone_from(positions);
+        self.weights.clone_from(weights);
         Ok(())
     }
 }

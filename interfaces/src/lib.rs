@@ -3,6 +3,7 @@
 //! the transport trait with its in-process implementation, and the conformance suites.
 
 pub mod conformance;
+pub mod coupling;
 pub mod ipc;
 pub mod lifecycle;
 pub mod node;

@@ -58,6 +58,17 @@ pub struct Capabilities {
     pub can_substep: bool,
     /// Supports get_state / set_state (checkpoint, restart, rollback).
     pub can_roll_back: bool,
+    /// Can take a step again from its start with new inputs (implicit coupling: FMI's
+    /// canGetAndSetFMUState within a step, preCICE's checkpoints of a time window): implements
+    /// [`Component::keep_step_start`], [`Component::return_to_step_start`] and
+    /// [`Component::converge`]. Absent in a description: false.
+    #[serde(default)]
+    pub can_iterate: bool,
+    /// Measures the convergence of the coupling from its inputs (answers Converge): the first
+    /// node of the serial implicit scheme, whose inputs come from the other's previous
+    /// iteration. Absent: false.
+    #[serde(default)]
+    pub measures_convergence: bool,
 }
 
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -244,6 +255,38 @@ pub trait Component {
     fn get_state(&self) -> Result<Vec<u8>, LifecycleError>;
     fn set_state(&mut self, state: &[u8]) -> Result<(), LifecycleError>;
     fn terminate(&mut self) -> Result<(), LifecycleError>;
+    /// Implicit coupling: keep what taking the coming step again needs (called before the
+    /// first iteration of a step that may be repeated).
+    fn keep_step_start(&mut self) -> Result<(), LifecycleError> {
+        Err(cannot_iterate())
+    }
+    /// Go back to the start kept by [`Component::keep_step_start`], to take the step again
+    /// with new inputs (what the iterations learned, such as the acceleration's, is kept).
+    fn return_to_step_start(&mut self) -> Result<(), LifecycleError> {
+        Err(cannot_iterate())
+    }
+    /// After an iteration, with the inputs it produced on the other side: the convergence
+    /// measure of the iterate, and the next iterate prepared (the inputs are the component's to
+    /// keep: the following `do_step` is given none).
+    fn converge(&mut self, io: &Io) -> Result<Convergence, LifecycleError> {
+        let _ = io;
+        Err(cannot_iterate())
+    }
+}
+
+/// The convergence measure of one iteration.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Convergence {
+    /// The relative residual the scheme compares with its tolerance.
+    pub residual: f64,
+    /// The same, absolute (in the coupling data's units).
+    pub absolute: f64,
+    /// Columns the acceleration used for the next iterate.
+    pub columns: usize,
+}
+
+fn cannot_iterate() -> LifecycleError {
+    LifecycleError::Component("this component cannot iterate within a step".into())
 }
 
 /// A component with its lifecycle enforced.
@@ -313,6 +356,18 @@ impl<C: Component> Lifecycled<C> {
             self.expect("set_state", State::StepMode)?;
         }
         self.inner.set_state(state)
+    }
+    pub fn keep_step_start(&mut self) -> Result<(), LifecycleError> {
+        self.expect("keep_step_start", State::StepMode)?;
+        self.inner.keep_step_start()
+    }
+    pub fn return_to_step_start(&mut self) -> Result<(), LifecycleError> {
+        self.expect("return_to_step_start", State::StepMode)?;
+        self.inner.return_to_step_start()
+    }
+    pub fn converge(&mut self, io: &Io) -> Result<Convergence, LifecycleError> {
+        self.expect("converge", State::StepMode)?;
+        self.inner.converge(io)
     }
     pub fn terminate(&mut self) -> Result<(), LifecycleError> {
         if self.state == State::Terminated {

@@ -75,8 +75,8 @@ enum Lent<T: Transport> {
 }
 
 struct Ports<T: Transport> {
-    /// Name, read at initialisation, the port, the step of its last message.
-    inputs: Vec<(String, bool, Input<T>, Option<u64>)>,
+    /// Name, read at initialisation, the port, the (step, iteration) of its last message.
+    inputs: Vec<(String, bool, Input<T>, Option<(u64, u64)>)>,
     outputs: Vec<(String, bool, usize, Output<T>)>,
 }
 
@@ -132,14 +132,17 @@ impl<T: Transport> Ports<T> {
                     (h, Received::Marker(x))
                 }
             };
-            let expected = last.map(|l| l + 1);
-            if header.run_id != opts.run_id || expected.is_some_and(|e| e != header.step) {
+            // The next iteration of the same step, or the first of the next step.
+            let number = (header.step, header.iteration);
+            let follows = last.is_none_or(|(s, i)| number == (s, i + 1) || number == (s + 1, 0));
+            if header.run_id != opts.run_id || !follows {
                 return Err(NodeError::Protocol(format!(
-                    "{name}: message of run {:x} numbered {} after {last:?} (run {:x})",
-                    header.run_id, header.step, opts.run_id
+                    "{name}: message of run {:x} numbered {number:?} (step, iteration) after \
+                     {last:?} (run {:x})",
+                    header.run_id, opts.run_id
                 )));
             }
-            *last = Some(header.step);
+            *last = Some(number);
             got.push((name.clone(), sample));
         }
         Ok(got)
@@ -272,6 +275,8 @@ pub fn serve<T: Transport, C: Component>(
         ..Header::default()
     };
     describe.publish_slice(header(0, 0.0, 0.0), &json)?;
+    // Inputs read by a Converge command, for the Step that follows it.
+    let mut held: Option<Vec<(String, Received<T>)>> = None;
     loop {
         let (h, cmd) =
             receive_watching(&mut control, opts.idle_timeout, opts).map_err(|e| match e {
@@ -322,7 +327,16 @@ pub fn serve<T: Transport, C: Component>(
                 Ok(None)
             }
             CommandKind::Step => {
-                let received = ports.receive(false, opts)?;
+                let iteration = crate::ports::iteration_of(cmd.reserved);
+                if iteration > 0 {
+                    c.return_to_step_start()?;
+                } else if cmd.reserved & crate::ports::ITERATIVE != 0 {
+                    c.keep_step_start()?;
+                }
+                let received = match held.take() {
+                    Some(r) => r,
+                    None => ports.receive(false, opts)?,
+                };
                 let t1 = Instant::now();
                 answer.wait_ns = nanos(t1 - started);
                 let mut lent = ports.loan(false)?;
@@ -347,8 +361,24 @@ pub fn serve<T: Transport, C: Component>(
                     answer.code = f.code as u32;
                     return Ok(Some(f.message));
                 }
-                ports.send(lent, header(cmd.step + 1, cmd.time + cmd.dt, cmd.dt))?;
+                let out = Header {
+                    iteration: iteration as u64,
+                    ..header(cmd.step + 1, cmd.time + cmd.dt, cmd.dt)
+                };
+                ports.send(lent, out)?;
                 answer.publish_ns = nanos(t2.elapsed());
+                Ok(None)
+            }
+            CommandKind::Converge => {
+                let received = ports.receive(false, opts)?;
+                let t1 = Instant::now();
+                answer.wait_ns = nanos(t1 - started);
+                let conv = c.converge(&io::<T>(&received, &mut []))?;
+                answer.compute_ns = nanos(t1.elapsed());
+                answer.values[0] = conv.residual;
+                answer.values[1] = conv.absolute;
+                answer.values[2] = conv.columns as f64;
+                held = Some(received);
                 Ok(None)
             }
             CommandKind::Stop => {
@@ -484,6 +514,15 @@ impl<C: Component> Component for Injected<C> {
     }
     fn terminate(&mut self) -> Result<(), LifecycleError> {
         self.inner.terminate()
+    }
+    fn keep_step_start(&mut self) -> Result<(), LifecycleError> {
+        self.inner.keep_step_start()
+    }
+    fn return_to_step_start(&mut self) -> Result<(), LifecycleError> {
+        self.inner.return_to_step_start()
+    }
+    fn converge(&mut self, io: &Io) -> Result<crate::lifecycle::Convergence, LifecycleError> {
+        self.inner.converge(io)
     }
 }
 

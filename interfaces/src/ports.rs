@@ -83,6 +83,8 @@ pub struct Header {
     /// Simulated time t_n at the start of the step, and its Δt.
     pub time: f64,
     pub dt: f64,
+    /// The iteration of the step that produced it (implicit coupling; 0 otherwise).
+    pub iteration: u64,
     /// Elements in the slice that follows.
     pub count: u64,
     pub status: Status,
@@ -128,10 +130,23 @@ pub enum CommandKind {
     Stop = 3,
     /// Write the state after `step` steps to the node's checkpoint folder.
     Checkpoint = 4,
+    /// Implicit coupling: read the inputs the iteration just taken produced, answer the
+    /// convergence measure (report value 0: relative residual, 1: absolute, 2: columns) and
+    /// keep the inputs for the next Step (which then receives none).
+    Converge = 5,
 }
 
 /// `Command.reserved` of an Initialise that restores the node's state first.
 pub const RESTORE: u32 = 1;
+
+/// `Command.reserved` of a Step: the iteration (0 for the first) in the low bits, and this flag
+/// when the step may be repeated (implicit coupling: the node keeps the step's start).
+pub const ITERATIVE: u32 = 1 << 31;
+
+/// The iteration of a Step command.
+pub fn iteration_of(reserved: u32) -> u32 {
+    reserved & !ITERATIVE
+}
 
 impl CommandKind {
     pub fn from_code(code: u32) -> Option<CommandKind> {
@@ -140,6 +155,7 @@ impl CommandKind {
             2 => Some(CommandKind::Step),
             3 => Some(CommandKind::Stop),
             4 => Some(CommandKind::Checkpoint),
+            5 => Some(CommandKind::Converge),
             _ => None,
         }
     }
@@ -247,7 +263,7 @@ mod tests {
         assert_eq!((size_of::<Vec3>(), align_of::<Vec3>()), (24, 8));
         assert_eq!((size_of::<Marker>(), align_of::<Marker>()), (32, 8));
         assert_eq!((size_of::<Status>(), align_of::<Status>()), (8, 4));
-        assert_eq!((size_of::<Header>(), align_of::<Header>()), (48, 8));
+        assert_eq!((size_of::<Header>(), align_of::<Header>()), (56, 8));
         assert_eq!(std::mem::offset_of!(Header, count), 32);
         assert_eq!(std::mem::offset_of!(Header, status), 40);
         assert_eq!(std::mem::offset_of!(Marker, weight), 24);

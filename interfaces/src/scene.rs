@@ -55,6 +55,8 @@ pub struct Scene {
     pub filaments: Option<FilamentScene>,
     #[serde(default)]
     pub record: Record,
+    #[serde(default)]
+    pub coupling: crate::coupling::CouplingScene,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -448,6 +450,7 @@ impl Scene {
             self.validate_filaments(fs)?;
         }
         within("record.interval", self.record.interval, 1, MAX_STEPS)?;
+        self.coupling.validate()?;
         Ok(())
     }
 
@@ -706,6 +709,25 @@ impl Scene {
         self.filaments
             .as_ref()
             .map_or(0, |f| f.count(self.fluid.as_ref().map(|f| f.size)))
+    }
+
+    /// The velocity scale of the scene, against which the coupling's slip is measured: the
+    /// wall speed |γ̇| Ly/2 plus the frame's speed, or the filaments' initial speed; 1 when the
+    /// scene sets none (a fluid at rest with filaments under gravity).
+    pub fn velocity_scale(&self) -> f64 {
+        let mut v = 0.0f64;
+        if let Some(f) = &self.fluid {
+            let frame = (f.frame_velocity[0].powi(2) + f.frame_velocity[1].powi(2)).sqrt();
+            v = v.max(f.shear_rate.abs() * f.size[1] / 2.0 + frame);
+        }
+        if let Some(f) = &self.filaments {
+            v = v.max(norm(f.initial_velocity));
+        }
+        if v > 0.0 {
+            v
+        } else {
+            1.0
+        }
     }
 
     pub fn marker_count(&self) -> usize {

@@ -37,6 +37,8 @@ impl Component for Oscillator {
             capabilities: Capabilities {
                 can_substep: false,
                 can_roll_back: true,
+                can_iterate: false,
+                measures_convergence: false,
             },
             diagnostics: vec!["energy".into()],
         }

@@ -489,6 +489,7 @@ pub fn run(a: &RunArgs) -> Result<Finished, RunCommandError> {
         steps: scene.run.steps,
         dt: scene.run.dt,
         record_interval: scene.record.interval,
+        coupling: scene.coupling.clone(),
     };
     let markers = scene.record.markers && scene.marker_count() > 0 && !a.no_record;
     let mut progress = Progress::new(
@@ -682,7 +683,20 @@ pub fn run(a: &RunArgs) -> Result<Finished, RunCommandError> {
         "stale_nodes_cleaned": stale.0,
         "stale_nodes_not_cleaned": stale.1,
         "timings": timings,
-        "last_step": {"fluid": map(&outcome.last.fluid), "filaments": map(&outcome.last.filaments)},
+        "last_step": {
+            "fluid": map(&outcome.last.fluid),
+            "filaments": map(&outcome.last.filaments),
+            "coupling": outcome.last.coupling,
+        },
+        "coupling": {
+            "scheme": scene.coupling.scheme,
+            "acceleration": scene.coupling.acceleration,
+            "tolerance": scene.coupling.tolerance,
+            "mean_iterations": outcome.coupling_iterations as f64
+                / outcome.steps_completed.saturating_sub(opts.start_step).max(1) as f64,
+            "max_iterations": outcome.coupling_max_iterations,
+            "unconverged_steps": outcome.unconverged_steps,
+        },
     });
     let summary_file = out.join("summary.json");
     crate::write_whole(
