@@ -131,7 +131,10 @@ mod tests {
 
     #[test]
     fn iterations_run_until_the_tolerance_holds_and_are_counted() {
-        let c = CouplingScene::default();
+        let c = CouplingScene {
+            scheme: interfaces::coupling::Scheme::Implicit,
+            ..CouplingScene::default()
+        };
         let mut s = script(&[0.5, 1e-2, 2e-3, 9e-4, 1e-9]);
         let out = run_step(&c, true, &mut s).unwrap();
         assert_eq!(s.taken, [0, 1, 2, 3]);
@@ -150,6 +153,7 @@ mod tests {
     #[test]
     fn a_step_out_of_iterations_fails_or_is_counted_by_the_rule() {
         let fail = CouplingScene {
+            scheme: interfaces::coupling::Scheme::Implicit,
             max_iterations: 3,
             ..CouplingScene::default()
         };

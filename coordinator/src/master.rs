@@ -5,8 +5,8 @@
 use crate::record::Recorder;
 use crate::StepRecord;
 use filament_node::component::NODES;
-use interfaces::lifecycle::{check_connections, ModelDescription};
 use interfaces::lifecycle::Convergence;
+use interfaces::lifecycle::{check_connections, ModelDescription};
 use interfaces::ports::{
     names, Command, CommandKind, Fault, Header, Marker, Report, Vec3, ITERATIVE,
 };
@@ -414,7 +414,11 @@ impl<T: Transport> crate::coupling::Iterations for MasterStep<'_, T> {
             for k in 0..3 {
                 side.timing[k] += t[k];
             }
-            match record.timings.iter_mut().find(|(name, _)| *name == side.name) {
+            match record
+                .timings
+                .iter_mut()
+                .find(|(name, _)| *name == side.name)
+            {
                 Some((_, sum)) => {
                     for k in 0..3 {
                         sum[k] += t[k];
@@ -482,7 +486,10 @@ impl<T: Transport> crate::coupling::Iterations for MasterStep<'_, T> {
     /// Ask the measuring node for the convergence measure of the iteration just taken.
     fn converge(&mut self) -> Result<Convergence, Ending> {
         let n = self.step;
-        let k = self.scheme.measuring.expect("an implicit scheme has a measuring node");
+        let k = self
+            .scheme
+            .measuring
+            .expect("an implicit scheme has a measuring node");
         let side = &mut self.ports.sides[k];
         let c = Command {
             kind: CommandKind::Converge as u32,
@@ -513,7 +520,10 @@ impl<T: Transport> crate::coupling::Iterations for MasterStep<'_, T> {
     }
 
     fn diverged(&self, step: &crate::coupling::CouplingStep, tolerance: f64) -> Ending {
-        let k = self.scheme.measuring.expect("an implicit scheme has a measuring node");
+        let k = self
+            .scheme
+            .measuring
+            .expect("an implicit scheme has a measuring node");
         fail(
             &self.ports.sides[k].name,
             self.step,

@@ -8,14 +8,12 @@
 //! of the suspension under gravity.
 
 use crate::filament::shape_from_angle;
-use crate::ibm::{
-    step_coupled, stresslet, CouplingScratch, MarkerLayout, Rigid, MARKERS_PER_NODE,
-};
-use interfaces::coupling::Accelerator;
+use crate::ibm::{step_coupled, stresslet, CouplingScratch, MarkerLayout, Rigid, MARKERS_PER_NODE};
 use crate::interactions::{InteractionParams, Interactions, Morse};
 use crate::suspension::{summarise, Suspension};
 use crate::vec3::V3;
 use crate::{Diagnostics, End, Filament, FilamentParams, Inertia};
+use interfaces::coupling::Accelerator;
 use interfaces::lifecycle::{
     Capabilities, Causality, Component, Convergence, Io, LifecycleError, ModelDescription,
     PortDescription, StepFault, StepReport,
@@ -87,8 +85,10 @@ struct Implicit {
     held: Option<Vec<V3>>,
     /// The step is being taken again (from its start).
     repeating: bool,
-    /// Δt of the step.
+    /// The forcing's time scale Δt/gain.
     dt: f64,
+    /// The forcing's gain in the iterations (see [`step_coupled`]).
+    gain: f64,
     /// Scratch: per-node rigid motions.
     rigid: Vec<Rigid>,
 }
@@ -165,6 +165,16 @@ fn normal_to(t: V3) -> V3 {
     unit(c)
 }
 
+/// The gain of the forcing in the implicit coupling's iterations: 1 + ν Δt/Δx², so that the
+/// forcing's time scale follows the fluid's response to it over a step, which viscous diffusion
+/// spreads over √(ν Δt) (an estimate, measured in validation/coupling-convergence).
+fn forcing_gain(scene: &Scene) -> f64 {
+    match (&scene.fluid, scene.dx()) {
+        (Some(f), Some(dx)) => 1.0 + scene.run.dt / (f.reynolds * dx * dx),
+        _ => 1.0,
+    }
+}
+
 /// The marker velocities of the input port into `u_ib`.
 fn read_velocities(io: &Io, u_ib: &mut [V3]) -> Result<(), LifecycleError> {
     let u = io.vec3(names::MARKER_VELOCITIES)?;
@@ -189,7 +199,11 @@ fn reduce_all(
     out: &mut [Rigid],
 ) -> Result<(), LifecycleError> {
     let per = nodes * MARKERS_PER_NODE;
-    for ((x, a), o) in x.chunks(nodes).zip(a.chunks(per)).zip(out.chunks_mut(nodes)) {
+    for ((x, a), o) in x
+        .chunks(nodes)
+        .zip(a.chunks(per))
+        .zip(out.chunks_mut(nodes))
+    {
         layout.reduce(x, a, o).map_err(component_error)?;
     }
     Ok(())
@@ -204,7 +218,11 @@ fn expand_all(
     out: &mut [V3],
 ) -> Result<(), LifecycleError> {
     let per = nodes * MARKERS_PER_NODE;
-    for ((x, r), o) in x.chunks(nodes).zip(rigid.chunks(nodes)).zip(out.chunks_mut(per)) {
+    for ((x, r), o) in x
+        .chunks(nodes)
+        .zip(rigid.chunks(nodes))
+        .zip(out.chunks_mut(per))
+    {
         layout.expand(x, r, o).map_err(component_error)?;
     }
     Ok(())
@@ -277,6 +295,7 @@ impl FilamentComponent {
                         held: None,
                         repeating: false,
                         dt: scene.run.dt,
+                        gain: forcing_gain(scene),
                         rigid: vec![[[0.0; 3]; 2]; nodes],
                     }),
                 })
@@ -506,8 +525,9 @@ impl Component for FilamentComponent {
                     .iter()
                     .flat_map(|f| f.positions().iter().copied())
                     .collect();
+                let gain = c.implicit.as_ref().map_or(1.0, |i| i.gain);
                 if let Some(imp) = &mut c.implicit {
-                    imp.dt = dt;
+                    imp.dt = dt / imp.gain;
                     if !std::mem::take(&mut imp.repeating) {
                         // A new step: the warm start x₀ = P V − Δt P F of the last committed
                         // step's force, with V the velocities at this step's markers.
@@ -536,7 +556,7 @@ impl Component for FilamentComponent {
                     .zip(self.diagnostics.par_iter_mut())
                     .zip(self.extra.par_chunks(nodes))
                     .try_for_each(|(((((f, s), u), out), d), extra)| {
-                        *d = step_coupled(f, &layout, dt, substeps, u, extra, out, s)?;
+                        *d = step_coupled(f, &layout, dt, gain, substeps, u, extra, out, s)?;
                         Ok::<(), crate::FilamentError>(())
                     })
                     .map_err(component_error)?;
@@ -699,7 +719,11 @@ impl Component for FilamentComponent {
     /// scale (the scene's, or the rms of P V where that is larger). The next iterate is
     /// prepared by the acceleration.
     fn converge(&mut self, io: &Io) -> Result<Convergence, LifecycleError> {
-        let nodes = self.suspension.filaments().first().map_or(0, Filament::nodes);
+        let nodes = self
+            .suspension
+            .filaments()
+            .first()
+            .map_or(0, Filament::nodes);
         let end: Vec<V3> = self
             .suspension
             .filaments()
@@ -723,7 +747,11 @@ impl Component for FilamentComponent {
             .map(|(v, f)| v - imp.dt * f)
             .collect();
         let slip: f64 = h.iter().zip(&imp.x).map(|(a, b)| (a - b) * (a - b)).sum();
-        let speed: f64 = imp.rigid.iter().map(|r| r[0].iter().map(|c| c * c).sum::<f64>()).sum();
+        let speed: f64 = imp
+            .rigid
+            .iter()
+            .map(|r| r[0].iter().map(|c| c * c).sum::<f64>())
+            .sum();
         let count = imp.rigid.len().max(1) as f64;
         let absolute = (slip / count).sqrt();
         let scale = imp.scale.max((speed / count).sqrt());

@@ -365,11 +365,14 @@ fn marker_forces(
 /// couple and the direct forcing -F, the mean over the node's markers of -(U_m - U_ib,m)/Δt,
 /// with the node velocity implicit ([`Filament::step_with_drag`]); `spread` receives the marker
 /// forces averaged over the sub-steps, which is what the fluid must be given for the momentum
-/// exchanged to balance.
+/// exchanged to balance. `gain` ≥ 1 divides the forcing's time scale: F = (U - U_ib)/(Δt/gain)
+/// (1: the paper's one-shot forcing; larger in the implicit coupling's iterations, where the
+/// fixed point does not depend on it, only how fast it is reached).
 pub fn step_coupled(
     f: &mut Filament,
     layout: &MarkerLayout,
     dt: f64,
+    gain: f64,
     substeps: usize,
     u_ib: &[V3],
     extra: &[V3],
@@ -388,6 +391,14 @@ pub fn step_coupled(
     if !(dt.is_finite() && dt > 0.0) {
         return Err(FilamentError::NonPositiveTimeStep { value: dt });
     }
+    if !(gain.is_finite() && gain >= 1.0) {
+        return Err(FilamentError::InvalidDrag {
+            what: "forcing gain",
+            value: gain,
+        });
+    }
+    // The forcing's time scale.
+    let tau = dt / gain;
     for v in [
         &mut scratch.mean_velocity,
         &mut scratch.couples,
@@ -414,7 +425,7 @@ pub fn step_coupled(
     layout.couples_in(
         &scratch.frames,
         u_ib,
-        dt,
+        tau,
         &mut scratch.couples,
         &mut scratch.spin,
     )?;
@@ -430,9 +441,9 @@ pub fn step_coupled(
     spread.fill([0.0; 3]);
     let h = dt / substeps as f64;
     let drag = Drag {
-        kappa: 1.0 / dt,
+        kappa: 1.0 / tau,
         target: Some(&scratch.mean_velocity),
-        rotation: layout.rotational_drag(dt),
+        rotation: layout.rotational_drag(tau),
     };
     let mut diagnostics = None;
     for _ in 0..substeps {
@@ -443,7 +454,7 @@ pub fn step_coupled(
             &scratch.start,
             f,
             h,
-            dt,
+            tau,
             &scratch.spin,
             u_ib,
             out,
@@ -530,7 +541,11 @@ mod tests {
         (0..n)
             .map(|i| {
                 let s = i as f64 / (n - 1) as f64;
-                [0.3 + 0.8 * s, 0.5 + 0.2 * s * s, 0.4 + 0.1 * (3.0 * s).sin()]
+                [
+                    0.3 + 0.8 * s,
+                    0.5 + 0.2 * s * s,
+                    0.4 + 0.1 * (3.0 * s).sin(),
+                ]
             })
             .collect()
     }
@@ -552,7 +567,10 @@ mod tests {
         let rigid: Vec<Rigid> = (0..n)
             .map(|i| {
                 let f = i as f64;
-                [[0.1 * f, -0.3, 0.2 + f], [r * (1.0 - f), r * 0.5 * f, r * 2.0]]
+                [
+                    [0.1 * f, -0.3, 0.2 + f],
+                    [r * (1.0 - f), r * 0.5 * f, r * 2.0],
+                ]
             })
             .collect();
         let m = n * MARKERS_PER_NODE;

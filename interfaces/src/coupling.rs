@@ -5,13 +5,13 @@
 //!
 //! ```toml
 //! [coupling]
-//! scheme = "implicit"        # or "explicit"
+//! scheme = "explicit"        # or "implicit"
 //! tolerance = 1e-3           # relative slip: rms |U − J u| over the velocity scale
 //! max_iterations = 50        # per step
 //! acceleration = "iqn-ils"   # "none" | "aitken" | "iqn-ils"
 //! initial_relaxation = 1.0   # ω of the first iteration (Aitken, and IQN-ILS with no columns)
 //! reuse = 8                  # IQN-ILS: past steps whose columns are reused
-//! filter = 1e-10             # IQN-ILS: QR filter, a column is dropped where |R_ii| < filter ‖v_i‖
+//! filter = 1e-8              # IQN-ILS: QR filter, a column is dropped where |R_ii| < filter ‖v_i‖
 //! on_divergence = "fail"     # or "continue": commit the last iterate and count it
 //! ```
 //!
@@ -29,10 +29,11 @@ use std::collections::VecDeque;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum Scheme {
-    /// Iterate every step until the slip holds the tolerance.
-    #[default]
+    /// Iterate every step until the slip holds the tolerance (not yet the default: its
+    /// iterations do not yet converge reliably, see validation/coupling-convergence).
     Implicit,
     /// One exchange per step (the paper's one-shot direct forcing).
+    #[default]
     Explicit,
 }
 
@@ -90,7 +91,7 @@ fn default_reuse() -> usize {
     8
 }
 fn default_filter() -> f64 {
-    1e-10
+    1e-8
 }
 
 impl Default for CouplingScene {
@@ -278,8 +279,9 @@ impl Accelerator {
         for w in &self.past {
             cols.extend(w.iter().rev());
         }
-        // Only columns of this problem's size (a window of another size is never reused).
-        cols.retain(|(v, _)| v.len() == r.len());
+        // Only columns of this problem's size (a window of another size is never reused), and
+        // none of zero length (two equal residuals: nothing to learn, and no reflection).
+        cols.retain(|(v, _)| v.len() == r.len() && norm(v) > 0.0);
         let m = r.len();
         loop {
             if cols.is_empty() || m == 0 {
@@ -297,7 +299,7 @@ impl Accelerator {
             let rr = qr.thin_R();
             // QR filter: the first column nearly dependent on those before it is dropped, and
             // the factorisation is repeated (preCICE's QR1 filter, relative to the column).
-            let drop = (0..c).find(|&j| rr[(j, j)].abs() < self.filter * norm(&cols[j].0));
+            let drop = (0..c).find(|&j| !(rr[(j, j)].abs() >= self.filter * norm(&cols[j].0)));
             if let Some(j) = drop {
                 cols.remove(j);
                 continue;
@@ -321,8 +323,16 @@ impl Accelerator {
     /// window's own are empty between steps) and Aitken's ω.
     pub fn save(&self, w: &mut StateWriter) {
         w.f64s(&[self.omega]);
-        w.u64(self.past.len() as u64);
-        for window in &self.past {
+        // Between steps this window's columns are not yet in the past: saved as the newest
+        // reused window, as the next `new_window` would make them.
+        let mut windows: Vec<&Vec<(Vec<f64>, Vec<f64>)>> = vec![];
+        if self.reuse > 0 && !self.columns.is_empty() {
+            windows.push(&self.columns);
+        }
+        windows.extend(self.past.iter());
+        windows.truncate(self.reuse);
+        w.u64(windows.len() as u64);
+        for window in windows {
             w.u64(window.len() as u64);
             for (v, h) in window {
                 w.u64(v.len() as u64);
@@ -368,8 +378,14 @@ mod tests {
     use super::*;
 
     /// H(x) = A x + b with A = diag(a): the fixed point x* = b / (1 − a), known exactly.
-    fn affine(a: &[f64], b: &[f64]) -> impl Fn(&[f64]) -> Vec<f64> + '_ {
-        move |x| x.iter().zip(a).zip(b).map(|((x, a), b)| a * x + b).collect()
+    fn affine<'a>(a: &'a [f64], b: &'a [f64]) -> impl Fn(&[f64]) -> Vec<f64> + 'a {
+        move |x| {
+            x.iter()
+                .zip(a)
+                .zip(b)
+                .map(|((x, a), b)| a * x + b)
+                .collect()
+        }
     }
 
     fn solve(
@@ -392,9 +408,12 @@ mod tests {
         limit
     }
 
+    /// `kind`, with a filter that keeps every column not dependent to round-off (the
+    /// properties of exact arithmetic are tested; the default filter trades some for safety).
     fn config(kind: AccelerationKind) -> CouplingScene {
         CouplingScene {
             acceleration: kind,
+            filter: 1e-12,
             ..CouplingScene::default()
         }
     }
@@ -402,7 +421,9 @@ mod tests {
     /// A spread of contraction rates like the forcing's modes: 1 − λ with λ from 2e-3 to 0.7.
     fn spectrum(n: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
         let a: Vec<f64> = (0..n)
-            .map(|i| 1.0 - (0.7f64.ln() + (2e-3f64.ln() - 0.7f64.ln()) * i as f64 / (n - 1) as f64).exp())
+            .map(|i| {
+                1.0 - (0.7f64.ln() + (2e-3f64.ln() - 0.7f64.ln()) * i as f64 / (n - 1) as f64).exp()
+            })
             .collect();
         let b: Vec<f64> = (0..n).map(|i| ((i * 7 + 3) % 11) as f64 - 5.0).collect();
         let exact: Vec<f64> = b.iter().zip(&a).map(|(b, a)| b / (1.0 - a)).collect();
@@ -443,20 +464,10 @@ mod tests {
         let n = 12;
         let (a, b, exact) = spectrum(n);
         let mut acc = Accelerator::new(&config(AccelerationKind::IqnIls));
-        let first = solve(&affine(&a, &b),
-            vec![0.0; n],
-            &exact,
-            &mut acc,
-            200,
-        );
+        let first = solve(&affine(&a, &b), vec![0.0; n], &exact, &mut acc, 200);
         let b2: Vec<f64> = b.iter().map(|v| 2.0 * v + 1.0).collect();
         let exact2: Vec<f64> = b2.iter().zip(&a).map(|(b, a)| b / (1.0 - a)).collect();
-        let second = solve(&affine(&a, &b2),
-            exact.clone(),
-            &exact2,
-            &mut acc,
-            200,
-        );
+        let second = solve(&affine(&a, &b2), exact.clone(), &exact2, &mut acc, 200);
         assert!(second <= 3 && second < first, "{first} then {second}");
         // Without reuse the second window is as slow as a first one.
         let mut fresh = Accelerator::new(&CouplingScene {
@@ -464,12 +475,7 @@ mod tests {
             ..config(AccelerationKind::IqnIls)
         });
         solve(&affine(&a, &b), vec![0.0; n], &exact, &mut fresh, 200);
-        let again = solve(&affine(&a, &b2),
-            exact.clone(),
-            &exact2,
-            &mut fresh,
-            200,
-        );
+        let again = solve(&affine(&a, &b2), exact.clone(), &exact2, &mut fresh, 200);
         assert!(again > 3, "without reuse: {again}");
     }
 
@@ -508,12 +514,16 @@ mod tests {
             assert!(x.iter().all(|v| v.is_finite()), "{x:?}");
         }
         assert!(acc.columns_used() <= 1);
-        assert!((x[0] - 2.0).abs() < 1e-12 && (x[1] - 2.0).abs() < 1e-12, "{x:?}");
+        assert!(
+            (x[0] - 2.0).abs() < 1e-12 && (x[1] - 2.0).abs() < 1e-12,
+            "{x:?}"
+        );
     }
 
     #[test]
     fn the_scheme_commits_repeats_and_diverges_by_the_rules() {
         let c = CouplingScene {
+            scheme: Scheme::Implicit,
             max_iterations: 3,
             ..CouplingScene::default()
         };
@@ -524,7 +534,7 @@ mod tests {
         assert_eq!(decide(&c, 0, f64::NAN), Decision::Diverged);
         let e = CouplingScene {
             scheme: Scheme::Explicit,
-            ..c
+            ..c.clone()
         };
         assert_eq!(decide(&e, 0, 1.0), Decision::Commit);
     }
@@ -532,12 +542,48 @@ mod tests {
     #[test]
     fn bad_values_are_refused_naming_the_field() {
         let cases: [(CouplingScene, &str); 6] = [
-            (CouplingScene { tolerance: 0.0, ..Default::default() }, "coupling.tolerance"),
-            (CouplingScene { tolerance: 1.0, ..Default::default() }, "coupling.tolerance"),
-            (CouplingScene { max_iterations: 0, ..Default::default() }, "coupling.max_iterations"),
-            (CouplingScene { initial_relaxation: 0.0, ..Default::default() }, "coupling.initial_relaxation"),
-            (CouplingScene { reuse: MAX_REUSE + 1, ..Default::default() }, "coupling.reuse"),
-            (CouplingScene { filter: 1.0, ..Default::default() }, "coupling.filter"),
+            (
+                CouplingScene {
+                    tolerance: 0.0,
+                    ..Default::default()
+                },
+                "coupling.tolerance",
+            ),
+            (
+                CouplingScene {
+                    tolerance: 1.0,
+                    ..Default::default()
+                },
+                "coupling.tolerance",
+            ),
+            (
+                CouplingScene {
+                    max_iterations: 0,
+                    ..Default::default()
+                },
+                "coupling.max_iterations",
+            ),
+            (
+                CouplingScene {
+                    initial_relaxation: 0.0,
+                    ..Default::default()
+                },
+                "coupling.initial_relaxation",
+            ),
+            (
+                CouplingScene {
+                    reuse: MAX_REUSE + 1,
+                    ..Default::default()
+                },
+                "coupling.reuse",
+            ),
+            (
+                CouplingScene {
+                    filter: 1.0,
+                    ..Default::default()
+                },
+                "coupling.filter",
+            ),
         ];
         for (c, path) in cases {
             match c.validate() {

@@ -136,7 +136,7 @@ fn bench_coupled(filaments: &[Filament], steps: usize) {
                 for (v, p) in u.iter_mut().zip(&x) {
                     *v = [p[1], 0.0, 0.0];
                 }
-                step_coupled(f, &layout, dt, 1, &u, &zero, &mut spread, &mut scratch)
+                step_coupled(f, &layout, dt, 1.0, 1, &u, &zero, &mut spread, &mut scratch)
                     .expect("coupled step");
             }
         })
