@@ -299,7 +299,10 @@ impl Accelerator {
             let rr = qr.thin_R();
             // QR filter: the first column nearly dependent on those before it is dropped, and
             // the factorisation is repeated (preCICE's QR1 filter, relative to the column).
-            let drop = (0..c).find(|&j| !(rr[(j, j)].abs() >= self.filter * norm(&cols[j].0)));
+            let drop = (0..c).find(|&j| {
+                let d = rr[(j, j)].abs();
+                d.is_nan() || d < self.filter * norm(&cols[j].0)
+            });
             if let Some(j) = drop {
                 cols.remove(j);
                 continue;

@@ -74,9 +74,12 @@ enum Lent<T: Transport> {
     Marker(MarkerLoan<T>),
 }
 
+/// A message's (step, iteration).
+type Number = (u64, u64);
+
 struct Ports<T: Transport> {
     /// Name, read at initialisation, the port, the (step, iteration) of its last message.
-    inputs: Vec<(String, bool, Input<T>, Option<(u64, u64)>)>,
+    inputs: Vec<(String, bool, Input<T>, Option<Number>)>,
     outputs: Vec<(String, bool, usize, Output<T>)>,
 }
 

@@ -264,8 +264,9 @@ mod tests {
         assert_eq!((size_of::<Marker>(), align_of::<Marker>()), (32, 8));
         assert_eq!((size_of::<Status>(), align_of::<Status>()), (8, 4));
         assert_eq!((size_of::<Header>(), align_of::<Header>()), (56, 8));
-        assert_eq!(std::mem::offset_of!(Header, count), 32);
-        assert_eq!(std::mem::offset_of!(Header, status), 40);
+        assert_eq!(std::mem::offset_of!(Header, iteration), 32);
+        assert_eq!(std::mem::offset_of!(Header, count), 40);
+        assert_eq!(std::mem::offset_of!(Header, status), 48);
         assert_eq!(std::mem::offset_of!(Marker, weight), 24);
         for code in 0..4 {
             assert_eq!(Fault::from_code(code).map(|f| f as u32), Some(code));
