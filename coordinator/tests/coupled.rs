@@ -11,6 +11,15 @@ fn quickstart() -> String {
     .unwrap()
 }
 
+/// `text` with the explicit (one-shot) coupling: the tests whose expected values were
+/// calibrated on it (the model's r_e, the aligned stress ratio) or that need the force to be
+/// steady to round-off (the Stokes far field: the implicit coupling's force moves by its
+/// tolerance from step to step) keep it until the thickness is re-measured under the
+/// implicit coupling (the next issue).
+fn explicit(text: String) -> String {
+    format!("{text}\n[coupling]\nscheme = \"explicit\"\n")
+}
+
 /// Orientation of the end-to-end vector in the shear plane, and its length.
 fn orientation(run: &Run) -> (f64, f64) {
     let x = run.nodes();
@@ -74,15 +83,26 @@ fn a_filament_moving_with_a_uniform_flow_feels_no_force() {
     };
     let s = scene(u);
     let dt = s.run.dt;
-    // The force a marker lagging the flow by U would get: |U|/Δt.
-    let scale = (u[0] * u[0] + u[2] * u[2]).sqrt() / dt;
+    // The force a marker lagging the flow by U would get: g |U|/Δt, g the forcing's gain
+    // (1 with the explicit coupling).
+    let gain = filament_node::component::forcing_gain(&s);
+    let scale = gain * (u[0] * u[0] + u[2] * u[2]).sqrt() / dt;
     let mut run = Run::new(&s).unwrap();
     let start: Vec<[f64; 3]> = run.nodes().iter().map(|n| n.v).collect();
     let steps = 20;
+    // One-shot: the round-off of one velocity difference. Implicit: the force is an iterate
+    // carried from step to step and combined by the least squares of IQN-ILS, whose round-off
+    // it accumulates (measured: 1.0e-12 of the scale after 20 steps); still a slip of
+    // τ|F| ≤ 1e-10 |U|, nothing a flow could cause.
+    let bound = if s.coupling.is_implicit() {
+        1e-10
+    } else {
+        1e-12
+    };
     for _ in 0..steps {
         run.step().unwrap();
         let f = max_force(&run);
-        assert!(f < 1e-12 * scale, "a marker force of {f:e} (scale {scale})");
+        assert!(f < bound * scale, "a marker force of {f:e} (scale {scale})");
     }
     let t = steps as f64 * dt;
     let drift = run
@@ -173,7 +193,7 @@ fn jeffery(phi0: f64, t: f64, re: f64) -> f64 {
 
 /// The quickstart scene with a rigid filament (B = 150) of `start` and `direction`.
 fn rigid(start: &str, direction: &str) -> Scene {
-    let text = quickstart()
+    let text = explicit(quickstart())
         .replace("bending = 0.05", "bending = 150.0")
         .replace("start = [0.5, 0.65, 1.0]", start)
         .replace("direction = [1.0, 0.7, 0.0]", direction);
@@ -254,7 +274,7 @@ fn a_rigid_filament_along_the_extensional_axis_raises_the_shear_stress() {
     // (to its finite thickness and its turning away from 45°); aligned with the flow it feels
     // only the weak rotational part: |Σ^f_xy| far smaller.
     let stress = |start: &str, direction: &str| {
-        let text = quickstart()
+        let text = explicit(quickstart())
             .replace("bending = 0.05", "bending = 150.0")
             .replace("start = [0.5, 0.65, 1.0]", start)
             .replace("direction = [1.0, 0.7, 0.0]", direction);
@@ -483,7 +503,7 @@ fn the_mean_flow_past_a_held_filament_is_the_stokes_solution_for_its_force() {
     // the far field of the filament's disturbance. A wrong viscosity, a force the fluid ignores
     // or one spread with the wrong weight misses it by their own factor.
     let u = 0.3;
-    let text = quickstart()
+    let text = explicit(quickstart())
         .replace(
             "shear_rate = 1.0",
             &format!("shear_rate = 0.0\nframe_velocity = [{u}, 0.0]"),

@@ -67,14 +67,23 @@ fn every_committed_iterate_balances_action_and_reaction() {
     let scene = implicit("max_iterations = 3\non_divergence = \"continue\"");
     let mut run = Run::new(&scene).unwrap();
     for _ in 0..6 {
+        let weights: Vec<f64> = run.markers().iter().map(|m| m.weight).collect();
         let r = run.step().unwrap();
-        for c in ["x", "z"] {
+        for (k, c) in ["x", "z"].into_iter().enumerate() {
             let spread = value(&r.fluid, &format!("spread_force_{c}"));
             let felt = value(&r.filaments, &format!("fluid_force_{c}"));
-            let scale = spread.abs().max(felt.abs()).max(1e-300);
+            // The round-off of the two sums of the terms w F: 2 ε Σ w |F| (and the
+            // spreading's 27 kernel weights per term, which sum to one).
+            let k = if k == 0 { 0 } else { 2 };
+            let terms: f64 = run
+                .marker_forces()
+                .iter()
+                .zip(&weights)
+                .map(|(f, w)| (w * f.v[k]).abs())
+                .sum();
             assert!(
-                (spread + felt).abs() <= 1e-12 * scale.max(1e-6),
-                "step {}: spread {spread:e}, felt {felt:e}",
+                (spread + felt).abs() <= 4.0 * f64::EPSILON * terms,
+                "step {}: spread {spread:e}, felt {felt:e}, Σ w|F| {terms:e}",
                 r.step
             );
         }
@@ -98,4 +107,61 @@ fn plain_iterations_reduce_the_slip_of_the_first_step() {
     for w in c.residuals.windows(2) {
         assert!(w[1] < w[0], "not contracting: {:?}", c.residuals);
     }
+}
+
+#[test]
+fn the_committed_slip_holds_the_tolerance_measured_from_the_outputs() {
+    // Independent of the filaments' own measure: the node velocity from two consecutive node
+    // outputs, (X^{n+1} − X^n)/Δt, against the mean of the fluid's velocities at the node's
+    // five markers (the translation part of the slip the scheme converges). Its rms over the
+    // nodes, over the velocity scale (the wall speed, 1), must hold the tolerance after every
+    // committed step (the translation is one part of the measured slip, so it can only be
+    // smaller).
+    let tolerance = 1e-3;
+    let scene = implicit(&format!("tolerance = {tolerance}"));
+    let dt = scene.run.dt;
+    let mut run = Run::new(&scene).unwrap();
+    let per = interfaces::scene::MARKERS_PER_NODE;
+    let mut worst: f64 = 0.0;
+    for _ in 0..20 {
+        let before: Vec<[f64; 3]> = run.nodes().iter().map(|v| v.v).collect();
+        let r = run.step().unwrap();
+        assert!(r.coupling.as_ref().unwrap().converged);
+        let after = run.nodes();
+        let v = run.marker_velocities();
+        let mut sum = 0.0;
+        for (i, (a, b)) in after.iter().zip(&before).enumerate() {
+            for c in 0..3 {
+                let mean = (0..per).map(|m| v[i * per + m].v[c]).sum::<f64>() / per as f64;
+                let u = (a.v[c] - b[c]) / dt;
+                sum += (mean - u) * (mean - u);
+            }
+        }
+        let rms = (sum / after.len() as f64).sqrt();
+        worst = worst.max(rms);
+        assert!(
+            rms <= tolerance,
+            "step {}: translation slip {rms:e}",
+            r.step
+        );
+    }
+    // And the explicit scheme, on the same scene, does not hold it: the test can fail.
+    let mut explicit = scene.clone();
+    explicit.coupling.scheme = interfaces::coupling::Scheme::Explicit;
+    let mut run = Run::new(&explicit).unwrap();
+    let before: Vec<[f64; 3]> = run.nodes().iter().map(|v| v.v).collect();
+    run.step().unwrap();
+    let v = run.marker_velocities();
+    let mut sum = 0.0;
+    for (i, (a, b)) in run.nodes().iter().zip(&before).enumerate() {
+        for c in 0..3 {
+            let mean = (0..per).map(|m| v[i * per + m].v[c]).sum::<f64>() / per as f64;
+            sum += (mean - (a.v[c] - b[c]) / dt).powi(2);
+        }
+    }
+    let rms = (sum / run.nodes().len() as f64).sqrt();
+    assert!(
+        rms > 10.0 * tolerance,
+        "explicit slip {rms:e} (implicit worst {worst:e})"
+    );
 }

@@ -168,7 +168,7 @@ fn normal_to(t: V3) -> V3 {
 /// The gain of the forcing in the implicit coupling's iterations: 1 + ν Δt/Δx², so that the
 /// forcing's time scale follows the fluid's response to it over a step, which viscous diffusion
 /// spreads over √(ν Δt) (an estimate, measured in validation/coupling-convergence).
-fn forcing_gain(scene: &Scene) -> f64 {
+pub fn forcing_gain(scene: &Scene) -> f64 {
     match (&scene.fluid, scene.dx()) {
         (Some(f), Some(dx)) => 1.0 + scene.run.dt / (f.reynolds * dx * dx),
         _ => 1.0,
@@ -529,12 +529,13 @@ impl Component for FilamentComponent {
                 if let Some(imp) = &mut c.implicit {
                     imp.dt = dt / imp.gain;
                     if !std::mem::take(&mut imp.repeating) {
-                        // A new step: the warm start x₀ = P V − Δt P F of the last committed
+                        // A new step: the warm start x₀ = P V − τ P F of the last committed
                         // step's force, with V the velocities at this step's markers.
                         imp.acceleration.new_window();
                         reduce_all(&layout, &start, nodes, &c.u_ib, &mut imp.rigid)?;
+                        let tau = imp.dt;
                         for ((x, v), f) in imp.x.iter_mut().zip(flat(&imp.rigid)).zip(&imp.force) {
-                            *x = v - dt * f;
+                            *x = v - tau * f;
                         }
                     } else {
                         let next = imp.next.take().ok_or_else(|| {
@@ -709,7 +710,9 @@ impl Component for FilamentComponent {
         }
         self.suspension.filaments_mut().clone_from_slice(&imp.start);
         imp.repeating = true;
-        Ok(())
+        // The markers of the step's start again: this step's forces act there (and its
+        // stresslet is taken about them).
+        self.place_markers()
     }
 
     /// The slip of the iteration just taken: with V the velocities the fluid answered (at the

@@ -5,13 +5,14 @@
 //!
 //! ```toml
 //! [coupling]
-//! scheme = "explicit"        # or "implicit"
+//! scheme = "implicit"        # or "explicit"
 //! tolerance = 1e-3           # relative slip: rms |U − J u| over the velocity scale
-//! max_iterations = 50        # per step
+//! max_iterations = 100       # per step (an impulsive start takes 40–60)
 //! acceleration = "iqn-ils"   # "none" | "aitken" | "iqn-ils"
 //! initial_relaxation = 1.0   # ω of the first iteration (Aitken, and IQN-ILS with no columns)
-//! reuse = 8                  # IQN-ILS: past steps whose columns are reused
+//! reuse = 4                  # IQN-ILS: past steps whose columns are reused
 //! filter = 1e-8              # IQN-ILS: QR filter, a column is dropped where |R_ii| < filter ‖v_i‖
+//! max_columns = 16           # IQN-ILS: the newest columns used in one update
 //! on_divergence = "fail"     # or "continue": commit the last iterate and count it
 //! ```
 //!
@@ -29,11 +30,10 @@ use std::collections::VecDeque;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum Scheme {
-    /// Iterate every step until the slip holds the tolerance (not yet the default: its
-    /// iterations do not yet converge reliably, see validation/coupling-convergence).
-    Implicit,
-    /// One exchange per step (the paper's one-shot direct forcing).
+    /// Iterate every step until the slip holds the tolerance.
     #[default]
+    Implicit,
+    /// One exchange per step (the paper's one-shot direct forcing), kept for comparison.
     Explicit,
 }
 
@@ -74,6 +74,9 @@ pub struct CouplingScene {
     pub reuse: usize,
     #[serde(default = "default_filter")]
     pub filter: f64,
+    /// IQN-ILS: the most columns (newest first) in one least-squares problem.
+    #[serde(default = "default_max_columns")]
+    pub max_columns: usize,
     #[serde(default)]
     pub on_divergence: OnDivergence,
 }
@@ -82,13 +85,16 @@ fn default_tolerance() -> f64 {
     1e-3
 }
 fn default_max_iterations() -> u32 {
-    50
+    100
 }
 fn default_relaxation() -> f64 {
     1.0
 }
 fn default_reuse() -> usize {
-    8
+    4
+}
+fn default_max_columns() -> usize {
+    16
 }
 fn default_filter() -> f64 {
     1e-8
@@ -104,6 +110,7 @@ impl Default for CouplingScene {
             initial_relaxation: default_relaxation(),
             reuse: default_reuse(),
             filter: default_filter(),
+            max_columns: default_max_columns(),
             on_divergence: OnDivergence::default(),
         }
     }
@@ -112,6 +119,7 @@ impl Default for CouplingScene {
 /// Most iterations a step may take, and most past windows IQN-ILS may reuse.
 pub const MAX_ITERATIONS: u32 = 10_000;
 pub const MAX_REUSE: usize = 100;
+pub const MAX_COLUMNS: usize = 1000;
 
 fn invalid(path: &str, value: impl std::fmt::Debug, allowed: &str) -> SceneError {
     SceneError::Invalid {
@@ -148,6 +156,13 @@ impl CouplingScene {
         let f = self.filter;
         if !(f.is_finite() && f > 0.0 && f < 1.0) {
             return Err(invalid("filter", f, "must be in (0, 1)"));
+        }
+        if !(1..=MAX_COLUMNS).contains(&self.max_columns) {
+            return Err(invalid(
+                "max_columns",
+                self.max_columns,
+                &format!("must be in [1, {MAX_COLUMNS}]"),
+            ));
         }
         Ok(())
     }
@@ -201,6 +216,7 @@ pub struct Accelerator {
     relaxation: f64,
     reuse: usize,
     filter: f64,
+    max_columns: usize,
     /// This window's previous residual r_{k-1} = H(x_{k-1}) − x_{k-1} and H(x_{k-1}).
     previous: Option<(Vec<f64>, Vec<f64>)>,
     /// Aitken's ω of the previous iteration.
@@ -220,6 +236,7 @@ impl Accelerator {
             relaxation: c.initial_relaxation,
             reuse: c.reuse,
             filter: c.filter,
+            max_columns: c.max_columns,
             previous: None,
             omega: c.initial_relaxation,
             columns: vec![],
@@ -292,7 +309,7 @@ impl Accelerator {
                     .map(|(a, b)| a + self.relaxation * b)
                     .collect();
             }
-            let c = cols.len().min(m);
+            let c = cols.len().min(m).min(self.max_columns);
             cols.truncate(c);
             let v = faer::Mat::<f64>::from_fn(m, c, |i, j| cols[j].0[i]);
             let qr = v.qr();

@@ -139,8 +139,9 @@ print(attached["scene.toml"].decode() == meta["scene"]["toml"])
     assert_eq!(csv.lines().count(), 41, "a header and one line per record");
     assert!(csv.lines().next().unwrap().contains("eta_wall"));
     // Across the process boundary too, the force the fluid spread is minus the force the
-    // filament felt, in every record, to the round-off of the sums over 85 markers of forces
-    // w|F| ≲ 1e-3 each (the filament's drag here: the residuals are ~1e-16).
+    // filament felt, in every record, to the round-off of the two sums over 85 markers of
+    // forces w|F| ≤ 1e-2 each: 2 · 85 · 1e-2 · ε (the implicit coupling's forces at the
+    // markers are larger than the one-shot's, whose residuals were ~1e-16).
     let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
     let column = |name: &str| header.iter().position(|h| *h == name).expect(name);
     for line in csv.lines().skip(1) {
@@ -149,7 +150,7 @@ print(attached["scene.toml"].decode() == meta["scene"]["toml"])
             let spread = cells[column(&format!("fluid.spread_force_{c}"))];
             let felt = cells[column(&format!("filaments.fluid_force_{c}"))];
             assert!(
-                (spread + felt).abs() <= 1e-12 * spread.abs().max(felt.abs()).max(1e-3),
+                (spread + felt).abs() <= 2.0 * 85.0 * 1e-2 * f64::EPSILON,
                 "{c}: spread {spread:e}, felt {felt:e} ({line})"
             );
         }

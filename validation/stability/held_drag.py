@@ -6,16 +6,26 @@ in a uniform stream of 0.3 (the channel's frame moves with its walls, no shear: 
 one drag; the paper's one-shot direct forcing is a penalty whose stiffness grows as 1/Δt.
 
     cargo build --release --workspace
-    python3 validation/stability/held_drag.py [OUT]      # OUT default: out/held-drag
+    python3 validation/stability/held_drag.py [OUT [DTS]]  # OUT default: out/held-drag
+    # DTS: comma-separated (default 1e-3,2.5e-4,6.25e-5); COUPLING=implicit (environment) runs
+    # the implicit coupling, default explicit; the last columns are the mean coupling
+    # iterations per step and the run's wall seconds
 """
+import json
+import os
 import pathlib
 import sys
 
 from series import at, run_series
 
 OUT = pathlib.Path(sys.argv[1] if len(sys.argv) > 1 else "out/held-drag")
-DTS = [1e-3, 2.5e-4, 6.25e-5]
+DTS = (
+    [float(t) for t in sys.argv[2].split(",")]
+    if len(sys.argv) > 2
+    else [1e-3, 2.5e-4, 6.25e-5]
+)
 T_END = 0.5
+COUPLING = os.environ.get("COUPLING", "explicit")
 
 
 def scene(name, dt):
@@ -48,20 +58,29 @@ direction = [0.0, 1.0, 0.0]
 
 [record]
 interval = {steps // 10}
+
+[coupling]
+scheme = "{COUPLING}"
 """
 
 
 def run(dt):
     name = f"dt{dt:.6g}".replace(".", "p").replace("-0", "-m0")
     rows = run_series(OUT / name, scene(name, dt), f"Δt = {dt}")
-    return float(at(rows, T_END)["filaments.fluid_force_x"])
+    summary = json.loads((OUT / name / "run/summary.json").read_text())
+    iterations = summary.get("coupling", {}).get("mean_iterations", 1.0)
+    return float(at(rows, T_END)["filaments.fluid_force_x"]), iterations, summary["wall_seconds"]
 
 
 def main():
-    print("a clamped filament across a uniform stream of 0.3 (32³ on 2³, Re = 1): drag at t = 0.5")
-    print(f"{'Δt':>10} {'fluid_force_x':>14}")
+    print(
+        "a clamped filament across a uniform stream of 0.3 (32³ on 2³, Re = 1), "
+        f"{COUPLING} coupling: drag at t = 0.5"
+    )
+    print(f"{'Δt':>10} {'fluid_force_x':>14} {'iterations':>10} {'wall s':>8}")
     for dt in DTS:
-        print(f"{dt:>10.4g} {run(dt):>14.4e}", flush=True)
+        drag, iterations, wall = run(dt)
+        print(f"{dt:>10.4g} {drag:>14.4e} {iterations:>10.2f} {wall:>8.2f}", flush=True)
 
 
 if __name__ == "__main__":

@@ -12,7 +12,12 @@ large against the fluid's resistance.
     # OUT default: out/stresslet-dt; GHOSTS: ghost radii in Δx, comma-separated (default 0.5);
     # DIAMETER: d (default 0.0625 = Δx); DTS: the Δt, comma-separated (default 4e-3 / 2^k,
     # k = 0 … 9); the ratio column compares each Δt with the one before it in the list
+    # COUPLING=implicit (environment) runs the implicit coupling ([coupling] scheme), default
+    # explicit; the last columns are the mean coupling iterations per step and the run's wall
+    # seconds
 """
+import json
+import os
 import pathlib
 import sys
 
@@ -27,6 +32,7 @@ DTS = (
     else [4e-3 / 2**k for k in range(10)]
 )
 T_END = 0.5
+COUPLING = os.environ.get("COUPLING", "explicit")
 
 
 def scene(name, dt, ghost):
@@ -57,6 +63,9 @@ direction = [1.0, 1.0, 0.0]
 
 [record]
 interval = {steps // 10}
+
+[coupling]
+scheme = "{COUPLING}"
 """
 
 
@@ -65,19 +74,37 @@ def run(dt, ghost):
     rows = run_series(OUT / name, scene(name, dt, ghost), f"Δt = {dt}")
     sxy = lambda r: float(r["filaments.filament_stress_xy"])
     end = at(rows, T_END)
-    return sxy(at(rows, 0.05)), sxy(end), float(end["filaments.max_inextensibility_error"])
+    summary = json.loads((OUT / name / "run/summary.json").read_text())
+    iterations = summary.get("coupling", {}).get("mean_iterations", 1.0)
+    return (
+        sxy(at(rows, 0.05)),
+        sxy(end),
+        float(end["filaments.max_inextensibility_error"]),
+        iterations,
+        summary["wall_seconds"],
+    )
 
 
 def main():
-    print(f"one filament at 45° in shear (32³ on 2³, Re = 1, B̃ = 0.02, d = {DIAMETER:g}): Σ^f_xy against Δt")
+    print(
+        f"one filament at 45° in shear (32³ on 2³, Re = 1, B̃ = 0.02, d = {DIAMETER:g}), "
+        f"{COUPLING} coupling: Σ^f_xy against Δt"
+    )
     for ghost in GHOSTS:
         print(f"ghosts at {ghost:g} Δx")
-        print(f"{'Δt':>10} {'Σxy(0.05)':>11} {'Σxy(0.5)':>11} {'ratio to Δt×2':>13} {'max strain':>10}")
+        print(
+            f"{'Δt':>10} {'Σxy(0.05)':>11} {'Σxy(0.5)':>11} {'ratio to Δt×2':>13} "
+            f"{'max strain':>10} {'iterations':>10} {'wall s':>8}"
+        )
         previous = None
         for dt in DTS:
-            s1, s2, strain = run(dt, ghost)
+            s1, s2, strain, iterations, wall = run(dt, ghost)
             ratio = f"{s2 / previous:13.3f}" if previous else f"{'':13}"
-            print(f"{dt:>10.4g} {s1:>11.4e} {s2:>11.4e} {ratio} {strain:>10.2e}", flush=True)
+            print(
+                f"{dt:>10.4g} {s1:>11.4e} {s2:>11.4e} {ratio} {strain:>10.2e} "
+                f"{iterations:>10.2f} {wall:>8.2f}",
+                flush=True,
+            )
             previous = s2
 
 
