@@ -84,6 +84,9 @@ pub struct Recorded {
     pub series: Series,
     pub last_shapes: Vec<Vec<[f64; 3]>>,
     pub complete: bool,
+    /// Every step's coupling (`/coupling`): time at its end, iterations, final residual
+    /// (NaN: explicit), converged.
+    pub coupling: Vec<(f64, u32, f64, bool)>,
 }
 
 pub fn read(path: &Path) -> Result<Recorded, String> {
@@ -102,6 +105,7 @@ pub fn read(path: &Path) -> Result<Recorded, String> {
     let scene = scene.ok_or_else(|| format!("{}: no scene recorded", path.display()))?;
     let mut series = Series::default();
     let mut last_shapes = vec![];
+    let mut coupling = vec![];
     let mut complete = true;
     let stream =
         mcap::MessageStream::new(&bytes).map_err(|e| format!("{}: {e}", path.display()))?;
@@ -159,6 +163,14 @@ pub fn read(path: &Path) -> Result<Recorded, String> {
             }
             series.times.push(v["time"].as_f64().unwrap_or(f64::NAN));
             series.rows.push(row);
+        } else if m.channel.topic == crate::record::TOPIC_COUPLING {
+            let v: Value = serde_json::from_slice(&m.data).map_err(|e| e.to_string())?;
+            coupling.push((
+                m.log_time as f64 * 1e-9,
+                v["iterations"].as_u64().unwrap_or(0) as u32,
+                v["residual"].as_f64().unwrap_or(f64::NAN),
+                v["converged"].as_bool().unwrap_or(true),
+            ));
         } else if m.channel.topic == crate::record::TOPIC_FILAMENTS {
             let v: Value = serde_json::from_slice(&m.data).map_err(|e| e.to_string())?;
             last_shapes = v["entities"][0]["lines"]
@@ -192,6 +204,7 @@ pub fn read(path: &Path) -> Result<Recorded, String> {
         series,
         last_shapes,
         complete,
+        coupling,
     })
 }
 
@@ -297,6 +310,7 @@ pub fn write(recorded: &Recorded, out: &Path, from: Option<f64>) -> Result<Value
         _ => Value::Null,
     };
     let cost = cost_per_step(&series, from, recorded.scene.run.dt);
+    let coupling = coupling_summary(&recorded.coupling, from, &recorded.scene);
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
     let report = json!({
         "run": recorded.scene.run.name,
@@ -308,6 +322,7 @@ pub fn write(recorded: &Recorded, out: &Path, from: Option<f64>) -> Result<Value
         "averages": averages,
         "viscosity_balance": balance,
         "cost_per_step": cost,
+        "coupling": coupling,
     });
     std::fs::write(
         out.join("report.json"),
@@ -324,7 +339,88 @@ pub fn write(recorded: &Recorded, out: &Path, from: Option<f64>) -> Result<Value
         .map_err(|e| format!("viscosity.png: {e}"))?;
     plot_shapes(&recorded.last_shapes, &out.join("shapes.png"))
         .map_err(|e| format!("shapes.png: {e}"))?;
+    if !recorded.coupling.is_empty() {
+        plot_coupling(&recorded.coupling, &out.join("coupling.png"))
+            .map_err(|e| format!("coupling.png: {e}"))?;
+    }
     Ok(report)
+}
+
+/// The coupling's iterations per step over the window and over the whole run: mean, max, and
+/// the steps committed unconverged; the largest final residual. Null without `/coupling`.
+pub fn coupling_summary(steps: &[(f64, u32, f64, bool)], from: f64, scene: &Scene) -> Value {
+    let part = |from: f64| {
+        let w: Vec<_> = steps.iter().filter(|s| s.0 >= from).collect();
+        if w.is_empty() {
+            return Value::Null;
+        }
+        let total: u64 = w.iter().map(|s| s.1 as u64).sum();
+        json!({
+            "steps": w.len(),
+            "mean_iterations": total as f64 / w.len() as f64,
+            "max_iterations": w.iter().map(|s| s.1).max(),
+            "unconverged_steps": w.iter().filter(|s| !s.3).count(),
+            "max_residual": w.iter().map(|s| s.2).filter(|r| r.is_finite()).fold(None, |m: Option<f64>, r| Some(m.map_or(r, |m| m.max(r)))),
+        })
+    };
+    if steps.is_empty() {
+        return Value::Null;
+    }
+    json!({
+        "scheme": scene.coupling.scheme,
+        "acceleration": scene.coupling.acceleration,
+        "tolerance": scene.coupling.tolerance,
+        "window": part(from),
+        "run": part(f64::NEG_INFINITY),
+    })
+}
+
+/// Iterations and the final residual of every step against time.
+fn plot_coupling(
+    steps: &[(f64, u32, f64, bool)],
+    path: &Path,
+) -> Result<(), Box<dyn std::error::Error>> {
+    use plotters::prelude::*;
+    let root = BitMapBackend::new(path, (900, 600)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (top, bottom) = root.split_vertically(300);
+    let t_end = steps.last().map_or(1.0, |s| s.0).max(1e-12);
+    let most = steps.iter().map(|s| s.1).max().unwrap_or(1).max(1) as f64;
+    let mut chart = ChartBuilder::on(&top)
+        .caption("coupling iterations per step", ("sans-serif", 18))
+        .margin(10)
+        .x_label_area_size(30)
+        .y_label_area_size(50)
+        .build_cartesian_2d(0.0..t_end, 0.0..most * 1.05)?;
+    chart.configure_mesh().y_desc("iterations").draw()?;
+    chart.draw_series(LineSeries::new(
+        steps.iter().map(|s| (s.0, s.1 as f64)),
+        BLUE.stroke_width(1),
+    ))?;
+    let residuals: Vec<(f64, f64)> = steps
+        .iter()
+        .filter(|s| s.2.is_finite() && s.2 > 0.0)
+        .map(|s| (s.0, s.2))
+        .collect();
+    if !residuals.is_empty() {
+        let (lo, hi) = residuals
+            .iter()
+            .fold((f64::INFINITY, 0.0f64), |(a, b), r| (a.min(r.1), b.max(r.1)));
+        let mut chart = ChartBuilder::on(&bottom)
+            .caption("final residual of every step", ("sans-serif", 18))
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..t_end, (lo * 0.8..hi * 1.25).log_scale())?;
+        chart
+            .configure_mesh()
+            .x_desc("t")
+            .y_desc("relative slip")
+            .draw()?;
+        chart.draw_series(LineSeries::new(residuals, RED.stroke_width(1)))?;
+    }
+    root.present()?;
+    Ok(())
 }
 
 /// Where a step's wall time goes, in seconds per step over the window: the means of the

@@ -47,6 +47,15 @@ fn the_quickstart_runs_and_its_record_reads_back_with_python_mcap() {
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["status"], "completed");
     assert_eq!(summary["steps_completed"], 400);
+    // The implicit coupling (the default) converged every step: its last step's residual is
+    // within the tolerance, no step was committed unconverged.
+    let last = &summary["last_step"]["coupling"];
+    assert!(last["iterations"].as_u64().unwrap() >= 1, "{last}");
+    assert!(last["residual"].as_f64().unwrap() <= 1e-3, "{last}");
+    let c = &summary["coupling"];
+    assert_eq!(c["scheme"], "implicit");
+    assert_eq!(c["unconverged_steps"], 0, "{c}");
+    assert!(c["mean_iterations"].as_f64().unwrap() >= 1.0, "{c}");
     let records = summary["records"].as_u64().unwrap();
     assert_eq!(records, 40);
     let script = r#"
@@ -139,9 +148,13 @@ print(attached["scene.toml"].decode() == meta["scene"]["toml"])
     assert_eq!(csv.lines().count(), 41, "a header and one line per record");
     assert!(csv.lines().next().unwrap().contains("eta_wall"));
     // Across the process boundary too, the force the fluid spread is minus the force the
-    // filament felt, in every record, to the round-off of the two sums over 85 markers of
-    // forces w|F| ≤ 1e-2 each: 2 · 85 · 1e-2 · ε (the implicit coupling's forces at the
-    // markers are larger than the one-shot's, whose residuals were ~1e-16).
+    // filament felt, in every record, to the round-off of the two sums over its 85 markers.
+    // A marker's term w|F| is at most w g U/Δt, a slip of the wall speed U = 1 under the
+    // forcing F = g (U − u)/Δt of the implicit coupling, g = 1 + Δt/(Re Δx²) (Δt 5e-3,
+    // Re 0.1, Δx 1/16: g = 13.8), w = (π/4) d² Δs / 5 (d = 1/8, Δs = 1/16): 2 · 85 · w g/Δt · ε.
+    let (dt, re, dx, d, ds) = (5e-3, 0.1, 1.0 / 16.0, 1.0 / 8.0, 1.0 / 16.0);
+    let gain = 1.0 + dt / (re * dx * dx);
+    let term = std::f64::consts::FRAC_PI_4 * d * d * ds / 5.0 * gain / dt;
     let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
     let column = |name: &str| header.iter().position(|h| *h == name).expect(name);
     for line in csv.lines().skip(1) {
@@ -150,7 +163,7 @@ print(attached["scene.toml"].decode() == meta["scene"]["toml"])
             let spread = cells[column(&format!("fluid.spread_force_{c}"))];
             let felt = cells[column(&format!("filaments.fluid_force_{c}"))];
             assert!(
-                (spread + felt).abs() <= 2.0 * 85.0 * 1e-2 * f64::EPSILON,
+                (spread + felt).abs() <= 2.0 * 85.0 * term * f64::EPSILON,
                 "{c}: spread {spread:e}, felt {felt:e} ({line})"
             );
         }

@@ -66,6 +66,17 @@ pub fn report(
             writeln!(out, "  {name:>14} = {} ± {}", a["mean"], a["stderr"])?;
         }
     }
+    let c = &r["coupling"]["window"];
+    if !c.is_null() {
+        writeln!(
+            out,
+            "  coupling ({}): {} iterations per step on average, at most {}, {} unconverged",
+            r["coupling"]["scheme"].as_str().unwrap_or("?"),
+            c["mean_iterations"],
+            c["max_iterations"],
+            c["unconverged_steps"]
+        )?;
+    }
     if !recorded.complete {
         writeln!(
             out,
@@ -74,8 +85,13 @@ pub fn report(
     }
     writeln!(
         out,
-        "  wrote {}/report.json, series.csv, viscosity.png, shapes.png",
-        dir.display()
+        "  wrote {}/report.json, series.csv, viscosity.png, shapes.png{}",
+        dir.display(),
+        if recorded.coupling.is_empty() {
+            ""
+        } else {
+            ", coupling.png"
+        }
     )?;
     Ok(())
 }
