@@ -752,3 +752,76 @@ fn drive_inner<T: Transport>(
     out.loop_seconds = loop_start.elapsed().as_secs_f64();
     Ok(Ending::Completed)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use interfaces::lifecycle::{Capabilities, Causality, PortDescription};
+    use interfaces::ports::ElementType;
+    use interfaces::InProcess;
+
+    fn description(name: &str, can_iterate: bool, measures: bool) -> ModelDescription {
+        ModelDescription {
+            name: name.into(),
+            ports: vec![PortDescription::coupling(
+                names::MARKER_FORCES,
+                Causality::Output,
+                ElementType::Vec3,
+                5,
+                false,
+            )],
+            capabilities: Capabilities {
+                can_substep: false,
+                can_roll_back: true,
+                can_iterate,
+                measures_convergence: measures,
+            },
+            diagnostics: vec![],
+        }
+    }
+
+    fn options(scheme: interfaces::coupling::Scheme) -> Options {
+        Options {
+            run_id: 1,
+            start_step: 0,
+            restore: false,
+            checkpoint_every: None,
+            checkpoint_dir: None,
+            scene_toml: String::new(),
+            startup_timeout: Duration::from_secs(1),
+            step_timeout: Duration::from_secs(1),
+            steps: 1,
+            dt: 1e-3,
+            record_interval: 1,
+            coupling: interfaces::coupling::CouplingScene {
+                scheme,
+                ..Default::default()
+            },
+        }
+    }
+
+    #[test]
+    fn implicit_coupling_is_refused_by_name_with_a_node_that_cannot_iterate() {
+        use interfaces::coupling::Scheme;
+        let t = InProcess::new();
+        let mut ports = Ports::open(&t, &["fluid", "filaments"], false, false).unwrap();
+        ports.sides[0].description = Some(description("fluid", false, false));
+        ports.sides[1].description = Some(description("filaments", true, true));
+        match scheme_setup(&ports, &options(Scheme::Implicit)) {
+            Err(Ending::Failed { node, step, cause }) => {
+                assert_eq!((node.as_str(), step), ("fluid", 0));
+                assert!(cause.contains("cannot iterate"), "{cause}");
+            }
+            Err(e) => panic!("{e:?}"),
+            Ok(_) => panic!("accepted a node that cannot iterate"),
+        }
+        // The explicit scheme asks nothing of it.
+        let s = scheme_setup(&ports, &options(Scheme::Explicit)).unwrap();
+        assert!(!s.implicit && s.measuring.is_none());
+        // Both able: implicit, measured by the node that says it measures.
+        ports.sides[0].description = Some(description("fluid", true, false));
+        let s = scheme_setup(&ports, &options(Scheme::Implicit)).unwrap();
+        assert!(s.implicit);
+        assert_eq!(s.measuring, Some(1));
+    }
+}

@@ -23,12 +23,30 @@ pub fn summary(s: &Scene) -> Vec<String> {
         return out;
     };
     match (&s.fluid, s.dx()) {
-        (Some(_), Some(dx)) => out.push(format!(
-            "coupling: on, immersed boundary with 5 markers a node (the node and 4 ghosts at \
-             r = {} = {} Δx, whose couple turns the filament with the flow's rotation)",
-            fs.ghost_radius * dx,
-            fs.ghost_radius
-        )),
+        (Some(_), Some(dx)) => {
+            out.push(format!(
+                "coupling: on, immersed boundary with 5 markers a node (the node and 4 ghosts \
+                 at r = {} = {} Δx, whose couple turns the filament with the flow's rotation)",
+                fs.ghost_radius * dx,
+                fs.ghost_radius
+            ));
+            let c = &s.coupling;
+            out.push(match c.scheme {
+                interfaces::coupling::Scheme::Implicit => format!(
+                    "coupling scheme: implicit, each step iterated until the slip is within {} \
+                     of the velocity scale {} (at most {} iterations, {:?} acceleration, on \
+                     divergence: {:?})",
+                    c.tolerance,
+                    s.velocity_scale(),
+                    c.max_iterations,
+                    c.acceleration,
+                    c.on_divergence
+                ),
+                interfaces::coupling::Scheme::Explicit => "coupling scheme: explicit, the \
+                     paper's one-shot direct forcing: a penalty whose force depends on Δt"
+                    .into(),
+            });
+        }
         _ => out.push("coupling: off (no fluid)".into()),
     }
     out.push(match fs.model {

@@ -403,9 +403,9 @@ fn plot_coupling(
         .map(|s| (s.0, s.2))
         .collect();
     if !residuals.is_empty() {
-        let (lo, hi) = residuals
-            .iter()
-            .fold((f64::INFINITY, 0.0f64), |(a, b), r| (a.min(r.1), b.max(r.1)));
+        let (lo, hi) = residuals.iter().fold((f64::INFINITY, 0.0f64), |(a, b), r| {
+            (a.min(r.1), b.max(r.1))
+        });
         let mut chart = ChartBuilder::on(&bottom)
             .caption("final residual of every step", ("sans-serif", 18))
             .margin(10)
