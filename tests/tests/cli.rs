@@ -128,6 +128,15 @@ print(attached["scene.toml"].decode() == meta["scene"]["toml"])
         r["window"]["from"], 1.0,
         "half the recorded time by default"
     );
+    // Every step's coupling reached the record (/coupling) and the report: 400 steps, each
+    // converged within the tolerance, with its iterations plotted.
+    assert!(text.contains("/coupling: 400 messages"), "{text}");
+    let c = &r["coupling"]["run"];
+    assert_eq!(c["steps"], 400, "{c}");
+    assert_eq!(c["unconverged_steps"], 0, "{c}");
+    assert!(c["mean_iterations"].as_f64().unwrap() >= 1.0, "{c}");
+    assert!(c["max_residual"].as_f64().unwrap() <= 1e-3, "{c}");
+    assert!(report_dir.join("coupling.png").is_file());
     for name in [
         "eta_wall",
         "eta_stress",
