@@ -510,8 +510,19 @@ impl<T: Transport> crate::coupling::Iterations for MasterStep<'_, T> {
         if r.code != Fault::Ok as u32 || r.kind != CommandKind::Converge as u32 {
             return Err(fail(&side.name, n, format!("converge: {}", r.message())));
         }
-        side.timing[0] += r.wait_ns as f64 * 1e-9;
-        side.timing[1] += r.compute_ns as f64 * 1e-9;
+        let (wait, compute) = (r.wait_ns as f64 * 1e-9, r.compute_ns as f64 * 1e-9);
+        side.timing[0] += wait;
+        side.timing[1] += compute;
+        // The measure is the node's compute of the step too.
+        if let Some((_, t)) = self
+            .record
+            .timings
+            .iter_mut()
+            .find(|(n, _)| *n == side.name)
+        {
+            t[0] += wait;
+            t[1] += compute;
+        }
         Ok(Convergence {
             residual: r.values[0],
             absolute: r.values[1],

@@ -331,17 +331,18 @@ pub fn serve<T: Transport, C: Component>(
             }
             CommandKind::Step => {
                 let iteration = crate::ports::iteration_of(cmd.reserved);
-                if iteration > 0 {
-                    c.return_to_step_start()?;
-                } else if cmd.reserved & crate::ports::ITERATIVE != 0 {
-                    c.keep_step_start()?;
-                }
                 let received = match held.take() {
                     Some(r) => r,
                     None => ports.receive(false, opts)?,
                 };
                 let t1 = Instant::now();
                 answer.wait_ns = nanos(t1 - started);
+                // Keeping or restoring the step's start is part of the step's compute.
+                if iteration > 0 {
+                    c.return_to_step_start()?;
+                } else if cmd.reserved & crate::ports::ITERATIVE != 0 {
+                    c.keep_step_start()?;
+                }
                 let mut lent = ports.loan(false)?;
                 let mut slices = io::<T>(&received, &mut lent);
                 let mut r = c.do_step(cmd.step, cmd.time, cmd.dt, &mut slices)?;
