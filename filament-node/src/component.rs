@@ -519,12 +519,17 @@ impl Component for FilamentComponent {
                 let per = self.suspension.filaments()[0].nodes() * MARKERS_PER_NODE;
                 let (layout, substeps) = (c.layout, c.substeps);
                 let nodes = per / MARKERS_PER_NODE;
-                let start: Vec<V3> = self
-                    .suspension
-                    .filaments()
-                    .iter()
-                    .flat_map(|f| f.positions().iter().copied())
-                    .collect();
+                // The step's start positions, for the implicit coupling's projections (the
+                // explicit step needs none: nothing is allocated for it).
+                let start: Vec<V3> = if c.implicit.is_some() {
+                    self.suspension
+                        .filaments()
+                        .iter()
+                        .flat_map(|f| f.positions().iter().copied())
+                        .collect()
+                } else {
+                    Vec::new()
+                };
                 let gain = c.implicit.as_ref().map_or(1.0, |i| i.gain);
                 if let Some(imp) = &mut c.implicit {
                     imp.dt = dt / imp.gain;
