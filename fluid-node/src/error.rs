@@ -23,6 +23,8 @@ pub enum FluidError {
     NonPositiveReynolds { value: f64 },
     #[error("time step is {value}; it must be finite and > 0")]
     NonPositiveTimeStep { value: f64 },
+    #[error("no step to undo: only the last step, once, and before any change of the state")]
+    NoStepToUndo,
     #[error("{field} is {value}; it must be finite")]
     NonFiniteParameter { field: &'static str, value: f64 },
     #[error("marker {marker} has non-finite position {position:?}")]

@@ -105,7 +105,7 @@ pub fn estimate(scene: &Scene) -> Option<MemoryEstimate> {
 /// `(3 ny + 1) · plane` f64. Held:
 ///
 /// - `FluidSolver` (timestepper.rs): `vel`, `conv`, `conv_old`, `star` (Velocity each) and `p`,
-///   `phi`, `div` (centred);
+///   `p_start`, `phi`, `div` (centred);
 /// - `FluidComponent::force_field` (component.rs), a Velocity, only with markers: it is
 ///   cleared and spread into every step; without markers it is never written (a zeroed
 ///   allocation, never resident).
@@ -113,7 +113,7 @@ pub fn field_bytes(cells: [usize; 3], with_markers: bool) -> u64 {
     let [nx, ny, nz] = cells.map(|n| n as u64);
     let plane = nx * nz;
     let velocities = 4 + u64::from(with_markers);
-    F64 * plane * (velocities * (3 * ny + 1) + 3 * ny)
+    F64 * plane * (velocities * (3 * ny + 1) + 4 * ny)
 }
 
 /// Bytes of the FFT plans of one [`crate::spectral::SpectralSolver`] (r2c and c2r of length nx
@@ -208,11 +208,11 @@ mod tests {
     }
 
     /// The fields, counted from the grid: 4 or 5 velocities of nx·nz·(ny + ny + 1 + ny) values
-    /// and three centred fields of nx·nz·ny, 8 bytes each.
+    /// and four centred fields of nx·nz·ny, 8 bytes each.
     fn fields_by_hand(nx: u64, ny: u64, nz: u64, markers: bool) -> u64 {
         let velocity = nx * ny * nz + nx * (ny + 1) * nz + nx * ny * nz;
         let centred = nx * ny * nz;
-        8 * ((if markers { 5 } else { 4 }) * velocity + 3 * centred)
+        8 * ((if markers { 5 } else { 4 }) * velocity + 4 * centred)
     }
 
     #[test]

@@ -118,6 +118,14 @@ pub struct FluidState {
     pub step: u64,
 }
 
+/// The scalars a step changes, as they were at its start.
+#[derive(Debug, Clone, Copy)]
+struct Undo {
+    has_old: bool,
+    time: f64,
+    step: u64,
+}
+
 /// The Navier–Stokes solver: owns the fields, the direct solvers and every scratch buffer.
 pub struct FluidSolver {
     grid: Grid,
@@ -131,6 +139,13 @@ pub struct FluidSolver {
     health_parts: Vec<(f64, [FieldStats; 3])>,
     has_old: bool,
     star: Velocity,
+    /// p^{n-1/2} after a step (the step writes p^{n+1/2} here and swaps), so that the step can
+    /// be undone.
+    p_start: Field,
+    /// What a step changed besides the swapped buffers, while it can be undone.
+    undo: Option<Undo>,
+    /// `conv` holds C(u^n) of the current velocity: the step was undone, and is taken again.
+    advection_current: bool,
     phi: Field,
     div: Field,
     helmholtz_centre: SpectralSolver,
@@ -158,6 +173,9 @@ impl FluidSolver {
             health_parts: Vec::new(),
             has_old: false,
             star: Velocity::zeros(&grid),
+            p_start: Field::centred(&grid),
+            undo: None,
+            advection_current: false,
             phi: Field::centred(&grid),
             div: Field::centred(&grid),
             helmholtz_centre: SpectralSolver::new(&grid, YStencil::DirichletCentre, 1.0, -a),
@@ -198,10 +216,34 @@ impl FluidSolver {
         self.vel.v.data[..plane].fill(0.0);
         self.vel.v.data[ny * plane..].fill(0.0);
         self.has_old = false;
+        self.forget_step();
     }
     /// Set the pressure p^{n-1/2} that the next step starts from.
     pub fn set_pressure(&mut self, p: &Field) {
         self.p.clone_from(p);
+        self.forget_step();
+    }
+
+    /// After a change of the state, the last step can no longer be undone.
+    fn forget_step(&mut self) {
+        self.undo = None;
+        self.advection_current = false;
+    }
+
+    /// Undo the last step: the state is again, bit for bit, that of its start (nothing is
+    /// copied: the step's buffers are swapped back). The advection term of that state is kept,
+    /// so that the step taken again (with another force: implicit coupling) does not recompute
+    /// it. Only the last step, and only once, can be undone.
+    pub fn undo_step(&mut self) -> Result<(), FluidError> {
+        let undo = self.undo.take().ok_or(FluidError::NoStepToUndo)?;
+        std::mem::swap(&mut self.vel, &mut self.star);
+        std::mem::swap(&mut self.p, &mut self.p_start);
+        std::mem::swap(&mut self.conv_old, &mut self.conv);
+        self.has_old = undo.has_old;
+        self.time = undo.time;
+        self.step = undo.step;
+        self.advection_current = true;
+        Ok(())
     }
 
     /// Change the time step: the Helmholtz factors depend on it. The AB2 history is kept with
@@ -233,6 +275,7 @@ impl FluidSolver {
         self.has_old = state.has_old;
         self.time = state.time;
         self.step = state.step;
+        self.forget_step();
     }
 
     /// Advance from t^n to t^{n+1} with the explicit body force `force` (at the velocity
@@ -249,17 +292,21 @@ impl FluidSolver {
         let (t0, t1, th) = (self.time, self.time + dt, self.time + 0.5 * dt);
         let plane = g.plane();
 
-        // 1. Advection at t^n.
-        advection(
-            &g,
-            &self.nb,
-            &self.vel,
-            &mut self.conv,
-            &mut self.advection_scratch,
-        );
-        if !self.has_old {
-            self.conv_old.clone_from(&self.conv);
+        // 1. Advection at t^n (already in `conv` when the step is taken again after an undo).
+        if !std::mem::take(&mut self.advection_current) {
+            advection(
+                &g,
+                &self.nb,
+                &self.vel,
+                &mut self.conv,
+                &mut self.advection_scratch,
+            );
         }
+        let undo = Undo {
+            has_old: self.has_old,
+            time: self.time,
+            step: self.step,
+        };
 
         // 2. Right-hand side and Helmholtz solves for u*.
         for c in Component::ALL {
@@ -274,7 +321,14 @@ impl FluidSolver {
                 Component::V => 0.0,
             };
             let cn = &self.conv.component(c).data[range.clone()];
-            let co = &self.conv_old.component(c).data[range.clone()];
+            // The first step has no C^{n-1}: C^n serves (`conv_old` is left as it is, so that
+            // the step can be undone).
+            let old = if self.has_old {
+                &self.conv_old
+            } else {
+                &self.conv
+            };
+            let co = &old.component(c).data[range.clone()];
             // Explicit part, row by row: AB2 advection, body forces, and -G p^{n-1/2}
             // (incremental pressure correction).
             let (nb, p_old, j0, nx) = (&self.nb, &self.p.data, planes.start, g.nx);
@@ -344,7 +398,8 @@ impl FluidSolver {
             .for_each(|(phi, d)| *phi = d * inv_dt);
         self.poisson.solve(&mut self.phi.data, &mut self.work);
 
-        // 4. Projection and 5. pressure update, p += φ - a L φ with L φ = D u*/dt, in one pass.
+        // 4. Projection and 5. pressure update, p^{n+1/2} = p^{n-1/2} + φ - a L φ with
+        // L φ = D u*/dt, in one pass; p^{n+1/2} goes to `p_start` and the two are swapped.
         let k = a * inv_dt;
         let (nb, phi, div) = (&self.nb, &self.phi, &self.div);
         let Velocity { u, v, w } = &mut self.star;
@@ -352,9 +407,10 @@ impl FluidSolver {
             .par_chunks_mut(plane)
             .zip(w.data.par_chunks_mut(plane))
             .zip(v.data[..g.ny * plane].par_chunks_mut(plane))
-            .zip(self.p.data.par_chunks_mut(plane))
+            .zip(self.p.data.par_chunks(plane))
+            .zip(self.p_start.data.par_chunks_mut(plane))
             .enumerate()
-            .for_each(|(j, (((u, w), v), p))| {
+            .for_each(|(j, ((((u, w), v), p), p_new))| {
                 subtract_gradient_plane(&g, nb, phi, dt, Component::U, j, u);
                 subtract_gradient_plane(&g, nb, phi, dt, Component::W, j, w);
                 if j > 0 {
@@ -362,10 +418,12 @@ impl FluidSolver {
                 }
                 let (phi, div) = (phi.plane_slice(j), div.plane_slice(j));
                 for q in 0..plane {
-                    p[q] += phi[q] - k * div[q];
+                    p_new[q] = p[q] + (phi[q] - k * div[q]);
                 }
             });
         std::mem::swap(&mut self.vel, &mut self.star);
+        std::mem::swap(&mut self.p, &mut self.p_start);
+        self.undo = Some(undo);
 
         std::mem::swap(&mut self.conv_old, &mut self.conv);
         self.has_old = true;

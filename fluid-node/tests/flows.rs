@@ -223,6 +223,60 @@ fn threads_give_the_serial_result_bit_for_bit() {
     );
 }
 
+/// Implicit coupling takes a step again from its start with another force: the undone step
+/// must leave the start's state bit for bit (no copy is made: buffers are swapped back), and
+/// the step taken again must be the step a fresh solver takes with that force (the advection
+/// term it keeps is that of the start).
+#[test]
+fn an_undone_step_is_taken_again_as_if_fresh() {
+    let g = Grid::new([12, 10, 8], [1.2, 1.0, 0.8]).unwrap();
+    let params = FluidParams::new(2.0, 0.01, Walls::couette(1.0, 1.0));
+    let force_of = |phase: f64| {
+        let mut f = Velocity::zeros(&g);
+        f.set_from(&g, |c, x| {
+            (x[0] + 2.0 * x[1] - x[2] + c.index() as f64 + phase).sin()
+        });
+        f
+    };
+    let (f1, f2) = (force_of(0.0), force_of(1.3));
+    let fresh = |steps: usize| {
+        let mut s = FluidSolver::new(g, params).unwrap();
+        s.set_velocity(&common::random_velocity(&g, 7));
+        for _ in 0..steps {
+            s.step(Some(&f1));
+        }
+        s
+    };
+    // From the first step (no AB2 history yet) and from a later one.
+    for before in [0, 3] {
+        let mut s = fresh(before);
+        let start = s.checkpoint();
+        s.step(Some(&f1));
+        assert_ne!(s.checkpoint(), start, "the step changed nothing");
+        s.undo_step().unwrap();
+        assert!(
+            s.checkpoint() == start,
+            "the undone step left another state"
+        );
+        let again = s.step(Some(&f2));
+        let mut t = fresh(before);
+        let direct = t.step(Some(&f2));
+        assert!(
+            s.checkpoint() == t.checkpoint() && again == direct,
+            "the step taken again differs from the fresh one ({before} steps before)"
+        );
+        // Undone twice, or after the state was set: refused.
+        s.undo_step().unwrap();
+        assert!(s.undo_step().is_err(), "a step was undone twice");
+        s.step(Some(&f1));
+        s.set_velocity(&common::random_velocity(&g, 8));
+        assert!(
+            s.undo_step().is_err(),
+            "a step was undone after the velocity was set"
+        );
+    }
+}
+
 /// Oscillating channel flow (Womersley): dP/dx = A cos ωt between walls at rest at y = 0, 1.
 /// u = Re[û e^{iωt}], û = -(A/(iω)) (1 - cosh(κ(y - 1/2))/cosh(κ/2)), κ = √(iω Re).
 fn womersley_error(ny: usize, steps_per_period: usize) -> f64 {
