@@ -76,9 +76,8 @@ struct Implicit {
     acceleration: Accelerator,
     /// The filaments at the step's start.
     start: Vec<Filament>,
-    /// The iterate of the step's last iteration and the next one.
+    /// The iterate of the step's last iteration.
     x: Vec<f64>,
-    next: Option<Vec<f64>>,
     /// P F of the last iteration: between steps, of the committed one (the warm start).
     force: Vec<f64>,
     /// The marker velocities a Converge command read, for the following step.
@@ -290,7 +289,6 @@ impl FilamentComponent {
                         acceleration: Accelerator::new(&scene.coupling),
                         start: vec![],
                         x: vec![0.0; 6 * nodes],
-                        next: None,
                         force: vec![0.0; 6 * nodes],
                         held: None,
                         repeating: false,
@@ -543,10 +541,11 @@ impl Component for FilamentComponent {
                             *x = v - tau * f;
                         }
                     } else {
-                        let next = imp.next.take().ok_or_else(|| {
+                        // The acceleration's least squares is solved here, only for a step
+                        // taken again: a committed iteration needs none.
+                        imp.x = imp.acceleration.next_iterate().ok_or_else(|| {
                             component_error("a repeated step without a converge before it")
                         })?;
-                        imp.x = next;
                     }
                     for (r, x) in imp.rigid.iter_mut().zip(imp.x.chunks_exact(6)) {
                         *r = [[x[0], x[1], x[2]], [x[3], x[4], x[5]]];
@@ -677,7 +676,6 @@ impl Component for FilamentComponent {
         ) {
             imp.force = force;
             imp.acceleration = acceleration;
-            imp.next = None;
             imp.held = None;
             imp.repeating = false;
         }
@@ -724,8 +722,8 @@ impl Component for FilamentComponent {
     /// markers of the step's end), H(x) = P V − Δt P F and the slip per node
     /// |H(x) − x| = |P V − P U| over its rigid cross-section motion (translation, and rotation
     /// times the ghost radius); the residual is its rms over the nodes against the velocity
-    /// scale (the scene's, or the rms of P V where that is larger). The next iterate is
-    /// prepared by the acceleration.
+    /// scale (the scene's, or the rms of P V where that is larger). The acceleration learns
+    /// from the iterate; the next one is computed if the step is taken again.
     fn converge(&mut self, io: &Io) -> Result<Convergence, LifecycleError> {
         let nodes = self
             .suspension
@@ -764,7 +762,7 @@ impl Component for FilamentComponent {
         let absolute = (slip / count).sqrt();
         let scale = imp.scale.max((speed / count).sqrt());
         let residual = if finite { absolute / scale } else { f64::NAN };
-        imp.next = Some(imp.acceleration.next(&imp.x, &h));
+        imp.acceleration.observe(&imp.x, &h);
         imp.held = Some(v);
         Ok(Convergence {
             residual,

@@ -219,6 +219,8 @@ pub struct Accelerator {
     max_columns: usize,
     /// This window's previous residual r_{k-1} = H(x_{k-1}) − x_{k-1} and H(x_{k-1}).
     previous: Option<(Vec<f64>, Vec<f64>)>,
+    /// The iterate last observed, until its successor is computed.
+    latest: Option<Vec<f64>>,
     /// Aitken's ω of the previous iteration.
     omega: f64,
     /// IQN-ILS columns of this window: (Δr, ΔH), newest last.
@@ -238,6 +240,7 @@ impl Accelerator {
             filter: c.filter,
             max_columns: c.max_columns,
             previous: None,
+            latest: None,
             omega: c.initial_relaxation,
             columns: vec![],
             past: VecDeque::new(),
@@ -249,6 +252,7 @@ impl Accelerator {
     /// `reuse` windows are dropped).
     pub fn new_window(&mut self) {
         self.previous = None;
+        self.latest = None;
         self.omega = self.relaxation;
         let columns = std::mem::take(&mut self.columns);
         if self.reuse > 0 && !columns.is_empty() {
@@ -262,12 +266,21 @@ impl Accelerator {
         self.kept
     }
 
-    /// x_{k+1} from x_k and H(x_k).
+    /// x_{k+1} from x_k and H(x_k): [`Accelerator::observe`], then [`Accelerator::next_iterate`].
     pub fn next(&mut self, x: &[f64], hx: &[f64]) -> Vec<f64> {
+        self.observe(x, hx);
+        self.next_iterate()
+            .expect("an iterate was observed just before")
+    }
+
+    /// Learn from x_k and H(x_k): the IQN-ILS column of this iteration, Aitken's ω. What the
+    /// next iterate needs is kept; [`Accelerator::next_iterate`] computes it only if the step
+    /// is taken again (a committed iteration costs no least-squares solve).
+    pub fn observe(&mut self, x: &[f64], hx: &[f64]) {
         assert_eq!(x.len(), hx.len(), "one image per unknown");
         let r = minus(hx, x);
-        let out = match self.kind {
-            AccelerationKind::None => hx.to_vec(),
+        match self.kind {
+            AccelerationKind::None => {}
             AccelerationKind::Aitken => {
                 if let Some((r0, _)) = &self.previous {
                     let dr = minus(&r, r0);
@@ -276,17 +289,29 @@ impl Accelerator {
                         self.omega = -self.omega * dot(r0, &dr) / d;
                     }
                 }
-                x.iter().zip(&r).map(|(a, b)| a + self.omega * b).collect()
             }
             AccelerationKind::IqnIls => {
                 if let Some((r0, h0)) = &self.previous {
                     self.columns.push((minus(&r, r0), minus(hx, h0)));
                 }
-                self.quasi_newton(x, hx, &r)
             }
-        };
+        }
+        self.latest = Some(x.to_vec());
         self.previous = Some((r, hx.to_vec()));
-        out
+    }
+
+    /// x_{k+1} from the iterate last observed (None before any in this window).
+    pub fn next_iterate(&mut self) -> Option<Vec<f64>> {
+        let x = self.latest.take()?;
+        let (r, hx) = self.previous.as_ref()?;
+        Some(match self.kind {
+            AccelerationKind::None => hx.clone(),
+            AccelerationKind::Aitken => x.iter().zip(r).map(|(a, b)| a + self.omega * b).collect(),
+            AccelerationKind::IqnIls => {
+                let (r, hx) = (r.clone(), hx.clone());
+                self.quasi_newton(&x, &hx, &r)
+            }
+        })
     }
 
     /// x̃ + W α with α = argmin ‖V α + r‖ over this window's and the reused columns, newest
@@ -497,6 +522,47 @@ mod tests {
         solve(&affine(&a, &b), vec![0.0; n], &exact, &mut fresh, 200);
         let again = solve(&affine(&a, &b2), exact.clone(), &exact2, &mut fresh, 200);
         assert!(again > 3, "without reuse: {again}");
+    }
+
+    #[test]
+    fn a_committed_iteration_is_learnt_from_without_a_solve() {
+        // The node observes every iterate and computes a successor only for a step taken
+        // again. The committed iterate's column must still be reused: the next window's
+        // iterates are those of an accelerator that also solved for the unused successor.
+        let n = 12;
+        let (a, b, _) = spectrum(n);
+        let h = affine(&a, &b);
+        let b2: Vec<f64> = b.iter().map(|v| 2.0 * v + 1.0).collect();
+        let h2 = affine(&a, &b2);
+        let mut lazy = Accelerator::new(&config(AccelerationKind::IqnIls));
+        let mut eager = Accelerator::new(&config(AccelerationKind::IqnIls));
+        assert!(lazy.next_iterate().is_none(), "a successor of nothing");
+        for acc in [&mut lazy, &mut eager] {
+            acc.new_window();
+        }
+        let mut x = vec![0.0; n];
+        for _ in 0..4 {
+            lazy.observe(&x, &h(&x));
+            let y = lazy.next_iterate().unwrap();
+            assert!(
+                lazy.next_iterate().is_none(),
+                "one successor per observation"
+            );
+            assert_eq!(eager.next(&x, &h(&x)), y);
+            x = y;
+        }
+        // The committed iterate: observed, no successor asked for (the eager one solves).
+        lazy.observe(&x, &h(&x));
+        eager.next(&x, &h(&x));
+        let (mut xl, mut xe) = (x.clone(), x);
+        for acc in [&mut lazy, &mut eager] {
+            acc.new_window();
+        }
+        for _ in 0..3 {
+            xl = lazy.next(&xl, &h2(&xl));
+            xe = eager.next(&xe, &h2(&xe));
+            assert_eq!(xl, xe, "the committed iterate's column was lost");
+        }
     }
 
     #[test]
