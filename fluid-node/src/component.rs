@@ -36,7 +36,8 @@ const DIAGNOSTICS: [&str; 9] = [
 
 /// Added with markers: the total force spread into the fluid this step, Σ ΔV f over every
 /// face (the wall faces' share of `spread_force_y` is taken by the walls), and the seconds the
-/// IBM transfer took (spreading this step's forces; interpolating at the next step's markers).
+/// IBM transfer took (spreading this step's forces; interpolating at the next step's markers),
+/// summed over the step's iterations with implicit coupling.
 const IBM_DIAGNOSTICS: [&str; 5] = [
     "spread_force_x",
     "spread_force_y",
@@ -54,9 +55,13 @@ pub struct FluidComponent {
     forces: Vec<[f64; 3]>,
     velocities: Vec<[f64; 3]>,
     force_field: Velocity,
-    /// The start of a step that may be repeated (implicit coupling): the solver's state and
-    /// the markers its forces act at.
-    start: Option<(FluidState, Vec<[f64; 3]>, Vec<f64>)>,
+    /// The start of a step that may be repeated (implicit coupling): the solver's step count
+    /// then (the solver undoes its step itself) and the markers its forces act at.
+    start: Option<(u64, Vec<[f64; 3]>, Vec<f64>)>,
+    /// Spreading and interpolation seconds of the step's iterations so far (reported summed,
+    /// as the step's compute is), and whether the step is being taken again.
+    ibm_seconds: [f64; 2],
+    repeating: bool,
 }
 
 fn component_error(e: impl std::fmt::Display) -> LifecycleError {
@@ -102,6 +107,8 @@ impl FluidComponent {
             forces: vec![[0.0; 3]; m],
             velocities: vec![[0.0; 3]; m],
             start: None,
+            ibm_seconds: [0.0; 2],
+            repeating: false,
         })
     }
 
@@ -295,6 +302,12 @@ impl Component for FluidComponent {
             });
         }
         let interpolate_seconds = self.receive_markers_and_interpolate(io)?;
+        if !std::mem::take(&mut self.repeating) {
+            self.ibm_seconds = [0.0; 2];
+        }
+        self.ibm_seconds[0] += spread_seconds;
+        self.ibm_seconds[1] += interpolate_seconds;
+        let [spread_seconds, interpolate_seconds] = self.ibm_seconds;
         let ibm = [
             spread_force[0],
             spread_force[1],
@@ -359,24 +372,38 @@ impl Component for FluidComponent {
     }
 
     fn keep_step_start(&mut self) -> Result<(), LifecycleError> {
-        let s = self.solver.checkpoint();
+        let step = self.solver.step_count();
         match &mut self.start {
-            Some((state, positions, weights)) => {
-                *state = s;
+            Some((kept, positions, weights)) => {
+                *kept = step;
                 positions.clone_from(&self.positions);
                 weights.clone_from(&self.weights);
             }
-            None => self.start = Some((s, self.positions.clone(), self.weights.clone())),
+            None => self.start = Some((step, self.positions.clone(), self.weights.clone())),
         }
         Ok(())
     }
 
+    /// The solver's step is undone (its buffers swapped back: nothing of the fluid's state is
+    /// copied), and the markers of the step's start are put back.
     fn return_to_step_start(&mut self) -> Result<(), LifecycleError> {
-        let (state, positions, weights) = self
+        let (kept, positions, weights) = self
             .start
             .as_ref()
             .ok_or_else(|| component_error("asked to repeat a step whose start was not kept"))?;
-        self.solver.restore(state);
+        match self.solver.step_count().checked_sub(*kept) {
+            Some(0) => {}
+            Some(1) => {
+                self.solver.undo_step().map_err(component_error)?;
+                self.repeating = true;
+            }
+            _ => {
+                return Err(component_error(format!(
+                    "asked to repeat the step from {kept}, but the fluid is at step {}",
+                    self.solver.step_count()
+                )))
+            }
+        }
         self.positions.clone_from(positions);
         self.weights.clone_from(weights);
         Ok(())
