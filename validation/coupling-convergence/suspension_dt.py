@@ -4,8 +4,10 @@ window of validation/stability), the mean coupling iterations per step and the w
 
     python3 validation/coupling-convergence/suspension_dt.py OUT [DTS] [SCHEME]
     # DTS default 2e-3,1e-3,5e-4; SCHEME implicit (default) or explicit
+    # TOLERANCE (environment) sets [coupling] tolerance (default: the scene's default, 1e-3)
 """
 import json
+import os
 import pathlib
 import re
 import subprocess
@@ -17,11 +19,13 @@ OUT = pathlib.Path(sys.argv[1])
 DTS = [float(t) for t in (sys.argv[2] if len(sys.argv) > 2 else "2e-3,1e-3,5e-4").split(",")]
 SCHEME = sys.argv[3] if len(sys.argv) > 3 else "implicit"
 T_END = 5.0
+TOLERANCE = os.environ.get("TOLERANCE")
 
 
 def main():
     base = (ROOT / "scenes/suspension-reduced.toml").read_text()
-    print(f"reduced suspension, {SCHEME} coupling: η_wall over t = 2 … 5")
+    tolerance = f", tolerance {TOLERANCE}" if TOLERANCE else ""
+    print(f"reduced suspension, {SCHEME} coupling{tolerance}: η_wall over t = 2 … 5")
     print(f"{'Δt':>8} {'η_wall':>9} {'± stderr':>9} {'iterations':>10} {'max it':>6} {'wall s':>8}")
     for dt in DTS:
         d = OUT / f"dt{dt:g}"
@@ -31,6 +35,8 @@ def main():
         text = re.sub(r"(?m)^dt = .*$", f"dt = {dt!r}", text)
         text = re.sub(r"(?m)^interval = .*$", f"interval = {max(1, int(round(0.02 / dt)))}", text)
         text += f'\n[coupling]\nscheme = "{SCHEME}"\n'
+        if TOLERANCE:
+            text += f"tolerance = {float(TOLERANCE)!r}\n"
         (d / "scene.toml").write_text(text)
         p = subprocess.run(
             [str(COSIM), "run", str(d / "scene.toml"), "--out", str(d / "run"), "--overwrite", "--quiet"],

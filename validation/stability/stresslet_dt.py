@@ -33,6 +33,7 @@ DTS = (
 )
 T_END = 0.5
 COUPLING = os.environ.get("COUPLING", "explicit")
+TOLERANCE = os.environ.get("TOLERANCE")
 
 
 def scene(name, dt, ghost):
@@ -66,7 +67,7 @@ interval = {steps // 10}
 
 [coupling]
 scheme = "{COUPLING}"
-"""
+""" + (f"tolerance = {float(TOLERANCE)!r}\n" if TOLERANCE else "")
 
 
 def run(dt, ghost):
