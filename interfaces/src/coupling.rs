@@ -576,12 +576,33 @@ mod tests {
             let mut acc = Accelerator::new(&config(AccelerationKind::Aitken));
             acc.new_window();
             let x1 = acc.next(&[0.0], &h(&[0.0]));
+            // The first step is relaxed by the initial ω (1): x₁ = H(x₀).
+            assert_eq!(x1, h(&[0.0]), "a = {a}: the first step");
             let x2 = acc.next(&x1, &h(&x1));
             assert!(
                 (x2[0] - exact).abs() < 1e-12 * exact.abs(),
                 "a = {a}: {} against {exact}",
                 x2[0]
             );
+        }
+    }
+
+    #[test]
+    fn aitken_keeps_its_relaxation_when_the_residual_does_not_change() {
+        // H(x) = x + c: every residual is c, so r₁ − r₀ = 0 and Aitken's quotient is 0/0. The
+        // relaxation must be kept (ω = 0.5 here), and each step is x + ω c, finite.
+        let c = [0.25, -1.0];
+        let h = |x: &[f64]| vec![x[0] + c[0], x[1] + c[1]];
+        let mut acc = Accelerator::new(&CouplingScene {
+            initial_relaxation: 0.5,
+            ..config(AccelerationKind::Aitken)
+        });
+        acc.new_window();
+        let mut x = vec![1.0, 2.0];
+        for _ in 0..3 {
+            let next = acc.next(&x, &h(&x));
+            assert_eq!(next, vec![x[0] + 0.5 * c[0], x[1] + 0.5 * c[1]]);
+            x = next;
         }
     }
 
