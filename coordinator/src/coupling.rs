@@ -17,7 +17,7 @@ pub struct CouplingStep {
     pub absolute: f64,
     /// The measure after every iteration, in order.
     pub residuals: Vec<f64>,
-    /// Columns the acceleration used for the last iterate.
+    /// Columns the acceleration used to compute the committed iterate (0: the warm start).
     pub columns: usize,
     /// False when the iterations ran out and the step was committed anyway (`continue`).
     pub converged: bool,

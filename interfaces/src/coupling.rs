@@ -208,8 +208,9 @@ fn minus(a: &[f64], b: &[f64]) -> Vec<f64> {
 }
 
 /// The acceleration of the fixed point x = H(x) of one node's coupling data, window after
-/// window. Per iteration, [`Accelerator::next`] takes x_k and H(x_k) and gives x_{k+1}; at the
-/// start of each window [`Accelerator::new_window`].
+/// window. Per iteration, [`Accelerator::observe`] takes x_k and H(x_k), and
+/// [`Accelerator::next_iterate`] gives x_{k+1} when another iteration follows
+/// ([`Accelerator::next`] does both); at the start of each window [`Accelerator::new_window`].
 #[derive(Debug, Clone)]
 pub struct Accelerator {
     kind: AccelerationKind,
@@ -253,6 +254,7 @@ impl Accelerator {
     pub fn new_window(&mut self) {
         self.previous = None;
         self.latest = None;
+        self.kept = 0;
         self.omega = self.relaxation;
         let columns = std::mem::take(&mut self.columns);
         if self.reuse > 0 && !columns.is_empty() {
@@ -261,7 +263,8 @@ impl Accelerator {
         }
     }
 
-    /// Columns the last IQN-ILS update used (after the filter).
+    /// Columns (after the filter) of the IQN-ILS update that gave this window's latest iterate:
+    /// 0 for a window's first iterate, which is the caller's warm start.
     pub fn columns_used(&self) -> usize {
         self.kept
     }
@@ -413,6 +416,8 @@ impl Accelerator {
         self.omega = omega[0];
         self.past = past;
         self.previous = None;
+        self.latest = None;
+        self.kept = 0;
         self.columns.clear();
         Ok(())
     }

@@ -281,7 +281,8 @@ pub struct Convergence {
     pub residual: f64,
     /// The same, absolute (in the coupling data's units).
     pub absolute: f64,
-    /// Columns the acceleration used for the next iterate.
+    /// Columns the acceleration used to compute the iterate measured (0 for a step's first
+    /// iterate, its warm start).
     pub columns: usize,
 }
 
