@@ -222,6 +222,10 @@ impl Component for FluidComponent {
         if dt != self.solver.params().dt {
             self.solver.set_dt(dt).map_err(component_error)?;
         }
+        // A step's first iteration starts the sums of its IBM seconds.
+        if !std::mem::take(&mut self.repeating) {
+            self.ibm_seconds = [0.0; 2];
+        }
         let (mut spread_seconds, mut spread_force) = (0.0, [0.0; 3]);
         let force = if self.markers > 0 {
             let forces = io.vec3(names::MARKER_FORCES)?;
@@ -302,9 +306,6 @@ impl Component for FluidComponent {
             });
         }
         let interpolate_seconds = self.receive_markers_and_interpolate(io)?;
-        if !std::mem::take(&mut self.repeating) {
-            self.ibm_seconds = [0.0; 2];
-        }
         self.ibm_seconds[0] += spread_seconds;
         self.ibm_seconds[1] += interpolate_seconds;
         let [spread_seconds, interpolate_seconds] = self.ibm_seconds;
@@ -364,6 +365,10 @@ impl Component for FluidComponent {
         self.solver.restore(&s);
         self.positions = positions;
         self.weights = weights;
+        // A step kept before is not this state's: it cannot be repeated.
+        self.start = None;
+        self.repeating = false;
+        self.ibm_seconds = [0.0; 2];
         Ok(())
     }
 

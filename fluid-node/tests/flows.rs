@@ -274,7 +274,32 @@ fn an_undone_step_is_taken_again_as_if_fresh() {
             s.undo_step().is_err(),
             "a step was undone after the velocity was set"
         );
+        s.step(Some(&f1));
+        s.set_pressure(&start.pressure);
+        assert!(
+            s.undo_step().is_err(),
+            "a step was undone after the pressure was set"
+        );
+        s.step(Some(&f1));
+        s.restore(&start);
+        assert!(s.undo_step().is_err(), "a step was undone after a restore");
     }
+    // A velocity set after an undo is stepped with its own advection term, not the one the
+    // undo kept.
+    let mut s = fresh(2);
+    s.step(Some(&f1));
+    s.undo_step().unwrap();
+    let other = common::random_velocity(&g, 9);
+    s.set_velocity(&other);
+    let mut t = FluidSolver::new(g, params).unwrap();
+    t.set_velocity(&other);
+    t.set_pressure(s.pressure());
+    s.step(Some(&f2));
+    t.step(Some(&f2));
+    assert!(
+        s.velocity() == t.velocity(),
+        "a stale advection term was used after the velocity was set"
+    );
 }
 
 /// Oscillating channel flow (Womersley): dP/dx = A cos ωt between walls at rest at y = 0, 1.
