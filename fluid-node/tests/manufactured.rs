@@ -6,10 +6,16 @@ mod common;
 
 use common::{order, rms_error};
 use fluid_node::exact::{self, RE};
-use fluid_node::{Axis, Component, FluidParams, FluidSolver, Grid, Velocity, Walls};
+use fluid_node::{Axis, Component, Field, FluidParams, FluidSolver, Grid, Velocity, Walls};
 
 /// The velocity at t = `tend` on an n³ grid after `steps` steps.
 fn solve(n: usize, steps: usize, tend: f64) -> (Grid, Velocity) {
+    let (g, u, _) = solve_with_pressure(n, steps, tend);
+    (g, u)
+}
+
+/// The same, with the pressure the scheme carries then, p^{N-1/2} (at t = `tend` − Δt/2).
+fn solve_with_pressure(n: usize, steps: usize, tend: f64) -> (Grid, Velocity, Field) {
     let g = Grid::new([n, n, n], [1.0, 1.0, 1.0]).unwrap();
     let dt = tend / steps as f64;
     let mut s = FluidSolver::new(g, FluidParams::new(RE, dt, Walls::default())).unwrap();
@@ -22,7 +28,23 @@ fn solve(n: usize, steps: usize, tend: f64) -> (Grid, Velocity) {
         exact::fill_source(&g, th, &mut f);
         assert!(s.step(Some(&f)).is_finite());
     }
-    (g, s.velocity().clone())
+    (g, s.velocity().clone(), s.pressure().clone())
+}
+
+/// RMS pressure error against the exact p(tend − Δt/2), each taken about its mean (the
+/// pressure is defined up to a constant).
+fn pressure_error(n: usize, steps: usize, tend: f64) -> f64 {
+    let (g, _, p) = solve_with_pressure(n, steps, tend);
+    let exact = exact::pressure(&g, tend - 0.5 * tend / steps as f64);
+    let mean = |f: &Field| f.data.iter().sum::<f64>() / f.data.len() as f64;
+    let (mp, me) = (mean(&p), mean(&exact));
+    let s: f64 = p
+        .data
+        .iter()
+        .zip(&exact.data)
+        .map(|(a, b)| ((a - mp) - (b - me)).powi(2))
+        .sum();
+    (s / p.data.len() as f64).sqrt()
 }
 
 /// RMS velocity error against the exact solution.
@@ -63,4 +85,25 @@ fn second_order_in_time() {
     let (p1, p2) = (order(e[0], e[1]), order(e[1], e[2]));
     eprintln!("manufactured, time: error differences {e:?}, orders {p1:.3} {p2:.3}");
     assert!((p2 - 2.0).abs() < 0.1, "observed temporal order {p2}");
+}
+
+#[test]
+fn pressure_converges_at_least_at_three_halves() {
+    // The pressure p^{n+1/2} = p^{n-1/2} + φ − (Δt/2Re) ∇²φ of the rotational incremental
+    // pressure correction. It is second order in space, and at least O(Δt^{3/2}) in time in
+    // L2 (Guermond, Minev & Shen, CMAME 195, 2006), so with Δt ∝ Δx its order is at least 1.5
+    // (measured: 2.0). A wrong sign of the ∇²φ term makes the finest grid's error grow
+    // (measured order −1.4). Without the term the orders here are also 2.0: this test guards
+    // the sign, not the term's presence.
+    let tend = 0.1;
+    let e: Vec<f64> = [16, 32, 64]
+        .iter()
+        .map(|&n| pressure_error(n, n / 2, tend))
+        .collect();
+    let (p1, p2) = (order(e[0], e[1]), order(e[1], e[2]));
+    eprintln!("manufactured, pressure: RMS errors {e:?}, orders {p1:.3} {p2:.3}");
+    assert!(
+        p1 >= 1.5 && p2 >= 1.5,
+        "observed pressure orders {p1:.3}, {p2:.3}"
+    );
 }
