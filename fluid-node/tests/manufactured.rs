@@ -53,15 +53,17 @@ fn error(n: usize, steps: usize, tend: f64) -> f64 {
     rms_error(&g, &u, |c, x| exact::exact(x, tend).vel[c.index()])
 }
 
+/// Errors of `err(n, steps, tend)` on 16³, 32³, 64³ with Δt ∝ Δx (CFL ≈ 0.25) to t = 0.1, so
+/// that the O(Δt²) part shrinks with the O(Δx²) part, and the two observed orders.
+fn space_orders(err: fn(usize, usize, f64) -> f64) -> (Vec<f64>, f64, f64) {
+    let e: Vec<f64> = [16, 32, 64].iter().map(|&n| err(n, n / 2, 0.1)).collect();
+    let (p1, p2) = (order(e[0], e[1]), order(e[1], e[2]));
+    (e, p1, p2)
+}
+
 #[test]
 fn second_order_in_space() {
-    // Δt ∝ Δx (CFL ≈ 0.25), so the O(Δt²) part shrinks with the O(Δx²) part.
-    let tend = 0.1;
-    let e: Vec<f64> = [16, 32, 64]
-        .iter()
-        .map(|&n| error(n, n / 2, tend))
-        .collect();
-    let (p1, p2) = (order(e[0], e[1]), order(e[1], e[2]));
+    let (e, p1, p2) = space_orders(error);
     eprintln!("manufactured, space: RMS errors {e:?}, orders {p1:.3} {p2:.3}");
     assert!((p2 - 2.0).abs() < 0.1, "observed spatial order {p2}");
 }
@@ -95,12 +97,7 @@ fn pressure_converges_at_least_at_three_halves() {
     // (measured: 2.0). A wrong sign of the ∇²φ term makes the finest grid's error grow
     // (measured order −1.4). Without the term the orders here are also 2.0: this test guards
     // the sign, not the term's presence.
-    let tend = 0.1;
-    let e: Vec<f64> = [16, 32, 64]
-        .iter()
-        .map(|&n| pressure_error(n, n / 2, tend))
-        .collect();
-    let (p1, p2) = (order(e[0], e[1]), order(e[1], e[2]));
+    let (e, p1, p2) = space_orders(pressure_error);
     eprintln!("manufactured, pressure: RMS errors {e:?}, orders {p1:.3} {p2:.3}");
     assert!(
         p1 >= 1.5 && p2 >= 1.5,
