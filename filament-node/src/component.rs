@@ -90,6 +90,12 @@ struct Implicit {
     gain: f64,
     /// Scratch: per-node rigid motions.
     rigid: Vec<Rigid>,
+    /// Scratch reused every iteration: node positions (the step's start, or its end in a
+    /// Converge), the marker velocities a Converge reads (the buffer the step gave back), and
+    /// H(x).
+    nodes_scratch: Vec<V3>,
+    spare: Vec<V3>,
+    image: Vec<f64>,
 }
 
 fn flat(r: &[Rigid]) -> &[f64] {
@@ -295,6 +301,9 @@ impl FilamentComponent {
                         dt: scene.run.dt,
                         gain: forcing_gain(scene),
                         rigid: vec![[[0.0; 3]; 2]; nodes],
+                        nodes_scratch: vec![],
+                        spare: vec![],
+                        image: vec![],
                     }),
                 })
             }
@@ -502,7 +511,12 @@ impl Component for FilamentComponent {
             Some(c) => {
                 // With implicit coupling the velocities were read by the Converge before.
                 match c.implicit.as_mut().and_then(|i| i.held.take()) {
-                    Some(v) => c.u_ib = v,
+                    Some(v) => {
+                        let old = std::mem::replace(&mut c.u_ib, v);
+                        if let Some(imp) = c.implicit.as_mut() {
+                            imp.spare = old;
+                        }
+                    }
                     None => read_velocities(io, &mut c.u_ib)?,
                 }
                 if let Some(k) = c.u_ib.iter().position(|v| v.iter().any(|x| !x.is_finite())) {
@@ -518,16 +532,21 @@ impl Component for FilamentComponent {
                 let (layout, substeps) = (c.layout, c.substeps);
                 let nodes = per / MARKERS_PER_NODE;
                 // The step's start positions, for the implicit coupling's projections (the
-                // explicit step needs none: nothing is allocated for it).
-                let start: Vec<V3> = if c.implicit.is_some() {
-                    self.suspension
-                        .filaments()
-                        .iter()
-                        .flat_map(|f| f.positions().iter().copied())
-                        .collect()
-                } else {
-                    Vec::new()
-                };
+                // explicit step needs none: its buffer stays empty).
+                let mut start = c
+                    .implicit
+                    .as_mut()
+                    .map(|i| std::mem::take(&mut i.nodes_scratch))
+                    .unwrap_or_default();
+                if c.implicit.is_some() {
+                    start.clear();
+                    start.extend(
+                        self.suspension
+                            .filaments()
+                            .iter()
+                            .flat_map(|f| f.positions().iter().copied()),
+                    );
+                }
                 let gain = c.implicit.as_ref().map_or(1.0, |i| i.gain);
                 if let Some(imp) = &mut c.implicit {
                     imp.dt = dt / imp.gain;
@@ -568,6 +587,7 @@ impl Component for FilamentComponent {
                 if let Some(imp) = &mut c.implicit {
                     reduce_all(&layout, &start, nodes, &c.forces, &mut imp.rigid)?;
                     imp.force.copy_from_slice(flat(&imp.rigid));
+                    imp.nodes_scratch = start;
                 }
                 io.vec3_out(names::MARKER_FORCES)?
                     .write_slice(Vec3::cast(&c.forces))
@@ -730,28 +750,32 @@ impl Component for FilamentComponent {
             .filaments()
             .first()
             .map_or(0, Filament::nodes);
-        let end: Vec<V3> = self
-            .suspension
-            .filaments()
-            .iter()
-            .flat_map(|f| f.positions().iter().copied())
-            .collect();
         let layout = self
             .coupling
             .as_ref()
             .map(|c| c.layout)
             .ok_or_else(|| component_error("converge: the filaments are not coupled"))?;
         let markers = self.markers();
+        let filaments = self.suspension.filaments();
         let imp = implicit(&mut self.coupling)?;
-        let mut v = vec![[0.0; 3]; markers];
+        let mut end = std::mem::take(&mut imp.nodes_scratch);
+        end.clear();
+        end.extend(filaments.iter().flat_map(|f| f.positions().iter().copied()));
+        let mut v = std::mem::take(&mut imp.spare);
+        v.clear();
+        v.resize(markers, [0.0; 3]);
         read_velocities(io, &mut v)?;
         let finite = v.iter().all(|u| u.iter().all(|x| x.is_finite()));
         reduce_all(&layout, &end, nodes, &v, &mut imp.rigid)?;
-        let h: Vec<f64> = flat(&imp.rigid)
-            .iter()
-            .zip(&imp.force)
-            .map(|(v, f)| v - imp.dt * f)
-            .collect();
+        imp.nodes_scratch = end;
+        imp.image.clear();
+        imp.image.extend(
+            flat(&imp.rigid)
+                .iter()
+                .zip(&imp.force)
+                .map(|(v, f)| v - imp.dt * f),
+        );
+        let h = &imp.image;
         let slip: f64 = h.iter().zip(&imp.x).map(|(a, b)| (a - b) * (a - b)).sum();
         let speed: f64 = imp
             .rigid
@@ -762,7 +786,7 @@ impl Component for FilamentComponent {
         let absolute = (slip / count).sqrt();
         let scale = imp.scale.max((speed / count).sqrt());
         let residual = if finite { absolute / scale } else { f64::NAN };
-        imp.acceleration.observe(&imp.x, &h);
+        imp.acceleration.observe(&imp.x, &imp.image);
         imp.held = Some(v);
         Ok(Convergence {
             residual,
