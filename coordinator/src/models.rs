@@ -30,6 +30,15 @@ pub fn summary(s: &Scene) -> Vec<String> {
                 fs.ghost_radius * dx,
                 fs.ghost_radius
             ));
+            if let Some(d) = fs.diameter {
+                out.push(interfaces::thickness::describe(
+                    fs.thickness,
+                    fs.length,
+                    d,
+                    dx,
+                    fs.ghost_radius,
+                ));
+            }
             let c = &s.coupling;
             out.push(match c.scheme {
                 interfaces::coupling::Scheme::Implicit => format!(

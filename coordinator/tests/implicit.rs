@@ -1,6 +1,7 @@
 //! The implicit coupling's protocol in process: steps are taken again from their start, the
 //! state (with the acceleration's reused columns) restarts bit for bit, every committed iterate
-//! balances action and reaction, and the iterations reduce the slip.
+//! balances action and reaction, the iterations reduce the slip, and the `nominal` thickness
+//! rule slips by its mobility.
 
 use coordinator::Run;
 use interfaces::scene::Scene;
@@ -163,5 +164,88 @@ fn the_committed_slip_holds_the_tolerance_measured_from_the_outputs() {
     assert!(
         rms > 10.0 * tolerance,
         "explicit slip {rms:e} (implicit worst {worst:e})"
+    );
+}
+
+#[test]
+fn with_the_nominal_thickness_the_filament_slips_by_the_rules_mobility() {
+    // The quickstart on 16³ with d = Δx and ghosts at Δx/2 under the `nominal` rule: after every
+    // committed step the node velocity (X^{n+1} − X^n)/Δt exceeds the mean of the fluid's
+    // velocities at its five markers by the rule's slip, [λ⊥ (I − t t) + λ∥ t t] f with f the
+    // force per unit length the node's markers give the fluid, w × their mean F (w = (π/4) d²),
+    // and λ⊥ = ln(d⊥Δx/d)/(4πμ), λ∥ = 2 ln(d∥Δx/d)/(4πμ) (interfaces::thickness, written out
+    // here from its documentation), to the coupling's tolerance (2e-3: this coarse scene's
+    // iterations stall near 1.3e-3 under either rule). Without the slip (the `grid` rule) the
+    // same comparison fails.
+    use interfaces::thickness::{AXIAL, PERPENDICULAR};
+    let tolerance = 2e-3;
+    let scene = |rule: &str| {
+        let text = std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../scenes/quickstart.toml"
+        ))
+        .unwrap()
+        .replace("cells = [32, 32, 32]", "cells = [16, 16, 16]")
+        .replace(
+            "ghost_radius = 1.0",
+            &format!("ghost_radius = 0.5\nthickness = \"{rule}\""),
+        );
+        Scene::from_toml(&format!(
+            "{text}\n[coupling]\nscheme = \"implicit\"\ntolerance = {tolerance}\n"
+        ))
+        .unwrap()
+    };
+    let mismatch = |scene: &Scene| {
+        let dt = scene.run.dt;
+        let fluid = scene.fluid.as_ref().unwrap();
+        let fs = scene.filaments.as_ref().unwrap();
+        let dx = scene.dx().unwrap();
+        let d = fs.diameter.unwrap();
+        let four_pi_mu = 4.0 * std::f64::consts::PI / fluid.reynolds;
+        let perpendicular = (PERPENDICULAR * dx / d).ln() / four_pi_mu;
+        let axial = 2.0 * (AXIAL * dx / d).ln() / four_pi_mu;
+        let w = std::f64::consts::FRAC_PI_4 * d * d;
+        let per = interfaces::scene::MARKERS_PER_NODE;
+        let mut run = Run::new(scene).unwrap();
+        let (mut worst, mut slip_rms): (f64, f64) = (0.0, 0.0);
+        for _ in 0..10 {
+            let before: Vec<[f64; 3]> = run.nodes().iter().map(|v| v.v).collect();
+            run.step().unwrap();
+            let (v, f, after) = (run.marker_velocities(), run.marker_forces(), run.nodes());
+            let n = before.len();
+            let (mut sum, mut slip_sum) = (0.0, 0.0);
+            for i in 0..n {
+                let (a, b) = (before[i.saturating_sub(1)], before[(i + 1).min(n - 1)]);
+                let t = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+                let l = (t[0] * t[0] + t[1] * t[1] + t[2] * t[2]).sqrt();
+                let t = t.map(|c| c / l);
+                let mean = |x: &[interfaces::Vec3], c: usize| {
+                    (0..per).map(|m| x[i * per + m].v[c]).sum::<f64>() / per as f64
+                };
+                let force: [f64; 3] = std::array::from_fn(|c| w * mean(f, c));
+                let along = force[0] * t[0] + force[1] * t[1] + force[2] * t[2];
+                for c in 0..3 {
+                    let slip = perpendicular * (force[c] - along * t[c]) + axial * along * t[c];
+                    let u = (after[i].v[c] - before[i][c]) / dt;
+                    sum += (u - mean(v, c) - slip).powi(2);
+                    slip_sum += slip * slip;
+                }
+            }
+            worst = worst.max((sum / n as f64).sqrt());
+            slip_rms = slip_rms.max((slip_sum / n as f64).sqrt());
+        }
+        (worst, slip_rms)
+    };
+    let (worst, _) = mismatch(&scene("grid"));
+    assert!(worst > 10.0 * tolerance, "grid: mismatch {worst:e}");
+    let (worst, slip) = mismatch(&scene("nominal"));
+    // The velocity scale is the wall speed, 1.
+    assert!(
+        worst <= tolerance,
+        "nominal: mismatch {worst:e}, slip {slip:e}"
+    );
+    assert!(
+        slip > 10.0 * tolerance,
+        "the slip {slip:e} is too small to test"
     );
 }

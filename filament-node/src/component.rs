@@ -21,10 +21,11 @@ use interfaces::lifecycle::{
 use interfaces::ports::{names, ElementType, Fault, Marker, Vec3};
 use interfaces::scene::{EndKind, FilamentModel, Scene};
 use interfaces::state::{StateReader, StateWriter};
+use interfaces::thickness::Thickness;
 use interfaces::transport::WriteFn;
 use rayon::prelude::*;
 
-const TAG: &str = "filament-node/2";
+const TAG: &str = "filament-node/3";
 /// The diagnostics of every step, in order.
 const DIAGNOSTICS: [&str; 4] = [
     "max_inextensibility_error",
@@ -36,9 +37,11 @@ const DIAGNOSTICS: [&str; 4] = [
 /// Added when coupled: the filament stress Σ^f_ij = S_ij / V (the stresslet per volume, in the
 /// fluid's stress units), before the paper's factor Re: η − 1 = Re Σ^f_xy / γ̇; and the total
 /// force the fluid exerts on the filaments, −Σ_k w_k F_k (the fluid's `spread_force` is the
-/// reaction it received).
-const COUPLED_DIAGNOSTICS: [&str; 7] = [
+/// reaction it received). Σ^f_yx − Σ^f_xy is the torque about z the fluid exerts on the
+/// filaments, per volume.
+const COUPLED_DIAGNOSTICS: [&str; 8] = [
     "filament_stress_xy",
+    "filament_stress_yx",
     "filament_stress_xx",
     "filament_stress_yy",
     "filament_stress_zz",
@@ -64,9 +67,11 @@ struct Coupling {
 /// The implicit coupling of the filaments: the fixed point of the step on the velocity x
 /// (per node, a rigid cross-section motion, [`crate::ibm::Rigid`]) the direct forcing acts
 /// against. The filaments step with u_ib = expand(x) and send F = (U − u_ib)/Δt; the fluid
-/// answers V = J u at the step's end, and H(x) = P V − Δt P F (P: [`MarkerLayout::reduce`]).
-/// H(x) − x = P V − (x + Δt F) is the slip of the rigid cross-section motions, zero at the fixed
-/// point, where the filaments move with the fluid and F is the force that makes them. Every
+/// answers V = J u at the step's end, and H(x) = P V − Δt P F + S P F (P:
+/// [`MarkerLayout::reduce`]; S the `nominal` thickness rule's slip, [`MarkerLayout::slip`], or
+/// zero). H(x) − x = P V + S P F − (x + Δt F) is the departure of the rigid cross-section
+/// motions from the fluid's plus the rule's slip, zero at the fixed point, where the filaments
+/// move with the fluid (slipping by S P F) and F is the force that makes them. Every
 /// iterate is consistent (the filaments feel −F, the fluid is given F), so action and reaction
 /// balance in every iteration, the committed one included.
 struct Implicit {
@@ -80,6 +85,12 @@ struct Implicit {
     x: Vec<f64>,
     /// P F of the last iteration: between steps, of the committed one (the warm start).
     force: Vec<f64>,
+    /// The `nominal` thickness rule's slip mobilities, when the scene asks for it.
+    compliance: Option<interfaces::thickness::Compliance>,
+    /// The slip S P F of the thickness rule for `force` (zero without one), per node as P F.
+    slip: Vec<f64>,
+    /// Scratch: per-node rigid slips.
+    rigid_slip: Vec<Rigid>,
     /// The marker velocities a Converge command read, for the following step.
     held: Option<Vec<V3>>,
     /// The step is being taken again (from its start).
@@ -276,6 +287,19 @@ impl FilamentComponent {
         let coupling = match (scene.dx(), fs.diameter) {
             (Some(dx), Some(d)) => {
                 let m = nodes * MARKERS_PER_NODE;
+                let compliance = match fs.thickness {
+                    Thickness::Nominal => Some(
+                        interfaces::thickness::compliance(
+                            d,
+                            dx,
+                            scene.fluid.as_ref().map_or(f64::NAN, |f| f.reynolds),
+                            fs.ghost_radius,
+                            fs.layout(),
+                        )
+                        .map_err(component_error)?,
+                    ),
+                    Thickness::Grid => None,
+                };
                 Some(Coupling {
                     layout: MarkerLayout {
                         weight_per_length: std::f64::consts::FRAC_PI_4 * d * d,
@@ -296,6 +320,9 @@ impl FilamentComponent {
                         start: vec![],
                         x: vec![0.0; 6 * nodes],
                         force: vec![0.0; 6 * nodes],
+                        compliance,
+                        slip: vec![0.0; 6 * nodes],
+                        rigid_slip: vec![[[0.0; 3]; 2]; nodes],
                         held: None,
                         repeating: false,
                         dt: scene.run.dt,
@@ -551,13 +578,19 @@ impl Component for FilamentComponent {
                 if let Some(imp) = &mut c.implicit {
                     imp.dt = dt / imp.gain;
                     if !std::mem::take(&mut imp.repeating) {
-                        // A new step: the warm start x₀ = P V − τ P F of the last committed
-                        // step's force, with V the velocities at this step's markers.
+                        // A new step: the warm start x₀ = P V − τ P F + S P F of the last
+                        // committed step's force, with V the velocities at this step's markers.
                         imp.acceleration.new_window();
                         reduce_all(&layout, &start, nodes, &c.u_ib, &mut imp.rigid)?;
                         let tau = imp.dt;
-                        for ((x, v), f) in imp.x.iter_mut().zip(flat(&imp.rigid)).zip(&imp.force) {
-                            *x = v - tau * f;
+                        for (((x, v), f), s) in imp
+                            .x
+                            .iter_mut()
+                            .zip(flat(&imp.rigid))
+                            .zip(&imp.force)
+                            .zip(&imp.slip)
+                        {
+                            *x = v - tau * f + s;
                         }
                     } else {
                         // The acceleration's least squares is solved here, only for a step
@@ -587,6 +620,16 @@ impl Component for FilamentComponent {
                 if let Some(imp) = &mut c.implicit {
                     reduce_all(&layout, &start, nodes, &c.forces, &mut imp.rigid)?;
                     imp.force.copy_from_slice(flat(&imp.rigid));
+                    if let Some(compliance) = &imp.compliance {
+                        for ((x, f), o) in start
+                            .chunks_exact(nodes)
+                            .zip(imp.rigid.chunks_exact(nodes))
+                            .zip(imp.rigid_slip.chunks_exact_mut(nodes))
+                        {
+                            layout.slip(x, compliance, f, o).map_err(component_error)?;
+                        }
+                        imp.slip.copy_from_slice(flat(&imp.rigid_slip));
+                    }
                     imp.nodes_scratch = start;
                 }
                 io.vec3_out(names::MARKER_FORCES)?
@@ -618,7 +661,13 @@ impl Component for FilamentComponent {
                         on_filaments[k] -= w * f[k];
                     }
                 }
-                let stress = [s[0][1] / v, s[0][0] / v, s[1][1] / v, s[2][2] / v];
+                let stress = [
+                    s[0][1] / v,
+                    s[1][0] / v,
+                    s[0][0] / v,
+                    s[1][1] / v,
+                    s[2][2] / v,
+                ];
                 stress.into_iter().chain(on_filaments).collect()
             }
             (Some(_), Some(_)) => vec![f64::NAN; COUPLED_DIAGNOSTICS.len()],
@@ -654,6 +703,7 @@ impl Component for FilamentComponent {
         }
         if let Some(imp) = self.coupling.as_ref().and_then(|c| c.implicit.as_ref()) {
             w.f64s(&imp.force);
+            w.f64s(&imp.slip);
             imp.acceleration.save(&mut w);
         }
         Ok(w.finish())
@@ -685,16 +735,19 @@ impl Component for FilamentComponent {
         if let Some(imp) = self.coupling.as_ref().and_then(|c| c.implicit.as_ref()) {
             let mut force = vec![0.0; imp.force.len()];
             r.f64s_into(&mut force, "committed coupling force")?;
+            let mut slip = vec![0.0; imp.slip.len()];
+            r.f64s_into(&mut slip, "committed thickness slip")?;
             let mut acceleration = Accelerator::new(&imp.config);
             acceleration.load(&mut r)?;
-            implicit = Some((force, acceleration));
+            implicit = Some((force, slip, acceleration));
         }
         r.finish()?;
-        if let (Some((force, acceleration)), Some(imp)) = (
+        if let (Some((force, slip, acceleration)), Some(imp)) = (
             implicit,
             self.coupling.as_mut().and_then(|c| c.implicit.as_mut()),
         ) {
             imp.force = force;
+            imp.slip = slip;
             imp.acceleration = acceleration;
             imp.held = None;
             imp.repeating = false;
@@ -773,7 +826,8 @@ impl Component for FilamentComponent {
             flat(&imp.rigid)
                 .iter()
                 .zip(&imp.force)
-                .map(|(v, f)| v - imp.dt * f),
+                .zip(&imp.slip)
+                .map(|((v, f), s)| v - imp.dt * f + s),
         );
         let h = &imp.image;
         let slip: f64 = h.iter().zip(&imp.x).map(|(a, b)| (a - b) * (a - b)).sum();

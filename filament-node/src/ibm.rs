@@ -258,6 +258,44 @@ impl MarkerLayout {
     }
 }
 
+impl MarkerLayout {
+    /// The slip of the `nominal` thickness rule ([`interfaces::thickness`]) at each node of
+    /// `x`, from the rigid cross-section parts `force` of the marker forces F on the fluid
+    /// ([`MarkerLayout::reduce`] of them), in the same units (translation, rotation times the
+    /// ghost radius). The force per unit length is f = w ā (w the weight per length), the
+    /// couple per unit length normal to the tangent m⊥ = (w/5) Σ_g (r_g × F_g)⊥ = (2r²w/5) ω⊥;
+    /// the slip is λ⊥ f⊥ + λ∥ f∥ in translation and r λ_r m⊥ in rotation. The spin about the
+    /// tangent, free in this model, does not slip.
+    pub fn slip(
+        &self,
+        x: &[V3],
+        c: &interfaces::thickness::Compliance,
+        force: &[Rigid],
+        out: &mut [Rigid],
+    ) -> Result<(), FilamentError> {
+        let n = x.len();
+        check_len("rigid forces", force.len(), n)?;
+        check_len("slips", out.len(), n)?;
+        let w = self.weight_per_length;
+        let r = self.ghost_radius;
+        let rotation = c.rotation * 2.0 * r * r * w / MARKERS_PER_NODE as f64;
+        for i in 0..n {
+            let t = tangent(x, i);
+            let [f, rw] = force[i];
+            let along = dot(f, t);
+            let normal = normal_part(f, t);
+            out[i] = [
+                add(
+                    scale(normal, w * c.perpendicular),
+                    scale(t, w * c.axial * along),
+                ),
+                scale(normal_part(rw, t), rotation),
+            ];
+        }
+        Ok(())
+    }
+}
+
 fn check_len(what: &'static str, got: usize, expected: usize) -> Result<(), FilamentError> {
     if got != expected {
         return Err(FilamentError::LengthMismatch {
@@ -500,6 +538,54 @@ pub fn stresslet(positions: &[V3], weights: &[f64], forces: &[V3], per: usize) -
 mod tests {
     use super::*;
     use crate::{End, FilamentParams, Inertia};
+
+    #[test]
+    fn the_thickness_slip_is_the_compliance_times_the_force_and_couple_per_length() {
+        // A straight filament along (0.6, 0.8, 0): per node a marker force with parts along
+        // and across the tangent, and a rotation with parts about the tangent and a normal.
+        let layout = MarkerLayout {
+            weight_per_length: 0.3,
+            ghost_radius: 0.05,
+        };
+        let t = [0.6, 0.8, 0.0];
+        let x: Vec<V3> = (0..4).map(|i| scale(t, 0.1 * i as f64)).collect();
+        let c = interfaces::thickness::Compliance {
+            perpendicular: 2.0,
+            axial: 5.0,
+            rotation: 7.0,
+        };
+        let along = scale(t, 1.5);
+        let across = [0.0, 0.0, -0.4];
+        let normal = [0.8, -0.6, 0.0];
+        let force: Vec<Rigid> = (0..4)
+            .map(|i| {
+                let k = 1.0 + i as f64;
+                [
+                    add(scale(along, k), across),
+                    add(scale(t, 3.0), scale(normal, k)),
+                ]
+            })
+            .collect();
+        let mut out = vec![[[0.0; 3]; 2]; 4];
+        layout.slip(&x, &c, &force, &mut out).unwrap();
+        for (i, [v, w]) in out.iter().enumerate() {
+            let k = 1.0 + i as f64;
+            // w (λ⊥ f⊥ + λ∥ f∥); rotation: λ_r (2 r² w / 5) × the normal part only.
+            let want_v = add(scale(across, 0.3 * 2.0), scale(along, 0.3 * 5.0 * k));
+            let want_w = scale(normal, 7.0 * 2.0 * 0.05 * 0.05 * 0.3 / 5.0 * k);
+            for a in 0..3 {
+                assert!(
+                    (v[a] - want_v[a]).abs() < 1e-14,
+                    "node {i}: {v:?} {want_v:?}"
+                );
+                assert!(
+                    (w[a] - want_w[a]).abs() < 1e-14,
+                    "node {i}: {w:?} {want_w:?}"
+                );
+            }
+        }
+        assert!(layout.slip(&x, &c, &force[..3], &mut out).is_err());
+    }
 
     #[test]
     fn the_ghost_frame_is_built_on_the_axis_least_aligned_with_the_tangent() {

@@ -162,7 +162,7 @@ impl CommandKind {
 }
 
 /// Diagnostic values a report carries (named by the model description).
-pub const REPORT_VALUES: usize = 16;
+pub const REPORT_VALUES: usize = 24;
 /// Bytes of a report's message (UTF-8, zero-padded).
 pub const REPORT_MESSAGE: usize = 240;
 

@@ -25,6 +25,7 @@
 //! ends = ["free", "free"]    # free | hinged | clamped (along the placement direction)
 //! diameter = 0.125           # spreading weight per unit length (π/4) d²
 //! ghost_radius = 1.0         # in units of the grid spacing Δx
+//! thickness = "grid"         # or "nominal": the hydrodynamics of d (see `thickness`)
 //! substeps = 1
 //! initial_velocity = [0.0, 0.0, 0.0]  # of every node at t = 0
 //! [[filaments.placement]]
@@ -41,6 +42,7 @@
 //! interval = 10              # steps between records
 //! ```
 
+use crate::thickness::Thickness;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
@@ -153,6 +155,16 @@ pub struct FilamentScene {
     /// Ghost-point radius in units of Δx.
     #[serde(default = "unit")]
     pub ghost_radius: f64,
+    /// How the hydrodynamic thickness is set: `grid` (the markers' own, the default) or
+    /// `nominal` (d, by a calibrated slip; implicit coupling and ghosts at Δx/2 only). See
+    /// [`crate::thickness`].
+    #[serde(default = "grid_thickness")]
+    pub thickness: Thickness,
+    /// The `nominal` rule's constants [d⊥, d∥ (the layout's diameters in Δx), k_r]; the
+    /// calibrated [`crate::thickness::CALIBRATED`] when absent. For calibrations
+    /// (validation/thickness), not for production.
+    #[serde(default)]
+    pub thickness_constants: Option<[f64; 3]>,
     #[serde(default = "one")]
     pub substeps: usize,
     #[serde(default = "one")]
@@ -198,6 +210,12 @@ pub fn volume_fraction(count: usize, length: f64, diameter: f64, size: [f64; 3])
 }
 
 impl FilamentScene {
+    /// The constants of the `nominal` thickness rule.
+    pub fn layout(&self) -> [f64; 3] {
+        self.thickness_constants
+            .unwrap_or(crate::thickness::CALIBRATED)
+    }
+
     /// How many filaments: the placements, or the suspension's count (given, or the nearest to
     /// its volume fraction in the box `size`).
     pub fn count(&self, size: Option<[f64; 3]>) -> usize {
@@ -293,6 +311,10 @@ fn ten() -> u64 {
 fn unit() -> f64 {
     1.0
 }
+fn grid_thickness() -> Thickness {
+    Thickness::Grid
+}
+
 fn free_ends() -> [EndKind; 2] {
     [EndKind::Free, EndKind::Free]
 }
@@ -658,6 +680,23 @@ impl Scene {
             .map(|(l, n)| l / n as f64);
         let hmax = h.fold(0.0, f64::max);
         within("filaments.ghost_radius", fs.ghost_radius, 0.25, 2.0)?;
+        if fs.thickness == Thickness::Nominal {
+            if !self.coupling.is_implicit() {
+                return Err(invalid(
+                    "filaments.thickness",
+                    fs.thickness,
+                    "\"nominal\" needs implicit coupling ([coupling] scheme = \"implicit\"): the \
+                     explicit forcing's slip is a Δt-dependent penalty of its own",
+                ));
+            }
+            let layout = fs.layout();
+            for (k, (c, hi)) in layout.iter().zip([8.0, 8.0, 100.0]).enumerate() {
+                within(&format!("filaments.thickness_constants[{k}]"), *c, 0.0, hi)?;
+            }
+            let d = fs.diameter.unwrap_or(f64::NAN);
+            crate::thickness::compliance(d, dx, fluid.reynolds, fs.ghost_radius, layout)
+                .map_err(|e| SceneError::Missing(e.to_string()))?;
+        }
         let r = fs.ghost_radius * dx;
         // The filament and its kernel support must fit in the periodic box, or it meets its image.
         for (a, axis) in [(0, "x"), (2, "z")] {

@@ -194,3 +194,34 @@ fn a_random_suspension_is_counted_and_its_bad_input_refused() {
         .to_string()
         .contains("filaments.placement"));
 }
+
+#[test]
+fn a_diameter_the_thickness_rule_cannot_represent_is_refused_naming_what_it_needs() {
+    // The quickstart's d = 0.125 on Δx = 1/16 is 2 Δx, thicker than the layout's thinnest
+    // diameter (interfaces::thickness::AXIAL Δx): no slip can make the line thicker.
+    let nominal = quickstart().replace(
+        "ghost_radius = 1.0",
+        "ghost_radius = 0.5\nthickness = \"nominal\"",
+    );
+    let e = refused(&nominal).to_string();
+    let need = 0.125 / interfaces::thickness::thinnest(interfaces::thickness::CALIBRATED);
+    for part in [
+        "filaments.diameter = 0.125",
+        "Δx = 0.0625",
+        &format!("Δx ≥ d / {} = {need}", interfaces::thickness::AXIAL),
+    ] {
+        assert!(e.contains(part), "{e} does not say {part}");
+    }
+    // At d = Δx it runs; with the ghosts elsewhere than calibrated, or with the explicit
+    // forcing, it is refused by name.
+    let thin = nominal.replace("diameter = 0.125", "diameter = 0.0625");
+    let scene = Scene::from_toml(&thin).unwrap();
+    assert_eq!(
+        scene.filaments.unwrap().thickness,
+        interfaces::thickness::Thickness::Nominal
+    );
+    let e = refused(&thin.replace("ghost_radius = 0.5", "ghost_radius = 1.0")).to_string();
+    assert!(e.contains("filaments.ghost_radius = 1"), "{e}");
+    let explicit = format!("{thin}\n[coupling]\nscheme = \"explicit\"\n");
+    assert_names(&refused(&explicit), "filaments.thickness");
+}
