@@ -32,10 +32,12 @@
 //!   measured k_r is larger: most of the aligned filament's torque reaches the fluid through
 //!   the centre line's forces the couples induce, not through the couples themselves.)
 //!
-//! d⊥ and d∥ (in Δx) and k_r are measured once, for ghosts at Δx/2, at L/d = 16, by the
-//! scripts in validation/thickness, and checked there at the other aspect ratios. The rule
-//! needs d at most the layout's diameters (a slip can make the line thinner, not thicker):
-//! Δx ≥ d / min(d⊥, d∥).
+//! d⊥ and d∥ (in Δx) and k_r are measured once, for ghosts at Δx/2, at L/d = 16 and d = Δx,
+//! by the scripts in validation/thickness, and checked there at the other aspect ratios. The
+//! constants hold at d = Δx only: d⊥ and d∥ also absorb the layout's extra length (the kernel
+//! reaches past the end nodes, 1.4 Δx in all), which does not scale with d, so at d = 1.5 Δx
+//! the friction is 2–9 % off and the Jeffery r_e 21 % (measured). The rule therefore needs
+//! Δx = d: it ties the grid to the diameter, as the paper's grid does.
 
 use serde::{Deserialize, Serialize};
 
@@ -82,18 +84,12 @@ pub struct Compliance {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ThicknessError {
     #[error(
-        "filaments.diameter = {diameter} cannot be represented on a grid of Δx = {dx} by the \
-         nominal thickness rule: the marker layout is a cylinder of {layout} Δx = {thinnest} at \
-         its thinnest, and a slip can only make it thinner; the rule needs Δx ≥ d / {layout} = \
-         {need} (a coarser grid), or `thickness = \"grid\"`"
+        "filaments.diameter = {diameter} cannot be represented on a grid of Δx = {dx} (d = \
+         {ratio} Δx) by the nominal thickness rule: it is calibrated at d = Δx only (at d = 1.5 \
+         Δx its friction is 2–9 % and its Jeffery r_e 21 % off: validation/thickness); the rule \
+         needs Δx = d = {diameter}, or `thickness = \"grid\"`"
     )]
-    TooThick {
-        diameter: f64,
-        dx: f64,
-        layout: f64,
-        thinnest: f64,
-        need: f64,
-    },
+    GridNotDiameter { diameter: f64, dx: f64, ratio: f64 },
     #[error(
         "filaments.ghost_radius = {value} Δx: the nominal thickness rule is calibrated for \
          ghosts at {CALIBRATED_GHOST_RADIUS} Δx only; set ghost_radius = \
@@ -105,10 +101,9 @@ pub enum ThicknessError {
 /// The rule's constants: the layout's diameters in Δx (perpendicular, axial) and k_r.
 pub const CALIBRATED: [f64; 3] = [PERPENDICULAR, AXIAL, ROTATION];
 
-/// The thinner of the layout's diameters in `constants` (in Δx): what bounds d.
-pub fn thinnest(constants: [f64; 3]) -> f64 {
-    constants[0].min(constants[1])
-}
+/// How far d may be from Δx (relative) and still be the grid's spacing: round-off of
+/// size/cells.
+pub const DIAMETER_TOLERANCE: f64 = 1e-9;
 
 /// The `nominal` rule's slip mobilities for diameter `d` on a grid `dx`, at Reynolds number
 /// `reynolds` (μ = 1/Re), with ghosts at `ghost_radius` Δx and the rule's constants `layout`
@@ -126,14 +121,11 @@ pub fn compliance(
             value: ghost_radius,
         });
     }
-    let thin = thinnest(layout);
-    if d > thin * dx {
-        return Err(ThicknessError::TooThick {
+    if !((d - dx).abs() <= DIAMETER_TOLERANCE * dx) {
+        return Err(ThicknessError::GridNotDiameter {
             diameter: d,
             dx,
-            layout: thin,
-            thinnest: thin * dx,
-            need: d / thin,
+            ratio: d / dx,
         });
     }
     let four_pi_mu = 4.0 * std::f64::consts::PI / reynolds;
@@ -188,21 +180,37 @@ mod tests {
         assert!(rel(c.perpendicular, PERPENDICULAR.ln() / (8.0 * PI)) < 1e-14);
         assert!(rel(c.axial, 2.0 * AXIAL.ln() / (8.0 * PI)) < 1e-14);
         assert!(rel(c.rotation, ROTATION * 100.0 / (2.0 * PI)) < 1e-14);
-        // At d equal to the layout's diameter the slip of that mode vanishes.
-        let c = compliance(0.1 * AXIAL, 0.1, 1.0, 0.5, [AXIAL, AXIAL, 0.0]).unwrap();
+        // With layout diameters equal to d the slip vanishes.
+        let c = compliance(0.1, 0.1, 1.0, 0.5, [1.0, 1.0, 0.0]).unwrap();
         assert!(c.perpendicular.abs() < 1e-15 && c.axial.abs() < 1e-15 && c.rotation == 0.0);
     }
 
     #[test]
+    fn check_states_the_aspect_ratio_the_fluid_sees_under_each_rule() {
+        // L = 1 on Δx = d = 1/16: the grid rule's filament is a cylinder of 2.24 Δx, aspect
+        // ratio 16/2.24 = 7.14; the nominal rule's is d's, 16; at other ghost radii the grid
+        // rule's diameter is not measured.
+        let dx = 1.0 / 16.0;
+        let grid = describe(Thickness::Grid, 1.0, dx, dx, 0.5);
+        assert!(grid.contains("effective aspect ratio 7.14 (nominal 16.00"), "{grid}");
+        let nominal = describe(Thickness::Nominal, 1.0, dx, dx, 0.5);
+        assert!(nominal.contains("effective aspect ratio 16.00"), "{nominal}");
+        assert!(nominal.contains("k_r = 2.21") && nominal.contains(ORIGIN), "{nominal}");
+        let other = describe(Thickness::Grid, 1.0, dx, dx, 1.0);
+        assert!(other.contains("not measured for this ghost radius"), "{other}");
+    }
+
+    #[test]
     fn a_diameter_the_rule_cannot_represent_is_refused_naming_what_it_needs() {
-        let e = compliance(0.3, 0.1, 1.0, 0.5, CALIBRATED).unwrap_err();
-        let msg = e.to_string();
-        assert!(msg.contains("filaments.diameter = 0.3"), "{msg}");
-        assert!(msg.contains("Δx = 0.1"), "{msg}");
-        assert!(
-            msg.contains(&format!("{}", 0.3 / thinnest(CALIBRATED))),
-            "{msg}"
-        );
+        for d in [0.15, 0.05, 0.1 * (1.0 + 1e-8)] {
+            let e = compliance(d, 0.1, 1.0, 0.5, CALIBRATED).unwrap_err();
+            let msg = e.to_string();
+            assert!(msg.contains(&format!("filaments.diameter = {d}")), "{msg}");
+            assert!(msg.contains("Δx = 0.1"), "{msg}");
+            assert!(msg.contains(&format!("needs Δx = d = {d}")), "{msg}");
+        }
+        // Round-off of size/cells is d = Δx.
+        assert!(compliance(0.1 * (1.0 + 1e-12), 0.1, 1.0, 0.5, CALIBRATED).is_ok());
         let e = compliance(0.1, 0.1, 1.0, 1.0, CALIBRATED).unwrap_err();
         assert_eq!(e, ThicknessError::Uncalibrated { value: 1.0 });
         assert!(e.to_string().contains("ghost_radius = 1"), "{e}");

@@ -197,18 +197,17 @@ fn a_random_suspension_is_counted_and_its_bad_input_refused() {
 
 #[test]
 fn a_diameter_the_thickness_rule_cannot_represent_is_refused_naming_what_it_needs() {
-    // The quickstart's d = 0.125 on Δx = 1/16 is 2 Δx, thicker than the layout's thinnest
-    // diameter (interfaces::thickness::AXIAL Δx): no slip can make the line thicker.
+    // The quickstart's d = 0.125 on Δx = 1/16 is 2 Δx: the rule is calibrated at d = Δx only.
     let nominal = quickstart().replace(
         "ghost_radius = 1.0",
         "ghost_radius = 0.5\nthickness = \"nominal\"",
     );
     let e = refused(&nominal).to_string();
-    let need = 0.125 / interfaces::thickness::thinnest(interfaces::thickness::CALIBRATED);
     for part in [
         "filaments.diameter = 0.125",
         "Δx = 0.0625",
-        &format!("Δx ≥ d / {} = {need}", interfaces::thickness::AXIAL),
+        "(d = 2 Δx)",
+        "needs Δx = d = 0.125",
     ] {
         assert!(e.contains(part), "{e} does not say {part}");
     }
