@@ -121,7 +121,9 @@ pub fn compliance(
             value: ghost_radius,
         });
     }
-    if !((d - dx).abs() <= DIAMETER_TOLERANCE * dx) {
+    // Written so that a NaN d is refused too.
+    let on_grid = (d - dx).abs() <= DIAMETER_TOLERANCE * dx;
+    if !on_grid {
         return Err(ThicknessError::GridNotDiameter {
             diameter: d,
             dx,
@@ -192,12 +194,24 @@ mod tests {
         // rule's diameter is not measured.
         let dx = 1.0 / 16.0;
         let grid = describe(Thickness::Grid, 1.0, dx, dx, 0.5);
-        assert!(grid.contains("effective aspect ratio 7.14 (nominal 16.00"), "{grid}");
+        assert!(
+            grid.contains("effective aspect ratio 7.14 (nominal 16.00"),
+            "{grid}"
+        );
         let nominal = describe(Thickness::Nominal, 1.0, dx, dx, 0.5);
-        assert!(nominal.contains("effective aspect ratio 16.00"), "{nominal}");
-        assert!(nominal.contains("k_r = 2.21") && nominal.contains(ORIGIN), "{nominal}");
+        assert!(
+            nominal.contains("effective aspect ratio 16.00"),
+            "{nominal}"
+        );
+        assert!(
+            nominal.contains("k_r = 2.21") && nominal.contains(ORIGIN),
+            "{nominal}"
+        );
         let other = describe(Thickness::Grid, 1.0, dx, dx, 1.0);
-        assert!(other.contains("not measured for this ghost radius"), "{other}");
+        assert!(
+            other.contains("not measured for this ghost radius"),
+            "{other}"
+        );
     }
 
     #[test]
