@@ -14,7 +14,7 @@ def run_series(d, scene_text, what):
     d.mkdir(parents=True, exist_ok=True)
     (d / "scene.toml").write_text(scene_text)
     p = subprocess.run(
-        [str(COSIM), "run", str(d / "scene.toml"), "--out", str(d / "run")],
+        [str(COSIM), "run", str(d / "scene.toml"), "--out", str(d / "run"), "--overwrite"],
         capture_output=True,
         text=True,
     )
