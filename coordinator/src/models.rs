@@ -37,6 +37,7 @@ pub fn summary(s: &Scene) -> Vec<String> {
                     d,
                     dx,
                     fs.ghost_radius,
+                    fs.thickness_constants,
                 ));
             }
             let c = &s.coupling;

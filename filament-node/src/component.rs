@@ -66,10 +66,10 @@ struct Coupling {
 
 /// The implicit coupling of the filaments: the fixed point of the step on the velocity x
 /// (per node, a rigid cross-section motion, [`crate::ibm::Rigid`]) the direct forcing acts
-/// against. The filaments step with u_ib = expand(x) and send F = (U − u_ib)/Δt; the fluid
-/// answers V = J u at the step's end, and H(x) = P V − Δt P F + S P F (P:
+/// against. The filaments step with u_ib = expand(x) and send F = (U − u_ib)/τ; the fluid
+/// answers V = J u at the step's end, and H(x) = P V − τ P F + S P F (τ = Δt/gain, P:
 /// [`MarkerLayout::reduce`]; S the `nominal` thickness rule's slip, [`MarkerLayout::slip`], or
-/// zero). H(x) − x = P V + S P F − (x + Δt F) is the departure of the rigid cross-section
+/// zero). H(x) − x = P V + S P F − (x + τ P F) is the departure of the rigid cross-section
 /// motions from the fluid's plus the rule's slip, zero at the fixed point, where the filaments
 /// move with the fluid (slipping by S P F) and F is the force that makes them. Every
 /// iterate is consistent (the filaments feel −F, the fluid is given F), so action and reaction
@@ -294,7 +294,7 @@ impl FilamentComponent {
                             dx,
                             scene.fluid.as_ref().map_or(f64::NAN, |f| f.reynolds),
                             fs.ghost_radius,
-                            fs.layout(),
+                            fs.thickness_constants,
                         )
                         .map_err(component_error)?,
                     ),
@@ -792,9 +792,9 @@ impl Component for FilamentComponent {
     }
 
     /// The slip of the iteration just taken: with V the velocities the fluid answered (at the
-    /// markers of the step's end), H(x) = P V − Δt P F and the slip per node
-    /// |H(x) − x| = |P V − P U| over its rigid cross-section motion (translation, and rotation
-    /// times the ghost radius); the residual is its rms over the nodes against the velocity
+    /// markers of the step's end), H(x) = P V − τ P F + S P F (τ = Δt/gain, S the thickness
+    /// rule's slip or zero) and the slip per node |H(x) − x| = |P V + S P F − P U| over its
+    /// rigid cross-section motion (translation, and rotation times the ghost radius); the residual is its rms over the nodes against the velocity
     /// scale (the scene's, or the rms of P V where that is larger). The acceleration learns
     /// from the iterate; the next one is computed if the step is taken again.
     fn converge(&mut self, io: &Io) -> Result<Convergence, LifecycleError> {

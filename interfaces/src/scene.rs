@@ -210,12 +210,6 @@ pub fn volume_fraction(count: usize, length: f64, diameter: f64, size: [f64; 3])
 }
 
 impl FilamentScene {
-    /// The constants of the `nominal` thickness rule.
-    pub fn layout(&self) -> [f64; 3] {
-        self.thickness_constants
-            .unwrap_or(crate::thickness::CALIBRATED)
-    }
-
     /// How many filaments: the placements, or the suspension's count (given, or the nearest to
     /// its volume fraction in the box `size`).
     pub fn count(&self, size: Option<[f64; 3]>) -> usize {
@@ -673,12 +667,13 @@ impl Scene {
             }
         }
         let dx = fluid.size[0] / fluid.cells[0] as f64;
-        let h = fluid
+        let h_all: Vec<f64> = fluid
             .size
             .iter()
             .zip(fluid.cells)
-            .map(|(l, n)| l / n as f64);
-        let hmax = h.fold(0.0, f64::max);
+            .map(|(l, n)| l / n as f64)
+            .collect();
+        let hmax = h_all.iter().copied().fold(0.0, f64::max);
         within("filaments.ghost_radius", fs.ghost_radius, 0.25, 2.0)?;
         if fs.thickness == Thickness::Nominal {
             if !self.coupling.is_implicit() {
@@ -689,13 +684,31 @@ impl Scene {
                      explicit forcing's slip is a Δt-dependent penalty of its own",
                 ));
             }
-            let layout = fs.layout();
-            for (k, (c, hi)) in layout.iter().zip([8.0, 8.0, 100.0]).enumerate() {
-                within(&format!("filaments.thickness_constants[{k}]"), *c, 0.0, hi)?;
+            if let Some(c) = fs.thickness_constants {
+                for (k, (v, hi)) in c.iter().zip([8.0, 8.0, 100.0]).enumerate() {
+                    within(&format!("filaments.thickness_constants[{k}]"), *v, 0.0, hi)?;
+                }
+            }
+            let cubic = h_all.iter().all(|h| (h - dx).abs() <= 1e-9 * dx);
+            if !cubic {
+                return Err(invalid(
+                    "fluid.cells",
+                    fluid.cells,
+                    format!(
+                        "must give cubic cells (Δx = Δy = Δz; here {h_all:?}) for the nominal \
+                         thickness rule, which is calibrated on them"
+                    ),
+                ));
             }
             let d = fs.diameter.unwrap_or(f64::NAN);
-            crate::thickness::compliance(d, dx, fluid.reynolds, fs.ghost_radius, layout)
-                .map_err(|e| SceneError::Missing(e.to_string()))?;
+            crate::thickness::compliance(
+                d,
+                dx,
+                fluid.reynolds,
+                fs.ghost_radius,
+                fs.thickness_constants,
+            )
+            .map_err(|e| SceneError::Missing(e.to_string()))?;
         }
         let r = fs.ghost_radius * dx;
         // The filament and its kernel support must fit in the periodic box, or it meets its image.

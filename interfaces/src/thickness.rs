@@ -2,12 +2,12 @@
 //!
 //! With converged coupling, a line of nodes and ghosts held to the fluid's motion acts as a
 //! cylinder whose diameter is set by the kernel and the ghosts, not by the scene's d: about
-//! 2.2–2.8 Δx with ghosts at Δx/2 (measured: validation/thickness). Two rules:
+//! 2.0–2.9 Δx with ghosts at Δx/2 (measured: validation/thickness). Two rules:
 //!
 //! - `grid`: the markers are held to the fluid (no slip). The filament's hydrodynamic diameter
 //!   is the layout's, [`PERPENDICULAR`] Δx and so on, whatever d is; d sets only the
 //!   spreading weight and the volume fraction.
-//! - `nominal` (the default with implicit coupling): each node slips against the fluid by the
+//! - `nominal` (asked for by the scene; implicit coupling only): each node slips against the fluid by the
 //!   difference between the local mobilities of a cylinder of the scene's d and one of the
 //!   layout's. In slender-body theory the diameter enters the velocity of a line of force
 //!   density f only through the local term ln(1/d)(I + t t) f/(4πμ) (Batchelor 1970; Keller &
@@ -36,7 +36,7 @@
 //! by the scripts in validation/thickness, and checked there at the other aspect ratios. The
 //! constants hold at d = Δx only: d⊥ and d∥ also absorb the layout's extra length (the kernel
 //! reaches past the end nodes, 1.4 Δx in all), which does not scale with d, so at d = 1.5 Δx
-//! the friction is 2–9 % off and the Jeffery r_e 21 % (measured). The rule therefore needs
+//! the friction is 2–9 % off and the Jeffery r_e 20 % (measured). The rule therefore needs
 //! Δx = d: it ties the grid to the diameter, as the paper's grid does.
 
 use serde::{Deserialize, Serialize};
@@ -86,10 +86,19 @@ pub enum ThicknessError {
     #[error(
         "filaments.diameter = {diameter} cannot be represented on a grid of Δx = {dx} (d = \
          {ratio} Δx) by the nominal thickness rule: it is calibrated at d = Δx only (at d = 1.5 \
-         Δx its friction is 2–9 % and its Jeffery r_e 21 % off: validation/thickness); the rule \
+         Δx its friction is 2–9 % and its Jeffery r_e 20 % off: validation/thickness); the rule \
          needs Δx = d = {diameter}, or `thickness = \"grid\"`"
     )]
     GridNotDiameter { diameter: f64, dx: f64, ratio: f64 },
+    #[error(
+        "filaments.thickness_constants: the layout diameters {perpendicular} Δx and {axial} Δx \
+         must be at least d = {ratio} Δx (a slip can make the line thinner, not thicker)"
+    )]
+    TooThick {
+        perpendicular: f64,
+        axial: f64,
+        ratio: f64,
+    },
     #[error(
         "filaments.ghost_radius = {value} Δx: the nominal thickness rule is calibrated for \
          ghosts at {CALIBRATED_GHOST_RADIUS} Δx only; set ghost_radius = \
@@ -106,30 +115,47 @@ pub const CALIBRATED: [f64; 3] = [PERPENDICULAR, AXIAL, ROTATION];
 pub const DIAMETER_TOLERANCE: f64 = 1e-9;
 
 /// The `nominal` rule's slip mobilities for diameter `d` on a grid `dx`, at Reynolds number
-/// `reynolds` (μ = 1/Re), with ghosts at `ghost_radius` Δx and the rule's constants `layout`
-/// ([`CALIBRATED`] unless a calibration sets others); refused where the rule cannot represent
-/// d.
+/// `reynolds` (μ = 1/Re), with ghosts at `ghost_radius` Δx. With `constants` absent the
+/// calibrated ones ([`CALIBRATED`]), which hold at d = Δx only; constants a calibration gives
+/// are taken at any d they can represent (d at most both layout diameters). Refused where the
+/// rule cannot represent d.
 pub fn compliance(
     d: f64,
     dx: f64,
     reynolds: f64,
     ghost_radius: f64,
-    layout: [f64; 3],
+    constants: Option<[f64; 3]>,
 ) -> Result<Compliance, ThicknessError> {
     if ghost_radius != CALIBRATED_GHOST_RADIUS {
         return Err(ThicknessError::Uncalibrated {
             value: ghost_radius,
         });
     }
-    // Written so that a NaN d is refused too.
-    let on_grid = (d - dx).abs() <= DIAMETER_TOLERANCE * dx;
-    if !on_grid {
-        return Err(ThicknessError::GridNotDiameter {
-            diameter: d,
-            dx,
-            ratio: d / dx,
-        });
-    }
+    let layout = match constants {
+        None => {
+            // Written so that a NaN d is refused too.
+            let on_grid = (d - dx).abs() <= DIAMETER_TOLERANCE * dx;
+            if !on_grid {
+                return Err(ThicknessError::GridNotDiameter {
+                    diameter: d,
+                    dx,
+                    ratio: d / dx,
+                });
+            }
+            CALIBRATED
+        }
+        Some(c) => {
+            let thick_enough = d <= c[0].min(c[1]) * dx;
+            if !thick_enough {
+                return Err(ThicknessError::TooThick {
+                    perpendicular: c[0],
+                    axial: c[1],
+                    ratio: d / dx,
+                });
+            }
+            c
+        }
+    };
     let four_pi_mu = 4.0 * std::f64::consts::PI / reynolds;
     let [perpendicular, axial, k_r] = layout;
     Ok(Compliance {
@@ -140,8 +166,15 @@ pub fn compliance(
 }
 
 /// One line for `cosim check`: the rule, its constants and their origin, and the aspect
-/// ratio the fluid sees (ghosts at `ghost_radius` Δx).
-pub fn describe(rule: Thickness, length: f64, d: f64, dx: f64, ghost_radius: f64) -> String {
+/// ratio the fluid sees (ghosts at `ghost_radius` Δx; `constants` a calibration's, if given).
+pub fn describe(
+    rule: Thickness,
+    length: f64,
+    d: f64,
+    dx: f64,
+    ghost_radius: f64,
+    constants: Option<[f64; 3]>,
+) -> String {
     match rule {
         Thickness::Grid if ghost_radius == CALIBRATED_GHOST_RADIUS => format!(
             "thickness: grid (no slip): the filament acts as a cylinder of {GRID_PERPENDICULAR} \
@@ -158,13 +191,20 @@ pub fn describe(rule: Thickness, length: f64, d: f64, dx: f64, ghost_radius: f64
              for this ghost radius (at {CALIBRATED_GHOST_RADIUS} Δx it is {GRID_PERPENDICULAR} \
              Δx: validation/thickness)"
         ),
-        Thickness::Nominal => format!(
-            "thickness: nominal: each node slips by the mobility difference between the \
-             layout's cylinder (d⊥ = {PERPENDICULAR} Δx, d∥ = {AXIAL} Δx) and d = {d}, its \
-             cross-section's rotation by k_r = {ROTATION} times a rotlet's mobility: effective \
-             aspect ratio {:.2}; constants from {ORIGIN}",
-            length / d
-        ),
+        Thickness::Nominal => {
+            let [p, a, k] = constants.unwrap_or(CALIBRATED);
+            let origin = match constants {
+                None => format!("constants from {ORIGIN}"),
+                Some(_) => "constants given by the scene (a calibration's, not validated)".into(),
+            };
+            format!(
+                "thickness: nominal: each node slips by the mobility difference between the \
+                 layout's cylinder (d⊥ = {p} Δx, d∥ = {a} Δx) and d = {d}, its cross-section's \
+                 rotation by k_r = {k} times a rotlet's mobility: effective aspect ratio {:.2}; \
+                 {origin}",
+                length / d
+            )
+        }
     }
 }
 
@@ -177,13 +217,13 @@ mod tests {
     fn the_slip_is_the_difference_of_two_cylinders_local_mobilities() {
         // Re = 0.5 (μ = 2), Δx = 0.1, d = 0.1: ln(d⊥/d)/(8π), 2 ln(d∥/d)/(8π) and
         // k_r/(2π d²), from the formulas of the module documentation.
-        let c = compliance(0.1, 0.1, 0.5, 0.5, CALIBRATED).unwrap();
+        let c = compliance(0.1, 0.1, 0.5, 0.5, None).unwrap();
         let rel = |a: f64, b: f64| ((a - b) / b).abs();
         assert!(rel(c.perpendicular, PERPENDICULAR.ln() / (8.0 * PI)) < 1e-14);
         assert!(rel(c.axial, 2.0 * AXIAL.ln() / (8.0 * PI)) < 1e-14);
         assert!(rel(c.rotation, ROTATION * 100.0 / (2.0 * PI)) < 1e-14);
         // With layout diameters equal to d the slip vanishes.
-        let c = compliance(0.1, 0.1, 1.0, 0.5, [1.0, 1.0, 0.0]).unwrap();
+        let c = compliance(0.1, 0.1, 1.0, 0.5, Some([1.0, 1.0, 0.0])).unwrap();
         assert!(c.perpendicular.abs() < 1e-15 && c.axial.abs() < 1e-15 && c.rotation == 0.0);
     }
 
@@ -193,12 +233,12 @@ mod tests {
         // ratio 16/2.24 = 7.14; the nominal rule's is d's, 16; at other ghost radii the grid
         // rule's diameter is not measured.
         let dx = 1.0 / 16.0;
-        let grid = describe(Thickness::Grid, 1.0, dx, dx, 0.5);
+        let grid = describe(Thickness::Grid, 1.0, dx, dx, 0.5, None);
         assert!(
             grid.contains("effective aspect ratio 7.14 (nominal 16.00"),
             "{grid}"
         );
-        let nominal = describe(Thickness::Nominal, 1.0, dx, dx, 0.5);
+        let nominal = describe(Thickness::Nominal, 1.0, dx, dx, 0.5, None);
         assert!(
             nominal.contains("effective aspect ratio 16.00"),
             "{nominal}"
@@ -207,25 +247,35 @@ mod tests {
             nominal.contains("k_r = 2.21") && nominal.contains(ORIGIN),
             "{nominal}"
         );
-        let other = describe(Thickness::Grid, 1.0, dx, dx, 1.0);
+        let other = describe(Thickness::Grid, 1.0, dx, dx, 1.0, None);
         assert!(
             other.contains("not measured for this ghost radius"),
             "{other}"
+        );
+        let given = describe(Thickness::Nominal, 1.0, dx, dx, 0.5, Some([2.0, 1.5, 3.0]));
+        assert!(
+            given.contains("d⊥ = 2 Δx, d∥ = 1.5 Δx") && given.contains("k_r = 3 times"),
+            "{given}"
         );
     }
 
     #[test]
     fn a_diameter_the_rule_cannot_represent_is_refused_naming_what_it_needs() {
         for d in [0.15, 0.05, 0.1 * (1.0 + 1e-8)] {
-            let e = compliance(d, 0.1, 1.0, 0.5, CALIBRATED).unwrap_err();
+            let e = compliance(d, 0.1, 1.0, 0.5, None).unwrap_err();
             let msg = e.to_string();
             assert!(msg.contains(&format!("filaments.diameter = {d}")), "{msg}");
             assert!(msg.contains("Δx = 0.1"), "{msg}");
             assert!(msg.contains(&format!("needs Δx = d = {d}")), "{msg}");
         }
         // Round-off of size/cells is d = Δx.
-        assert!(compliance(0.1 * (1.0 + 1e-12), 0.1, 1.0, 0.5, CALIBRATED).is_ok());
-        let e = compliance(0.1, 0.1, 1.0, 1.0, CALIBRATED).unwrap_err();
+        assert!(compliance(0.1 * (1.0 + 1e-12), 0.1, 1.0, 0.5, None).is_ok());
+        // A calibration's constants are taken at another d/Δx, while d is at most the
+        // layout's diameters.
+        assert!(compliance(0.15, 0.1, 1.0, 0.5, Some(CALIBRATED)).is_ok());
+        let e = compliance(0.17, 0.1, 1.0, 0.5, Some(CALIBRATED)).unwrap_err();
+        assert!(matches!(e, ThicknessError::TooThick { .. }), "{e}");
+        let e = compliance(0.1, 0.1, 1.0, 1.0, None).unwrap_err();
         assert_eq!(e, ThicknessError::Uncalibrated { value: 1.0 });
         assert!(e.to_string().contains("ghost_radius = 1"), "{e}");
     }

@@ -223,4 +223,7 @@ fn a_diameter_the_thickness_rule_cannot_represent_is_refused_naming_what_it_need
     assert!(e.contains("filaments.ghost_radius = 1"), "{e}");
     let explicit = format!("{thin}\n[coupling]\nscheme = \"explicit\"\n");
     assert_names(&refused(&explicit), "filaments.thickness");
+    // Calibrated on cubic cells: other cells are refused by name.
+    let flat = thin.replace("cells = [32, 32, 32]", "cells = [32, 40, 32]");
+    assert_names(&refused(&flat), "fluid.cells");
 }

@@ -19,10 +19,11 @@ def main():
     for path in sys.argv[1:]:
         for r in csv.DictReader(open(path)):
             rows[(r["phi"], r["lubrication"], r["box"], r["t_end"])] = r
-    print("| φ | lubrication | box | t | η_wall | η_stress | N1/μγ̇ | orientation | it/step | wall s |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("| φ | lubrication | box | Δt | t | η_wall | η_stress | N1/μγ̇ | orientation | it/step "
+          "| wall s |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for (phi, lub, box, t), r in sorted(rows.items(), key=lambda kv: (kv[0][1], float(kv[0][0]))):
-        print(f"| {phi} | {lub} | {box} | {r['t_from']}–{t} | {float(r['eta_wall']):.4f} ± "
+        print(f"| {phi} | {lub} | {box} | {r.get('dt', '0.002')} | {r['t_from']}–{t} | {float(r['eta_wall']):.4f} ± "
               f"{float(r['eta_wall_err']):.4f} | {float(r['eta_stress']):.4f} ± "
               f"{float(r['eta_stress_err']):.4f} | {float(r['n1']):.3f} ± {float(r['n1_err']):.3f} | "
               f"{float(r['orientation_deg']):.1f}° | {float(r['mean_iterations']):.2f} | "

@@ -68,7 +68,7 @@ def main():
     table = out / "results.csv"
     if not table.exists():
         table.write_text("phi,lubrication,box,t_end,t_from,eta_wall,eta_wall_err,eta_stress,"
-                         "eta_stress_err,n1,n1_err,orientation_deg,mean_iterations,wall_s\n")
+                         "eta_stress_err,n1,n1_err,orientation_deg,mean_iterations,wall_s,dt\n")
     for case in cases:
         phi_text, lub = case.split(":")
         phi, lubrication = float(phi_text), lub == "lub"
@@ -99,7 +99,7 @@ def main():
 
         row = [phi, lub, box, t_end, t_from, *mean("eta_wall"), *mean("eta_stress"),
                *mean("n1"), r["filaments.mean_orientation_deg"]["mean"],
-               s["coupling"]["mean_iterations"], s["wall_seconds"]]
+               s["coupling"]["mean_iterations"], s["wall_seconds"], DT]
         with table.open("a") as f:
             f.write(",".join(f"{x:.6g}" if isinstance(x, float) else str(x) for x in row) + "\n")
         print(f"{case} ({box}): η_wall = {row[5]:.4f} ± {row[6]:.4f}, η_stress = {row[7]:.4f} ± "

@@ -35,9 +35,11 @@ def nominal(d_perp, d_axial, k_r):
 
 
 def r_e(out, extra):
+    # friction.py's rot is f_rot (the torque over Cox's r²/(r² + 1)); T_rot/T_align = −r².
     rot = F.measure(out, "rot", P, 3, extra, 2e-3)[0]
     align = F.measure(out, "align", P, 3, extra, 2e-3)[0]
-    return math.sqrt(-rot / align)
+    cox = 1.24 * P / math.sqrt(math.log(P))
+    return math.sqrt(-rot * cox**2 / (cox**2 + 1) / align)
 
 
 def main():

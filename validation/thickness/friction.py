@@ -47,7 +47,8 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "stability"
 from series import run_series  # noqa: E402
 
 # The diameter, and the grid spacing: d = Δx unless CELLS_PER_D (environment) refines the grid
-# at fixed d (the nominal rule allows up to d = 1.66 Δx).
+# at fixed d (the nominal rule then needs its constants given explicitly, EXTRA
+# `thickness_constants = [...]`: it is calibrated at d = Δx only).
 D = 1.0 / 16.0
 DX = D / float(os.environ.get("CELLS_PER_D", "1"))
 RE = 0.01
@@ -87,7 +88,7 @@ def formula(kind, p, d):
 
 
 def effective_diameter(kind, p, value):
-    """The diameter d at which the formula for a rod of length p Δx gives `value`."""
+    """The diameter at which the formula for a rod of length p d gives `value`."""
     lo, hi = D * 1e-3, p * D / 2.5
     f_lo, f_hi = formula(kind, p, lo), formula(kind, p, hi)
     if not min(f_lo, f_hi) <= value <= max(f_lo, f_hi):
@@ -240,9 +241,10 @@ def main():
               f"(aspect ratio {p * D / d_eff:.2f})", flush=True)
     for (kind, p), v in found.items():
         if kind == "rot" and ("align", p) in found:
-            # T_rot / T_align = −r² (Bretherton): the equivalent aspect ratio, and the period.
-            r = math.sqrt(-v / found[("align", p)])
+            # T_rot / T_align = −r² (Bretherton) on the raw torques: the equivalent aspect
+            # ratio, and the period. `rot` holds f_rot, the torque over Cox's r²/(r² + 1).
             cox = 1.24 * p / math.sqrt(math.log(p))
+            r = math.sqrt(-v * cox**2 / (cox**2 + 1) / found[("align", p)])
             print(f"p = {p}: r_e = sqrt(−T_rot/T_align) = {r:.3f} (Cox {cox:.3f}: "
                   f"{100 * (r / cox - 1):+.2f} %); Jeffery T γ̇ = 2π(r + 1/r) = "
                   f"{2 * math.pi * (r + 1 / r):.2f} (Cox {2 * math.pi * (cox + 1 / cox):.2f})")
