@@ -13,8 +13,8 @@ large against the fluid's resistance.
     # DIAMETER: d (default 0.0625 = Δx); DTS: the Δt, comma-separated (default 4e-3 / 2^k,
     # k = 0 … 9); the ratio column compares each Δt with the one before it in the list
     # COUPLING=implicit (environment) runs the implicit coupling ([coupling] scheme), default
-    # explicit; the last columns are the mean coupling iterations per step and the run's wall
-    # seconds
+    # explicit; THICKNESS=nominal the nominal thickness rule (default grid); the last columns
+    # are the mean coupling iterations per step and the run's wall seconds
 """
 import json
 import os
@@ -34,6 +34,7 @@ DTS = (
 T_END = 0.5
 COUPLING = os.environ.get("COUPLING", "explicit")
 TOLERANCE = os.environ.get("TOLERANCE")
+THICKNESS = os.environ.get("THICKNESS", "grid")
 
 
 def scene(name, dt, ghost):
@@ -57,6 +58,7 @@ length = 1.0
 bending = 6.52
 diameter = {DIAMETER!r}
 ghost_radius = {ghost}
+thickness = "{THICKNESS}"
 
 [[filaments.placement]]
 start = [0.6464466, 0.6464466, 1.0]
