@@ -675,6 +675,13 @@ impl Scene {
             .collect();
         let hmax = h_all.iter().copied().fold(0.0, f64::max);
         within("filaments.ghost_radius", fs.ghost_radius, 0.25, 2.0)?;
+        if fs.thickness == Thickness::Grid && fs.thickness_constants.is_some() {
+            return Err(invalid(
+                "filaments.thickness_constants",
+                fs.thickness_constants,
+                "apply to thickness = \"nominal\" only: the grid rule has no constants",
+            ));
+        }
         if fs.thickness == Thickness::Nominal {
             if !self.coupling.is_implicit() {
                 return Err(invalid(

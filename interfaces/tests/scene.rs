@@ -226,4 +226,10 @@ fn a_diameter_the_thickness_rule_cannot_represent_is_refused_naming_what_it_need
     // Calibrated on cubic cells: other cells are refused by name.
     let flat = thin.replace("cells = [32, 32, 32]", "cells = [32, 40, 32]");
     assert_names(&refused(&flat), "fluid.cells");
+    // Constants without the rule they belong to are refused.
+    let stray = quickstart().replace(
+        "ghost_radius = 1.0",
+        "ghost_radius = 1.0\nthickness_constants = [1.85, 1.66, 2.21]",
+    );
+    assert_names(&refused(&stray), "filaments.thickness_constants");
 }
