@@ -87,10 +87,8 @@ struct Implicit {
     force: Vec<f64>,
     /// The `nominal` thickness rule's slip mobilities, when the scene asks for it.
     compliance: Option<interfaces::thickness::Compliance>,
-    /// The slip S P F of the thickness rule for `force` (zero without one), per node as P F.
-    slip: Vec<f64>,
-    /// Scratch: per-node rigid slips.
-    rigid_slip: Vec<Rigid>,
+    /// The slip S P F of the thickness rule for `force` (zero without one), per node.
+    slip: Vec<Rigid>,
     /// The marker velocities a Converge command read, for the following step.
     held: Option<Vec<V3>>,
     /// The step is being taken again (from its start).
@@ -321,8 +319,7 @@ impl FilamentComponent {
                         x: vec![0.0; 6 * nodes],
                         force: vec![0.0; 6 * nodes],
                         compliance,
-                        slip: vec![0.0; 6 * nodes],
-                        rigid_slip: vec![[[0.0; 3]; 2]; nodes],
+                        slip: vec![[[0.0; 3]; 2]; nodes],
                         held: None,
                         repeating: false,
                         dt: scene.run.dt,
@@ -588,7 +585,7 @@ impl Component for FilamentComponent {
                             .iter_mut()
                             .zip(flat(&imp.rigid))
                             .zip(&imp.force)
-                            .zip(&imp.slip)
+                            .zip(flat(&imp.slip))
                         {
                             *x = v - tau * f + s;
                         }
@@ -624,11 +621,10 @@ impl Component for FilamentComponent {
                         for ((x, f), o) in start
                             .chunks_exact(nodes)
                             .zip(imp.rigid.chunks_exact(nodes))
-                            .zip(imp.rigid_slip.chunks_exact_mut(nodes))
+                            .zip(imp.slip.chunks_exact_mut(nodes))
                         {
                             layout.slip(x, compliance, f, o).map_err(component_error)?;
                         }
-                        imp.slip.copy_from_slice(flat(&imp.rigid_slip));
                     }
                     imp.nodes_scratch = start;
                 }
@@ -703,7 +699,7 @@ impl Component for FilamentComponent {
         }
         if let Some(imp) = self.coupling.as_ref().and_then(|c| c.implicit.as_ref()) {
             w.f64s(&imp.force);
-            w.f64s(&imp.slip);
+            w.f64s(flat(&imp.slip));
             imp.acceleration.save(&mut w);
         }
         Ok(w.finish())
@@ -735,8 +731,11 @@ impl Component for FilamentComponent {
         if let Some(imp) = self.coupling.as_ref().and_then(|c| c.implicit.as_ref()) {
             let mut force = vec![0.0; imp.force.len()];
             r.f64s_into(&mut force, "committed coupling force")?;
-            let mut slip = vec![0.0; imp.slip.len()];
-            r.f64s_into(&mut slip, "committed thickness slip")?;
+            let mut slip = vec![[[0.0; 3]; 2]; imp.slip.len()];
+            r.f64s_into(
+                slip.as_flattened_mut().as_flattened_mut(),
+                "committed thickness slip",
+            )?;
             let mut acceleration = Accelerator::new(&imp.config);
             acceleration.load(&mut r)?;
             implicit = Some((force, slip, acceleration));
@@ -826,7 +825,7 @@ impl Component for FilamentComponent {
             flat(&imp.rigid)
                 .iter()
                 .zip(&imp.force)
-                .zip(&imp.slip)
+                .zip(flat(&imp.slip))
                 .map(|((v, f), s)| v - imp.dt * f + s),
         );
         let h = &imp.image;

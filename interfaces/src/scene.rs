@@ -696,7 +696,8 @@ impl Scene {
                     within(&format!("filaments.thickness_constants[{k}]"), *v, 0.0, hi)?;
                 }
             }
-            let cubic = h_all.iter().all(|h| (h - dx).abs() <= 1e-9 * dx);
+            let tolerance = crate::thickness::DIAMETER_TOLERANCE * dx;
+            let cubic = h_all.iter().all(|h| (h - dx).abs() <= tolerance);
             if !cubic {
                 return Err(invalid(
                     "fluid.cells",

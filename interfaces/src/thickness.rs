@@ -110,8 +110,8 @@ pub enum ThicknessError {
 /// The rule's constants: the layout's diameters in Δx (perpendicular, axial) and k_r.
 pub const CALIBRATED: [f64; 3] = [PERPENDICULAR, AXIAL, ROTATION];
 
-/// How far d may be from Δx (relative) and still be the grid's spacing: round-off of
-/// size/cells.
+/// How far d may be from Δx (relative) and still be the grid's spacing, and Δy, Δz from Δx
+/// and the cells still cubic: round-off of size/cells.
 pub const DIAMETER_TOLERANCE: f64 = 1e-9;
 
 /// The `nominal` rule's slip mobilities for diameter `d` on a grid `dx`, at Reynolds number
