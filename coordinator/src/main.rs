@@ -41,6 +41,10 @@ enum Command {
         #[arg(long)]
         from: Option<f64>,
     },
+    /// The conformance suite of a filament implementation: a built-in model
+    /// (`--implementation`) or an external program (`-- COMMAND ...`), coupled to the real fluid
+    /// node through `cosim run`; exit status 0 when every check passes, 1 otherwise.
+    Conform(commands::conform::ConformArgs),
     /// Benchmarks: `transport` (round trip against marker count) or `coupled SCENE` (the same
     /// run through iceoryx2 and in process, and with and without recording).
     Bench {
@@ -95,6 +99,7 @@ fn main() -> ExitCode {
             out: dir,
             from,
         } => status(commands::report::report(file, dir, *from, &mut out), ok),
+        Command::Conform(a) => status(commands::conform::conform(a, &mut out), ok),
         Command::Bench { what } => match what {
             BenchKind::Transport { spin_us } => {
                 status(commands::bench::transport(*spin_us, &mut out), ok)

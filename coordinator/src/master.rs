@@ -81,6 +81,8 @@ pub struct Outcome {
     pub recording_seconds: f64,
     /// Where each node ran, taken once all had started.
     pub placement: Vec<(String, serde_json::Value)>,
+    /// Each node's model, as its description says.
+    pub models: Vec<(String, String)>,
     /// Each node's peak resident memory (bytes), taken before it was stopped.
     pub peak_memory: Vec<(String, Option<u64>)>,
     /// Steps committed without converging (`on_divergence = "continue"`).
@@ -287,6 +289,7 @@ pub fn drive<T: Transport>(
         loop_seconds: 0.0,
         recording_seconds: 0.0,
         placement: vec![],
+        models: vec![],
         peak_memory: vec![],
         unconverged_steps: 0,
         coupling_iterations: 0,
@@ -379,7 +382,7 @@ impl<T: Transport> crate::coupling::Iterations for MasterStep<'_, T> {
             command(side, opts.run_id, grant).map_err(|e| fail(&side.name, n, e))?;
         }
         let record = &mut *self.record;
-        for (side, h) in ports.sides.iter_mut().zip(handles.iter_mut()) {
+        for (j, (side, h)) in ports.sides.iter_mut().zip(handles.iter_mut()).enumerate() {
             let r = wait(
                 &mut side.report,
                 h.as_mut(),
@@ -426,7 +429,8 @@ impl<T: Transport> crate::coupling::Iterations for MasterStep<'_, T> {
                 }
                 None => record.timings.push((side.name.clone(), t)),
             }
-            if d.name == "fluid" {
+            // The step record files diagnostics by role, found by the ports (not the name).
+            if Some(j) == self.scheme.fluid {
                 record.fluid = values;
             } else {
                 record.filaments = values;
@@ -449,6 +453,7 @@ impl<T: Transport> crate::coupling::Iterations for MasterStep<'_, T> {
         }
         if let (Some(m), Some(kf), Some(kl)) = (&mut ports.markers, fluid_handle, filament_handle) {
             let to = opts.step_timeout;
+            let (fluid_name, filament_name) = (&ports.sides[kf].name, &ports.sides[kl].name);
             fn copy_into<E: Copy>(dst: &mut Vec<E>) -> impl FnOnce(&Header, &[E]) + '_ {
                 move |_, s| {
                     dst.clear();
@@ -462,7 +467,7 @@ impl<T: Transport> crate::coupling::Iterations for MasterStep<'_, T> {
                 Some(interrupted),
                 copy_into(&mut m.forces),
             )
-            .map_err(|e| fail("filaments", n, e))?;
+            .map_err(|e| fail(filament_name, n, e))?;
             wait(
                 &mut m.markers_sub,
                 handles[kl].as_mut(),
@@ -470,7 +475,7 @@ impl<T: Transport> crate::coupling::Iterations for MasterStep<'_, T> {
                 Some(interrupted),
                 copy_into(&mut m.markers),
             )
-            .map_err(|e| fail("filaments", n, e))?;
+            .map_err(|e| fail(filament_name, n, e))?;
             wait(
                 &mut m.velocities_sub,
                 handles[kf].as_mut(),
@@ -478,7 +483,7 @@ impl<T: Transport> crate::coupling::Iterations for MasterStep<'_, T> {
                 Some(interrupted),
                 copy_into(&mut m.velocities),
             )
-            .map_err(|e| fail("fluid", n, e))?;
+            .map_err(|e| fail(fluid_name, n, e))?;
         }
         Ok(())
     }
@@ -547,7 +552,14 @@ impl<T: Transport> crate::coupling::Iterations for MasterStep<'_, T> {
 /// node to iterate (refused by name otherwise) and one node that measures the convergence.
 fn scheme_setup<T: Transport>(ports: &Ports<T>, opts: &Options) -> Result<SchemeSetup, Ending> {
     let described = |k: usize| ports.sides[k].description.as_ref().expect("described");
-    let fluid = ports.sides.iter().position(|s| s.name == "fluid");
+    // Roles by the ports a node describes, not by its name: the fluid answers the marker
+    // velocities, the filaments publish their nodes.
+    let fluid = ports.sides.iter().position(|s| {
+        s.description.as_ref().is_some_and(|d| {
+            d.port(names::MARKER_VELOCITIES)
+                .is_some_and(|p| p.causality == interfaces::lifecycle::Causality::Output)
+        })
+    });
     let filaments = ports.sides.iter().position(|s| {
         s.description
             .as_ref()
@@ -603,6 +615,17 @@ fn drive_inner<T: Transport>(
         )
         .map_err(|e| fail(&side.name, 0, format!("start-up: {e}")))?
         .map_err(|e| fail(&side.name, 0, format!("unreadable model description: {e}")))?;
+        if d.name != side.name {
+            return Err(fail(
+                &side.name,
+                0,
+                format!(
+                    "its model description is named {:?}: a node started as {:?} must describe \
+                     itself by that name (docs/ports.md)",
+                    d.name, side.name
+                ),
+            ));
+        }
         side.description = Some(d);
     }
     let descriptions: Vec<&ModelDescription> = ports
@@ -611,6 +634,14 @@ fn drive_inner<T: Transport>(
         .map(|s| s.description.as_ref().expect("described"))
         .collect();
     check_connections(&descriptions).map_err(|e| fail("coordinator", 0, e.to_string()))?;
+    out.models = ports
+        .sides
+        .iter()
+        .map(|s| {
+            let d = s.description.as_ref().expect("described");
+            (s.name.clone(), d.model.clone())
+        })
+        .collect();
     out.placement = handles
         .iter()
         .map(|h| (h.name().to_string(), h.placement()))
@@ -676,7 +707,7 @@ fn drive_inner<T: Transport>(
             Some(interrupted),
             |_, s| s.to_vec(),
         )
-        .map_err(|e| fail("filaments", 0, e))?;
+        .map_err(|e| fail(&ports.sides[kl].name, 0, e))?;
         m.velocities = wait(
             &mut m.velocities_sub,
             handles[kf].as_mut(),
@@ -684,7 +715,7 @@ fn drive_inner<T: Transport>(
             Some(interrupted),
             |_, s| s.to_vec(),
         )
-        .map_err(|e| fail("fluid", 0, e))?;
+        .map_err(|e| fail(&ports.sides[kf].name, 0, e))?;
     }
     let loop_start = Instant::now();
     out.steps_completed = opts.start_step;
@@ -774,6 +805,7 @@ mod tests {
     fn description(name: &str, can_iterate: bool, measures: bool) -> ModelDescription {
         ModelDescription {
             name: name.into(),
+            model: String::new(),
             ports: vec![PortDescription::coupling(
                 names::MARKER_FORCES,
                 Causality::Output,

@@ -1,7 +1,82 @@
 //! Which models a scene switches on, and why: what `cosim check` states, so that a scene runs
 //! with no more model than it needs and a missing one is visible before the run.
 
-use interfaces::scene::{FilamentModel, Scene};
+use interfaces::scene::{FilamentModel, FilamentScene, Implementation, Scene};
+
+/// The elastoviscous number below which a straight fibre in shear cannot buckle, μ̄ =
+/// 8π μ γ̇ L⁴ / (E I ln(e ε⁻²)) < 306.4 with ε = d/(2L) (Becker & Shelley 2001, PRL 87, 198301):
+/// `cosim check` proposes the rigid model there. Measured against the flexible model
+/// (validation/rigid, one fibre's Jeffery orbit at L/d = 8): the period is within 1 % of the
+/// rigid one's down to μ̄ ≈ 520 (−0.70 %, end-to-end shortened by 0.16 % at most), and misses
+/// by 3.9 % at μ̄ ≈ 1560, where the fibre buckles to 0.66 L; so the theory's bound is the
+/// conservative one.
+pub const BUCKLING_ELASTOVISCOUS: f64 = 306.4;
+
+/// S = (π/4) d² Re B / (γ̇ L⁴): bending over the shear's viscous load in the scene's units (the
+/// paper's B̃ where L = γ̇ = 1); None without a fluid, a diameter or a shear.
+pub fn stiffness(s: &Scene, fs: &FilamentScene) -> Option<f64> {
+    let f = s.fluid.as_ref()?;
+    let d = fs.diameter?;
+    (f.shear_rate != 0.0).then(|| {
+        std::f64::consts::FRAC_PI_4 * d * d * f.reynolds * fs.bending
+            / (f.shear_rate.abs() * fs.length.powi(4))
+    })
+}
+
+/// μ̄ of [`BUCKLING_ELASTOVISCOUS`] = 8π / (S ln(e (2L/d)²)) (infinite for B = 0).
+pub fn elastoviscous(s: &Scene, fs: &FilamentScene) -> Option<f64> {
+    let k = stiffness(s, fs)?;
+    let d = fs.diameter?;
+    let log = 1.0 + 2.0 * (2.0 * fs.length / d).ln();
+    Some(8.0 * std::f64::consts::PI / (k * log))
+}
+
+/// Which filament model runs, and whether another would do.
+fn filament_model(s: &Scene, fs: &FilamentScene) -> String {
+    if let Some(c) = &fs.command {
+        return format!(
+            "filament model: an external program, `{}` (filaments.command), run in the scene's \
+             directory with the node arguments",
+            c.join(" ")
+        );
+    }
+    let mu = elastoviscous(s, fs);
+    let free = fs.ends == [interfaces::scene::EndKind::Free; 2];
+    let c = BUCKLING_ELASTOVISCOUS;
+    match (fs.implementation, mu) {
+        (Implementation::Flexible, Some(m)) if m < c && free => format!(
+            "filament model: flexible (filament-node), as the scene asks; but the filaments are \
+             effectively rigid: elastoviscous number μ̄ = {m:.1} < {c}, below which a fibre in \
+             shear cannot buckle (Becker & Shelley 2001; measured: the period within 1 % of the \
+             rigid model's up to μ̄ ≈ 520, validation/rigid): implementation = \"rigid\" would \
+             do, stable at larger Δt"
+        ),
+        (Implementation::Flexible, Some(m)) => format!(
+            "filament model: flexible (filament-node): the filaments can bend, μ̄ = {m:.1}{}",
+            if free {
+                format!(" ≥ {c}, where a fibre in shear buckles")
+            } else {
+                ", and are anchored (a rigid fibre is free)".into()
+            }
+        ),
+        (Implementation::Flexible, None) => {
+            "filament model: flexible (filament-node), inextensible Euler–Bernoulli filaments"
+                .into()
+        }
+        (Implementation::Rigid, Some(m)) if m >= c => format!(
+            "filament model: rigid (rigid-fibre-node), as the scene asks; but μ̄ = {m:.1} ≥ \
+             {c}: these fibres can buckle in the shear, which the rigid model leaves out \
+             (implementation = \"flexible\" models it)"
+        ),
+        (Implementation::Rigid, _) => format!(
+            "filament model: rigid (rigid-fibre-node), 6-DOF rigid fibres{}: no bending, the \
+             bending stiffness B is not used",
+            mu.map_or(String::new(), |m| format!(
+                " (μ̄ = {m:.1} < {c}: they could not buckle)"
+            ))
+        ),
+    }
+}
 
 /// One line per model: on or off, and the reason.
 pub fn summary(s: &Scene) -> Vec<String> {
@@ -59,6 +134,7 @@ pub fn summary(s: &Scene) -> Vec<String> {
         }
         _ => out.push("coupling: off (no fluid)".into()),
     }
+    out.push(filament_model(s, fs));
     out.push(match fs.model {
         FilamentModel::NeutrallyBuoyant => "filament inertia: neutrally buoyant (ρ_s = ρ_f, \
              eq. Eul_Ber_mod): the filament carries the inertia of the fluid it displaces"

@@ -9,6 +9,44 @@ use std::process::{Child, Command, Stdio};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+/// The program of a node: a binary of this build (next to the running `cosim`), or an
+/// external command from the scene, run in the scene's directory.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Program {
+    Sibling(&'static str),
+    Command {
+        argv: Vec<String>,
+        dir: std::path::PathBuf,
+    },
+}
+
+impl Program {
+    /// The program a scene names for the node `name` (`fluid` or `filaments`).
+    pub fn for_node(scene: &interfaces::Scene, scene_path: &Path, name: &str) -> Program {
+        match (name, scene.filaments.as_ref()) {
+            ("fluid", _) => Program::Sibling("fluid-node"),
+            (_, Some(f)) => match &f.command {
+                Some(argv) => Program::Command {
+                    argv: argv.clone(),
+                    dir: scene_path
+                        .parent()
+                        .map_or_else(|| ".".into(), Path::to_path_buf),
+                },
+                None => Program::Sibling(f.implementation.binary()),
+            },
+            (_, None) => Program::Sibling("filament-node"),
+        }
+    }
+
+    /// How to start it by hand, for `--attach`.
+    pub fn display(&self) -> String {
+        match self {
+            Program::Sibling(b) => b.to_string(),
+            Program::Command { argv, .. } => argv.join(" "),
+        }
+    }
+}
+
 pub struct ProcessNode {
     name: String,
     child: Child,
@@ -22,7 +60,7 @@ impl ProcessNode {
     /// own process group, so a terminal's Ctrl-C reaches only the coordinator, which then stops
     /// the nodes itself.
     pub fn spawn(
-        binary: &str,
+        program: &Program,
         name: &str,
         scene: &Path,
         run_id: u64,
@@ -31,14 +69,31 @@ impl ProcessNode {
         out_dir: &Path,
         restore: Option<&Path>,
     ) -> Result<ProcessNode, String> {
-        let exe = std::env::current_exe().map_err(|e| e.to_string())?;
-        let path = exe
-            .parent()
-            .map(|d| d.join(binary))
-            .ok_or("no directory for the node binaries")?;
         let log = out_dir.join(format!("{name}.log"));
         let stderr = std::fs::File::create(&log).map_err(|e| format!("{}: {e}", log.display()))?;
-        let mut c = Command::new(&path);
+        let (mut c, path, hint) = match program {
+            Program::Sibling(binary) => {
+                let exe = std::env::current_exe().map_err(|e| e.to_string())?;
+                let path = exe
+                    .parent()
+                    .map(|d| d.join(binary))
+                    .ok_or("no directory for the node binaries")?;
+                (
+                    Command::new(&path),
+                    path,
+                    "the node binaries are built with `cargo build --release --workspace`",
+                )
+            }
+            Program::Command { argv, dir } => {
+                let mut c = Command::new(&argv[0]);
+                c.args(&argv[1..]).current_dir(dir);
+                (
+                    c,
+                    std::path::PathBuf::from(argv.join(" ")),
+                    "filaments.command is run in the scene's directory",
+                )
+            }
+        };
         c.arg("--scene")
             .arg(scene)
             .arg("--run-id")
@@ -58,13 +113,9 @@ impl ProcessNode {
         if let Some(r) = restore {
             c.arg("--restore").arg(r);
         }
-        let child = c.spawn().map_err(|e| {
-            format!(
-                "cannot start {}: {e} (the node binaries are built with \
-                     `cargo build --release --workspace`)",
-                path.display()
-            )
-        })?;
+        let child = c
+            .spawn()
+            .map_err(|e| format!("cannot start {}: {e} ({hint})", path.display()))?;
         Ok(ProcessNode {
             name: name.into(),
             child,

@@ -10,6 +10,7 @@
 use crate::filament::shape_from_angle;
 use crate::ibm::{step_coupled, stresslet, CouplingScratch, MarkerLayout, Rigid, MARKERS_PER_NODE};
 use crate::interactions::{InteractionParams, Interactions, Morse};
+use crate::rigid::{step_rigid, RigidFibre, RigidScratch, STATE_VALUES};
 use crate::suspension::{summarise, Suspension};
 use crate::vec3::V3;
 use crate::{Diagnostics, End, Filament, FilamentParams, Inertia};
@@ -19,13 +20,15 @@ use interfaces::lifecycle::{
     PortDescription, StepFault, StepReport,
 };
 use interfaces::ports::{names, ElementType, Fault, Marker, Vec3};
-use interfaces::scene::{EndKind, FilamentModel, Scene};
+use interfaces::scene::{EndKind, FilamentModel, Implementation, Scene};
 use interfaces::state::{StateReader, StateWriter};
 use interfaces::thickness::Thickness;
 use interfaces::transport::WriteFn;
 use rayon::prelude::*;
 
 const TAG: &str = "filament-node/3";
+/// The state of the rigid model: another layout, so that neither model reads the other's.
+const RIGID_TAG: &str = "rigid-fibre-node/1";
 /// The diagnostics of every step, in order.
 const DIAGNOSTICS: [&str; 4] = [
     "max_inextensibility_error",
@@ -79,8 +82,9 @@ struct Implicit {
     /// The velocity scale the slip is measured against.
     scale: f64,
     acceleration: Accelerator,
-    /// The filaments at the step's start.
+    /// The filaments (and rigid bodies) at the step's start.
     start: Vec<Filament>,
+    start_bodies: Vec<RigidFibre>,
     /// The iterate of the step's last iteration.
     x: Vec<f64>,
     /// P F of the last iteration: between steps, of the committed one (the warm start).
@@ -112,7 +116,11 @@ fn flat(r: &[Rigid]) -> &[f64] {
 }
 
 pub struct FilamentComponent {
+    implementation: Implementation,
     suspension: Suspension,
+    /// The rigid bodies of the filaments (the rigid model), whose nodes `suspension` holds.
+    rigid: Option<Vec<RigidFibre>>,
+    rigid_scratch: Vec<RigidScratch>,
     diagnostics: Vec<Diagnostics>,
     /// F^f per node (all filaments): zero without interactions.
     extra: Vec<V3>,
@@ -243,8 +251,22 @@ fn expand_all(
 }
 
 impl FilamentComponent {
-    /// The filaments of `scene` (which must have a [filaments] section).
+    /// The filaments of `scene` (which must have a [filaments] section), in the model the
+    /// scene names.
     pub fn new(scene: &Scene) -> Result<FilamentComponent, LifecycleError> {
+        let model = scene
+            .filaments
+            .as_ref()
+            .map_or(Implementation::Flexible, |f| f.implementation);
+        FilamentComponent::with_model(scene, model)
+    }
+
+    /// The filaments of `scene` in the model `implementation`, whatever the scene names (a
+    /// node binary runs its own model; replay runs another against a record).
+    pub fn with_model(
+        scene: &Scene,
+        implementation: Implementation,
+    ) -> Result<FilamentComponent, LifecycleError> {
         let fs = scene
             .filaments
             .as_ref()
@@ -316,6 +338,7 @@ impl FilamentComponent {
                         scale: scene.velocity_scale(),
                         acceleration: Accelerator::new(&scene.coupling),
                         start: vec![],
+                        start_bodies: vec![],
                         x: vec![0.0; 6 * nodes],
                         force: vec![0.0; 6 * nodes],
                         compliance,
@@ -363,8 +386,29 @@ impl FilamentComponent {
             }
             _ => None,
         };
+        let rigid = match implementation {
+            Implementation::Flexible => None,
+            Implementation::Rigid => {
+                if coupling.is_none() {
+                    return Err(component_error(
+                        "the rigid fibre model needs a fluid (a [fluid] section and \
+                         filaments.diameter)",
+                    ));
+                }
+                Some(
+                    filaments
+                        .iter()
+                        .map(|f| RigidFibre::new(f, fs.initial_velocity))
+                        .collect::<Result<Vec<_>, _>>()
+                        .map_err(component_error)?,
+                )
+            }
+        };
         let diagnostics = filaments.iter().map(Filament::diagnostics).collect();
         Ok(FilamentComponent {
+            implementation,
+            rigid_scratch: vec![RigidScratch::default(); rigid.as_ref().map_or(0, Vec::len)],
+            rigid,
             suspension: Suspension::new(filaments),
             diagnostics,
             extra: vec![[0.0; 3]; nodes],
@@ -399,6 +443,18 @@ impl FilamentComponent {
 
     pub fn filaments(&self) -> &[Filament] {
         self.suspension.filaments()
+    }
+
+    /// The rigid bodies, with the rigid model.
+    pub fn rigid_fibres(&self) -> Option<&[RigidFibre]> {
+        self.rigid.as_deref()
+    }
+
+    fn state_tag(&self) -> &'static str {
+        match self.implementation {
+            Implementation::Flexible => TAG,
+            Implementation::Rigid => RIGID_TAG,
+        }
     }
 
     fn markers(&self) -> usize {
@@ -480,6 +536,13 @@ impl Component for FilamentComponent {
         }
         ModelDescription {
             name: "filaments".into(),
+            model: match self.implementation {
+                Implementation::Flexible => {
+                    "flexible: inextensible Euler–Bernoulli filaments (Huang, Shin & Sung 2007)"
+                }
+                Implementation::Rigid => "rigid: 6-DOF rigid fibres (unit quaternions)",
+            }
+            .into(),
             ports,
             capabilities: Capabilities {
                 can_substep: true,
@@ -601,19 +664,29 @@ impl Component for FilamentComponent {
                     }
                     expand_all(&layout, &start, nodes, &imp.rigid, &mut c.u_ib)?;
                 }
-                self.suspension
+                let work = self
+                    .suspension
                     .filaments_mut()
                     .par_iter_mut()
-                    .zip(c.scratch.par_iter_mut())
                     .zip(c.u_ib.par_chunks(per))
                     .zip(c.forces.par_chunks_mut(per))
                     .zip(self.diagnostics.par_iter_mut())
-                    .zip(self.extra.par_chunks(nodes))
-                    .try_for_each(|(((((f, s), u), out), d), extra)| {
-                        *d = step_coupled(f, &layout, dt, gain, substeps, u, extra, out, s)?;
-                        Ok::<(), crate::FilamentError>(())
-                    })
-                    .map_err(component_error)?;
+                    .zip(self.extra.par_chunks(nodes));
+                match &mut self.rigid {
+                    None => work.zip(c.scratch.par_iter_mut()).try_for_each(
+                        |(((((f, u), out), d), extra), s)| {
+                            *d = step_coupled(f, &layout, dt, gain, substeps, u, extra, out, s)?;
+                            Ok::<(), crate::FilamentError>(())
+                        },
+                    ),
+                    Some(bodies) => work
+                        .zip(bodies.par_iter_mut().zip(self.rigid_scratch.par_iter_mut()))
+                        .try_for_each(|(((((f, u), out), d), extra), (b, s))| {
+                            *d = step_rigid(b, f, &layout, dt, gain, substeps, u, extra, out, s)?;
+                            Ok::<(), crate::FilamentError>(())
+                        }),
+                }
+                .map_err(component_error)?;
                 if let Some(imp) = &mut c.implicit {
                     reduce_all(&layout, &start, nodes, &c.forces, &mut imp.rigid)?;
                     imp.force.copy_from_slice(flat(&imp.rigid));
@@ -688,7 +761,7 @@ impl Component for FilamentComponent {
     }
 
     fn get_state(&self) -> Result<Vec<u8>, LifecycleError> {
-        let mut w = StateWriter::new(TAG);
+        let mut w = StateWriter::new(self.state_tag());
         let fs = self.suspension.filaments();
         w.u64(fs.len() as u64);
         for f in fs {
@@ -696,6 +769,9 @@ impl Component for FilamentComponent {
                 w.f64s(level.as_flattened());
             }
             w.f64s(f.tension());
+        }
+        for b in self.rigid.iter().flatten() {
+            w.f64s(&b.state());
         }
         if let Some(imp) = self.coupling.as_ref().and_then(|c| c.implicit.as_ref()) {
             w.f64s(&imp.force);
@@ -706,7 +782,7 @@ impl Component for FilamentComponent {
     }
 
     fn set_state(&mut self, state: &[u8]) -> Result<(), LifecycleError> {
-        let mut r = StateReader::new(state, TAG)?;
+        let mut r = StateReader::new(state, self.state_tag())?;
         let count = r.u64()? as usize;
         let fs = self.suspension.filaments();
         if count != fs.len() {
@@ -726,6 +802,12 @@ impl Component for FilamentComponent {
             let mut tension = vec![0.0; n - 1];
             r.f64s_into(&mut tension, "filament tension")?;
             read.push((levels, tension));
+        }
+        let mut bodies = Vec::new();
+        for _ in self.rigid.iter().flatten() {
+            let mut b = [0.0; STATE_VALUES];
+            r.f64s_into(&mut b, "rigid fibre")?;
+            bodies.push(b);
         }
         let mut implicit = None;
         if let Some(imp) = self.coupling.as_ref().and_then(|c| c.implicit.as_ref()) {
@@ -751,6 +833,9 @@ impl Component for FilamentComponent {
             imp.held = None;
             imp.repeating = false;
         }
+        for (b, s) in self.rigid.iter_mut().flatten().zip(&bodies) {
+            b.set_state(s);
+        }
         for (f, (levels, tension)) in self.suspension.filaments_mut().iter_mut().zip(&read) {
             f.restore([&levels[0], &levels[1], &levels[2]], tension)
                 .map_err(component_error)?;
@@ -773,6 +858,9 @@ impl Component for FilamentComponent {
         let imp = implicit(&mut self.coupling)?;
         imp.start.clear();
         imp.start.extend_from_slice(self.suspension.filaments());
+        imp.start_bodies.clear();
+        imp.start_bodies
+            .extend(self.rigid.iter().flatten().cloned());
         Ok(())
     }
 
@@ -784,6 +872,9 @@ impl Component for FilamentComponent {
             ));
         }
         self.suspension.filaments_mut().clone_from_slice(&imp.start);
+        if let Some(bodies) = &mut self.rigid {
+            bodies.clone_from_slice(&imp.start_bodies);
+        }
         imp.repeating = true;
         // The markers of the step's start again: this step's forces act there (and its
         // stresslet is taken about them).

@@ -47,4 +47,14 @@ pub enum FilamentError {
     },
     #[error("clamped-end direction {value:?} must be a finite non-zero vector")]
     InvalidDirection { value: [f64; 3] },
+    #[error("a rigid fibre must be straight: node {node} is {distance} off the line of its ends (tolerance {tolerance})")]
+    NotStraight {
+        node: usize,
+        distance: f64,
+        tolerance: f64,
+    },
+    #[error("a rigid fibre has free ends only; end {end} is {kind}")]
+    RigidEnd { end: usize, kind: &'static str },
+    #[error("the rigid fibre's equations of motion are singular (pivot {pivot})")]
+    SingularRigid { pivot: f64 },
 }

@@ -76,7 +76,7 @@ fn tangent(x: &[V3], i: usize) -> V3 {
 }
 
 /// Two unit normals completing t to a right-handed frame.
-fn normals(t: V3) -> (V3, V3) {
+pub(crate) fn normals(t: V3) -> (V3, V3) {
     // Cross with the coordinate axis least aligned with t: never degenerate.
     let axis = if t[0].abs() <= t[1].abs() && t[0].abs() <= t[2].abs() {
         [1.0, 0.0, 0.0]
@@ -108,7 +108,7 @@ impl MarkerLayout {
     }
 
     /// Node tangent and the offsets r_g of the four ghosts of node i: +r n₁, -r n₁, +r n₂, -r n₂.
-    fn ghosts(&self, x: &[V3], i: usize) -> Frame {
+    pub(crate) fn ghosts(&self, x: &[V3], i: usize) -> Frame {
         let t = tangent(x, i);
         let (n1, n2) = normals(t);
         let r = self.ghost_radius;
@@ -195,7 +195,7 @@ impl MarkerLayout {
 }
 
 /// A node's unit tangent and the offsets of its ghosts.
-type Frame = (V3, [V3; GHOSTS]);
+pub(crate) type Frame = (V3, [V3; GHOSTS]);
 
 /// Values per node of the rigid motions of a cross-section: the translation and the
 /// rotation times the ghost radius (both in the units of the marker values).

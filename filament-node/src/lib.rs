@@ -12,6 +12,7 @@ pub mod interactions;
 pub mod memory;
 pub mod placement;
 pub mod reference;
+pub mod rigid;
 pub mod vec3;
 
 pub use error::FilamentError;

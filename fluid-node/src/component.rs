@@ -193,6 +193,7 @@ impl Component for FluidComponent {
         };
         ModelDescription {
             name: "fluid".into(),
+            model: "staggered-grid Navier–Stokes, FFT direct solves, IBM transfer".into(),
             ports,
             capabilities: Capabilities {
                 can_substep: false,

@@ -73,7 +73,11 @@ pub struct Capabilities {
 
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct ModelDescription {
+    /// The node's role (its `<node>` in the port names): `fluid` or `filaments`.
     pub name: String,
+    /// Which model fills the role, in words (e.g. "rigid: 6-DOF rigid fibres"); absent: "".
+    #[serde(default)]
+    pub model: String,
     pub ports: Vec<PortDescription>,
     pub capabilities: Capabilities,
     /// Names of the diagnostics every step reports, in order (at most

@@ -18,6 +18,7 @@
 //! frame_velocity = [0.0, 0.0]  # (u, w) added to both walls and the initial flow
 //!
 //! [filaments]                # optional: a fluid-only scene has none
+//! implementation = "flexible"  # or "rigid" (rigid-fibre-node); or command = ["python3", "x.py"]
 //! model = "neutrally-buoyant"  # or "inertial" (with inertia_coefficient, gravity)
 //! nodes = 17
 //! length = 1.0
@@ -119,6 +120,28 @@ pub enum FilamentModel {
     Inertial,
 }
 
+/// Which filament model runs (each its own node binary, the same ports).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Implementation {
+    /// Inextensible Euler–Bernoulli filaments (`filament-node`).
+    #[default]
+    Flexible,
+    /// Rigid fibres, six degrees of freedom each (`rigid-fibre-node`): straight, free ends,
+    /// coupled to a fluid.
+    Rigid,
+}
+
+impl Implementation {
+    /// The node binary that runs it.
+    pub fn binary(self) -> &'static str {
+        match self {
+            Implementation::Flexible => "filament-node",
+            Implementation::Rigid => "rigid-fibre-node",
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum EndKind {
@@ -139,6 +162,14 @@ pub struct Placement {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FilamentScene {
+    /// The filament model: `flexible` (the default) or `rigid`.
+    #[serde(default)]
+    pub implementation: Implementation,
+    /// An external program to run as the filament node instead (e.g.
+    /// `["python3", "nodes/free_draining.py"]`): started with the node arguments
+    /// (`--scene S --run-id ID ...`, docs/ports.md) appended.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub command: Option<Vec<String>>,
     pub model: FilamentModel,
     #[serde(default)]
     pub inertia_coefficient: Option<f64>,
@@ -523,6 +554,39 @@ impl Scene {
                 "must leave at least one end free: anchored at both ends, an inextensible \
                  filament's tension is undetermined",
             ));
+        }
+        if fs.implementation == Implementation::Rigid {
+            if fs.ends != [EndKind::Free; 2] {
+                return Err(invalid(
+                    "filaments.ends",
+                    fs.ends,
+                    "must be [\"free\", \"free\"] with implementation = \"rigid\": a rigid fibre \
+                     is a free body",
+                ));
+            }
+            if self.fluid.is_none() {
+                return Err(invalid(
+                    "filaments.implementation",
+                    fs.implementation,
+                    "\"rigid\" needs a [fluid] section: the rigid fibres are moved by the fluid",
+                ));
+            }
+        }
+        if let Some(c) = &fs.command {
+            if c.first().is_none_or(|p| p.trim().is_empty()) {
+                return Err(invalid(
+                    "filaments.command",
+                    c,
+                    "must name a program, e.g. [\"python3\", \"nodes/free_draining.py\"]",
+                ));
+            }
+            if fs.implementation != Implementation::Flexible {
+                return Err(invalid(
+                    "filaments.implementation",
+                    fs.implementation,
+                    "not with filaments.command: the command is the implementation",
+                ));
+            }
         }
         within("filaments.nodes", fs.nodes, 5, MAX_NODES)?;
         positive("filaments.length", fs.length)?;

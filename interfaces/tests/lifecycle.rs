@@ -30,6 +30,7 @@ impl Component for Oscillator {
     fn model_description(&self) -> ModelDescription {
         ModelDescription {
             name: "oscillator".into(),
+            model: String::new(),
             ports: vec![
                 port("drive", Causality::Input, 1),
                 port("state", Causality::Output, 1),
@@ -228,6 +229,7 @@ fn connections_must_agree_and_be_complete() {
     let osc = Oscillator::default().model_description();
     let driver = ModelDescription {
         name: "driver".into(),
+        model: String::new(),
         ports: vec![
             port("drive", Causality::Output, 1),
             port("state", Causality::Input, 1),

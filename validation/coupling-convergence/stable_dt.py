@@ -4,7 +4,10 @@ on 2³, L = 1, d = Δx, ghosts at Δx/2) at Re = 0.1 and 10, B̃ = 0.5 (rigid) a
 converged, inextensibility error below 1 %.
 
     python3 validation/coupling-convergence/stable_dt.py OUT [DTS]   # DTS default 4e-3 … 6.4e-2
+    IMPLEMENTATION=rigid python3 validation/coupling-convergence/stable_dt.py OUT [DTS]
+    # the rigid fibre model (validation/rigid): B̃ 0.5 only, its bending does not enter
 """
+import os
 import json
 import math
 import pathlib
@@ -16,6 +19,8 @@ COSIM = ROOT / "target/release/cosim"
 OUT = pathlib.Path(sys.argv[1])
 DTS = [float(t) for t in (sys.argv[2] if len(sys.argv) > 2 else "4e-3,8e-3,1.6e-2,3.2e-2,6.4e-2").split(",")]
 D = 0.0625
+MODEL = os.environ.get("IMPLEMENTATION", "")
+IMPLEMENTATION = f'implementation = "{MODEL}"\n' if MODEL else ""
 
 
 def scene(name, dt, re, bt):
@@ -31,7 +36,7 @@ reynolds = {re!r}
 shear_rate = 1.0
 initial = "couette"
 [filaments]
-model = "neutrally-buoyant"
+{IMPLEMENTATION}model = "neutrally-buoyant"
 nodes = 17
 length = 1.0
 bending = {b!r}
@@ -48,9 +53,9 @@ interval = 1000000
 def main():
     print(f"{'Re':>5} {'B̃':>6} {'Δt':>8} {'result':<60}")
     for re in [0.1, 10.0]:
-        for bt in [0.5, 0.005]:
+        for bt in [0.5] if MODEL == "rigid" else [0.5, 0.005]:
             for dt in DTS:
-                name = f"re{re:g}-b{bt:g}-dt{dt:g}".replace(".", "p")
+                name = f"{MODEL or 'flexible'}-re{re:g}-b{bt:g}-dt{dt:g}".replace(".", "p")
                 d = OUT / name
                 d.mkdir(parents=True, exist_ok=True)
                 (d / "scene.toml").write_text(scene(name, dt, re, bt))

@@ -13,7 +13,9 @@ repulsion stays on in both, as the scene has it).
     # the most first); a case whose run completed is not run again (its report is redone);
     # BOX: "reduced" (default) or "wide" (3.75 × 3 × 3.75 L: the box check)
     # appends one row per case to OUT/results.csv; DT (environment) sets Δt (default 2e-3),
-    # REPULSION the Morse strength (default the scene's 0.1)
+    # REPULSION the Morse strength (default the scene's 0.1), IMPLEMENTATION the filament
+    # model (default the scene's, flexible; "rigid": rigid-fibre-node), RE and BENDING the
+    # Reynolds number and B (default 0.1 and 1629.7, B̃ = 0.5)
 """
 import json
 import os
@@ -25,6 +27,9 @@ import sys
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 COSIM = ROOT / "target/release/cosim"
 DT = float(os.environ.get("DT", "2e-3"))
+RE = float(os.environ.get("RE", "0.1"))
+# B̃ = π/4 r_p² Re B = 0.5 at Re 0.1 by default.
+BENDING = float(os.environ.get("BENDING", "1629.7"))
 DEFAULT = "0.053:lub,0.053:nolub,0.106:lub,0.0265:lub,0.106:nolub,0.0795:lub,0.0265:nolub,0.0795:nolub"
 
 
@@ -35,14 +40,18 @@ def scene(phi, lubrication, t_end, box):
         (r"(?m)^name = .*$", f'name = "rigid-{str(phi).replace(".", "p")}-{"lub" if lubrication else "nolub"}"'),
         (r"(?m)^steps = .*$", f"steps = {steps}"),
         (r"(?m)^dt = .*$", f"dt = {DT!r}"),
-        (r"(?m)^reynolds = .*$", "reynolds = 0.1"),
-        (r"(?m)^bending = .*$", "bending = 1629.7"),
+        (r"(?m)^reynolds = .*$", f"reynolds = {RE!r}"),
+        (r"(?m)^bending = .*$", f"bending = {BENDING!r}"),
         (r"(?m)^ghost_radius = 0.5$", 'ghost_radius = 0.5\nthickness = "nominal"'),
         (r"(?m)^volume_fraction = .*$", f"volume_fraction = {phi!r}"),
         (r"(?m)^interval = .*$", "interval = 50"),
         (r"(?m)^\[filaments.interactions\]$",
          f"[filaments.interactions]\nlubrication = {'true' if lubrication else 'false'}"),
     ]
+    if os.environ.get("IMPLEMENTATION"):
+        model = os.environ["IMPLEMENTATION"]
+        subs.append((r"(?m)^\[filaments\]$", f'[filaments]\nimplementation = "{model}"'))
+        subs[0] = (subs[0][0], subs[0][1][:-1] + f'-{model}"')
     if os.environ.get("REPULSION"):
         subs.append((r"(?m)^repulsion_strength = .*$",
                      f"repulsion_strength = {float(os.environ['REPULSION'])!r}"))

@@ -5,6 +5,7 @@
 
 pub mod bench;
 pub mod check;
+pub mod conform;
 pub mod inspect;
 pub mod progress;
 pub mod report;

@@ -10,7 +10,7 @@ use super::rundir::{DirError, RunDir};
 use super::{exit, load, SceneError};
 use crate::master::{drive, Ending, NodeHandle, Options, Ports};
 use crate::record::Recorder;
-use crate::spawn::{ProcessNode, ThreadNode};
+use crate::spawn::{ProcessNode, Program, ThreadNode};
 use filament_node::component::FilamentComponent;
 use fluid_node::component::FluidComponent;
 use interfaces::ipc::{cleanup_stale, Iceoryx2, WaitMode};
@@ -406,6 +406,20 @@ pub fn run(a: &RunArgs) -> Result<Finished, RunCommandError> {
         Some(file) => Some(read_restart(file, &scene, &names)?),
     };
     let shared = a.transport == TransportKind::Iceoryx2;
+    if let (false, Some(c)) = (
+        shared,
+        scene.filaments.as_ref().and_then(|f| f.command.as_ref()),
+    ) {
+        return Err(RunCommandError::Argument {
+            flag: "--transport",
+            value: "in-process".into(),
+            why: format!(
+                "the scene's filaments are an external program ({}), which runs as a process \
+                 over iceoryx2 only",
+                c.join(" ")
+            ),
+        });
+    }
     super::check::fits(&scene, shared).map_err(|e| {
         RunCommandError::Scene(SceneError {
             path: a.scene.clone(),
@@ -519,21 +533,18 @@ pub fn run(a: &RunArgs) -> Result<Finished, RunCommandError> {
             let mut ports = Ports::open(&t, &names, scene.filaments.is_some(), markers)?;
             let mut handles: Vec<Box<dyn NodeHandle>> = vec![];
             for n in &names {
-                let bin = if *n == "fluid" {
-                    "fluid-node"
-                } else {
-                    "filament-node"
-                };
+                let program = Program::for_node(&scene, &scene_path, n);
                 if a.attach {
                     eprintln!(
-                        "waiting for {n}: {bin} --scene {} --attach {run_id:x}",
+                        "waiting for {n}: {} --scene {} --attach {run_id:x}",
+                        program.display(),
                         scene_path.display()
                     );
                     handles.push(Box::new(Attached(n.to_string())));
                     continue;
                 }
                 let p = ProcessNode::spawn(
-                    bin,
+                    &program,
                     n,
                     &scene_path,
                     run_id,
@@ -675,6 +686,7 @@ pub fn run(a: &RunArgs) -> Result<Finished, RunCommandError> {
         } else {
             outcome.placement.iter().cloned().collect::<serde_json::Map<_, _>>().into()
         },
+        "models": outcome.models.iter().cloned().collect::<BTreeMap<_, _>>(),
         "peak_memory_bytes": peak,
         "memory_estimate_bytes": super::check::estimates(&scene)
             .iter()

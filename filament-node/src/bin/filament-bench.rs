@@ -14,6 +14,7 @@ use filament_node::ibm::{step_coupled, CouplingScratch, MarkerLayout, MARKERS_PE
 use filament_node::interactions::{InteractionParams, Interactions};
 use filament_node::placement::{random_placement, PlacementSpec};
 use filament_node::reference::{period, rod_chain_tip};
+use filament_node::rigid::{step_rigid, RigidFibre, RigidScratch};
 use filament_node::{Diagnostics, End, Filament, FilamentParams, Inertia, Suspension, Workspace};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -155,6 +156,81 @@ fn bench_coupled(filaments: &[Filament], steps: usize) {
         coupled[coupled.len() / 2] * 1e3,
         coupled[0] / plain[0],
         plain[0] * 1e3
+    );
+    // The rigid model against the flexible one on the same straight fibres (a rigid fibre is
+    // straight), the same markers, flow and forcing gain.
+    let straight: Vec<Filament> = set
+        .iter()
+        .map(|f| {
+            let x = f.positions();
+            let e = filament_node::vec3::sub(x[x.len() - 1], x[0]);
+            let n = filament_node::vec3::norm(e);
+            let t = e.map(|c| c / n);
+            let line = shape_from_angle(17, 1.0, x[0], t, [0.0; 3], |_| 0.0);
+            Filament::new(*f.params(), &line).expect("filament")
+        })
+        .collect();
+    let mut flexible = straight.clone();
+    let mut rigid_set = straight.clone();
+    let mut bodies: Vec<RigidFibre> = straight
+        .iter()
+        .map(|f| RigidFibre::new(f, [0.0; 3]).expect("rigid fibre"))
+        .collect();
+    let mut rigid_scratch = RigidScratch::default();
+    let gain = 3.56;
+    let flexible_t = pool(1).install(|| {
+        timings(steps, &mut || {
+            for f in flexible.iter_mut() {
+                layout.markers(f, &mut x, &mut w).expect("markers");
+                for (v, p) in u.iter_mut().zip(&x) {
+                    *v = [p[1], 0.0, 0.0];
+                }
+                step_coupled(
+                    f,
+                    &layout,
+                    dt,
+                    gain,
+                    1,
+                    &u,
+                    &zero,
+                    &mut spread,
+                    &mut scratch,
+                )
+                .expect("coupled step");
+            }
+        })
+    });
+    let rigid_t = pool(1).install(|| {
+        timings(steps, &mut || {
+            for (f, b) in rigid_set.iter_mut().zip(bodies.iter_mut()) {
+                layout.markers(f, &mut x, &mut w).expect("markers");
+                for (v, p) in u.iter_mut().zip(&x) {
+                    *v = [p[1], 0.0, 0.0];
+                }
+                step_rigid(
+                    b,
+                    f,
+                    &layout,
+                    dt,
+                    gain,
+                    1,
+                    &u,
+                    &zero,
+                    &mut spread,
+                    &mut rigid_scratch,
+                )
+                .expect("rigid step");
+            }
+        })
+    });
+    println!(
+        "straight fibres, coupled, gain {gain}, 1 thread: flexible {:.3} ms/step min ({:.3} \
+         median), rigid {:.3} ms/step min ({:.3} median): rigid/flexible {:.2}",
+        flexible_t[0] * 1e3,
+        flexible_t[flexible_t.len() / 2] * 1e3,
+        rigid_t[0] * 1e3,
+        rigid_t[rigid_t.len() / 2] * 1e3,
+        rigid_t[0] / flexible_t[0]
     );
 }
 
