@@ -41,6 +41,11 @@ enum Command {
         #[arg(long)]
         from: Option<f64>,
     },
+    /// Re-run the filaments' node against the inputs a record holds for it (a run recorded
+    /// with `[record] markers = true`) and compare its outputs bit for bit: exit status 0 when
+    /// identical, 1 (naming the first step and element that differ, and the divergence over
+    /// time) otherwise.
+    Replay(commands::replay::ReplayArgs),
     /// The conformance suite of a filament implementation: a built-in model
     /// (`--implementation`) or an external program (`-- COMMAND ...`), coupled to the real fluid
     /// node through `cosim run`; exit status 0 when every check passes, 1 otherwise.
@@ -99,6 +104,7 @@ fn main() -> ExitCode {
             out: dir,
             from,
         } => status(commands::report::report(file, dir, *from, &mut out), ok),
+        Command::Replay(a) => status(commands::replay::replay(a, &mut out), ok),
         Command::Conform(a) => status(commands::conform::conform(a, &mut out), ok),
         Command::Bench { what } => match what {
             BenchKind::Transport { spin_us } => {

@@ -360,6 +360,42 @@ struct MasterStep<'a, T: Transport> {
     record: &'a mut StepRecord,
     last_nodes: &'a mut Vec<Vec3>,
     scheme: &'a SchemeSetup,
+    /// Where every exchanged message goes, with `record.markers` (for `cosim replay`).
+    exchange: Option<&'a mut Recorder>,
+}
+
+/// The floats of a marker array: position and weight of each.
+fn marker_floats(m: &[Marker]) -> Vec<f64> {
+    m.iter()
+        .flat_map(|m| [m.position[0], m.position[1], m.position[2], m.weight])
+        .collect()
+}
+
+/// Record the messages the taps hold: the filaments' outputs of iteration `iteration` of
+/// `step` (or of initialisation: None) and the fluid's answer to them.
+fn record_exchange<T: Transport>(
+    r: &mut Recorder,
+    time: f64,
+    step: u64,
+    iteration: Option<u32>,
+    m: &MarkerTaps<T>,
+    nodes: &[Vec3],
+) -> Result<(), String> {
+    use crate::record::Exchanged;
+    let flat = |v: &[Vec3]| Vec3::arrays(v).as_flattened().to_vec();
+    let mut messages = vec![
+        (Exchanged::Nodes, flat(nodes)),
+        (Exchanged::Markers, marker_floats(&m.markers)),
+        (Exchanged::MarkerVelocities, flat(&m.velocities)),
+    ];
+    if iteration.is_some() {
+        messages.insert(1, (Exchanged::MarkerForces, flat(&m.forces)));
+    }
+    for (port, values) in messages {
+        r.record_exchange(time, step, iteration, port, &values)
+            .map_err(|e| format!("recording: {e}"))?;
+    }
+    Ok(())
 }
 
 impl<T: Transport> crate::coupling::Iterations for MasterStep<'_, T> {
@@ -484,6 +520,11 @@ impl<T: Transport> crate::coupling::Iterations for MasterStep<'_, T> {
                 copy_into(&mut m.velocities),
             )
             .map_err(|e| fail(fluid_name, n, e))?;
+            if let Some(r) = self.exchange.as_deref_mut() {
+                let t = (n + 1) as f64 * opts.dt;
+                record_exchange(r, t, n, Some(k), m, self.last_nodes)
+                    .map_err(|e| fail("coordinator", n, e))?;
+            }
         }
         Ok(())
     }
@@ -565,6 +606,8 @@ fn scheme_setup<T: Transport>(ports: &Ports<T>, opts: &Options) -> Result<Scheme
             .as_ref()
             .is_some_and(|d| d.port(NODES).is_some())
     });
+    // Uncoupled (a fluid alone), the fluid is the node that is not the filaments'.
+    let fluid = fluid.or_else(|| (0..ports.sides.len()).find(|&k| Some(k) != filaments));
     let coupled: Vec<usize> = (0..ports.sides.len())
         .filter(|&k| !described(k).ports.is_empty())
         .collect();
@@ -716,6 +759,11 @@ fn drive_inner<T: Transport>(
             |_, s| s.to_vec(),
         )
         .map_err(|e| fail(&ports.sides[kf].name, 0, e))?;
+        if let Some(r) = recorder.as_deref_mut() {
+            let t = opts.start_step as f64 * opts.dt;
+            record_exchange(r, t, opts.start_step, None, m, &out.last_nodes)
+                .map_err(|e| fail("coordinator", 0, e))?;
+        }
     }
     let loop_start = Instant::now();
     out.steps_completed = opts.start_step;
@@ -730,6 +778,7 @@ fn drive_inner<T: Transport>(
             time: n as f64 * opts.dt,
             ..StepRecord::default()
         };
+        let taps = ports.markers.is_some();
         let mut step = MasterStep {
             ports: &mut *ports,
             handles: &mut *handles,
@@ -739,6 +788,7 @@ fn drive_inner<T: Transport>(
             record: &mut record,
             last_nodes: &mut out.last_nodes,
             scheme: &scheme,
+            exchange: if taps { recorder.as_deref_mut() } else { None },
         };
         let c = crate::coupling::run_step(&opts.coupling, scheme.implicit, &mut step)?;
         if !c.converged {

@@ -18,6 +18,58 @@ use std::path::Path;
 pub const TOPIC_FILAMENTS: &str = "/filaments";
 pub const TOPIC_DIAGNOSTICS: &str = "/diagnostics";
 pub const TOPIC_MARKERS: &str = "/markers";
+/// Every message exchanged between the filaments and the fluid, every iteration (with
+/// `record.markers`): what `cosim replay` drives a node with and compares it against.
+pub const TOPIC_EXCHANGE: &str = "/exchange";
+
+/// The layout of an `/exchange` message (schema `cosim.Exchange`, encoding `cosim-binary`).
+pub const EXCHANGE_LAYOUT: &str = "cosim.Exchange v1, little-endian: u64 step (the step being \
+taken; the start step at initialisation), u32 iteration (u32::MAX at initialisation), u32 port \
+(0 marker-velocities, 1 marker-forces, 2 markers, 3 nodes), u64 count, then count elements of \
+f64 (3 a Vec3, 4 a Marker: position and weight).";
+
+/// The ports of an `/exchange` message.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Exchanged {
+    MarkerVelocities = 0,
+    MarkerForces = 1,
+    Markers = 2,
+    Nodes = 3,
+}
+
+impl Exchanged {
+    pub fn from_code(c: u32) -> Option<Exchanged> {
+        [
+            Exchanged::MarkerVelocities,
+            Exchanged::MarkerForces,
+            Exchanged::Markers,
+            Exchanged::Nodes,
+        ]
+        .into_iter()
+        .find(|p| *p as u32 == c)
+    }
+    pub fn name(self) -> &'static str {
+        match self {
+            Exchanged::MarkerVelocities => interfaces::ports::names::MARKER_VELOCITIES,
+            Exchanged::MarkerForces => interfaces::ports::names::MARKER_FORCES,
+            Exchanged::Markers => interfaces::ports::names::MARKERS,
+            Exchanged::Nodes => interfaces::ports::names::NODES,
+        }
+    }
+    /// Floats per element.
+    pub fn width(self) -> usize {
+        match self {
+            Exchanged::Markers => 4,
+            _ => 3,
+        }
+    }
+}
+
+/// Bytes of one `/exchange` message of `count` elements of `width` floats.
+pub fn exchange_bytes(count: usize, width: usize) -> u64 {
+    (24 + count * width * 8) as u64
+}
+
 /// Every step's coupling iterations (JSON: step, iterations, residual, absolute, residuals,
 /// columns, converged), at the step's end time.
 pub const TOPIC_COUPLING: &str = "/coupling";
@@ -34,6 +86,7 @@ pub struct Recorder {
     diagnostics: u16,
     markers: u16,
     coupling: u16,
+    exchange: u16,
     sequence: u32,
     nodes_per_filament: usize,
     pub records: u64,
@@ -99,6 +152,10 @@ impl Recorder {
             &json_object_schema("cosim.Coupling"),
         )?;
         let coupling = writer.add_channel(coupling_schema, TOPIC_COUPLING, "json", &none)?;
+        let exchange_schema =
+            writer.add_schema("cosim.Exchange", "cosim-layout", EXCHANGE_LAYOUT.as_bytes())?;
+        let exchange =
+            writer.add_channel(exchange_schema, TOPIC_EXCHANGE, "cosim-binary", &none)?;
         writer.write_metadata(&Metadata {
             name: "scene".into(),
             metadata: BTreeMap::from([("toml".into(), scene_toml.into())]),
@@ -125,6 +182,7 @@ impl Recorder {
             diagnostics,
             markers,
             coupling,
+            exchange,
             sequence: 0,
             nodes_per_filament,
             records: 0,
@@ -242,6 +300,28 @@ impl Recorder {
         }
         self.write(self.markers, time, &data)?;
         self.writer.flush()
+    }
+
+    /// Record one message exchanged (the layout [`EXCHANGE_LAYOUT`]): `values` are the
+    /// elements' floats, `iteration` None at initialisation.
+    pub fn record_exchange(
+        &mut self,
+        time: f64,
+        step: u64,
+        iteration: Option<u32>,
+        port: Exchanged,
+        values: &[f64],
+    ) -> Result<(), mcap::McapError> {
+        let count = values.len() / port.width();
+        let mut data = Vec::with_capacity(exchange_bytes(count, port.width()) as usize);
+        data.extend_from_slice(&step.to_le_bytes());
+        data.extend_from_slice(&iteration.unwrap_or(u32::MAX).to_le_bytes());
+        data.extend_from_slice(&(port as u32).to_le_bytes());
+        data.extend_from_slice(&(count as u64).to_le_bytes());
+        for v in values {
+            data.extend_from_slice(&v.to_le_bytes());
+        }
+        self.write(self.exchange, time, &data)
     }
 
     /// Record one step's coupling (every step; the chunk is closed with the next record).

@@ -41,6 +41,25 @@ fn the_rigid_fibre_node_passes_the_conformance_suite() {
 }
 
 #[test]
+fn the_python_filament_node_passes_the_conformance_suite() {
+    // nodes/python over the iceoryx2 Python bindings (`.ci/run` installs iceoryx2 0.10.0 and
+    // numpy).
+    let node = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../nodes/python/rigid_fibres.py"
+    );
+    let probe = std::process::Command::new("python3")
+        .args(["-c", "import iceoryx2, numpy"])
+        .status()
+        .expect("python3");
+    assert!(
+        probe.success(),
+        "the Python node needs `pip install iceoryx2==0.10.0 numpy` (.ci/run installs them)"
+    );
+    passes(&["--", "python3", node]);
+}
+
+#[test]
 fn a_node_that_breaks_the_protocol_fails_the_suite_by_name() {
     // A program that exits at once fails at start-up.
     let (ok, text) = conform(&["--", "/bin/false"]);

@@ -89,6 +89,20 @@ pub fn check(path: &Path, out: &mut dyn Write) -> Result<Scene, CheckError> {
         s.record.interval,
         bytes as f64 / 1e6
     )?;
+    if s.record.markers && s.marker_count() > 0 {
+        use crate::record::exchange_bytes;
+        let m = s.marker_count();
+        let iteration = exchange_bytes(nodes, 3) + exchange_bytes(m, 4) + 2 * exchange_bytes(m, 3);
+        writeln!(
+            out,
+            "  record.markers: also every message exchanged in every coupling iteration (for \
+             `cosim replay`): {:.3} MB an iteration, ≈ {:.1} MB uncompressed over {} steps at \
+             2 iterations a step",
+            iteration as f64 / 1e6,
+            (2 * iteration * s.run.steps) as f64 / 1e6,
+            s.run.steps
+        )?;
+    }
     let mb = |b: u64| b as f64 / 1e6;
     writeln!(out, "  memory:")?;
     for (name, e) in estimates(&s) {

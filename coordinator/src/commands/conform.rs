@@ -12,7 +12,8 @@
 //!    that each input message follows the previous one, the coordinator each report's step);
 //! 3. implicit coupling: steps iterated (more than one iteration a step) and converged;
 //! 4. a rod in shear turns with the shear (clockwise in u = γ̇ y) and keeps its length;
-//! 5. action–reaction: the force spread into the fluid is minus the force the filaments feel;
+//! 5. action–reaction: the force spread into the fluid is minus the force the filaments feel
+//!    (to 1e-9 of the net force, or of the stresslet over the length for a force-free fibre);
 //! 6. state: a restart from a checkpoint ends bit for bit where the uninterrupted run did;
 //! 7. a fibre moving with a uniform flow feels no force and moves with it;
 //! 8. a non-finite output (`COSIM_FAULT=filaments:nan:K`, which a node must honour) ends the
@@ -281,8 +282,15 @@ pub fn conform(a: &ConformArgs, out: &mut dyn Write) -> Result<(), ConformError>
     verdicts.push(Verdict {
         name: "action–reaction: the fluid receives minus the force the filaments feel",
         outcome: recorded.as_ref().map_err(Clone::clone).and_then(|r| {
+            // The scale of the forces exchanged: the net force, or for a force-free fibre
+            // (no net force, but a force dipole) its stresslet over its length, S_xy V / L.
+            let s = Scene::from_toml(&shear).map_err(|e| e.to_string())?;
+            let f = s.fluid.as_ref().expect("fluid");
+            let volume = f.size.iter().product::<f64>();
+            let length = s.filaments.as_ref().expect("filaments").length;
+            let stress = column(r, "filaments.filament_stress_xy")?;
+            let mut size = largest(&stress) * volume / length;
             let mut worst = 0.0_f64;
-            let mut size = 0.0_f64;
             for c in ["x", "y", "z"] {
                 let spread = column(r, &format!("fluid.spread_force_{c}"))?;
                 let felt = column(r, &format!("filaments.fluid_force_{c}"))?;

@@ -8,6 +8,7 @@ pub mod check;
 pub mod conform;
 pub mod inspect;
 pub mod progress;
+pub mod replay;
 pub mod report;
 pub mod run;
 pub mod rundir;
