@@ -8,8 +8,9 @@ period within 1 %) is measured, not assumed.
 
 e.g. `8:150,15,5,1.5 16:150`. For each R = L/d: one rigid run, one flexible run per B. Prints
 and appends to OUT/compare.txt: the model, B, the stiffness number S = (π/4) d² Re B/(γ̇ L⁴)
-(the paper's B̃ for L = 1), the period T γ̇, its difference from the rigid one, the wall time
-and the filament node's compute per step. Runs that exist are not run again.
+(the paper's B̃ for L = 1), the elastoviscous number μ̄ = 8π/(S ln(e (2L/d)²)) (Becker &
+Shelley 2001), the period T γ̇, its difference from the rigid one, the smallest end-to-end
+distance over L, the wall time and the filament node's compute per step. Runs that exist are not run again.
 """
 import json
 import math
@@ -56,7 +57,17 @@ def run(out, r, model, b):
     t = period(os.path.join(d, "run.mcap"))
     wall = s["wall_seconds"]
     per = s["timings"]["filaments"]["compute_s_per_step"]
-    return t, wall, per, s["models"]["filaments"]
+    return t, wall, per, s["models"]["filaments"], shortest(os.path.join(d, "run.mcap"))
+
+
+def shortest(mcap):
+    """The smallest end-to-end distance recorded (the bending of the flip)."""
+    from mcap.reader import make_reader
+    least = float("inf")
+    with open(mcap, "rb") as f:
+        for _, _, m in make_reader(f).iter_messages(topics=["/diagnostics"]):
+            least = min(least, json.loads(m.data)["filaments"]["mean_end_to_end"])
+    return least
 
 
 def main():
@@ -74,12 +85,14 @@ def main():
         rows = [("rigid", float("nan"), rigid)]
         for b in [float(x) for x in bs.split(",")]:
             rows.append(("flexible", b, run(out, r, "flexible", b)))
-        for model, b, (t, wall, per, desc) in rows:
+        for model, b, (t, wall, per, desc, least) in rows:
             s = math.pi / 4 * DX * DX * 0.1 * b / length**4
+            # The elastoviscous number of Becker & Shelley (2001), ε = d/(2L).
+            mu = 8 * math.pi / (s * (1 + 2 * math.log(2 * r))) if b == b else float("nan")
             diff = (t - rigid[0]) / rigid[0] * 100
-            line = (f"L/d {r:2d} {model:8s} B {b:7g} S {s:8.4g} T {t:9.4f} (Cox {cox:.2f}) "
-                    f"vs rigid {diff:+8.4f} % wall {wall:7.1f} s filaments "
-                    f"{per * 1e3:7.3f} ms/step [{desc}]")
+            line = (f"L/d {r:2d} {model:8s} B {b:7g} S {s:8.4g} mu {mu:7.1f} T {t:9.4f} "
+                    f"(Cox {cox:.2f}) vs rigid {diff:+8.4f} % shortest {least / length:.5f} L "
+                    f"wall {wall:7.1f} s filaments {per * 1e3:7.3f} ms/step [{desc}]")
             print(line, flush=True)
             lines.append(line)
     with open(os.path.join(out, "compare.txt"), "a") as f:

@@ -800,6 +800,15 @@ enum What {
     },
     /// Largest stable Δt against the gap, lubrication on.
     Lubrication,
+    /// The filament node's component on SCENE (default the paper's 3455 filaments), flexible
+    /// against rigid: ms per coupling iteration (step + converge) in a shear flow sampled at
+    /// the markers, 1 and 2 threads.
+    Models {
+        #[arg(default_value = "scenes/paper-couette.toml")]
+        scene: PathBuf,
+        #[arg(default_value_t = 20)]
+        steps: usize,
+    },
 }
 
 fn main() {
@@ -816,5 +825,80 @@ fn main() {
             }),
         ),
         What::Lubrication => bench_lubrication(),
+        What::Models { scene, steps } => bench_models(&scene, steps),
+    }
+}
+
+/// The whole component step of each model on a scene's filaments (markers, interactions,
+/// coupling iterate and its convergence measure), one iteration a step, the flow u = (y, 0, 0)
+/// sampled at the markers the component placed.
+fn bench_models(path: &std::path::Path, steps: usize) {
+    use filament_node::component::FilamentComponent;
+    use interfaces::lifecycle::{Component, Io, PortSlice, PortSliceMut};
+    use interfaces::ports::{names, Marker, Vec3};
+    use interfaces::scene::{Implementation, Scene};
+    let text = std::fs::read_to_string(path).expect("scene");
+    let scene = Scene::from_toml(&text).expect("valid scene");
+    let m = scene.marker_count();
+    let n = scene.filaments.as_ref().expect("filaments").nodes * scene.filament_count();
+    let dt = scene.run.dt;
+    println!(
+        "{}: {} filaments, {n} nodes, {m} markers, {steps} timed steps (one iteration each)",
+        path.display(),
+        scene.filament_count()
+    );
+    println!(
+        "{:>10} {:>8} {:>14} {:>16}",
+        "model", "threads", "ms/step min", "ms/step median"
+    );
+    for model in [Implementation::Flexible, Implementation::Rigid] {
+        for threads in [1, 2] {
+            let t = pool(threads).install(|| {
+                let mut c = FilamentComponent::with_model(&scene, model).expect("component");
+                let mut nodes = vec![Vec3::default(); n];
+                let mut markers = vec![Marker::default(); m];
+                let mut forces = vec![Vec3::default(); m];
+                c.enter_initialization_mode().expect("init");
+                c.exit_initialization_mode(&mut Io {
+                    inputs: vec![],
+                    outputs: vec![
+                        (names::NODES, PortSliceMut::Vec3(&mut nodes)),
+                        (names::MARKERS, PortSliceMut::Marker(&mut markers)),
+                    ],
+                })
+                .expect("initial outputs");
+                let mut k = 0;
+                timings(steps, &mut || {
+                    let u: Vec<Vec3> = markers
+                        .iter()
+                        .map(|p| Vec3 {
+                            v: [p.position[1] - 4.0, 0.0, 0.0],
+                        })
+                        .collect();
+                    c.keep_step_start().expect("keep");
+                    let mut io = Io {
+                        inputs: vec![(names::MARKER_VELOCITIES, PortSlice::Vec3(&u))],
+                        outputs: vec![
+                            (names::NODES, PortSliceMut::Vec3(&mut nodes)),
+                            (names::MARKER_FORCES, PortSliceMut::Vec3(&mut forces)),
+                            (names::MARKERS, PortSliceMut::Marker(&mut markers)),
+                        ],
+                    };
+                    c.do_step(k, k as f64 * dt, dt, &mut io).expect("step");
+                    let io = Io {
+                        inputs: vec![(names::MARKER_VELOCITIES, PortSlice::Vec3(&u))],
+                        outputs: vec![],
+                    };
+                    c.converge(&io).expect("converge");
+                    k += 1;
+                })
+            });
+            println!(
+                "{:>10} {threads:>8} {:>14.3} {:>16.3}",
+                format!("{model:?}").to_lowercase(),
+                t[0] * 1e3,
+                t[t.len() / 2] * 1e3
+            );
+        }
     }
 }
