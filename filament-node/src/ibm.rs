@@ -335,6 +335,39 @@ pub fn couple_force(
     Ok(())
 }
 
+/// The arguments of a coupled step of a filament of `n` nodes ([`step_coupled`],
+/// [`crate::rigid::step_rigid`]): the layout, the slices' lengths, Δt > 0, at least one
+/// sub-step, a forcing gain ≥ 1.
+pub(crate) fn check_coupled_step(
+    layout: &MarkerLayout,
+    n: usize,
+    dt: f64,
+    gain: f64,
+    substeps: usize,
+    u_ib: &[V3],
+    extra: &[V3],
+    spread: &[V3],
+) -> Result<(), FilamentError> {
+    layout.validate()?;
+    let count = n * MARKERS_PER_NODE;
+    check_len("marker velocities", u_ib.len(), count)?;
+    check_len("spread forces", spread.len(), count)?;
+    check_len("extra forces", extra.len(), n)?;
+    if substeps == 0 {
+        return Err(FilamentError::NoSubsteps);
+    }
+    if !(dt.is_finite() && dt > 0.0) {
+        return Err(FilamentError::NonPositiveTimeStep { value: dt });
+    }
+    if !(gain.is_finite() && gain >= 1.0) {
+        return Err(FilamentError::InvalidDrag {
+            what: "forcing gain",
+            value: gain,
+        });
+    }
+    Ok(())
+}
+
 /// Scratch of [`step_coupled`], sized for one filament.
 #[derive(Debug, Clone, Default)]
 pub struct CouplingScratch {
@@ -417,24 +450,9 @@ pub fn step_coupled(
     spread: &mut [V3],
     scratch: &mut CouplingScratch,
 ) -> Result<Diagnostics, FilamentError> {
-    layout.validate()?;
     let n = f.nodes();
+    check_coupled_step(layout, n, dt, gain, substeps, u_ib, extra, spread)?;
     let count = n * MARKERS_PER_NODE;
-    check_len("marker velocities", u_ib.len(), count)?;
-    check_len("spread forces", spread.len(), count)?;
-    check_len("extra forces", extra.len(), n)?;
-    if substeps == 0 {
-        return Err(FilamentError::NoSubsteps);
-    }
-    if !(dt.is_finite() && dt > 0.0) {
-        return Err(FilamentError::NonPositiveTimeStep { value: dt });
-    }
-    if !(gain.is_finite() && gain >= 1.0) {
-        return Err(FilamentError::InvalidDrag {
-            what: "forcing gain",
-            value: gain,
-        });
-    }
     // The forcing's time scale.
     let tau = dt / gain;
     for v in [

@@ -198,33 +198,13 @@ pub fn step_rigid(
     spread: &mut [V3],
     scratch: &mut RigidScratch,
 ) -> Result<Diagnostics, FilamentError> {
-    layout.validate()?;
     let n = filament.nodes();
-    let count = n * MARKERS_PER_NODE;
-    for (what, got, expected) in [
-        ("marker velocities", u_ib.len(), count),
-        ("spread forces", spread.len(), count),
-        ("extra forces", extra.len(), n),
-        ("rigid fibre nodes", body.arms.len(), n),
-    ] {
-        if got != expected {
-            return Err(FilamentError::LengthMismatch {
-                what,
-                got,
-                expected,
-            });
-        }
-    }
-    if substeps == 0 {
-        return Err(FilamentError::NoSubsteps);
-    }
-    if !(dt.is_finite() && dt > 0.0) {
-        return Err(FilamentError::NonPositiveTimeStep { value: dt });
-    }
-    if !(gain.is_finite() && gain >= 1.0) {
-        return Err(FilamentError::InvalidDrag {
-            what: "forcing gain",
-            value: gain,
+    crate::ibm::check_coupled_step(layout, n, dt, gain, substeps, u_ib, extra, spread)?;
+    if body.arms.len() != n {
+        return Err(FilamentError::LengthMismatch {
+            what: "rigid fibre nodes",
+            got: body.arms.len(),
+            expected: n,
         });
     }
     let tau = dt / gain;
