@@ -219,3 +219,85 @@ pub fn summary(s: &Scene) -> Vec<String> {
     }
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// One fibre (L = 1, d = 1/16) in Couette flow at Re 0.1, γ̇ = 1, with bending B.
+    fn scene(bending: f64, implementation: &str, shear: f64) -> Scene {
+        let text = format!(
+            "[run]\nname = \"m\"\nsteps = 1\ndt = 0.001\n[fluid]\ncells = [32, 32, 32]\n\
+             size = [2.0, 2.0, 2.0]\nreynolds = 0.1\nshear_rate = {shear}\n[filaments]\n\
+             implementation = \"{implementation}\"\nmodel = \"neutrally-buoyant\"\nnodes = 17\n\
+             length = 1.0\nbending = {bending}\ndiameter = 0.0625\nghost_radius = 0.5\n\
+             [[filaments.placement]]\nstart = [0.5, 1.0, 1.0]\ndirection = [1.0, 0.0, 0.0]\n"
+        );
+        Scene::from_toml(&text).unwrap()
+    }
+
+    /// Becker & Shelley's μ̄ = 8π μ γ̇ L⁴ / (E I ln(e ε⁻²)), ε = a/L, a = d/2, in the scene's
+    /// units: μ = 1/Re, E I = (π/4) d² B (the filament equation is per (π/4) d² of fluid).
+    fn becker_shelley(bending: f64) -> f64 {
+        let (re, d, l, shear) = (0.1, 0.0625, 1.0, 1.0);
+        let ei = std::f64::consts::FRAC_PI_4 * d * d * bending;
+        let eps: f64 = (d / 2.0) / l;
+        8.0 * std::f64::consts::PI * (1.0 / re) * shear * l.powi(4)
+            / (ei * (std::f64::consts::E / (eps * eps)).ln())
+    }
+
+    fn line(s: &Scene) -> String {
+        summary(s)
+            .into_iter()
+            .find(|l| l.starts_with("filament model"))
+            .unwrap()
+    }
+
+    #[test]
+    fn the_elastoviscous_number_is_becker_and_shelleys() {
+        for b in [0.5, 6.52, 150.0] {
+            let s = scene(b, "flexible", 1.0);
+            let got = elastoviscous(&s, s.filaments.as_ref().unwrap()).unwrap();
+            let want = becker_shelley(b);
+            assert!(
+                (got - want).abs() < 1e-12 * want,
+                "B = {b}: {got} against {want}"
+            );
+        }
+        let s = scene(150.0, "flexible", 0.0);
+        assert_eq!(elastoviscous(&s, s.filaments.as_ref().unwrap()), None);
+    }
+
+    #[test]
+    fn check_proposes_the_rigid_model_below_the_buckling_threshold_only() {
+        // B = 150: μ̄ = 68.9, rigid would do.
+        let l = line(&scene(150.0, "flexible", 1.0));
+        assert!(
+            l.contains("effectively rigid") && l.contains("μ̄ = 68.9"),
+            "{l}"
+        );
+        // B = 20: μ̄ = 517 > 306.4, the flexible model is needed.
+        let l = line(&scene(20.0, "flexible", 1.0));
+        assert!(
+            l.contains("can bend") && !l.contains("rigid\" would"),
+            "{l}"
+        );
+        // Asked for rigid where fibres can buckle: said so.
+        let l = line(&scene(20.0, "rigid", 1.0));
+        assert!(l.contains("can buckle"), "{l}");
+        let l = line(&scene(150.0, "rigid", 1.0));
+        assert!(l.contains("could not buckle"), "{l}");
+        // Without shear there is no load to compare with: no proposal.
+        let l = line(&scene(150.0, "flexible", 0.0));
+        assert!(!l.contains("effectively rigid"), "{l}");
+        // The threshold itself: just below and just above.
+        let at = |mu: f64| becker_shelley(1.0) / mu;
+        assert!(
+            line(&scene(at(BUCKLING_ELASTOVISCOUS * 0.99), "flexible", 1.0))
+                .contains("effectively rigid")
+        );
+        assert!(
+            line(&scene(at(BUCKLING_ELASTOVISCOUS * 1.01), "flexible", 1.0)).contains("can bend")
+        );
+    }
+}

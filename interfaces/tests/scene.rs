@@ -233,3 +233,40 @@ fn a_diameter_the_thickness_rule_cannot_represent_is_refused_naming_what_it_need
     );
     assert_names(&refused(&stray), "filaments.thickness_constants");
 }
+
+#[test]
+fn the_filament_node_a_scene_names_is_checked_by_name() {
+    let with = |lines: &str| quickstart().replace("[filaments]", &format!("[filaments]\n{lines}"));
+    // The rigid model: a free body, moved by a fluid.
+    let s = Scene::from_toml(&with("implementation = \"rigid\"")).unwrap();
+    let fs = s.filaments.as_ref().unwrap();
+    assert_eq!(fs.implementation.binary(), "rigid-fibre-node");
+    assert_names(
+        &refused(&with(
+            "implementation = \"rigid\"\nends = [\"hinged\", \"free\"]",
+        )),
+        "filaments.ends",
+    );
+    let alone = "[run]\nname = \"x\"\nsteps = 1\ndt = 0.01\n[filaments]\nimplementation = \
+                 \"rigid\"\nmodel = \"inertial\"\ninertia_coefficient = 1.0\nnodes = 9\nlength \
+                 = 1.0\nbending = 1.0\n[[filaments.placement]]\nstart = [0.0, 0.0, 0.0]\n\
+                 direction = [1.0, 0.0, 0.0]\n";
+    assert_names(&refused(alone), "filaments.implementation");
+    assert!(Scene::from_toml(&alone.replace("implementation = \"rigid\"\n", "")).is_ok());
+    // An external program: it must name one, and it is the implementation.
+    let s = Scene::from_toml(&with("command = [\"python3\", \"node.py\"]")).unwrap();
+    assert_eq!(
+        s.filaments.as_ref().unwrap().command.as_deref(),
+        Some(&["python3".to_string(), "node.py".to_string()][..])
+    );
+    assert_eq!(Scene::from_toml(&s.to_toml()).unwrap(), s);
+    assert_names(&refused(&with("command = []")), "filaments.command");
+    assert_names(&refused(&with("command = [\" \"]")), "filaments.command");
+    assert_names(
+        &refused(&with("command = [\"node\"]\nimplementation = \"rigid\"")),
+        "filaments.implementation",
+    );
+    assert!(refused(&with("implementation = \"stiff\""))
+        .to_string()
+        .contains("implementation"));
+}
