@@ -176,10 +176,6 @@ pub struct RigidScratch {
     tension: Vec<f64>,
 }
 
-fn cross_matrix(r: &V) -> Matrix3<f64> {
-    Matrix3::new(0.0, -r[2], r[1], r[2], 0.0, -r[0], -r[1], r[0], 0.0)
-}
-
 /// One granted fluid step Δt of a rigid fibre coupled to the fluid: the counterpart of
 /// [`crate::ibm::step_coupled`] with the same arguments (the markers of `layout` placed on the
 /// fibre's current nodes, their interpolated velocities `u_ib` held over the `substeps`
@@ -225,10 +221,10 @@ pub fn step_rigid(
     scratch.spin.clear();
     let c0 = body.centre;
     let e = body.orientation * V::x();
-    // Σ α, Σ α ρ, Σ α ρ ρᵀ and Σ α |ρ|² make the drag Σ α [[I, −[ρ]ₓ], [[ρ]ₓ, −[ρ]ₓ²]]
-    // ([ρ]ₓ² = ρ ρᵀ − |ρ|² I).
-    let (mut sum_alpha, mut sum_rho, mut sum_outer, mut sum_square) =
-        (0.0, V::zeros(), Matrix3::zeros(), 0.0);
+    // Σ α, Σ α ρ ρᵀ and Σ α |ρ|² make the drag Σ α [[I, −[ρ]ₓ], [[ρ]ₓ, −[ρ]ₓ²]]
+    // ([ρ]ₓ² = ρ ρᵀ − |ρ|² I); its off-diagonal blocks [Σ α ρ]ₓ vanish, the centre being the
+    // middle of the nodes (arms ±sᵢ with equal shares) and each node's ghosts in ± pairs.
+    let (mut sum_alpha, mut sum_outer, mut sum_square) = (0.0, Matrix3::zeros(), 0.0);
     let mut target = SVector::<f64, 6>::zeros();
     let mut external = SVector::<f64, 6>::zeros();
     let mut line = 0.0;
@@ -254,7 +250,6 @@ pub fn step_rigid(
             let rho = arm + r;
             let u = v(u_ib[k + m]) - spin.cross(&r);
             sum_alpha += alpha;
-            sum_rho += rho * alpha;
             sum_outer += rho * rho.transpose() * alpha;
             sum_square += rho.norm_squared() * alpha;
             target.fixed_rows_mut::<3>(0).axpy(alpha, &u, 1.0);
@@ -273,12 +268,9 @@ pub fn step_rigid(
     let mut force = external.fixed_rows_mut::<3>(0);
     force += body.gravity * mass;
     let inertia_line = (Matrix3::identity() - e * e.transpose()) * line;
-    let first = cross_matrix(&sum_rho);
     let mut drag = SMatrix::<f64, 6, 6>::zeros();
     drag.fixed_view_mut::<3, 3>(0, 0)
         .copy_from(&(Matrix3::identity() * sum_alpha));
-    drag.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-first));
-    drag.fixed_view_mut::<3, 3>(3, 0).copy_from(&first);
     drag.fixed_view_mut::<3, 3>(3, 3)
         .copy_from(&(Matrix3::identity() * sum_square - sum_outer));
     // The unknowns: U and the two components of Ω normal to the axis.

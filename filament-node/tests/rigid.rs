@@ -85,13 +85,16 @@ impl Setup {
         }
     }
     fn step(&mut self, dt: f64, u: &[V3]) {
+        self.step_with(dt, 1.0, 1, u);
+    }
+    fn step_with(&mut self, dt: f64, gain: f64, substeps: usize, u: &[V3]) {
         step_rigid(
             &mut self.body,
             &mut self.f,
             &LAYOUT,
             dt,
-            1.0,
-            1,
+            gain,
+            substeps,
             u,
             &[[0.0; 3]; NODES],
             &mut self.spread,
@@ -322,4 +325,105 @@ fn a_curved_or_anchored_filament_is_not_a_rigid_fibre() {
         RigidFibre::new(&f, [0.0; 3]),
         Err(FilamentError::NotStraight { .. })
     ));
+}
+
+/// A fibre of `length` from (0.2, 0.5, 0.3) along x, with the inertia `inertia`.
+fn fibre(length: f64, inertia: Inertia) -> Setup {
+    let ds = length / (NODES - 1) as f64;
+    let x: Vec<V3> = (0..NODES)
+        .map(|i| [0.2 + i as f64 * ds, 0.5, 0.3])
+        .collect();
+    let p = FilamentParams {
+        length,
+        inertia,
+        ..params([End::Free, End::Free])
+    };
+    let f = Filament::new(p, &x).unwrap();
+    Setup {
+        body: RigidFibre::new(&f, [0.0; 3]).unwrap(),
+        f,
+        scratch: RigidScratch::default(),
+        spread: vec![[0.0; 3]; NODES * MARKERS_PER_NODE],
+    }
+}
+
+#[test]
+fn the_forcing_gain_the_length_and_the_sub_steps_enter_as_the_equations_say() {
+    let u0 = [0.3, -0.2, 0.1];
+    let flow = vec![u0; NODES * MARKERS_PER_NODE];
+    let dt = 1e-3;
+    // Gain g (τ = Δt/g), from rest: (M/Δt + M g/Δt) U¹ = M g U₀/Δt, so U¹ = g U₀/(1 + g),
+    // whatever the length M = L.
+    for (length, gain) in [(0.75, 2.5), (1.6, 1.0)] {
+        let mut s = fibre(length, Inertia::NeutrallyBuoyant);
+        s.step_with(dt, gain, 1, &flow);
+        let (u, _) = s.body.motion();
+        for k in 0..3 {
+            let want = gain * u0[k] / (1.0 + gain);
+            assert!(
+                (u[k] - want).abs() < 1e-14,
+                "L {length}, g {gain}: U¹ = {u:?}"
+            );
+        }
+    }
+    // Two sub-steps h = Δt/2 with the flow held, τ = Δt: (2/Δt + 1/Δt) U = ..., from rest
+    // U¹ = U₀/3, then with the lagged acceleration 3 U² = 2 U¹ + 2 (U¹ − 0) + U₀: U² = 7U₀/9;
+    // the centre moves by h (U¹ + U²) = 5 Δt U₀/9 and the fluid is given the mean of the
+    // two forces, (U¹ + U² − 2U₀)/(2τ) = −4 U₀/(9 Δt).
+    let mut s = fibre(1.0, Inertia::NeutrallyBuoyant);
+    let c0 = s.body.centre();
+    s.step_with(dt, 1.0, 2, &flow);
+    let (u, _) = s.body.motion();
+    let c = s.body.centre();
+    for k in 0..3 {
+        assert!((u[k] - 7.0 * u0[k] / 9.0).abs() < 1e-14, "U = {u:?}");
+        assert!(
+            (c[k] - c0[k] - 5.0 * dt * u0[k] / 9.0).abs() < 1e-15,
+            "C = {c:?}"
+        );
+        for f in &s.spread {
+            assert!((f[k] + 4.0 * u0[k] / (9.0 * dt)).abs() < 1e-9, "F = {f:?}");
+        }
+    }
+}
+
+#[test]
+fn a_fibre_of_its_own_inertia_turns_up_as_its_inertia_coefficient_says() {
+    // a X_tt without the lagged acceleration (b = 0): in a rigid rotation Ω₀ normal to the
+    // axis, (a I/Δt + D/τ) Ωⁿ⁺¹ = (a I/Δt) Ωⁿ + (D/τ) Ω₀ step after step, with
+    // D = Σ Δsᵢ (sᵢ² + 2r²/5) and I = Σ Δsᵢ sᵢ².
+    let a = 2.0;
+    let mut s = fibre(1.0, Inertia::Inertial { coefficient: a });
+    let dt = 2e-3;
+    let omega0 = [0.0, 0.4, -0.7];
+    let ds = 1.0 / (NODES - 1) as f64;
+    let r2 = LAYOUT.ghost_radius * LAYOUT.ghost_radius;
+    let (mut d, mut i) = (0.0, 0.0);
+    for k in 0..NODES {
+        let share = if k == 0 || k == NODES - 1 {
+            ds / 2.0
+        } else {
+            ds
+        };
+        let arm = (k as f64 - 0.5 * (NODES - 1) as f64) * ds;
+        d += share * (arm * arm + 0.4 * r2);
+        i += share * arm * arm;
+    }
+    let mut want = [0.0; 3];
+    for _ in 0..3 {
+        let (x, _) = markers(&s.f);
+        let c = s.body.centre();
+        let flow: Vec<V3> = x.iter().map(|p| cross(omega0, sub(*p, c))).collect();
+        s.step(dt, &flow);
+        for k in 0..3 {
+            want[k] = (a * i / dt * want[k] + d / dt * omega0[k]) / (a * i / dt + d / dt);
+        }
+        let (_, omega) = s.body.motion();
+        for k in 0..3 {
+            assert!(
+                (omega[k] - want[k]).abs() < 1e-12,
+                "Ω = {omega:?}, expected {want:?}"
+            );
+        }
+    }
 }

@@ -7,7 +7,8 @@ Rust nodes (issue 16): the cost of a step at equal work, and the Jeffery period.
    the Python node, the rigid-fibre node and the flexible node; the filament node's compute per
    step and per coupling iteration (summary.json), in one run each, one after the other.
 2. Jeffery: the L/d = 8 scene of validation/jeffery/make_scene.py with the grid thickness rule
-   (the Python node has no thickness rule), Python against the Rust rigid node: the period.
+   (the Python node has no thickness rule) and the coupling tolerance 1e-3, Python against the
+   Rust rigid node: the period.
 Prints and writes OUT/python_node.txt.
 """
 import json
@@ -46,7 +47,7 @@ def main():
     lines = []
     base = open(os.path.join(ROOT, "scenes", "python-rigid-fibre.toml")).read()
     base = "\n".join(l for l in base.splitlines() if not l.startswith("command")) + "\n"
-    for model in ["python", "rigid", "flexible"]:
+    for model in [] if os.environ.get("SKIP_COST") else ["python", "rigid", "flexible"]:
         s, _ = run(out, f"cost-{model}", with_model(base, model))
         per = s["timings"]["filaments"]["compute_s_per_step"]
         its = s["coupling"]["mean_iterations"]
@@ -55,7 +56,10 @@ def main():
                      f"{per / its * 1e3:6.3f} ms/iteration), fluid {fluid * 1e3:6.3f} ms/step, "
                      f"wall {s['wall_seconds']:.1f} s")
         print(lines[-1], flush=True)
-    jeffery = make_scene.scene(8, 0.005).replace('thickness = "nominal"\n', "")
+    # The grid rule, and the coupling tolerance at its default 1e-3 (at the Jeffery scene's
+    # 1e-4 the Python node's fixed point on the forces takes tens of iterations a step).
+    jeffery = (make_scene.scene(8, 0.005).replace('thickness = "nominal"\n', "")
+               .replace("tolerance = 1e-4", "tolerance = 1e-3"))
     periods = {}
     for model in ["python", "rigid"]:
         s, mcap = run(out, f"jeffery-8-grid-{model}", with_model(jeffery, model))

@@ -13,7 +13,8 @@ large against the fluid's resistance.
     # DIAMETER: d (default 0.0625 = Δx); DTS: the Δt, comma-separated (default 4e-3 / 2^k,
     # k = 0 … 9); the ratio column compares each Δt with the one before it in the list
     # COUPLING=implicit (environment) runs the implicit coupling ([coupling] scheme), default
-    # explicit; THICKNESS=nominal the nominal thickness rule (default grid); the last columns
+    # explicit; THICKNESS=nominal the nominal thickness rule (default grid); IMPLEMENTATION=rigid
+    # the rigid-fibre model (default flexible); the last columns
     # are the mean coupling iterations per step and the run's wall seconds
 """
 import json
@@ -35,6 +36,7 @@ T_END = 0.5
 COUPLING = os.environ.get("COUPLING", "explicit")
 TOLERANCE = os.environ.get("TOLERANCE")
 THICKNESS = os.environ.get("THICKNESS", "grid")
+IMPLEMENTATION = os.environ.get("IMPLEMENTATION", "flexible")
 
 
 def scene(name, dt, ghost):
@@ -52,6 +54,7 @@ shear_rate = 1.0
 initial = "couette"
 
 [filaments]
+implementation = "{IMPLEMENTATION}"
 model = "neutrally-buoyant"
 nodes = 17
 length = 1.0
