@@ -248,7 +248,9 @@ pub fn step_rigid(
                 v(offsets[m - 1])
             };
             let rho = arm + r;
-            let u = v(u_ib[k + m]) - spin.cross(&r);
+            // The free spin's velocities ω∥ × r_g at the ghosts would enter the target only
+            // in the axial torque, which the rotation normal to the axis does not see.
+            let u = v(u_ib[k + m]);
             sum_alpha += alpha;
             sum_outer += rho * rho.transpose() * alpha;
             sum_square += rho.norm_squared() * alpha;
@@ -267,7 +269,9 @@ pub fn step_rigid(
     }
     let mut force = external.fixed_rows_mut::<3>(0);
     force += body.gravity * mass;
-    let inertia_line = (Matrix3::identity() - e * e.transpose()) * line;
+    // The line's inertia I = Σ Δsᵢ sᵢ² (I − e eᵀ), of which only the part normal to the axis
+    // enters (the rotation is normal to it).
+    let inertia_line = Matrix3::identity() * line;
     let mut drag = SMatrix::<f64, 6, 6>::zeros();
     drag.fixed_view_mut::<3, 3>(0, 0)
         .copy_from(&(Matrix3::identity() * sum_alpha));

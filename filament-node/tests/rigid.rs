@@ -138,11 +138,21 @@ fn in_a_uniform_flow_the_fibre_follows_the_implicit_forcing_and_feels_the_reacti
     for k in 0..3 {
         assert!((u[k] - u0[k]).abs() < 1e-14, "U² = {u:?}");
     }
-    // Moved by Δt (U¹ + U²), rigidly.
+    // Moved by Δt (U¹ + U²), rigidly: the centre and every node, in their order.
     let c = s.body.centre();
     for k in 0..3 {
         let expected = [0.7, 0.5, 0.3][k] + dt * 1.5 * u0[k];
         assert!((c[k] - expected).abs() < 1e-14, "centre {c:?}");
+    }
+    let ds = LENGTH / (NODES - 1) as f64;
+    for (i, x) in s.f.positions().iter().enumerate() {
+        let start = [0.2 + i as f64 * ds, 0.5, 0.3];
+        for k in 0..3 {
+            assert!(
+                (x[k] - start[k] - dt * 1.5 * u0[k]).abs() < 1e-14,
+                "node {i} at {x:?}"
+            );
+        }
     }
 }
 
@@ -425,5 +435,109 @@ fn a_fibre_of_its_own_inertia_turns_up_as_its_inertia_coefficient_says() {
                 "Ω = {omega:?}, expected {want:?}"
             );
         }
+    }
+}
+
+/// D = Σ Δsᵢ (sᵢ² + 2r²/5) and I = Σ Δsᵢ sᵢ² of a fibre of `length`.
+fn drag_and_inertia(length: f64) -> (f64, f64) {
+    let ds = length / (NODES - 1) as f64;
+    let r2 = LAYOUT.ghost_radius * LAYOUT.ghost_radius;
+    let (mut d, mut i) = (0.0, 0.0);
+    for k in 0..NODES {
+        let share = if k == 0 || k == NODES - 1 {
+            ds / 2.0
+        } else {
+            ds
+        };
+        let arm = (k as f64 - 0.5 * (NODES - 1) as f64) * ds;
+        d += share * (arm * arm + 0.4 * r2);
+        i += share * arm * arm;
+    }
+    (d, i)
+}
+
+#[test]
+fn the_interaction_forces_and_gravity_move_and_turn_the_fibre_as_the_equations_say() {
+    // Fluid at rest, inertia a = 2 (b = 0), L = 0.75 along x, gravity g, and per node the force
+    // per length f₀ + c sᵢ n (n = y): from rest, (a M/Δt + M/τ) U = M (g + f₀) and
+    // (a I/Δt + D/τ) Ω = c I (e × n), e × n = z.
+    let (a, length) = (2.0, 0.75);
+    let g = [0.0, -0.5, 0.1];
+    let mut s = fibre(length, Inertia::Inertial { coefficient: a });
+    // Gravity is a parameter of the filament: rebuild with it.
+    let ds = length / (NODES - 1) as f64;
+    let x: Vec<V3> = (0..NODES)
+        .map(|i| [0.2 + i as f64 * ds, 0.5, 0.3])
+        .collect();
+    let p = FilamentParams {
+        length,
+        inertia: Inertia::Inertial { coefficient: a },
+        gravity: g,
+        ..params([End::Free, End::Free])
+    };
+    s.f = Filament::new(p, &x).unwrap();
+    s.body = RigidFibre::new(&s.f, [0.0; 3]).unwrap();
+    let (f0, c) = ([0.3, 0.2, -0.4], 1.7);
+    let extra: Vec<V3> = (0..NODES)
+        .map(|i| {
+            let arm = (i as f64 - 0.5 * (NODES - 1) as f64) * ds;
+            [f0[0], f0[1] + c * arm, f0[2]]
+        })
+        .collect();
+    let dt = 1e-3;
+    let flow = vec![[0.0; 3]; NODES * MARKERS_PER_NODE];
+    step_rigid(
+        &mut s.body,
+        &mut s.f,
+        &LAYOUT,
+        dt,
+        1.0,
+        1,
+        &flow,
+        &extra,
+        &mut s.spread,
+        &mut s.scratch,
+    )
+    .unwrap();
+    let (u, omega) = s.body.motion();
+    let (d, i) = drag_and_inertia(length);
+    for k in 0..3 {
+        let want = (g[k] + f0[k]) / (a / dt + 1.0 / dt);
+        assert!((u[k] - want).abs() < 1e-13, "U = {u:?}");
+    }
+    let want = [0.0, 0.0, c * i / (a * i / dt + d / dt)];
+    for k in 0..3 {
+        assert!(
+            (omega[k] - want[k]).abs() < 1e-12,
+            "Ω = {omega:?}, expected {want:?}"
+        );
+    }
+}
+
+#[test]
+fn a_neutrally_buoyant_fibre_carries_its_lagged_angular_acceleration() {
+    // a = b = 1 in a rigid rotation Ω_f normal to the axis, from rest:
+    // (I/Δt + D/τ) Ω¹ = (D/τ) Ω_f, then (I/Δt + D/τ) Ω² = (2Ω¹ − 0) I/Δt + (D/τ) Ω_f.
+    let mut s = Setup::new();
+    let dt = 2e-3;
+    let omega_f = [0.0, 0.4, -0.7];
+    let (d, i) = drag_and_inertia(LENGTH);
+    let den = i / dt + d / dt;
+    let mut previous = [0.0; 3];
+    for n in 0..2 {
+        let (x, _) = markers(&s.f);
+        let c = s.body.centre();
+        let flow: Vec<V3> = x.iter().map(|p| cross(omega_f, sub(*p, c))).collect();
+        s.step(dt, &flow);
+        let (_, omega) = s.body.motion();
+        for k in 0..3 {
+            let want = if n == 0 {
+                d / dt * omega_f[k] / den
+            } else {
+                (2.0 * previous[k] * i / dt + d / dt * omega_f[k]) / den
+            };
+            assert!((omega[k] - want).abs() < 1e-12, "step {n}: Ω = {omega:?}");
+        }
+        previous = omega;
     }
 }

@@ -257,9 +257,12 @@ class RigidFibres(cosim_node.Model):
         if iteration == 0:
             v = inputs["marker-velocities"]
             slip, u, w = self.slip(v)
-            # The one-shot forcing, or the warm start of the fixed point on F:
-            # H(F) = F + P(fit(V) − V)/τ with V the fluid's answer to F.
-            force = slip / tau if not self.implicit else self.force + slip / tau
+            # The one-shot forcing, which also starts the fixed point on F,
+            # H(F) = F + P(fit(V) − V)/τ with V the fluid's answer to F. The last step's F is no
+            # warm start: it was free of force and torque about the markers where it acted,
+            # not about this step's, turned since (carried over, its stresslet would turn the
+            # fibre).
+            force = slip / tau
             self.history = []
         else:
             # IQN-ILS over this step's iterations (as the Rust nodes): the least-squares
@@ -269,7 +272,9 @@ class RigidFibres(cosim_node.Model):
             if past:
                 dr = np.column_stack([r - (hj - xj) for xj, hj in past])
                 dh = np.column_stack([h - hj for _, hj in past])
-                alpha, *_ = np.linalg.lstsq(dr, -r, rcond=None)
+                # Truncated least squares (a filter on nearly dependent columns, as the Rust
+                # nodes' QR filter): singular values below 1e-3 of the largest are dropped.
+                alpha, *_ = np.linalg.lstsq(dr, -r, rcond=1e-3)
                 force = (h + dh @ alpha).reshape(-1, 3)
             else:
                 force = h.reshape(-1, 3)
