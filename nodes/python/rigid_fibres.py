@@ -257,12 +257,16 @@ class RigidFibres(cosim_node.Model):
         if iteration == 0:
             v = inputs["marker-velocities"]
             slip, u, w = self.slip(v)
-            # The one-shot forcing, which also starts the fixed point on F,
-            # H(F) = F + P(fit(V) − V)/τ with V the fluid's answer to F. The last step's F is no
-            # warm start: it was free of force and torque about the markers where it acted,
-            # not about this step's, turned since (carried over, its stresslet would turn the
-            # fibre).
-            force = slip / tau
+            # The one-shot forcing, or the start of the fixed point on F,
+            # H(F) = F + P(fit(V) − V)/τ with V the fluid's answer to F, warm from the last
+            # step's F less its rigid part: F was free of force and torque about the markers
+            # where it acted, not about this step's, turned since (carried over whole, its
+            # stresslet would turn the fibre, measured: twice Jeffery's rate).
+            if self.implicit:
+                _, _, rigid = self.fit(self.axis, self.force)
+                force = self.force - rigid + slip / tau
+            else:
+                force = slip / tau
             self.history = []
         else:
             # IQN-ILS over this step's iterations (as the Rust nodes): the least-squares
