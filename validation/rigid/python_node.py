@@ -9,7 +9,8 @@ Rust nodes (issue 16): the cost of a step at equal work, and the Jeffery period.
 2. Jeffery: the L/d = 8 scene of validation/jeffery/make_scene.py with the grid thickness rule
    (the Python node has no thickness rule) and the coupling tolerance 1e-3, Python against the
    Rust rigid node: the period.
-Prints and writes OUT/python_node.txt.
+Prints and appends to OUT/python_node.txt. SKIP_COST=1 or SKIP_JEFFERY=1 (environment) leave
+out one part.
 """
 import json
 import os
@@ -61,16 +62,17 @@ def main():
     jeffery = (make_scene.scene(8, 0.005).replace('thickness = "nominal"\n', "")
                .replace("tolerance = 1e-4", "tolerance = 1e-3"))
     periods = {}
-    for model in ["python", "rigid"]:
+    for model in [] if os.environ.get("SKIP_JEFFERY") else ["python", "rigid"]:
         s, mcap = run(out, f"jeffery-8-grid-{model}", with_model(jeffery, model))
         periods[model] = period(mcap)
         lines.append(f"Jeffery L/d 8, grid rule, {model:8s}: T γ̇ = {periods[model]:.4f}, wall "
                      f"{s['wall_seconds']:.1f} s, {s['coupling']['mean_iterations']:.2f} it/step")
         print(lines[-1], flush=True)
-    d = (periods["python"] - periods["rigid"]) / periods["rigid"] * 100
-    lines.append(f"Python against Rust rigid: {d:+.3f} %")
-    print(lines[-1])
-    with open(os.path.join(out, "python_node.txt"), "w") as f:
+    if periods:
+        d = (periods["python"] - periods["rigid"]) / periods["rigid"] * 100
+        lines.append(f"Python against Rust rigid: {d:+.3f} %")
+        print(lines[-1])
+    with open(os.path.join(out, "python_node.txt"), "a") as f:
         f.write("\n".join(lines) + "\n")
 
 
