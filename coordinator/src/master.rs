@@ -602,9 +602,10 @@ fn scheme_setup<T: Transport>(ports: &Ports<T>, opts: &Options) -> Result<Scheme
         })
     });
     let filaments = ports.sides.iter().position(|s| {
-        s.description
-            .as_ref()
-            .is_some_and(|d| d.port(NODES).is_some())
+        s.description.as_ref().is_some_and(|d| {
+            d.port(NODES)
+                .is_some_and(|p| p.causality == interfaces::lifecycle::Causality::Output)
+        })
     });
     // Uncoupled (a fluid alone), the fluid is the node that is not the filaments'.
     let fluid = fluid.or_else(|| (0..ports.sides.len()).find(|&k| Some(k) != filaments));

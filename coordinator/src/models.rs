@@ -154,11 +154,15 @@ pub fn summary(s: &Scene) -> Vec<String> {
     } else {
         format!("gravity: on, g = {:?}", fs.gravity)
     });
-    out.push(if fs.bending == 0.0 {
-        "bending: off (B = 0: a limp chain held only by its tension)".into()
-    } else {
-        format!("bending: on, B = {}", fs.bending)
-    });
+    out.push(
+        if fs.implementation == Implementation::Rigid && fs.command.is_none() {
+            "bending: not modelled (rigid fibres)".into()
+        } else if fs.bending == 0.0 {
+            "bending: off (B = 0: a limp chain held only by its tension)".into()
+        } else {
+            format!("bending: on, B = {}", fs.bending)
+        },
+    );
     if let Some(sp) = &fs.suspension {
         let phi = match (fs.diameter, &s.fluid) {
             (Some(d), Some(f)) => interfaces::scene::volume_fraction(n, fs.length, d, f.size),

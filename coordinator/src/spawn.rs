@@ -56,7 +56,8 @@ pub struct ProcessNode {
 }
 
 impl ProcessNode {
-    /// Start `binary` (next to the running `cosim`) as node `name` of run `run_id`. It gets its
+    /// Start `program` (a binary next to the running `cosim`, or the scene's command in the
+    /// scene's directory) as node `name` of run `run_id`. It gets its
     /// own process group, so a terminal's Ctrl-C reaches only the coordinator, which then stops
     /// the nodes itself.
     pub fn spawn(

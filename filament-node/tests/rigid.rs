@@ -512,6 +512,25 @@ fn the_interaction_forces_and_gravity_move_and_turn_the_fibre_as_the_equations_s
             "Ω = {omega:?}, expected {want:?}"
         );
     }
+    // A second step carries the first's momentum: (a M/Δt + M/τ) U² = a M U¹/Δt + M (g + f₀).
+    step_rigid(
+        &mut s.body,
+        &mut s.f,
+        &LAYOUT,
+        dt,
+        1.0,
+        1,
+        &flow,
+        &extra,
+        &mut s.spread,
+        &mut s.scratch,
+    )
+    .unwrap();
+    let (u2, _) = s.body.motion();
+    for k in 0..3 {
+        let want = (a * u[k] / dt + g[k] + f0[k]) / (a / dt + 1.0 / dt);
+        assert!((u2[k] - want).abs() < 1e-13, "U² = {u2:?}");
+    }
 }
 
 #[test]

@@ -166,7 +166,7 @@ pub struct FilamentScene {
     #[serde(default)]
     pub implementation: Implementation,
     /// An external program to run as the filament node instead (e.g.
-    /// `["python3", "nodes/free_draining.py"]`): started with the node arguments
+    /// `["python3", "../nodes/python/rigid_fibres.py"]`): started with the node arguments
     /// (`--scene S --run-id ID ...`, docs/ports.md) appended.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub command: Option<Vec<String>>,
@@ -577,7 +577,7 @@ impl Scene {
                 return Err(invalid(
                     "filaments.command",
                     c,
-                    "must name a program, e.g. [\"python3\", \"nodes/free_draining.py\"]",
+                    "must name a program, e.g. [\"python3\", \"../nodes/python/rigid_fibres.py\"]",
                 ));
             }
             if fs.implementation != Implementation::Flexible {

@@ -2,7 +2,7 @@
 release the Rust side is built with: processes of different iceoryx2 versions cannot talk).
 
 A template for an external code that takes a node's place (docs/ports.md is the contract):
-`serve(model, args)` opens the ports the model describes, publishes its model description,
+`serve(node, make_model)` opens the ports the model describes, publishes its model description,
 then answers the coordinator's commands (Initialise, Step with its iterations, Converge,
 Checkpoint, Stop) one report each, checking that every input message belongs to the run and
 follows the previous one. The model is any object with the methods of `Model` below; the

@@ -19,8 +19,8 @@ Rust nodes' gain) until the fluid's velocity at the markers is the fibre's, P th
 each node's rigid cross-section motions (the part of a marker field a fibre can resist). Each
 correction has no net force or torque (U is the least-squares fit of V), so neither has F.
 
-Explicit placements only ([[filaments.placement]]); no interactions, no thickness rule (the
-grid's), no gravity: refused by name otherwise.
+Explicit placements only ([[filaments.placement]]); neutrally buoyant, no sub-steps, no
+interactions, no thickness rule (the grid's), no gravity: refused by name otherwise.
 """
 
 import io
@@ -76,6 +76,11 @@ class RigidFibres(cosim_node.Model):
             refuse("filaments.thickness", fs["thickness"], "this node has the grid's thickness")
         if any(fs.get("gravity", [0.0, 0.0, 0.0])):
             refuse("filaments.gravity", fs["gravity"], "a force-free fibre has no weight")
+        if fs.get("model") != "neutrally-buoyant":
+            refuse("filaments.model", fs.get("model"), "this node's fibres have no inertia: "
+                   "\"neutrally-buoyant\" only")
+        if int(fs.get("substeps", 1)) != 1:
+            refuse("filaments.substeps", fs["substeps"], "this node takes no sub-steps: 1 only")
         if fs.get("ends", ["free", "free"]) != ["free", "free"]:
             refuse("filaments.ends", fs["ends"], "a rigid fibre has free ends")
         if not fs.get("placement"):
@@ -182,7 +187,7 @@ class RigidFibres(cosim_node.Model):
         rho, _ = self.offsets(axis)
         spin = self.spin(axis, v)
         b = v.reshape(spin.shape) - spin
-        wts = np.tile(np.repeat(self.shares / PER_NODE, PER_NODE), 1)
+        wts = np.repeat(self.shares / PER_NODE, PER_NODE)
         u_all, w_all = [], []
         for f, e in enumerate(axis):
             n1, n2 = normals(e)

@@ -29,14 +29,7 @@ DX = make_scene.DX
 
 
 def period(mcap):
-    a = analyse.angles(mcap)
-    flips = analyse.flips(a) if hasattr(analyse, "flips") else None
-    if flips is None:
-        out = subprocess.run([sys.executable, os.path.join(ROOT, "validation", "jeffery",
-                                                           "analyse.py"), mcap],
-                             capture_output=True, text=True, check=True).stdout
-        line = [l for l in out.splitlines() if "period" in l]
-        return float(line[0].split("[")[1].split("]")[0].split(",")[0]) if line else float("nan")
+    flips = analyse.flips(analyse.angles(mcap))
     return 2 * (flips[1] - flips[0])
 
 

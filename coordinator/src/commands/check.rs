@@ -92,14 +92,16 @@ pub fn check(path: &Path, out: &mut dyn Write) -> Result<Scene, CheckError> {
     if s.record.markers && s.marker_count() > 0 {
         use crate::record::exchange_bytes;
         let m = s.marker_count();
+        // The implicit coupling takes about two iterations a step (validation), the explicit one.
+        let per: u64 = if s.coupling.is_implicit() { 2 } else { 1 };
         let iteration = exchange_bytes(nodes, 3) + exchange_bytes(m, 4) + 2 * exchange_bytes(m, 3);
         writeln!(
             out,
             "  record.markers: also every message exchanged in every coupling iteration (for \
              `cosim replay`): {:.3} MB an iteration, ≈ {:.1} MB uncompressed over {} steps at \
-             2 iterations a step",
+             {per} iteration(s) a step",
             iteration as f64 / 1e6,
-            (2 * iteration * s.run.steps) as f64 / 1e6,
+            (per * iteration * s.run.steps) as f64 / 1e6,
             s.run.steps
         )?;
     }

@@ -44,7 +44,7 @@ pub enum ReplayError {
     /// The record cannot be replayed (and why).
     #[error("{0}")]
     Record(String),
-    #[error("--node {0}: only the filaments' node can be replayed (the fluid's inputs are not recorded yet)")]
+    #[error("--node {0}: only the filaments' node can be replayed (replaying the fluid, whose inputs the record holds too, is not implemented)")]
     Node(String),
     #[error("the replayed node: {0}")]
     Component(String),
@@ -227,8 +227,16 @@ pub fn replay(a: &ReplayArgs, out: &mut dyn Write) -> Result<(), ReplayError> {
             "the record starts at step {start} (a restart): replay needs the run from step 0"
         )));
     }
+    // A record of an external program replays only as another model, open loop.
+    if let (Some(c), None) = (&fs.command, a.implementation) {
+        return Err(ReplayError::Record(format!(
+            "the record's filaments are an external program ({}): replay runs the built-in \
+             models, so give --implementation flexible|rigid to compare one with it",
+            c.join(" ")
+        )));
+    }
     let model = a.implementation.unwrap_or(fs.implementation);
-    let open_loop = model != fs.implementation;
+    let open_loop = model != fs.implementation || fs.command.is_some();
     let component = FilamentComponent::with_model(scene, model)
         .map_err(|e| ReplayError::Component(e.to_string()))?;
     let mut c = Lifecycled::new(component);

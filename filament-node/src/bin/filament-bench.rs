@@ -7,6 +7,7 @@
 //!   filament-bench contacts [REPS]   neighbour search + interaction forces at the paper's densities
 //!   filament-bench contacts REPS crossing|suspension   only φ = 0.106, one placement
 //!   filament-bench lubrication       largest stable Δt against the gap, lubrication on
+//!   filament-bench models [SCENE]    the component step, flexible against rigid (paper scene)
 //! ```
 use filament_node::cases::hanging_filament;
 use filament_node::filament::shape_from_angle;
@@ -802,7 +803,7 @@ enum What {
     Lubrication,
     /// The filament node's component on SCENE (default the paper's 3455 filaments), flexible
     /// against rigid: ms per coupling iteration (step + converge) in a shear flow sampled at
-    /// the markers, 1 and 2 threads.
+    /// the markers (u = (y − 4, 0, 0), the paper channel's), 1 and 2 threads.
     Models {
         #[arg(default_value = "scenes/paper-couette.toml")]
         scene: PathBuf,
@@ -830,8 +831,8 @@ fn main() {
 }
 
 /// The whole component step of each model on a scene's filaments (markers, interactions,
-/// coupling iterate and its convergence measure), one iteration a step, the flow u = (y, 0, 0)
-/// sampled at the markers the component placed.
+/// coupling iterate and its convergence measure), one iteration a step, the flow
+/// u = (y − 4, 0, 0) sampled at the markers the component placed.
 fn bench_models(path: &std::path::Path, steps: usize) {
     use filament_node::component::FilamentComponent;
     use interfaces::lifecycle::{Component, Io, PortSlice, PortSliceMut};
