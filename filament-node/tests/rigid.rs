@@ -87,6 +87,21 @@ impl Setup {
     fn step(&mut self, dt: f64, u: &[V3]) {
         self.step_with(dt, 1.0, 1, u);
     }
+    fn step_extra(&mut self, dt: f64, u: &[V3], extra: &[V3]) {
+        step_rigid(
+            &mut self.body,
+            &mut self.f,
+            &LAYOUT,
+            dt,
+            1.0,
+            1,
+            u,
+            extra,
+            &mut self.spread,
+            &mut self.scratch,
+        )
+        .unwrap();
+    }
     fn step_with(&mut self, dt: f64, gain: f64, substeps: usize, u: &[V3]) {
         step_rigid(
             &mut self.body,
@@ -486,19 +501,7 @@ fn the_interaction_forces_and_gravity_move_and_turn_the_fibre_as_the_equations_s
         .collect();
     let dt = 1e-3;
     let flow = vec![[0.0; 3]; NODES * MARKERS_PER_NODE];
-    step_rigid(
-        &mut s.body,
-        &mut s.f,
-        &LAYOUT,
-        dt,
-        1.0,
-        1,
-        &flow,
-        &extra,
-        &mut s.spread,
-        &mut s.scratch,
-    )
-    .unwrap();
+    s.step_extra(dt, &flow, &extra);
     let (u, omega) = s.body.motion();
     let (d, i) = drag_and_inertia(length);
     for k in 0..3 {
@@ -513,19 +516,7 @@ fn the_interaction_forces_and_gravity_move_and_turn_the_fibre_as_the_equations_s
         );
     }
     // A second step carries the first's momentum: (a M/Δt + M/τ) U² = a M U¹/Δt + M (g + f₀).
-    step_rigid(
-        &mut s.body,
-        &mut s.f,
-        &LAYOUT,
-        dt,
-        1.0,
-        1,
-        &flow,
-        &extra,
-        &mut s.spread,
-        &mut s.scratch,
-    )
-    .unwrap();
+    s.step_extra(dt, &flow, &extra);
     let (u2, _) = s.body.motion();
     for k in 0..3 {
         let want = (a * u[k] / dt + g[k] + f0[k]) / (a / dt + 1.0 / dt);
