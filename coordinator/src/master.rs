@@ -364,13 +364,6 @@ struct MasterStep<'a, T: Transport> {
     exchange: Option<&'a mut Recorder>,
 }
 
-/// The floats of a marker array: position and weight of each.
-fn marker_floats(m: &[Marker]) -> Vec<f64> {
-    m.iter()
-        .flat_map(|m| [m.position[0], m.position[1], m.position[2], m.weight])
-        .collect()
-}
-
 /// Record the messages the taps hold: the filaments' outputs of iteration `iteration` of
 /// `step` (or of initialisation: None) and the fluid's answer to them.
 fn record_exchange<T: Transport>(
@@ -381,8 +374,7 @@ fn record_exchange<T: Transport>(
     m: &MarkerTaps<T>,
     nodes: &[Vec3],
 ) -> Result<(), String> {
-    use crate::record::Exchanged;
-    let flat = |v: &[Vec3]| Vec3::arrays(v).as_flattened().to_vec();
+    use crate::record::{marker_floats, vec3_floats as flat, Exchanged};
     let mut messages = vec![
         (Exchanged::Nodes, flat(nodes)),
         (Exchanged::Markers, marker_floats(&m.markers)),

@@ -65,6 +65,18 @@ impl Exchanged {
     }
 }
 
+/// The floats of a Vec3 array, as an `/exchange` message carries them.
+pub fn vec3_floats(v: &[Vec3]) -> Vec<f64> {
+    Vec3::arrays(v).as_flattened().to_vec()
+}
+
+/// The floats of a marker array (position and weight of each), as `/exchange` carries them.
+pub fn marker_floats(m: &[interfaces::ports::Marker]) -> Vec<f64> {
+    m.iter()
+        .flat_map(|m| [m.position[0], m.position[1], m.position[2], m.weight])
+        .collect()
+}
+
 /// Bytes of one `/exchange` message of `count` elements of `width` floats.
 pub fn exchange_bytes(count: usize, width: usize) -> u64 {
     (24 + count * width * 8) as u64

@@ -181,19 +181,7 @@ fn in_a_rigid_rotation_normal_to_the_axis_the_fibre_turns_by_the_forcing_s_share
     let c = s.body.centre();
     let flow: Vec<V3> = x.iter().map(|p| cross(omega0, sub(*p, c))).collect();
     s.step(dt, &flow);
-    let ds = LENGTH / (NODES - 1) as f64;
-    let r2 = LAYOUT.ghost_radius * LAYOUT.ghost_radius;
-    let (mut d, mut i) = (0.0, 0.0);
-    for k in 0..NODES {
-        let share = if k == 0 || k == NODES - 1 {
-            ds / 2.0
-        } else {
-            ds
-        };
-        let arm = (k as f64 - 0.5 * (NODES - 1) as f64) * ds;
-        d += share * (arm * arm + 0.4 * r2);
-        i += share * arm * arm;
-    }
+    let (d, i) = drag_and_inertia(LENGTH);
     let ratio = (d / dt) / (i / dt + d / dt);
     let (u, omega) = s.body.motion();
     for k in 0..3 {
@@ -249,17 +237,7 @@ fn under_any_flow_the_spread_forces_are_the_reaction_of_the_body_s_momentum_and_
             torque[k] -= a * t[k];
         }
     }
-    let ds = LENGTH / (NODES - 1) as f64;
-    let mut i = 0.0;
-    for k in 0..NODES {
-        let share = if k == 0 || k == NODES - 1 {
-            ds / 2.0
-        } else {
-            ds
-        };
-        let arm = (k as f64 - 0.5 * (NODES - 1) as f64) * ds;
-        i += share * arm * arm;
-    }
+    let (_, i) = drag_and_inertia(LENGTH);
     let scale = norm(force).max(1.0);
     for k in 0..3 {
         assert!(
@@ -421,19 +399,7 @@ fn a_fibre_of_its_own_inertia_turns_up_as_its_inertia_coefficient_says() {
     let mut s = fibre(1.0, Inertia::Inertial { coefficient: a });
     let dt = 2e-3;
     let omega0 = [0.0, 0.4, -0.7];
-    let ds = 1.0 / (NODES - 1) as f64;
-    let r2 = LAYOUT.ghost_radius * LAYOUT.ghost_radius;
-    let (mut d, mut i) = (0.0, 0.0);
-    for k in 0..NODES {
-        let share = if k == 0 || k == NODES - 1 {
-            ds / 2.0
-        } else {
-            ds
-        };
-        let arm = (k as f64 - 0.5 * (NODES - 1) as f64) * ds;
-        d += share * (arm * arm + 0.4 * r2);
-        i += share * arm * arm;
-    }
+    let (d, i) = drag_and_inertia(1.0);
     let mut want = [0.0; 3];
     for _ in 0..3 {
         let (x, _) = markers(&s.f);

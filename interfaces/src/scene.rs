@@ -133,6 +133,14 @@ pub enum Implementation {
 }
 
 impl Implementation {
+    /// Its name in a scene.
+    pub fn name(self) -> &'static str {
+        match self {
+            Implementation::Flexible => "flexible",
+            Implementation::Rigid => "rigid",
+        }
+    }
+
     /// The node binary that runs it.
     pub fn binary(self) -> &'static str {
         match self {

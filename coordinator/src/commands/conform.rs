@@ -124,7 +124,7 @@ interval = 5
 /// The `[filaments]` lines that select what is tested.
 fn target(a: &ConformArgs) -> String {
     if a.command.is_empty() {
-        return format!("implementation = {:?}", a.implementation_name());
+        return format!("implementation = {:?}", a.implementation.name());
     }
     let argv: Vec<String> = a
         .command
@@ -135,15 +135,6 @@ fn target(a: &ConformArgs) -> String {
         })
         .collect();
     format!("command = {argv:?}")
-}
-
-impl ConformArgs {
-    fn implementation_name(&self) -> &'static str {
-        match self.implementation {
-            Implementation::Flexible => "flexible",
-            Implementation::Rigid => "rigid",
-        }
-    }
 }
 
 /// One check's verdict.

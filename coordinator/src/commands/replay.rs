@@ -13,7 +13,9 @@
 //! record's committed iteration: the recorded flow cannot answer its forces, so coupling
 //! iterations would have nothing to converge to.
 
-use crate::record::{Exchanged, TOPIC_COUPLING, TOPIC_EXCHANGE};
+use crate::record::{
+    marker_floats, vec3_floats as flat, Exchanged, TOPIC_COUPLING, TOPIC_EXCHANGE,
+};
 use filament_node::component::FilamentComponent;
 use interfaces::lifecycle::{Io, Lifecycled, PortSlice, PortSliceMut};
 use interfaces::ports::{names, Marker, Vec3};
@@ -174,16 +176,6 @@ fn vec3s(values: &[f64]) -> Vec<Vec3> {
         .collect()
 }
 
-fn flat(v: &[Vec3]) -> Vec<f64> {
-    Vec3::arrays(v).as_flattened().to_vec()
-}
-
-fn marker_floats(m: &[Marker]) -> Vec<f64> {
-    m.iter()
-        .flat_map(|m| [m.position[0], m.position[1], m.position[2], m.weight])
-        .collect()
-}
-
 /// Divergence of one step's outputs from the record: the largest node displacement and the
 /// rms marker force difference over the rms recorded force.
 fn divergence(nodes: &[f64], want_nodes: &[f64], forces: &[f64], want_forces: &[f64]) -> [f64; 2] {
@@ -265,10 +257,7 @@ pub fn replay(a: &ReplayArgs, out: &mut dyn Write) -> Result<(), ReplayError> {
         "replaying the filaments of {} ({} steps recorded) with the {} model",
         a.file.display(),
         rec.steps.len(),
-        match model {
-            Implementation::Flexible => "flexible",
-            Implementation::Rigid => "rigid",
-        }
+        model.name()
     )?;
     let mut first: Option<String> = None;
     let mut note = |what: String| {
