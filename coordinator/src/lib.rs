@@ -19,6 +19,7 @@ pub mod models;
 pub mod record;
 pub mod report;
 pub mod spawn;
+pub mod sweep;
 
 use filament_node::component::{FilamentComponent, NODES};
 use fluid_node::component::FluidComponent;

@@ -7,6 +7,7 @@
 //!   cosim run SCENE --out DIR      run it; DIR/run.mcap and DIR/summary.json
 //!   cosim inspect FILE.mcap        channels, message counts, time span, metadata, scene
 //!   cosim report FILE --out DIR    rheology of a recorded run
+//!   cosim sweep CAMPAIGN --out DIR a campaign of cases, resumable; DIR/results.csv
 //!   cosim bench transport|coupled  benchmarks
 //! ```
 
@@ -50,6 +51,11 @@ enum Command {
     /// (`--implementation`) or an external program (`-- COMMAND ...`), coupled to the real fluid
     /// node through `cosim run`; exit status 0 when every check passes, 1 otherwise.
     Conform(commands::conform::ConformArgs),
+    /// Run a campaign: a base scene and a table of cases (overrides of scene fields), each its
+    /// own checkpointed `cosim run`, several at once; averages after each case's steady state
+    /// in DIR/results.csv and results.json. Run again on the same DIR to resume every unfinished
+    /// case from its last checkpoint; exit status 1 when a case failed (the others go on).
+    Sweep(commands::sweep::SweepArgs),
     /// Benchmarks: `transport` (round trip against marker count) or `coupled SCENE` (the same
     /// run through iceoryx2 and in process, and with and without recording).
     Bench {
@@ -106,6 +112,7 @@ fn main() -> ExitCode {
         } => status(commands::report::report(file, dir, *from, &mut out), ok),
         Command::Replay(a) => status(commands::replay::replay(a, &mut out), ok),
         Command::Conform(a) => status(commands::conform::conform(a, &mut out), ok),
+        Command::Sweep(a) => status(commands::sweep::sweep(a, &mut out), |s| s.exit_code()),
         Command::Bench { what } => match what {
             BenchKind::Transport { spin_us } => {
                 status(commands::bench::transport(*spin_us, &mut out), ok)

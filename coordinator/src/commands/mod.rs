@@ -12,6 +12,7 @@ pub mod replay;
 pub mod report;
 pub mod run;
 pub mod rundir;
+pub mod sweep;
 
 use interfaces::scene::Scene;
 use std::path::{Path, PathBuf};

@@ -232,7 +232,7 @@ fn placement(handles: &[Box<dyn NodeHandle>]) -> serde_json::Map<String, serde_j
 /// removed (signal-hook cannot give a signal its default action back), so a signal between
 /// two runs of one process (`cosim bench coupled`) stops the next at once instead of being
 /// lost.
-struct Signals {
+pub(crate) struct Signals {
     stop: Arc<AtomicBool>,
     which: Arc<AtomicUsize>,
 }
@@ -246,7 +246,7 @@ const STOPPING: [(i32, &str); 3] = [
 static SIGNALS: std::sync::OnceLock<Signals> = std::sync::OnceLock::new();
 
 impl Signals {
-    fn get() -> Result<&'static Signals, RunCommandError> {
+    pub(crate) fn get() -> Result<&'static Signals, RunCommandError> {
         if let Some(s) = SIGNALS.get() {
             return Ok(s);
         }
@@ -266,7 +266,7 @@ impl Signals {
         Ok(SIGNALS.get_or_init(|| Signals { stop, which }))
     }
 
-    fn received(&self) -> Option<i32> {
+    pub(crate) fn received(&self) -> Option<i32> {
         self.stop
             .load(Ordering::SeqCst)
             .then(|| self.which.load(Ordering::SeqCst) as i32)

@@ -1,0 +1,756 @@
+//! `cosim sweep CAMPAIGN.toml --out DIR`: run every case of a campaign ([`crate::sweep`]) as its
+//! own `cosim run` process, several at once where each uses one core, each checkpointed, and
+//! collect the results table. Run again on the same DIR, it resumes every unfinished case from
+//! its last checkpoint (bit for bit: the records the resumed segment repeats are compared with
+//! the ones it replaces, and the count of differing ones is in the table). A failed case is
+//! reported and the others go on; it is not run again unless `--retry-failed`.
+//!
+//! ```text
+//!   DIR/campaign.toml           the campaign as last run
+//!   DIR/results.csv, .json      one row per case (crate::sweep::COLUMNS), rewritten as cases end
+//!   DIR/progress.json           each case's state, step and rate, rewritten while it runs
+//!   DIR/<case>/scene.toml       the case's scene
+//!   DIR/<case>/segments.json    its segments: folder, first step, the segment it restarted from
+//!   DIR/<case>/seg-<k>/         a `cosim run` folder (run.mcap, summary.json, checkpoints)
+//!   DIR/<case>/seg-<k>.log      that run's output
+//!   DIR/<case>/report/          `cosim report` of the joined records, window from the steady state
+//! ```
+
+use super::exit;
+use crate::report::Recorded;
+use crate::sweep::{self, Campaign, CaseRun, Joined};
+use interfaces::scene::Scene;
+use serde_json::{json, Value};
+use std::fs::{File, OpenOptions, TryLockError};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+#[derive(clap::Args, Debug, Clone)]
+pub struct SweepArgs {
+    pub campaign: PathBuf,
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Cases run at once (default: the cores over the threads a case uses).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    pub jobs: Option<u64>,
+    /// Run again the cases whose last run failed (from their last checkpoint).
+    #[arg(long)]
+    pub retry_failed: bool,
+    /// Seconds between progress lines (0: none).
+    #[arg(long, default_value_t = 30.0)]
+    pub progress_every: f64,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum SweepError {
+    /// The campaign or a case's scene is refused (nothing run).
+    #[error("{path}: {why}")]
+    Campaign { path: PathBuf, why: String },
+    #[error("{flag} {value}: {why}")]
+    Argument {
+        flag: &'static str,
+        value: String,
+        why: String,
+    },
+    #[error("--out {path}: another sweep is running in it (pid {holder})")]
+    Locked { path: PathBuf, holder: String },
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("cannot handle signals: {0}")]
+    Signal(String),
+    #[error(transparent)]
+    Output(#[from] super::OutputError),
+}
+
+impl super::CommandError for SweepError {
+    fn exit_code(&self) -> u8 {
+        match self {
+            SweepError::Campaign { .. }
+            | SweepError::Argument { .. }
+            | SweepError::Locked { .. } => exit::INVALID,
+            _ => exit::ENVIRONMENT,
+        }
+    }
+    fn closed_pipe(&self) -> bool {
+        matches!(self, SweepError::Output(o) if o.is_closed_pipe())
+    }
+}
+
+/// How a sweep ended: cases completed, failed, and the signal that stopped it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Swept {
+    pub completed: usize,
+    pub failed: usize,
+    pub signal: Option<i32>,
+}
+
+impl Swept {
+    pub fn exit_code(&self) -> u8 {
+        match self.signal {
+            Some(s) => exit::SIGNALLED + s as u8,
+            None if self.failed > 0 => exit::FAILED,
+            None => exit::OK,
+        }
+    }
+}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> SweepError {
+    let path = path.to_path_buf();
+    move |source| SweepError::Io { path, source }
+}
+
+/// One segment of a case: a `cosim run` folder, the step it starts at, and the segment whose
+/// checkpoint it starts from.
+#[derive(Debug, Clone, PartialEq)]
+struct Segment {
+    dir: String,
+    start_step: u64,
+    parent: Option<String>,
+}
+
+fn read_segments(case_dir: &Path) -> Vec<Segment> {
+    let Ok(text) = std::fs::read_to_string(case_dir.join("segments.json")) else {
+        return vec![];
+    };
+    let v: Value = serde_json::from_str(&text).unwrap_or(Value::Null);
+    v.as_array()
+        .map(|a| {
+            a.iter()
+                .filter_map(|s| {
+                    Some(Segment {
+                        dir: s["dir"].as_str()?.to_string(),
+                        start_step: s["start_step"].as_u64()?,
+                        parent: s["parent"].as_str().map(str::to_string),
+                    })
+                })
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+fn write_segments(case_dir: &Path, segments: &[Segment]) -> Result<(), SweepError> {
+    let v: Vec<Value> = segments
+        .iter()
+        .map(|s| json!({"dir": s.dir, "start_step": s.start_step, "parent": s.parent}))
+        .collect();
+    let path = case_dir.join("segments.json");
+    crate::write_whole(
+        &path,
+        serde_json::to_string_pretty(&v).expect("json").as_bytes(),
+    )
+    .map_err(io(&path))
+}
+
+/// The chain of segments that leads to the last one: each segment after its parent.
+fn chain(segments: &[Segment]) -> Vec<Segment> {
+    let mut out = vec![];
+    let mut at = segments.last().cloned();
+    while let Some(s) = at {
+        at = s
+            .parent
+            .as_ref()
+            .and_then(|p| segments.iter().find(|x| &x.dir == p).cloned());
+        out.push(s);
+    }
+    out.reverse();
+    out
+}
+
+/// The complete checkpoints of a segment (whose states all exist), by step.
+fn checkpoints(seg_dir: &Path) -> Vec<(u64, PathBuf, Vec<PathBuf>)> {
+    let mut out = vec![];
+    let Ok(rd) = std::fs::read_dir(seg_dir) else {
+        return out;
+    };
+    for e in rd.flatten() {
+        let name = e.file_name().to_string_lossy().to_string();
+        let Some(step) = name
+            .strip_prefix("checkpoint-")
+            .and_then(|r| r.strip_suffix(".json"))
+            .and_then(|r| r.parse::<u64>().ok())
+        else {
+            continue;
+        };
+        let Ok(text) = std::fs::read_to_string(e.path()) else {
+            continue;
+        };
+        let v: Value = serde_json::from_str(&text).unwrap_or(Value::Null);
+        let states: Vec<PathBuf> = v["states"]
+            .as_object()
+            .map(|o| {
+                o.values()
+                    .filter_map(|p| p.as_str().map(PathBuf::from))
+                    .collect()
+            })
+            .unwrap_or_default();
+        if !states.is_empty() && states.iter().all(|p| p.exists()) {
+            out.push((step, e.path(), states));
+        }
+    }
+    out.sort_by_key(|c| c.0);
+    out
+}
+
+/// The status a segment's summary gives ("completed", "failed: ...", "interrupted (...)"), or
+/// None when it wrote none (killed, or still running).
+fn segment_status(seg_dir: &Path) -> Option<(String, Value)> {
+    let text = std::fs::read_to_string(seg_dir.join("summary.json")).ok()?;
+    let v: Value = serde_json::from_str(&text).ok()?;
+    Some((v["status"].as_str()?.to_string(), v))
+}
+
+/// Where a case stands.
+#[derive(Debug, Clone, PartialEq)]
+enum State {
+    /// Not started, or to resume from (segment, checkpoint step, checkpoint file).
+    Pending(Option<(String, u64, PathBuf)>),
+    Running,
+    Completed,
+    Failed(String),
+}
+
+struct Case {
+    name: String,
+    dir: PathBuf,
+    scene: Scene,
+    state: State,
+    child: Option<Child>,
+    started: Option<Instant>,
+}
+
+impl Case {
+    /// The latest complete checkpoint of the case's segments (the one to resume from).
+    fn latest_checkpoint(&self) -> Option<(String, u64, PathBuf)> {
+        read_segments(&self.dir)
+            .iter()
+            .filter_map(|s| {
+                checkpoints(&self.dir.join(&s.dir))
+                    .pop()
+                    .map(|(step, file, _)| (s.dir.clone(), step, file))
+            })
+            .max_by_key(|c| c.1)
+    }
+
+    fn assess(&mut self, retry_failed: bool) {
+        let segments = read_segments(&self.dir);
+        let status = segments
+            .last()
+            .and_then(|s| segment_status(&self.dir.join(&s.dir)));
+        self.state = match status {
+            Some((s, _)) if s == "completed" => State::Completed,
+            Some((s, _)) if s.starts_with("failed") && !retry_failed => State::Failed(s),
+            _ => State::Pending(self.latest_checkpoint()),
+        };
+    }
+
+    /// Delete every checkpoint of the case but the newest (and, while a segment runs, the one
+    /// it started from): a resume needs only the newest.
+    fn prune(&self, keep_start: Option<&Path>, all: bool) {
+        let mut found: Vec<(u64, PathBuf, Vec<PathBuf>)> = read_segments(&self.dir)
+            .iter()
+            .flat_map(|s| checkpoints(&self.dir.join(&s.dir)))
+            .collect();
+        found.sort_by_key(|c| c.0);
+        let newest = if all { None } else { found.pop() };
+        for (_, file, states) in found {
+            if keep_start == Some(file.as_path()) {
+                continue;
+            }
+            let _ = std::fs::remove_file(&file);
+            for s in states {
+                if newest.as_ref().is_none_or(|n| !n.2.contains(&s)) {
+                    let _ = std::fs::remove_file(s);
+                }
+            }
+        }
+    }
+
+    /// Start the next segment: `cosim run` into seg-<k>, from the checkpoint if any.
+    fn start(
+        &mut self,
+        every: u64,
+        from: Option<(String, u64, PathBuf)>,
+    ) -> Result<(), SweepError> {
+        let mut segments = read_segments(&self.dir);
+        let k = segments.len();
+        let seg = format!("seg-{k}");
+        let seg_dir = self.dir.join(&seg);
+        let log_path = self.dir.join(format!("{seg}.log"));
+        let log = File::create(&log_path).map_err(io(&log_path))?;
+        let err = log.try_clone().map_err(io(&log_path))?;
+        let exe = std::env::current_exe().map_err(io(Path::new("cosim")))?;
+        let mut c = Command::new(exe);
+        c.arg("run")
+            .arg(self.dir.join("scene.toml"))
+            .arg("--out")
+            .arg(&seg_dir)
+            .arg("--checkpoint-every")
+            .arg(every.to_string())
+            .arg("--progress-every")
+            .arg("5")
+            .stdin(Stdio::null())
+            .stdout(log)
+            .stderr(err);
+        if let Some((_, _, file)) = &from {
+            c.arg("--restart").arg(file);
+        }
+        segments.push(Segment {
+            dir: seg,
+            start_step: from.as_ref().map_or(0, |f| f.1),
+            parent: from.as_ref().map(|f| f.0.clone()),
+        });
+        write_segments(&self.dir, &segments)?;
+        self.child = Some(c.spawn().map_err(io(Path::new("cosim run")))?);
+        self.started = Some(Instant::now());
+        self.state = State::Running;
+        Ok(())
+    }
+
+    /// The last progress line of the running segment: (step, steps/s).
+    fn progress(&self) -> Option<(u64, f64)> {
+        let k = read_segments(&self.dir).len().checked_sub(1)?;
+        let text = std::fs::read_to_string(self.dir.join(format!("seg-{k}.log"))).ok()?;
+        let line = text.lines().rev().find(|l| l.starts_with("step "))?;
+        let step = line[5..].split('/').next()?.parse().ok()?;
+        let rate = line
+            .split_whitespace()
+            .zip(line.split_whitespace().skip(1))
+            .find(|(_, u)| *u == "steps/s")
+            .and_then(|(r, _)| r.parse().ok())?;
+        Some((step, rate))
+    }
+}
+
+/// The joined records of a case's chain of segments, its steady state, its report and row.
+fn analyse(case: &Case, campaign: &Campaign) -> Result<serde_json::Map<String, Value>, String> {
+    let segments = chain(&read_segments(&case.dir));
+    let mut recorded: Vec<Recorded> = vec![];
+    let mut wall = 0.0;
+    let mut steps = 0;
+    let mut status = String::from("not run");
+    for s in &segments {
+        let d = case.dir.join(&s.dir);
+        let mcap = d.join("run.mcap");
+        if mcap.exists() {
+            recorded.push(crate::report::read(&mcap)?);
+        } else {
+            return Err(format!("{}: no run.mcap", d.display()));
+        }
+        if let Some((st, v)) = segment_status(&d) {
+            wall += v["wall_seconds"].as_f64().unwrap_or(0.0);
+            steps = v["steps_completed"].as_u64().unwrap_or(steps);
+            status = st;
+        }
+    }
+    let restarts: Vec<f64> = segments[1..]
+        .iter()
+        .map(|s| s.start_step as f64 * case.scene.run.dt)
+        .collect();
+    let (joined, overlap): (Recorded, Joined) = sweep::join(recorded, &restarts)?;
+    let run = CaseRun {
+        name: case.name.clone(),
+        status,
+        segments: segments.len(),
+        joined: overlap,
+        wall_seconds: wall,
+        steps,
+    };
+    let filaments = filament_node::placement::resolve(&case.scene)
+        .map(|p| p.len())
+        .unwrap_or(0);
+    if joined.series.times.is_empty() {
+        return Ok(sweep::row(&case.scene, &run, None, None, filaments));
+    }
+    let steady = sweep::steady_of(&joined, &campaign.steady)?;
+    let report = crate::report::write(&joined, &case.dir.join("report"), steady.map(|s| s.from))?;
+    Ok(sweep::row(
+        &case.scene,
+        &run,
+        Some(&report),
+        steady,
+        filaments,
+    ))
+}
+
+/// Claim DIR for this sweep: an advisory lock released when the process ends.
+fn claim(out: &Path) -> Result<File, SweepError> {
+    std::fs::create_dir_all(out).map_err(io(out))?;
+    let path = out.join(".cosim-sweep.lock");
+    let mut f = OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .open(&path)
+        .map_err(io(&path))?;
+    match f.try_lock() {
+        Ok(()) => {}
+        Err(TryLockError::WouldBlock) => {
+            let holder = std::fs::read_to_string(&path).unwrap_or_default();
+            return Err(SweepError::Locked {
+                path: out.to_path_buf(),
+                holder: holder.trim().to_string(),
+            });
+        }
+        Err(TryLockError::Error(e)) => return Err(io(&path)(e)),
+    }
+    f.set_len(0).map_err(io(&path))?;
+    write!(f, "{}", std::process::id()).map_err(io(&path))?;
+    Ok(f)
+}
+
+fn state_word(s: &State) -> String {
+    match s {
+        State::Pending(None) => "pending".into(),
+        State::Pending(Some((_, step, _))) => format!("pending (resumes at step {step})"),
+        State::Running => "running".into(),
+        State::Completed => "completed".into(),
+        State::Failed(why) => why.clone(),
+    }
+}
+
+pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
+    // Everything that can be refused is refused before any case runs.
+    let bad = |why: String| SweepError::Campaign {
+        path: a.campaign.clone(),
+        why,
+    };
+    if !(a.progress_every.is_finite() && a.progress_every >= 0.0) {
+        return Err(SweepError::Argument {
+            flag: "--progress-every",
+            value: a.progress_every.to_string(),
+            why: "must be ≥ 0 seconds".into(),
+        });
+    }
+    let text = std::fs::read_to_string(&a.campaign).map_err(|e| bad(e.to_string()))?;
+    let campaign = Campaign::from_toml(&text).map_err(|e| bad(e.to_string()))?;
+    let base_path = a
+        .campaign
+        .parent()
+        .unwrap_or(Path::new("."))
+        .join(&campaign.base);
+    let base = std::fs::read_to_string(&base_path).map_err(|e| {
+        bad(format!(
+            "base = {:?}: {}: {e}",
+            campaign.base,
+            base_path.display()
+        ))
+    })?;
+    let mut scenes = vec![];
+    for c in &campaign.cases {
+        let (scene, toml) = sweep::case_scene(&base, c).map_err(|e| bad(e.to_string()))?;
+        if scene
+            .filaments
+            .as_ref()
+            .is_some_and(|f| f.suspension.is_some())
+        {
+            filament_node::placement::resolve(&scene)
+                .map_err(|e| bad(format!("case {}: filaments.suspension: {e}", c.name)))?;
+        }
+        if scene.fluid.is_none() {
+            return Err(bad(format!(
+                "case {}: no [fluid]: a sweep reports rheology",
+                c.name
+            )));
+        }
+        scenes.push((scene, toml));
+    }
+    let _lock = claim(&a.out)?;
+    let mut cases = vec![];
+    for (c, (scene, toml)) in campaign.cases.iter().zip(scenes) {
+        let dir = a.out.join(&c.name);
+        let file = dir.join("scene.toml");
+        match std::fs::read_to_string(&file) {
+            Ok(old) if old != toml => {
+                return Err(bad(format!(
+                    "case {}: its scene changed since {} was written; remove {} to run it \
+                     afresh, or restore the campaign",
+                    c.name,
+                    file.display(),
+                    dir.display()
+                )))
+            }
+            Ok(_) => {}
+            Err(_) => {
+                std::fs::create_dir_all(&dir).map_err(io(&dir))?;
+                crate::write_whole(&file, toml.as_bytes()).map_err(io(&file))?;
+            }
+        }
+        let mut case = Case {
+            name: c.name.clone(),
+            dir,
+            scene,
+            state: State::Pending(None),
+            child: None,
+            started: None,
+        };
+        case.assess(a.retry_failed);
+        cases.push(case);
+    }
+    let copy = a.out.join("campaign.toml");
+    crate::write_whole(&copy, text.as_bytes()).map_err(io(&copy))?;
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let threads = cases
+        .iter()
+        .map(|c| {
+            let f = c.scene.fluid.as_ref().map_or(1, |f| f.threads);
+            let s = c.scene.filaments.as_ref().map_or(1, |f| f.threads);
+            f.max(s)
+        })
+        .max()
+        .unwrap_or(1);
+    let jobs = a.jobs.map_or((cores / threads).max(1), |j| j as usize);
+    let signals = super::run::Signals::get().map_err(|e| SweepError::Signal(e.to_string()))?;
+    writeln!(
+        out,
+        "{}: {} cases, {} at once; {} completed, {} failed before this sweep",
+        a.campaign.display(),
+        cases.len(),
+        jobs,
+        cases.iter().filter(|c| c.state == State::Completed).count(),
+        cases
+            .iter()
+            .filter(|c| matches!(c.state, State::Failed(_)))
+            .count()
+    )
+    .map_err(super::OutputError)?;
+    let mut rows: Vec<Option<serde_json::Map<String, Value>>> = vec![None; cases.len()];
+    let mut last_progress = Instant::now();
+    let mut stopping = false;
+    loop {
+        if !stopping && signals.received().is_some() {
+            stopping = true;
+            for c in cases.iter_mut() {
+                if let Some(ch) = &c.child {
+                    terminate(ch.id());
+                }
+            }
+        }
+        // Start cases while there is room, in the campaign's order.
+        let running = cases.iter().filter(|c| c.child.is_some()).count();
+        if !stopping && running < jobs {
+            if let Some(c) = cases
+                .iter_mut()
+                .find(|c| matches!(c.state, State::Pending(_)))
+            {
+                let State::Pending(from) = c.state.clone() else {
+                    unreachable!()
+                };
+                c.start(campaign.checkpoint_every, from.clone())?;
+                writeln!(
+                    out,
+                    "{}: started{}",
+                    c.name,
+                    from.map_or(String::new(), |f| format!(
+                        " from its checkpoint at step {}",
+                        f.1
+                    ))
+                )
+                .map_err(super::OutputError)?;
+                continue;
+            }
+        }
+        // Collect the cases that ended.
+        let mut changed = false;
+        for (i, c) in cases.iter_mut().enumerate() {
+            let Some(ch) = c.child.as_mut() else {
+                continue;
+            };
+            let Ok(Some(code)) = ch.try_wait() else {
+                continue;
+            };
+            c.child = None;
+            changed = true;
+            let seg = read_segments(&c.dir).last().map(|s| s.dir.clone());
+            let status = seg
+                .as_ref()
+                .and_then(|s| segment_status(&c.dir.join(s)))
+                .map(|s| s.0);
+            c.state = match status {
+                Some(s) if s == "completed" => State::Completed,
+                Some(s) if s.starts_with("interrupted") => State::Pending(c.latest_checkpoint()),
+                Some(s) => State::Failed(s),
+                None if stopping => State::Pending(c.latest_checkpoint()),
+                None => State::Failed(format!(
+                    "failed: cosim run exited with {code} without a summary (see {}/{}.log)",
+                    c.dir.display(),
+                    seg.unwrap_or_default()
+                )),
+            };
+            let wall = c.started.map_or(0.0, |s| s.elapsed().as_secs_f64());
+            match &c.state {
+                State::Completed => {
+                    c.prune(None, true);
+                    let row = analyse(c, &campaign);
+                    match &row {
+                        Ok(r) => writeln!(
+                            out,
+                            "{}: completed in {wall:.0} s; η_wall = {} ± {}, N1 = {} ± {} \
+                             (t ≥ {}, steady: {})",
+                            c.name,
+                            fmt(&r["eta_wall"]),
+                            fmt(&r["eta_wall_err"]),
+                            fmt(&r["n1"]),
+                            fmt(&r["n1_err"]),
+                            fmt(&r["window_from"]),
+                            r["steady"]
+                        ),
+                        Err(e) => writeln!(out, "{}: completed, but its records: {e}", c.name),
+                    }
+                    .map_err(super::OutputError)?;
+                    rows[i] = row.ok();
+                }
+                State::Failed(why) => {
+                    writeln!(out, "{}: {why} (the other cases go on)", c.name)
+                        .map_err(super::OutputError)?;
+                }
+                _ => {
+                    writeln!(
+                        out,
+                        "{}: stopped; it resumes from its last checkpoint",
+                        c.name
+                    )
+                    .map_err(super::OutputError)?;
+                }
+            }
+        }
+        // Prune the running cases' old checkpoints.
+        for c in cases.iter().filter(|c| c.child.is_some()) {
+            let start = read_segments(&c.dir).last().and_then(|s| {
+                s.parent.as_ref().map(|p| {
+                    c.dir
+                        .join(p)
+                        .join(format!("checkpoint-{}.json", s.start_step))
+                })
+            });
+            c.prune(start.as_deref(), false);
+        }
+        let done = cases.iter().all(|c| c.child.is_none())
+            && (stopping || !cases.iter().any(|c| matches!(c.state, State::Pending(_))));
+        let tick = a.progress_every > 0.0
+            && last_progress.elapsed() >= Duration::from_secs_f64(a.progress_every);
+        if changed || tick || done {
+            write_tables(&a.out, &mut cases, &mut rows, &campaign)?;
+        }
+        if tick {
+            last_progress = Instant::now();
+            for c in cases.iter().filter(|c| c.child.is_some()) {
+                if let Some((step, rate)) = c.progress() {
+                    let left = c.scene.run.steps.saturating_sub(step) as f64 / rate.max(1e-9);
+                    writeln!(
+                        out,
+                        "{}: step {step}/{} (t = {:.3}), {rate:.1} steps/s, ETA {left:.0} s",
+                        c.name,
+                        c.scene.run.steps,
+                        step as f64 * c.scene.run.dt
+                    )
+                    .map_err(super::OutputError)?;
+                }
+            }
+        }
+        if done {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    let completed = cases.iter().filter(|c| c.state == State::Completed).count();
+    let failed = cases
+        .iter()
+        .filter(|c| matches!(c.state, State::Failed(_)))
+        .count();
+    let signal = if stopping { signals.received() } else { None };
+    writeln!(
+        out,
+        "{} of {} cases completed, {failed} failed{}; {}/results.csv",
+        completed,
+        cases.len(),
+        if signal.is_some() {
+            format!(
+                "; stopped: run `cosim sweep {} --out {}` again to resume",
+                a.campaign.display(),
+                a.out.display()
+            )
+        } else {
+            String::new()
+        },
+        a.out.display()
+    )
+    .map_err(super::OutputError)?;
+    Ok(Swept {
+        completed,
+        failed,
+        signal,
+    })
+}
+
+fn fmt(v: &Value) -> String {
+    v.as_f64().map_or("-".into(), |x| format!("{x:.4}"))
+}
+
+/// Ask a `cosim run` to stop cleanly (it finalises its records and summary).
+fn terminate(pid: u32) {
+    if let Some(p) = rustix::process::Pid::from_raw(pid as i32) {
+        let _ = rustix::process::kill_process(p, rustix::process::Signal::TERM);
+    }
+}
+
+/// Rewrite results.csv, results.json and progress.json: a row per case, analysed once it
+/// completed; the others' rows say where they stand.
+fn write_tables(
+    out: &Path,
+    cases: &mut [Case],
+    rows: &mut [Option<serde_json::Map<String, Value>>],
+    campaign: &Campaign,
+) -> Result<(), SweepError> {
+    let mut table = vec![];
+    let mut progress = vec![];
+    for (c, r) in cases.iter().zip(rows.iter_mut()) {
+        if r.is_none() && c.state == State::Completed {
+            *r = analyse(c, campaign).ok();
+        }
+        let row = match r {
+            Some(r) if c.state == State::Completed => r.clone(),
+            _ => {
+                let run = CaseRun {
+                    name: c.name.clone(),
+                    status: state_word(&c.state),
+                    segments: read_segments(&c.dir).len(),
+                    joined: Joined::default(),
+                    wall_seconds: 0.0,
+                    steps: 0,
+                };
+                sweep::row(&c.scene, &run, None, None, 0)
+            }
+        };
+        table.push(row);
+        let p = c.progress();
+        progress.push(json!({
+            "case": c.name,
+            "state": state_word(&c.state),
+            "step": p.map(|p| p.0),
+            "steps": c.scene.run.steps,
+            "steps_per_second": p.map(|p| p.1),
+        }));
+    }
+    let files = [
+        ("results.csv", sweep::csv(&table)),
+        (
+            "results.json",
+            serde_json::to_string_pretty(&table).expect("json"),
+        ),
+        (
+            "progress.json",
+            serde_json::to_string_pretty(&progress).expect("json"),
+        ),
+    ];
+    for (name, text) in files {
+        let path = out.join(name);
+        crate::write_whole(&path, text.as_bytes()).map_err(io(&path))?;
+    }
+    Ok(())
+}

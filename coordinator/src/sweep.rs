@@ -1,0 +1,753 @@
+//! `cosim sweep`: the numerics of a campaign, free of processes and files. A campaign is a base
+//! scene and a table of cases, each a set of overrides of scene fields; this module builds each
+//! case's scene, joins the records of a case that ran in several segments (restarts from its
+//! checkpoints), finds where the statistically steady state begins, and turns a case's report
+//! into one row of the results table.
+//!
+//! ```toml
+//! base = "../../scenes/suspension-reduced.toml"   # relative to the campaign file
+//! checkpoint_every = 1000                          # steps (default 1000)
+//! steady = "eta_wall"                              # the series whose transient is cut (default)
+//!
+//! [set]                                            # overrides of every case, applied first
+//! filaments.thickness = "nominal"
+//!
+//! [[case]]
+//! name = "re10-b0p5-phi0p053"                      # also the case's folder and run.name
+//! fluid.reynolds = 10.0
+//! filaments.bending = 16.3
+//! ```
+//!
+//! An override is a path of scene fields and a value; tables merge field by field, anything
+//! else replaces the base's value. The merged scene is validated as a scene file is, so an
+//! unknown field or a value out of range is refused naming the case and the field.
+//!
+//! The steady state is found by MSER-5 (White 1997, Simulation 69, 323; White, Cobb & Spratt
+//! 2000): the series is cut into batches of five records, and the transient is the number d of
+//! leading batches that minimises MSER(d) = Σ_{j ≥ d} (Y_j − Ȳ_d)² / (k − d)², the squared
+//! standard error of the mean of what remains, over d ≤ k/2. A minimum in the second half means
+//! the run has not settled: the case is marked not steady and averaged over its second half.
+
+use crate::report::{Recorded, Series};
+use interfaces::scene::Scene;
+use serde_json::{json, Value};
+use std::collections::BTreeSet;
+
+/// Records per MSER batch (MSER-5).
+pub const MSER_BATCH: usize = 5;
+/// Default steps between a case's checkpoints.
+pub const DEFAULT_CHECKPOINT_EVERY: u64 = 1000;
+
+/// A campaign, as read from its file (the base scene's text is read by the caller).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Campaign {
+    /// The base scene's path as written (relative to the campaign file).
+    pub base: String,
+    pub checkpoint_every: u64,
+    /// The column of the report whose transient is cut (e.g. `eta_wall`).
+    pub steady: String,
+    pub cases: Vec<Case>,
+}
+
+/// One case: its name and its overrides (common ones first), as a TOML table of scene fields.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Case {
+    pub name: String,
+    pub overrides: toml::Table,
+}
+
+/// What a campaign file can be refused for; the message names the field and the case.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct CampaignError(pub String);
+
+fn err(s: impl Into<String>) -> CampaignError {
+    CampaignError(s.into())
+}
+
+/// A name usable as a folder and as `run.name` (the rule of `run.name`).
+fn valid_name(n: &str) -> bool {
+    !n.is_empty()
+        && n.len() <= 64
+        && n.chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+}
+
+impl Campaign {
+    pub fn from_toml(text: &str) -> Result<Campaign, CampaignError> {
+        let mut t: toml::Table = text.parse().map_err(|e| err(format!("{e}")))?;
+        let base = match t.remove("base") {
+            Some(toml::Value::String(s)) => s,
+            Some(v) => return Err(err(format!("base = {v}: must be the base scene's path"))),
+            None => return Err(err("base: missing (the base scene's path)")),
+        };
+        let checkpoint_every = match t.remove("checkpoint_every") {
+            None => DEFAULT_CHECKPOINT_EVERY,
+            Some(toml::Value::Integer(n)) if n >= 1 => n as u64,
+            Some(v) => return Err(err(format!("checkpoint_every = {v}: must be ≥ 1 step"))),
+        };
+        let steady = match t.remove("steady") {
+            None => "eta_wall".to_string(),
+            Some(toml::Value::String(s)) if !s.is_empty() => s,
+            Some(v) => {
+                return Err(err(format!(
+                    "steady = {v}: must name a column of the report (e.g. \"eta_wall\")"
+                )))
+            }
+        };
+        let common = match t.remove("set") {
+            None => toml::Table::new(),
+            Some(toml::Value::Table(s)) => s,
+            Some(v) => return Err(err(format!("set = {v}: must be a table of scene fields"))),
+        };
+        if common.contains_key("name") {
+            return Err(err("set.name: a case's name is set in its [[case]]"));
+        }
+        let list = match t.remove("case") {
+            Some(toml::Value::Array(a)) if !a.is_empty() => a,
+            _ => return Err(err("case: missing (at least one [[case]] with a name)")),
+        };
+        if let Some(k) = t.keys().next() {
+            return Err(err(format!(
+                "{k}: unknown field (the fields are base, checkpoint_every, steady, set, case)"
+            )));
+        }
+        let mut names = BTreeSet::new();
+        let mut cases = vec![];
+        for (i, c) in list.into_iter().enumerate() {
+            let toml::Value::Table(mut own) = c else {
+                return Err(err(format!("case[{i}]: must be a table ([[case]])")));
+            };
+            let name = match own.remove("name") {
+                Some(toml::Value::String(s)) if valid_name(&s) => s,
+                Some(v) => {
+                    return Err(err(format!(
+                        "case[{i}].name = {v}: must be 1 to 64 letters, digits, '-' or '_' (it \
+                         is the case's folder and run.name)"
+                    )))
+                }
+                None => return Err(err(format!("case[{i}].name: missing"))),
+            };
+            if !names.insert(name.clone()) {
+                return Err(err(format!("case[{i}].name = {name:?}: named twice")));
+            }
+            let mut overrides = common.clone();
+            merge(&mut overrides, own);
+            cases.push(Case { name, overrides });
+        }
+        Ok(Campaign {
+            base,
+            checkpoint_every,
+            steady,
+            cases,
+        })
+    }
+}
+
+/// Merge `over` into `into`: tables field by field, anything else replaced.
+pub fn merge(into: &mut toml::Table, over: toml::Table) {
+    for (k, v) in over {
+        match (into.get_mut(&k), v) {
+            (Some(toml::Value::Table(a)), toml::Value::Table(b)) => merge(a, b),
+            (_, v) => {
+                into.insert(k, v);
+            }
+        }
+    }
+}
+
+/// The scene of `case`: the base with the case's overrides, `run.name` the case's name unless
+/// an override sets it. Validated as a scene file is.
+pub fn case_scene(base: &str, case: &Case) -> Result<(Scene, String), CampaignError> {
+    let mut t: toml::Table = base
+        .parse()
+        .map_err(|e| err(format!("the base scene: {e}")))?;
+    let mut named = toml::Table::new();
+    let mut run = toml::Table::new();
+    run.insert("name".into(), toml::Value::String(case.name.clone()));
+    named.insert("run".into(), toml::Value::Table(run));
+    merge(&mut t, named);
+    merge(&mut t, case.overrides.clone());
+    let text = toml::to_string(&t).map_err(|e| err(format!("case {}: {e}", case.name)))?;
+    let scene = Scene::from_toml(&text).map_err(|e| err(format!("case {}: {e}", case.name)))?;
+    Ok((scene, text))
+}
+
+/// Where the steady state starts in a series.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Steady {
+    /// The first record of the window.
+    pub from_index: usize,
+    /// Its time.
+    pub from: f64,
+    /// False when MSER's minimum lies in the second half (the run has not settled): the window
+    /// is then the second half.
+    pub detected: bool,
+}
+
+/// MSER-5 truncation of `values` (module docs). None with fewer than two batches of finite
+/// values.
+pub fn mser(times: &[f64], values: &[f64]) -> Option<Steady> {
+    let finite: Vec<usize> = (0..values.len())
+        .filter(|&i| values[i].is_finite())
+        .collect();
+    let k = finite.len() / MSER_BATCH;
+    if k < 2 {
+        return None;
+    }
+    let batch: Vec<f64> = (0..k)
+        .map(|j| {
+            finite[j * MSER_BATCH..(j + 1) * MSER_BATCH]
+                .iter()
+                .map(|&i| values[i])
+                .sum::<f64>()
+                / MSER_BATCH as f64
+        })
+        .collect();
+    // MSER(d) over every d that leaves at least two batches; the minimum counts only in the
+    // first half.
+    let stat = |d: usize| {
+        let rest = &batch[d..];
+        let n = rest.len() as f64;
+        let m = rest.iter().sum::<f64>() / n;
+        rest.iter().map(|y| (y - m) * (y - m)).sum::<f64>() / (n * n)
+    };
+    let mut best = 0;
+    for d in 1..=k - 2 {
+        if stat(d) < stat(best) {
+            best = d;
+        }
+    }
+    let detected = best <= k / 2;
+    let d = if detected { best } else { k / 2 };
+    let from_index = finite[d * MSER_BATCH];
+    Some(Steady {
+        from_index,
+        from: times[from_index],
+        detected,
+    })
+}
+
+/// Names of the columns that measure the machine, not the simulation (they differ between a
+/// run and its restart).
+fn is_timing(name: &str) -> bool {
+    name.starts_with("timing.") || name.starts_with("coordinator.") || name.ends_with("_seconds")
+}
+
+/// How the records of a case's segments were joined.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Joined {
+    /// Records that two segments both hold (a segment re-runs the steps after the checkpoint
+    /// the next one starts from, up to where it stopped).
+    pub overlapping: usize,
+    /// Of those, the ones whose simulation values differ in any bit (0 for a bitwise restart).
+    pub differing: usize,
+}
+
+/// Join the records of consecutive segments; `restarts[i]` is the time at which segment i + 1
+/// starts (its checkpoint's step × Δt). Each segment's records after the next one's start are
+/// dropped, after they are compared with the next one's records of the same times.
+pub fn join(segments: Vec<Recorded>, restarts: &[f64]) -> Result<(Recorded, Joined), String> {
+    assert_eq!(
+        restarts.len() + 1,
+        segments.len(),
+        "join: one restart time between consecutive segments"
+    );
+    let mut joined = Joined::default();
+    let mut it = segments.into_iter();
+    let mut out = it.next().ok_or("no segment")?;
+    for (next, &t) in it.zip(restarts) {
+        if next.series.names != out.series.names && !next.series.times.is_empty() {
+            return Err(format!(
+                "the segment starting at t = {t} records other diagnostics than the one before"
+            ));
+        }
+        let cut = |times: &[f64]| times.iter().position(|&x| x > t).unwrap_or(times.len());
+        let keep = cut(&out.series.times);
+        let simulated: Vec<usize> = (0..out.series.names.len())
+            .filter(|&k| !is_timing(&out.series.names[k]))
+            .collect();
+        for (i, time) in out.series.times[keep..].iter().enumerate() {
+            if let Some(j) = next.series.times.iter().position(|x| x == time) {
+                joined.overlapping += 1;
+                let (a, b) = (&out.series.rows[keep + i], &next.series.rows[j]);
+                if simulated.iter().any(|&k| a[k].to_bits() != b[k].to_bits()) {
+                    joined.differing += 1;
+                }
+            }
+        }
+        out.series.times.truncate(keep);
+        out.series.rows.truncate(keep);
+        let from = next.series.times.iter().position(|&x| x > t).unwrap_or(0);
+        out.series
+            .times
+            .extend_from_slice(&next.series.times[from..]);
+        out.series.rows.extend_from_slice(&next.series.rows[from..]);
+        if out.series.names.is_empty() {
+            out.series.names = next.series.names.clone();
+        }
+        out.coupling.retain(|c| c.0 <= t * (1.0 + 1e-12));
+        out.coupling
+            .extend(next.coupling.iter().filter(|c| c.0 > t * (1.0 + 1e-12)));
+        if !next.last_shapes.is_empty() {
+            out.last_shapes = next.last_shapes;
+        }
+        out.complete = next.complete;
+    }
+    Ok((out, joined))
+}
+
+/// B̃ = (π/4) (d/L)² Re B, the paper's bending rigidity over the viscous stress (its eq.
+/// gammadgamma, with r_p = d/L); None without a fluid, a diameter or filaments.
+pub fn bending_tilde(scene: &Scene) -> Option<f64> {
+    let f = scene.filaments.as_ref()?;
+    let re = scene.fluid.as_ref()?.reynolds;
+    let rp = f.diameter? / f.length;
+    Some(std::f64::consts::FRAC_PI_4 * rp * rp * re * f.bending)
+}
+
+/// The columns of every row, in order: the case, what it ran, then each average's mean and
+/// standard error, the shares of the stress, the cost.
+pub const COLUMNS: [&str; 40] = [
+    "case",
+    "status",
+    "reynolds",
+    "bending",
+    "bending_tilde",
+    "volume_fraction",
+    "implementation",
+    "dt",
+    "steps",
+    "t_end",
+    "steady",
+    "window_from",
+    "window_to",
+    "eta_wall",
+    "eta_wall_err",
+    "eta_stress",
+    "eta_stress_err",
+    "eta_filaments",
+    "eta_filaments_err",
+    "eta_reynolds",
+    "eta_reynolds_err",
+    "n1",
+    "n1_err",
+    "n2",
+    "n2_err",
+    "viscous_share",
+    "filament_share",
+    "reynolds_share",
+    "end_to_end",
+    "end_to_end_err",
+    "bending_energy",
+    "bending_energy_err",
+    "orientation_deg",
+    "orientation_deg_err",
+    "mean_iterations",
+    "segments",
+    "resume_overlap_records",
+    "resume_overlap_differing",
+    "wall_seconds",
+    "simulated_time_per_wall_hour",
+];
+
+/// What a case ran, besides its report: for its row.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CaseRun {
+    pub name: String,
+    pub status: String,
+    pub segments: usize,
+    pub joined: Joined,
+    /// Wall seconds of all segments together.
+    pub wall_seconds: f64,
+    pub steps: u64,
+}
+
+/// The row of a case (keys of [`COLUMNS`]), from its scene, what it ran, the report of its
+/// joined records (`crate::report::write`'s value) and its steady state; `filaments` is the
+/// number of filaments (for the bending energy per filament).
+pub fn row(
+    scene: &Scene,
+    run: &CaseRun,
+    report: Option<&Value>,
+    steady: Option<Steady>,
+    filaments: usize,
+) -> serde_json::Map<String, Value> {
+    let mut r = serde_json::Map::new();
+    let f = scene.filaments.as_ref();
+    r.insert("case".into(), json!(run.name));
+    r.insert("status".into(), json!(run.status));
+    r.insert(
+        "reynolds".into(),
+        json!(scene.fluid.as_ref().map(|f| f.reynolds)),
+    );
+    r.insert("bending".into(), json!(f.map(|f| f.bending)));
+    r.insert("bending_tilde".into(), json!(bending_tilde(scene)));
+    r.insert(
+        "volume_fraction".into(),
+        json!(f
+            .and_then(|f| f.suspension.as_ref())
+            .map(|s| s.volume_fraction)),
+    );
+    r.insert(
+        "implementation".into(),
+        json!(f.map(|f| match &f.command {
+            Some(c) => c.join(" "),
+            None => f.implementation.name().to_string(),
+        })),
+    );
+    r.insert("dt".into(), json!(scene.run.dt));
+    r.insert("steps".into(), json!(run.steps));
+    r.insert("t_end".into(), json!(run.steps as f64 * scene.run.dt));
+    r.insert("steady".into(), json!(steady.map(|s| s.detected)));
+    r.insert("segments".into(), json!(run.segments));
+    r.insert(
+        "resume_overlap_records".into(),
+        json!(run.joined.overlapping),
+    );
+    r.insert(
+        "resume_overlap_differing".into(),
+        json!(run.joined.differing),
+    );
+    r.insert("wall_seconds".into(), json!(run.wall_seconds));
+    if let Some(rep) = report {
+        r.insert("window_from".into(), rep["window"]["from"].clone());
+        r.insert("window_to".into(), rep["window"]["to"].clone());
+        let av = &rep["averages"];
+        let put = |r: &mut serde_json::Map<String, Value>, col: &str, key: &str, scale: f64| {
+            let a = &av[key];
+            r.insert(col.into(), json!(a["mean"].as_f64().map(|m| m * scale)));
+            r.insert(
+                format!("{col}_err"),
+                json!(a["stderr"].as_f64().map(|e| e * scale)),
+            );
+        };
+        for k in [
+            "eta_wall",
+            "eta_stress",
+            "eta_filaments",
+            "eta_reynolds",
+            "n1",
+            "n2",
+        ] {
+            put(&mut r, k, k, 1.0);
+        }
+        put(&mut r, "end_to_end", "filaments.mean_end_to_end", 1.0);
+        put(
+            &mut r,
+            "orientation_deg",
+            "filaments.mean_orientation_deg",
+            1.0,
+        );
+        // Ẽ_b = (B̃/n) Σ ∫ |X_s̃s̃|² ds̃ in lengths of L: ∫ |X_ss|² ds carries 1/L.
+        let length = f.map_or(1.0, |f| f.length);
+        let eb = bending_tilde(scene).map_or(f64::NAN, |b| b * length / filaments.max(1) as f64);
+        put(&mut r, "bending_energy", "filaments.curvature_integral", eb);
+        let b = &rep["viscosity_balance"];
+        for k in ["viscous_share", "filament_share", "reynolds_share"] {
+            r.insert(k.into(), b[k].clone());
+        }
+        let c = &rep["coupling"]["window"];
+        r.insert("mean_iterations".into(), c["mean_iterations"].clone());
+        r.insert(
+            "simulated_time_per_wall_hour".into(),
+            rep["cost_per_step"]["simulated_time_per_wall_hour"].clone(),
+        );
+    }
+    for c in COLUMNS {
+        r.entry(c.to_string()).or_insert(Value::Null);
+    }
+    r
+}
+
+/// The results table as CSV: [`COLUMNS`], one line per row; absent values are empty.
+pub fn csv(rows: &[serde_json::Map<String, Value>]) -> String {
+    let mut s = COLUMNS.join(",") + "\n";
+    for r in rows {
+        let cells: Vec<String> = COLUMNS
+            .iter()
+            .map(|c| match &r[*c] {
+                Value::Null => String::new(),
+                Value::String(t) => {
+                    if t.contains([',', '"', '\n']) {
+                        format!("\"{}\"", t.replace('"', "\"\""))
+                    } else {
+                        t.clone()
+                    }
+                }
+                v => v.to_string(),
+            })
+            .collect();
+        s += &cells.join(",");
+        s += "\n";
+    }
+    s
+}
+
+/// Where the steady state of column `name` of `recorded` starts (the derived columns of
+/// `crate::report::derive` included): Err when the column is not recorded.
+pub fn steady_of(recorded: &Recorded, name: &str) -> Result<Option<Steady>, String> {
+    let fluid = recorded
+        .scene
+        .fluid
+        .as_ref()
+        .ok_or("the scene has no fluid: no rheology")?;
+    let mut series: Series = recorded.series.clone();
+    crate::report::derive(
+        &mut series,
+        fluid.reynolds,
+        fluid.shear_rate,
+        recorded.scene.filaments.is_some(),
+    );
+    let v = series
+        .column(name)
+        .ok_or_else(|| format!("steady = {name:?}: no such column in the record"))?;
+    Ok(mser(&series.times, &v))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::report::Series;
+
+    const BASE: &str = r#"
+[run]
+name = "base"
+steps = 10
+dt = 0.01
+
+[fluid]
+cells = [16, 16, 16]
+size = [2.0, 2.0, 2.0]
+reynolds = 0.1
+shear_rate = 1.0
+
+[filaments]
+model = "neutrally-buoyant"
+nodes = 9
+length = 1.0
+bending = 1629.7
+diameter = 0.0625
+
+[[filaments.placement]]
+start = [0.5, 0.65, 1.0]
+direction = [1.0, 0.0, 0.0]
+"#;
+
+    #[test]
+    fn a_case_overrides_scene_fields_after_the_common_ones_and_is_named_after_itself() {
+        let c = Campaign::from_toml(
+            r#"
+base = "b.toml"
+[set]
+fluid.reynolds = 10.0
+run.dt = 0.002
+[[case]]
+name = "one"
+[[case]]
+name = "two"
+fluid.reynolds = 1.0
+filaments.bending = 6.52
+"#,
+        )
+        .unwrap();
+        assert_eq!(c.checkpoint_every, DEFAULT_CHECKPOINT_EVERY);
+        assert_eq!(c.steady, "eta_wall");
+        let (one, _) = case_scene(BASE, &c.cases[0]).unwrap();
+        let (two, _) = case_scene(BASE, &c.cases[1]).unwrap();
+        assert_eq!(one.run.name, "one");
+        assert_eq!(one.fluid.as_ref().unwrap().reynolds, 10.0);
+        assert_eq!(one.run.dt, 0.002);
+        assert_eq!(one.filaments.as_ref().unwrap().bending, 1629.7);
+        assert_eq!(two.run.name, "two");
+        assert_eq!(two.fluid.as_ref().unwrap().reynolds, 1.0);
+        assert_eq!(two.run.dt, 0.002);
+        assert_eq!(two.filaments.as_ref().unwrap().bending, 6.52);
+        // Untouched fields stay the base's.
+        assert_eq!(two.fluid.as_ref().unwrap().cells, [16, 16, 16]);
+        assert_eq!(two.run.steps, 10);
+    }
+
+    #[test]
+    fn bad_campaigns_are_refused_naming_the_field_and_the_case() {
+        let refused = |text: &str, says: &[&str]| {
+            let e = Campaign::from_toml(text)
+                .and_then(|c| {
+                    c.cases
+                        .iter()
+                        .try_for_each(|k| case_scene(BASE, k).map(|_| ()))
+                })
+                .unwrap_err()
+                .0;
+            for s in says {
+                assert!(e.contains(s), "{e:?} should name {s:?}");
+            }
+        };
+        refused("[[case]]\nname = \"a\"", &["base"]);
+        refused("base = \"b\"", &["case"]);
+        refused(
+            "base = \"b\"\ncheckpoint_every = 0\n[[case]]\nname = \"a\"",
+            &["checkpoint_every"],
+        );
+        refused(
+            "base = \"b\"\nwhat = 1\n[[case]]\nname = \"a\"",
+            &["what", "unknown"],
+        );
+        refused("base = \"b\"\n[[case]]\nname = \"a b\"", &["case[0].name"]);
+        refused(
+            "base = \"b\"\n[[case]]\nname = \"a\"\n[[case]]\nname = \"a\"",
+            &["case[1].name", "twice"],
+        );
+        refused(
+            "base = \"b\"\n[[case]]\nfluid.reynolds = 1.0",
+            &["case[0].name", "missing"],
+        );
+        refused(
+            "base = \"b\"\n[[case]]\nname = \"a\"\n[[case]]\nname = \"neg\"\nfluid.reynolds = -1.0",
+            &["case neg", "fluid.reynolds"],
+        );
+        refused(
+            "base = \"b\"\n[[case]]\nname = \"typo\"\nfluid.reynold = 1.0",
+            &["case typo", "reynold"],
+        );
+    }
+
+    /// A deterministic uniform in [-1/2, 1/2).
+    fn noise(n: usize) -> Vec<f64> {
+        let mut s = 0x2545_f491_4f6c_dd1d_u64;
+        (0..n)
+            .map(|_| {
+                s ^= s << 13;
+                s ^= s >> 7;
+                s ^= s << 17;
+                (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+            })
+            .collect()
+    }
+
+    #[test]
+    fn mser_cuts_a_decaying_transient_and_keeps_a_stationary_series() {
+        let n = 1000;
+        let times: Vec<f64> = (0..n).map(|i| i as f64 * 0.1).collect();
+        let e = noise(n);
+        // An exponential transient of time scale 5 (50 records) over noise of rms 0.029: its
+        // bias falls under the noise after about ln(0.5/0.029) τ ≈ 14 (140 records).
+        let tau = 5.0;
+        let y: Vec<f64> = times
+            .iter()
+            .zip(&e)
+            .map(|(t, e)| 1.0 + 0.5 * (-t / tau).exp() + 0.1 * e)
+            .collect();
+        let s = mser(&times, &y).unwrap();
+        assert!(s.detected);
+        assert!(
+            (tau..=6.0 * tau).contains(&s.from),
+            "the window starts at t = {}",
+            s.from
+        );
+        let w = &y[s.from_index..];
+        let mean = w.iter().sum::<f64>() / w.len() as f64;
+        // Within 4 standard errors of the steady value 1 (white noise of variance 0.01/12).
+        let se = (0.01 / 12.0 / w.len() as f64).sqrt();
+        assert!((mean - 1.0).abs() < 4.0 * se, "{mean} ± {se}");
+        // Without a transient little is cut.
+        let flat: Vec<f64> = e.iter().map(|e| 1.0 + 0.1 * e).collect();
+        let s = mser(&times, &flat).unwrap();
+        assert!(s.detected && s.from_index < n / 4, "{s:?}");
+    }
+
+    #[test]
+    fn mser_says_a_series_that_never_settles_is_not_steady() {
+        let n = 400;
+        let times: Vec<f64> = (0..n).map(|i| i as f64).collect();
+        let ramp: Vec<f64> = times.iter().map(|t| 1.0 + 1e-3 * t).collect();
+        let s = mser(&times, &ramp).unwrap();
+        assert!(!s.detected);
+        // The second half is averaged.
+        assert_eq!(s.from_index, n / 2);
+        assert_eq!(mser(&times[..9], &ramp[..9]), None);
+    }
+
+    fn recorded(times: &[f64], value: impl Fn(f64) -> f64, wall: f64) -> Recorded {
+        Recorded {
+            scene: Scene::from_toml(BASE).unwrap(),
+            series: Series {
+                names: vec!["fluid.wall_shear_top".into(), "timing.fluid.wait_s".into()],
+                times: times.to_vec(),
+                rows: times.iter().map(|&t| vec![value(t), wall]).collect(),
+            },
+            last_shapes: vec![],
+            complete: true,
+            coupling: times.iter().map(|&t| (t, 1, 0.0, true)).collect(),
+        }
+    }
+
+    #[test]
+    fn segments_join_at_their_restarts_and_their_overlap_is_compared_bit_for_bit() {
+        let t = |a: usize, b: usize| (a..b).map(|i| i as f64 * 0.5).collect::<Vec<_>>();
+        // Segment 0 ran to t = 6 and was stopped; segment 1 restarted from its checkpoint at
+        // t = 4, with the same values (another machine time).
+        let f = |t: f64| t * t;
+        let (j, o) = join(
+            vec![recorded(&t(0, 13), f, 1.0), recorded(&t(8, 20), f, 2.0)],
+            &[4.0],
+        )
+        .unwrap();
+        assert_eq!(j.series.times, t(0, 20));
+        assert_eq!(
+            o,
+            Joined {
+                overlapping: 4,
+                differing: 0
+            }
+        );
+        assert_eq!(j.coupling.len(), 20);
+        let wall: Vec<f64> = j.series.rows.iter().map(|r| r[1]).collect();
+        assert_eq!(wall[..9], [1.0; 9]);
+        assert_eq!(wall[9..], [2.0; 11]);
+        // A restart that does not repeat the run is caught.
+        let g = |t: f64| t * t * (1.0 + f64::EPSILON);
+        let (_, o) = join(
+            vec![recorded(&t(0, 13), f, 1.0), recorded(&t(8, 20), g, 2.0)],
+            &[4.0],
+        )
+        .unwrap();
+        assert_eq!(
+            o,
+            Joined {
+                overlapping: 4,
+                differing: 4
+            }
+        );
+    }
+
+    #[test]
+    fn the_bending_rigidity_over_the_viscous_stress_is_the_papers() {
+        // B̃ = π/4 r_p² Re B with r_p = 1/16: B 1629.7 at Re 0.1 and 6.52 at Re 1 are the
+        // paper's B̃ 0.5 and 0.02 (scenes/suspension-reduced.toml, validation/rigid-suspension).
+        let mut s = Scene::from_toml(BASE).unwrap();
+        assert!((bending_tilde(&s).unwrap() - 0.5).abs() < 1e-4);
+        s.fluid.as_mut().unwrap().reynolds = 1.0;
+        s.filaments.as_mut().unwrap().bending = 6.52;
+        assert!((bending_tilde(&s).unwrap() - 0.02).abs() < 1e-4);
+    }
+
+    #[test]
+    fn the_results_table_has_every_column_and_quotes_what_needs_it() {
+        let s = Scene::from_toml(BASE).unwrap();
+        let run = CaseRun {
+            name: "a".into(),
+            status: "failed: fluid at step 3: x, y".into(),
+            segments: 1,
+            joined: Joined::default(),
+            wall_seconds: 1.5,
+            steps: 3,
+        };
+        let r = row(&s, &run, None, None, 1);
+        assert_eq!(r.len(), COLUMNS.len());
+        let text = csv(&[r]);
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines[0], COLUMNS.join(","));
+        assert!(lines[1].starts_with("a,\"failed: fluid at step 3: x, y\",0.1,1629.7,"));
+    }
+}

@@ -1,0 +1,254 @@
+//! `cosim sweep`: every case runs as its own `cosim run`, a failed case does not stop the
+//! others, an interrupted sweep resumes each case from its checkpoint to the results of an
+//! uninterrupted one, and a bad campaign is refused before anything runs.
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+/// One filament in a 16³ Couette box: a case takes a second or two.
+fn base(steps: u64) -> String {
+    format!(
+        r#"
+[run]
+name = "tiny"
+steps = {steps}
+dt = 0.01
+
+[fluid]
+cells = [16, 16, 16]
+size = [2.0, 2.0, 2.0]
+reynolds = 0.1
+shear_rate = 1.0
+initial = "couette"
+
+[filaments]
+model = "neutrally-buoyant"
+nodes = 9
+length = 1.0
+bending = 0.05
+diameter = 0.25
+ghost_radius = 1.0
+
+[[filaments.placement]]
+start = [0.5, 0.65, 1.0]
+direction = [1.0, 0.7, 0.0]
+
+[record]
+interval = 2
+"#
+    )
+}
+
+fn work(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("cosim-sweep-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn write_campaign(dir: &Path, steps: u64, campaign: &str) -> PathBuf {
+    std::fs::write(dir.join("base.toml"), base(steps)).unwrap();
+    let c = dir.join("campaign.toml");
+    std::fs::write(&c, campaign).unwrap();
+    c
+}
+
+fn sweep(campaign: &Path, out: &Path) -> (Option<i32>, String) {
+    let o = tests::binary("cosim")
+        .arg("sweep")
+        .arg(campaign)
+        .arg("--out")
+        .arg(out)
+        .args(["--progress-every", "0"])
+        .output()
+        .unwrap();
+    (
+        o.status.code(),
+        format!(
+            "{}{}",
+            String::from_utf8_lossy(&o.stdout),
+            String::from_utf8_lossy(&o.stderr)
+        ),
+    )
+}
+
+fn results(out: &Path) -> Vec<serde_json::Map<String, serde_json::Value>> {
+    let text = std::fs::read_to_string(out.join("results.json")).unwrap();
+    serde_json::from_str(&text).unwrap()
+}
+
+#[test]
+fn a_sweep_runs_every_case_and_a_failed_case_does_not_stop_the_others() {
+    let dir = work("cases");
+    // The third case's step is far beyond the explicit advection's limit: its coupling
+    // cannot converge at the first step.
+    let c = write_campaign(
+        &dir,
+        60,
+        r#"
+base = "base.toml"
+checkpoint_every = 20
+[[case]]
+name = "unstable"
+fluid.reynolds = 1000.0
+run.dt = 2.0
+[[case]]
+name = "slow"
+[[case]]
+name = "inertial"
+fluid.reynolds = 1.0
+"#,
+    );
+    let out = dir.join("out");
+    let (code, text) = sweep(&c, &out);
+    assert_eq!(code, Some(1), "{text}");
+    let rows = results(&out);
+    assert_eq!(rows.len(), 3);
+    assert!(
+        rows[0]["status"].as_str().unwrap().starts_with("failed"),
+        "{text}"
+    );
+    for r in &rows[1..] {
+        assert_eq!(r["status"], "completed", "{text}");
+        assert_eq!(r["steps"], 60);
+        // A filament in shear adds to the viscosity: the walls feel more than the fluid's
+        // stress, and the stresslet accounts for it.
+        let eta = r["eta_wall"].as_f64().unwrap();
+        assert!(eta > 1.0 && eta < 1.5, "η_wall = {eta}");
+        let s = r["eta_stress"].as_f64().unwrap();
+        assert!(
+            (s - eta).abs() < 0.02 * eta,
+            "η_stress {s} against η_wall {eta}"
+        );
+        assert!(r["bending_tilde"].as_f64().unwrap() > 0.0);
+    }
+    assert_eq!(rows[1]["reynolds"], 0.1);
+    assert_eq!(rows[2]["reynolds"], 1.0);
+    let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 4, "{csv}");
+    // Nothing is left to run: a second sweep starts nothing and says the failure again.
+    let (code, text) = sweep(&c, &out);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(!text.contains("started"), "{text}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn an_interrupted_sweep_resumes_every_case_to_the_results_of_an_uninterrupted_one() {
+    let dir = work("resume");
+    let c = write_campaign(
+        &dir,
+        1500,
+        r#"
+base = "base.toml"
+checkpoint_every = 200
+[[case]]
+name = "a"
+[[case]]
+name = "b"
+filaments.bending = 0.5
+"#,
+    );
+    let whole = dir.join("whole");
+    let (code, text) = sweep(&c, &whole);
+    assert_eq!(code, Some(0), "{text}");
+    let parts = dir.join("parts");
+    let mut child = tests::binary("cosim")
+        .arg("sweep")
+        .arg(&c)
+        .arg("--out")
+        .arg(&parts)
+        .args(["--progress-every", "0"])
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // Stop it once both cases have a checkpoint.
+    let started = Instant::now();
+    let checkpointed = |case: &str| {
+        std::fs::read_dir(parts.join(case).join("seg-0"))
+            .map(|rd| {
+                rd.flatten()
+                    .any(|e| e.file_name().to_string_lossy().starts_with("checkpoint-"))
+            })
+            .unwrap_or(false)
+    };
+    while !(checkpointed("a") && checkpointed("b")) {
+        assert!(
+            started.elapsed() < Duration::from_secs(120),
+            "no checkpoints"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let pid = child.id().to_string();
+    assert!(std::process::Command::new("kill")
+        .args(["-TERM", &pid])
+        .status()
+        .unwrap()
+        .success());
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(128 + 15));
+    let rows = results(&parts);
+    assert!(rows.iter().all(|r| r["status"] != "completed"), "{rows:?}");
+    let (code, text) = sweep(&c, &parts);
+    assert_eq!(code, Some(0), "{text}");
+    assert!(text.contains("from its checkpoint"), "{text}");
+    let (a, b) = (results(&whole), results(&parts));
+    for (x, y) in a.iter().zip(&b) {
+        assert_eq!(y["segments"], 2, "{y:?}");
+        assert_eq!(y["resume_overlap_differing"], 0, "{y:?}");
+        for (k, v) in x {
+            if [
+                "segments",
+                "resume_overlap_records",
+                "wall_seconds",
+                "simulated_time_per_wall_hour",
+            ]
+            .contains(&k.as_str())
+            {
+                continue;
+            }
+            assert_eq!(v, &y[k], "{}: {k}", x["case"]);
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_bad_campaign_is_refused_before_anything_runs() {
+    let dir = work("refused");
+    let c = write_campaign(
+        &dir,
+        10,
+        r#"
+base = "base.toml"
+[[case]]
+name = "fine"
+[[case]]
+name = "bad"
+filaments.nodes = 2
+"#,
+    );
+    let out = dir.join("out");
+    let (code, text) = sweep(&c, &out);
+    assert_eq!(code, Some(2), "{text}");
+    assert!(
+        text.contains("case bad") && text.contains("filaments.nodes"),
+        "{text}"
+    );
+    assert!(!out.exists());
+    // A case whose scene changed after it ran is not mixed with its old records.
+    let c = write_campaign(
+        &dir,
+        10,
+        "base = \"base.toml\"\n[[case]]\nname = \"fine\"\n",
+    );
+    assert_eq!(sweep(&c, &out).0, Some(0));
+    std::fs::write(dir.join("base.toml"), base(12)).unwrap();
+    let (code, text) = sweep(&c, &out);
+    assert_eq!(code, Some(2), "{text}");
+    assert!(
+        text.contains("case fine") && text.contains("changed"),
+        "{text}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
