@@ -118,10 +118,12 @@ pub fn read(path: &Path) -> Result<Recorded, String> {
             let v: Value = serde_json::from_slice(&m.data).map_err(|e| e.to_string())?;
             let mut row = vec![];
             let mut names = vec![];
+            // A non-finite diagnostic (e.g. the smallest gap, +∞ while no pair is in range) is
+            // recorded as null: it is read as NaN, so that the columns stay the same.
             for node in ["fluid", "filaments"] {
                 if let Some(obj) = v[node].as_object() {
                     for (k, x) in obj {
-                        if let Some(x) = x.as_f64() {
+                        if let Some(x) = x.as_f64().or(x.is_null().then_some(f64::NAN)) {
                             names.push(format!("{node}.{k}"));
                             row.push(x);
                         }
@@ -595,6 +597,44 @@ fn plot_shapes(shapes: &[Vec<[f64; 3]>], path: &Path) -> Result<(), Box<dyn std:
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_diagnostic_that_is_not_finite_in_some_records_keeps_its_column() {
+        // The smallest gap is +∞ (recorded as null) until a pair comes in range.
+        let dir = std::env::temp_dir().join(format!("cosim-report-null-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("run.mcap");
+        let scene = std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../scenes/quickstart.toml"
+        ))
+        .unwrap();
+        let mut r = crate::record::Recorder::create(&path, &scene, 0, &Default::default()).unwrap();
+        for (k, gap) in [f64::INFINITY, 0.5, f64::INFINITY].into_iter().enumerate() {
+            let rec = crate::StepRecord {
+                step: k as u64,
+                time: k as f64,
+                fluid: vec![("kinetic_energy".into(), 1.0)],
+                filaments: vec![("min_gap".into(), gap), ("mean_end_to_end".into(), 0.9)],
+                timings: vec![],
+                coupling: None,
+            };
+            r.record(&rec, k as f64, &[], &serde_json::Value::Null)
+                .unwrap();
+        }
+        r.finish().unwrap();
+        let read = read(&path).unwrap();
+        let gap = read.series.column("filaments.min_gap").unwrap();
+        assert!(
+            gap[0].is_nan() && gap[1] == 0.5 && gap[2].is_nan(),
+            "{gap:?}"
+        );
+        assert_eq!(
+            read.series.column("filaments.mean_end_to_end").unwrap(),
+            [0.9; 3]
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 
     #[test]
     fn batch_means_give_the_error_of_the_mean_of_independent_samples() {

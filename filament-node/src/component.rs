@@ -63,6 +63,9 @@ struct Coupling {
     forces: Vec<V3>,
     positions: Vec<V3>,
     weights: Vec<f64>,
+    /// The channel's height: a ghost point that a wall contact has pushed through a wall is
+    /// published on the wall ([`FilamentComponent::place_markers`]).
+    height: f64,
     /// Present with implicit coupling.
     implicit: Option<Implicit>,
 }
@@ -221,14 +224,11 @@ fn reduce_all(
     out: &mut [Rigid],
 ) -> Result<(), LifecycleError> {
     let per = nodes * MARKERS_PER_NODE;
-    for ((x, a), o) in x
-        .chunks(nodes)
-        .zip(a.chunks(per))
-        .zip(out.chunks_mut(nodes))
-    {
-        layout.reduce(x, a, o).map_err(component_error)?;
-    }
-    Ok(())
+    x.par_chunks(nodes)
+        .zip(a.par_chunks(per))
+        .zip(out.par_chunks_mut(nodes))
+        .with_min_len(8)
+        .try_for_each(|((x, a), o)| layout.reduce(x, a, o).map_err(component_error))
 }
 
 /// [`MarkerLayout::expand`] for every filament.
@@ -240,14 +240,11 @@ fn expand_all(
     out: &mut [V3],
 ) -> Result<(), LifecycleError> {
     let per = nodes * MARKERS_PER_NODE;
-    for ((x, r), o) in x
-        .chunks(nodes)
-        .zip(rigid.chunks(nodes))
-        .zip(out.chunks_mut(per))
-    {
-        layout.expand(x, r, o).map_err(component_error)?;
-    }
-    Ok(())
+    x.par_chunks(nodes)
+        .zip(rigid.par_chunks(nodes))
+        .zip(out.par_chunks_mut(per))
+        .with_min_len(8)
+        .try_for_each(|((x, r), o)| layout.expand(x, r, o).map_err(component_error))
 }
 
 impl FilamentComponent {
@@ -333,6 +330,7 @@ impl FilamentComponent {
                     forces: vec![[0.0; 3]; m],
                     positions: vec![[0.0; 3]; m],
                     weights: vec![0.0; m],
+                    height: scene.fluid.as_ref().map_or(f64::INFINITY, |f| f.size[1]),
                     implicit: scene.coupling.is_implicit().then(|| Implicit {
                         config: scene.coupling.clone(),
                         scale: scene.velocity_scale(),
@@ -461,19 +459,33 @@ impl FilamentComponent {
         self.coupling.as_ref().map_or(0, |c| c.positions.len())
     }
 
-    /// Write the node positions and, coupled, the markers of the current positions.
-    /// The markers (and weights) of the filaments as they are now.
+    /// The markers (and weights) of the filaments as they are now. A node closer to a wall than
+    /// the ghost radius (a wall contact under compression: the wall's repulsion is soft) has a
+    /// ghost point beyond the wall, where the fluid has no velocity; that ghost is published on
+    /// the wall, so the filament's surface is flattened against the wall by at most the ghost
+    /// radius. A node itself beyond a wall is left there, and the fluid refuses it.
     fn place_markers(&mut self) -> Result<(), LifecycleError> {
         if let Some(c) = &mut self.coupling {
             let per = self.suspension.filaments()[0].nodes() * MARKERS_PER_NODE;
-            for (f, (x, w)) in self
-                .suspension
+            let (layout, height) = (&c.layout, c.height);
+            self.suspension
                 .filaments()
-                .iter()
-                .zip(c.positions.chunks_mut(per).zip(c.weights.chunks_mut(per)))
-            {
-                c.layout.markers(f, x, w).map_err(component_error)?;
-            }
+                .par_iter()
+                .zip(
+                    c.positions
+                        .par_chunks_mut(per)
+                        .zip(c.weights.par_chunks_mut(per)),
+                )
+                .with_min_len(8)
+                .try_for_each(|(f, (x, w))| {
+                    layout.markers(f, x, w).map_err(component_error)?;
+                    for (k, p) in x.iter_mut().enumerate() {
+                        if k % MARKERS_PER_NODE != 0 {
+                            p[1] = p[1].clamp(0.0, height);
+                        }
+                    }
+                    Ok::<(), LifecycleError>(())
+                })?;
         }
         Ok(())
     }
@@ -691,13 +703,14 @@ impl Component for FilamentComponent {
                     reduce_all(&layout, &start, nodes, &c.forces, &mut imp.rigid)?;
                     imp.force.copy_from_slice(flat(&imp.rigid));
                     if let Some(compliance) = &imp.compliance {
-                        for ((x, f), o) in start
-                            .chunks_exact(nodes)
-                            .zip(imp.rigid.chunks_exact(nodes))
-                            .zip(imp.slip.chunks_exact_mut(nodes))
-                        {
-                            layout.slip(x, compliance, f, o).map_err(component_error)?;
-                        }
+                        start
+                            .par_chunks_exact(nodes)
+                            .zip(imp.rigid.par_chunks_exact(nodes))
+                            .zip(imp.slip.par_chunks_exact_mut(nodes))
+                            .with_min_len(8)
+                            .try_for_each(|((x, f), o)| {
+                                layout.slip(x, compliance, f, o).map_err(component_error)
+                            })?;
                     }
                     imp.nodes_scratch = start;
                 }

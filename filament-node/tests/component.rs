@@ -152,3 +152,91 @@ direction = [-0.3, -0.95, 0.0]
         run_alone(&scene("0.62", true), 300)
     );
 }
+
+#[test]
+fn a_ghost_point_pushed_through_a_wall_is_published_on_the_wall() {
+    // A filament along x just above the bottom wall, its ghosts 0.125 from its nodes, in a
+    // flow towards the wall: its nodes come closer to the wall than the ghost radius.
+    let s = Scene::from_toml(
+        r#"
+[run]
+name = "wall"
+steps = 10
+dt = 0.01
+[fluid]
+cells = [16, 16, 16]
+size = [2.0, 2.0, 2.0]
+reynolds = 0.1
+[filaments]
+model = "neutrally-buoyant"
+nodes = 9
+length = 1.0
+bending = 0.05
+diameter = 0.125
+ghost_radius = 1.0
+[[filaments.placement]]
+start = [0.5, 0.13, 1.0]
+direction = [1.0, 0.0, 0.0]
+[coupling]
+scheme = "explicit"
+"#,
+    )
+    .unwrap();
+    let m = s.marker_count();
+    let n = m / interfaces::scene::MARKERS_PER_NODE;
+    let towards = vec![
+        Vec3 {
+            v: [0.0, -5.0, 0.0]
+        };
+        m
+    ];
+    let mut c = Lifecycled::new(FilamentComponent::new(&s).unwrap());
+    c.enter_initialization_mode().unwrap();
+    let (mut nodes, mut forces, mut markers) = (
+        vec![Vec3::default(); n],
+        vec![Vec3::default(); m],
+        vec![Marker::default(); m],
+    );
+    let mut io = Io {
+        inputs: vec![],
+        outputs: vec![
+            (NODES, PortSliceMut::Vec3(&mut nodes)),
+            (names::MARKERS, PortSliceMut::Marker(&mut markers)),
+        ],
+    };
+    c.exit_initialization_mode(&mut io).unwrap();
+    let mut on_wall = 0;
+    for k in 0..10 {
+        let mut io = Io {
+            inputs: vec![(names::MARKER_VELOCITIES, PortSlice::Vec3(&towards))],
+            outputs: vec![
+                (NODES, PortSliceMut::Vec3(&mut nodes)),
+                (names::MARKER_FORCES, PortSliceMut::Vec3(&mut forces)),
+                (names::MARKERS, PortSliceMut::Marker(&mut markers)),
+            ],
+        };
+        c.do_step(k, k as f64 * 0.01, 0.01, &mut io).unwrap();
+        let lowest = nodes.iter().map(|x| x.v[1]).fold(f64::INFINITY, f64::min);
+        if lowest < 0.0 {
+            break;
+        }
+        for (i, node) in nodes.iter().enumerate() {
+            assert_eq!(
+                markers[5 * i].position,
+                node.v,
+                "the node's marker is the node"
+            );
+            for g in 1..5 {
+                let y = markers[5 * i + g].position[1];
+                assert!(y >= 0.0, "step {k}: a ghost at y = {y}");
+                if y == 0.0 && node.v[1] < 0.125 {
+                    on_wall += 1;
+                }
+            }
+        }
+    }
+    assert!(
+        on_wall > 0,
+        "no node came within the ghost radius of the wall"
+    );
+}

@@ -399,3 +399,37 @@ fn weights_by_hand(g: &Grid) {
         }
     }
 }
+
+#[test]
+fn spreading_gives_the_same_bits_on_any_number_of_threads() {
+    // Enough markers for the slabs (above the parallel threshold), over the whole channel:
+    // against both walls, across the periodic seams, and clustered in one half so that the
+    // slabs are uneven.
+    let g = Grid::new([16, 24, 12], [1.6, 2.4, 1.2]).unwrap();
+    let (mut x, w, f) = random_markers(&g, 6000, 11, (0.0, g.ly));
+    for p in x.iter_mut().step_by(3) {
+        p[1] *= 0.3;
+    }
+    x[0][1] = 0.0;
+    x[1][1] = g.ly;
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let mut out = Velocity::zeros(&g);
+        pool.install(|| spread(&g, &x, &w, &f, &mut out));
+        out
+    };
+    let one = run(1);
+    let bits = |v: &Velocity| {
+        [&v.u.data, &v.v.data, &v.w.data].map(|d| d.iter().map(|x| x.to_bits()).collect::<Vec<_>>())
+    };
+    assert!(one.u.data.iter().any(|v| *v != 0.0));
+    for threads in [2, 3, 4, 7, 24, 40] {
+        assert!(
+            bits(&run(threads)) == bits(&one),
+            "{threads} threads differ from one"
+        );
+    }
+}

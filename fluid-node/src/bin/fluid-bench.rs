@@ -185,34 +185,30 @@ fn bench_ibm(count: usize) {
     let mut out = vec![[0.0; 3]; count];
     let mut force = Velocity::zeros(&g);
     let reps = 30;
-    let (ti, ts) = pool(1).install(|| {
-        let ti = timings(reps, &mut || interpolate(&g, &vel, &x, &mut out));
-        let ts = timings(reps, &mut || spread(&g, &x, &w, &f, &mut force));
-        (min_median(&ti), min_median(&ts))
-    });
     let per = |t: f64| t * 1e9 / count as f64;
-    println!(
-        "{count} markers (filaments of 17 at spacing Δx, paper grid), 1 thread, 3 components:"
-    );
-    println!("{:<16} {:>12} {:>12}   (ns/marker)", "", "min", "median");
-    println!(
-        "{:<16} {:>12.1} {:>12.1}",
-        "interpolation",
-        per(ti.0),
-        per(ti.1)
-    );
-    println!(
-        "{:<16} {:>12.1} {:>12.1}",
-        "spreading",
-        per(ts.0),
-        per(ts.1)
-    );
-    println!(
-        "{:<16} {:>12.1} {:>12.1}",
-        "together",
-        per(ti.0 + ts.0),
-        per(ti.1 + ts.1)
-    );
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    for threads in [1, cores] {
+        if threads == 1 && cores == 1 {
+            continue;
+        }
+        let (ti, ts) = pool(threads).install(|| {
+            let ti = timings(reps, &mut || interpolate(&g, &vel, &x, &mut out));
+            let ts = timings(reps, &mut || spread(&g, &x, &w, &f, &mut force));
+            (min_median(&ti), min_median(&ts))
+        });
+        println!(
+            "{count} markers (filaments of 17 at spacing Δx, paper grid), {threads} thread(s), \
+             3 components:"
+        );
+        println!("{:<16} {:>12} {:>12}   (ns/marker)", "", "min", "median");
+        for (name, t) in [
+            ("interpolation", ti),
+            ("spreading", ts),
+            ("together", (ti.0 + ts.0, ti.1 + ts.1)),
+        ] {
+            println!("{:<16} {:>12.1} {:>12.1}", name, per(t.0), per(t.1));
+        }
+    }
 }
 
 struct AccuracyRow {

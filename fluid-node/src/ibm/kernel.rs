@@ -61,6 +61,18 @@ impl KernelGrid {
         }
     }
 
+    /// Cells along axis `a`.
+    #[inline(always)]
+    pub fn cells(&self, a: usize) -> usize {
+        self.n[a]
+    }
+
+    /// 1 / Δ along axis `a`.
+    #[inline(always)]
+    pub fn inv_h(&self, a: usize) -> f64 {
+        self.inv_h[a]
+    }
+
     /// The stencils of coordinate `x` along periodic axis `a` (0 = x, 2 = z) for quantities on
     /// faces and at centres. Any real `x` is wrapped into the box.
     #[inline(always)]

@@ -95,16 +95,28 @@ fn gather(f: &[f64], st: &[Stencil1; 3], nx: usize, plane: usize) -> f64 {
     acc
 }
 
-/// f += strength · wx wy wz over the 27 points.
+/// f += strength · wx wy wz over the 27 points, those of the y-planes [lo, hi) only, in a
+/// slice `f` that starts at plane lo.
 #[inline(always)]
-fn scatter(f: &mut [f64], st: &[Stencil1; 3], strength: f64, nx: usize, plane: usize) {
+fn scatter(
+    f: &mut [f64],
+    st: &[Stencil1; 3],
+    strength: f64,
+    nx: usize,
+    plane: usize,
+    [lo, hi]: [usize; 2],
+) {
     let [sx, sy, sz] = st;
     let i0 = sx.index[0];
     let contiguous = sx.index[2] == i0 + 2;
     for b in 0..3 {
+        let j = sy.index[b];
+        if j < lo || j >= hi {
+            continue;
+        }
         let wy = strength * sy.weight[b];
         for a in 0..3 {
-            let row = sy.index[b] * plane + sz.index[a] * nx;
+            let row = (j - lo) * plane + sz.index[a] * nx;
             let wyz = wy * sz.weight[a];
             if contiguous {
                 let v = &mut f[row + i0..row + i0 + 3];
@@ -142,9 +154,16 @@ pub fn interpolate(grid: &Grid, vel: &Velocity, positions: &[[f64; 3]], out: &mu
         });
 }
 
+/// Markers below which spreading stays on one thread (the slabs' set-up would cost more).
+const PARALLEL_SPREAD: usize = 2048;
+
 /// Add the spread marker forces to `out`: f_c(x) += Σ_m F_c,m w_m δ_h(x - X_m).
 ///
-/// Serial over markers (overlapping supports), so the sum order, and the result, is fixed.
+/// Every grid point sums its markers' contributions in marker order, whatever the thread
+/// count, so the result is the same to the bit on any number of threads. On several threads
+/// (rayon's current pool) the fields are cut into slabs of y-planes, one per thread, balanced
+/// by marker count; each thread goes through the markers in order and adds only the points
+/// of its own slab.
 pub fn spread(
     grid: &Grid,
     positions: &[[f64; 3]],
@@ -165,13 +184,107 @@ pub fn spread(
     let (nx, plane) = (grid.nx, grid.plane());
     let inv_dv = 1.0 / grid.cell_volume();
     let kg = KernelGrid::new(grid);
-    for ((x, &w), f) in positions.iter().zip(weights).zip(forces) {
-        let [su, sv, sw] = component_stencils(&kg, x);
-        let s = w * inv_dv;
-        scatter(&mut out.u.data, &su, f[0] * s, nx, plane);
-        scatter(&mut out.v.data, &sv, f[1] * s, nx, plane);
-        scatter(&mut out.w.data, &sw, f[2] * s, nx, plane);
+    let threads = rayon::current_num_threads().min(grid.ny);
+    if threads < 2 || positions.len() < PARALLEL_SPREAD {
+        let mut slab = Slab {
+            planes: [0, grid.ny],
+            u: &mut out.u.data,
+            v: &mut out.v.data,
+            w: &mut out.w.data,
+        };
+        slab.spread(&kg, positions, weights, forces, inv_dv, nx, plane);
+        return;
     }
+    let cuts = slab_cuts(grid, positions, threads);
+    let mut slabs = Vec::with_capacity(threads);
+    let (mut u, mut v, mut w) = (
+        &mut out.u.data[..],
+        &mut out.v.data[..],
+        &mut out.w.data[..],
+    );
+    for t in 0..threads {
+        let (a, b) = (cuts[t], cuts[t + 1]);
+        // The last slab also holds v's top wall face, plane ny.
+        let v_planes = if t + 1 == threads { b + 1 - a } else { b - a };
+        let (su, ru) = std::mem::take(&mut u).split_at_mut((b - a) * plane);
+        let (sv, rv) = std::mem::take(&mut v).split_at_mut(v_planes * plane);
+        let (sw, rw) = std::mem::take(&mut w).split_at_mut((b - a) * plane);
+        (u, v, w) = (ru, rv, rw);
+        slabs.push(Slab {
+            planes: [a, b],
+            u: su,
+            v: sv,
+            w: sw,
+        });
+    }
+    slabs
+        .par_iter_mut()
+        .with_max_len(1)
+        .for_each(|slab| slab.spread(&kg, positions, weights, forces, inv_dv, nx, plane));
+}
+
+/// The y-planes [a, b) of the three force components that one thread adds to (v's slab also
+/// holds plane b when b is the top wall face's).
+struct Slab<'a> {
+    planes: [usize; 2],
+    u: &'a mut [f64],
+    v: &'a mut [f64],
+    w: &'a mut [f64],
+}
+
+impl Slab<'_> {
+    fn spread(
+        &mut self,
+        kg: &KernelGrid,
+        positions: &[[f64; 3]],
+        weights: &[f64],
+        forces: &[[f64; 3]],
+        inv_dv: f64,
+        nx: usize,
+        plane: usize,
+    ) {
+        let [a, b] = self.planes;
+        let whole = a == 0 && b == kg.cells(1);
+        let top = if b == kg.cells(1) { b + 1 } else { b };
+        for ((x, &w), f) in positions.iter().zip(weights).zip(forces) {
+            // A marker touches the planes within 1.5 cells of it, faces or centres.
+            if !whole {
+                let c = x[1] * kg.inv_h(1);
+                if c + 2.0 < a as f64 || c - 2.0 > b as f64 {
+                    continue;
+                }
+            }
+            let [su, sv, sw] = component_stencils(kg, x);
+            let s = w * inv_dv;
+            scatter(self.u, &su, f[0] * s, nx, plane, [a, b]);
+            scatter(self.v, &sv, f[1] * s, nx, plane, [a, top]);
+            scatter(self.w, &sw, f[2] * s, nx, plane, [a, b]);
+        }
+    }
+}
+
+/// Slab boundaries in y: `threads` slabs with about equal numbers of markers (the result does
+/// not depend on them).
+fn slab_cuts(grid: &Grid, positions: &[[f64; 3]], threads: usize) -> Vec<usize> {
+    let ny = grid.ny;
+    let mut count = vec![0usize; ny];
+    let inv = 1.0 / grid.dy();
+    for x in positions {
+        count[((x[1] * inv) as usize).min(ny - 1)] += 1;
+    }
+    let total = positions.len();
+    let mut cuts = Vec::with_capacity(threads + 1);
+    cuts.push(0);
+    let mut seen = 0;
+    for (j, c) in count.iter().enumerate() {
+        seen += c;
+        while cuts.len() < threads && seen * threads >= cuts.len() * total {
+            cuts.push(j + 1);
+        }
+    }
+    cuts.resize(threads + 1, ny);
+    cuts[threads] = ny;
+    cuts
 }
 
 /// Force (per unit volume, integrated: Σ ΔV f) that spreading put on the wall faces of v, i.e.
