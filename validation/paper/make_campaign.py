@@ -57,6 +57,9 @@ checkpoint_every = 1000
 steady = "eta_wall"
 
 [set]
+# One core a case, two cases at once (the base scene computes each node on two threads).
+fluid.threads = 1
+filaments.threads = 1
 run.steps = 20000
 run.dt = 0.002
 filaments.thickness = "nominal"

@@ -465,8 +465,10 @@ pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
     for (c, (scene, toml)) in campaign.cases.iter().zip(scenes) {
         let dir = a.out.join(&c.name);
         let file = dir.join("scene.toml");
+        // The same scene however written (a default spelt out or left out, comments).
+        let same = |old: &str| Scene::from_toml(old).is_ok_and(|o| o.to_toml() == scene.to_toml());
         match std::fs::read_to_string(&file) {
-            Ok(old) if old != toml => {
+            Ok(old) if !same(&old) => {
                 return Err(bad(format!(
                     "case {}: its scene changed since {} was written; remove {} to run it \
                      afresh, or restore the campaign",
