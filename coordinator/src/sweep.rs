@@ -23,10 +23,13 @@
 //! unknown field or a value out of range is refused naming the case and the field.
 //!
 //! The steady state is found by MSER-5 (White 1997, Simulation 69, 323; White, Cobb & Spratt
-//! 2000): the series is cut into batches of five records, and the transient is the number d of
-//! leading batches that minimises MSER(d) = Σ_{j ≥ d} (Y_j − Ȳ_d)² / (k − d)², the squared
-//! standard error of the mean of what remains, over d ≤ k/2. A minimum in the second half means
-//! the run has not settled: the case is marked not steady and averaged over its second half.
+//! 2000): the series is cut into k batches of five records, and the transient is the number d
+//! of leading batches that minimises MSER(d) = Σ_{j ≥ d} (Y_j − Ȳ_d)² / (k − d)², the squared
+//! standard error of the mean of what remains, over d ≤ k/2. The run has settled when the
+//! minimum over every d that keeps at least ten batches lies in the first half too; otherwise
+//! the case is marked not steady and averaged over its second half. (Over d up to k − 2 a
+//! stationary series would be called unsettled 13–40 % of the time, by the chance smallness of
+//! the last two or three batches' MSER.)
 
 use crate::report::{Recorded, Series};
 use interfaces::scene::Scene;
@@ -35,6 +38,17 @@ use std::collections::BTreeSet;
 
 /// Records per MSER batch (MSER-5).
 pub const MSER_BATCH: usize = 5;
+/// The report's derived columns (`crate::report::derive`).
+const DERIVED: [&str; 6] = [
+    "eta_wall",
+    "eta_stress",
+    "eta_filaments",
+    "eta_reynolds",
+    "n1",
+    "n2",
+];
+/// Batches MSER's settling test keeps at least (module docs).
+const KEEP: usize = 10;
 /// Default steps between a case's checkpoints.
 pub const DEFAULT_CHECKPOINT_EVERY: u64 = 1000;
 
@@ -88,10 +102,18 @@ impl Campaign {
         };
         let steady = match t.remove("steady") {
             None => "eta_wall".to_string(),
-            Some(toml::Value::String(s)) if !s.is_empty() => s,
+            Some(toml::Value::String(s))
+                if DERIVED.contains(&s.as_str())
+                    || s.starts_with("fluid.")
+                    || s.starts_with("filaments.") =>
+            {
+                s
+            }
             Some(v) => {
                 return Err(err(format!(
-                    "steady = {v}: must name a column of the report (e.g. \"eta_wall\")"
+                    "steady = {v}: must name a column of the report: {} or a node's diagnostic \
+                     (fluid.NAME, filaments.NAME)",
+                    DERIVED.join(", ")
                 )))
             }
         };
@@ -204,22 +226,20 @@ pub fn mser(times: &[f64], values: &[f64]) -> Option<Steady> {
                 / MSER_BATCH as f64
         })
         .collect();
-    // MSER(d) over every d that leaves at least two batches; the minimum counts only in the
-    // first half.
-    let stat = |d: usize| {
-        let rest = &batch[d..];
-        let n = rest.len() as f64;
-        let m = rest.iter().sum::<f64>() / n;
-        rest.iter().map(|y| (y - m) * (y - m)).sum::<f64>() / (n * n)
-    };
-    let mut best = 0;
-    for d in 1..=k - 2 {
-        if stat(d) < stat(best) {
-            best = d;
-        }
-    }
-    let detected = best <= k / 2;
-    let d = if detected { best } else { k / 2 };
+    let stat: Vec<f64> = (0..k)
+        .map(|d| {
+            let rest = &batch[d..];
+            let n = rest.len() as f64;
+            let m = rest.iter().sum::<f64>() / n;
+            rest.iter().map(|y| (y - m) * (y - m)).sum::<f64>() / (n * n)
+        })
+        .collect();
+    let argmin = |last: usize| (0..=last).fold(0, |b, d| if stat[d] < stat[b] { d } else { b });
+    // Settled when MSER's minimum over every d that keeps KEEP batches lies in the first half
+    // (the last few batches alone are too few to judge: their MSER is often small by chance).
+    let keep = KEEP.min(k / 2).max(2);
+    let detected = argmin(k - keep) <= k / 2;
+    let d = if detected { argmin(k / 2) } else { k / 2 };
     let from_index = finite[d * MSER_BATCH];
     Some(Steady {
         from_index,
@@ -228,11 +248,23 @@ pub fn mser(times: &[f64], values: &[f64]) -> Option<Steady> {
     })
 }
 
-/// Names of the columns that measure the machine, not the simulation (they differ between a
-/// run and its restart).
+/// Names of the columns that measure the machine or the work done, not the simulation: the
+/// timers, and the pair list's rebuilds, which each segment counts from its own start (the
+/// list is sorted canonically, so when it was built does not change the forces). They differ
+/// between a run and its restart.
 fn is_timing(name: &str) -> bool {
-    name.starts_with("timing.") || name.starts_with("coordinator.") || name.ends_with("_seconds")
+    name.starts_with("timing.")
+        || name.starts_with("coordinator.")
+        || name.ends_with("_seconds")
+        || name == "filaments.pair_list_rebuilds"
 }
+
+/// Columns that count from the start of each segment (cumulative): joined, a segment's values
+/// continue from where its parent's stood at the restart.
+const CUMULATIVE: [&str; 2] = [
+    "coordinator.recording_seconds",
+    "filaments.pair_list_rebuilds",
+];
 
 /// How the records of a case's segments were joined.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -244,10 +276,17 @@ pub struct Joined {
     pub differing: usize,
 }
 
-/// Join the records of consecutive segments; `restarts[i]` is the time at which segment i + 1
-/// starts (its checkpoint's step × Δt). Each segment's records after the next one's start are
-/// dropped, after they are compared with the next one's records of the same times.
-pub fn join(segments: Vec<Recorded>, restarts: &[f64]) -> Result<(Recorded, Joined), String> {
+/// Join the records of consecutive segments of a run of step `dt`; `restarts[i]` is the time
+/// at which segment i + 1 starts (its checkpoint's step × Δt). Each segment's records after
+/// the next one's start are dropped, after they are compared with the next one's records of
+/// the same times; the cumulative columns of a segment are carried on from its parent's.
+/// Err when a segment records other diagnostics, or when a parent's records stop short of the
+/// restart by more than a record interval (a gap in the series).
+pub fn join(
+    segments: Vec<Recorded>,
+    restarts: &[f64],
+    dt: f64,
+) -> Result<(Recorded, Joined), String> {
     assert_eq!(
         restarts.len() + 1,
         segments.len(),
@@ -256,14 +295,27 @@ pub fn join(segments: Vec<Recorded>, restarts: &[f64]) -> Result<(Recorded, Join
     let mut joined = Joined::default();
     let mut it = segments.into_iter();
     let mut out = it.next().ok_or("no segment")?;
-    for (next, &t) in it.zip(restarts) {
-        if next.series.names != out.series.names && !next.series.times.is_empty() {
+    for (mut next, &t) in it.zip(restarts) {
+        if next.series.times.is_empty() {
+            continue;
+        }
+        if out.series.times.is_empty() {
+            out.series.names = next.series.names.clone();
+        } else if next.series.names != out.series.names {
             return Err(format!(
                 "the segment starting at t = {t} records other diagnostics than the one before"
             ));
         }
-        let cut = |times: &[f64]| times.iter().position(|&x| x > t).unwrap_or(times.len());
-        let keep = cut(&out.series.times);
+        // The parent's records up to the restart, and the interval between records.
+        let keep = out.series.times.partition_point(|&x| x <= t + 0.5 * dt);
+        let interval = next.series.times.windows(2).map(|w| w[1] - w[0]).next();
+        if let (Some(&last), Some(step)) = (out.series.times[..keep].last(), interval) {
+            if t - last > step + 0.5 * dt {
+                return Err(format!(
+                    "the records before the restart at t = {t} end at t = {last}: a gap"
+                ));
+            }
+        }
         let simulated: Vec<usize> = (0..out.series.names.len())
             .filter(|&k| !is_timing(&out.series.names[k]))
             .collect();
@@ -276,23 +328,30 @@ pub fn join(segments: Vec<Recorded>, restarts: &[f64]) -> Result<(Recorded, Join
                 }
             }
         }
+        if keep > 0 {
+            for name in CUMULATIVE {
+                if let Some(k) = out.series.names.iter().position(|n| n == name) {
+                    let base = out.series.rows[keep - 1][k];
+                    for r in next.series.rows.iter_mut() {
+                        r[k] += base;
+                    }
+                }
+            }
+        }
         out.series.times.truncate(keep);
         out.series.rows.truncate(keep);
-        let from = next.series.times.iter().position(|&x| x > t).unwrap_or(0);
+        let from = next.series.times.partition_point(|&x| x <= t + 0.5 * dt);
         out.series
             .times
             .extend_from_slice(&next.series.times[from..]);
         out.series.rows.extend_from_slice(&next.series.rows[from..]);
-        if out.series.names.is_empty() {
-            out.series.names = next.series.names.clone();
-        }
-        out.coupling.retain(|c| c.0 <= t * (1.0 + 1e-12));
+        out.coupling.retain(|c| c.0 <= t + 0.5 * dt);
         out.coupling
-            .extend(next.coupling.iter().filter(|c| c.0 > t * (1.0 + 1e-12)));
+            .extend(next.coupling.iter().filter(|c| c.0 > t + 0.5 * dt));
         if !next.last_shapes.is_empty() {
             out.last_shapes = next.last_shapes;
         }
-        out.complete = next.complete;
+        out.complete = out.complete && next.complete;
     }
     Ok((out, joined))
 }
@@ -593,6 +652,10 @@ filaments.bending = 6.52
             "base = \"b\"\nwhat = 1\n[[case]]\nname = \"a\"",
             &["what", "unknown"],
         );
+        refused(
+            "base = \"b\"\nsteady = \"eta_wal\"\n[[case]]\nname = \"a\"",
+            &["steady", "eta_wal"],
+        );
         refused("base = \"b\"\n[[case]]\nname = \"a b\"", &["case[0].name"]);
         refused(
             "base = \"b\"\n[[case]]\nname = \"a\"\n[[case]]\nname = \"a\"",
@@ -614,7 +677,11 @@ filaments.bending = 6.52
 
     /// A deterministic uniform in [-1/2, 1/2).
     fn noise(n: usize) -> Vec<f64> {
-        let mut s = 0x2545_f491_4f6c_dd1d_u64;
+        noise_seeded(n, 0x2545_f491_4f6c_dd1d)
+    }
+
+    fn noise_seeded(n: usize, seed: u64) -> Vec<f64> {
+        let mut s = seed | 1;
         (0..n)
             .map(|_| {
                 s ^= s << 13;
@@ -650,10 +717,22 @@ filaments.bending = 6.52
         // Within 4 standard errors of the steady value 1 (white noise of variance 0.01/12).
         let se = (0.01 / 12.0 / w.len() as f64).sqrt();
         assert!((mean - 1.0).abs() < 4.0 * se, "{mean} ± {se}");
-        // Without a transient little is cut.
+        // Without a transient little is cut, and a stationary series is called settled: in 40
+        // realisations of 80 batches (at most one false alarm; with the minimum taken over
+        // the last batches too, about one in six is called unsettled).
         let flat: Vec<f64> = e.iter().map(|e| 1.0 + 0.1 * e).collect();
         let s = mser(&times, &flat).unwrap();
         assert!(s.detected && s.from_index < n / 4, "{s:?}");
+        let unsettled = (0..40u64)
+            .filter(|k| {
+                let y = noise_seeded(400, 0x9e37_79b9_7f4a_7c15_u64.wrapping_mul(k + 1));
+                !mser(&times[..400], &y).unwrap().detected
+            })
+            .count();
+        assert!(
+            unsettled <= 1,
+            "{unsettled} of 40 stationary series called unsettled"
+        );
     }
 
     #[test]
@@ -672,9 +751,13 @@ filaments.bending = 6.52
         Recorded {
             scene: Scene::from_toml(BASE).unwrap(),
             series: Series {
-                names: vec!["fluid.wall_shear_top".into(), "timing.fluid.wait_s".into()],
+                names: vec![
+                    "fluid.wall_shear_top".into(),
+                    "timing.fluid.wait_s".into(),
+                    "filaments.pair_list_rebuilds".into(),
+                ],
                 times: times.to_vec(),
-                rows: times.iter().map(|&t| vec![value(t), wall]).collect(),
+                rows: times.iter().map(|&t| vec![value(t), wall, wall]).collect(),
             },
             last_shapes: vec![],
             complete: true,
@@ -686,11 +769,12 @@ filaments.bending = 6.52
     fn segments_join_at_their_restarts_and_their_overlap_is_compared_bit_for_bit() {
         let t = |a: usize, b: usize| (a..b).map(|i| i as f64 * 0.5).collect::<Vec<_>>();
         // Segment 0 ran to t = 6 and was stopped; segment 1 restarted from its checkpoint at
-        // t = 4, with the same values (another machine time).
+        // t = 4, with the same values (another machine time, its own count of rebuilds).
         let f = |t: f64| t * t;
         let (j, o) = join(
             vec![recorded(&t(0, 13), f, 1.0), recorded(&t(8, 20), f, 2.0)],
             &[4.0],
+            0.5,
         )
         .unwrap();
         assert_eq!(j.series.times, t(0, 20));
@@ -705,11 +789,23 @@ filaments.bending = 6.52
         let wall: Vec<f64> = j.series.rows.iter().map(|r| r[1]).collect();
         assert_eq!(wall[..9], [1.0; 9]);
         assert_eq!(wall[9..], [2.0; 11]);
+        // The rebuilds count on from the parent's 1 at the restart.
+        let rebuilds: Vec<f64> = j.series.rows.iter().map(|r| r[2]).collect();
+        assert_eq!(rebuilds[..9], [1.0; 9]);
+        assert_eq!(rebuilds[9..], [3.0; 11]);
+        // A parent whose records stop well before the restart leaves a gap: refused.
+        assert!(join(
+            vec![recorded(&t(0, 5), f, 1.0), recorded(&t(8, 20), f, 2.0)],
+            &[4.0],
+            0.5
+        )
+        .is_err());
         // A restart that does not repeat the run is caught.
         let g = |t: f64| t * t * (1.0 + f64::EPSILON);
         let (_, o) = join(
             vec![recorded(&t(0, 13), f, 1.0), recorded(&t(8, 20), g, 2.0)],
             &[4.0],
+            0.5,
         )
         .unwrap();
         assert_eq!(

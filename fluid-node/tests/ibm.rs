@@ -412,13 +412,25 @@ fn spreading_gives_the_same_bits_on_any_number_of_threads() {
     }
     x[0][1] = 0.0;
     x[1][1] = g.ly;
+    // And half of them again in the top cell row: slabs that end at the top wall.
+    let mut top = x.clone();
+    for p in top.iter_mut().step_by(2) {
+        p[1] = g.ly - 0.9 * g.dy() * (p[1] / g.ly);
+    }
+    for x in [x, top] {
+        same_bits_on_any_thread_count(&g, &x, &w, &f);
+    }
+}
+
+fn same_bits_on_any_thread_count(g: &Grid, x: &[[f64; 3]], w: &[f64], f: &[[f64; 3]]) {
+    let g = *g;
     let run = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
             .unwrap();
         let mut out = Velocity::zeros(&g);
-        pool.install(|| spread(&g, &x, &w, &f, &mut out));
+        pool.install(|| spread(&g, x, w, f, &mut out));
         out
     };
     let one = run(1);

@@ -158,7 +158,8 @@ filaments.bending = 0.5
         .arg(&c)
         .arg("--out")
         .arg(&parts)
-        .args(["--progress-every", "0"])
+        // Both cases at once on any machine.
+        .args(["--progress-every", "0", "--jobs", "2"])
         .stdout(std::process::Stdio::null())
         .spawn()
         .unwrap();
@@ -243,12 +244,62 @@ filaments.nodes = 2
         "base = \"base.toml\"\n[[case]]\nname = \"fine\"\n",
     );
     assert_eq!(sweep(&c, &out).0, Some(0));
-    std::fs::write(dir.join("base.toml"), base(12)).unwrap();
+    std::fs::write(
+        dir.join("base.toml"),
+        base(10).replace("reynolds = 0.1", "reynolds = 0.2"),
+    )
+    .unwrap();
     let (code, text) = sweep(&c, &out);
     assert_eq!(code, Some(2), "{text}");
     assert!(
         text.contains("case fine") && text.contains("changed"),
         "{text}"
     );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_case_given_more_steps_is_extended_from_its_last_checkpoint() {
+    let dir = work("extend");
+    let campaign = |steps: u64| {
+        format!(
+            "base = \"base.toml\"\ncheckpoint_every = 100\n[set]\nrun.steps = {steps}\n\
+             [[case]]\nname = \"a\"\n"
+        )
+    };
+    let c = write_campaign(&dir, 10, &campaign(300));
+    let (code, text) = sweep(&c, &dir.join("short"));
+    assert_eq!(code, Some(0), "{text}");
+    std::fs::write(&c, campaign(500)).unwrap();
+    let (code, text) = sweep(&c, &dir.join("short"));
+    assert_eq!(code, Some(0), "{text}");
+    assert!(text.contains("from its checkpoint at step 200"), "{text}");
+    let (code, text) = sweep(&c, &dir.join("whole"));
+    assert_eq!(code, Some(0), "{text}");
+    let (x, y) = (
+        &results(&dir.join("whole"))[0],
+        &results(&dir.join("short"))[0],
+    );
+    assert_eq!(y["steps"], 500);
+    assert_eq!(y["segments"], 2);
+    // The extension repeats steps 201 to 300, as the first run made them.
+    assert!(y["resume_overlap_records"].as_u64().unwrap() > 0);
+    assert_eq!(y["resume_overlap_differing"], 0);
+    for (k, v) in x {
+        if ![
+            "segments",
+            "resume_overlap_records",
+            "wall_seconds",
+            "simulated_time_per_wall_hour",
+        ]
+        .contains(&k.as_str())
+        {
+            assert_eq!(v, &y[k], "{k}");
+        }
+    }
+    // Fewer steps than it ran is another scene.
+    std::fs::write(&c, campaign(400)).unwrap();
+    let (code, text) = sweep(&c, &dir.join("short"));
+    assert_eq!(code, Some(2), "{text}");
     let _ = std::fs::remove_dir_all(&dir);
 }

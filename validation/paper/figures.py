@@ -3,7 +3,9 @@ campaign.toml): writes the figures beside this script and prints the trends tabl
 (trend | the paper | measured here | reproduced), each trend judged from the cases that have
 completed (a trend whose cases have not run yet says so).
 
-    python3 validation/paper/figures.py [RESULTS.csv]   # default validation/paper/results.csv
+    python3 validation/paper/figures.py [RESULTS.csv [OUT]]
+    # default validation/paper/results.csv; with OUT (the sweep's folder) also the cost table
+    # of every completed case, from OUT/<case>/report/report.json
 
 A difference counts when it exceeds twice the combined standard error of the two means
 (`cosim report`'s batch-means errors); a trend whose differences all have the paper's sign but
@@ -281,14 +283,56 @@ def plot(rows, out):
     fig.savefig(out / "n1_phi.png", dpi=90)
 
 
+def costs(path, out):
+    """`cosim report`'s cost per step (ms) of every completed case."""
+    import json
+    cols = [("step", "step"), ("fluid_navier_stokes", "Navier–Stokes"), ("ibm_spread", "spread"),
+            ("ibm_interpolate", "interpolate"), ("filament_structure_and_coupling", "filaments"),
+            ("interaction_search", "search"), ("interaction_forces", "contacts"),
+            ("coordination", "coordination"), ("recording", "recording")]
+    print("| case | it/step | " + " | ".join(c[1] for c in cols) + " | simulated time per wall hour | wall s |")
+    print("|---" * (len(cols) + 4) + "|")
+    for r in csv.DictReader(open(path)):
+        f = out / r["case"] / "report" / "report.json"
+        if r["status"] != "completed" or not f.exists():
+            continue
+        c = json.load(open(f))["cost_per_step"]
+        cells = [f"{1e3 * c[k]:.2f}" if c.get(k) is not None else "-" for k, _ in cols]
+        print(f"| {r['case']} | {float(r['mean_iterations']):.3f} | " + " | ".join(cells) +
+              f" | {c['simulated_time_per_wall_hour']:.1f} | {float(r['wall_seconds']):.0f} |")
+
+
+def results(path):
+    """Every case of the table, its state and its averages."""
+    print("| case | Re | B̃ | φ | status | steady, window | η_wall | η_stress | N1 | filament share | "
+          "L_e | Ẽ_b | θ (deg) | resumed (differing) |")
+    print("|---" * 14 + "|")
+    for r in csv.DictReader(open(path)):
+        v = lambda k, d=4: f"{float(r[k]):.{d}f}" if r[k] else "-"
+        pm = lambda k, d=4: f"{v(k, d)} ± {v(k + '_err', d)}" if r[k] else "-"
+        done = r["status"] == "completed"
+        print(f"| {r['case']} | {float(r['reynolds']):g} | {float(r['bending_tilde']):.4g} | "
+              f"{float(r['volume_fraction']):g} | {r['status'][:60]} | "
+              + (f"{r['steady']}, {float(r['window_from']):.1f}–{float(r['window_to']):.1f} | " if done else "- | ")
+              + f"{pm('eta_wall')} | {pm('eta_stress')} | {pm('n1', 3)} | "
+              + (f"{100 * float(r['filament_share']):.1f} % | " if done else "- | ")
+              + f"{pm('end_to_end')} | {v('bending_energy', 6) if done else '-'} | {pm('orientation_deg', 2)} | "
+              + (f"{r['segments']} segments, {r['resume_overlap_records']} repeated ({r['resume_overlap_differing']}) |" if done else "- |"))
+
+
 def main():
     path = pathlib.Path(sys.argv[1]) if len(sys.argv) > 1 else HERE / "results.csv"
     rows = load(path)
     plot(rows, HERE)
+    results(path)
+    print()
     print("| trend | the paper | measured here | reproduced |")
     print("|---|---|---|---|")
     for t in trends(rows):
         print("| " + " | ".join(t) + " |")
+    if len(sys.argv) > 2:
+        print()
+        costs(path, pathlib.Path(sys.argv[2]))
 
 
 if __name__ == "__main__":

@@ -29,7 +29,7 @@ def case(re, bt, phi, extra="", more=""):
          f'filaments.bending = {bending(re, bt)}\nfilaments.suspension.volume_fraction = {phi}\n')
     if phi == 0.106:
         # d/4 apart is out of reach at this φ (random sequential addition stops at 0.1005).
-        s += "run.dt = 0.001\nrun.steps = 40000\nrecord.interval = 100\nfilaments.suspension.min_gap = 0.1\n"
+        s += "run.dt = 0.001\nrun.steps = 100000\nrecord.interval = 100\nfilaments.suspension.min_gap = 0.1\n"
     return s + more
 
 DT = ("# Resolution check in time: Δt halved, to t = 20 (compared over a common window). Not in space: the nominal thickness rule is\n"
@@ -43,7 +43,7 @@ HEAD = '''# The paper's 24 cases (its table 1: Re 0.1, 1, 10; B̃ 0.005, 0.02, 0
 # ghosts at d/2, lubrication and repulsion on), filaments placed at least d/4 apart and from the
 # walls (out of the Morse repulsion's reach: touching neighbours at t = 0 tore filaments apart at
 # the first step at Re 10, README), with the nominal thickness rule and the implicit
-# coupling (tolerance 1e-3), Δt = 2e-3 to t = 40 (Δt = 1e-3 at φ = 0.106, as
+# coupling (tolerance 1e-3), Δt = 2e-3 to t = 100 (Δt = 1e-3 at φ = 0.106, as
 # validation/rigid-suspension found it needs). B = B̃ / (π/4 (d/L)² Re) to three figures (the
 # results table gives the B̃ each case ran). In the order that establishes the most trends
 # first: the corners of the (Re, B̃) grid at φ = 0.053, the time-resolution checks of two of them
@@ -60,7 +60,7 @@ steady = "eta_wall"
 # One core a case, two cases at once (the base scene computes each node on two threads).
 fluid.threads = 1
 filaments.threads = 1
-run.steps = 20000
+run.steps = 50000
 run.dt = 0.002
 filaments.thickness = "nominal"
 filaments.suspension.min_gap = 0.25

@@ -63,7 +63,8 @@ pub struct RunArgs {
     /// Write a checkpoint (DIR/checkpoint-<step>.json and a state per node) every N steps.
     #[arg(long)]
     pub checkpoint_every: Option<u64>,
-    /// Continue a run from a checkpoint (DIR/checkpoint-<step>.json of the same scene).
+    /// Continue a run from a checkpoint (DIR/checkpoint-<step>.json of the same scene, or of
+    /// the same with fewer steps: the run extended).
     #[arg(long)]
     pub restart: Option<PathBuf>,
     /// No progress on stderr.
@@ -292,8 +293,16 @@ fn read_restart(
     };
     let text = std::fs::read_to_string(file).map_err(|e| bad(e.to_string()))?;
     let c: serde_json::Value = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
-    if c["scene"].as_str() != Some(scene.to_toml().as_str()) {
-        return Err(bad("the checkpoint was written by another scene".into()));
+    // The same scene, or the same with more steps (the run extended).
+    let written = c["scene"].as_str().unwrap_or("");
+    let extended = Scene::from_toml(written).is_ok_and(|mut w| {
+        w.run.steps = scene.run.steps;
+        w.to_toml() == scene.to_toml()
+    });
+    if written != scene.to_toml() && !extended {
+        return Err(bad(
+            "the checkpoint was written by another scene (only run.steps may differ)".into(),
+        ));
     }
     let step = c["step"].as_u64().ok_or_else(|| bad("no step".into()))?;
     if step >= scene.run.steps {

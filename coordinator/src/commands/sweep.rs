@@ -3,7 +3,9 @@
 //! collect the results table. Run again on the same DIR, it resumes every unfinished case from
 //! its last checkpoint (bit for bit: the records the resumed segment repeats are compared with
 //! the ones it replaces, and the count of differing ones is in the table). A failed case is
-//! reported and the others go on; it is not run again unless `--retry-failed`.
+//! reported and the others go on; it is not run again unless `--retry-failed`. A case whose
+//! scene gained steps (run.steps raised in the campaign, nothing else) is extended from its last
+//! checkpoint, which a completed case keeps for this.
 //!
 //! ```text
 //!   DIR/campaign.toml           the campaign as last run
@@ -242,21 +244,23 @@ impl Case {
             .last()
             .and_then(|s| segment_status(&self.dir.join(&s.dir)));
         self.state = match status {
-            Some((s, _)) if s == "completed" => State::Completed,
+            Some((s, v)) if s == "completed" && v["steps_completed"] == self.scene.run.steps => {
+                State::Completed
+            }
             Some((s, _)) if s.starts_with("failed") && !retry_failed => State::Failed(s),
             _ => State::Pending(self.latest_checkpoint()),
         };
     }
 
     /// Delete every checkpoint of the case but the newest (and, while a segment runs, the one
-    /// it started from): a resume needs only the newest.
-    fn prune(&self, keep_start: Option<&Path>, all: bool) {
+    /// it started from): a resume, or an extension, needs only the newest.
+    fn prune(&self, keep_start: Option<&Path>) {
         let mut found: Vec<(u64, PathBuf, Vec<PathBuf>)> = read_segments(&self.dir)
             .iter()
             .flat_map(|s| checkpoints(&self.dir.join(&s.dir)))
             .collect();
         found.sort_by_key(|c| c.0);
-        let newest = if all { None } else { found.pop() };
+        let newest = found.pop();
         for (_, file, states) in found {
             if keep_start == Some(file.as_path()) {
                 continue;
@@ -351,7 +355,8 @@ fn analyse(case: &Case, campaign: &Campaign) -> Result<serde_json::Map<String, V
         .iter()
         .map(|s| s.start_step as f64 * case.scene.run.dt)
         .collect();
-    let (joined, overlap): (Recorded, Joined) = sweep::join(recorded, &restarts)?;
+    let (joined, overlap): (Recorded, Joined) =
+        sweep::join(recorded, &restarts, case.scene.run.dt)?;
     let run = CaseRun {
         name: case.name.clone(),
         status,
@@ -465,20 +470,32 @@ pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
     for (c, (scene, toml)) in campaign.cases.iter().zip(scenes) {
         let dir = a.out.join(&c.name);
         let file = dir.join("scene.toml");
-        // The same scene however written (a default spelt out or left out, comments).
-        let same = |old: &str| Scene::from_toml(old).is_ok_and(|o| o.to_toml() == scene.to_toml());
-        match std::fs::read_to_string(&file) {
-            Ok(old) if !same(&old) => {
+        // The same scene however written (a default spelt out or left out, comments), or the
+        // same with more steps: the case is extended from its last checkpoint.
+        let old = std::fs::read_to_string(&file)
+            .ok()
+            .map(|t| Scene::from_toml(&t).map_err(|e| bad(format!("{}: {e}", file.display()))))
+            .transpose()?;
+        let longer = |o: &Scene| {
+            let mut o = o.clone();
+            o.run.steps = scene.run.steps;
+            o.to_toml() == scene.to_toml()
+        };
+        match old {
+            Some(o) if o.to_toml() == scene.to_toml() => {}
+            Some(o) if o.run.steps < scene.run.steps && longer(&o) => {
+                crate::write_whole(&file, toml.as_bytes()).map_err(io(&file))?;
+            }
+            Some(_) => {
                 return Err(bad(format!(
-                    "case {}: its scene changed since {} was written; remove {} to run it \
-                     afresh, or restore the campaign",
+                    "case {}: its scene changed since {} was written (only more run.steps \
+                     extend a case); remove {} to run it afresh, or restore the campaign",
                     c.name,
                     file.display(),
                     dir.display()
                 )))
             }
-            Ok(_) => {}
-            Err(_) => {
+            None => {
                 std::fs::create_dir_all(&dir).map_err(io(&dir))?;
                 crate::write_whole(&file, toml.as_bytes()).map_err(io(&file))?;
             }
@@ -524,6 +541,15 @@ pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
     let mut rows: Vec<Option<serde_json::Map<String, Value>>> = vec![None; cases.len()];
     let mut last_progress = Instant::now();
     let mut stopping = false;
+    // An error ends the sweep; its running cases are stopped first (they resume next time).
+    let stop_all = |cases: &mut [Case]| {
+        for c in cases.iter_mut() {
+            if let Some(mut ch) = c.child.take() {
+                terminate(ch.id());
+                let _ = ch.wait();
+            }
+        }
+    };
     loop {
         if !stopping && signals.received().is_some() {
             stopping = true;
@@ -536,24 +562,28 @@ pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
         // Start cases while there is room, in the campaign's order.
         let running = cases.iter().filter(|c| c.child.is_some()).count();
         if !stopping && running < jobs {
-            if let Some(c) = cases
-                .iter_mut()
-                .find(|c| matches!(c.state, State::Pending(_)))
+            if let Some(k) = cases
+                .iter()
+                .position(|c| matches!(c.state, State::Pending(_)))
             {
-                let State::Pending(from) = c.state.clone() else {
+                let State::Pending(from) = cases[k].state.clone() else {
                     unreachable!()
                 };
-                c.start(campaign.checkpoint_every, from.clone())?;
-                writeln!(
+                if let Err(e) = cases[k].start(campaign.checkpoint_every, from.clone()) {
+                    stop_all(&mut cases);
+                    return Err(e);
+                }
+                say(
                     out,
-                    "{}: started{}",
-                    c.name,
-                    from.map_or(String::new(), |f| format!(
-                        " from its checkpoint at step {}",
-                        f.1
-                    ))
-                )
-                .map_err(super::OutputError)?;
+                    format!(
+                        "{}: started{}",
+                        cases[k].name,
+                        from.map_or(String::new(), |f| format!(
+                            " from its checkpoint at step {}",
+                            f.1
+                        ))
+                    ),
+                );
                 continue;
             }
         }
@@ -585,41 +615,30 @@ pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
                 )),
             };
             let wall = c.started.map_or(0.0, |s| s.elapsed().as_secs_f64());
-            match &c.state {
+            let line = match &c.state {
                 State::Completed => {
-                    c.prune(None, true);
-                    let row = analyse(c, &campaign);
-                    match &row {
-                        Ok(r) => writeln!(
-                            out,
-                            "{}: completed in {wall:.0} s; η_wall = {} ± {}, N1 = {} ± {} \
-                             (t ≥ {}, steady: {})",
-                            c.name,
-                            fmt(&r["eta_wall"]),
-                            fmt(&r["eta_wall_err"]),
-                            fmt(&r["n1"]),
-                            fmt(&r["n1_err"]),
-                            fmt(&r["window_from"]),
-                            r["steady"]
-                        ),
-                        Err(e) => writeln!(out, "{}: completed, but its records: {e}", c.name),
-                    }
-                    .map_err(super::OutputError)?;
-                    rows[i] = row.ok();
+                    // The newest checkpoint stays: a case extended (more run.steps) starts there.
+                    c.prune(None);
+                    let row = analyse(c, &campaign).unwrap_or_else(|e| failed_analysis(c, &e));
+                    let line = format!(
+                        "{}: {} in {wall:.0} s; η_wall = {} ± {}, N1 = {} ± {} (t ≥ {}, \
+                         steady: {})",
+                        c.name,
+                        row["status"].as_str().unwrap_or("completed"),
+                        fmt(&row["eta_wall"]),
+                        fmt(&row["eta_wall_err"]),
+                        fmt(&row["n1"]),
+                        fmt(&row["n1_err"]),
+                        fmt(&row["window_from"]),
+                        row["steady"]
+                    );
+                    rows[i] = Some(row);
+                    line
                 }
-                State::Failed(why) => {
-                    writeln!(out, "{}: {why} (the other cases go on)", c.name)
-                        .map_err(super::OutputError)?;
-                }
-                _ => {
-                    writeln!(
-                        out,
-                        "{}: stopped; it resumes from its last checkpoint",
-                        c.name
-                    )
-                    .map_err(super::OutputError)?;
-                }
-            }
+                State::Failed(why) => format!("{}: {why} (the other cases go on)", c.name),
+                _ => format!("{}: stopped; it resumes from its last checkpoint", c.name),
+            };
+            say(out, line);
         }
         // Prune the running cases' old checkpoints.
         for c in cases.iter().filter(|c| c.child.is_some()) {
@@ -630,28 +649,32 @@ pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
                         .join(format!("checkpoint-{}.json", s.start_step))
                 })
             });
-            c.prune(start.as_deref(), false);
+            c.prune(start.as_deref());
         }
         let done = cases.iter().all(|c| c.child.is_none())
             && (stopping || !cases.iter().any(|c| matches!(c.state, State::Pending(_))));
         let tick = a.progress_every > 0.0
             && last_progress.elapsed() >= Duration::from_secs_f64(a.progress_every);
         if changed || tick || done {
-            write_tables(&a.out, &mut cases, &mut rows, &campaign)?;
+            if let Err(e) = write_tables(&a.out, &mut cases, &mut rows, &campaign) {
+                stop_all(&mut cases);
+                return Err(e);
+            }
         }
         if tick {
             last_progress = Instant::now();
             for c in cases.iter().filter(|c| c.child.is_some()) {
                 if let Some((step, rate)) = c.progress() {
                     let left = c.scene.run.steps.saturating_sub(step) as f64 / rate.max(1e-9);
-                    writeln!(
+                    say(
                         out,
-                        "{}: step {step}/{} (t = {:.3}), {rate:.1} steps/s, ETA {left:.0} s",
-                        c.name,
-                        c.scene.run.steps,
-                        step as f64 * c.scene.run.dt
-                    )
-                    .map_err(super::OutputError)?;
+                        format!(
+                            "{}: step {step}/{} (t = {:.3}), {rate:.1} steps/s, ETA {left:.0} s",
+                            c.name,
+                            c.scene.run.steps,
+                            step as f64 * c.scene.run.dt
+                        ),
+                    );
                 }
             }
         }
@@ -690,6 +713,25 @@ pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
     })
 }
 
+/// A progress line: best effort, so that a closed output (a terminal gone, `| head`) cannot
+/// stop a campaign.
+fn say(out: &mut dyn Write, line: String) {
+    let _ = writeln!(out, "{line}");
+}
+
+/// The row of a completed case whose records could not be analysed, saying why.
+fn failed_analysis(c: &Case, why: &str) -> serde_json::Map<String, Value> {
+    let run = CaseRun {
+        name: c.name.clone(),
+        status: format!("completed; analysis failed: {why}"),
+        segments: read_segments(&c.dir).len(),
+        joined: Joined::default(),
+        wall_seconds: 0.0,
+        steps: c.scene.run.steps,
+    };
+    sweep::row(&c.scene, &run, None, None, 0)
+}
+
 fn fmt(v: &Value) -> String {
     v.as_f64().map_or("-".into(), |x| format!("{x:.4}"))
 }
@@ -713,7 +755,7 @@ fn write_tables(
     let mut progress = vec![];
     for (c, r) in cases.iter().zip(rows.iter_mut()) {
         if r.is_none() && c.state == State::Completed {
-            *r = analyse(c, campaign).ok();
+            *r = Some(analyse(c, campaign).unwrap_or_else(|e| failed_analysis(c, &e)));
         }
         let row = match r {
             Some(r) if c.state == State::Completed => r.clone(),

@@ -187,10 +187,8 @@ fn bench_ibm(count: usize) {
     let reps = 30;
     let per = |t: f64| t * 1e9 / count as f64;
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    for threads in [1, cores] {
-        if threads == 1 && cores == 1 {
-            continue;
-        }
+    let counts = if cores == 1 { vec![1] } else { vec![1, cores] };
+    for threads in counts {
         let (ti, ts) = pool(threads).install(|| {
             let ti = timings(reps, &mut || interpolate(&g, &vel, &x, &mut out));
             let ts = timings(reps, &mut || spread(&g, &x, &w, &f, &mut force));

@@ -188,6 +188,7 @@ pub fn spread(
     if threads < 2 || positions.len() < PARALLEL_SPREAD {
         let mut slab = Slab {
             planes: [0, grid.ny],
+            v_top: true,
             u: &mut out.u.data,
             v: &mut out.v.data,
             w: &mut out.w.data,
@@ -212,6 +213,7 @@ pub fn spread(
         (u, v, w) = (ru, rv, rw);
         slabs.push(Slab {
             planes: [a, b],
+            v_top: t + 1 == threads,
             u: su,
             v: sv,
             w: sw,
@@ -223,10 +225,11 @@ pub fn spread(
         .for_each(|slab| slab.spread(&kg, positions, weights, forces, inv_dv, nx, plane));
 }
 
-/// The y-planes [a, b) of the three force components that one thread adds to (v's slab also
-/// holds plane b when b is the top wall face's).
+/// The y-planes [a, b) of the three force components that one thread adds to; the last slab's
+/// v also holds plane ny, the top wall face (`v_top`).
 struct Slab<'a> {
     planes: [usize; 2],
+    v_top: bool,
     u: &'a mut [f64],
     v: &'a mut [f64],
     w: &'a mut [f64],
@@ -245,7 +248,7 @@ impl Slab<'_> {
     ) {
         let [a, b] = self.planes;
         let whole = a == 0 && b == kg.cells(1);
-        let top = if b == kg.cells(1) { b + 1 } else { b };
+        let top = if self.v_top { b + 1 } else { b };
         for ((x, &w), f) in positions.iter().zip(weights).zip(forces) {
             // A marker touches the planes within 1.5 cells of it, faces or centres.
             if !whole {
