@@ -210,6 +210,16 @@ pub fn read(path: &Path) -> Result<Recorded, String> {
     })
 }
 
+/// The derived columns [`derive`] adds (those whose inputs were recorded).
+pub const DERIVED: [&str; 6] = [
+    "eta_wall",
+    "eta_stress",
+    "eta_filaments",
+    "eta_reynolds",
+    "n1",
+    "n2",
+];
+
 /// Add the derived quantities of the module's table (those whose inputs were recorded). A run
 /// without filaments (`filaments` false) has no filament stress: it is zero, not missing.
 pub fn derive(series: &mut Series, reynolds: f64, shear_rate: f64, filaments: bool) {

@@ -38,15 +38,6 @@ use std::collections::BTreeSet;
 
 /// Records per MSER batch (MSER-5).
 pub const MSER_BATCH: usize = 5;
-/// The report's derived columns (`crate::report::derive`).
-const DERIVED: [&str; 6] = [
-    "eta_wall",
-    "eta_stress",
-    "eta_filaments",
-    "eta_reynolds",
-    "n1",
-    "n2",
-];
 /// Batches MSER's settling test keeps at least (module docs).
 const KEEP: usize = 10;
 /// Default steps between a case's checkpoints.
@@ -103,7 +94,7 @@ impl Campaign {
         let steady = match t.remove("steady") {
             None => "eta_wall".to_string(),
             Some(toml::Value::String(s))
-                if DERIVED.contains(&s.as_str())
+                if crate::report::DERIVED.contains(&s.as_str())
                     || s.starts_with("fluid.")
                     || s.starts_with("filaments.") =>
             {
@@ -113,7 +104,7 @@ impl Campaign {
                 return Err(err(format!(
                     "steady = {v}: must name a column of the report: {} or a node's diagnostic \
                      (fluid.NAME, filaments.NAME)",
-                    DERIVED.join(", ")
+                    crate::report::DERIVED.join(", ")
                 )))
             }
         };
@@ -481,14 +472,7 @@ pub fn row(
                 json!(a["stderr"].as_f64().map(|e| e * scale)),
             );
         };
-        for k in [
-            "eta_wall",
-            "eta_stress",
-            "eta_filaments",
-            "eta_reynolds",
-            "n1",
-            "n2",
-        ] {
+        for k in crate::report::DERIVED {
             put(&mut r, k, k, 1.0);
         }
         put(&mut r, "end_to_end", "filaments.mean_end_to_end", 1.0);

@@ -33,13 +33,23 @@ def load(path):
         if r["status"] != "completed" or r["case"].endswith(("-box", "-dt1e-3")):
             continue
         key = (float(r["reynolds"]), round(float(r["bending_tilde"]), 3), float(r["volume_fraction"]))
-        rows[key] = {k: (float(v) if v not in ("", "true", "false") and k not in ("case", "status", "implementation") else v)
-                     for k, v in r.items()}
+        row = {k: (float(v) if v not in ("", "true", "false") and k not in ("case", "status", "implementation") else v)
+               for k, v in r.items()}
+        # The share's error from those of its two means (taken as independent).
+        if isinstance(row.get("filament_share"), float) and row["eta_filaments"] and row["eta_wall"]:
+            row["filament_share_err"] = row["filament_share"] * math.hypot(
+                row["eta_filaments_err"] / row["eta_filaments"], row["eta_wall_err"] / row["eta_wall"])
+        rows[key] = row
     return rows
+
+
+USED = set()
 
 
 def get(rows, re, bt, phi, col):
     r = rows.get((re, bt, phi))
+    if r is not None:
+        USED.add((re, bt, phi))
     if r is None or r.get(col) in ("", None):
         return None
     err = r.get(col + "_err")
@@ -88,7 +98,12 @@ def trends(rows):
     table = []
 
     def add(trend, paper, measured, verdict):
+        # A trend read from averages of cases that have not settled is not established.
+        unsettled = sorted(k for k in USED if rows[k]["steady"] != "true")
+        if unsettled and verdict != "not run yet":
+            verdict += f" (not established: {len(unsettled)} of its {len(USED)} cases not steady)"
         table.append((trend, paper, measured, verdict))
+        USED.clear()
 
     phi = 0.053
     # η with B̃, each Re.
@@ -121,9 +136,10 @@ def trends(rows):
         judge([(rise[s], rise[b]) for b in stiff for s in soft]) if stiff and soft else "not run yet")
     # N1.
     n1 = [(k, get(rows, *k, "n1")) for k in rows if k[2] == phi]
-    neg = [k for k, v in n1 if v and v[0] <= 0]
-    add("N1 > 0", "yes (L427)", f"{len(n1) - len(neg)} of {len(n1)} cases at φ 0.053 positive" +
-        (f"; not: {neg}" if neg else ""), ("no" if neg else "yes") if n1 else "not run yet")
+    neg = [k for k, v in n1 if v and v[0] < -2 * v[1]]
+    weak = [k for k, v in n1 if v and abs(v[0]) <= 2 * v[1]]
+    add("N1 > 0", "yes (L427)", "; ".join(f"Re {k[0]:g}, B̃ {k[1]:g}: {v[0]:.3f} ± {v[1]:.3f}" for k, v in n1) or "-",
+        ("no" if neg else "within errors" if weak else "yes") if n1 else "not run yet")
     pairs, text = [], []
     for bt in BTS:
         s = series(rows, "n1", {"bt": bt, "phi": phi}, "re")
@@ -147,18 +163,18 @@ def trends(rows):
     # Filament share.
     pairs, text = [], []
     for re in RES:
-        s = [(x, m, 0.0) for x, m, _ in series(rows, "filament_share", {"re": re, "phi": phi}, "bt")]
-        pairs += [((a, 0.0), (b, 0.0)) for (_, a, _), (_, b, _) in zip(s, s[1:])]
+        s = series(rows, "filament_share", {"re": re, "phi": phi}, "bt")
+        pairs += consecutive(s)
         if s:
-            text.append(f"Re {re:g}: " + ", ".join(f"{x:g}: {100 * m:.1f} %" for x, m, _ in s))
+            text.append(f"Re {re:g}: " + ", ".join(f"{x:g}: {100 * m:.1f} ± {100 * e:.1f} %" for x, m, e in s))
     add("the filament share of the stress grows with B̃", "yes (Fig. 9a)", "; ".join(text) or "-",
         judge(pairs))
     pairs, text = [], []
     for bt in BTS:
-        s = [(x, m, 0.0) for x, m, _ in series(rows, "filament_share", {"bt": bt, "phi": phi}, "re")]
-        pairs += [((a, 0.0), (b, 0.0)) for (_, a, _), (_, b, _) in zip(s, s[1:])]
+        s = series(rows, "filament_share", {"bt": bt, "phi": phi}, "re")
+        pairs += consecutive(s)
         if len(s) > 1:
-            text.append(f"B̃ {bt:g}: " + ", ".join(f"Re {x:g}: {100 * m:.1f} %" for x, m, _ in s))
+            text.append(f"B̃ {bt:g}: " + ", ".join(f"Re {x:g}: {100 * m:.1f} ± {100 * e:.1f} %" for x, m, e in s))
     add("… and with Re", "yes (Fig. 9b)", "; ".join(text) or "-", judge(pairs))
     v = get(rows, 10.0, 0.5, phi, "filament_share")
     add("the filament share at Re 10, B̃ 0.5, φ 0.053", "66 % (L377)",
@@ -320,6 +336,50 @@ def results(path):
               + (f"{r['segments']} segments, {r['resume_overlap_records']} repeated ({r['resume_overlap_differing']}) |" if done else "- |"))
 
 
+def window_mean(csv_path, col, t0, t1, batches=10):
+    """Mean of `col` over t0 ≤ t ≤ t1 of a report's series.csv, with the standard error of
+    `batches` batch means (as `cosim report`)."""
+    v = [float(r[col]) for r in csv.DictReader(open(csv_path)) if t0 <= float(r["time"]) <= t1]
+    per = len(v) // batches
+    means = [sum(v[b * per:(b + 1) * per]) / per for b in range(batches)]
+    m = sum(means) / batches
+    return sum(v) / len(v), math.sqrt(sum((x - m) ** 2 for x in means) / (batches - 1) / batches)
+
+
+def dt_check(out, t0=10.0, t1=20.0):
+    """The time-resolution check: each `-dt1e-3` case against its Δt = 2e-3 case over t0..t1."""
+    print(f"| case | Δt | η_wall, t = {t0:g}–{t1:g} | η_stress | N1 | momentum (η_stress/η_wall − 1) |")
+    print("|---|---|---|---|---|---|")
+    for half in sorted(out.glob("*-dt1e-3/report/series.csv")):
+        base = out / half.parts[-3].replace("-dt1e-3", "") / "report" / "series.csv"
+        for dt, f in (("2e-3", base), ("1e-3", half)):
+            if not f.exists():
+                print(f"| {f.parts[-3]} | {dt} | not run yet | | | |")
+                continue
+            w, s, n = (window_mean(f, c, t0, t1) for c in ("eta_wall", "eta_stress", "n1"))
+            print(f"| {f.parts[-3]} | {dt} | {w[0]:.4f} ± {w[1]:.4f} | {s[0]:.4f} ± {s[1]:.4f} | "
+                  f"{n[0]:.3f} ± {n[1]:.3f} | {s[0] / w[0] - 1:+.2e} |")
+
+
+def transients(out, dest):
+    """η_wall, N1 and the mean orientation against t of every case with a report."""
+    files = sorted(out.glob("*/report/series.csv"))
+    if not files:
+        return
+    fig, ax = plt.subplots(3, 1, figsize=(9, 10), sharex=True)
+    for f in files:
+        rows = list(csv.DictReader(open(f)))
+        t = [float(r["time"]) for r in rows]
+        for a, col in zip(ax, ("eta_wall", "n1", "filaments.mean_orientation_deg")):
+            a.plot(t, [float(r[col]) for r in rows], lw=1, label=f.parts[-3])
+    for a, y in zip(ax, ("η_wall", "N1 / μγ̇", "mean orientation (deg)")):
+        a.set_ylabel(y)
+    ax[0].legend(fontsize=7)
+    ax[-1].set_xlabel("t γ̇")
+    fig.tight_layout()
+    fig.savefig(dest / "transients.png", dpi=90)
+
+
 def main():
     path = pathlib.Path(sys.argv[1]) if len(sys.argv) > 1 else HERE / "results.csv"
     rows = load(path)
@@ -331,8 +391,12 @@ def main():
     for t in trends(rows):
         print("| " + " | ".join(t) + " |")
     if len(sys.argv) > 2:
+        out = pathlib.Path(sys.argv[2])
         print()
-        costs(path, pathlib.Path(sys.argv[2]))
+        costs(path, out)
+        print()
+        dt_check(out)
+        transients(out, HERE)
 
 
 if __name__ == "__main__":

@@ -54,14 +54,7 @@ pub fn report(
         w["to"],
         w["batches"]
     )?;
-    for name in [
-        "eta_wall",
-        "eta_stress",
-        "eta_filaments",
-        "eta_reynolds",
-        "n1",
-        "n2",
-    ] {
+    for name in crate::report::DERIVED {
         if let Some(a) = r["averages"].get(name) {
             writeln!(out, "  {name:>14} = {} ± {}", a["mean"], a["stderr"])?;
         }
