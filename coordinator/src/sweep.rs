@@ -251,7 +251,8 @@ fn is_timing(name: &str) -> bool {
 }
 
 /// Columns that count from the start of each segment (cumulative): joined, a segment's values
-/// continue from where its parent's stood at the restart.
+/// continue from its parent's last record at or before the restart (the count between that
+/// record and the restart is not recorded).
 const CUMULATIVE: [&str; 2] = [
     "coordinator.recording_seconds",
     "filaments.pair_list_rebuilds",
@@ -299,8 +300,8 @@ pub fn join(
         }
         // The parent's records up to the restart, and the interval between records.
         let keep = out.series.times.partition_point(|&x| x <= t + 0.5 * dt);
-        let interval = next.series.times.windows(2).map(|w| w[1] - w[0]).next();
-        if let (Some(&last), Some(step)) = (out.series.times[..keep].last(), interval) {
+        let step = out.scene.record.interval as f64 * dt;
+        if let Some(&last) = out.series.times[..keep].last() {
             if t - last > step + 0.5 * dt {
                 return Err(format!(
                     "the records before the restart at t = {t} end at t = {last}: a gap"
@@ -575,6 +576,9 @@ diameter = 0.0625
 [[filaments.placement]]
 start = [0.5, 0.65, 1.0]
 direction = [1.0, 0.0, 0.0]
+
+[record]
+interval = 1
 "#;
 
     #[test]

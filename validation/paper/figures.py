@@ -4,8 +4,9 @@ campaign.toml): writes the figures beside this script and prints the trends tabl
 completed (a trend whose cases have not run yet says so).
 
     python3 validation/paper/figures.py [RESULTS.csv [OUT]]
-    # default validation/paper/results.csv; with OUT (the sweep's folder) also the cost table
-    # of every completed case, from OUT/<case>/report/report.json
+    # default validation/paper/results.csv; with OUT also the cost table, the Δt check and
+    # transients.png, from each case's report.json and series.csv: OUT the sweep's folder
+    # (OUT/<case>/report/) or the committed validation/paper/cases (cases/<case>/)
 
 A difference counts when it exceeds twice the combined standard error of the two means
 (`cosim report`'s batch-means errors); a trend whose differences all have the paper's sign but
@@ -68,6 +69,14 @@ def series(rows, col, fixed, over):
     return out
 
 
+def report_file(out, case, name):
+    """A case's report file in the sweep's layout (OUT/<case>/report/) or the committed one."""
+    for f in (out / case / "report" / name, out / case / name):
+        if f.exists():
+            return f
+    return None
+
+
 def judge(pairs, sign=+1):
     """pairs: [(a, b)] of (mean, err) where the paper says b − a has `sign`."""
     if not pairs:
@@ -76,7 +85,9 @@ def judge(pairs, sign=+1):
     for (ma, ea), (mb, eb) in pairs:
         d = sign * (mb - ma)
         agrees.append(d > 0)
-        counts.append(abs(mb - ma) > 2 * math.hypot(ea, eb))
+        # A difference counts above two combined errors and above 1e-4 of the values (the
+        # end-to-end distance of stiff fibres differs by 1e-6 with errors of 1e-7).
+        counts.append(abs(mb - ma) > max(2 * math.hypot(ea, eb), 1e-4 * abs(ma)))
     if all(agrees) and all(counts):
         return "yes"
     if all(agrees):
@@ -309,8 +320,8 @@ def costs(path, out):
     print("| case | it/step | " + " | ".join(c[1] for c in cols) + " | simulated time per wall hour | wall s |")
     print("|---" * (len(cols) + 4) + "|")
     for r in csv.DictReader(open(path)):
-        f = out / r["case"] / "report" / "report.json"
-        if r["status"] != "completed" or not f.exists():
+        f = report_file(out, r["case"], "report.json")
+        if r["status"] != "completed" or f is None:
             continue
         c = json.load(open(f))["cost_per_step"]
         cells = [f"{1e3 * c[k]:.2f}" if c.get(k) is not None else "-" for k, _ in cols]
@@ -350,20 +361,20 @@ def dt_check(out, t0=10.0, t1=20.0):
     """The time-resolution check: each `-dt1e-3` case against its Δt = 2e-3 case over t0..t1."""
     print(f"| case | Δt | η_wall, t = {t0:g}–{t1:g} | η_stress | N1 | momentum (η_stress/η_wall − 1) |")
     print("|---|---|---|---|---|---|")
-    for half in sorted(out.glob("*-dt1e-3/report/series.csv")):
-        base = out / half.parts[-3].replace("-dt1e-3", "") / "report" / "series.csv"
-        for dt, f in (("2e-3", base), ("1e-3", half)):
-            if not f.exists():
-                print(f"| {f.parts[-3]} | {dt} | not run yet | | | |")
+    for half in sorted(p.name for p in out.glob("*-dt1e-3")):
+        for dt, case in (("2e-3", half.replace("-dt1e-3", "")), ("1e-3", half)):
+            f = report_file(out, case, "series.csv")
+            if f is None:
+                print(f"| {case} | {dt} | not run yet | | | |")
                 continue
             w, s, n = (window_mean(f, c, t0, t1) for c in ("eta_wall", "eta_stress", "n1"))
-            print(f"| {f.parts[-3]} | {dt} | {w[0]:.4f} ± {w[1]:.4f} | {s[0]:.4f} ± {s[1]:.4f} | "
+            print(f"| {case} | {dt} | {w[0]:.4f} ± {w[1]:.4f} | {s[0]:.4f} ± {s[1]:.4f} | "
                   f"{n[0]:.3f} ± {n[1]:.3f} | {s[0] / w[0] - 1:+.2e} |")
 
 
 def transients(out, dest):
     """η_wall, N1 and the mean orientation against t of every case with a report."""
-    files = sorted(out.glob("*/report/series.csv"))
+    files = sorted(f for f in out.glob("*/report/series.csv")) or sorted(out.glob("*/series.csv"))
     if not files:
         return
     fig, ax = plt.subplots(3, 1, figsize=(9, 10), sharex=True)
@@ -371,7 +382,8 @@ def transients(out, dest):
         rows = list(csv.DictReader(open(f)))
         t = [float(r["time"]) for r in rows]
         for a, col in zip(ax, ("eta_wall", "n1", "filaments.mean_orientation_deg")):
-            a.plot(t, [float(r[col]) for r in rows], lw=1, label=f.parts[-3])
+            a.plot(t, [float(r[col]) for r in rows], lw=1,
+                   label=f.parent.parent.name if f.parent.name == "report" else f.parent.name)
     for a, y in zip(ax, ("η_wall", "N1 / μγ̇", "mean orientation (deg)")):
         a.set_ylabel(y)
     ax[0].legend(fontsize=7)

@@ -296,8 +296,9 @@ fn read_restart(
     // The same scene, or the same with more steps (the run extended).
     let written = c["scene"].as_str().unwrap_or("");
     let extended = Scene::from_toml(written).is_ok_and(|mut w| {
+        let fewer = w.run.steps < scene.run.steps;
         w.run.steps = scene.run.steps;
-        w.to_toml() == scene.to_toml()
+        fewer && w.to_toml() == scene.to_toml()
     });
     if written != scene.to_toml() && !extended {
         return Err(bad(

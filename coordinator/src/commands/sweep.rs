@@ -466,6 +466,8 @@ pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
         scenes.push((scene, toml));
     }
     let _lock = claim(&a.out)?;
+    // Cases extended (more run.steps): their scenes are rewritten once every case is accepted.
+    let mut extended = vec![];
     let mut cases = vec![];
     for (c, (scene, toml)) in campaign.cases.iter().zip(scenes) {
         let dir = a.out.join(&c.name);
@@ -484,7 +486,7 @@ pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
         match old {
             Some(o) if o.to_toml() == scene.to_toml() => {}
             Some(o) if o.run.steps < scene.run.steps && longer(&o) => {
-                crate::write_whole(&file, toml.as_bytes()).map_err(io(&file))?;
+                extended.push((file.clone(), toml.clone()));
             }
             Some(_) => {
                 return Err(bad(format!(
@@ -500,16 +502,20 @@ pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
                 crate::write_whole(&file, toml.as_bytes()).map_err(io(&file))?;
             }
         }
-        let mut case = Case {
+        cases.push(Case {
             name: c.name.clone(),
             dir,
             scene,
             state: State::Pending(None),
             child: None,
             started: None,
-        };
+        });
+    }
+    for (file, toml) in extended {
+        crate::write_whole(&file, toml.as_bytes()).map_err(io(&file))?;
+    }
+    for case in cases.iter_mut() {
         case.assess(a.retry_failed);
-        cases.push(case);
     }
     let copy = a.out.join("campaign.toml");
     crate::write_whole(&copy, text.as_bytes()).map_err(io(&copy))?;
