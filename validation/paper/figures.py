@@ -105,6 +105,23 @@ def consecutive(s):
     return [((a[1], a[2]), (b[1], b[2])) for a, b in zip(s, s[1:])]
 
 
+def across(rows, col, each, over, show, minimum):
+    """The trend of `col` along `over` for each value of `each` at φ 0.053: the consecutive
+    pairs to judge, and the cells ("Re 0.1: …; Re 10: …") of the series with at least
+    `minimum` points, each shown by `show`."""
+    pairs, text = [], []
+    for v in {"re": RES, "bt": BTS}[each]:
+        s = series(rows, col, {each: v, "phi": 0.053}, over)
+        pairs += consecutive(s)
+        if len(s) >= minimum:
+            text.append(f"{'Re' if each == 're' else 'B̃'} {v:g}: {show(s)}")
+    return pairs, "; ".join(text) or "-"
+
+
+def share(prefix):
+    return lambda s: ", ".join(f"{prefix}{x:g}: {100 * m:.1f} ± {100 * e:.1f} %" for x, m, e in s)
+
+
 def trends(rows):
     table = []
 
@@ -118,22 +135,12 @@ def trends(rows):
 
     phi = 0.053
     # η with B̃, each Re.
-    pairs, text = [], []
-    for re in RES:
-        s = series(rows, "eta_wall", {"re": re, "phi": phi}, "bt")
-        pairs += consecutive(s)
-        if s:
-            text.append(f"Re {re:g}: {fmt(s)}")
-    add("η rises with B̃ (φ 0.053)", "yes (Fig. 8a; no values in the text)", "; ".join(text) or "-",
+    pairs, text = across(rows, "eta_wall", "re", "bt", fmt, 1)
+    add("η rises with B̃ (φ 0.053)", "yes (Fig. 8a; no values in the text)", text,
         judge(pairs))
-    pairs, text = [], []
-    for bt in BTS:
-        s = series(rows, "eta_wall", {"bt": bt, "phi": phi}, "re")
-        pairs += consecutive(s)
-        if len(s) > 1:
-            text.append(f"B̃ {bt:g}: {fmt(s)}")
+    pairs, text = across(rows, "eta_wall", "bt", "re", fmt, 2)
     add("η rises with Re (φ 0.053)", "yes, \"especially for the most stiff cases\" (Fig. 8b)",
-        "; ".join(text) or "-", judge(pairs))
+        text, judge(pairs))
     rise = {}
     for bt in BTS:
         lo, hi = get(rows, 0.1, bt, phi, "eta_wall"), get(rows, 10.0, bt, phi, "eta_wall")
@@ -151,13 +158,8 @@ def trends(rows):
     weak = [k for k, v in n1 if v and abs(v[0]) <= 2 * v[1]]
     add("N1 > 0", "yes (L427)", "; ".join(f"Re {k[0]:g}, B̃ {k[1]:g}: {v[0]:.3f} ± {v[1]:.3f}" for k, v in n1) or "-",
         ("no" if neg else "within errors" if weak else "yes") if n1 else "not run yet")
-    pairs, text = [], []
-    for bt in BTS:
-        s = series(rows, "n1", {"bt": bt, "phi": phi}, "re")
-        pairs += consecutive(s)
-        if len(s) > 1:
-            text.append(f"B̃ {bt:g}: {fmt(s)}")
-    add("N1 grows with Re", "yes (Fig. 13)", "; ".join(text) or "-", judge(pairs))
+    pairs, text = across(rows, "n1", "bt", "re", fmt, 2)
+    add("N1 grows with Re", "yes (Fig. 13)", text, judge(pairs))
     peaks = {}
     for re in RES:
         s = series(rows, "n1", {"re": re, "phi": phi}, "bt")
@@ -172,50 +174,25 @@ def trends(rows):
         ", ".join(f"Re {r:g}: peak at B̃ {b:g}" for r, b in sorted(peaks.items())) or "needs all four B̃ at a Re",
         verdict)
     # Filament share.
-    pairs, text = [], []
-    for re in RES:
-        s = series(rows, "filament_share", {"re": re, "phi": phi}, "bt")
-        pairs += consecutive(s)
-        if s:
-            text.append(f"Re {re:g}: " + ", ".join(f"{x:g}: {100 * m:.1f} ± {100 * e:.1f} %" for x, m, e in s))
-    add("the filament share of the stress grows with B̃", "yes (Fig. 9a)", "; ".join(text) or "-",
+    pairs, text = across(rows, "filament_share", "re", "bt", share(""), 1)
+    add("the filament share of the stress grows with B̃", "yes (Fig. 9a)", text,
         judge(pairs))
-    pairs, text = [], []
-    for bt in BTS:
-        s = series(rows, "filament_share", {"bt": bt, "phi": phi}, "re")
-        pairs += consecutive(s)
-        if len(s) > 1:
-            text.append(f"B̃ {bt:g}: " + ", ".join(f"Re {x:g}: {100 * m:.1f} ± {100 * e:.1f} %" for x, m, e in s))
-    add("… and with Re", "yes (Fig. 9b)", "; ".join(text) or "-", judge(pairs))
+    pairs, text = across(rows, "filament_share", "bt", "re", share("Re "), 2)
+    add("… and with Re", "yes (Fig. 9b)", text, judge(pairs))
     v = get(rows, 10.0, 0.5, phi, "filament_share")
     add("the filament share at Re 10, B̃ 0.5, φ 0.053", "66 % (L377)",
         f"{100 * v[0]:.1f} %" if v else "-",
         ("yes" if abs(100 * v[0] - 66) < 5 else "no") if v else "not run yet")
     # End-to-end distance.
-    pairs, text = [], []
-    for re in RES:
-        s = series(rows, "end_to_end", {"re": re, "phi": phi}, "bt")
-        pairs += consecutive(s)
-        if s:
-            text.append(f"Re {re:g}: {fmt(s, digits=4)}")
-    add("the end-to-end distance grows with B̃", "yes (Fig. 10; ≈ 1 at B̃ 0.5)", "; ".join(text) or "-",
+    pairs, text = across(rows, "end_to_end", "re", "bt", lambda s: fmt(s, digits=4), 1)
+    add("the end-to-end distance grows with B̃", "yes (Fig. 10; ≈ 1 at B̃ 0.5)", text,
         judge(pairs))
-    pairs, text = [], []
-    for bt in BTS:
-        s = series(rows, "end_to_end", {"bt": bt, "phi": phi}, "re")
-        pairs += consecutive(s)
-        if len(s) > 1:
-            text.append(f"B̃ {bt:g}: {fmt(s, digits=4)}")
-    add("… and falls with Re", "yes (Fig. 10)", "; ".join(text) or "-", judge(pairs, -1))
+    pairs, text = across(rows, "end_to_end", "bt", "re", lambda s: fmt(s, digits=4), 2)
+    add("… and falls with Re", "yes (Fig. 10)", text, judge(pairs, -1))
     # Bending energy.
-    pairs, text = [], []
-    for bt in BTS:
-        s = series(rows, "bending_energy", {"bt": bt, "phi": phi}, "re")
-        pairs += consecutive(s)
-        if len(s) > 1:
-            text.append(f"B̃ {bt:g}: " + ", ".join(f"Re {x:g}: {m:.2e}" for x, m, _ in s))
+    pairs, text = across(rows, "bending_energy", "bt", "re", lambda s: ", ".join(f"Re {x:g}: {m:.2e}" for x, m, _ in s), 2)
     add("the bending energy grows with Re at a fixed B̃", "yes, especially from Re 1 to 10 (L417)",
-        "; ".join(text) or "-", judge(pairs))
+        text, judge(pairs))
     # φ.
     pairs, text = [], []
     for re, bt in ((10.0, 0.5), (10.0, 0.02), (0.1, 0.02)):

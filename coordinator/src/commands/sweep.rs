@@ -101,6 +101,9 @@ impl Swept {
     }
 }
 
+/// How often the running cases' superseded checkpoints are deleted.
+const PRUNE_EVERY: Duration = Duration::from_secs(10);
+
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> SweepError {
     let path = path.to_path_buf();
     move |source| SweepError::Io { path, source }
@@ -546,6 +549,7 @@ pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
     .map_err(super::OutputError)?;
     let mut rows: Vec<Option<serde_json::Map<String, Value>>> = vec![None; cases.len()];
     let mut last_progress = Instant::now();
+    let mut last_prune = Instant::now();
     let mut stopping = false;
     // An error ends the sweep; its running cases are stopped first (they resume next time).
     let stop_all = |cases: &mut [Case]| {
@@ -646,8 +650,13 @@ pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
             };
             say(out, line);
         }
-        // Prune the running cases' old checkpoints.
-        for c in cases.iter().filter(|c| c.child.is_some()) {
+        // Prune the running cases' old checkpoints, every few seconds (a checkpoint comes
+        // every `checkpoint_every` steps, not every poll).
+        let prune = last_prune.elapsed() >= PRUNE_EVERY;
+        if prune {
+            last_prune = Instant::now();
+        }
+        for c in cases.iter().filter(|c| prune && c.child.is_some()) {
             let start = read_segments(&c.dir).last().and_then(|s| {
                 s.parent.as_ref().map(|p| {
                     c.dir
