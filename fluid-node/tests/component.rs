@@ -128,3 +128,111 @@ fn the_fluid_reports_what_it_declares_and_steps_by_the_granted_dt() {
     let t = c.inner().solver().time();
     assert!((t - dt).abs() < 1e-15, "after one step of {dt}: t = {t}");
 }
+
+/// Markers along a line through the box, shifted by `shift` cells in every direction, and
+/// forces that vary along it, scaled by `scale`.
+fn line_markers(m: usize, shift: f64) -> Vec<Marker> {
+    (0..m)
+        .map(|k| Marker {
+            position: [
+                0.2 + 1.5 * k as f64 / m as f64,
+                0.6 + 0.01 * (k % 5) as f64,
+                1.0,
+            ]
+            .map(|x| x + shift / 8.0),
+            weight: 1e-3,
+        })
+        .collect()
+}
+
+fn line_forces(m: usize, scale: f64) -> Vec<Vec3> {
+    (0..m)
+        .map(|k| Vec3 {
+            v: [scale * (k as f64 * 0.3).sin(), 0.2 * scale, -0.1],
+        })
+        .collect()
+}
+
+/// One step: the forces at the current markers, the next markers; the bits of the velocities
+/// interpolated there and of the step's diagnostics (timers apart).
+fn fluid_step(
+    c: &mut Lifecycled<FluidComponent>,
+    k: u64,
+    forces: &[Vec3],
+    next: &[Marker],
+) -> Vec<u64> {
+    let mut v = vec![Vec3::default(); next.len()];
+    let mut io = Io {
+        inputs: vec![
+            (names::MARKERS, PortSlice::Marker(next)),
+            (names::MARKER_FORCES, PortSlice::Vec3(forces)),
+        ],
+        outputs: vec![(names::MARKER_VELOCITIES, PortSliceMut::Vec3(&mut v))],
+    };
+    let dt = 0.01;
+    let r = c.do_step(k, k as f64 * dt, dt, &mut io).unwrap();
+    v.iter()
+        .flat_map(|v| v.v.map(f64::to_bits))
+        .chain(
+            r.diagnostics
+                .iter()
+                .filter(|(name, _)| !name.ends_with("_seconds"))
+                .map(|(_, v)| v.to_bits()),
+        )
+        .collect()
+}
+
+#[test]
+fn a_step_repeated_with_other_markers_gives_the_bits_of_its_last_iteration_taken_once() {
+    // The stencils are computed when markers arrive and reused: every iteration of a repeated
+    // step must spread at the step's start markers and interpolate at its own new markers, and
+    // the committed iteration's markers must be the next step's. Stale stencils anywhere (the
+    // previous iteration's, or the start's where the new ones belong) change the bits.
+    let s = scene();
+    let m = s.marker_count();
+    let start = line_markers(m, 0.0);
+    let fresh = || {
+        let mut c = Lifecycled::new(FluidComponent::new(&s).unwrap());
+        c.enter_initialization_mode().unwrap();
+        let mut v = vec![Vec3::default(); m];
+        let mut io = Io {
+            inputs: vec![(names::MARKERS, PortSlice::Marker(&start))],
+            outputs: vec![(names::MARKER_VELOCITIES, PortSliceMut::Vec3(&mut v))],
+        };
+        c.exit_initialization_mode(&mut io).unwrap();
+        c
+    };
+    let iterates = [(0.3, 1.0), (0.7, 2.0), (1.1, -1.5)];
+    let (last_shift, last_scale) = iterates[2];
+    let mut iterated = fresh();
+    iterated.keep_step_start().unwrap();
+    let mut outputs = Vec::new();
+    for (k, &(shift, scale)) in iterates.iter().enumerate() {
+        if k > 0 {
+            iterated.return_to_step_start().unwrap();
+        }
+        outputs.push(fluid_step(
+            &mut iterated,
+            0,
+            &line_forces(m, scale),
+            &line_markers(m, shift),
+        ));
+    }
+    assert!(outputs[0] != outputs[2], "the iterates must differ");
+    let mut once = fresh();
+    let direct = fluid_step(
+        &mut once,
+        0,
+        &line_forces(m, last_scale),
+        &line_markers(m, last_shift),
+    );
+    assert!(outputs[2] == direct, "the last iteration differs from the step taken once");
+    // The next step spreads at the committed markers.
+    iterated.keep_step_start().unwrap();
+    let (forces, next) = (line_forces(m, 0.5), line_markers(m, 1.4));
+    assert!(
+        fluid_step(&mut iterated, 1, &forces, &next) == fluid_step(&mut once, 1, &forces, &next),
+        "the step after the repeated one differs"
+    );
+    assert!(iterated.get_state().unwrap() == once.get_state().unwrap());
+}
