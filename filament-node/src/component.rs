@@ -376,6 +376,7 @@ impl FilamentComponent {
                     }),
                     friction: it.friction,
                     skin: it.skin * d,
+                    shear_rate: scene.fluid.as_ref().map_or(0.0, |f| f.shear_rate),
                     domain,
                     periodic: scene.fluid.is_some(),
                     walls: scene.fluid.is_some(),

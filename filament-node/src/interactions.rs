@@ -73,11 +73,14 @@ pub struct InteractionParams {
     /// The repulsion; `None` switches it off.
     pub repulsion: Option<Morse>,
     /// Skin of the pair list (a Verlet list, this project's choice): the list holds the
-    /// segment pairs closer than the range plus the skin and is rebuilt once a node has moved
-    /// by half the skin; 0 rebuilds it every step. Default d/4: at the paper's Δt ≈ 1e-5 a
-    /// node moves ≈ 1e-5 × its speed a step, so the list lasts ≈ 200 steps at the walls of
-    /// the paper's Couette flow (speed γ̇ L_y / 2 = 4 γ̇L).
+    /// segment pairs closer than the range plus the skin and is rebuilt once the nodes may
+    /// have closed in by the skin ([`Interactions::search`]); 0 rebuilds it every step.
+    /// Default d/4.
     pub skin: f64,
+    /// γ̇ of the imposed shear u = γ̇ y x̂ (0: none): the part of the nodes' motion it explains
+    /// moves neighbours apart only as fast as their y-distance times γ̇, so the pair list
+    /// lasts as long as the nodes' motion relative to it allows, not their speed at the walls.
+    pub shear_rate: f64,
     /// μ_f of eq. friction (default 0: off, as in the paper).
     pub friction: f64,
     /// Box [L_x, L_y, L_z]: periodic in x and z when `periodic`; walls at y = 0 and L_y when
@@ -104,6 +107,7 @@ impl InteractionParams {
                 cutoff: 1.25 * d,
             }),
             skin: 0.25 * d,
+            shear_rate: 0.0,
             friction: 0.0,
             domain,
             periodic: true,
@@ -135,6 +139,13 @@ impl InteractionParams {
                 what: "interactions.skin",
                 value: self.skin,
                 allowed: "finite and >= 0",
+            });
+        }
+        if !self.shear_rate.is_finite() {
+            return Err(FilamentError::InvalidInteraction {
+                what: "interactions.shear_rate",
+                value: self.shear_rate,
+                allowed: "finite",
             });
         }
         if !(self.friction.is_finite() && self.friction >= 0.0) {
@@ -355,6 +366,10 @@ pub struct Interactions {
     sort_start: Vec<u32>,
     sort_fill: Vec<u32>,
     reference: Vec<V3>,
+    /// Time since the list was built (the steps searched since, each of the Δt passed to the
+    /// search before it), and the Δt of the last search.
+    elapsed: f64,
+    last_dt: f64,
     rebuilds: u64,
     rebuilt: bool,
     sorted_mid: Vec<V3>,
@@ -390,6 +405,8 @@ impl Interactions {
             sort_start: vec![],
             sort_fill: vec![],
             reference: vec![],
+            elapsed: 0.0,
+            last_dt: 0.0,
             rebuilds: 0,
             rebuilt: false,
             sorted_mid: vec![],
@@ -455,13 +472,17 @@ impl Interactions {
     }
 
     /// Segment pairs of different filaments whose centrelines come closer than the range: from
-    /// the pair list (a Verlet list), rebuilt by the cell-list search when a node has moved by
-    /// half the skin since it was built. O(N) either way.
+    /// the pair list (a Verlet list), rebuilt by the cell-list search when the nodes may have
+    /// closed in by the skin since it was built ([`Interactions::list_is_stale`]). O(N)
+    /// either way. Called once a step, with the positions of the step's start and its Δt.
     pub fn search(&mut self, filaments: &[Filament], dt: f64) {
         self.load(filaments, dt);
         self.pairs.clear();
+        self.elapsed += self.last_dt;
+        self.last_dt = dt;
         self.rebuilt = self.list_is_stale(filaments);
         if self.rebuilt {
+            self.elapsed = 0.0;
             self.build_list();
             self.sort_list();
             self.reference.clear();
@@ -489,21 +510,37 @@ impl Interactions {
         }
     }
 
-    /// Whether the pair list must be rebuilt: never built, other filaments, no skin, or a node
-    /// has moved by half the skin or more since (two segments then may have closed in by the
-    /// whole skin: every point of a segment moves at most as far as its farthest node).
+    /// Whether the pair list must be rebuilt: never built, other filaments, no skin, or two
+    /// segments may have closed in by the skin since. With R the range, γ̇ the shear rate, t
+    /// the time since the build, e_i = X_i − X_i⁰ − γ̇ t y_i⁰ x̂ each node's displacement less
+    /// the shear's, and E half the diagonal of the box that holds every e_i (so that
+    /// |e_a − e_b| ≤ 2E, whatever common translation the nodes share): every point of a
+    /// segment moves as a convex combination of its nodes, so two points' distance changes by
+    /// at most γ̇ t |Δy⁰| + 2E; two points within range now have |Δy⁰| < R + 2E; a pair not
+    /// listed (farther than R + skin at the build) is therefore out of range while
+    /// γ̇ t (R + 2E) + 2E < skin.
     fn list_is_stale(&self, filaments: &[Filament]) -> bool {
-        let half = 0.5 * self.params.skin;
+        let skin = self.params.skin;
         let nodes: usize = filaments.iter().map(Filament::nodes).sum();
-        if self.rebuilds == 0 || half == 0.0 || nodes != self.reference.len() {
+        if self.rebuilds == 0 || skin == 0.0 || nodes != self.reference.len() {
             return true;
         }
+        let shift = self.params.shear_rate * self.elapsed;
         let mut reference = self.reference.iter();
-        filaments.iter().flat_map(|f| f.positions()).any(|x| {
+        let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+        for x in filaments.iter().flat_map(|f| f.positions()) {
             let r = reference.next().expect("one reference per node");
-            let d = sub(*x, *r);
-            dot(d, d) >= half * half
-        })
+            let mut d = sub(*x, *r);
+            d[0] -= shift * r[1];
+            for k in 0..3 {
+                lo[k] = lo[k].min(d[k]);
+                hi[k] = hi[k].max(d[k]);
+            }
+        }
+        let half = [0, 1, 2].map(|k| 0.5 * (hi[k] - lo[k]));
+        let e = dot(half, half).sqrt();
+        // A NaN position (a diverged filament) rebuilds too.
+        !(shift.abs() * (self.params.range() + 2.0 * e) + 2.0 * e < skin)
     }
 
     /// Mark the pair list stale: the next search rebuilds it.

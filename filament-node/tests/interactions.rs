@@ -334,6 +334,94 @@ fn the_pair_list_gives_the_pairs_of_brute_force_while_filaments_move() {
     assert!(seen.len() > previous.len(), "no pair came or went");
 }
 
+#[test]
+fn in_a_shear_flow_the_pair_list_lasts_by_the_motion_relative_to_the_shear() {
+    // Straight filaments in planes of constant y, carried by the shear u = γ̇ (y − L_y/2) x̂ at
+    // a large step (8e-3: a node near a wall moves 0.03, twice the skin, a step), with and
+    // without slow random translations and turns in their planes. With the shear rate given,
+    // the list gives the pairs of brute force at every step, to the bit, and lasts many
+    // steps; without it, one or two. With the shear alone, every node's motion less the
+    // shear's is the same translation: only the shear's own term can call for a rebuild, as
+    // pairs slide into range.
+    for random in [0.01, 0.0] {
+        let (steps, listed, plain) = sheared_pairs(random);
+        assert!(
+            plain >= steps / 2,
+            "random {random}: {plain} rebuilds in {steps} steps without the shear rate"
+        );
+        assert!(
+            listed > 2 && listed <= steps / 4,
+            "random {random}: {listed} rebuilds in {steps} steps with the shear rate"
+        );
+    }
+}
+
+/// Steps, and the pair list's rebuilds with and without the shear rate given, of filaments
+/// carried by a shear plus random motions up to `random`, checked against brute force.
+fn sheared_pairs(random: f64) -> (u64, u64, u64) {
+    let (dt, steps, shear) = (8e-3, 100, 1.0);
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let start = random_suspension(9, 120, dt);
+    type Motion = ([f64; 3], [f64; 3], [f64; 3], [f64; 3]);
+    let motion: Vec<Motion> = start
+        .iter()
+        .map(|f| {
+            let x = f.positions();
+            let mut dir = [0, 1, 2].map(|k| x[16][k] - x[0][k]);
+            dir[1] = 0.0;
+            let mut v = [0.0; 3].map(|_: f64| random * rng.gen_range(-1.0..1.0));
+            v[0] += shear * (x[0][1] - 0.5 * BOX[1]);
+            let mut w = [0.0; 3].map(|_: f64| random * rng.gen_range(-1.0..1.0));
+            w[1] = 0.0;
+            (x[0], dir, v, w)
+        })
+        .collect();
+    let at = |t: f64| -> Vec<Filament> {
+        motion
+            .iter()
+            .map(|(x0, dir, v, w)| {
+                let s = [0, 1, 2].map(|k| x0[k] + v[k] * t);
+                let e = [0, 1, 2].map(|k| dir[k] + w[k] * t);
+                straight(s, e)
+            })
+            .collect()
+    };
+    let sheared = |rate: f64| {
+        let mut p = InteractionParams::paper(D, 16.0, 1.0, BOX);
+        p.shear_rate = rate;
+        Interactions::new(p).unwrap()
+    };
+    let (mut listed, mut plain) = (sheared(shear), sheared(0.0));
+    let mut brute = interactions(true);
+    let mut changes = 0;
+    let mut previous: Vec<(usize, usize)> = vec![];
+    for step in 0..steps {
+        let fs = at(step as f64 * dt);
+        listed.search(&fs, dt);
+        plain.search(&fs, dt);
+        brute.search_brute_force(&fs, dt);
+        assert!(!brute.pairs().is_empty());
+        for (what, found) in [("with the shear rate", &listed), ("without", &plain)] {
+            assert!(
+                found.pairs() == brute.pairs(),
+                "random {random}, step {step}, {what}: {} pairs against {} by brute force",
+                found.pairs().len(),
+                brute.pairs().len()
+            );
+        }
+        let now: Vec<_> = brute.pairs().iter().map(|p| (p.a, p.b)).collect();
+        if step > 0 && now != previous {
+            changes += 1;
+        }
+        previous = now;
+    }
+    assert!(
+        changes > steps / 4,
+        "random {random}: the pairs changed at only {changes} steps"
+    );
+    (steps as u64, listed.rebuilds(), plain.rebuilds())
+}
+
 /// Σ ℓ_i f_i (total force) and Σ ℓ_i X_i × f_i (torque) of per-length nodal forces.
 fn totals(fs: &[Filament], forces: &[[f64; 3]]) -> ([f64; 3], [f64; 3], f64) {
     let (mut f, mut m, mut size) = ([0.0; 3], [0.0; 3], 0.0);
@@ -728,6 +816,7 @@ fn written_out(
             cutoff,
         }),
         skin: 0.25 * d,
+        shear_rate: 0.0,
         friction: 0.0,
         domain: BOX,
         periodic: false,
