@@ -511,6 +511,7 @@ mod tests {
             }),
             friction: 0.0,
             skin: it.skin * d,
+            shear_rate: 0.0,
             domain,
             periodic: true,
             walls: true,
