@@ -14,6 +14,7 @@
 pub mod bench;
 pub mod commands;
 pub mod coupling;
+pub mod limits;
 pub mod master;
 pub mod models;
 pub mod record;

@@ -183,6 +183,9 @@ pub fn case_scene(base: &str, case: &Case) -> Result<(Scene, String), CampaignEr
     merge(&mut t, case.overrides.clone());
     let text = toml::to_string(&t).map_err(|e| err(format!("case {}: {e}", case.name)))?;
     let scene = Scene::from_toml(&text).map_err(|e| err(format!("case {}: {e}", case.name)))?;
+    if let Some(why) = crate::limits::refusal(&scene) {
+        return Err(err(format!("case {}: {why}", case.name)));
+    }
     Ok((scene, text))
 }
 

@@ -540,7 +540,8 @@ impl Interactions {
         let half = [0, 1, 2].map(|k| 0.5 * (hi[k] - lo[k]));
         let e = dot(half, half).sqrt();
         // A NaN position (a diverged filament) rebuilds too.
-        !(shift.abs() * (self.params.range() + 2.0 * e) + 2.0 * e < skin)
+        let closing = shift.abs() * (self.params.range() + 2.0 * e) + 2.0 * e;
+        closing.is_nan() || closing >= skin
     }
 
     /// Mark the pair list stale: the next search rebuilds it.

@@ -236,6 +236,13 @@ fn bad_scenes_are_refused_by_check_and_run_naming_the_field() {
             ),
             "could not be reached",
         ),
+        // A suspension with contacts at a wall CFL of 2.4: far beyond every measured limit.
+        (
+            std::fs::read_to_string(scene("suspension-reduced.toml"))
+                .unwrap()
+                .replace("dt = 0.001", "dt = 0.1"),
+            "run.dt = 0.1: the advective CFL at the wall speed 1.5 is 2.40",
+        ),
     ];
     for (k, (text, field)) in cases.iter().enumerate() {
         let dir = out_dir(&format!("bad{k}"));

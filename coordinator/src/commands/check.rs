@@ -73,6 +73,16 @@ pub fn check(path: &Path, out: &mut dyn Write) -> Result<Scene, CheckError> {
     for line in crate::models::summary(&s) {
         writeln!(out, "    {line}")?;
     }
+    let (limits, warnings) = crate::limits::describe(&s);
+    if !limits.is_empty() {
+        writeln!(out, "  time step Δt = {}:", s.run.dt)?;
+        for line in limits {
+            writeln!(out, "    {line}")?;
+        }
+    }
+    for w in warnings {
+        writeln!(out, "  warning: {w}")?;
+    }
     let records = s.run.steps.div_ceil(s.record.interval);
     let nodes = s.filaments.as_ref().map_or(0, |f| f.nodes) * s.filament_count();
     // JSON of a line-strip point ≈ 60 bytes, diagnostics ≈ 700 bytes, a marker record 104 bytes

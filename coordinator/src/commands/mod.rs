@@ -70,6 +70,9 @@ pub fn load(path: &Path) -> Result<Scene, SceneError> {
     };
     let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
     let scene = Scene::from_toml(&text).map_err(|e| err(e.to_string()))?;
+    if let Some(why) = crate::limits::refusal(&scene) {
+        return Err(err(why));
+    }
     if scene
         .filaments
         .as_ref()
