@@ -388,8 +388,7 @@ impl Component for FluidComponent {
         r.f64s_into(&mut weights, "marker weights")?;
         r.finish()?;
         if self.markers > 0 {
-            validate_markers(self.solver.grid(), &positions, &weights)
-                .map_err(component_error)?;
+            validate_markers(self.solver.grid(), &positions, &weights).map_err(component_error)?;
         }
         self.solver.restore(&s);
         let set = &mut self.sets[self.at];

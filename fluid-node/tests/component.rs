@@ -226,7 +226,10 @@ fn a_step_repeated_with_other_markers_gives_the_bits_of_its_last_iteration_taken
         &line_forces(m, last_scale),
         &line_markers(m, last_shift),
     );
-    assert!(outputs[2] == direct, "the last iteration differs from the step taken once");
+    assert!(
+        outputs[2] == direct,
+        "the last iteration differs from the step taken once"
+    );
     // The next step spreads at the committed markers.
     iterated.keep_step_start().unwrap();
     let (forces, next) = (line_forces(m, 0.5), line_markers(m, 1.4));

@@ -154,7 +154,11 @@ impl Stencils {
         let [kx, ky, kz] = COMPONENT_KINDS[c];
         Stencil3 {
             index: [&self.index[kx][m], &self.index[ky][m], &self.index[kz][m]],
-            weight: [&self.weight[kx][m], &self.weight[ky][m], &self.weight[kz][m]],
+            weight: [
+                &self.weight[kx][m],
+                &self.weight[ky][m],
+                &self.weight[kz][m],
+            ],
         }
     }
 
@@ -361,9 +365,30 @@ impl Slab<'_> {
                 }
             }
             let s = w * mk.inv_dv;
-            scatter(self.u, mk.st.of_component(0, m), f[0] * s, nx, plane, [a, b]);
-            scatter(self.v, mk.st.of_component(1, m), f[1] * s, nx, plane, [a, top]);
-            scatter(self.w, mk.st.of_component(2, m), f[2] * s, nx, plane, [a, b]);
+            scatter(
+                self.u,
+                mk.st.of_component(0, m),
+                f[0] * s,
+                nx,
+                plane,
+                [a, b],
+            );
+            scatter(
+                self.v,
+                mk.st.of_component(1, m),
+                f[1] * s,
+                nx,
+                plane,
+                [a, top],
+            );
+            scatter(
+                self.w,
+                mk.st.of_component(2, m),
+                f[2] * s,
+                nx,
+                plane,
+                [a, b],
+            );
         }
     }
 }
