@@ -10,7 +10,7 @@
 use crate::boundary::{Harmonic, Walls};
 use crate::field::Velocity;
 use crate::grid::{Grid, Location};
-use crate::ibm::{interpolate_with, spread_with, validate_markers, Stencils};
+use crate::ibm::{interpolate, spread, validate_markers};
 use crate::timestepper::{FluidParams, FluidSolver, FluidState};
 use interfaces::lifecycle::{
     Capabilities, Causality, Component, Io, LifecycleError, ModelDescription, PortDescription,
@@ -36,9 +36,8 @@ const DIAGNOSTICS: [&str; 9] = [
 
 /// Added with markers: the total force spread into the fluid this step, Σ ΔV f over every
 /// face (the wall faces' share of `spread_force_y` is taken by the walls), and the seconds the
-/// IBM transfer took (spreading this step's forces with the stencils of its markers; computing
-/// the next step's markers' stencils and interpolating there), summed over the step's
-/// iterations with implicit coupling.
+/// IBM transfer took (spreading this step's forces; interpolating at the next step's markers),
+/// summed over the step's iterations with implicit coupling.
 const IBM_DIAGNOSTICS: [&str; 5] = [
     "spread_force_x",
     "spread_force_y",
@@ -47,29 +46,18 @@ const IBM_DIAGNOSTICS: [&str; 5] = [
     "interpolate_seconds",
 ];
 
-/// A set of markers as the fluid holds it: positions, spreading weights and kernel stencils.
-#[derive(Debug, Clone, Default)]
-struct MarkerSet {
-    positions: Vec<[f64; 3]>,
-    weights: Vec<f64>,
-    stencils: Stencils,
-}
-
 pub struct FluidComponent {
     solver: FluidSolver,
     markers: usize,
-    /// Two marker sets: `sets[at]` holds the markers of the current step (where this step's
-    /// forces act), the other receives the next step's. The stencils are computed once when
-    /// markers arrive and serve both the interpolation there and the spreading of the next
-    /// step; a repeated step goes back to its start's set, with nothing copied.
-    sets: [MarkerSet; 2],
-    at: usize,
+    /// Markers of the current step (where this step's forces act).
+    positions: Vec<[f64; 3]>,
+    weights: Vec<f64>,
     forces: Vec<[f64; 3]>,
     velocities: Vec<[f64; 3]>,
     force_field: Velocity,
     /// The start of a step that may be repeated (implicit coupling): the solver's step count
-    /// then (the solver undoes its step itself) and the set of markers its forces act at.
-    start: Option<(u64, usize)>,
+    /// then (the solver undoes its step itself) and the markers its forces act at.
+    start: Option<(u64, Vec<[f64; 3]>, Vec<f64>)>,
     /// Spreading and interpolation seconds of the step's iterations so far (reported summed,
     /// as the step's compute is), and whether the step is being taken again.
     ibm_seconds: [f64; 2],
@@ -114,12 +102,8 @@ impl FluidComponent {
             force_field: Velocity::zeros(&grid),
             solver,
             markers: m,
-            sets: [(); 2].map(|_| MarkerSet {
-                positions: vec![[0.0; 3]; m],
-                weights: vec![0.0; m],
-                stencils: Stencils::default(),
-            }),
-            at: 0,
+            positions: vec![[0.0; 3]; m],
+            weights: vec![0.0; m],
             forces: vec![[0.0; 3]; m],
             velocities: vec![[0.0; 3]; m],
             start: None,
@@ -132,9 +116,7 @@ impl FluidComponent {
         &self.solver
     }
 
-    /// Take the markers of the next step from `io` into the set that is not the current step's
-    /// (nor the kept step start's), compute their stencils, interpolate the velocity there, and
-    /// make them the current markers.
+    /// Take the markers of the next step from `io` and interpolate the velocity there.
     fn receive_markers_and_interpolate(&mut self, io: &mut Io) -> Result<f64, LifecycleError> {
         if self.markers == 0 {
             return Ok(0.0);
@@ -146,23 +128,19 @@ impl FluidComponent {
                 why: format!("{} markers; {} expected", markers.len(), self.markers),
             });
         }
-        let next = 1 - self.at;
-        let set = &mut self.sets[next];
         for (k, m) in markers.iter().enumerate() {
-            set.positions[k] = m.position;
-            set.weights[k] = m.weight;
+            self.positions[k] = m.position;
+            self.weights[k] = m.weight;
         }
-        let grid = self.solver.grid();
-        validate_markers(grid, &set.positions, &set.weights).map_err(component_error)?;
+        validate_markers(self.solver.grid(), &self.positions, &self.weights)
+            .map_err(component_error)?;
         let started = std::time::Instant::now();
-        set.stencils.compute(grid, &set.positions);
-        interpolate_with(
-            grid,
+        interpolate(
+            self.solver.grid(),
             self.solver.velocity(),
-            &set.stencils,
+            &self.positions,
             &mut self.velocities,
         );
-        self.at = next;
         io.vec3_out(names::MARKER_VELOCITIES)?
             .write_slice(Vec3::cast(&self.velocities))
             .map_err(component_error)?;
@@ -283,11 +261,10 @@ impl Component for FluidComponent {
             }
             let grid = *self.solver.grid();
             let started = std::time::Instant::now();
-            let set = &self.sets[self.at];
-            spread_with(
+            spread(
                 &grid,
-                &set.stencils,
-                &set.weights,
+                &self.positions,
+                &self.weights,
                 &self.forces,
                 &mut self.force_field,
             );
@@ -361,9 +338,8 @@ impl Component for FluidComponent {
             }
         }
         w.f64s(&s.pressure.data);
-        let set = &self.sets[self.at];
-        w.f64s(set.positions.as_flattened());
-        w.f64s(&set.weights);
+        w.f64s(self.positions.as_flattened());
+        w.f64s(&self.weights);
         Ok(w.finish())
     }
 
@@ -382,19 +358,14 @@ impl Component for FluidComponent {
             }
         }
         r.f64s_into(&mut s.pressure.data, "pressure")?;
-        let mut positions = vec![[0.0; 3]; self.markers];
-        let mut weights = vec![0.0; self.markers];
+        let mut positions = self.positions.clone();
+        let mut weights = self.weights.clone();
         r.f64s_into(positions.as_flattened_mut(), "marker positions")?;
         r.f64s_into(&mut weights, "marker weights")?;
         r.finish()?;
-        if self.markers > 0 {
-            validate_markers(self.solver.grid(), &positions, &weights).map_err(component_error)?;
-        }
         self.solver.restore(&s);
-        let set = &mut self.sets[self.at];
-        set.stencils.compute(self.solver.grid(), &positions);
-        set.positions = positions;
-        set.weights = weights;
+        self.positions = positions;
+        self.weights = weights;
         // A step kept before is not this state's: it cannot be repeated.
         self.start = None;
         self.repeating = false;
@@ -407,14 +378,22 @@ impl Component for FluidComponent {
     }
 
     fn keep_step_start(&mut self) -> Result<(), LifecycleError> {
-        self.start = Some((self.solver.step_count(), self.at));
+        let step = self.solver.step_count();
+        match &mut self.start {
+            Some((kept, positions, weights)) => {
+                *kept = step;
+                positions.clone_from(&self.positions);
+                weights.clone_from(&self.weights);
+            }
+            None => self.start = Some((step, self.positions.clone(), self.weights.clone())),
+        }
         Ok(())
     }
 
     /// The solver's step is undone (its buffers swapped back: nothing of the fluid's state is
-    /// copied), and the markers of the step's start, with their stencils, are current again.
+    /// copied), and the markers of the step's start are put back.
     fn return_to_step_start(&mut self) -> Result<(), LifecycleError> {
-        let (kept, set) = self
+        let (kept, positions, weights) = self
             .start
             .as_ref()
             .ok_or_else(|| component_error("asked to repeat a step whose start was not kept"))?;
@@ -431,7 +410,8 @@ impl Component for FluidComponent {
                 )))
             }
         }
-        self.at = *set;
+        self.positions.clone_from(positions);
+        self.weights.clone_from(weights);
         Ok(())
     }
 }

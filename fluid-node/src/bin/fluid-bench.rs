@@ -3,12 +3,12 @@
 //! ```text
 //!   fluid-bench step [STEPS]        cost per cell per step on the paper's grid, 1 and 2 threads
 //!   fluid-bench breakdown [REPS]    cost of each stage of a step, 1 thread
-//!   fluid-bench ibm [MARKERS]       IBM cost per marker (each pass alone; stencils kept), 1 and all threads
+//!   fluid-bench ibm [MARKERS]       interpolation + spreading cost per marker, 1 thread
 //!   fluid-bench accuracy DIR        speed–accuracy table (CSV, Markdown) and chart (PNG)
 //!   fluid-bench stability DIR       largest stable Δt against the advective CFL, Re = 10 and 0.1
 //! ```
 use fluid_node::exact;
-use fluid_node::ibm::{interpolate, interpolate_with, spread, spread_with, Stencils};
+use fluid_node::ibm::{interpolate, spread};
 use fluid_node::{Component, FluidParams, FluidSolver, Grid, Velocity, Walls};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -189,38 +189,21 @@ fn bench_ibm(count: usize) {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let counts = if cores == 1 { vec![1] } else { vec![1, cores] };
     for threads in counts {
-        let mut st = Stencils::default();
-        let rows = pool(threads).install(|| {
-            // Each pass computing its own stencils (the transfer before the stencils were
-            // kept), then the stencils once and both passes reusing them (a coupled step: the
-            // stencils of the markers received serve the interpolation there and the next
-            // step's spreading).
+        let (ti, ts) = pool(threads).install(|| {
             let ti = timings(reps, &mut || interpolate(&g, &vel, &x, &mut out));
             let ts = timings(reps, &mut || spread(&g, &x, &w, &f, &mut force));
-            let tk = timings(reps, &mut || st.compute(&g, &x));
-            let ci = timings(reps, &mut || interpolate_with(&g, &vel, &st, &mut out));
-            let cs = timings(reps, &mut || spread_with(&g, &st, &w, &f, &mut force));
-            let sum = |a: &[f64], b: &[f64], c: &[f64]| {
-                let t: Vec<f64> = (0..reps).map(|k| a[k] + b[k] + c[k]).collect();
-                (t[0], t[reps / 2])
-            };
-            let zero = vec![0.0; reps];
-            vec![
-                ("interpolation", min_median(&ti)),
-                ("spreading", min_median(&ts)),
-                ("both", sum(&ti, &ts, &zero)),
-                ("stencils", min_median(&tk)),
-                ("interp, kept", min_median(&ci)),
-                ("spread, kept", min_median(&cs)),
-                ("step: all three", sum(&tk, &ci, &cs)),
-            ]
+            (min_median(&ti), min_median(&ts))
         });
         println!(
             "{count} markers (filaments of 17 at spacing Δx, paper grid), {threads} thread(s), \
              3 components:"
         );
         println!("{:<16} {:>12} {:>12}   (ns/marker)", "", "min", "median");
-        for (name, t) in rows {
+        for (name, t) in [
+            ("interpolation", ti),
+            ("spreading", ts),
+            ("together", (ti.0 + ts.0, ti.1 + ts.1)),
+        ] {
             println!("{:<16} {:>12.1} {:>12.1}", name, per(t.0), per(t.1));
         }
     }

@@ -58,140 +58,39 @@ pub fn validate_markers(
     Ok(())
 }
 
-/// The kernel stencils of a set of markers, computed once when the markers move and reused by
-/// every interpolation and spreading at them (with implicit coupling, every iteration of a step
-/// spreads at the step's start markers and interpolates at its end markers, which become the
-/// next step's start). Six one-axis stencils per marker: faces and centres along x, y and z;
-/// u takes (x faces, y centres, z centres), v (x centres, y faces, z centres), w (x centres,
-/// y centres, z faces). Stored as structure of arrays, one contiguous array of indices and one
-/// of weights per kind, so that each pass streams through them.
-#[derive(Debug, Clone, Default)]
-pub struct Stencils {
-    index: [Vec<[u32; 3]>; 6],
-    weight: [Vec<[f64; 3]>; 6],
-}
-
-/// The kinds of one-axis stencil in [`Stencils`].
-const X_FACE: usize = 0;
-const X_CENTRE: usize = 1;
-const Y_FACE: usize = 2;
-const Y_CENTRE: usize = 3;
-const Z_FACE: usize = 4;
-const Z_CENTRE: usize = 5;
-/// The (x, y, z) kinds of each velocity component.
-const COMPONENT_KINDS: [[usize; 3]; 3] = [
-    [X_FACE, Y_CENTRE, Z_CENTRE],
-    [X_CENTRE, Y_FACE, Z_CENTRE],
-    [X_CENTRE, Y_CENTRE, Z_FACE],
-];
-
-/// One marker's stencil of one component: the indices and weights along x, y and z.
-#[derive(Clone, Copy)]
-struct Stencil3<'a> {
-    index: [&'a [u32; 3]; 3],
-    weight: [&'a [f64; 3]; 3],
-}
-
-impl Stencils {
-    /// The stencils of `positions` (which [`validate_markers`] accepted), replacing any held.
-    pub fn compute(&mut self, grid: &Grid, positions: &[[f64; 3]]) {
-        let m = positions.len();
-        assert!(
-            grid.nx.max(grid.ny + 1).max(grid.nz) <= u32::MAX as usize,
-            "stencils: grid index beyond u32"
-        );
-        for (i, w) in self.index.iter_mut().zip(self.weight.iter_mut()) {
-            i.resize(m, [0; 3]);
-            w.resize(m, [0.0; 3]);
-        }
-        let kg = KernelGrid::new(grid);
-        let [i0, i1, i2, i3, i4, i5] = &mut self.index;
-        let [w0, w1, w2, w3, w4, w5] = &mut self.weight;
-        let put = |i: &mut [u32; 3], w: &mut [f64; 3], s: Stencil1| {
-            *i = s.index.map(|v| v as u32);
-            *w = s.weight;
-        };
-        positions
-            .par_iter()
-            .zip(i0.par_iter_mut().zip(w0.par_iter_mut()))
-            .zip(i1.par_iter_mut().zip(w1.par_iter_mut()))
-            .zip(i2.par_iter_mut().zip(w2.par_iter_mut()))
-            .zip(i3.par_iter_mut().zip(w3.par_iter_mut()))
-            .zip(i4.par_iter_mut().zip(w4.par_iter_mut()))
-            .zip(i5.par_iter_mut().zip(w5.par_iter_mut()))
-            .with_min_len(1024)
-            .for_each(|((((((x, xf), xc), yf), yc), zf), zc)| {
-                let [sxf, sxc] = kg.periodic(0, x[0]);
-                let [syf, syc] = kg.wall(x[1]);
-                let [szf, szc] = kg.periodic(2, x[2]);
-                put(xf.0, xf.1, sxf);
-                put(xc.0, xc.1, sxc);
-                put(yf.0, yf.1, syf);
-                put(yc.0, yc.1, syc);
-                put(zf.0, zf.1, szf);
-                put(zc.0, zc.1, szc);
-            });
-    }
-
-    /// The stencils of `positions`.
-    pub fn of(grid: &Grid, positions: &[[f64; 3]]) -> Stencils {
-        let mut s = Stencils::default();
-        s.compute(grid, positions);
-        s
-    }
-
-    /// Markers held.
-    pub fn len(&self) -> usize {
-        self.index[0].len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
-
-    #[inline(always)]
-    fn of_component(&self, c: usize, m: usize) -> Stencil3<'_> {
-        let [kx, ky, kz] = COMPONENT_KINDS[c];
-        Stencil3 {
-            index: [&self.index[kx][m], &self.index[ky][m], &self.index[kz][m]],
-            weight: [
-                &self.weight[kx][m],
-                &self.weight[ky][m],
-                &self.weight[kz][m],
-            ],
-        }
-    }
-
-    /// The y-face nearest marker m: its stencils touch the y-planes within two of it.
-    #[inline(always)]
-    fn nearest_y_face(&self, m: usize) -> usize {
-        self.index[Y_FACE][m][1] as usize
-    }
+/// The stencils of one marker for each velocity component, (x, y, z): u on x-faces, v on
+/// y-faces, w on z-faces, each at centres along the other two axes.
+#[inline(always)]
+fn component_stencils(kg: &KernelGrid, x: &[f64; 3]) -> [[Stencil1; 3]; 3] {
+    let [xf, xc] = kg.periodic(0, x[0]);
+    let [yf, yc] = kg.wall(x[1]);
+    let [zf, zc] = kg.periodic(2, x[2]);
+    [[xf, yc, zc], [xc, yf, zc], [xc, yc, zf]]
 }
 
 /// Σ over the 27 points of f · wx wy wz.
 #[inline(always)]
-fn gather(f: &[f64], st: Stencil3<'_>, nx: usize, plane: usize) -> f64 {
-    let ([ix, iy, iz], [wx, wy, wz]) = (st.index, st.weight);
-    let i0 = ix[0] as usize;
-    let contiguous = ix[2] as usize == i0 + 2;
+fn gather(f: &[f64], st: &[Stencil1; 3], nx: usize, plane: usize) -> f64 {
+    let [sx, sy, sz] = st;
+    let i0 = sx.index[0];
+    let contiguous = sx.index[2] == i0 + 2;
     let mut acc = 0.0;
     for b in 0..3 {
         let mut acc_y = 0.0;
         for a in 0..3 {
-            let row = iy[b] as usize * plane + iz[a] as usize * nx;
+            let row = sy.index[b] * plane + sz.index[a] * nx;
             let acc_x = if contiguous {
                 // Away from the x seam the three points are adjacent: one slice, no wrap.
                 let v = &f[row + i0..row + i0 + 3];
-                v[0] * wx[0] + v[1] * wx[1] + v[2] * wx[2]
+                v[0] * sx.weight[0] + v[1] * sx.weight[1] + v[2] * sx.weight[2]
             } else {
-                f[row + ix[0] as usize] * wx[0]
-                    + f[row + ix[1] as usize] * wx[1]
-                    + f[row + ix[2] as usize] * wx[2]
+                f[row + sx.index[0]] * sx.weight[0]
+                    + f[row + sx.index[1]] * sx.weight[1]
+                    + f[row + sx.index[2]] * sx.weight[2]
             };
-            acc_y += acc_x * wz[a];
+            acc_y += acc_x * sz.weight[a];
         }
-        acc += acc_y * wy[b];
+        acc += acc_y * sy.weight[b];
     }
     acc
 }
@@ -201,32 +100,32 @@ fn gather(f: &[f64], st: Stencil3<'_>, nx: usize, plane: usize) -> f64 {
 #[inline(always)]
 fn scatter(
     f: &mut [f64],
-    st: Stencil3<'_>,
+    st: &[Stencil1; 3],
     strength: f64,
     nx: usize,
     plane: usize,
     [lo, hi]: [usize; 2],
 ) {
-    let ([ix, iy, iz], [wx, wy, wz]) = (st.index, st.weight);
-    let i0 = ix[0] as usize;
-    let contiguous = ix[2] as usize == i0 + 2;
+    let [sx, sy, sz] = st;
+    let i0 = sx.index[0];
+    let contiguous = sx.index[2] == i0 + 2;
     for b in 0..3 {
-        let j = iy[b] as usize;
+        let j = sy.index[b];
         if j < lo || j >= hi {
             continue;
         }
-        let wyb = strength * wy[b];
+        let wy = strength * sy.weight[b];
         for a in 0..3 {
-            let row = (j - lo) * plane + iz[a] as usize * nx;
-            let wyz = wyb * wz[a];
+            let row = (j - lo) * plane + sz.index[a] * nx;
+            let wyz = wy * sz.weight[a];
             if contiguous {
                 let v = &mut f[row + i0..row + i0 + 3];
-                v[0] += wyz * wx[0];
-                v[1] += wyz * wx[1];
-                v[2] += wyz * wx[2];
+                v[0] += wyz * sx.weight[0];
+                v[1] += wyz * sx.weight[1];
+                v[2] += wyz * sx.weight[2];
             } else {
                 for m in 0..3 {
-                    f[row + ix[m] as usize] += wyz * wx[m];
+                    f[row + sx.index[m]] += wyz * sx.weight[m];
                 }
             }
         }
@@ -235,21 +134,22 @@ fn scatter(
 
 /// Interpolate the velocity at every marker: `out[m] = (U, V, W)(X_m)`.
 pub fn interpolate(grid: &Grid, vel: &Velocity, positions: &[[f64; 3]], out: &mut [[f64; 3]]) {
-    interpolate_with(grid, vel, &Stencils::of(grid, positions), out);
-}
-
-/// [`interpolate`] at the markers whose stencils are `st`.
-pub fn interpolate_with(grid: &Grid, vel: &Velocity, st: &Stencils, out: &mut [[f64; 3]]) {
-    assert_eq!(st.len(), out.len(), "interpolate: one output per marker");
+    assert_eq!(
+        positions.len(),
+        out.len(),
+        "interpolate: one output per marker"
+    );
     let (nx, plane) = (grid.nx, grid.plane());
+    let kg = KernelGrid::new(grid);
     out.par_iter_mut()
-        .enumerate()
+        .zip(positions.par_iter())
         .with_min_len(256)
-        .for_each(|(m, o)| {
+        .for_each(|(o, x)| {
+            let [su, sv, sw] = component_stencils(&kg, x);
             *o = [
-                gather(&vel.u.data, st.of_component(0, m), nx, plane),
-                gather(&vel.v.data, st.of_component(1, m), nx, plane),
-                gather(&vel.w.data, st.of_component(2, m), nx, plane),
+                gather(&vel.u.data, &su, nx, plane),
+                gather(&vel.v.data, &sv, nx, plane),
+                gather(&vel.w.data, &sw, nx, plane),
             ];
         });
 }
@@ -258,6 +158,12 @@ pub fn interpolate_with(grid: &Grid, vel: &Velocity, st: &Stencils, out: &mut [[
 const PARALLEL_SPREAD: usize = 2048;
 
 /// Add the spread marker forces to `out`: f_c(x) += Σ_m F_c,m w_m δ_h(x - X_m).
+///
+/// Every grid point sums its markers' contributions in marker order, whatever the thread
+/// count, so the result is the same to the bit on any number of threads. On several threads
+/// (rayon's current pool) the fields are cut into slabs of y-planes, one per thread, balanced
+/// by marker count; each thread goes through the markers in order and adds only the points
+/// of its own slab.
 pub fn spread(
     grid: &Grid,
     positions: &[[f64; 3]],
@@ -265,35 +171,21 @@ pub fn spread(
     forces: &[[f64; 3]],
     out: &mut Velocity,
 ) {
-    spread_with(grid, &Stencils::of(grid, positions), weights, forces, out);
-}
-
-/// [`spread`] from the markers whose stencils are `st`.
-///
-/// Every grid point sums its markers' contributions in marker order, whatever the thread
-/// count, so the result is the same to the bit on any number of threads. On several threads
-/// (rayon's current pool) the fields are cut into slabs of y-planes, one per thread, balanced
-/// by marker count; each thread goes through the markers in order and adds only the points
-/// of its own slab.
-pub fn spread_with(
-    grid: &Grid,
-    st: &Stencils,
-    weights: &[f64],
-    forces: &[[f64; 3]],
-    out: &mut Velocity,
-) {
-    assert_eq!(st.len(), forces.len(), "spread: one force per marker");
-    assert_eq!(st.len(), weights.len(), "spread: one weight per marker");
+    assert_eq!(
+        positions.len(),
+        forces.len(),
+        "spread: one force per marker"
+    );
+    assert_eq!(
+        positions.len(),
+        weights.len(),
+        "spread: one weight per marker"
+    );
     let (nx, plane) = (grid.nx, grid.plane());
     let inv_dv = 1.0 / grid.cell_volume();
-    let markers = Markers {
-        st,
-        weights,
-        forces,
-        inv_dv,
-    };
+    let kg = KernelGrid::new(grid);
     let threads = rayon::current_num_threads().min(grid.ny);
-    if threads < 2 || st.len() < PARALLEL_SPREAD {
+    if threads < 2 || positions.len() < PARALLEL_SPREAD {
         let mut slab = Slab {
             planes: [0, grid.ny],
             v_top: true,
@@ -301,10 +193,10 @@ pub fn spread_with(
             v: &mut out.v.data,
             w: &mut out.w.data,
         };
-        slab.spread(&markers, grid.ny, nx, plane);
+        slab.spread(&kg, positions, weights, forces, inv_dv, nx, plane);
         return;
     }
-    let cuts = slab_cuts(grid.ny, st, threads);
+    let cuts = slab_cuts(grid, positions, threads);
     let mut slabs = Vec::with_capacity(threads);
     let (mut u, mut v, mut w) = (
         &mut out.u.data[..],
@@ -330,15 +222,7 @@ pub fn spread_with(
     slabs
         .par_iter_mut()
         .with_max_len(1)
-        .for_each(|slab| slab.spread(&markers, grid.ny, nx, plane));
-}
-
-/// What spreading reads of the markers.
-struct Markers<'a> {
-    st: &'a Stencils,
-    weights: &'a [f64],
-    forces: &'a [[f64; 3]],
-    inv_dv: f64,
+        .for_each(|slab| slab.spread(&kg, positions, weights, forces, inv_dv, nx, plane));
 }
 
 /// The y-planes [a, b) of the three force components that one thread adds to; the last slab's
@@ -352,55 +236,46 @@ struct Slab<'a> {
 }
 
 impl Slab<'_> {
-    fn spread(&mut self, mk: &Markers<'_>, ny: usize, nx: usize, plane: usize) {
+    fn spread(
+        &mut self,
+        kg: &KernelGrid,
+        positions: &[[f64; 3]],
+        weights: &[f64],
+        forces: &[[f64; 3]],
+        inv_dv: f64,
+        nx: usize,
+        plane: usize,
+    ) {
         let [a, b] = self.planes;
-        let whole = a == 0 && b == ny;
+        let whole = a == 0 && b == kg.cells(1);
         let top = if self.v_top { b + 1 } else { b };
-        for (m, (&w, f)) in mk.weights.iter().zip(mk.forces).enumerate() {
-            // A marker touches the planes within two of its nearest y-face, faces or centres.
+        for ((x, &w), f) in positions.iter().zip(weights).zip(forces) {
+            // A marker touches the planes within 1.5 cells of it, faces or centres.
             if !whole {
-                let c = mk.st.nearest_y_face(m);
-                if c + 2 < a || c > b + 2 {
+                let c = x[1] * kg.inv_h(1);
+                if c + 2.0 < a as f64 || c - 2.0 > b as f64 {
                     continue;
                 }
             }
-            let s = w * mk.inv_dv;
-            scatter(
-                self.u,
-                mk.st.of_component(0, m),
-                f[0] * s,
-                nx,
-                plane,
-                [a, b],
-            );
-            scatter(
-                self.v,
-                mk.st.of_component(1, m),
-                f[1] * s,
-                nx,
-                plane,
-                [a, top],
-            );
-            scatter(
-                self.w,
-                mk.st.of_component(2, m),
-                f[2] * s,
-                nx,
-                plane,
-                [a, b],
-            );
+            let [su, sv, sw] = component_stencils(kg, x);
+            let s = w * inv_dv;
+            scatter(self.u, &su, f[0] * s, nx, plane, [a, b]);
+            scatter(self.v, &sv, f[1] * s, nx, plane, [a, top]);
+            scatter(self.w, &sw, f[2] * s, nx, plane, [a, b]);
         }
     }
 }
 
 /// Slab boundaries in y: `threads` slabs with about equal numbers of markers (the result does
 /// not depend on them).
-fn slab_cuts(ny: usize, st: &Stencils, threads: usize) -> Vec<usize> {
+fn slab_cuts(grid: &Grid, positions: &[[f64; 3]], threads: usize) -> Vec<usize> {
+    let ny = grid.ny;
     let mut count = vec![0usize; ny];
-    for m in 0..st.len() {
-        count[st.nearest_y_face(m).min(ny - 1)] += 1;
+    let inv = 1.0 / grid.dy();
+    for x in positions {
+        count[((x[1] * inv) as usize).min(ny - 1)] += 1;
     }
-    let total = st.len();
+    let total = positions.len();
     let mut cuts = Vec::with_capacity(threads + 1);
     cuts.push(0);
     let mut seen = 0;
