@@ -17,38 +17,50 @@ use interfaces::scene::Scene;
 use interfaces::thickness::Thickness;
 
 /// The largest Δt measured stable on a suspension with contacts, and the first that failed, for
-/// a thickness rule at a Reynolds number (validation/speed-accuracy/table.md, φ = 0.053, both
-/// B̃ 0.005 and 0.5: the smaller of the two where they differ).
+/// a thickness rule at a Reynolds number and volume fraction (validation/speed-accuracy/table.md,
+/// both B̃ 0.005 and 0.5: the smaller of the two where they differ).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Measured {
     pub thickness: Thickness,
     pub reynolds: f64,
+    pub volume_fraction: f64,
     pub stable: f64,
     pub failed: f64,
 }
 
-pub const MEASURED: [Measured; 4] = [
+pub const MEASURED: [Measured; 5] = [
     Measured {
         thickness: Thickness::Nominal,
         reynolds: 10.0,
+        volume_fraction: 0.053,
         stable: 8e-3,
         failed: 1.6e-2,
     },
     Measured {
+        thickness: Thickness::Nominal,
+        reynolds: 10.0,
+        volume_fraction: 0.106,
+        stable: 4e-3,
+        failed: 8e-3,
+    },
+    Measured {
         thickness: Thickness::Grid,
         reynolds: 10.0,
+        volume_fraction: 0.053,
         stable: 4e-3,
         failed: 8e-3,
     },
     Measured {
         thickness: Thickness::Nominal,
         reynolds: 0.1,
+        volume_fraction: 0.053,
         stable: 4e-3,
         failed: 8e-3,
     },
     Measured {
         thickness: Thickness::Grid,
         reynolds: 0.1,
+        volume_fraction: 0.053,
         stable: 2e-3,
         failed: 4e-3,
     },
@@ -78,18 +90,32 @@ fn has_contacts(s: &Scene) -> bool {
             .is_some_and(|f| f.interactions.is_some() && f.diameter.is_some())
 }
 
-/// The measured limit of the scene's thickness rule nearest its Reynolds number (in log Re).
+/// The measured limit of the scene's thickness rule nearest its Reynolds number (in log Re;
+/// between two as far, the smaller stable Δt), at the smallest measured volume fraction not
+/// below the scene's (the largest measured where the scene's is beyond them, or unknown: a
+/// crowded suspension fails at a smaller Δt).
 pub fn measured_for(s: &Scene) -> Option<Measured> {
     let f = s.fluid.as_ref()?;
-    let rule = s.filaments.as_ref()?.thickness;
-    MEASURED
+    let fs = s.filaments.as_ref()?;
+    let phi = fs
+        .suspension
+        .as_ref()
+        .and_then(|p| p.volume_fraction)
+        .unwrap_or(f64::INFINITY);
+    let of_rule = || MEASURED.iter().filter(|m| m.thickness == fs.thickness);
+    let distance = |m: &Measured| (m.reynolds.ln() - f.reynolds.ln()).abs();
+    let nearest = of_rule().map(distance).fold(f64::INFINITY, f64::min);
+    let at_re: Vec<&Measured> = of_rule().filter(|m| distance(m) == nearest).collect();
+    let crowded = at_re.iter().map(|m| m.volume_fraction).fold(0.0, f64::max);
+    let phi = at_re
         .iter()
-        .filter(|m| m.thickness == rule)
-        .min_by(|a, b| {
-            // Between two measured Re as far (in log Re), the smaller stable Δt.
-            let d = |m: &Measured| (m.reynolds.ln() - f.reynolds.ln()).abs();
-            d(a).total_cmp(&d(b)).then(a.stable.total_cmp(&b.stable))
-        })
+        .map(|m| m.volume_fraction)
+        .filter(|&v| v >= phi)
+        .fold(crowded, f64::min);
+    at_re
+        .into_iter()
+        .filter(|m| m.volume_fraction == phi)
+        .min_by(|a, b| a.stable.total_cmp(&b.stable))
         .copied()
 }
 
@@ -128,11 +154,12 @@ pub fn describe(s: &Scene) -> (Vec<String>, Vec<String>) {
         if let Some(m) = measured_for(s) {
             lines.push(format!(
                 "contacts (explicit Morse repulsion and lubrication, what fails first): measured \
-                 stable to Δt = {} under the {} rule at Re {}, failing at {} (a marker \
+                 stable to Δt = {} under the {} rule at Re {}, φ {}, failing at {} (a marker \
                  through a wall; validation/speed-accuracy)",
                 m.stable,
                 rule(m.thickness),
                 m.reynolds,
+                m.volume_fraction,
                 m.failed
             ));
             if dt > m.stable {
@@ -224,6 +251,21 @@ mod tests {
         assert_eq!(at(6e-3, "0.1").len(), 1);
         // Re 1 lies as far from both in log Re: the smaller measured limit, Re 0.1's.
         assert_eq!(at(6e-3, "1").len(), 1);
+        // At φ 0.106, Re 10 fails from 8e-3: stable to 4e-3.
+        let crowded = |dt: f64| {
+            let mut s = scene(dt, nominal);
+            s.fluid.as_mut().unwrap().reynolds = 10.0;
+            s.filaments
+                .as_mut()
+                .unwrap()
+                .suspension
+                .as_mut()
+                .unwrap()
+                .volume_fraction = Some(0.1);
+            describe(&s).1
+        };
+        assert!(crowded(4e-3).is_empty());
+        assert_eq!(crowded(6e-3).len(), 1);
     }
 
     #[test]
