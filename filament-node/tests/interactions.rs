@@ -249,6 +249,22 @@ fn the_report_counts_the_listed_pairs_and_says_when_the_list_was_rebuilt() {
     assert_eq!(it.rebuilds(), 2);
 }
 
+/// A straight filament's motion: first node, direction, velocity, rate of change of the
+/// direction.
+type Motion = ([f64; 3], [f64; 3], [f64; 3], [f64; 3]);
+
+/// The straight filaments of `motion` at time t.
+fn moved(motion: &[Motion], t: f64) -> Vec<Filament> {
+    motion
+        .iter()
+        .map(|(x0, dir, v, w)| {
+            let s = [0, 1, 2].map(|k| x0[k] + v[k] * t);
+            let e = [0, 1, 2].map(|k| dir[k] + w[k] * t);
+            straight(s, e)
+        })
+        .collect()
+}
+
 #[test]
 fn the_pair_list_gives_the_pairs_of_brute_force_while_filaments_move() {
     // Straight filaments translating and turning at random (speeds up to ≈ 0.9, so that a
@@ -258,8 +274,6 @@ fn the_pair_list_gives_the_pairs_of_brute_force_while_filaments_move() {
     let steps = 80;
     let mut rng = ChaCha8Rng::seed_from_u64(11);
     let start = random_suspension(5, 120, dt);
-    // (first node, direction, velocity, rate of change of the direction)
-    type Motion = ([f64; 3], [f64; 3], [f64; 3], [f64; 3]);
     let motion: Vec<Motion> = start
         .iter()
         .map(|f| {
@@ -270,16 +284,7 @@ fn the_pair_list_gives_the_pairs_of_brute_force_while_filaments_move() {
             (x[0], dir, v, w)
         })
         .collect();
-    let at = |t: f64| -> Vec<Filament> {
-        motion
-            .iter()
-            .map(|(x0, dir, v, w)| {
-                let s = [0, 1, 2].map(|k| x0[k] + v[k] * t);
-                let e = [0, 1, 2].map(|k| dir[k] + w[k] * t);
-                straight(s, e)
-            })
-            .collect()
-    };
+    let at = |t: f64| moved(&motion, t);
     let mut listed = interactions(true);
     let mut every_step = Interactions::new(InteractionParams {
         skin: 0.0,
@@ -362,7 +367,6 @@ fn sheared_pairs(random: f64) -> (u64, u64, u64) {
     let (dt, steps, shear) = (8e-3, 100, 1.0);
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     let start = random_suspension(9, 120, dt);
-    type Motion = ([f64; 3], [f64; 3], [f64; 3], [f64; 3]);
     let motion: Vec<Motion> = start
         .iter()
         .map(|f| {
@@ -376,16 +380,7 @@ fn sheared_pairs(random: f64) -> (u64, u64, u64) {
             (x[0], dir, v, w)
         })
         .collect();
-    let at = |t: f64| -> Vec<Filament> {
-        motion
-            .iter()
-            .map(|(x0, dir, v, w)| {
-                let s = [0, 1, 2].map(|k| x0[k] + v[k] * t);
-                let e = [0, 1, 2].map(|k| dir[k] + w[k] * t);
-                straight(s, e)
-            })
-            .collect()
-    };
+    let at = |t: f64| moved(&motion, t);
     let sheared = |rate: f64| {
         let mut p = InteractionParams::paper(D, 16.0, 1.0, BOX);
         p.shear_rate = rate;

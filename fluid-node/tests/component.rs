@@ -22,29 +22,10 @@ fn the_fluid_component_conforms() {
     let s = scene();
     let m = s.marker_count();
     // Markers along a line through the box, and forces on them that vary along it.
-    let markers: Vec<Marker> = (0..m)
-        .map(|k| Marker {
-            position: [
-                0.2 + 1.5 * k as f64 / m as f64,
-                0.6 + 0.01 * (k % 5) as f64,
-                1.0,
-            ],
-            weight: 1e-3,
-        })
-        .collect();
-    let forces: Vec<Vec3> = (0..m)
-        .map(|k| Vec3 {
-            v: [(k as f64 * 0.3).sin(), 0.2, -0.1],
-        })
-        .collect();
+    let markers = line_markers(m, 0.0);
+    let forces = line_forces(m, 1.0);
     // Other inputs: every marker moved by a tenth of a cell, every force doubled.
-    let moved: Vec<Marker> = markers
-        .iter()
-        .map(|mk| Marker {
-            position: mk.position.map(|x| x + 0.1 / 8.0),
-            ..*mk
-        })
-        .collect();
+    let moved = line_markers(m, 0.1);
     let doubled: Vec<Vec3> = forces
         .iter()
         .map(|f| Vec3 {
@@ -184,10 +165,10 @@ fn fluid_step(
 
 #[test]
 fn a_step_repeated_with_other_markers_gives_the_bits_of_its_last_iteration_taken_once() {
-    // The stencils are computed when markers arrive and reused: every iteration of a repeated
-    // step must spread at the step's start markers and interpolate at its own new markers, and
-    // the committed iteration's markers must be the next step's. Stale stencils anywhere (the
-    // previous iteration's, or the start's where the new ones belong) change the bits.
+    // Every iteration of a repeated step must spread at the step's start markers (put back by
+    // return_to_step_start) and interpolate at its own new markers, and the committed
+    // iteration's markers must be the next step's. Stale markers anywhere (the previous
+    // iteration's, or the start's where the new ones belong) change the bits.
     let s = scene();
     let m = s.marker_count();
     let start = line_markers(m, 0.0);

@@ -13,7 +13,6 @@ difference of eta_wall to the dt/2 run against the wall seconds per strain unit)
 """
 import csv
 import json
-import math
 import pathlib
 import subprocess
 import sys
