@@ -67,14 +67,51 @@ pub enum RunError {
 }
 
 /// What one step reported.
+/// A node's times, seconds: the wall time it waited for its inputs, computed and published
+/// (transfer), and the CPU time its process used computing and publishing. Under a shared core
+/// a node's wall interval also holds the time it was descheduled, in which the other node may
+/// compute; its CPU time does not.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Timing {
+    pub wait: f64,
+    pub compute: f64,
+    pub publish: f64,
+    pub compute_cpu: f64,
+    pub publish_cpu: f64,
+}
+
+impl Timing {
+    /// The times a report carries.
+    pub fn of(r: &interfaces::ports::Report) -> Timing {
+        let s = |ns: u64| ns as f64 * 1e-9;
+        Timing {
+            wait: s(r.wait_ns),
+            compute: s(r.compute_ns),
+            publish: s(r.publish_ns),
+            compute_cpu: s(r.compute_cpu_ns),
+            publish_cpu: s(r.publish_cpu_ns),
+        }
+    }
+}
+
+impl std::ops::AddAssign for Timing {
+    fn add_assign(&mut self, o: Timing) {
+        self.wait += o.wait;
+        self.compute += o.compute;
+        self.publish += o.publish;
+        self.compute_cpu += o.compute_cpu;
+        self.publish_cpu += o.publish_cpu;
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct StepRecord {
     pub step: u64,
     pub time: f64,
     pub fluid: Vec<(String, f64)>,
     pub filaments: Vec<(String, f64)>,
-    /// Per node: the step's wait (for inputs), compute and publish (transfer) time, seconds.
-    pub timings: Vec<(String, [f64; 3])>,
+    /// Per node: the step's times (summed over its coupling iterations).
+    pub timings: Vec<(String, Timing)>,
     /// The coupling's iterations (coupled scenes).
     pub coupling: Option<coupling::CouplingStep>,
 }

@@ -3,7 +3,7 @@
 //! report (lockstep), watches the nodes (exit, hang, fault), records, and stops cleanly.
 
 use crate::record::Recorder;
-use crate::StepRecord;
+use crate::{StepRecord, Timing};
 use filament_node::component::NODES;
 use interfaces::lifecycle::Convergence;
 use interfaces::lifecycle::{check_connections, ModelDescription};
@@ -71,8 +71,8 @@ pub struct Outcome {
     pub ending: Ending,
     pub steps_completed: u64,
     pub records: u64,
-    /// Per node: total wait, compute and publish time (s) over the steps.
-    pub timings: Vec<(String, [f64; 3])>,
+    /// Per node: its times summed over the steps.
+    pub timings: Vec<(String, Timing)>,
     pub last: StepRecord,
     pub last_nodes: Vec<Vec3>,
     /// Wall time of the step loop alone (start-up and initialisation excluded).
@@ -98,7 +98,7 @@ struct Side<T: Transport> {
     report: T::Sub<Report>,
     describe: T::Sub<u8>,
     description: Option<ModelDescription>,
-    timing: [f64; 3],
+    timing: Timing,
 }
 
 const POLL: Duration = Duration::from_millis(100);
@@ -180,7 +180,7 @@ impl<T: Transport> Ports<T> {
                 report: t.subscriber::<Report>(&names::report(n))?,
                 describe: t.subscriber::<u8>(&names::describe(n))?,
                 description: None,
-                timing: [0.0; 3],
+                timing: Timing::default(),
             });
         }
         let shapes = if with_shapes {
@@ -441,20 +441,14 @@ impl<T: Transport> crate::coupling::Iterations for MasterStep<'_, T> {
             }
             let d = side.description.as_ref().expect("described");
             let values: Vec<(String, f64)> = d.diagnostics.iter().cloned().zip(r.values).collect();
-            let t = [r.wait_ns, r.compute_ns, r.publish_ns].map(|v| v as f64 * 1e-9);
-            for k in 0..3 {
-                side.timing[k] += t[k];
-            }
+            let t = Timing::of(&r);
+            side.timing += t;
             match record
                 .timings
                 .iter_mut()
                 .find(|(name, _)| *name == side.name)
             {
-                Some((_, sum)) => {
-                    for k in 0..3 {
-                        sum[k] += t[k];
-                    }
-                }
+                Some((_, sum)) => *sum += t,
                 None => record.timings.push((side.name.clone(), t)),
             }
             // The step record files diagnostics by role, found by the ports (not the name).
@@ -548,18 +542,16 @@ impl<T: Transport> crate::coupling::Iterations for MasterStep<'_, T> {
         if r.code != Fault::Ok as u32 || r.kind != CommandKind::Converge as u32 {
             return Err(fail(&side.name, n, format!("converge: {}", r.message())));
         }
-        let (wait, compute) = (r.wait_ns as f64 * 1e-9, r.compute_ns as f64 * 1e-9);
-        side.timing[0] += wait;
-        side.timing[1] += compute;
-        // The measure is the node's compute of the step too.
-        if let Some((_, t)) = self
+        // The measure is the node's compute of the step too (it publishes nothing).
+        let t = Timing::of(&r);
+        side.timing += t;
+        if let Some((_, sum)) = self
             .record
             .timings
             .iter_mut()
             .find(|(n, _)| *n == side.name)
         {
-            t[0] += wait;
-            t[1] += compute;
+            *sum += t;
         }
         Ok(Convergence {
             residual: r.values[0],

@@ -265,7 +265,10 @@ impl Recorder {
             .timings
             .iter()
             .map(|(n, t)| {
-                let v = serde_json::json!({"wait_s": t[0], "compute_s": t[1], "transfer_s": t[2]});
+                let v = serde_json::json!({
+                    "wait_s": t.wait, "compute_s": t.compute, "transfer_s": t.publish,
+                    "compute_cpu_s": t.compute_cpu, "transfer_cpu_s": t.publish_cpu,
+                });
                 (n.clone(), v)
             })
             .collect();

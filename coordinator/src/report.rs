@@ -130,11 +130,18 @@ pub fn read(path: &Path) -> Result<Recorded, String> {
                     }
                 }
             }
-            // The cost of the recorded step: each node's wait, compute and transfer seconds,
-            // and the coordinator's step and cumulative recording seconds.
+            // The cost of the recorded step: each node's wait, compute and transfer seconds
+            // (wall, and CPU where measured), and the coordinator's step and cumulative
+            // recording seconds.
             if let Some(obj) = v["timings"].as_object() {
                 for (node, t) in obj {
-                    for k in ["wait_s", "compute_s", "transfer_s"] {
+                    for k in [
+                        "wait_s",
+                        "compute_s",
+                        "transfer_s",
+                        "compute_cpu_s",
+                        "transfer_cpu_s",
+                    ] {
                         if let Some(x) = t[k].as_f64() {
                             names.push(format!("timing.{node}.{k}"));
                             row.push(x);
@@ -468,25 +475,44 @@ pub fn cost_per_step(series: &Series, from: f64, dt: f64) -> Value {
     let filaments = mean("timing.filaments.compute_s");
     let search = mean("filaments.search_seconds");
     let interaction_forces = mean("filaments.interaction_force_seconds");
-    let transfer = or0(mean("timing.fluid.transfer_s")) + or0(mean("timing.filaments.transfer_s"));
+    // CPU times: absent from records before they were measured, zero from a node that cannot
+    // measure them; then the wall times stand in.
+    let cpu = |name: &str| mean(name).filter(|v| *v > 0.0);
+    let fluid_cpu = cpu("timing.fluid.compute_cpu_s");
+    let filaments_cpu = cpu("timing.filaments.compute_cpu_s");
+    // A publish's wall interval runs on after the send has woken the other node, and on a
+    // shared core it holds the other node's compute: its CPU time is the transfer's cost.
+    let publish = |node: &str| {
+        or0(cpu(&format!("timing.{node}.transfer_cpu_s"))
+            .or_else(|| mean(&format!("timing.{node}.transfer_s"))))
+    };
+    let transfer = publish("fluid") + publish("filaments");
+    let transfer_wall =
+        or0(mean("timing.fluid.transfer_s")) + or0(mean("timing.filaments.transfer_s"));
+    let per_wall = |c: Option<f64>, w: Option<f64>| c.zip(w).map(|(c, w)| c / w);
     let total = step + or0(recording);
     json!({
         "step": step,
         "fluid_compute": fluid,
+        "fluid_compute_cpu": fluid_cpu,
+        "fluid_cpu_per_wall": per_wall(fluid_cpu, fluid),
         "fluid_navier_stokes": fluid.map(|f| f - or0(spread) - or0(interpolate)),
         "ibm_spread": spread,
         "ibm_interpolate": interpolate,
         "filament_compute": filaments,
+        "filament_compute_cpu": filaments_cpu,
+        "filaments_cpu_per_wall": per_wall(filaments_cpu, filaments),
         "filament_structure_and_coupling": filaments.map(|f| f - or0(search) - or0(interaction_forces)),
         "interaction_search": search,
         "interaction_forces": interaction_forces,
         "transfer": transfer,
+        "transfer_wall": transfer_wall,
         "fluid_waiting": mean("timing.fluid.wait_s"),
         "filaments_waiting": mean("timing.filaments.wait_s"),
         "coordination": fluid.zip(filaments).map(|(a, b)| step - a - b - transfer),
         "recording": recording,
         "simulated_time_per_wall_hour": 3600.0 * dt / total,
-        "note": "seconds per step; the nodes compute in series (lockstep): step = fluid_compute + filament_compute + transfer + coordination (commands, reports, wake-ups); recording per step is the recording time over the window divided by its steps",
+        "note": "seconds per step; the nodes compute in series (lockstep): step = fluid_compute + filament_compute + transfer + coordination (commands, reports, wake-ups, and any time the coordinator or a waiting node was descheduled); compute is wall time (a node descheduled on a shared core counts that time), *_cpu its process's CPU time, cpu_per_wall their ratio (about the threads a node keeps busy; below 1 when it shared its core); transfer is the CPU time of publishing (its wall time, transfer_wall, overlaps the other node's compute on a shared core); recording per step is the recording time over the window divided by its steps",
     })
 }
 
@@ -794,5 +820,50 @@ mod tests {
         ));
         // Nothing timed: no cost.
         assert!(cost_per_step(&Series::default(), 0.0, 0.01).is_null());
+    }
+
+    #[test]
+    fn on_shared_cores_the_cost_of_a_step_is_split_by_cpu_time_where_wall_intervals_overlap() {
+        // One recorded step of 1 s on a shared core: the fluid computed for 0.5 s of wall
+        // time of which it ran 0.25 s; the filaments' publish took 0.4 s of wall time, most of
+        // it descheduled while the woken fluid computed, and 0.01 s of CPU.
+        let names = [
+            "step",
+            "coordinator.step_seconds",
+            "timing.fluid.compute_s",
+            "timing.fluid.compute_cpu_s",
+            "timing.fluid.transfer_s",
+            "timing.fluid.transfer_cpu_s",
+            "timing.filaments.compute_s",
+            "timing.filaments.compute_cpu_s",
+            "timing.filaments.transfer_s",
+            "timing.filaments.transfer_cpu_s",
+        ];
+        let row = vec![10.0, 1.0, 0.5, 0.25, 0.02, 0.01, 0.3, 0.3, 0.4, 0.01];
+        let series = Series {
+            names: names.iter().map(|n| n.to_string()).collect(),
+            times: vec![1.0],
+            rows: vec![row],
+        };
+        let c = cost_per_step(&series, 0.0, 0.01);
+        let get = |k: &str| c[k].as_f64().unwrap();
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
+        // By the wall times the parts would add up to more than the step (1 − 0.5 − 0.3 −
+        // 0.42 < 0); by the publishes' CPU time the rest is the coordination's.
+        assert!(close(get("transfer"), 0.02));
+        assert!(close(get("transfer_wall"), 0.42));
+        assert!(close(get("coordination"), 1.0 - 0.5 - 0.3 - 0.02));
+        assert!(close(get("fluid_compute_cpu"), 0.25));
+        assert!(close(get("fluid_cpu_per_wall"), 0.5));
+        assert!(close(get("filaments_cpu_per_wall"), 1.0));
+        // A node that measures no CPU time (it sends 0): its wall times stand in.
+        let mut unmeasured = series.clone();
+        for k in [7, 9] {
+            unmeasured.rows[0][k] = 0.0;
+        }
+        let c = cost_per_step(&unmeasured, 0.0, 0.01);
+        assert!(c["filament_compute_cpu"].is_null(), "{c}");
+        assert!(c["filaments_cpu_per_wall"].is_null(), "{c}");
+        assert!(close(c["transfer"].as_f64().unwrap(), 0.01 + 0.4));
     }
 }

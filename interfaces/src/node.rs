@@ -215,6 +215,12 @@ fn nanos(d: Duration) -> u64 {
     d.as_nanos().min(u64::MAX as u128) as u64
 }
 
+/// The CPU time this process (all its threads) has used so far (ns).
+pub fn process_cpu_ns() -> u64 {
+    let t = rustix::time::clock_gettime(rustix::time::ClockId::ProcessCPUTime);
+    (t.tv_sec as u64).saturating_mul(1_000_000_000) + t.tv_nsec as u64
+}
+
 /// Wait up to `timeout` for the next message, in slices of a second, watching the coordinator.
 fn receive_watching<T: crate::transport::Element, S: Subscriber<T>>(
     sub: &mut S,
@@ -335,7 +341,7 @@ pub fn serve<T: Transport, C: Component>(
                     Some(r) => r,
                     None => ports.receive(false, opts)?,
                 };
-                let t1 = Instant::now();
+                let (t1, c1) = (Instant::now(), process_cpu_ns());
                 answer.wait_ns = nanos(t1 - started);
                 // Keeping or restoring the step's start is part of the step's compute.
                 if iteration > 0 {
@@ -356,8 +362,9 @@ pub fn serve<T: Transport, C: Component>(
                 }
                 drop(slices);
                 drop(received);
-                let t2 = Instant::now();
+                let (t2, c2) = (Instant::now(), process_cpu_ns());
                 answer.compute_ns = nanos(t2 - t1);
+                answer.compute_cpu_ns = c2.saturating_sub(c1);
                 for (k, (_, v)) in r.diagnostics.iter().take(REPORT_VALUES).enumerate() {
                     answer.values[k] = *v;
                 }
@@ -371,14 +378,16 @@ pub fn serve<T: Transport, C: Component>(
                 };
                 ports.send(lent, out)?;
                 answer.publish_ns = nanos(t2.elapsed());
+                answer.publish_cpu_ns = process_cpu_ns().saturating_sub(c2);
                 Ok(None)
             }
             CommandKind::Converge => {
                 let received = ports.receive(false, opts)?;
-                let t1 = Instant::now();
+                let (t1, c1) = (Instant::now(), process_cpu_ns());
                 answer.wait_ns = nanos(t1 - started);
                 let conv = c.converge(&io::<T>(&received, &mut []))?;
                 answer.compute_ns = nanos(t1.elapsed());
+                answer.compute_cpu_ns = process_cpu_ns().saturating_sub(c1);
                 answer.values[0] = conv.residual;
                 answer.values[1] = conv.absolute;
                 answer.values[2] = conv.columns as f64;

@@ -176,12 +176,17 @@ pub struct Report {
     /// A [`Fault`] code; 0 when the command succeeded.
     pub code: u32,
     pub step: u64,
-    /// Time spent waiting for inputs, computing, and publishing outputs (ns).
+    /// Wall time spent waiting for inputs, computing, and publishing outputs (ns).
     pub wait_ns: u64,
     pub compute_ns: u64,
     pub publish_ns: u64,
     pub values: [f64; REPORT_VALUES],
     pub message: [u8; REPORT_MESSAGE],
+    /// CPU time of the node's process (all its threads) while computing and while publishing
+    /// (ns): the work itself, whatever else shares the cores. A wall interval of a node that
+    /// was descheduled overlaps the other node's; the CPU time does not count that wait.
+    pub compute_cpu_ns: u64,
+    pub publish_cpu_ns: u64,
 }
 
 impl Default for Report {
@@ -195,6 +200,8 @@ impl Default for Report {
             publish_ns: 0,
             values: [0.0; REPORT_VALUES],
             message: [0; REPORT_MESSAGE],
+            compute_cpu_ns: 0,
+            publish_cpu_ns: 0,
         }
     }
 }
@@ -273,7 +280,11 @@ mod tests {
         }
         assert_eq!(Fault::from_code(4), None);
         assert_eq!((size_of::<Command>(), align_of::<Command>()), (32, 8));
-        assert_eq!(size_of::<Report>(), 40 + 8 * REPORT_VALUES + REPORT_MESSAGE);
+        assert_eq!(size_of::<Report>(), 488);
+        assert_eq!(std::mem::offset_of!(Report, values), 40);
+        assert_eq!(std::mem::offset_of!(Report, message), 232);
+        assert_eq!(std::mem::offset_of!(Report, compute_cpu_ns), 472);
+        assert_eq!(std::mem::offset_of!(Report, publish_cpu_ns), 480);
         let mut r = Report::default();
         r.set_message("fluid: non-finite velocity à l'étape 3");
         assert_eq!(r.message(), "fluid: non-finite velocity à l'étape 3");

@@ -114,6 +114,8 @@ class Report(ctypes.Structure):
         ("publish_ns", ctypes.c_uint64),
         ("values", ctypes.c_double * REPORT_VALUES),
         ("message", ctypes.c_uint8 * REPORT_MESSAGE),
+        ("compute_cpu_ns", ctypes.c_uint64),
+        ("publish_cpu_ns", ctypes.c_uint64),
     ]
 
     @staticmethod
@@ -122,7 +124,7 @@ class Report(ctypes.Structure):
 
 
 # The sizes docs/ports.md fixes: a mismatch would be refused by iceoryx2 at open, but say why.
-for _t, _size in [(Vec3, 24), (Marker, 32), (Header, 56), (Command, 32), (Report, 472)]:
+for _t, _size in [(Vec3, 24), (Marker, 32), (Header, 56), (Command, 32), (Report, 488)]:
     assert ctypes.sizeof(_t) == _size and ctypes.alignment(_t) == 8, _t.type_name()
 
 ELEMENTS = {"Vec3": Vec3, "Marker": Marker}
@@ -443,7 +445,7 @@ def _serve(node, model, args, run_id, parent):
                 iteration = cmd.reserved & ~ITERATIVE
                 got = held if held is not None else receive(False)
                 held = None
-                t1 = time.monotonic_ns()
+                t1, c1 = time.monotonic_ns(), time.process_time_ns()
                 answer.wait_ns = t1 - started
                 if iteration > 0:
                     model.return_to_step_start()
@@ -464,18 +466,21 @@ def _serve(node, model, args, run_id, parent):
                     bad = np.flatnonzero(~np.isfinite(v).all(axis=1))
                     if bad.size:
                         raise Fault(NON_FINITE, f"output {name} element {bad[0]} is not finite")
-                t2 = time.monotonic_ns()
+                t2, c2 = time.monotonic_ns(), time.process_time_ns()
                 answer.compute_ns = t2 - t1
+                answer.compute_cpu_ns = c2 - c1
                 for k, v in enumerate(values[:REPORT_VALUES]):
                     answer.values[k] = v
                 send(out, cmd.step + 1, cmd.time + cmd.dt, cmd.dt, iteration)
                 answer.publish_ns = time.monotonic_ns() - t2
+                answer.publish_cpu_ns = time.process_time_ns() - c2
             elif cmd.kind == CONVERGE:
                 got = receive(False)
-                t1 = time.monotonic_ns()
+                t1, c1 = time.monotonic_ns(), time.process_time_ns()
                 answer.wait_ns = t1 - started
                 residual, absolute, columns = model.converge(got)
                 answer.compute_ns = time.monotonic_ns() - t1
+                answer.compute_cpu_ns = time.process_time_ns() - c1
                 answer.values[0], answer.values[1], answer.values[2] = residual, absolute, columns
                 held = got
             elif cmd.kind == CHECKPOINT:

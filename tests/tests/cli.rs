@@ -194,6 +194,17 @@ print(attached["scene.toml"].decode() == meta["scene"]["toml"])
             "{part}: {v} s of a {step} s step ({cost})"
         );
     }
+    // Each node's CPU time is measured beside its wall time.
+    for (cpu, wall) in [
+        ("fluid_compute_cpu", "fluid_compute"),
+        ("filament_compute_cpu", "filament_compute"),
+    ] {
+        let (c, w) = (cost[cpu].as_f64(), cost[wall].as_f64());
+        assert!(
+            c.is_some_and(|c| c > 0.0) && w.is_some_and(|w| w > 0.0),
+            "{cpu}: {c:?}, {wall}: {w:?} ({cost})"
+        );
+    }
     for png in ["viscosity.png", "shapes.png"] {
         let bytes = std::fs::read(report_dir.join(png)).unwrap();
         assert_eq!(&bytes[1..4], b"PNG", "{png}");

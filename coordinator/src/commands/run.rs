@@ -665,8 +665,10 @@ pub fn run(a: &RunArgs) -> Result<Finished, RunCommandError> {
             let per = 1.0 / taken.max(1) as f64;
             (
                 n.clone(),
-                serde_json::json!({"wait_s": t[0], "compute_s": t[1], "publish_s": t[2],
-                                   "compute_s_per_step": t[1] * per}),
+                serde_json::json!({"wait_s": t.wait, "compute_s": t.compute, "publish_s": t.publish,
+                                   "compute_cpu_s": t.compute_cpu, "publish_cpu_s": t.publish_cpu,
+                                   "compute_s_per_step": t.compute * per,
+                                   "compute_cpu_s_per_step": t.compute_cpu * per}),
             )
         })
         .collect();
