@@ -86,6 +86,143 @@ pub fn exchange_bytes(count: usize, width: usize) -> u64 {
 /// columns, converged), at the step's end time.
 pub const TOPIC_COUPLING: &str = "/coupling";
 
+/// The filaments as one Foxglove `SceneUpdate` (JSON): an entity "filaments" with a line strip
+/// of its nodes for each filament. Serialised from borrowed slices, with no tree of values
+/// built first (the nodes are most of a record's bytes); keys in alphabetical order.
+fn scene_update(nodes: &[Vec3], per_filament: usize, time: f64) -> Vec<u8> {
+    use serde::ser::{Serialize, Serializer};
+    type None0 = [(); 0];
+    #[derive(serde::Serialize)]
+    struct Stamp {
+        nsec: u64,
+        sec: u64,
+    }
+    #[derive(serde::Serialize)]
+    struct Xyz<T> {
+        x: T,
+        y: T,
+        z: T,
+    }
+    #[derive(serde::Serialize)]
+    struct Rgba {
+        a: f64,
+        b: f64,
+        g: f64,
+        r: f64,
+    }
+    #[derive(serde::Serialize)]
+    struct Orientation {
+        w: u8,
+        x: u8,
+        y: u8,
+        z: u8,
+    }
+    #[derive(serde::Serialize)]
+    struct Pose {
+        orientation: Orientation,
+        position: Xyz<u8>,
+    }
+    struct Points<'a>(&'a [Vec3]);
+    impl Serialize for Points<'_> {
+        fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+            s.collect_seq(self.0.iter().map(|p| Xyz {
+                x: p.v[0],
+                y: p.v[1],
+                z: p.v[2],
+            }))
+        }
+    }
+    #[derive(serde::Serialize)]
+    struct Line<'a> {
+        color: Rgba,
+        colors: None0,
+        indices: None0,
+        points: Points<'a>,
+        pose: Pose,
+        scale_invariant: bool,
+        thickness: f64,
+        #[serde(rename = "type")]
+        kind: u8,
+    }
+    struct Lines<'a>(&'a [Vec3], usize);
+    impl Serialize for Lines<'_> {
+        fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+            s.collect_seq(self.0.chunks(self.1).map(|f| Line {
+                color: Rgba {
+                    a: 1.0,
+                    b: 0.9,
+                    g: 0.4,
+                    r: 0.1,
+                },
+                colors: [],
+                indices: [],
+                points: Points(f),
+                pose: Pose {
+                    orientation: Orientation {
+                        w: 1,
+                        x: 0,
+                        y: 0,
+                        z: 0,
+                    },
+                    position: Xyz { x: 0, y: 0, z: 0 },
+                },
+                scale_invariant: false,
+                thickness: 0.02,
+                kind: 0,
+            }))
+        }
+    }
+    #[derive(serde::Serialize)]
+    struct Entity<'a> {
+        arrows: None0,
+        cubes: None0,
+        cylinders: None0,
+        frame_id: &'static str,
+        frame_locked: bool,
+        id: &'static str,
+        lifetime: Stamp,
+        lines: Lines<'a>,
+        metadata: None0,
+        models: None0,
+        spheres: None0,
+        texts: None0,
+        timestamp: Stamp,
+        triangles: None0,
+    }
+    let sec = time.floor();
+    let entity = Entity {
+        arrows: [],
+        cubes: [],
+        cylinders: [],
+        frame_id: "world",
+        frame_locked: false,
+        id: "filaments",
+        lifetime: Stamp { nsec: 0, sec: 0 },
+        lines: Lines(nodes, per_filament),
+        metadata: [],
+        models: [],
+        spheres: [],
+        texts: [],
+        timestamp: Stamp {
+            nsec: ((time - sec) * 1e9) as u64,
+            sec: sec as u64,
+        },
+        triangles: [],
+    };
+    #[derive(serde::Serialize)]
+    struct SceneUpdate<'a> {
+        deletions: None0,
+        entities: [Entity<'a>; 1],
+    }
+    let mut out = Vec::with_capacity(nodes.len() * 80 + 1024);
+    let update = SceneUpdate {
+        deletions: [],
+        entities: [entity],
+    };
+    serde_json::to_writer(&mut out, &update).expect("json");
+    out
+}
+
 /// The layout of a `/markers` message (schema `cosim.Markers`, encoding `cosim-binary`).
 pub const MARKERS_LAYOUT: &str = "cosim.Markers v1, little-endian: u64 step, u64 count M, then \
 M records of 13 f64: position x y z, weight w, velocity u v w (interpolated at this step's \
@@ -225,35 +362,7 @@ impl Recorder {
         wall: &serde_json::Value,
     ) -> Result<(), mcap::McapError> {
         if self.nodes_per_filament > 0 {
-            let sec = time.floor();
-            let stamp = serde_json::json!({"sec": sec as u64, "nsec": ((time - sec) * 1e9) as u64});
-            let lines: Vec<serde_json::Value> = nodes
-                .chunks(self.nodes_per_filament)
-                .map(|f| {
-                    let points: Vec<_> = f
-                        .iter()
-                        .map(|p| serde_json::json!({"x": p.v[0], "y": p.v[1], "z": p.v[2]}))
-                        .collect();
-                    serde_json::json!({
-                        "type": 0,
-                        "pose": {"position": {"x": 0, "y": 0, "z": 0},
-                                 "orientation": {"x": 0, "y": 0, "z": 0, "w": 1}},
-                        "thickness": 0.02, "scale_invariant": false, "points": points,
-                        "color": {"r": 0.1, "g": 0.4, "b": 0.9, "a": 1.0},
-                        "colors": [], "indices": []
-                    })
-                })
-                .collect();
-            let update = serde_json::json!({
-                "deletions": [],
-                "entities": [{
-                    "timestamp": stamp, "frame_id": "world", "id": "filaments",
-                    "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": false, "metadata": [],
-                    "arrows": [], "cubes": [], "spheres": [], "cylinders": [], "lines": lines,
-                    "triangles": [], "texts": [], "models": []
-                }]
-            });
-            let data = serde_json::to_vec(&update).expect("json");
+            let data = scene_update(nodes, self.nodes_per_filament, time);
             self.write(self.filaments, time, &data)?;
         }
         let map = |v: &[(String, f64)]| -> serde_json::Map<String, serde_json::Value> {
@@ -355,5 +464,72 @@ impl Recorder {
     pub fn finish(mut self) -> Result<(), mcap::McapError> {
         self.writer.finish()?;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The SceneUpdate as a tree of JSON values, the way Foxglove's schema spells it.
+    fn scene_update_as_values(nodes: &[Vec3], per_filament: usize, time: f64) -> Vec<u8> {
+        let sec = time.floor();
+        let lines: Vec<serde_json::Value> = nodes
+            .chunks(per_filament)
+            .map(|f| {
+                let points: Vec<_> = f
+                    .iter()
+                    .map(|p| serde_json::json!({"x": p.v[0], "y": p.v[1], "z": p.v[2]}))
+                    .collect();
+                serde_json::json!({
+                    "type": 0,
+                    "pose": {"position": {"x": 0, "y": 0, "z": 0},
+                             "orientation": {"x": 0, "y": 0, "z": 0, "w": 1}},
+                    "thickness": 0.02, "scale_invariant": false, "points": points,
+                    "color": {"r": 0.1, "g": 0.4, "b": 0.9, "a": 1.0},
+                    "colors": [], "indices": []
+                })
+            })
+            .collect();
+        serde_json::to_vec(&serde_json::json!({
+            "deletions": [],
+            "entities": [{
+                "timestamp": {"sec": sec as u64, "nsec": ((time - sec) * 1e9) as u64},
+                "frame_id": "world", "id": "filaments",
+                "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": false, "metadata": [],
+                "arrows": [], "cubes": [], "spheres": [], "cylinders": [], "lines": lines,
+                "triangles": [], "texts": [], "models": []
+            }]
+        }))
+        .unwrap()
+    }
+
+    #[test]
+    fn the_streamed_scene_update_has_the_bytes_of_the_value_tree() {
+        // Three filaments of four nodes, coordinates of every kind JSON writes differently.
+        let nodes: Vec<Vec3> = (0..12)
+            .map(|k| Vec3 {
+                v: [
+                    k as f64 / 7.0,
+                    -1e-300 * k as f64,
+                    if k == 5 { f64::NAN } else { 3.0 + k as f64 },
+                ],
+            })
+            .collect();
+        for time in [0.0, 2.75, 1234.000125] {
+            let streamed = scene_update(&nodes, 4, time);
+            assert_eq!(
+                String::from_utf8(streamed).unwrap(),
+                String::from_utf8(scene_update_as_values(&nodes, 4, time)).unwrap()
+            );
+        }
+        let v: serde_json::Value = serde_json::from_slice(&scene_update(&nodes, 4, 1.5)).unwrap();
+        let lines = v["entities"][0]["lines"].as_array().unwrap();
+        assert_eq!(lines.len(), 3);
+        assert_eq!(lines[1]["points"][0]["x"].as_f64(), Some(4.0 / 7.0));
+        assert!(
+            lines[1]["points"][1]["z"].is_null(),
+            "NaN is written as null"
+        );
     }
 }
