@@ -8,7 +8,9 @@
 //! of the suspension under gravity.
 
 use crate::filament::shape_from_angle;
-use crate::ibm::{step_coupled, stresslet, CouplingScratch, MarkerLayout, Rigid, MARKERS_PER_NODE};
+use crate::ibm::{
+    step_coupled, stresslet, CouplingScratch, Frame, MarkerLayout, Rigid, MARKERS_PER_NODE,
+};
 use crate::interactions::{InteractionParams, Interactions, Morse};
 use crate::rigid::{step_rigid, RigidFibre, RigidScratch, STATE_VALUES};
 use crate::suspension::{summarise, Suspension};
@@ -63,6 +65,10 @@ struct Coupling {
     forces: Vec<V3>,
     positions: Vec<V3>,
     weights: Vec<f64>,
+    /// The frame (tangent, ghost offsets) of every node where the markers were placed: the
+    /// step's start in a step, its end in a Converge (computed once, by
+    /// [`FilamentComponent::place_markers`], for every projection of the step).
+    frames: Vec<Frame>,
     /// The channel's height: a ghost point that a wall contact has pushed through a wall is
     /// published on the wall ([`FilamentComponent::place_markers`]).
     height: f64,
@@ -106,10 +112,8 @@ struct Implicit {
     gain: f64,
     /// Scratch: per-node rigid motions.
     rigid: Vec<Rigid>,
-    /// Scratch reused every iteration: node positions (the step's start, or its end in a
-    /// Converge), the marker velocities a Converge reads (the buffer the step gave back), and
-    /// H(x).
-    nodes_scratch: Vec<V3>,
+    /// Scratch reused every iteration: the marker velocities a Converge reads (the buffer the
+    /// step gave back), and H(x).
     spare: Vec<V3>,
     image: Vec<f64>,
 }
@@ -215,10 +219,10 @@ fn read_velocities(io: &Io, u_ib: &mut [V3]) -> Result<(), LifecycleError> {
     Ok(())
 }
 
-/// [`MarkerLayout::reduce`] for every filament (`nodes` each) of the node positions `x`.
+/// [`MarkerLayout::reduce`] for every filament (`nodes` each) of the node frames `x`.
 fn reduce_all(
     layout: &MarkerLayout,
-    x: &[V3],
+    x: &[Frame],
     nodes: usize,
     a: &[V3],
     out: &mut [Rigid],
@@ -234,7 +238,7 @@ fn reduce_all(
 /// [`MarkerLayout::expand`] for every filament.
 fn expand_all(
     layout: &MarkerLayout,
-    x: &[V3],
+    x: &[Frame],
     nodes: usize,
     rigid: &[Rigid],
     out: &mut [V3],
@@ -330,6 +334,7 @@ impl FilamentComponent {
                     forces: vec![[0.0; 3]; m],
                     positions: vec![[0.0; 3]; m],
                     weights: vec![0.0; m],
+                    frames: vec![Frame::default(); nodes],
                     height: scene.fluid.as_ref().map_or(f64::INFINITY, |f| f.size[1]),
                     implicit: scene.coupling.is_implicit().then(|| Implicit {
                         config: scene.coupling.clone(),
@@ -346,7 +351,6 @@ impl FilamentComponent {
                         dt: scene.run.dt,
                         gain: forcing_gain(scene),
                         rigid: vec![[[0.0; 3]; 2]; nodes],
-                        nodes_scratch: vec![],
                         spare: vec![],
                         image: vec![],
                     }),
@@ -469,17 +473,22 @@ impl FilamentComponent {
         if let Some(c) = &mut self.coupling {
             let per = self.suspension.filaments()[0].nodes() * MARKERS_PER_NODE;
             let (layout, height) = (&c.layout, c.height);
+            let nodes = per / MARKERS_PER_NODE;
             self.suspension
                 .filaments()
                 .par_iter()
+                .zip(c.frames.par_chunks_mut(nodes))
                 .zip(
                     c.positions
                         .par_chunks_mut(per)
                         .zip(c.weights.par_chunks_mut(per)),
                 )
                 .with_min_len(8)
-                .try_for_each(|(f, (x, w))| {
-                    layout.markers(f, x, w).map_err(component_error)?;
+                .try_for_each(|((f, frames), (x, w))| {
+                    layout
+                        .frames(f.positions(), frames)
+                        .and_then(|()| layout.markers_in(f, frames, x, w))
+                        .map_err(component_error)?;
                     for (k, p) in x.iter_mut().enumerate() {
                         if k % MARKERS_PER_NODE != 0 {
                             p[1] = p[1].clamp(0.0, height);
@@ -631,22 +640,9 @@ impl Component for FilamentComponent {
                 let per = self.suspension.filaments()[0].nodes() * MARKERS_PER_NODE;
                 let (layout, substeps) = (c.layout, c.substeps);
                 let nodes = per / MARKERS_PER_NODE;
-                // The step's start positions, for the implicit coupling's projections (the
-                // explicit step needs none: its buffer stays empty).
-                let mut start = c
-                    .implicit
-                    .as_mut()
-                    .map(|i| std::mem::take(&mut i.nodes_scratch))
-                    .unwrap_or_default();
-                if c.implicit.is_some() {
-                    start.clear();
-                    start.extend(
-                        self.suspension
-                            .filaments()
-                            .iter()
-                            .flat_map(|f| f.positions().iter().copied()),
-                    );
-                }
+                // The implicit coupling's projections are on the node frames of the step's
+                // start, where the markers were placed.
+                let start = &c.frames;
                 let gain = c.implicit.as_ref().map_or(1.0, |i| i.gain);
                 if let Some(imp) = &mut c.implicit {
                     imp.dt = dt / imp.gain;
@@ -654,7 +650,7 @@ impl Component for FilamentComponent {
                         // A new step: the warm start x₀ = P V − τ P F + S P F of the last
                         // committed step's force, with V the velocities at this step's markers.
                         imp.acceleration.new_window();
-                        reduce_all(&layout, &start, nodes, &c.u_ib, &mut imp.rigid)?;
+                        reduce_all(&layout, start, nodes, &c.u_ib, &mut imp.rigid)?;
                         let tau = imp.dt;
                         for (((x, v), f), s) in imp
                             .x
@@ -675,7 +671,7 @@ impl Component for FilamentComponent {
                     for (r, x) in imp.rigid.iter_mut().zip(imp.x.chunks_exact(6)) {
                         *r = [[x[0], x[1], x[2]], [x[3], x[4], x[5]]];
                     }
-                    expand_all(&layout, &start, nodes, &imp.rigid, &mut c.u_ib)?;
+                    expand_all(&layout, start, nodes, &imp.rigid, &mut c.u_ib)?;
                 }
                 let work = self
                     .suspension
@@ -701,7 +697,7 @@ impl Component for FilamentComponent {
                 }
                 .map_err(component_error)?;
                 if let Some(imp) = &mut c.implicit {
-                    reduce_all(&layout, &start, nodes, &c.forces, &mut imp.rigid)?;
+                    reduce_all(&layout, start, nodes, &c.forces, &mut imp.rigid)?;
                     imp.force.copy_from_slice(flat(&imp.rigid));
                     if let Some(compliance) = &imp.compliance {
                         start
@@ -713,7 +709,6 @@ impl Component for FilamentComponent {
                                 layout.slip(x, compliance, f, o).map_err(component_error)
                             })?;
                     }
-                    imp.nodes_scratch = start;
                 }
                 io.vec3_out(names::MARKER_FORCES)?
                     .write_slice(Vec3::cast(&c.forces))
@@ -907,24 +902,24 @@ impl Component for FilamentComponent {
             .filaments()
             .first()
             .map_or(0, Filament::nodes);
-        let layout = self
-            .coupling
-            .as_ref()
-            .map(|c| c.layout)
-            .ok_or_else(|| component_error("converge: the filaments are not coupled"))?;
         let markers = self.markers();
-        let filaments = self.suspension.filaments();
-        let imp = implicit(&mut self.coupling)?;
-        let mut end = std::mem::take(&mut imp.nodes_scratch);
-        end.clear();
-        end.extend(filaments.iter().flat_map(|f| f.positions().iter().copied()));
+        let c = self
+            .coupling
+            .as_mut()
+            .ok_or_else(|| component_error("converge: the filaments are not coupled"))?;
+        let layout = c.layout;
+        // The markers of the step's end, where the fluid answered, were placed on these frames.
+        let end = &c.frames;
+        let imp = c
+            .implicit
+            .as_mut()
+            .ok_or_else(|| component_error("the filaments' coupling is not implicit"))?;
         let mut v = std::mem::take(&mut imp.spare);
         v.clear();
         v.resize(markers, [0.0; 3]);
         read_velocities(io, &mut v)?;
         let finite = v.iter().all(|u| u.iter().all(|x| x.is_finite()));
-        reduce_all(&layout, &end, nodes, &v, &mut imp.rigid)?;
-        imp.nodes_scratch = end;
+        reduce_all(&layout, end, nodes, &v, &mut imp.rigid)?;
         imp.image.clear();
         imp.image.extend(
             flat(&imp.rigid)

@@ -121,6 +121,15 @@ impl MarkerLayout {
         2.0 * self.ghost_radius * self.ghost_radius / (MARKERS_PER_NODE as f64 * dt)
     }
 
+    /// The frames ([`MarkerLayout::ghosts`]) of every node of `x` into `out`.
+    pub fn frames(&self, x: &[V3], out: &mut [Frame]) -> Result<(), FilamentError> {
+        check_len("node frames", out.len(), x.len())?;
+        for (i, f) in out.iter_mut().enumerate() {
+            *f = self.ghosts(x, i);
+        }
+        Ok(())
+    }
+
     /// Marker positions and spreading weights of `filament`, node by node (node, +n₁, -n₁, +n₂,
     /// -n₂), into slices of `MARKERS_PER_NODE × nodes` entries.
     pub fn markers(
@@ -129,14 +138,27 @@ impl MarkerLayout {
         positions: &mut [V3],
         weights: &mut [f64],
     ) -> Result<(), FilamentError> {
+        let mut frames = vec![Frame::default(); filament.nodes()];
+        self.frames(filament.positions(), &mut frames)?;
+        self.markers_in(filament, &frames, positions, weights)
+    }
+
+    /// [`MarkerLayout::markers`] on the node frames of the filament's positions.
+    pub fn markers_in(
+        &self,
+        filament: &Filament,
+        frames: &[Frame],
+        positions: &mut [V3],
+        weights: &mut [f64],
+    ) -> Result<(), FilamentError> {
         let x = filament.positions();
         let n = x.len();
         let count = n * MARKERS_PER_NODE;
+        check_len("node frames", frames.len(), n)?;
         check_len("marker positions", positions.len(), count)?;
         check_len("marker weights", weights.len(), count)?;
         let ds = filament.spacing();
-        for i in 0..n {
-            let (_, offsets) = self.ghosts(x, i);
+        for (i, (_, offsets)) in frames.iter().enumerate() {
             let node_weight =
                 self.weight_per_length * if i == 0 || i == n - 1 { 0.5 * ds } else { ds };
             let k = i * MARKERS_PER_NODE;
@@ -195,7 +217,7 @@ impl MarkerLayout {
 }
 
 /// A node's unit tangent and the offsets of its ghosts.
-pub(crate) type Frame = (V3, [V3; GHOSTS]);
+pub type Frame = (V3, [V3; GHOSTS]);
 
 /// Values per node of the rigid motions of a cross-section: the translation and the
 /// rotation times the ghost radius (both in the units of the marker values).
@@ -209,14 +231,19 @@ impl MarkerLayout {
     /// What a filament feels of the marker values (the mean and the ghosts' moment) depends
     /// on this projection alone; the rest (strain and squeeze of the cross-section) it
     /// cannot resist.
-    pub fn reduce(&self, x: &[V3], a: &[V3], out: &mut [Rigid]) -> Result<(), FilamentError> {
-        let n = x.len();
+    /// The nodes are given by their frames ([`MarkerLayout::frames`]).
+    pub fn reduce(
+        &self,
+        frames: &[Frame],
+        a: &[V3],
+        out: &mut [Rigid],
+    ) -> Result<(), FilamentError> {
+        let n = frames.len();
         check_len("marker values", a.len(), n * MARKERS_PER_NODE)?;
         check_len("rigid motions", out.len(), n)?;
         let r = self.ghost_radius;
         let r2 = r * r;
-        for i in 0..n {
-            let (t, offsets) = self.ghosts(x, i);
+        for (i, &(t, offsets)) in frames.iter().enumerate() {
             let k = i * MARKERS_PER_NODE;
             let mut mean = [0.0; 3];
             for v in &a[k..k + MARKERS_PER_NODE] {
@@ -239,13 +266,17 @@ impl MarkerLayout {
     /// The marker values of the rigid cross-section motions `rigid` at each node of `x`:
     /// ā at the node, ā + ω × r_g at its ghosts (the inverse of [`MarkerLayout::reduce`] on
     /// rigid motions).
-    pub fn expand(&self, x: &[V3], rigid: &[Rigid], out: &mut [V3]) -> Result<(), FilamentError> {
-        let n = x.len();
+    pub fn expand(
+        &self,
+        frames: &[Frame],
+        rigid: &[Rigid],
+        out: &mut [V3],
+    ) -> Result<(), FilamentError> {
+        let n = frames.len();
         check_len("rigid motions", rigid.len(), n)?;
         check_len("marker values", out.len(), n * MARKERS_PER_NODE)?;
         let r = self.ghost_radius;
-        for i in 0..n {
-            let (_, offsets) = self.ghosts(x, i);
+        for (i, (_, offsets)) in frames.iter().enumerate() {
             let [mean, rw] = rigid[i];
             let omega = scale(rw, 1.0 / r);
             let k = i * MARKERS_PER_NODE;
@@ -268,19 +299,18 @@ impl MarkerLayout {
     /// tangent, free in this model, does not slip.
     pub fn slip(
         &self,
-        x: &[V3],
+        frames: &[Frame],
         c: &interfaces::thickness::Compliance,
         force: &[Rigid],
         out: &mut [Rigid],
     ) -> Result<(), FilamentError> {
-        let n = x.len();
+        let n = frames.len();
         check_len("rigid forces", force.len(), n)?;
         check_len("slips", out.len(), n)?;
         let w = self.weight_per_length;
         let r = self.ghost_radius;
         let rotation = c.rotation * 2.0 * r * r * w / MARKERS_PER_NODE as f64;
-        for i in 0..n {
-            let t = tangent(x, i);
+        for (i, &(t, _)) in frames.iter().enumerate() {
             let [f, rw] = force[i];
             let along = dot(f, t);
             let normal = normal_part(f, t);
@@ -585,7 +615,9 @@ mod tests {
             })
             .collect();
         let mut out = vec![[[0.0; 3]; 2]; 4];
-        layout.slip(&x, &c, &force, &mut out).unwrap();
+        layout
+            .slip(&frames_of(&layout, &x), &c, &force, &mut out)
+            .unwrap();
         for (i, [v, w]) in out.iter().enumerate() {
             let k = 1.0 + i as f64;
             // w (λ⊥ f⊥ + λ∥ f∥); rotation: λ_r (2 r² w / 5) × the normal part only.
@@ -602,7 +634,9 @@ mod tests {
                 );
             }
         }
-        assert!(layout.slip(&x, &c, &force[..3], &mut out).is_err());
+        assert!(layout
+            .slip(&frames_of(&layout, &x), &c, &force[..3], &mut out)
+            .is_err());
     }
 
     #[test]
@@ -638,6 +672,12 @@ mod tests {
             }
             assert!(dot(n1, t).abs() < 1e-15 && dot(n2, t).abs() < 1e-15);
         }
+    }
+
+    fn frames_of(layout: &MarkerLayout, x: &[V3]) -> Vec<Frame> {
+        let mut f = vec![Frame::default(); x.len()];
+        layout.frames(x, &mut f).unwrap();
+        f
     }
 
     /// A bent filament (so that the node frames differ) of `n` nodes.
@@ -689,7 +729,9 @@ mod tests {
             }
         }
         let mut back = vec![[[0.0; 3]; 2]; n];
-        layout.reduce(&x, &a, &mut back).unwrap();
+        layout
+            .reduce(&frames_of(&layout, &x), &a, &mut back)
+            .unwrap();
         for i in 0..n {
             for j in 0..2 {
                 for c in 0..3 {
@@ -703,7 +745,9 @@ mod tests {
             }
         }
         let mut again = vec![[0.0; 3]; m];
-        layout.expand(&x, &back, &mut again).unwrap();
+        layout
+            .expand(&frames_of(&layout, &x), &back, &mut again)
+            .unwrap();
         for (p, q) in again.iter().zip(&a) {
             for c in 0..3 {
                 assert!((p[c] - q[c]).abs() < 1e-13);
@@ -716,8 +760,12 @@ mod tests {
                 [(1.3 * f).sin(), (0.7 * f).cos(), (2.1 * f + 0.3).sin()]
             })
             .collect();
-        layout.reduce(&x, &b, &mut back).unwrap();
-        layout.expand(&x, &back, &mut again).unwrap();
+        layout
+            .reduce(&frames_of(&layout, &x), &b, &mut back)
+            .unwrap();
+        layout
+            .expand(&frames_of(&layout, &x), &back, &mut again)
+            .unwrap();
         for i in 0..n {
             let (_, offsets) = layout.ghosts(&x, i);
             let k = i * MARKERS_PER_NODE;
