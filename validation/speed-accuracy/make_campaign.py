@@ -68,8 +68,9 @@ filaments.threads = 1
 filaments.suspension.min_gap = 0.25
 '''
 
-# Cheapest first within a kind, kinds in the order of CORNERS: a failure at large dt shows
-# early, and the costly dt = 1e-3 runs come last.
+# Cheapest first within a kind, kinds in the order of CORNERS, and the costly dt = 1e-3 runs
+# of every kind after all the others: a failure at large dt and the chosen dt of each kind
+# show early; 1e-3 is needed only as the dt/2 run of a kind whose chosen dt is 2e-3.
 def done():
     """The cases that results.csv holds as completed or failed."""
     path = pathlib.Path(__file__).with_name("results.csv")
@@ -81,8 +82,9 @@ def done():
 if __name__ == "__main__":
     remaining = "--remaining" in sys.argv[1:]
     skip = done() if remaining else set()
-    blocks = [case(rule, *c, dt) for c in CORNERS for rule in RULES for dt in reversed(DTS)
-              if name(rule, *c, dt) not in skip]
+    order = [(c, rule, dt) for last in (False, True) for c in CORNERS for rule in RULES
+             for dt in reversed(DTS) if (dt == min(DTS)) == last]
+    blocks = [case(rule, *c, dt) for c, rule, dt in order if name(rule, *c, dt) not in skip]
     out = "campaign-remaining.toml" if remaining else "campaign.toml"
     pathlib.Path(__file__).with_name(out).write_text(HEAD + "\n" + "\n".join(blocks))
     print(f"{out}: {len(blocks)} cases")
