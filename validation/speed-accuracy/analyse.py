@@ -116,12 +116,14 @@ def main():
              "iterations | ms a step | wall s a strain unit | |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     choice = ["| rule | Re | B̃ | φ | first failure | largest Δt within 1 % of Δt/2 and 2× below "
-              "the failure | wall s a strain unit there |", "|---|---|---|---|---|---|---|"]
+              "the failure | wall s a strain unit there | cheapest such Δt (wall s a strain unit) |",
+              "|---|---|---|---|---|---|---|---|"]
     points = []
     for kind, runs in by.items():
         failed = [dt for dt, r in runs.items() if r["status"] == "failed"]
         first = min(failed) if failed else None
         best = None
+        admissible = []
         for dt in sorted(runs):
             r = runs[dt]
             half = runs.get(dt / 2)
@@ -134,6 +136,7 @@ def main():
                 below = first is None or dt * MARGIN <= first
                 if ok and below and all(runs[d]["status"] == "completed" for d in runs if d < dt):
                     best = dt
+                    admissible.append(dt)
             f = lambda v, p=4: "" if v is None else f"{v:.{p}f}"
             if r["status"] == "completed" and "eta_wall" in r:
                 lines.append(
@@ -147,11 +150,16 @@ def main():
                              f"| | | | | | | | {r['status']}: {r.get('cause', '')} |")
         done = all(r["status"] in ("completed", "failed") for r in runs.values())
         cost = runs[best]["wall_s_per_strain"] if best else None
+        # The iterations a step grow with dt (the grid rule's most): a smaller admissible dt
+        # can cost less a strain unit. The costs are of a loaded machine (good to ~1.5x).
+        cheap = min(admissible, key=lambda d: runs[d]["wall_s_per_strain"], default=None)
+        cheap_text = "" if cheap is None else f"{cheap:g} ({runs[cheap]['wall_s_per_strain']:.1f})"
         choice.append(
             f"| {kind[0]} | {kind[1]:g} | {kind[2]:g} | {kind[3]:g} | "
             f"{'none' if first is None else f'{first:g}'} | "
             f"{(f'{best:g}' if best else 'none') + ('' if done else ' (cases remain)')} | "
-            f"{'' if cost is None else f'{cost:.1f}'} |")
+            f"{'' if cost is None else f'{cost:.1f}'} | "
+            f"{cheap_text} |")
     (HERE / "table.md").write_text("\n".join(lines) + "\n\n" + "\n".join(choice) + "\n")
     print("\n".join(choice))
     chart(points)
