@@ -232,6 +232,78 @@ pub struct Accelerator {
     kept: usize,
 }
 
+/// A Householder QR factorisation of a tall matrix on one thread. faer's parallel
+/// factorisation splits its sums by the thread count, so that the least squares (and with it
+/// every iterate of the coupling) would change in the last bits with the threads a node runs;
+/// on one thread it does not. The matrix is m × c with c ≤ the accelerator's columns (tens).
+struct SerialQr {
+    /// The Householder basis (unit lower trapezoidal, m × c) and its block coefficients.
+    basis: faer::Mat<f64>,
+    coefficients: faer::Mat<f64>,
+    /// R, c × c upper triangular.
+    r: faer::Mat<f64>,
+}
+
+impl SerialQr {
+    fn new(mut a: faer::Mat<f64>) -> SerialQr {
+        use faer::dyn_stack::{MemBuffer, MemStack};
+        use faer::linalg::qr::no_pivoting::factor;
+        let (m, n) = a.shape();
+        assert!(m >= n, "a tall matrix");
+        let block = factor::recommended_block_size::<f64>(m, n);
+        let mut coefficients = faer::Mat::zeros(block, n);
+        let params = Default::default();
+        let scratch = factor::qr_in_place_scratch::<f64>(m, n, block, faer::Par::Seq, params);
+        factor::qr_in_place(
+            a.as_mut(),
+            coefficients.as_mut(),
+            faer::Par::Seq,
+            MemStack::new(&mut MemBuffer::new(scratch)),
+            params,
+        );
+        // Split as faer's own solver does: R from the upper triangle, the basis below it.
+        let r = faer::Mat::from_fn(n, n, |i, j| if i <= j { a[(i, j)] } else { 0.0 });
+        for j in 0..n {
+            for i in 0..j {
+                a[(i, j)] = 0.0;
+            }
+            a[(j, j)] = 1.0;
+        }
+        SerialQr {
+            basis: a,
+            coefficients,
+            r,
+        }
+    }
+
+    /// R's diagonal entry j.
+    fn r_diagonal(&self, j: usize) -> f64 {
+        self.r[(j, j)]
+    }
+
+    /// argmin ‖A α − b‖.
+    fn solve_lstsq(&self, b: impl Iterator<Item = f64>) -> Vec<f64> {
+        use faer::dyn_stack::{MemBuffer, MemStack};
+        use faer::linalg::qr::no_pivoting::solve;
+        let (m, n) = self.basis.shape();
+        let mut rhs = faer::Mat::<f64>::zeros(m, 1);
+        for (i, v) in b.enumerate() {
+            rhs[(i, 0)] = v;
+        }
+        let block = self.coefficients.nrows();
+        let scratch = solve::solve_lstsq_in_place_scratch::<f64>(m, n, block, 1, faer::Par::Seq);
+        solve::solve_lstsq_in_place(
+            self.basis.as_ref(),
+            self.coefficients.as_ref(),
+            self.r.as_ref(),
+            rhs.as_mut(),
+            faer::Par::Seq,
+            MemStack::new(&mut MemBuffer::new(scratch)),
+        );
+        (0..n).map(|j| rhs[(j, 0)]).collect()
+    }
+}
+
 impl Accelerator {
     pub fn new(c: &CouplingScene) -> Accelerator {
         Accelerator {
@@ -339,26 +411,22 @@ impl Accelerator {
             }
             let c = cols.len().min(m).min(self.max_columns);
             cols.truncate(c);
-            let v = faer::Mat::<f64>::from_fn(m, c, |i, j| cols[j].0[i]);
-            let qr = v.qr();
-            let rr = qr.thin_R();
+            let qr = SerialQr::new(faer::Mat::<f64>::from_fn(m, c, |i, j| cols[j].0[i]));
             // QR filter: the first column nearly dependent on those before it is dropped, and
             // the factorisation is repeated (preCICE's QR1 filter, relative to the column).
             let drop = (0..c).find(|&j| {
-                let d = rr[(j, j)].abs();
+                let d = qr.r_diagonal(j).abs();
                 d.is_nan() || d < self.filter * norm(&cols[j].0)
             });
             if let Some(j) = drop {
                 cols.remove(j);
                 continue;
             }
-            let rhs = faer::Mat::<f64>::from_fn(m, 1, |i, _| -r[i]);
-            use faer::linalg::solvers::SolveLstsq;
-            let alpha = qr.solve_lstsq(&rhs);
+            let alpha = qr.solve_lstsq(r.iter().map(|v| -v));
             self.kept = c;
             let mut out = hx.to_vec();
             for (j, (_, w)) in cols.iter().enumerate() {
-                let a = alpha[(j, 0)];
+                let a = alpha[j];
                 for (o, wi) in out.iter_mut().zip(w) {
                     *o += a * wi;
                 }
@@ -426,6 +494,55 @@ impl Accelerator {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_serial_least_squares_solves_the_normal_equations_and_ignores_the_threads() {
+        // 200 × 3, with b = A α* + e, e orthogonal to A's columns: the minimiser is α*.
+        let m = 200;
+        let col = |i: usize, j: usize| ((i * (j + 3)) as f64 * 0.37).sin() + (j as f64) * 0.1;
+        let a = faer::Mat::<f64>::from_fn(m, 3, col);
+        let star = [0.5, -2.0, 3.25];
+        // e: a vector made orthogonal to the columns by Gram–Schmidt on them.
+        let mut e: Vec<f64> = (0..m).map(|i| ((i * i) as f64 * 0.11).cos()).collect();
+        let mut basis: Vec<Vec<f64>> = vec![];
+        for j in 0..3 {
+            let mut q: Vec<f64> = (0..m).map(|i| col(i, j)).collect();
+            for b in &basis {
+                let d = dot(&q, b);
+                q.iter_mut().zip(b).for_each(|(x, y)| *x -= d * y);
+            }
+            let n = norm(&q);
+            q.iter_mut().for_each(|x| *x /= n);
+            basis.push(q);
+        }
+        for b in &basis {
+            let d = dot(&e, b);
+            e.iter_mut().zip(b).for_each(|(x, y)| *x -= d * y);
+        }
+        let b: Vec<f64> = (0..m)
+            .map(|i| (0..3).map(|j| col(i, j) * star[j]).sum::<f64>() + e[i])
+            .collect();
+        let solve = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| SerialQr::new(a.clone()).solve_lstsq(b.iter().copied()))
+        };
+        let alpha = solve(1);
+        for j in 0..3 {
+            assert!(
+                (alpha[j] - star[j]).abs() < 1e-12 * star[j].abs().max(1.0),
+                "{alpha:?} against {star:?}"
+            );
+        }
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&alpha), bits(&solve(3)));
+        // |R_jj| is the length of column j's part orthogonal to the columns before it.
+        let qr = SerialQr::new(a.clone());
+        let first = norm(&(0..m).map(|i| col(i, 0)).collect::<Vec<_>>());
+        assert!((qr.r_diagonal(0).abs() - first).abs() < 1e-12 * first);
+    }
 
     /// H(x) = A x + b with A = diag(a): the fixed point x* = b / (1 − a), known exactly.
     fn affine<'a>(a: &'a [f64], b: &'a [f64]) -> impl Fn(&[f64]) -> Vec<f64> + 'a {
