@@ -12,6 +12,7 @@
 //! filaments measure the slip of each iterate ([`coupling`]), until it holds the tolerance.
 
 pub mod bench;
+pub mod checkpoint;
 pub mod commands;
 pub mod coupling;
 pub mod limits;

@@ -253,11 +253,22 @@ fn checkpoint<T: Transport>(
                 format!("checkpoint: {}", r.message()),
             ));
         }
-        let file = dir.join(format!("{}-{step}.state", side.name));
-        states.insert(side.name.clone(), serde_json::json!(file));
+        // Named relative to the checkpoint (a moved directory restarts), with its size and
+        // checksum (a restart refuses any other bytes).
+        let name = format!("{}-{step}.state", side.name);
+        let bytes = std::fs::read(dir.join(&name))
+            .map_err(|e| fail(&side.name, step, format!("checkpoint: {name}: {e}")))?;
+        states.insert(
+            side.name.clone(),
+            serde_json::json!({
+                "file": name, "bytes": bytes.len(), "sha256": crate::checkpoint::sha256(&bytes),
+            }),
+        );
     }
     let description = serde_json::json!({
+        "format": crate::checkpoint::FORMAT,
         "step": step, "run_id": format!("{:x}", opts.run_id), "states": states,
+        "scene_sha256": crate::checkpoint::sha256(opts.scene_toml.as_bytes()),
         "scene": opts.scene_toml,
     });
     let path = dir.join(format!("checkpoint-{step}.json"));

@@ -322,10 +322,21 @@ pub fn serve<T: Transport, C: Component>(
                             "asked to restore, but given no state (--restore)".into(),
                         )
                     })?;
-                    let state = std::fs::read(path).map_err(|e| {
+                    let bytes = std::fs::read(path).map_err(|e| {
                         NodeError::Protocol(format!("state {}: {e}", path.display()))
                     })?;
-                    c.set_state(&state)?;
+                    let (h, state) = crate::state::read_state_file(&bytes).map_err(|e| {
+                        NodeError::Protocol(format!("state {}: {e}", path.display()))
+                    })?;
+                    if h.step != cmd.step {
+                        return Err(NodeError::Protocol(format!(
+                            "state {} holds step {}, the run restarts at step {}",
+                            path.display(),
+                            h.step,
+                            cmd.step
+                        )));
+                    }
+                    c.set_state(state)?;
                 }
                 let received = ports.receive(true, opts)?;
                 answer.wait_ns = nanos(started.elapsed());
@@ -402,7 +413,11 @@ pub fn serve<T: Transport, C: Component>(
                 let dir = opts.checkpoint_dir.as_ref().ok_or_else(|| {
                     NodeError::Protocol("asked to checkpoint, but given no --checkpoint-dir".into())
                 })?;
-                let state = c.get_state()?;
+                let header = crate::state::StateHeader {
+                    step: cmd.step,
+                    run_id: opts.run_id,
+                };
+                let state = crate::state::state_file(header, &c.get_state()?);
                 let path = dir.join(format!("{node}-{}.state", cmd.step));
                 let partial = path.with_extension("partial");
                 std::fs::write(&partial, &state)

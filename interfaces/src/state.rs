@@ -91,3 +91,49 @@ impl<'a> StateReader<'a> {
         }
     }
 }
+
+/// A node's state file (what a Checkpoint command writes and `--restore` reads): the magic
+/// `COSIMST1`, the step after which the state was taken and the run id of the run that took it
+/// (each a u64, little-endian), then the component's state bytes. The coordinator checks the
+/// header (and the file's checksum, which the checkpoint records) before any node starts.
+pub const STATE_MAGIC: [u8; 8] = *b"COSIMST1";
+/// Bytes before the component's state.
+pub const STATE_HEADER: usize = 24;
+
+/// What a state file's header says.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct StateHeader {
+    pub step: u64,
+    pub run_id: u64,
+}
+
+/// The bytes of a state file for `state`.
+pub fn state_file(header: StateHeader, state: &[u8]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(STATE_HEADER + state.len());
+    out.extend_from_slice(&STATE_MAGIC);
+    out.extend_from_slice(&header.step.to_le_bytes());
+    out.extend_from_slice(&header.run_id.to_le_bytes());
+    out.extend_from_slice(state);
+    out
+}
+
+/// A state file's header and the component's state, or why the bytes are not a state file.
+pub fn read_state_file(bytes: &[u8]) -> Result<(StateHeader, &[u8]), String> {
+    if bytes.len() < STATE_HEADER {
+        return Err(format!(
+            "{} bytes: too short for a state file (a {STATE_HEADER}-byte header first)",
+            bytes.len()
+        ));
+    }
+    if bytes[..8] != STATE_MAGIC {
+        return Err("not a cosim state file (no COSIMST1 header)".into());
+    }
+    let word = |k: usize| u64::from_le_bytes(bytes[k..k + 8].try_into().expect("eight bytes"));
+    Ok((
+        StateHeader {
+            step: word(8),
+            run_id: word(16),
+        },
+        &bytes[STATE_HEADER..],
+    ))
+}

@@ -127,6 +127,11 @@ class Report(ctypes.Structure):
 for _t, _size in [(Vec3, 24), (Marker, 32), (Header, 56), (Command, 32), (Report, 488)]:
     assert ctypes.sizeof(_t) == _size and ctypes.alignment(_t) == 8, _t.type_name()
 
+# A state file (docs/ports.md): the magic, the step and the run id (u64, little-endian), then
+# the model's state.
+STATE_MAGIC = b"COSIMST1"
+STATE_HEADER = 24
+
 ELEMENTS = {"Vec3": Vec3, "Marker": Marker}
 FLOATS = {Vec3: 3, Marker: 4}
 
@@ -437,7 +442,15 @@ def _serve(node, model, args, run_id, parent):
                     if not args.restore:
                         raise ProtocolError("asked to restore, but given no state (--restore)")
                     with open(args.restore, "rb") as f:
-                        model.set_state(f.read())
+                        data = f.read()
+                    # The state file's header (docs/ports.md): magic, step, run id.
+                    if len(data) < STATE_HEADER or data[:8] != STATE_MAGIC:
+                        raise ProtocolError(f"state {args.restore}: not a cosim state file")
+                    step = int.from_bytes(data[8:16], "little")
+                    if step != cmd.step:
+                        raise ProtocolError(
+                            f"state {args.restore} holds step {step}, the run restarts at step {cmd.step}")
+                    model.set_state(data[STATE_HEADER:])
                 got = receive(True)
                 model.initialise(got)
                 send(model.initial_outputs(), cmd.step, cmd.time, cmd.dt, 0, initial=True)
@@ -488,6 +501,7 @@ def _serve(node, model, args, run_id, parent):
                     raise ProtocolError("asked to checkpoint, but given no --checkpoint-dir")
                 path = os.path.join(args.checkpoint_dir, f"{node}-{cmd.step}.state")
                 with open(path + ".partial", "wb") as f:
+                    f.write(STATE_MAGIC + cmd.step.to_bytes(8, "little") + run_id.to_bytes(8, "little"))
                     f.write(model.get_state())
                 os.replace(path + ".partial", path)
             elif cmd.kind != STOP:

@@ -533,6 +533,130 @@ fn a_run_restarted_from_a_checkpoint_equals_the_straight_run_bit_for_bit() {
 }
 
 #[test]
+fn a_checkpoint_restarts_only_with_its_own_states_and_from_anywhere_it_is_moved() {
+    let d = dir("checkpoint");
+    let s = scene(&d, 120);
+    let go = |out: &Path, extra: &[&str]| {
+        let mut args = vec!["run", s.to_str().unwrap(), "--out", out.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        run(&args, &[])
+    };
+    let ok = |o: &Output| assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let straight = d.join("straight");
+    ok(&go(&straight, &[]));
+    let straight = messages(&straight.join("run.mcap"), "/filaments");
+    // Two runs of the same scene, checkpointed at steps 30, 60 and 90.
+    let (first, other) = (d.join("first"), d.join("other"));
+    ok(&go(&first, &["--checkpoint-every", "30"]));
+    ok(&go(&other, &["--checkpoint-every", "30"]));
+    // A run folder moved elsewhere restarts from its checkpoint as the original would.
+    let moved = d.join("elsewhere/moved");
+    std::fs::create_dir_all(moved.parent().unwrap()).unwrap();
+    std::fs::rename(&first, &moved).unwrap();
+    let checkpoint = moved.join("checkpoint-60.json");
+    let resumed = d.join("resumed");
+    ok(&go(&resumed, &["--restart", checkpoint.to_str().unwrap()]));
+    assert!(
+        messages(&resumed.join("run.mcap"), "/filaments") == straight[6..],
+        "the restart from the moved folder differs from the straight run"
+    );
+    // Every mistake is refused with exit status 2, naming it, before anything is written.
+    let refused = |name: &str, scene: &Path, spoil: &dyn Fn(&Path), expect: &[&str]| {
+        let copy = d.join(format!("copy-{name}"));
+        std::fs::create_dir_all(&copy).unwrap();
+        for e in std::fs::read_dir(&moved).unwrap().flatten() {
+            std::fs::copy(e.path(), copy.join(e.file_name())).unwrap();
+        }
+        spoil(&copy);
+        let out = d.join(format!("refused-{name}"));
+        let o = run(
+            &[
+                "run",
+                scene.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+                "--restart",
+                copy.join("checkpoint-60.json").to_str().unwrap(),
+            ],
+            &[],
+        );
+        let err = String::from_utf8_lossy(&o.stderr).to_string();
+        assert_eq!(o.status.code(), Some(2), "{name}: {err}");
+        for e in expect {
+            assert!(err.contains(e), "{name}: {err:?} does not say {e:?}");
+        }
+        assert!(
+            !out.exists(),
+            "{name}: the refused run wrote {}",
+            out.display()
+        );
+    };
+    let nothing = |_: &Path| {};
+    let changed = d.join("changed.toml");
+    std::fs::write(
+        &changed,
+        std::fs::read_to_string(&s)
+            .unwrap()
+            .replace("bending = 0.05", "bending = 0.06"),
+    )
+    .unwrap();
+    refused(
+        "another-scene",
+        &changed,
+        &nothing,
+        &[
+            "another scene",
+            "filaments.bending is 0.05 in the checkpoint, 0.06 here",
+        ],
+    );
+    let replace = |state: &'static str, from: PathBuf| {
+        move |c: &Path| {
+            std::fs::copy(&from, c.join(state)).unwrap();
+        }
+    };
+    refused(
+        "another-run",
+        &s,
+        &replace("filaments-60.state", other.join("filaments-60.state")),
+        &["filaments-60.state", "was written by run"],
+    );
+    refused(
+        "another-step",
+        &s,
+        &replace("fluid-60.state", moved.join("fluid-30.state")),
+        &["fluid-60.state", "holds step 30", "of step 60"],
+    );
+    refused(
+        "missing",
+        &s,
+        &|c: &Path| std::fs::remove_file(c.join("fluid-60.state")).unwrap(),
+        &["fluid-60.state", "No such file"],
+    );
+    refused(
+        "truncated",
+        &s,
+        &|c: &Path| {
+            let f = c.join("fluid-60.state");
+            let b = std::fs::read(&f).unwrap();
+            std::fs::write(&f, &b[..b.len() - 100]).unwrap();
+        },
+        &["fluid-60.state", "truncated"],
+    );
+    refused(
+        "bit-flipped",
+        &s,
+        &|c: &Path| {
+            let f = c.join("filaments-60.state");
+            let mut b = std::fs::read(&f).unwrap();
+            let k = b.len() / 2;
+            b[k] ^= 0x10;
+            std::fs::write(&f, &b).unwrap();
+        },
+        &["filaments-60.state", "SHA-256", "its bytes changed"],
+    );
+}
+
+#[test]
 fn a_crashed_coordinator_leaves_a_readable_record_and_the_next_run_cleans_up() {
     let d = dir("coordinator-crash");
     let mut long = start_long(&d, &[], &[]);

@@ -281,45 +281,17 @@ fn signal_name(sig: i32) -> &'static str {
         .map_or("a signal", |(_, n)| n)
 }
 
-/// The checkpoint a restart continues from: its step and each node's state file.
+/// The checkpoint a restart continues from, checked with its states
+/// ([`crate::checkpoint::read`]).
 fn read_restart(
     file: &Path,
     scene: &Scene,
     names: &[&str],
-) -> Result<(u64, BTreeMap<String, PathBuf>), RunCommandError> {
-    let bad = |why: String| RunCommandError::Restart {
+) -> Result<crate::checkpoint::Restart, RunCommandError> {
+    crate::checkpoint::read(file, scene, names).map_err(|why| RunCommandError::Restart {
         path: file.to_path_buf(),
         why,
-    };
-    let text = std::fs::read_to_string(file).map_err(|e| bad(e.to_string()))?;
-    let c: serde_json::Value = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
-    // The same scene, or the same with more steps (the run extended).
-    let written = c["scene"].as_str().unwrap_or("");
-    let extended = Scene::from_toml(written).is_ok_and(|mut w| {
-        let fewer = w.run.steps < scene.run.steps;
-        w.run.steps = scene.run.steps;
-        fewer && w.to_toml() == scene.to_toml()
-    });
-    if written != scene.to_toml() && !extended {
-        return Err(bad(
-            "the checkpoint was written by another scene (only run.steps may differ)".into(),
-        ));
-    }
-    let step = c["step"].as_u64().ok_or_else(|| bad("no step".into()))?;
-    if step >= scene.run.steps {
-        return Err(bad(format!(
-            "step {step} is not before run.steps = {}",
-            scene.run.steps
-        )));
-    }
-    let mut states = BTreeMap::new();
-    for n in names {
-        let p = c["states"][n]
-            .as_str()
-            .ok_or_else(|| bad(format!("no state of {n}")))?;
-        states.insert(n.to_string(), PathBuf::from(p));
-    }
-    Ok((step, states))
+    })
 }
 
 /// The sha256 of the scene as the run reads it.
@@ -439,8 +411,8 @@ pub fn run(a: &RunArgs) -> Result<Finished, RunCommandError> {
     let run_id = super::new_run_id();
     // What --overwrite must not delete: the checkpoint a restart reads and its states.
     let keep: Vec<PathBuf> = match (&a.restart, &restart) {
-        (Some(file), Some((_, states))) => std::iter::once(file.clone())
-            .chain(states.values().cloned())
+        (Some(file), Some(r)) => std::iter::once(file.clone())
+            .chain(r.states.values().cloned())
             .collect(),
         _ => vec![],
     };
@@ -500,10 +472,10 @@ pub fn run(a: &RunArgs) -> Result<Finished, RunCommandError> {
         )
     };
     let started = Instant::now();
-    let restore_of = |n: &str| restart.as_ref().map(|(_, s)| s[n].clone());
+    let restore_of = |n: &str| restart.as_ref().map(|r| r.states[n].clone());
     let opts = Options {
         run_id,
-        start_step: restart.as_ref().map_or(0, |(s, _)| *s),
+        start_step: restart.as_ref().map_or(0, |r| r.step),
         restore: restart.is_some(),
         checkpoint_every: a.checkpoint_every,
         checkpoint_dir: Some(out_abs.clone()),

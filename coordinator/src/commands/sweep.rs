@@ -185,11 +185,12 @@ fn checkpoints(seg_dir: &Path) -> Vec<(u64, PathBuf, Vec<PathBuf>)> {
             continue;
         };
         let v: Value = serde_json::from_str(&text).unwrap_or(Value::Null);
+        // The states are named relative to their checkpoint (crate::checkpoint).
         let states: Vec<PathBuf> = v["states"]
             .as_object()
             .map(|o| {
                 o.values()
-                    .filter_map(|p| p.as_str().map(PathBuf::from))
+                    .filter_map(|s| s["file"].as_str().map(|f| seg_dir.join(f)))
                     .collect()
             })
             .unwrap_or_default();
