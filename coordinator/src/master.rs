@@ -115,8 +115,12 @@ fn fail(node: &str, step: u64, cause: impl Into<String>) -> Ending {
 /// ends as interrupted, also in the middle of start-up or of a hung step.
 const INTERRUPTED: &str = "interrupted by a signal";
 
+/// How long a wait goes on after a stop was asked for: a step under way may end, so that the
+/// run stops between steps (with a checkpoint), but a hung one does not hold the stop.
+const STOP_GRACE: Duration = Duration::from_secs(5);
+
 /// Wait for the next message on `sub`, in slices of [`POLL`], checking `handle` and `stop`
-/// between them.
+/// between them (a stop ends the wait [`STOP_GRACE`] after it is first seen).
 fn wait<T, S: Subscriber<T>, R>(
     sub: &mut S,
     handle: &mut dyn NodeHandle,
@@ -128,11 +132,14 @@ where
     T: interfaces::transport::Element,
 {
     let deadline = Instant::now() + timeout;
+    let mut stopped: Option<Instant> = None;
     loop {
         match sub.receive(POLL.min(deadline.saturating_duration_since(Instant::now()))) {
             Ok((h, s)) => return Ok(read(&h, &s)),
             Err(TransportError::Timeout { .. }) => {
-                if stop.is_some_and(|s| s.load(Ordering::SeqCst)) {
+                if stop.is_some_and(|s| s.load(Ordering::SeqCst))
+                    && stopped.get_or_insert_with(Instant::now).elapsed() >= STOP_GRACE
+                {
                     return Err(INTERRUPTED.into());
                 }
                 handle.check()?;
@@ -767,6 +774,13 @@ fn drive_inner<T: Transport>(
         out.loop_seconds = loop_start.elapsed().as_secs_f64();
         let step_start = Instant::now();
         if interrupted.load(Ordering::SeqCst) {
+            // Between steps: checkpoint here (unless the last one is of this step), so that a
+            // restart continues with no step computed again.
+            if let (Some(every), Some(dir)) = (opts.checkpoint_every, &opts.checkpoint_dir) {
+                if n > opts.start_step && n % every != 0 {
+                    checkpoint(ports, handles, opts, n, dir)?;
+                }
+            }
             return Ok(Ending::Interrupted);
         }
         let mut record = StepRecord {
@@ -832,7 +846,8 @@ fn drive_inner<T: Transport>(
         }
         out.last = record;
         if let (Some(every), Some(dir)) = (opts.checkpoint_every, &opts.checkpoint_dir) {
-            if (n + 1) % every == 0 && n + 1 < opts.steps {
+            // And at the last step, from which a run extended (more run.steps) goes on.
+            if (n + 1) % every == 0 || n + 1 == opts.steps {
                 checkpoint(ports, handles, opts, n + 1, dir)?;
             }
         }

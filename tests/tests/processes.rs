@@ -657,6 +657,73 @@ fn a_checkpoint_restarts_only_with_its_own_states_and_from_anywhere_it_is_moved(
 }
 
 #[test]
+fn a_run_stopped_by_a_signal_or_finished_goes_on_from_its_last_step_computing_none_again() {
+    let d = dir("stop-checkpoint");
+    let s = scene(&d, 400);
+    let s_str = s.to_str().unwrap();
+    let ok = |o: &Output| assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let straight = d.join("straight");
+    ok(&run(
+        &["run", s_str, "--out", straight.to_str().unwrap()],
+        &[],
+    ));
+    let straight = messages(&straight.join("run.mcap"), "/filaments");
+    // Stopped by SIGTERM part of the way, with checkpoints every 1000 steps (none periodic).
+    let stopped = d.join("stopped");
+    let mut c = cosim();
+    c.args(["run", s_str, "--out", stopped.to_str().unwrap()])
+        .args(["--checkpoint-every", "1000", "--progress-every", "0"]);
+    let mut r = spawn_reading(c);
+    r.wait_for_step(40);
+    signal(r.child.id() as u64, "-TERM");
+    let (status, err) = finish(r, Duration::from_secs(30));
+    assert_eq!(status.code(), Some(143), "{err}");
+    let first = summary(&stopped);
+    let k = first["steps_completed"].as_u64().unwrap();
+    assert!((40..400).contains(&k), "stopped at step {k}");
+    let checkpoint = stopped.join(format!("checkpoint-{k}.json"));
+    assert!(checkpoint.exists(), "no checkpoint at the stop, step {k}");
+    // Continued from there: the straight run's records, and steps k..400 only.
+    let rest = d.join("rest");
+    ok(&run(
+        &["run", s_str, "--out", rest.to_str().unwrap()]
+            .into_iter()
+            .chain(["--restart", checkpoint.to_str().unwrap()])
+            .chain(["--checkpoint-every", "1000"])
+            .collect::<Vec<_>>(),
+        &[],
+    ));
+    let second = summary(&rest);
+    assert_eq!(second["start_step"].as_u64(), Some(k), "{second}");
+    let records = |d: &Path| messages(&d.join("run.mcap"), "/filaments");
+    let (a, b) = (records(&stopped), records(&rest));
+    // Records every 10 steps: the stopped run's up to k (and its last, at k), then the rest's.
+    assert!(a[..(k / 10) as usize] == straight[..(k / 10) as usize]);
+    assert!(
+        b == straight[(k / 10) as usize..],
+        "the continued run differs"
+    );
+    // The finished run checkpointed its last step: extended by 40 steps from there.
+    let last = rest.join("checkpoint-400.json");
+    assert!(last.exists(), "no checkpoint at the last step");
+    let longer = scene(&d, 440);
+    let extended = d.join("extended");
+    ok(&run(
+        &[
+            "run",
+            longer.to_str().unwrap(),
+            "--out",
+            extended.to_str().unwrap(),
+            "--restart",
+            last.to_str().unwrap(),
+        ],
+        &[],
+    ));
+    assert_eq!(summary(&extended)["start_step"].as_u64(), Some(400));
+    assert_eq!(records(&extended).len(), 4);
+}
+
+#[test]
 fn a_crashed_coordinator_leaves_a_readable_record_and_the_next_run_cleans_up() {
     let d = dir("coordinator-crash");
     let mut long = start_long(&d, &[], &[]);

@@ -273,7 +273,8 @@ fn a_case_given_more_steps_is_extended_from_its_last_checkpoint() {
     std::fs::write(&c, campaign(500)).unwrap();
     let (code, text) = sweep(&c, &dir.join("short"));
     assert_eq!(code, Some(0), "{text}");
-    assert!(text.contains("from its checkpoint at step 200"), "{text}");
+    // The first run checkpointed its last step: the extension starts there.
+    assert!(text.contains("from its checkpoint at step 300"), "{text}");
     let (code, text) = sweep(&c, &dir.join("whole"));
     assert_eq!(code, Some(0), "{text}");
     let (x, y) = (
@@ -282,8 +283,8 @@ fn a_case_given_more_steps_is_extended_from_its_last_checkpoint() {
     );
     assert_eq!(y["steps"], 500);
     assert_eq!(y["segments"], 2);
-    // The extension repeats steps 201 to 300, as the first run made them.
-    assert!(y["resume_overlap_records"].as_u64().unwrap() > 0);
+    // The extension computes no step again: no records overlap.
+    assert_eq!(y["resume_overlap_records"], 0);
     assert_eq!(y["resume_overlap_differing"], 0);
     for (k, v) in x {
         if ![

@@ -60,7 +60,9 @@ pub struct RunArgs {
     /// Record nothing but the summary (to measure what recording costs).
     #[arg(long)]
     pub no_record: bool,
-    /// Write a checkpoint (DIR/checkpoint-<step>.json and a state per node) every N steps.
+    /// Write a checkpoint (DIR/checkpoint-<step>.json and a state per node) every N steps, at
+    /// the last step, and when a signal stops the run (between steps, after the step under way).
+    /// A restart from any of them computes no step again.
     #[arg(long)]
     pub checkpoint_every: Option<u64>,
     /// Continue a run from a checkpoint (DIR/checkpoint-<step>.json of the same scene, or of
