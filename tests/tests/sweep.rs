@@ -304,3 +304,97 @@ fn a_case_given_more_steps_is_extended_from_its_last_checkpoint() {
     assert_eq!(code, Some(2), "{text}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The pids of the live `cosim run` processes whose command line names `dir`.
+fn runs_under(dir: &Path) -> Vec<u32> {
+    let needle = dir.to_string_lossy().to_string();
+    std::fs::read_dir("/proc")
+        .unwrap()
+        .flatten()
+        .filter_map(|e| e.file_name().to_string_lossy().parse::<u32>().ok())
+        .filter(|pid| {
+            let cmd = std::fs::read(format!("/proc/{pid}/cmdline")).unwrap_or_default();
+            let cmd = String::from_utf8_lossy(&cmd).replace('\0', " ");
+            let state = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+            cmd.contains(" run ") && cmd.contains(&needle) && !state.contains(") Z ")
+        })
+        .collect()
+}
+
+#[test]
+fn a_sweep_killed_outright_leaves_no_case_running_and_resumes_and_a_live_case_is_never_doubled() {
+    let dir = work("kill");
+    let c = write_campaign(
+        &dir,
+        1500,
+        "base = \"base.toml\"\ncheckpoint_every = 200\n[[case]]\nname = \"a\"\n\
+         [[case]]\nname = \"b\"\nfilaments.bending = 0.5\n",
+    );
+    let whole = dir.join("whole");
+    assert_eq!(sweep(&c, &whole).0, Some(0));
+    let parts = dir.join("parts");
+    let mut child = tests::binary("cosim")
+        .arg("sweep")
+        .arg(&c)
+        .arg("--out")
+        .arg(&parts)
+        .args(["--progress-every", "0", "--jobs", "2"])
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let started = Instant::now();
+    while runs_under(&parts).len() < 2 {
+        assert!(started.elapsed() < Duration::from_secs(60), "no cases ran");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    child.kill().unwrap();
+    child.wait().unwrap();
+    // The cases stop with their sweep (they checkpoint the step they were at).
+    let killed = Instant::now();
+    while !runs_under(&parts).is_empty() {
+        assert!(
+            killed.elapsed() < Duration::from_secs(5),
+            "cases still running 5 s after their sweep was killed: {:?}",
+            runs_under(&parts)
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let (code, text) = sweep(&c, &parts);
+    assert_eq!(code, Some(0), "{text}");
+    assert!(text.contains("from its checkpoint"), "{text}");
+    for (x, y) in results(&whole).iter().zip(&results(&parts)) {
+        for k in ["eta_wall", "n1", "steps"] {
+            assert_eq!(x[k], y[k], "{}: {k}", x["case"]);
+        }
+    }
+    // A case directory held by a live run (an orphan of a sweep killed some other way) is
+    // refused by name; nothing is started beside it.
+    let seg = whole.join("a/seg-0");
+    let mut orphan = tests::binary("cosim")
+        .arg("run")
+        .arg(whole.join("a/scene.toml"))
+        .arg("--out")
+        .arg(&seg)
+        .args(["--overwrite", "--quiet"])
+        .spawn()
+        .unwrap();
+    let started = Instant::now();
+    while !seg.join("nodes.json").exists() {
+        assert!(
+            started.elapsed() < Duration::from_secs(30),
+            "the run did not start"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let (code, text) = sweep(&c, &whole);
+    let _ = orphan.kill();
+    let _ = orphan.wait();
+    assert_eq!(code, Some(2), "{text}");
+    assert!(
+        text.contains("still running") && text.contains(&seg.display().to_string()),
+        "{text}"
+    );
+    assert!(text.contains(&format!("pid {}", orphan.id())), "{text}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

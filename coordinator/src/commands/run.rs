@@ -341,7 +341,33 @@ pub fn machine() -> BTreeMap<String, String> {
 
 /// Run `a`; Ok once the run started and ended (completed or stopped by a signal), with its
 /// summary; Err if it was refused, could not start, or failed.
+/// The variable through which `cosim sweep` names itself to the runs it starts.
+pub const SWEEP_PID: &str = "COSIM_SWEEP_PID";
+
+/// A run started by a sweep stops (SIGTERM: between steps, with a checkpoint) when the sweep
+/// dies, even by SIGKILL; one whose sweep is already gone does not start.
+fn follow_the_sweep() -> Result<(), RunCommandError> {
+    let Some(pid) = std::env::var(SWEEP_PID).ok() else {
+        return Ok(());
+    };
+    let start = |why: String| RunCommandError::Start {
+        node: "coordinator".into(),
+        why,
+    };
+    #[cfg(target_os = "linux")]
+    rustix::process::set_parent_process_death_signal(Some(rustix::process::Signal::TERM))
+        .map_err(|e| start(format!("PR_SET_PDEATHSIG: {e}")))?;
+    let parent = rustix::process::getppid().map_or(0, |p| p.as_raw_nonzero().get());
+    if pid.parse::<i32>().ok() != Some(parent) {
+        return Err(start(format!(
+            "{SWEEP_PID} = {pid}, but the parent is {parent}: the sweep that started this run              is gone"
+        )));
+    }
+    Ok(())
+}
+
 pub fn run(a: &RunArgs) -> Result<Finished, RunCommandError> {
+    follow_the_sweep()?;
     // Everything that can be refused is refused before any process starts.
     let scene = load(&a.scene)?;
     let pins = parse_pin(a.pin.as_deref().unwrap_or(""))?;

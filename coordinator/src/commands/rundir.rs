@@ -92,6 +92,16 @@ fn holder(f: &mut File) -> String {
     }
 }
 
+/// Who holds the run directory `path` now (`pid … run …`), if a live process does; None if
+/// it is free or no run was ever started there.
+pub fn held_by(path: &Path) -> Option<String> {
+    let mut f = File::open(path.join(LOCK)).ok()?;
+    match f.try_lock_shared() {
+        Ok(()) => None,
+        Err(_) => Some(holder(&mut f)),
+    }
+}
+
 impl RunDir {
     /// Claim `path` for the run `run_id`: made if missing; refused if locked by another run or
     /// if it holds a run's files (unless `overwrite`, which deletes them first, but never one

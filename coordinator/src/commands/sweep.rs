@@ -303,7 +303,9 @@ impl Case {
             .arg("5")
             .stdin(Stdio::null())
             .stdout(log)
-            .stderr(err);
+            .stderr(err)
+            // The run stops when this sweep dies, also by SIGKILL (no orphans computing on).
+            .env(super::run::SWEEP_PID, std::process::id().to_string());
         if let Some((_, _, file)) = &from {
             c.arg("--restart").arg(file);
         }
@@ -517,6 +519,27 @@ pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
     }
     for (file, toml) in extended {
         crate::write_whole(&file, toml.as_bytes()).map_err(io(&file))?;
+    }
+    // A case still computing (a run of an earlier sweep that was killed and left it) is
+    // never started again beside it.
+    let held: Vec<String> = cases
+        .iter()
+        .flat_map(|c| {
+            read_segments(&c.dir).into_iter().filter_map(|s| {
+                let d = c.dir.join(&s.dir);
+                super::rundir::held_by(&d).map(|h| format!("{} ({h})", d.display()))
+            })
+        })
+        .collect();
+    if !held.is_empty() {
+        return Err(SweepError::Argument {
+            flag: "--out",
+            value: a.out.display().to_string(),
+            why: format!(
+                "cases are still running there: {}; wait for them or stop them first",
+                held.join(", ")
+            ),
+        });
     }
     for case in cases.iter_mut() {
         case.assess(a.retry_failed);
