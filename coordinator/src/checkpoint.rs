@@ -33,7 +33,7 @@ pub struct Restart {
 }
 
 /// The first key (dotted path) whose value differs between two TOML tables, with both values.
-fn first_difference(a: &toml::Value, b: &toml::Value, at: &str) -> Option<String> {
+fn first_difference(a: &toml::Value, b: &toml::Value, at: &str, there: &str) -> Option<String> {
     match (a, b) {
         (toml::Value::Table(x), toml::Value::Table(y)) => {
             let keys: std::collections::BTreeSet<&String> = x.keys().chain(y.keys()).collect();
@@ -44,16 +44,26 @@ fn first_difference(a: &toml::Value, b: &toml::Value, at: &str) -> Option<String
                     format!("{at}.{k}")
                 };
                 match (x.get(k), y.get(k)) {
-                    (Some(p), Some(q)) => first_difference(p, q, &path),
-                    (Some(p), None) => Some(format!("{path} is {p} in the checkpoint, unset here")),
-                    (None, Some(q)) => Some(format!("{path} is unset in the checkpoint, {q} here")),
+                    (Some(p), Some(q)) => first_difference(p, q, &path, there),
+                    (Some(p), None) => Some(format!("{path} is {p} {there}, unset here")),
+                    (None, Some(q)) => Some(format!("{path} is unset {there}, {q} here")),
                     (None, None) => None,
                 }
             })
         }
         _ if a == b => None,
-        _ => Some(format!("{at} is {a} in the checkpoint, {b} here")),
+        _ => Some(format!("{at} is {a} {there}, {b} here")),
     }
+}
+
+/// The first field in which two scenes (as TOML) differ, with both values ("… is A `there`,
+/// B here").
+pub fn scene_difference(theirs: &str, mine: &str, there: &str) -> Option<String> {
+    let (a, b) = (
+        theirs.parse::<toml::Value>().ok()?,
+        mine.parse::<toml::Value>().ok()?,
+    );
+    first_difference(&a, &b, "", there)
 }
 
 /// Check the checkpoint `file` against the scene to run and the nodes it has (`names`), and
@@ -86,8 +96,7 @@ pub fn read(file: &Path, scene: &Scene, names: &[&str]) -> Result<Restart, Strin
         let mut extended = theirs.clone();
         extended.run.steps = scene.run.steps;
         if theirs.run.steps >= scene.run.steps || extended.to_toml() != mine {
-            let parse = |t: &str| t.parse::<toml::Value>().map_err(|e| e.to_string());
-            let why = first_difference(&parse(written)?, &parse(&mine)?, "")
+            let why = scene_difference(written, &mine, "in the checkpoint")
                 .unwrap_or_else(|| "the scenes differ".into());
             return Err(format!(
                 "written by another scene: {why} (only a larger run.steps may differ)"

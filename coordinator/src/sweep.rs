@@ -51,6 +51,10 @@ pub struct Campaign {
     pub checkpoint_every: u64,
     /// The column of the report whose transient is cut (e.g. `eta_wall`).
     pub steady: String,
+    /// A folder (relative to the campaign file, e.g. in the repository) where each completed
+    /// case's result is kept: its row, report.json, series.csv and scene. A sweep takes a kept
+    /// case whose scene is the case's as done, wherever it runs.
+    pub committed: Option<String>,
     pub cases: Vec<Case>,
 }
 
@@ -108,6 +112,15 @@ impl Campaign {
                 )))
             }
         };
+        let committed = match t.remove("committed") {
+            None => None,
+            Some(toml::Value::String(s)) if !s.is_empty() => Some(s),
+            Some(v) => {
+                return Err(err(format!(
+                    "committed = {v}: must be a folder's path (relative to the campaign file)"
+                )))
+            }
+        };
         let common = match t.remove("set") {
             None => toml::Table::new(),
             Some(toml::Value::Table(s)) => s,
@@ -122,7 +135,8 @@ impl Campaign {
         };
         if let Some(k) = t.keys().next() {
             return Err(err(format!(
-                "{k}: unknown field (the fields are base, checkpoint_every, steady, set, case)"
+                "{k}: unknown field (the fields are base, checkpoint_every, steady, committed, \
+                 set, case)"
             )));
         }
         let mut names = BTreeSet::new();
@@ -152,6 +166,7 @@ impl Campaign {
             base,
             checkpoint_every,
             steady,
+            committed,
             cases,
         })
     }

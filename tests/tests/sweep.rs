@@ -190,10 +190,14 @@ filaments.bending = 0.5
     assert_eq!(status.code(), Some(128 + 15));
     let rows = results(&parts);
     assert!(rows.iter().all(|r| r["status"] != "completed"), "{rows:?}");
-    let (code, text) = sweep(&c, &parts);
+    // The sweep directory moved elsewhere resumes from its checkpoints as it would in place.
+    let moved = dir.join("elsewhere/parts");
+    std::fs::create_dir_all(moved.parent().unwrap()).unwrap();
+    std::fs::rename(&parts, &moved).unwrap();
+    let (code, text) = sweep(&c, &moved);
     assert_eq!(code, Some(0), "{text}");
     assert!(text.contains("from its checkpoint"), "{text}");
-    let (a, b) = (results(&whole), results(&parts));
+    let (a, b) = (results(&whole), results(&moved));
     for (x, y) in a.iter().zip(&b) {
         assert_eq!(y["segments"], 2, "{y:?}");
         assert_eq!(y["resume_overlap_differing"], 0, "{y:?}");
@@ -371,16 +375,20 @@ fn a_sweep_killed_outright_leaves_no_case_running_and_resumes_and_a_live_case_is
     // A case directory held by a live run (an orphan of a sweep killed some other way) is
     // refused by name; nothing is started beside it.
     let seg = whole.join("a/seg-0");
+    let long = dir.join("long.toml");
+    std::fs::write(&long, base(1_000_000)).unwrap();
     let mut orphan = tests::binary("cosim")
         .arg("run")
-        .arg(whole.join("a/scene.toml"))
+        .arg(&long)
         .arg("--out")
         .arg(&seg)
         .args(["--overwrite", "--quiet"])
         .spawn()
         .unwrap();
+    // Up once its lock names it (nodes.json may be the old run's).
     let started = Instant::now();
-    while !seg.join("nodes.json").exists() {
+    let mine = format!("pid {} ", orphan.id());
+    while !std::fs::read_to_string(seg.join(".cosim.lock")).is_ok_and(|t| t.starts_with(&mine)) {
         assert!(
             started.elapsed() < Duration::from_secs(30),
             "the run did not start"
@@ -395,6 +403,66 @@ fn a_sweep_killed_outright_leaves_no_case_running_and_resumes_and_a_live_case_is
         text.contains("still running") && text.contains(&seg.display().to_string()),
         "{text}"
     );
-    assert!(text.contains(&format!("pid {}", orphan.id())), "{text}");
+    assert!(
+        text.contains(&format!("pid {} ", orphan.id())),
+        "pid {}: {text}",
+        orphan.id()
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_sweep_directory_holds_one_campaign_and_kept_results_are_taken_on_a_fresh_machine() {
+    let dir = work("kept");
+    let campaign = |cases: &str| format!("base = \"base.toml\"\ncommitted = \"kept\"\n{cases}");
+    let ab = "[[case]]\nname = \"a\"\n[[case]]\nname = \"b\"\nfilaments.bending = 0.5\n";
+    let c = write_campaign(&dir, 10, &campaign(ab));
+    let first = dir.join("first");
+    let (code, text) = sweep(&c, &first);
+    assert_eq!(code, Some(0), "{text}");
+    // Each completed case's result is kept beside the campaign.
+    for case in ["a", "b"] {
+        for f in ["row.json", "scene.toml", "report.json", "series.csv"] {
+            assert!(
+                dir.join("kept").join(case).join(f).exists(),
+                "{case}: no {f}"
+            );
+        }
+    }
+    // Another campaign in the same directory is refused by name; one that adds a case is not.
+    std::fs::write(&c, campaign("[[case]]\nname = \"c\"\n")).unwrap();
+    let (code, text) = sweep(&c, &first);
+    assert_eq!(code, Some(2), "{text}");
+    assert!(
+        text.contains("belongs to another campaign") && text.contains("a, b"),
+        "{text}"
+    );
+    std::fs::write(&c, campaign(&format!("{ab}[[case]]\nname = \"c\"\n"))).unwrap();
+    let (code, text) = sweep(&c, &first);
+    assert_eq!(code, Some(0), "{text}");
+    assert!(text.contains("c: started"), "{text}");
+    // On a fresh machine (a new sweep directory) the kept cases are done: nothing runs.
+    let fresh = dir.join("fresh");
+    let (code, text) = sweep(&c, &fresh);
+    assert_eq!(code, Some(0), "{text}");
+    assert!(!text.contains("started"), "{text}");
+    assert!(text.contains("a: done (its result is kept"), "{text}");
+    assert_eq!(results(&fresh), results(&first));
+    assert!(!fresh.join("a/seg-0").exists());
+    // A case whose scene changed runs again, and says why; the others stay done.
+    std::fs::write(&c, campaign(&ab.replace("0.5", "0.6"))).unwrap();
+    let again = dir.join("again");
+    let (code, text) = sweep(&c, &again);
+    assert_eq!(code, Some(0), "{text}");
+    assert!(
+        text.contains("b: its kept result")
+            && text.contains("filaments.bending is 0.5 in the kept result, 0.6 here")
+            && text.contains("it runs again"),
+        "{text}"
+    );
+    assert!(
+        text.contains("b: started") && !text.contains("a: started"),
+        "{text}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

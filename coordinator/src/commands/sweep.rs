@@ -388,6 +388,96 @@ fn analyse(case: &Case, campaign: &Campaign) -> Result<serde_json::Map<String, V
     ))
 }
 
+/// A sweep directory holds one campaign: refused, naming them, when the campaign it last ran
+/// had another base scene or cases this one lacks (their rows would vanish from its tables).
+fn same_campaign(out: &Path, campaign: &Campaign) -> Result<(), String> {
+    let path = out.join("campaign.toml");
+    let Ok(text) = std::fs::read_to_string(&path) else {
+        return Ok(());
+    };
+    let old = Campaign::from_toml(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+    let names: std::collections::BTreeSet<&str> =
+        campaign.cases.iter().map(|c| c.name.as_str()).collect();
+    let missing: Vec<&str> = old
+        .cases
+        .iter()
+        .map(|c| c.name.as_str())
+        .filter(|n| !names.contains(n))
+        .collect();
+    let why = if old.base != campaign.base {
+        format!(
+            "its base is {:?}, this campaign's {:?}",
+            old.base, campaign.base
+        )
+    } else if !missing.is_empty() {
+        format!("its cases {} are not in this campaign", missing.join(", "))
+    } else {
+        return Ok(());
+    };
+    Err(format!(
+        "--out {} belongs to another campaign ({}: {why}); a sweep directory holds one \
+         campaign (it may gain cases): give another --out",
+        out.display(),
+        path.display()
+    ))
+}
+
+/// What a campaign's kept folder holds of a case.
+enum Kept {
+    None,
+    /// Its row, of the case's own scene.
+    Done(serde_json::Map<String, Value>),
+    /// A result of another scene (the field that differs).
+    Changed(String),
+}
+
+fn take_kept(kept: &Path, c: &Case) -> Kept {
+    let dir = kept.join(&c.name);
+    let (Ok(scene), Ok(row)) = (
+        std::fs::read_to_string(dir.join("scene.toml")),
+        std::fs::read_to_string(dir.join("row.json")),
+    ) else {
+        return Kept::None;
+    };
+    let mine = c.scene.to_toml();
+    let theirs = Scene::from_toml(&scene).map(|s| s.to_toml());
+    match (
+        theirs,
+        serde_json::from_str::<serde_json::Map<String, Value>>(&row),
+    ) {
+        (Ok(t), Ok(row)) if t == mine => Kept::Done(row),
+        (Ok(t), Ok(_)) => Kept::Changed(
+            crate::checkpoint::scene_difference(&t, &mine, "in the kept result")
+                .unwrap_or_else(|| "the scenes differ".into()),
+        ),
+        (Err(e), _) => Kept::Changed(format!("its scene.toml: {e}")),
+        (_, Err(e)) => Kept::Changed(format!("its row.json: {e}")),
+    }
+}
+
+/// Keep a completed case's result in the campaign's kept folder: its row, scene, and the
+/// report's report.json and series.csv (small files, to commit).
+fn keep(kept: &Path, c: &Case, row: &serde_json::Map<String, Value>) -> Result<(), SweepError> {
+    let dir = kept.join(&c.name);
+    std::fs::create_dir_all(&dir).map_err(io(&dir))?;
+    let row_text = serde_json::to_string_pretty(row).expect("json") + "\n";
+    for (name, bytes) in [
+        ("row.json", row_text.into_bytes()),
+        ("scene.toml", c.scene.to_toml().into_bytes()),
+    ] {
+        let f = dir.join(name);
+        crate::write_whole(&f, &bytes).map_err(io(&f))?;
+    }
+    for name in ["report.json", "series.csv"] {
+        let from = c.dir.join("report").join(name);
+        if from.exists() {
+            let to = dir.join(name);
+            std::fs::copy(&from, &to).map_err(io(&to))?;
+        }
+    }
+    Ok(())
+}
+
 /// Claim DIR for this sweep: an advisory lock released when the process ends.
 fn claim(out: &Path) -> Result<File, SweepError> {
     std::fs::create_dir_all(out).map_err(io(out))?;
@@ -472,6 +562,11 @@ pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
         scenes.push((scene, toml));
     }
     let _lock = claim(&a.out)?;
+    same_campaign(&a.out, &campaign).map_err(bad)?;
+    let kept = campaign
+        .committed
+        .as_ref()
+        .map(|k| a.campaign.parent().unwrap_or(Path::new(".")).join(k));
     // Cases extended (more run.steps): their scenes are rewritten once every case is accepted.
     let mut extended = vec![];
     let mut cases = vec![];
@@ -544,6 +639,33 @@ pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
     for case in cases.iter_mut() {
         case.assess(a.retry_failed);
     }
+    // A case kept (committed) with the case's own scene is done, on any machine.
+    let mut rows: Vec<Option<serde_json::Map<String, Value>>> = vec![None; cases.len()];
+    let mut notes = vec![];
+    if let Some(kept) = &kept {
+        for (c, r) in cases.iter_mut().zip(rows.iter_mut()) {
+            if c.state == State::Completed {
+                continue;
+            }
+            match take_kept(kept, c) {
+                Kept::None => {}
+                Kept::Done(row) => {
+                    c.state = State::Completed;
+                    *r = Some(row);
+                    notes.push(format!(
+                        "{}: done (its result is kept in {})",
+                        c.name,
+                        kept.join(&c.name).display()
+                    ));
+                }
+                Kept::Changed(why) => notes.push(format!(
+                    "{}: its kept result ({}) is of another scene ({why}): it runs again",
+                    c.name,
+                    kept.join(&c.name).display()
+                )),
+            }
+        }
+    }
     let copy = a.out.join("campaign.toml");
     crate::write_whole(&copy, text.as_bytes()).map_err(io(&copy))?;
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
@@ -571,7 +693,9 @@ pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
             .count()
     )
     .map_err(super::OutputError)?;
-    let mut rows: Vec<Option<serde_json::Map<String, Value>>> = vec![None; cases.len()];
+    for n in notes {
+        say(out, n);
+    }
     let mut last_progress = Instant::now();
     let mut last_prune = Instant::now();
     let mut stopping = false;
@@ -666,6 +790,9 @@ pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
                         fmt(&row["window_from"]),
                         row["steady"]
                     );
+                    if let Some(k) = &kept {
+                        keep(k, c, &row)?;
+                    }
                     rows[i] = Some(row);
                     line
                 }
@@ -695,7 +822,8 @@ pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
         let tick = a.progress_every > 0.0
             && last_progress.elapsed() >= Duration::from_secs_f64(a.progress_every);
         if changed || tick || done {
-            if let Err(e) = write_tables(&a.out, &mut cases, &mut rows, &campaign) {
+            if let Err(e) = write_tables(&a.out, &mut cases, &mut rows, &campaign, kept.as_deref())
+            {
                 stop_all(&mut cases);
                 return Err(e);
             }
@@ -789,12 +917,17 @@ fn write_tables(
     cases: &mut [Case],
     rows: &mut [Option<serde_json::Map<String, Value>>],
     campaign: &Campaign,
+    kept: Option<&Path>,
 ) -> Result<(), SweepError> {
     let mut table = vec![];
     let mut progress = vec![];
     for (c, r) in cases.iter().zip(rows.iter_mut()) {
         if r.is_none() && c.state == State::Completed {
-            *r = Some(analyse(c, campaign).unwrap_or_else(|e| failed_analysis(c, &e)));
+            let row = analyse(c, campaign).unwrap_or_else(|e| failed_analysis(c, &e));
+            if let Some(k) = kept {
+                keep(k, c, &row)?;
+            }
+            *r = Some(row);
         }
         let row = match r {
             Some(r) if c.state == State::Completed => r.clone(),
