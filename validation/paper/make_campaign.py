@@ -54,6 +54,9 @@ HEAD = '''# The paper's 24 cases (its table 1: Re 0.1, 1, 10; B̃ 0.005, 0.02, 0
 # (run again on the same --out to resume; validation/paper/README.md has the results.)
 base = "../../scenes/suspension-reduced.toml"
 checkpoint_every = 1000
+# Each completed case is kept here (row, scene, report.json, series.csv), to commit: a sweep on
+# a fresh clone takes the kept cases as done.
+committed = "cases"
 steady = "eta_wall"
 
 [set]
