@@ -38,6 +38,40 @@ impl Program {
         }
     }
 
+    /// Refuse, naming it, a command whose program cannot be started: not found (on PATH, or
+    /// relative to the scene's folder when it names a path), a directory, or not executable.
+    pub fn check(&self) -> Result<(), String> {
+        let Program::Command { argv, dir } = self else {
+            return Ok(());
+        };
+        let Some(program) = argv.first() else {
+            return Err("filaments.command is empty".into());
+        };
+        let path = if program.contains('/') {
+            Some(dir.join(program))
+        } else {
+            std::env::var_os("PATH").and_then(|p| {
+                std::env::split_paths(&p)
+                    .map(|d| d.join(program))
+                    .find(|c| c.is_file())
+            })
+        };
+        let shown = format!("filaments.command = {argv:?}");
+        let Some(path) = path else {
+            return Err(format!("{shown}: {program} is not found on PATH"));
+        };
+        use std::os::unix::fs::PermissionsExt;
+        match std::fs::metadata(&path) {
+            Err(e) => Err(format!("{shown}: {}: {e}", path.display())),
+            Ok(m) if m.is_dir() => Err(format!("{shown}: {} is a directory", path.display())),
+            Ok(m) if m.permissions().mode() & 0o111 == 0 => Err(format!(
+                "{shown}: {} is not executable (chmod +x, or name its interpreter first)",
+                path.display()
+            )),
+            Ok(_) => Ok(()),
+        }
+    }
+
     /// How to start it by hand, for `--attach`.
     pub fn display(&self) -> String {
         match self {
@@ -51,7 +85,7 @@ pub struct ProcessNode {
     name: String,
     child: Child,
     core: Option<usize>,
-    /// Where its stderr goes.
+    /// Where its stdout and stderr go.
     log: std::path::PathBuf,
 }
 
@@ -100,7 +134,11 @@ impl ProcessNode {
             .arg("--run-id")
             .arg(format!("{run_id:x}"))
             .stdin(Stdio::null())
-            .stdout(Stdio::null())
+            .stdout(
+                stderr
+                    .try_clone()
+                    .map_err(|e| format!("{}: {e}", log.display()))?,
+            )
             .stderr(stderr)
             .process_group(0);
         if let Some(core) = core {

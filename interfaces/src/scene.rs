@@ -832,6 +832,39 @@ impl Scene {
                 }
             }
         }
+        // Two filaments placed closer than d (their axes, periodic images in x and z
+        // included) would start inside each other.
+        if let Some(d) = fs.diameter {
+            let axis = |p: &Placement| {
+                let n = norm(p.direction);
+                let end = [0, 1, 2].map(|a| p.start[a] + fs.length * p.direction[a] / n);
+                (p.start, end)
+            };
+            for (i, p) in fs.placement.iter().enumerate() {
+                for (j, q) in fs.placement.iter().enumerate().skip(i + 1) {
+                    let (a0, a1) = axis(p);
+                    let (b0, b1) = axis(q);
+                    let gap = [-lx, 0.0, lx]
+                        .iter()
+                        .flat_map(|sx| [-lz, 0.0, lz].map(|sz| [*sx, 0.0, sz]))
+                        .map(|s| {
+                            let shift = |v: [f64; 3]| [v[0] + s[0], v[1], v[2] + s[2]];
+                            segment_distance(a0, a1, shift(b0), shift(b1))
+                        })
+                        .fold(f64::INFINITY, f64::min);
+                    if gap < d {
+                        return Err(invalid(
+                            format!("filaments.placement[{j}]"),
+                            q.start,
+                            format!(
+                                "its axis comes within {gap:.4} of filaments.placement[{i}]'s, \
+                                 less than the diameter d = {d}: the filaments would overlap"
+                            ),
+                        ));
+                    }
+                }
+            }
+        }
         Ok(())
     }
 
@@ -882,6 +915,105 @@ fn fft_friendly(mut n: usize) -> bool {
     n == 1
 }
 
+/// The least distance between the segments p0–p1 and q0–q1 (the clamped closest points of
+/// the two lines; Ericson, Real-Time Collision Detection, §5.1.9).
+fn segment_distance(p0: [f64; 3], p1: [f64; 3], q0: [f64; 3], q1: [f64; 3]) -> f64 {
+    let sub = |a: [f64; 3], b: [f64; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+    let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    let (d1, d2, r) = (sub(p1, p0), sub(q1, q0), sub(p0, q0));
+    let (a, e, f) = (dot(d1, d1), dot(d2, d2), dot(d2, r));
+    let (c, b) = (dot(d1, r), dot(d1, d2));
+    let denom = a * e - b * b;
+    let mut s = if denom > 1e-14 * a * e {
+        ((b * f - c * e) / denom).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let mut t = (b * s + f) / e;
+    if t < 0.0 {
+        t = 0.0;
+        s = (-c / a).clamp(0.0, 1.0);
+    } else if t > 1.0 {
+        t = 1.0;
+        s = ((b - c) / a).clamp(0.0, 1.0);
+    }
+    let cp = [0, 1, 2].map(|k| p0[k] + d1[k] * s);
+    let cq = [0, 1, 2].map(|k| q0[k] + d2[k] * t);
+    norm(sub(cp, cq))
+}
+
 fn norm(a: [f64; 3]) -> f64 {
     (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::segment_distance;
+
+    /// The least distance by brute force: both segments sampled at 401 points each.
+    fn sampled(p0: [f64; 3], p1: [f64; 3], q0: [f64; 3], q1: [f64; 3]) -> f64 {
+        let at = |a: [f64; 3], b: [f64; 3], s: f64| [0, 1, 2].map(|k| a[k] + (b[k] - a[k]) * s);
+        let mut best = f64::INFINITY;
+        for i in 0..=400 {
+            for j in 0..=400 {
+                let (x, y) = (at(p0, p1, i as f64 / 400.0), at(q0, q1, j as f64 / 400.0));
+                let d =
+                    ((x[0] - y[0]).powi(2) + (x[1] - y[1]).powi(2) + (x[2] - y[2]).powi(2)).sqrt();
+                best = best.min(d);
+            }
+        }
+        best
+    }
+
+    #[test]
+    fn the_segment_distance_is_the_least_distance_between_their_points() {
+        // Crossing, skew, parallel, collinear apart, end to middle: the sampled minimum is
+        // within half a sample spacing of the exact one (and never below it).
+        let cases = [
+            (
+                [0.0, 0.0, 0.0],
+                [1.0, 0.0, 0.0],
+                [0.5, -1.0, 0.3],
+                [0.5, 1.0, 0.3],
+            ),
+            (
+                [0.0, 0.0, 0.0],
+                [1.0, 1.0, 0.0],
+                [0.0, 1.0, 0.5],
+                [1.0, 0.0, 0.7],
+            ),
+            (
+                [0.0, 0.0, 0.0],
+                [1.0, 0.0, 0.0],
+                [0.2, 0.3, 0.0],
+                [1.2, 0.3, 0.0],
+            ),
+            (
+                [0.0, 0.0, 0.0],
+                [1.0, 0.0, 0.0],
+                [1.5, 0.0, 0.0],
+                [2.5, 0.0, 0.0],
+            ),
+            (
+                [0.0, 0.0, 0.0],
+                [0.0, 0.0, 1.0],
+                [0.3, 2.0, 0.5],
+                [0.1, 0.1, 0.5],
+            ),
+        ];
+        for (p0, p1, q0, q1) in cases {
+            let exact = segment_distance(p0, p1, q0, q1);
+            let brute = sampled(p0, p1, q0, q1);
+            assert!(
+                exact <= brute + 1e-12 && brute - exact < 5e-3,
+                "{p0:?}–{p1:?} and {q0:?}–{q1:?}: {exact} against {brute}"
+            );
+        }
+        assert!(
+            (segment_distance(cases[2].0, cases[2].1, cases[2].2, cases[2].3) - 0.3).abs() < 1e-15
+        );
+        assert!(
+            (segment_distance(cases[3].0, cases[3].1, cases[3].2, cases[3].3) - 0.5).abs() < 1e-15
+        );
+    }
 }

@@ -254,12 +254,34 @@ fn bad_scenes_are_refused_by_check_and_run_naming_the_field() {
                 .replace("dt = 0.001", "dt = 0.1"),
             "run.dt = 0.1: the advective CFL at the wall speed 1.5 is 2.40",
         ),
+        // A second filament placed across the first (their axes meet at its start).
+        (
+            good.replace(
+                "direction = [1.0, 0.7, 0.0]\n",
+                "direction = [1.0, 0.7, 0.0]\n\n[[filaments.placement]]\nstart = [0.5, 0.65, 1.0]\ndirection = [1.0, 0.7, 0.3]\n",
+            ),
+            "filaments.placement[1]",
+        ),
+        // An external filament node whose program cannot be started.
+        (
+            good.replace("[filaments]\n", "[filaments]\ncommand = [\"no-such-node-program\"]\n"),
+            "no-such-node-program is not found on PATH",
+        ),
+        (
+            good.replace("[filaments]\n", "[filaments]\ncommand = [\"./node.txt\"]\n"),
+            "node.txt is not executable",
+        ),
+        (
+            good.replace("[filaments]\n", "[filaments]\ncommand = [\"./\", \"x\"]\n"),
+            "is a directory",
+        ),
     ];
     for (k, (text, field)) in cases.iter().enumerate() {
         let dir = out_dir(&format!("bad{k}"));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("scene.toml");
         std::fs::write(&path, text).unwrap();
+        std::fs::write(dir.join("node.txt"), "not a program").unwrap();
         for args in [vec!["check"], vec!["run"]] {
             let mut c = cosim();
             c.args(&args).arg(&path);

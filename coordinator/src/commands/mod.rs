@@ -73,6 +73,9 @@ pub fn load(path: &Path) -> Result<Scene, SceneError> {
     if let Some(why) = crate::limits::refusal(&scene) {
         return Err(err(why));
     }
+    crate::spawn::Program::for_node(&scene, path, "filaments")
+        .check()
+        .map_err(err)?;
     if scene
         .filaments
         .as_ref()
