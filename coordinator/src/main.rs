@@ -26,7 +26,10 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Validate SCENE and print the plan: models, grid, markers, steps, output size, memory.
-    Check { scene: PathBuf },
+    Check {
+        /// The scene file (TOML; scenes/ has examples, docs/ the fields).
+        scene: PathBuf,
+    },
     /// Run SCENE, writing DIR/run.mcap and DIR/summary.json.
     Run(commands::run::RunArgs),
     /// Channels, message counts, time span, run metadata and scene of a run's MCAP file.

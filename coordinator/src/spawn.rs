@@ -194,14 +194,23 @@ impl NodeHandle for ProcessNode {
     }
     fn stop(&mut self, grace: Duration) {
         let deadline = Instant::now() + grace;
+        let mut exited = false;
         while Instant::now() < deadline {
             if let Ok(Some(_)) = self.child.try_wait() {
-                return;
+                exited = true;
+                break;
             }
             std::thread::sleep(Duration::from_millis(20));
         }
-        let _ = self.child.kill();
-        let _ = self.child.wait();
+        if !exited {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+        // The node's own process group (it was started as its leader): whatever it started
+        // (an external node's interpreter, a shell's children) goes with it.
+        if let Some(group) = rustix::process::Pid::from_raw(self.child.id() as i32) {
+            let _ = rustix::process::kill_process_group(group, rustix::process::Signal::KILL);
+        }
     }
     fn placement(&self) -> serde_json::Value {
         // Where the kernel lets it run, as it says itself.

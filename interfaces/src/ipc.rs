@@ -163,10 +163,25 @@ impl Iceoryx2 {
     }
 }
 
+/// The dead nodes (of crashed processes) iceoryx2 lists now.
+fn dead_nodes() -> u64 {
+    let mut dead = 0;
+    let _ = Node::<ipc::Service>::list(Config::global_config(), |state| {
+        if let NodeState::Dead(_) = state {
+            dead += 1;
+        }
+        CallbackProgression::Continue
+    });
+    dead
+}
+
 /// Remove what crashed processes left in shared memory; returns how many dead nodes were
-/// cleaned and how many could not be.
+/// cleaned (counted as the dead nodes listed before less those after: iceoryx2's own count
+/// leaves out the ones whose removal another node's cleanup completed) and how many could not
+/// be.
 pub fn cleanup_stale() -> Result<(u64, u64), TransportError> {
     set_log_level(LogLevel::Error);
+    let before = dead_nodes();
     let node = NodeBuilder::new()
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<ipc::Service>()
@@ -175,7 +190,11 @@ pub fn cleanup_stale() -> Result<(u64, u64), TransportError> {
         cleanups,
         failed_cleanups,
     } = node.try_cleanup_dead_nodes();
-    Ok((cleanups, failed_cleanups))
+    let after = dead_nodes();
+    Ok((
+        cleanups.max(before.saturating_sub(after)),
+        failed_cleanups.min(after),
+    ))
 }
 
 pub struct IcePub<T: Element> {

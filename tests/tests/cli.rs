@@ -394,11 +394,33 @@ fn a_scene_too_large_for_the_machine_is_refused_naming_estimate_and_limit() {
             err.contains("needs ≈") && err.contains("available") && err.contains("fluid.cells"),
             "{args:?}: {err}"
         );
+        if args[0] == "check" {
+            // The verdict is the first line of the plan.
+            let first = String::from_utf8_lossy(&o.stdout);
+            let first = first.lines().next().unwrap_or("");
+            assert!(first.contains("): refused: needs ≈"), "{first}");
+        }
     }
     assert!(
         !dir.join("out").exists(),
         "the refused run made its directory"
     );
+    // `cosim check SCENE | head -1`: the pipe closed after the first line does not turn the
+    // refusal into a success.
+    let mut c = cosim()
+        .arg("check")
+        .arg(&path)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    use std::io::BufRead;
+    std::io::BufReader::new(c.stdout.take().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    assert!(line.contains("refused"), "{line}");
+    assert_eq!(c.wait().unwrap().code(), Some(2));
 }
 
 #[test]

@@ -724,6 +724,67 @@ fn a_run_stopped_by_a_signal_or_finished_goes_on_from_its_last_step_computing_no
 }
 
 #[test]
+fn a_node_that_never_starts_is_named_within_the_startup_timeout_and_blocks_no_rerun() {
+    let d = dir("startup");
+    let text = std::fs::read_to_string(scene(&d, 40)).unwrap().replace(
+        "[filaments]\n",
+        "[filaments]\ncommand = [\"sh\", \"-c\", \"sleep 60\"]\n",
+    );
+    let s = d.join("never.toml");
+    std::fs::write(&s, text).unwrap();
+    let out = d.join("out");
+    let go = || {
+        let t0 = Instant::now();
+        let o = run(
+            &["run", s.to_str().unwrap(), "--out", out.to_str().unwrap()]
+                .into_iter()
+                .chain(["--startup-timeout", "1", "--quiet"])
+                .collect::<Vec<_>>(),
+            &[],
+        );
+        (o, t0.elapsed())
+    };
+    let (o, took) = go();
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("filaments") && err.contains("within 1s"),
+        "{err}"
+    );
+    assert!(took < Duration::from_secs(30), "took {took:?}");
+    let s1 = summary(&out);
+    assert!(s1["status"].as_str().unwrap().starts_with("failed"), "{s1}");
+    // Its node's children went with it (its process group).
+    let sleeping = Command::new("pgrep")
+        .args(["-f", "sleep 60"])
+        .output()
+        .unwrap();
+    assert!(
+        !String::from_utf8_lossy(&sleeping.stdout)
+            .lines()
+            .any(
+                |p| std::fs::read_to_string(format!("/proc/{p}/cwd")).is_ok()
+                    && std::fs::read_link(format!("/proc/{p}/cwd")).is_ok_and(|c| c == d)
+            ),
+        "the node's shell child outlived the run"
+    );
+    // A run that failed before its first step does not block the next one (no --overwrite).
+    let (o, _) = go();
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert_eq!(o.status.code(), Some(1), "the rerun was refused: {err}");
+    // Bad values of the option are refused by name.
+    let o = run(
+        &["run", s.to_str().unwrap(), "--out"]
+            .into_iter()
+            .chain([d.join("o2").to_str().unwrap(), "--startup-timeout", "0"])
+            .collect::<Vec<_>>(),
+        &[],
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--startup-timeout"));
+}
+
+#[test]
 fn a_crashed_coordinator_leaves_a_readable_record_and_the_next_run_cleans_up() {
     let d = dir("coordinator-crash");
     let mut long = start_long(&d, &[], &[]);

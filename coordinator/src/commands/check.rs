@@ -37,10 +37,35 @@ impl From<std::io::Error> for CheckError {
     }
 }
 
-/// Validate `path` and print its plan to `out`.
+/// Validate `path` and print its plan to `out`, the verdict on the first line ("valid", or
+/// "refused: " and why). A refusal is returned whatever became of the output (a closed pipe
+/// after the first line does not make it a success).
 pub fn check(path: &Path, out: &mut dyn Write) -> Result<Scene, CheckError> {
     let s = load(path)?;
-    writeln!(out, "scene {} ({}): valid", s.run.name, path.display())?;
+    let a = available();
+    let verdict = fits_in(&s, a);
+    let first = match &verdict {
+        Ok(()) => "valid".to_string(),
+        Err(e) => format!("refused: {e}"),
+    };
+    let printed = plan(&s, path, &first, a, out);
+    verdict.map_err(|source| CheckError::TooLarge {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    printed?;
+    Ok(s)
+}
+
+/// The plan of the scene `s` (read from `path`) after the verdict line.
+fn plan(
+    s: &Scene,
+    path: &Path,
+    verdict: &str,
+    a: Available,
+    out: &mut dyn Write,
+) -> std::io::Result<()> {
+    writeln!(out, "scene {} ({}): {verdict}", s.run.name, path.display())?;
     writeln!(
         out,
         "  steps {} of Δt = {} (t = 0 .. {})",
@@ -70,10 +95,10 @@ pub fn check(path: &Path, out: &mut dyn Write) -> Result<Scene, CheckError> {
     }
     writeln!(out, "  markers: {}", s.marker_count())?;
     writeln!(out, "  models:")?;
-    for line in crate::models::summary(&s) {
+    for line in crate::models::summary(s) {
         writeln!(out, "    {line}")?;
     }
-    let (limits, warnings) = crate::limits::describe(&s);
+    let (limits, warnings) = crate::limits::describe(s);
     if !limits.is_empty() {
         writeln!(out, "  time step Δt = {}:", s.run.dt)?;
         for line in limits {
@@ -117,7 +142,7 @@ pub fn check(path: &Path, out: &mut dyn Write) -> Result<Scene, CheckError> {
     }
     let mb = |b: u64| b as f64 / 1e6;
     writeln!(out, "  memory:")?;
-    for (name, e) in estimates(&s) {
+    for (name, e) in estimates(s) {
         writeln!(
             out,
             "    {name}: ≈ {:.1} MB resident ({:.1} MB own, shared samples {:.1} MB published + {:.1} MB read)",
@@ -130,8 +155,7 @@ pub fn check(path: &Path, out: &mut dyn Write) -> Result<Scene, CheckError> {
             writeln!(out, "      {p}")?;
         }
     }
-    let (total, shm) = need(&s);
-    let a = available();
+    let (total, shm) = need(s);
     let show = |b: Option<u64>| b.map_or("unknown".to_string(), |b| format!("{:.1} MB", mb(b)));
     writeln!(
         out,
@@ -140,12 +164,7 @@ pub fn check(path: &Path, out: &mut dyn Write) -> Result<Scene, CheckError> {
         mb(shm),
         show(a.memory),
         show(a.shm)
-    )?;
-    fits_in(&s, a).map_err(|source| CheckError::TooLarge {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    Ok(s)
+    )
 }
 
 /// What a node process needs: its own memory (fields, solver scratch, fixed cost), as its

@@ -34,7 +34,10 @@ pub enum TransportKind {
 
 #[derive(clap::Args, Debug, Clone)]
 pub struct RunArgs {
+    /// The scene file (TOML).
     pub scene: PathBuf,
+    /// The run's directory: run.mcap, summary.json, the nodes' logs, checkpoints (made if
+    /// missing; refused if it holds another run, unless --overwrite).
     #[arg(long)]
     pub out: PathBuf,
     /// Replace the run that --out already holds (its records, summary, logs, checkpoints).
@@ -54,6 +57,10 @@ pub struct RunArgs {
     /// Seconds a node may take over one step before it is declared hung.
     #[arg(long, default_value_t = 60.0)]
     pub step_timeout: f64,
+    /// Seconds the nodes may take to start, describe themselves and initialise (a large scene,
+    /// or an external node, may need more).
+    #[arg(long, default_value_t = 60.0)]
+    pub startup_timeout: f64,
     /// Do not start the nodes: print how to start them by hand and wait for them.
     #[arg(long)]
     pub attach: bool,
@@ -89,6 +96,7 @@ impl RunArgs {
             spin: false,
             spin_us: interfaces::ipc::DEFAULT_SPIN.as_micros() as u64,
             step_timeout: 60.0,
+            startup_timeout: 60.0,
             attach: false,
             no_record: false,
             checkpoint_every: None,
@@ -379,6 +387,13 @@ pub fn run(a: &RunArgs) -> Result<Finished, RunCommandError> {
     if !(a.step_timeout.is_finite() && a.step_timeout > 0.0) {
         return Err(arg("--step-timeout", a.step_timeout, "must be > 0 seconds"));
     }
+    if !(a.startup_timeout.is_finite() && a.startup_timeout > 0.0) {
+        return Err(arg(
+            "--startup-timeout",
+            a.startup_timeout,
+            "must be > 0 seconds",
+        ));
+    }
     if !(a.progress_every.is_finite() && a.progress_every >= 0.0) {
         return Err(arg(
             "--progress-every",
@@ -508,7 +523,7 @@ pub fn run(a: &RunArgs) -> Result<Finished, RunCommandError> {
         checkpoint_every: a.checkpoint_every,
         checkpoint_dir: Some(out_abs.clone()),
         scene_toml: scene.to_toml(),
-        startup_timeout: Duration::from_secs(60),
+        startup_timeout: Duration::from_secs_f64(a.startup_timeout),
         step_timeout: Duration::from_secs_f64(a.step_timeout),
         steps: scene.run.steps,
         dt: scene.run.dt,

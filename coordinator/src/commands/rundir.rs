@@ -102,10 +102,26 @@ pub fn held_by(path: &Path) -> Option<String> {
     }
 }
 
+/// The run in `path` ended as failed (its summary says so) having taken no step.
+fn failed_before_a_step(path: &Path) -> bool {
+    let Ok(text) = std::fs::read_to_string(path.join("summary.json")) else {
+        return false;
+    };
+    let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) else {
+        return false;
+    };
+    let taken = v["steps_completed"].as_u64().zip(v["start_step"].as_u64());
+    v["status"]
+        .as_str()
+        .is_some_and(|s| s.starts_with("failed"))
+        && taken.is_some_and(|(done, start)| done == start)
+}
+
 impl RunDir {
     /// Claim `path` for the run `run_id`: made if missing; refused if locked by another run or
     /// if it holds a run's files (unless `overwrite`, which deletes them first, but never one
-    /// of `keep`: the checkpoint a restart reads and its states). The lock is taken before
+    /// of `keep`: the checkpoint a restart reads and its states; a run that failed before its
+    /// first step is replaced without `overwrite`). The lock is taken before
     /// anything is looked at; a lock file made by a refused claim is removed again.
     pub fn claim(
         path: &Path,
@@ -146,7 +162,9 @@ impl RunDir {
         }
         let files = run_files(path).map_err(|e| refuse(io(e)))?;
         if !files.is_empty() {
-            if !overwrite {
+            // A run that failed before taking a step left nothing to keep but its logs: it
+            // does not block the run after it.
+            if !overwrite && !failed_before_a_step(path) {
                 return Err(refuse(DirError::HoldsRun {
                     path: path.to_path_buf(),
                     files: files.join(", "),
