@@ -281,6 +281,9 @@ pub fn derive(series: &mut Series, reynolds: f64, shear_rate: f64, filaments: bo
 }
 
 /// The report: averages of every column over the window, the viscosity balance, files.
+/// Batch means the error of an average is taken from (with twenty records or more).
+pub const BATCHES: usize = 10;
+
 pub fn write(recorded: &Recorded, out: &Path, from: Option<f64>) -> Result<Value, String> {
     let fluid = recorded
         .scene
@@ -300,16 +303,33 @@ pub fn write(recorded: &Recorded, out: &Path, from: Option<f64>) -> Result<Value
     let t_end = *series.times.last().unwrap();
     // The transient: by default the first half of the run.
     let from = from.unwrap_or(0.5 * t_end);
-    if from > t_end {
+    if !(from.is_finite() && (0.0..=t_end).contains(&from)) {
         return Err(format!(
-            "--from {from}: after the last record (t = {t_end})"
+            "--from {from}: must be a time within the record, 0 to {t_end} (its last record)"
         ));
     }
-    const BATCHES: usize = 10;
+    // Batch means of at least two records each: ten when the window has twenty records, as
+    // many as it allows down to two.
+    let records = series.times.iter().filter(|t| **t >= from).count();
+    let batches = (records / 2).min(BATCHES);
+    if batches < 2 {
+        return Err(format!(
+            "--from {from}: the window t = {from} .. {t_end} holds {records} record(s); the \
+             error of its mean needs at least 4 (two batch means of two): choose an earlier \
+             --from, or record more often (record.interval)"
+        ));
+    }
+    let warning = (batches < BATCHES).then(|| {
+        format!(
+            "only {records} records in the window: the error is of {batches} batch means \
+             ({BATCHES} wanted, from {} records), itself uncertain",
+            2 * BATCHES
+        )
+    });
     let mut averages = serde_json::Map::new();
     for name in &series.names {
         let v = series.column(name).unwrap();
-        if let Some(a) = average(&series.times, &v, from, BATCHES) {
+        if let Some(a) = average(&series.times, &v, from, batches) {
             averages.insert(
                 name.clone(),
                 json!({"mean": a.mean, "stderr": a.stderr, "records": a.records}),
@@ -336,8 +356,9 @@ pub fn write(recorded: &Recorded, out: &Path, from: Option<f64>) -> Result<Value
         "complete": recorded.complete,
         "reynolds": fluid.reynolds,
         "shear_rate": fluid.shear_rate,
-        "window": {"from": from, "to": t_end, "batches": BATCHES,
-                   "error": "standard error of the mean of 10 batch means over the window"},
+        "window": {"from": from, "to": t_end, "records": records, "batches": batches,
+                   "error": format!("standard error of the mean of {batches} batch means over the window"),
+                   "warning": warning},
         "averages": averages,
         "viscosity_balance": balance,
         "cost_per_step": cost,

@@ -84,7 +84,7 @@ interval = 4
 }
 
 #[test]
-fn the_report_reads_the_last_shapes_and_refuses_a_window_after_the_end() {
+fn the_report_reads_the_last_shapes_and_refuses_a_window_too_short_or_outside_the_record() {
     // The quickstart (one filament, 400 steps, a record every 10) with the nodes as threads:
     // the shapes `cosim report` reads back from the record's last SceneUpdate are the nodes of
     // the same scene stepped 400 times in this process, to round-off (this process's rayon
@@ -118,28 +118,57 @@ fn the_report_reads_the_last_shapes_and_refuses_a_window_after_the_end() {
         .flat_map(|(a, b)| (0..3).map(move |k| (a[k] - b[k]).abs()))
         .fold(0.0, f64::max);
     assert!(off < 1e-12, "the recorded shape is {off:e} from the nodes");
-    // The averaging window: from the last record on is allowed, after it refused by name.
+    // The averaging window: it needs two batch means of two records (refused with fewer,
+    // naming the count); below twenty records it says how many batches it used, and warns.
+    // A --from after the record, or not a number, is refused by name.
     let t_end = *recorded.series.times.last().unwrap();
-    let report = |from: f64| {
+    let dt_record = t_end - recorded.series.times[recorded.series.times.len() - 2];
+    let report = |from: &str| {
         cosim()
             .arg("report")
             .arg(out.join("run.mcap"))
-            .args(["--from", &format!("{from}"), "--out"])
+            .arg(format!("--from={from}"))
+            .arg("--out")
             .arg(d.join("report"))
             .output()
             .unwrap()
     };
-    let at_end = report(t_end);
+    let text = |o: &std::process::Output| {
+        format!(
+            "{}{}",
+            String::from_utf8_lossy(&o.stdout),
+            String::from_utf8_lossy(&o.stderr)
+        )
+    };
+    let three = report(&format!("{}", t_end - 2.5 * dt_record));
+    assert_eq!(three.status.code(), Some(2), "{}", text(&three));
     assert!(
-        at_end.status.success(),
-        "--from {t_end}: {}",
-        String::from_utf8_lossy(&at_end.stderr)
-    );
-    let after = report(t_end + 1.0);
-    assert!(!after.status.success());
-    assert!(
-        String::from_utf8_lossy(&after.stderr).contains(&format!("--from {}", t_end + 1.0)),
+        text(&three).contains("holds 3 record(s)"),
         "{}",
-        String::from_utf8_lossy(&after.stderr)
+        text(&three)
     );
+    let eight = report(&format!("{}", t_end - 7.5 * dt_record));
+    assert!(eight.status.success(), "{}", text(&eight));
+    assert!(
+        text(&eight).contains("(8 records, 4 batch means)")
+            && text(&eight).contains("warning: only 8 records"),
+        "{}",
+        text(&eight)
+    );
+    let whole = report("0");
+    assert!(whole.status.success(), "{}", text(&whole));
+    assert!(
+        text(&whole).contains("10 batch means") && !text(&whole).contains("warning"),
+        "{}",
+        text(&whole)
+    );
+    for bad in [format!("{}", t_end + 1.0), "nan".into(), "-1".into()] {
+        let o = report(&bad);
+        assert_eq!(o.status.code(), Some(2), "--from {bad}: {}", text(&o));
+        assert!(
+            text(&o).to_lowercase().contains(&format!("--from {bad}")),
+            "{}",
+            text(&o)
+        );
+    }
 }

@@ -48,12 +48,16 @@ pub fn report(
     let w = &r["window"];
     writeln!(
         out,
-        "{}: averaged over t = {} .. {} ({} batches)",
+        "{}: averaged over t = {} .. {} ({} records, {} batch means)",
         file.display(),
         w["from"],
         w["to"],
+        w["records"],
         w["batches"]
     )?;
+    if let Some(warning) = w["warning"].as_str() {
+        writeln!(out, "  warning: {warning}")?;
+    }
     for name in crate::report::DERIVED {
         if let Some(a) = r["averages"].get(name) {
             writeln!(out, "  {name:>14} = {} ± {}", a["mean"], a["stderr"])?;
