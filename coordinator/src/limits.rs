@@ -4,7 +4,7 @@
 //! every limit. Pure: the scene in, lines and a verdict out.
 //!
 //! Measured (validation/speed-accuracy, the campaign's reduced box 2.5 × 3 × 2.5 L on the
-//! paper's Δx = L/16, φ = 0.053, Morse D_e = 0.1, implicit coupling; Δt doubled from 1e-3 to
+//! paper's Δx = L/16, φ = 0.053 and 0.106, Morse D_e = 0.1, implicit coupling; Δt doubled from 1e-3 to
 //! 3.2e-2, to t = 6): what fails first in a suspension is a contact at a wall or between
 //! filaments, the explicit Morse repulsion and lubrication — a marker thrown through a wall —
 //! at a wall CFL of 0.1–0.38, while one filament alone at Re 10 runs stably at a wall CFL of
@@ -28,7 +28,7 @@ pub struct Measured {
     pub failed: f64,
 }
 
-pub const MEASURED: [Measured; 5] = [
+pub const MEASURED: [Measured; 7] = [
     Measured {
         thickness: Thickness::Nominal,
         reynolds: 10.0,
@@ -61,6 +61,22 @@ pub const MEASURED: [Measured; 5] = [
         thickness: Thickness::Grid,
         reynolds: 0.1,
         volume_fraction: 0.053,
+        stable: 2e-3,
+        failed: 4e-3,
+    },
+    // At φ 0.106 the grid rule at Re 10 fails from 4e-3 (B̃ 0.005; B̃ 0.5 from 1.6e-2) and the
+    // nominal one at Re 0.1 from 4e-3 (B̃ 0.5; B̃ 0.005 from 8e-3).
+    Measured {
+        thickness: Thickness::Grid,
+        reynolds: 10.0,
+        volume_fraction: 0.106,
+        stable: 2e-3,
+        failed: 4e-3,
+    },
+    Measured {
+        thickness: Thickness::Nominal,
+        reynolds: 0.1,
+        volume_fraction: 0.106,
         stable: 2e-3,
         failed: 4e-3,
     },
@@ -266,6 +282,22 @@ mod tests {
         };
         assert!(crowded(4e-3).is_empty());
         assert_eq!(crowded(6e-3).len(), 1);
+        // There the grid rule fails from 4e-3 at Re 10 (B̃ 0.005): stable to 2e-3.
+        let grid = |dt: f64| {
+            let mut s = scene(dt, "thickness = \"grid\"\n");
+            s.fluid.as_mut().unwrap().reynolds = 10.0;
+            s.filaments
+                .as_mut()
+                .unwrap()
+                .suspension
+                .as_mut()
+                .unwrap()
+                .volume_fraction = Some(0.1);
+            describe(&s).1
+        };
+        assert!(grid(2e-3).is_empty());
+        let w = grid(3e-3);
+        assert!(w.len() == 1 && w[0].contains("0.002"), "{w:?}");
     }
 
     #[test]

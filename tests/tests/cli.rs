@@ -589,3 +589,38 @@ fn progress_is_a_bar_on_a_terminal_lines_otherwise_and_nothing_when_quiet() {
         "plain lines on a terminal: {tty}"
     );
 }
+
+#[test]
+fn every_mistake_in_the_output_path_is_refused_with_status_2_naming_it() {
+    let dir = out_dir("out-path");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("a-file");
+    std::fs::write(&file, "x").unwrap();
+    let dangling = dir.join("dangling");
+    let _ = std::fs::remove_file(&dangling);
+    std::os::unix::fs::symlink(dir.join("no/such/target"), &dangling).unwrap();
+    for (out, says) in [
+        (file.clone(), "not a directory"),
+        (
+            file.join("below"),
+            "is a file, so nothing can be made below it",
+        ),
+        (dangling.clone(), "a symbolic link to"),
+    ] {
+        let o = cosim()
+            .arg("run")
+            .arg(scene("quickstart.toml"))
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{}: {err}", out.display());
+        assert!(
+            err.contains(&out.display().to_string()) && err.contains(says),
+            "{}: {err}",
+            out.display()
+        );
+    }
+    assert!(!dir.join("no").exists(), "the link's target was made");
+}

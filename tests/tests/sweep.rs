@@ -416,7 +416,7 @@ fn a_sweep_directory_holds_one_campaign_and_kept_results_are_taken_on_a_fresh_ma
     let dir = work("kept");
     let campaign = |cases: &str| format!("base = \"base.toml\"\ncommitted = \"kept\"\n{cases}");
     let ab = "[[case]]\nname = \"a\"\n[[case]]\nname = \"b\"\nfilaments.bending = 0.5\n";
-    let c = write_campaign(&dir, 10, &campaign(ab));
+    let c = write_campaign(&dir, 80, &campaign(ab));
     let first = dir.join("first");
     let (code, text) = sweep(&c, &first);
     assert_eq!(code, Some(0), "{text}");

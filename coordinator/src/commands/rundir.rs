@@ -20,6 +20,10 @@ pub enum DirError {
     HoldsRun { path: PathBuf, files: String },
     #[error("--out {path}: --overwrite would delete {restart}, which --restart reads; restart into another --out")]
     RestartInside { path: PathBuf, restart: PathBuf },
+    #[error("--out {path}: {file} is a file, so nothing can be made below it")]
+    BelowAFile { path: PathBuf, file: PathBuf },
+    #[error("--out {path}: a symbolic link to {target}, which does not exist")]
+    DanglingLink { path: PathBuf, target: PathBuf },
     #[error("--out {path}: {source}")]
     Io {
         path: PathBuf,
@@ -136,6 +140,18 @@ impl RunDir {
         if path.exists() && !path.is_dir() {
             return Err(DirError::NotADirectory {
                 path: path.to_path_buf(),
+            });
+        }
+        if let (Ok(target), false) = (std::fs::read_link(path), path.exists()) {
+            return Err(DirError::DanglingLink {
+                path: path.to_path_buf(),
+                target,
+            });
+        }
+        if let Some(file) = path.ancestors().skip(1).find(|a| a.is_file()) {
+            return Err(DirError::BelowAFile {
+                path: path.to_path_buf(),
+                file: file.to_path_buf(),
             });
         }
         std::fs::create_dir_all(path).map_err(io)?;
