@@ -374,8 +374,19 @@ fn follow_the_sweep() -> Result<(), RunCommandError> {
     Ok(())
 }
 
-pub fn run(a: &RunArgs) -> Result<Finished, RunCommandError> {
-    follow_the_sweep()?;
+/// What a run starts from once nothing in its arguments or scene is refused.
+struct Accepted {
+    scene: Scene,
+    pins: Vec<(String, usize)>,
+    /// The nodes the scene has.
+    names: Vec<&'static str>,
+    restart: Option<crate::checkpoint::Restart>,
+}
+
+/// Everything that can be refused is refused here, before any process starts or any file is
+/// written: the scene, the options, the pins, the checkpoint of a restart (with its states),
+/// the transport and the memory.
+fn accept(a: &RunArgs) -> Result<Accepted, RunCommandError> {
     // Everything that can be refused is refused before any process starts.
     let scene = load(&a.scene)?;
     let pins = parse_pin(a.pin.as_deref().unwrap_or(""))?;
@@ -419,7 +430,7 @@ pub fn run(a: &RunArgs) -> Result<Finished, RunCommandError> {
             }));
         }
     }
-    let mut names: Vec<&str> = vec![];
+    let mut names: Vec<&'static str> = vec![];
     if scene.filaments.is_some() {
         names.push("filaments");
     }
@@ -451,6 +462,108 @@ pub fn run(a: &RunArgs) -> Result<Finished, RunCommandError> {
             why: e.to_string(),
         })
     })?;
+    Ok(Accepted {
+        scene,
+        pins,
+        names,
+        restart,
+    })
+}
+
+/// What summary.json says of a run: how it ended, its steps, times, placement, memory,
+/// timings per node, last step and coupling.
+fn summary_of(
+    scene: &Scene,
+    run_id: u64,
+    status: &str,
+    start_step: u64,
+    outcome: &crate::master::Outcome,
+    wall: f64,
+    transport_name: &str,
+    placed: serde_json::Map<String, serde_json::Value>,
+    stale: (u64, u64),
+) -> serde_json::Value {
+    // Steps taken by this run (a restart that fails at start-up has taken none).
+    let taken = outcome.steps_completed.saturating_sub(start_step);
+    let map = |v: &[(String, f64)]| -> serde_json::Map<String, serde_json::Value> {
+        v.iter()
+            .map(|(k, x)| (k.clone(), serde_json::json!(x)))
+            .collect()
+    };
+    let timings: serde_json::Map<_, _> = outcome
+        .timings
+        .iter()
+        .map(|(n, t)| {
+            let per = 1.0 / taken.max(1) as f64;
+            (
+                n.clone(),
+                serde_json::json!({"wait_s": t.wait, "compute_s": t.compute, "publish_s": t.publish,
+                                   "compute_cpu_s": t.compute_cpu, "publish_cpu_s": t.publish_cpu,
+                                   "compute_s_per_step": t.compute * per,
+                                   "compute_cpu_s_per_step": t.compute_cpu * per}),
+            )
+        })
+        .collect();
+    let mut peak: serde_json::Map<_, _> = outcome
+        .peak_memory
+        .iter()
+        .filter_map(|(n, b)| b.map(|b| (n.clone(), serde_json::json!(b))))
+        .collect();
+    if let Some(b) = crate::spawn::peak_memory(std::process::id()) {
+        peak.insert("coordinator".into(), serde_json::json!(b));
+    }
+    serde_json::json!({
+        "scene": scene.run.name,
+        "run_id": format!("{run_id:x}"),
+        "status": status,
+        "start_step": start_step,
+        "steps_completed": outcome.steps_completed,
+        "steps_requested": scene.run.steps,
+        "records": outcome.records,
+        "wall_seconds": wall,
+        "seconds_per_step": outcome.loop_seconds / taken.max(1) as f64,
+        "startup_seconds": wall - outcome.loop_seconds,
+        "recording_seconds": outcome.recording_seconds,
+        "transport": transport_name,
+        "placement": if outcome.placement.is_empty() {
+            serde_json::Value::Object(placed)
+        } else {
+            outcome.placement.iter().cloned().collect::<serde_json::Map<_, _>>().into()
+        },
+        "models": outcome.models.iter().cloned().collect::<BTreeMap<_, _>>(),
+        "peak_memory_bytes": peak,
+        "memory_estimate_bytes": super::check::estimates(scene)
+            .iter()
+            .map(|(n, e)| (n.to_string(), serde_json::json!(e.total())))
+            .collect::<serde_json::Map<_, _>>(),
+        "stale_nodes_cleaned": stale.0,
+        "stale_nodes_not_cleaned": stale.1,
+        "timings": timings,
+        "last_step": {
+            "fluid": map(&outcome.last.fluid),
+            "filaments": map(&outcome.last.filaments),
+            "coupling": outcome.last.coupling,
+        },
+        "coupling": {
+            "scheme": scene.coupling.scheme,
+            "acceleration": scene.coupling.acceleration,
+            "tolerance": scene.coupling.tolerance,
+            "mean_iterations": outcome.coupling_iterations as f64
+                / outcome.steps_completed.saturating_sub(start_step).max(1) as f64,
+            "max_iterations": outcome.coupling_max_iterations,
+            "unconverged_steps": outcome.unconverged_steps,
+        },
+    })
+}
+
+pub fn run(a: &RunArgs) -> Result<Finished, RunCommandError> {
+    follow_the_sweep()?;
+    let Accepted {
+        scene,
+        pins,
+        names,
+        restart,
+    } = accept(a)?;
     let run_id = super::new_run_id();
     // What --overwrite must not delete: the checkpoint a restart reads and its states.
     let keep: Vec<PathBuf> = match (&a.restart, &restart) {
@@ -666,77 +779,17 @@ pub fn run(a: &RunArgs) -> Result<Finished, RunCommandError> {
         Ending::Interrupted => format!("interrupted ({})", signal.map_or("a signal", signal_name)),
         Ending::Failed { node, step, cause } => format!("failed: {node} at step {step}: {cause}"),
     };
-    // Steps taken by this run (a restart that fails at start-up has taken none).
-    let taken = outcome.steps_completed.saturating_sub(opts.start_step);
-    let map = |v: &[(String, f64)]| -> serde_json::Map<String, serde_json::Value> {
-        v.iter()
-            .map(|(k, x)| (k.clone(), serde_json::json!(x)))
-            .collect()
-    };
-    let timings: serde_json::Map<_, _> = outcome
-        .timings
-        .iter()
-        .map(|(n, t)| {
-            let per = 1.0 / taken.max(1) as f64;
-            (
-                n.clone(),
-                serde_json::json!({"wait_s": t.wait, "compute_s": t.compute, "publish_s": t.publish,
-                                   "compute_cpu_s": t.compute_cpu, "publish_cpu_s": t.publish_cpu,
-                                   "compute_s_per_step": t.compute * per,
-                                   "compute_cpu_s_per_step": t.compute_cpu * per}),
-            )
-        })
-        .collect();
-    let mut peak: serde_json::Map<_, _> = outcome
-        .peak_memory
-        .iter()
-        .filter_map(|(n, b)| b.map(|b| (n.clone(), serde_json::json!(b))))
-        .collect();
-    if let Some(b) = crate::spawn::peak_memory(std::process::id()) {
-        peak.insert("coordinator".into(), serde_json::json!(b));
-    }
-    let summary = serde_json::json!({
-        "scene": scene.run.name,
-        "run_id": format!("{run_id:x}"),
-        "status": status,
-        "start_step": opts.start_step,
-        "steps_completed": outcome.steps_completed,
-        "steps_requested": scene.run.steps,
-        "records": outcome.records,
-        "wall_seconds": wall,
-        "seconds_per_step": outcome.loop_seconds / taken.max(1) as f64,
-        "startup_seconds": wall - outcome.loop_seconds,
-        "recording_seconds": outcome.recording_seconds,
-        "transport": transport_name,
-        "placement": if outcome.placement.is_empty() {
-            serde_json::Value::Object(placed)
-        } else {
-            outcome.placement.iter().cloned().collect::<serde_json::Map<_, _>>().into()
-        },
-        "models": outcome.models.iter().cloned().collect::<BTreeMap<_, _>>(),
-        "peak_memory_bytes": peak,
-        "memory_estimate_bytes": super::check::estimates(&scene)
-            .iter()
-            .map(|(n, e)| (n.to_string(), serde_json::json!(e.total())))
-            .collect::<serde_json::Map<_, _>>(),
-        "stale_nodes_cleaned": stale.0,
-        "stale_nodes_not_cleaned": stale.1,
-        "timings": timings,
-        "last_step": {
-            "fluid": map(&outcome.last.fluid),
-            "filaments": map(&outcome.last.filaments),
-            "coupling": outcome.last.coupling,
-        },
-        "coupling": {
-            "scheme": scene.coupling.scheme,
-            "acceleration": scene.coupling.acceleration,
-            "tolerance": scene.coupling.tolerance,
-            "mean_iterations": outcome.coupling_iterations as f64
-                / outcome.steps_completed.saturating_sub(opts.start_step).max(1) as f64,
-            "max_iterations": outcome.coupling_max_iterations,
-            "unconverged_steps": outcome.unconverged_steps,
-        },
-    });
+    let summary = summary_of(
+        &scene,
+        run_id,
+        &status,
+        opts.start_step,
+        &outcome,
+        wall,
+        &transport_name,
+        placed,
+        stale,
+    );
     let summary_file = out.join("summary.json");
     crate::write_whole(
         &summary_file,
