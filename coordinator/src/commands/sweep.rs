@@ -515,6 +515,66 @@ fn state_word(s: &State) -> String {
     }
 }
 
+/// The cases in DIR: a new case's folder and scene written; a case whose scene gained
+/// run.steps (and nothing else) rewritten to be extended, once every case is accepted; one
+/// whose scene changed otherwise refused.
+fn set_up_cases(
+    campaign: &Campaign,
+    scenes: Vec<(Scene, String)>,
+    out: &Path,
+    bad: &dyn Fn(String) -> SweepError,
+) -> Result<Vec<Case>, SweepError> {
+    // Cases extended (more run.steps): their scenes are rewritten once every case is accepted.
+    let mut extended = vec![];
+    let mut cases = vec![];
+    for (c, (scene, toml)) in campaign.cases.iter().zip(scenes) {
+        let dir = out.join(&c.name);
+        let file = dir.join("scene.toml");
+        // The same scene however written (a default spelt out or left out, comments), or the
+        // same with more steps: the case is extended from its last checkpoint.
+        let old = std::fs::read_to_string(&file)
+            .ok()
+            .map(|t| Scene::from_toml(&t).map_err(|e| bad(format!("{}: {e}", file.display()))))
+            .transpose()?;
+        let longer = |o: &Scene| {
+            let mut o = o.clone();
+            o.run.steps = scene.run.steps;
+            o.to_toml() == scene.to_toml()
+        };
+        match old {
+            Some(o) if o.to_toml() == scene.to_toml() => {}
+            Some(o) if o.run.steps < scene.run.steps && longer(&o) => {
+                extended.push((file.clone(), toml.clone()));
+            }
+            Some(_) => {
+                return Err(bad(format!(
+                    "case {}: its scene changed since {} was written (only more run.steps \
+                     extend a case); remove {} to run it afresh, or restore the campaign",
+                    c.name,
+                    file.display(),
+                    dir.display()
+                )))
+            }
+            None => {
+                std::fs::create_dir_all(&dir).map_err(io(&dir))?;
+                crate::write_whole(&file, toml.as_bytes()).map_err(io(&file))?;
+            }
+        }
+        cases.push(Case {
+            name: c.name.clone(),
+            dir,
+            scene,
+            state: State::Pending(None),
+            child: None,
+            started: None,
+        });
+    }
+    for (file, toml) in extended {
+        crate::write_whole(&file, toml.as_bytes()).map_err(io(&file))?;
+    }
+    Ok(cases)
+}
+
 pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
     // Everything that can be refused is refused before any case runs.
     let bad = |why: String| SweepError::Campaign {
@@ -567,54 +627,7 @@ pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
         .committed
         .as_ref()
         .map(|k| a.campaign.parent().unwrap_or(Path::new(".")).join(k));
-    // Cases extended (more run.steps): their scenes are rewritten once every case is accepted.
-    let mut extended = vec![];
-    let mut cases = vec![];
-    for (c, (scene, toml)) in campaign.cases.iter().zip(scenes) {
-        let dir = a.out.join(&c.name);
-        let file = dir.join("scene.toml");
-        // The same scene however written (a default spelt out or left out, comments), or the
-        // same with more steps: the case is extended from its last checkpoint.
-        let old = std::fs::read_to_string(&file)
-            .ok()
-            .map(|t| Scene::from_toml(&t).map_err(|e| bad(format!("{}: {e}", file.display()))))
-            .transpose()?;
-        let longer = |o: &Scene| {
-            let mut o = o.clone();
-            o.run.steps = scene.run.steps;
-            o.to_toml() == scene.to_toml()
-        };
-        match old {
-            Some(o) if o.to_toml() == scene.to_toml() => {}
-            Some(o) if o.run.steps < scene.run.steps && longer(&o) => {
-                extended.push((file.clone(), toml.clone()));
-            }
-            Some(_) => {
-                return Err(bad(format!(
-                    "case {}: its scene changed since {} was written (only more run.steps \
-                     extend a case); remove {} to run it afresh, or restore the campaign",
-                    c.name,
-                    file.display(),
-                    dir.display()
-                )))
-            }
-            None => {
-                std::fs::create_dir_all(&dir).map_err(io(&dir))?;
-                crate::write_whole(&file, toml.as_bytes()).map_err(io(&file))?;
-            }
-        }
-        cases.push(Case {
-            name: c.name.clone(),
-            dir,
-            scene,
-            state: State::Pending(None),
-            child: None,
-            started: None,
-        });
-    }
-    for (file, toml) in extended {
-        crate::write_whole(&file, toml.as_bytes()).map_err(io(&file))?;
-    }
+    let mut cases = set_up_cases(&campaign, scenes, &a.out, &bad)?;
     // A case still computing (a run of an earlier sweep that was killed and left it) is
     // never started again beside it.
     let held: Vec<String> = cases
