@@ -599,28 +599,48 @@ fn every_mistake_in_the_output_path_is_refused_with_status_2_naming_it() {
     let dangling = dir.join("dangling");
     let _ = std::fs::remove_file(&dangling);
     std::os::unix::fs::symlink(dir.join("no/such/target"), &dangling).unwrap();
-    for (out, says) in [
+    let campaign = dir.join("campaign.toml");
+    std::fs::write(
+        &campaign,
+        format!(
+            "base = {:?}\n[[case]]\nname = \"a\"\n",
+            scene("quickstart.toml").display().to_string()
+        ),
+    )
+    .unwrap();
+    let cases = [
         (file.clone(), "not a directory"),
         (
             file.join("below"),
             "is a file, so nothing can be made below it",
         ),
         (dangling.clone(), "a symbolic link to"),
+    ];
+    for (command, input) in [
+        ("run", scene("quickstart.toml")),
+        ("sweep", campaign.clone()),
     ] {
-        let o = cosim()
-            .arg("run")
-            .arg(scene("quickstart.toml"))
-            .arg("--out")
-            .arg(&out)
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{}: {err}", out.display());
-        assert!(
-            err.contains(&out.display().to_string()) && err.contains(says),
-            "{}: {err}",
-            out.display()
-        );
+        for (out, says) in &cases {
+            let o = cosim()
+                .arg(command)
+                .arg(&input)
+                .arg("--out")
+                .arg(out)
+                .output()
+                .unwrap();
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert_eq!(
+                o.status.code(),
+                Some(2),
+                "{command} {}: {err}",
+                out.display()
+            );
+            assert!(
+                err.contains(&out.display().to_string()) && err.contains(says),
+                "{command} {}: {err}",
+                out.display()
+            );
+        }
     }
     assert!(!dir.join("no").exists(), "the link's target was made");
 }
