@@ -28,7 +28,7 @@ pub struct Measured {
     pub failed: f64,
 }
 
-pub const MEASURED: [Measured; 7] = [
+pub const MEASURED: [Measured; 8] = [
     Measured {
         thickness: Thickness::Nominal,
         reynolds: 10.0,
@@ -79,6 +79,14 @@ pub const MEASURED: [Measured; 7] = [
         volume_fraction: 0.106,
         stable: 2e-3,
         failed: 4e-3,
+    },
+    // The grid rule at Re 0.1 fails from 2e-3 at both B̃; B̃ 0.5 runs at 1e-3.
+    Measured {
+        thickness: Thickness::Grid,
+        reynolds: 0.1,
+        volume_fraction: 0.106,
+        stable: 1e-3,
+        failed: 2e-3,
     },
 ];
 
