@@ -80,7 +80,7 @@ pub const MEASURED: [Measured; 8] = [
         stable: 2e-3,
         failed: 4e-3,
     },
-    // The grid rule at Re 0.1 fails from 2e-3 at both B̃; B̃ 0.5 runs at 1e-3.
+    // The grid rule at Re 0.1 fails from 2e-3 at both B̃, and runs at 1e-3.
     Measured {
         thickness: Thickness::Grid,
         reynolds: 0.1,
