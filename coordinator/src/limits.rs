@@ -276,8 +276,8 @@ mod tests {
         // Re 1 lies as far from both in log Re: the smaller measured limit, Re 0.1's.
         assert_eq!(at(6e-3, "1").len(), 1);
         // At φ 0.106, Re 10 fails from 8e-3: stable to 4e-3.
-        let crowded = |dt: f64| {
-            let mut s = scene(dt, nominal);
+        let crowded_under = |rule: &str, dt: f64| {
+            let mut s = scene(dt, rule);
             s.fluid.as_mut().unwrap().reynolds = 10.0;
             s.filaments
                 .as_mut()
@@ -288,21 +288,11 @@ mod tests {
                 .volume_fraction = Some(0.1);
             describe(&s).1
         };
+        let crowded = |dt: f64| crowded_under(nominal, dt);
         assert!(crowded(4e-3).is_empty());
         assert_eq!(crowded(6e-3).len(), 1);
         // There the grid rule fails from 4e-3 at Re 10 (B̃ 0.005): stable to 2e-3.
-        let grid = |dt: f64| {
-            let mut s = scene(dt, "thickness = \"grid\"\n");
-            s.fluid.as_mut().unwrap().reynolds = 10.0;
-            s.filaments
-                .as_mut()
-                .unwrap()
-                .suspension
-                .as_mut()
-                .unwrap()
-                .volume_fraction = Some(0.1);
-            describe(&s).1
-        };
+        let grid = |dt: f64| crowded_under("thickness = \"grid\"\n", dt);
         assert!(grid(2e-3).is_empty());
         let w = grid(3e-3);
         assert!(w.len() == 1 && w[0].contains("0.002"), "{w:?}");

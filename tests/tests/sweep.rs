@@ -72,6 +72,19 @@ fn sweep(campaign: &Path, out: &Path) -> (Option<i32>, String) {
     )
 }
 
+/// A sweep of `campaign` into `out` left running, both cases at once on any machine.
+fn sweep_in_background(campaign: &Path, out: &Path) -> std::process::Child {
+    tests::binary("cosim")
+        .arg("sweep")
+        .arg(campaign)
+        .arg("--out")
+        .arg(out)
+        .args(["--progress-every", "0", "--jobs", "2"])
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap()
+}
+
 fn results(out: &Path) -> Vec<serde_json::Map<String, serde_json::Value>> {
     let text = std::fs::read_to_string(out.join("results.json")).unwrap();
     serde_json::from_str(&text).unwrap()
@@ -153,16 +166,7 @@ filaments.bending = 0.5
     let (code, text) = sweep(&c, &whole);
     assert_eq!(code, Some(0), "{text}");
     let parts = dir.join("parts");
-    let mut child = tests::binary("cosim")
-        .arg("sweep")
-        .arg(&c)
-        .arg("--out")
-        .arg(&parts)
-        // Both cases at once on any machine.
-        .args(["--progress-every", "0", "--jobs", "2"])
-        .stdout(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut child = sweep_in_background(&c, &parts);
     // Stop it once both cases have a checkpoint.
     let started = Instant::now();
     let checkpointed = |case: &str| {
@@ -337,15 +341,7 @@ fn a_sweep_killed_outright_leaves_no_case_running_and_resumes_and_a_live_case_is
     let whole = dir.join("whole");
     assert_eq!(sweep(&c, &whole).0, Some(0));
     let parts = dir.join("parts");
-    let mut child = tests::binary("cosim")
-        .arg("sweep")
-        .arg(&c)
-        .arg("--out")
-        .arg(&parts)
-        .args(["--progress-every", "0", "--jobs", "2"])
-        .stdout(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut child = sweep_in_background(&c, &parts);
     let started = Instant::now();
     while runs_under(&parts).len() < 2 {
         assert!(started.elapsed() < Duration::from_secs(60), "no cases ran");

@@ -106,6 +106,28 @@ pub fn held_by(path: &Path) -> Option<String> {
     }
 }
 
+/// The mistake an output path holds, if any: a file, a dangling link, or a path below a file
+/// (`cosim run --out` and `cosim sweep --out` refuse them alike).
+pub fn path_mistake(path: &Path) -> Option<DirError> {
+    let path_buf = path.to_path_buf();
+    if path.exists() && !path.is_dir() {
+        return Some(DirError::NotADirectory { path: path_buf });
+    }
+    if let (Ok(target), false) = (std::fs::read_link(path), path.exists()) {
+        return Some(DirError::DanglingLink {
+            path: path_buf,
+            target,
+        });
+    }
+    path.ancestors()
+        .skip(1)
+        .find(|a| a.is_file())
+        .map(|file| DirError::BelowAFile {
+            path: path_buf,
+            file: file.to_path_buf(),
+        })
+}
+
 /// The run in `path` ended as failed (its summary says so) having taken no step.
 fn failed_before_a_step(path: &Path) -> bool {
     let Ok(text) = std::fs::read_to_string(path.join("summary.json")) else {
@@ -137,22 +159,8 @@ impl RunDir {
             path: path.to_path_buf(),
             source,
         };
-        if path.exists() && !path.is_dir() {
-            return Err(DirError::NotADirectory {
-                path: path.to_path_buf(),
-            });
-        }
-        if let (Ok(target), false) = (std::fs::read_link(path), path.exists()) {
-            return Err(DirError::DanglingLink {
-                path: path.to_path_buf(),
-                target,
-            });
-        }
-        if let Some(file) = path.ancestors().skip(1).find(|a| a.is_file()) {
-            return Err(DirError::BelowAFile {
-                path: path.to_path_buf(),
-                file: file.to_path_buf(),
-            });
+        if let Some(e) = path_mistake(path) {
+            return Err(e);
         }
         std::fs::create_dir_all(path).map_err(io)?;
         let lock_path = path.join(LOCK);

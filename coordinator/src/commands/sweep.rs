@@ -56,6 +56,8 @@ pub enum SweepError {
         value: String,
         why: String,
     },
+    #[error(transparent)]
+    OutPath(super::rundir::DirError),
     #[error("--out {path}: another sweep is running in it (pid {holder})")]
     Locked { path: PathBuf, holder: String },
     #[error("{path}: {source}")]
@@ -74,6 +76,7 @@ impl super::CommandError for SweepError {
         match self {
             SweepError::Campaign { .. }
             | SweepError::Argument { .. }
+            | SweepError::OutPath(_)
             | SweepError::Locked { .. } => exit::INVALID,
             _ => exit::ENVIRONMENT,
         }
@@ -480,26 +483,9 @@ fn keep(kept: &Path, c: &Case, row: &serde_json::Map<String, Value>) -> Result<(
 
 /// Claim DIR for this sweep: an advisory lock released when the process ends.
 fn claim(out: &Path) -> Result<File, SweepError> {
-    // The mistakes a path can hold, named (as `cosim run --out` names them).
-    let mistake = if out.exists() && !out.is_dir() {
-        Some("not a directory".to_string())
-    } else if let (Ok(t), false) = (std::fs::read_link(out), out.exists()) {
-        Some(format!(
-            "a symbolic link to {}, which does not exist",
-            t.display()
-        ))
-    } else {
-        out.ancestors()
-            .skip(1)
-            .find(|a| a.is_file())
-            .map(|f| format!("{} is a file, so nothing can be made below it", f.display()))
-    };
-    if let Some(why) = mistake {
-        return Err(SweepError::Argument {
-            flag: "--out",
-            value: out.display().to_string(),
-            why,
-        });
+    // The mistakes a path can hold, named as `cosim run --out` names them.
+    if let Some(e) = super::rundir::path_mistake(out) {
+        return Err(SweepError::OutPath(e));
     }
     std::fs::create_dir_all(out).map_err(io(out))?;
     let path = out.join(".cosim-sweep.lock");
