@@ -47,7 +47,8 @@ pub struct Options {
     pub step_timeout: Duration,
     pub steps: u64,
     pub dt: f64,
-    pub record_interval: u64,
+    /// Steps between records, and what they hold (`scene::Record::shapes_at`).
+    pub record: interfaces::scene::Record,
     /// The scene's coupling scheme.
     pub coupling: interfaces::coupling::CouplingScene,
 }
@@ -814,7 +815,7 @@ fn drive_inner<T: Transport>(
             record.coupling = Some(c);
         }
         out.steps_completed = n + 1;
-        if (n + 1) % opts.record_interval == 0 || n + 1 == opts.steps {
+        if (n + 1) % opts.record.interval == 0 || n + 1 == opts.steps {
             if let Some(r) = recorder.as_deref_mut() {
                 let recording_start = Instant::now();
                 // The recording time so far, before this record's own.
@@ -826,6 +827,7 @@ fn drive_inner<T: Transport>(
                     &record,
                     (n + 1) as f64 * opts.dt,
                     &out.last_nodes,
+                    opts.record.shapes_at(n + 1, opts.steps),
                     &coordinator,
                 )
                 .map_err(|e| fail("coordinator", n, format!("recording: {e}")))?;
@@ -896,7 +898,10 @@ mod tests {
             step_timeout: Duration::from_secs(1),
             steps: 1,
             dt: 1e-3,
-            record_interval: 1,
+            record: interfaces::scene::Record {
+                interval: 1,
+                ..Default::default()
+            },
             coupling: interfaces::coupling::CouplingScene {
                 scheme,
                 ..Default::default()

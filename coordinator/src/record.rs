@@ -352,16 +352,17 @@ impl Recorder {
         )
     }
 
-    /// Record the state after `record` (time t + Δt): shapes and diagnostics; then close the
-    /// chunk.
+    /// Record the state after `record` (time t + Δt): the diagnostics, and the shapes when
+    /// `shapes` (`scene::Record::shapes_at`); then close the chunk.
     pub fn record(
         &mut self,
         record: &StepRecord,
         time: f64,
         nodes: &[Vec3],
+        shapes: bool,
         wall: &serde_json::Value,
     ) -> Result<(), mcap::McapError> {
-        if self.nodes_per_filament > 0 {
+        if shapes && self.nodes_per_filament > 0 {
             let data = scene_update(nodes, self.nodes_per_filament, time);
             self.write(self.filaments, time, &data)?;
         }

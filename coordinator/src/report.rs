@@ -676,7 +676,7 @@ mod tests {
                 timings: vec![],
                 coupling: None,
             };
-            r.record(&rec, k as f64, &[], &serde_json::Value::Null)
+            r.record(&rec, k as f64, &[], true, &serde_json::Value::Null)
                 .unwrap();
         }
         r.finish().unwrap();

@@ -324,6 +324,11 @@ pub struct Record {
     /// Also record the marker arrays (positions, velocities, forces).
     #[serde(default)]
     pub markers: bool,
+    /// Steps between records of the filaments' shapes, a multiple of `interval` (default: every
+    /// record). A shape record of a suspension is a few hundred kB, the diagnostics a few: a
+    /// long run records its shapes more rarely. The last step is always recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shapes_interval: Option<u64>,
 }
 
 impl Default for Record {
@@ -331,7 +336,15 @@ impl Default for Record {
         Record {
             interval: ten(),
             markers: false,
+            shapes_interval: None,
         }
+    }
+}
+
+impl Record {
+    /// Whether the record after step `step` (counted from 1) holds the filaments' shapes.
+    pub fn shapes_at(&self, step: u64, last: u64) -> bool {
+        step == last || step.is_multiple_of(self.shapes_interval.unwrap_or(self.interval))
     }
 }
 
@@ -505,6 +518,18 @@ impl Scene {
             self.validate_filaments(fs)?;
         }
         within("record.interval", self.record.interval, 1, MAX_STEPS)?;
+        if let Some(k) = self.record.shapes_interval {
+            if k == 0 || !k.is_multiple_of(self.record.interval) {
+                return Err(invalid(
+                    "record.shapes_interval",
+                    k,
+                    format!(
+                        "must be a positive multiple of record.interval = {}",
+                        self.record.interval
+                    ),
+                ));
+            }
+        }
         self.coupling.validate()?;
         Ok(())
     }

@@ -78,6 +78,16 @@ fn bad_values_name_the_field_value_and_range() {
         ),
         ("interval = 10", "interval = 0", "record.interval"),
         (
+            "interval = 10",
+            "interval = 10\nshapes_interval = 15",
+            "record.shapes_interval",
+        ),
+        (
+            "interval = 10",
+            "interval = 10\nshapes_interval = 0",
+            "record.shapes_interval",
+        ),
+        (
             "ghost_radius = 1.0",
             "ghost_radius = 1.0\nends = [\"hinged\", \"clamped\"]",
             "filaments.ends",
@@ -106,6 +116,35 @@ fn bad_values_name_the_field_value_and_range() {
         let msg = e.to_string();
         assert!(msg.contains("must"), "no allowed range in: {msg}");
     }
+}
+
+#[test]
+fn shapes_are_recorded_every_shapes_interval_and_at_the_last_step() {
+    let every = |k: Option<u64>| {
+        let mut text = quickstart();
+        if let Some(k) = k {
+            text = text.replace(
+                "interval = 10",
+                &format!("interval = 10\nshapes_interval = {k}"),
+            );
+        }
+        let s = Scene::from_toml(&text).unwrap();
+        let last = s.run.steps;
+        (1..=last)
+            .filter(|&n| n % s.record.interval == 0 || n == last)
+            .filter(|&n| s.record.shapes_at(n, last))
+            .collect::<Vec<u64>>()
+    };
+    // The quickstart scene: 400 steps, a record every 10.
+    assert_eq!(every(None).len(), 40);
+    assert_eq!(every(Some(10)), every(None));
+    assert_eq!(every(Some(100)), vec![100, 200, 300, 400]);
+    assert_eq!(every(Some(150)), vec![150, 300, 400]);
+    // Left out, it is not written back: the scenes of earlier runs keep their text and hash.
+    assert!(!Scene::from_toml(&quickstart())
+        .unwrap()
+        .to_toml()
+        .contains("shapes_interval"));
 }
 
 #[test]

@@ -117,11 +117,18 @@ fn plan(
     } else {
         0
     };
-    let bytes = records * (nodes as u64 * 60 + 700 + markers * 104);
+    let shapes = s
+        .record
+        .shapes_interval
+        .map_or(records, |k| s.run.steps.div_ceil(k));
+    let bytes = records * (700 + markers * 104) + shapes * nodes as u64 * 60;
     writeln!(
         out,
-        "  records: {records} (every {} steps), ≈ {:.1} MB uncompressed",
+        "  records: {records} (every {} steps{}), ≈ {:.1} MB uncompressed",
         s.record.interval,
+        s.record.shapes_interval.map_or(String::new(), |k| format!(
+            ", the filaments' shapes every {k}: {shapes}"
+        )),
         bytes as f64 / 1e6
     )?;
     if s.record.markers && s.marker_count() > 0 {

@@ -640,7 +640,7 @@ pub fn run(a: &RunArgs) -> Result<Finished, RunCommandError> {
         step_timeout: Duration::from_secs_f64(a.step_timeout),
         steps: scene.run.steps,
         dt: scene.run.dt,
-        record_interval: scene.record.interval,
+        record: scene.record.clone(),
         coupling: scene.coupling.clone(),
     };
     let markers = scene.record.markers && scene.marker_count() > 0 && !a.no_record;
