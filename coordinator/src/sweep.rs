@@ -30,6 +30,22 @@
 //! the case is marked not steady and averaged over its second half. (Over d up to k − 2 a
 //! stationary series would be called unsettled 13–40 % of the time, by the chance smallness of
 //! the last two or three batches' MSER.)
+//!
+//! A campaign may run its cases until they are steady instead of for a fixed time:
+//!
+//! ```toml
+//! [until_steady]
+//! window = 91.0        # time the steady part must span at least (e.g. two Jeffery periods)
+//! check_every = 20.0   # time between judgements (each a segment of the case's run)
+//! ```
+//!
+//! A case then runs in segments ending at multiples of `check_every` (the first at or past
+//! `window`), and after each [`UntilSteady::judge`] decides on the steady column's series: it is
+//! steady when (1) MSER-5 finds the transient's end in the first half, (2) what follows spans
+//! at least `window`, and (3) it does not drift: the means of the window's two halves, each
+//! with the standard error of its five batch means, differ by at most three combined standard
+//! errors. Otherwise the case runs on to the next check, and at the latest to its run.steps,
+//! where it ends not steady (the row's `ended` says which, and why).
 
 use crate::report::{Recorded, Series};
 use interfaces::scene::Scene;
@@ -55,7 +71,141 @@ pub struct Campaign {
     /// case's result is kept: its row, report.json, series.csv and scene. A sweep takes a kept
     /// case whose scene is the case's as done, wherever it runs.
     pub committed: Option<String>,
+    /// Run each case until it is steady (module docs), at most to its run.steps.
+    pub until_steady: Option<UntilSteady>,
     pub cases: Vec<Case>,
+}
+
+/// How long a campaign's cases run when they run until steady (module docs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UntilSteady {
+    /// The least time the steady part must span.
+    pub window: f64,
+    /// Time between judgements.
+    pub check_every: f64,
+}
+
+/// Standard errors the means of a steady window's halves may differ by.
+pub const DRIFT_ERRORS: f64 = 3.0;
+/// Batch means each half's standard error comes from.
+const HALF_BATCHES: usize = 5;
+
+/// What [`UntilSteady::judge`] says of a series.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Verdict {
+    /// MSER-5's truncation (None with too few records).
+    pub steady: Option<Steady>,
+    /// Whether the series is steady by the rule.
+    pub settled: bool,
+    /// Why, in words (with the numbers).
+    pub why: String,
+}
+
+impl UntilSteady {
+    fn from_value(v: toml::Value) -> Result<UntilSteady, CampaignError> {
+        let toml::Value::Table(mut t) = v else {
+            return Err(err(format!(
+                "until_steady = {v}: must be a table (window, check_every)"
+            )));
+        };
+        let mut time = |k: &str| match t.remove(k) {
+            Some(toml::Value::Float(x)) if x.is_finite() && x > 0.0 => Ok(x),
+            Some(toml::Value::Integer(n)) if n > 0 => Ok(n as f64),
+            Some(v) => Err(err(format!(
+                "until_steady.{k} = {v}: must be a time > 0 (finite)"
+            ))),
+            None => Err(err(format!("until_steady.{k}: missing (a time > 0)"))),
+        };
+        let r = UntilSteady {
+            window: time("window")?,
+            check_every: time("check_every")?,
+        };
+        if let Some(k) = t.keys().next() {
+            return Err(err(format!(
+                "until_steady.{k}: unknown field (the fields are window, check_every)"
+            )));
+        }
+        Ok(r)
+    }
+
+    /// The rule on the series `values` at `times` (module docs).
+    pub fn judge(&self, times: &[f64], values: &[f64]) -> Verdict {
+        let not = |steady, why: String| Verdict {
+            steady,
+            settled: false,
+            why,
+        };
+        let Some(s) = mser(times, values) else {
+            return not(None, "too few records to judge".into());
+        };
+        if !s.detected {
+            return not(
+                Some(s),
+                "the transient is still under way (MSER-5's minimum lies in the second half)"
+                    .into(),
+            );
+        }
+        let last = times.last().copied().unwrap_or(s.from);
+        let span = last - s.from;
+        if span < self.window {
+            return not(
+                Some(s),
+                format!(
+                    "its steady part t = {:.4} … {last:.4} spans {span:.4} < the window {}",
+                    s.from, self.window
+                ),
+            );
+        }
+        let rest: Vec<(f64, f64)> = times[s.from_index..]
+            .iter()
+            .zip(&values[s.from_index..])
+            .filter(|(_, v)| v.is_finite())
+            .map(|(t, v)| (*t, *v))
+            .collect();
+        let half = rest.len() / 2;
+        let avg = |p: &[(f64, f64)]| {
+            let (t, v): (Vec<f64>, Vec<f64>) = p.iter().copied().unzip();
+            crate::report::average(&t, &v, f64::NEG_INFINITY, HALF_BATCHES)
+        };
+        let (Some(a), Some(b)) = (avg(&rest[..half]), avg(&rest[half..])) else {
+            return not(Some(s), "too few records to judge".into());
+        };
+        let (ea, eb) = (a.stderr.unwrap_or(f64::NAN), b.stderr.unwrap_or(f64::NAN));
+        let e = (ea * ea + eb * eb).sqrt();
+        let range = format!("t = {:.4} … {last:.4}", s.from);
+        // Without an error (NaN) the halves cannot be told apart: not steady.
+        let within = (a.mean - b.mean).abs() <= DRIFT_ERRORS * e;
+        if !within {
+            return not(
+                Some(s),
+                format!(
+                    "it drifts over {range}: its halves' means {:.6} ± {ea:.2e} and \
+                     {:.6} ± {eb:.2e} differ by more than {DRIFT_ERRORS} standard errors",
+                    a.mean, b.mean
+                ),
+            );
+        }
+        Verdict {
+            steady: Some(s),
+            settled: true,
+            why: format!(
+                "steady over {range} (span {span:.4} ≥ the window {})",
+                self.window
+            ),
+        }
+    }
+
+    /// The step the next segment of a case ends at, after one that ended at `steps` (0 before
+    /// the first): the next multiple of `check_every` in time, none before `window`, at most
+    /// `max`.
+    pub fn next_end(&self, steps: u64, dt: f64, max: u64) -> u64 {
+        let now = steps as f64 * dt;
+        let first = (self.window / self.check_every).ceil().max(1.0);
+        // The multiples of check_every that `now` has reached (to round-off).
+        let passed = (now / self.check_every + 1e-9).floor();
+        let end = (passed + 1.0).max(first) * self.check_every;
+        ((end / dt).round() as u64).max(steps + 1).min(max)
+    }
 }
 
 /// One case: its name and its overrides (common ones first), as a TOML table of scene fields.
@@ -121,6 +271,10 @@ impl Campaign {
                 )))
             }
         };
+        let until_steady = t
+            .remove("until_steady")
+            .map(UntilSteady::from_value)
+            .transpose()?;
         let common = match t.remove("set") {
             None => toml::Table::new(),
             Some(toml::Value::Table(s)) => s,
@@ -136,7 +290,7 @@ impl Campaign {
         if let Some(k) = t.keys().next() {
             return Err(err(format!(
                 "{k}: unknown field (the fields are base, checkpoint_every, steady, committed, \
-                 set, case)"
+                 until_steady, set, case)"
             )));
         }
         let mut names = BTreeSet::new();
@@ -167,6 +321,7 @@ impl Campaign {
             checkpoint_every,
             steady,
             committed,
+            until_steady,
             cases,
         })
     }
@@ -377,7 +532,7 @@ pub fn bending_tilde(scene: &Scene) -> Option<f64> {
 
 /// The columns of every row, in order: the case, what it ran, then each average's mean and
 /// standard error, the shares of the stress, the cost.
-pub const COLUMNS: [&str; 40] = [
+pub const COLUMNS: [&str; 41] = [
     "case",
     "status",
     "reynolds",
@@ -389,6 +544,7 @@ pub const COLUMNS: [&str; 40] = [
     "steps",
     "t_end",
     "steady",
+    "ended",
     "window_from",
     "window_to",
     "eta_wall",
@@ -430,6 +586,8 @@ pub struct CaseRun {
     /// Wall seconds of all segments together.
     pub wall_seconds: f64,
     pub steps: u64,
+    /// How a case run until steady ended (the rule's verdict), None for a fixed run.
+    pub ended: Option<String>,
 }
 
 /// The row of a case (keys of [`COLUMNS`]), from its scene, what it ran, the report of its
@@ -469,6 +627,7 @@ pub fn row(
     r.insert("steps".into(), json!(run.steps));
     r.insert("t_end".into(), json!(run.steps as f64 * scene.run.dt));
     r.insert("steady".into(), json!(steady.map(|s| s.detected)));
+    r.insert("ended".into(), json!(run.ended));
     r.insert("segments".into(), json!(run.segments));
     r.insert(
         "resume_overlap_records".into(),
@@ -549,6 +708,13 @@ pub fn csv(rows: &[serde_json::Map<String, Value>]) -> String {
 /// Where the steady state of column `name` of `recorded` starts (the derived columns of
 /// `crate::report::derive` included): Err when the column is not recorded.
 pub fn steady_of(recorded: &Recorded, name: &str) -> Result<Option<Steady>, String> {
+    let (times, v) = steady_series(recorded, name)?;
+    Ok(mser(&times, &v))
+}
+
+/// The times and values of column `name` of `recorded` (derived columns included): Err when
+/// the column is not recorded.
+pub fn steady_series(recorded: &Recorded, name: &str) -> Result<(Vec<f64>, Vec<f64>), String> {
     let fluid = recorded
         .scene
         .fluid
@@ -564,7 +730,7 @@ pub fn steady_of(recorded: &Recorded, name: &str) -> Result<Option<Steady>, Stri
     let v = series
         .column(name)
         .ok_or_else(|| format!("steady = {name:?}: no such column in the record"))?;
-    Ok(mser(&series.times, &v))
+    Ok((series.times, v))
 }
 
 #[cfg(test)]
@@ -753,6 +919,150 @@ filaments.bending = 6.52
         assert_eq!(mser(&times[..9], &ramp[..9]), None);
     }
 
+    const RULE: UntilSteady = UntilSteady {
+        window: 91.0,
+        check_every: 20.0,
+    };
+
+    /// Records every 0.2 time units to `end`, of `f(t)` plus uniform noise of rms 0.029.
+    fn series(end: f64, seed: u64, f: impl Fn(f64) -> f64) -> (Vec<f64>, Vec<f64>) {
+        let n = (end / 0.2).round() as usize;
+        let times: Vec<f64> = (1..=n).map(|i| i as f64 * 0.2).collect();
+        let e = noise_seeded(n, seed);
+        let y = times.iter().zip(&e).map(|(t, e)| f(*t) + 0.1 * e).collect();
+        (times, y)
+    }
+
+    #[test]
+    fn until_steady_is_read_and_its_bad_values_refused_by_name() {
+        let c = Campaign::from_toml(
+            "base = \"b\"\n[until_steady]\nwindow = 91.0\ncheck_every = 20\n[[case]]\nname = \"a\"",
+        )
+        .unwrap();
+        assert_eq!(c.until_steady, Some(RULE));
+        assert_eq!(
+            Campaign::from_toml("base = \"b\"\n[[case]]\nname = \"a\"")
+                .unwrap()
+                .until_steady,
+            None
+        );
+        for (body, names) in [
+            (
+                "window = 0.0\ncheck_every = 20.0",
+                "until_steady.window = 0.0",
+            ),
+            (
+                "window = -1\ncheck_every = 20.0",
+                "until_steady.window = -1",
+            ),
+            (
+                "window = nan\ncheck_every = 20.0",
+                "until_steady.window = nan",
+            ),
+            ("window = 91.0", "until_steady.check_every: missing"),
+            (
+                "window = 91.0\ncheck_every = \"20\"",
+                "until_steady.check_every",
+            ),
+            (
+                "window = 91.0\ncheck_every = 20.0\nmax = 400.0",
+                "until_steady.max",
+            ),
+        ] {
+            let e = Campaign::from_toml(&format!(
+                "base = \"b\"\n[until_steady]\n{body}\n[[case]]\nname = \"a\""
+            ))
+            .unwrap_err()
+            .0;
+            assert!(e.contains(names), "{e:?} should name {names:?}");
+        }
+        let e = Campaign::from_toml("base = \"b\"\nuntil_steady = 3\n[[case]]\nname = \"a\"")
+            .unwrap_err()
+            .0;
+        assert!(e.contains("until_steady = 3"), "{e}");
+    }
+
+    #[test]
+    fn a_settled_series_is_steady_once_its_steady_part_spans_the_window() {
+        // A decaying transient (time scale 5) over noise, to t = 200: steady from t ≈ 5 … 30.
+        let decay = |t: f64| 1.0 + 0.5 * (-t / 5.0).exp();
+        let (t, y) = series(200.0, 7, decay);
+        let v = RULE.judge(&t, &y);
+        assert!(v.settled, "{v:?}");
+        let from = v.steady.unwrap().from;
+        assert!((5.0..=30.0).contains(&from), "{v:?}");
+        assert!(v.why.contains("steady over"), "{}", v.why);
+        // The same to t = 80: its steady part cannot span 91 yet.
+        let n = t.iter().filter(|&&x| x <= 80.0).count();
+        let v = RULE.judge(&t[..n], &y[..n]);
+        assert!(!v.settled && v.why.contains("spans"), "{v:?}");
+        // A collective oscillation (the Jeffery period of L/d 7.1, 45.5) around a steady mean,
+        // its amplitude the noise's: over more than two periods it is steady.
+        let jeffery = 2.0 * std::f64::consts::PI * (7.1 + 1.0 / 7.1);
+        let (t, y) = series(250.0, 11, |t| {
+            decay(t) + 0.03 * (2.0 * std::f64::consts::PI * t / jeffery).sin()
+        });
+        let v = RULE.judge(&t, &y);
+        assert!(v.settled, "{v:?}");
+        assert_eq!(RULE.judge(&t[..9], &y[..9]).why, "too few records to judge");
+    }
+
+    #[test]
+    fn a_drifting_series_or_one_still_in_its_transient_is_not_steady() {
+        // A drift of 0.02 per 100 time units: under the noise over a batch, but ten combined
+        // standard errors of the halves' means (≈ 1.8e-3) over the series.
+        let (t, y) = series(300.0, 5, |t| 1.0 + 2e-4 * t);
+        let v = RULE.judge(&t, &y);
+        assert!(!v.settled, "{v:?}");
+        // A level that shifts by 0.02 (0.7 of the noise's rms) half way: MSER-5 alone calls it
+        // settled from the start (cutting nothing leaves the most records), the halves' means
+        // tell (13 combined standard errors apart).
+        let (t, y) = series(300.0, 9, |t| if t < 150.0 { 1.0 } else { 1.02 });
+        assert!(mser(&t, &y).unwrap().detected);
+        let v = RULE.judge(&t, &y);
+        assert!(!v.settled && v.why.contains("drifts"), "{v:?}");
+        // A transient (time scale 60) that has not decayed.
+        let (t, y) = series(300.0, 13, |t| 1.0 + 0.5 * (-t / 60.0).exp());
+        assert!(!RULE.judge(&t, &y).settled);
+        // Stationary noise is not called drifting: at most three false alarms in 40
+        // realisations (the halves' means differ by more than 3 standard errors of five batch
+        // means each, a t with 8 degrees of freedom, with probability 1.7 %; MSER-5's own
+        // false alarms come on top).
+        let alarms = (0..40u64)
+            .filter(|k| {
+                let (t, y) = series(200.0, 0x9e37_79b9_7f4a_7c15_u64.wrapping_mul(k + 1), |_| {
+                    1.0
+                });
+                !RULE.judge(&t, &y).settled
+            })
+            .count();
+        assert!(
+            alarms <= 3,
+            "{alarms} of 40 stationary series called unsteady"
+        );
+    }
+
+    #[test]
+    fn segments_end_at_multiples_of_check_every_none_before_the_window_at_most_run_steps() {
+        let dt = 2e-3;
+        let max = 200_000; // t = 400
+                           // The first at t = 100, the first multiple of 20 at or past the window 91.
+        assert_eq!(RULE.next_end(0, dt, max), 50_000);
+        assert_eq!(RULE.next_end(50_000, dt, max), 60_000);
+        // From between two multiples (t = 102) to the next one.
+        assert_eq!(RULE.next_end(51_000, dt, max), 60_000);
+        assert_eq!(RULE.next_end(190_000, dt, max), max);
+        assert_eq!(RULE.next_end(199_000, dt, max), max);
+        // The nominal rule's window of two Jeffery periods of L/d 16 (201.9): t = 220.
+        let nominal = UntilSteady {
+            window: 201.9,
+            check_every: 20.0,
+        };
+        assert_eq!(nominal.next_end(0, 8e-3, 50_000), 27_500);
+        // A max short of the window: the run ends at it.
+        assert_eq!(nominal.next_end(0, 8e-3, 10_000), 10_000);
+    }
+
     fn recorded(times: &[f64], value: impl Fn(f64) -> f64, wall: f64) -> Recorded {
         Recorded {
             scene: Scene::from_toml(BASE).unwrap(),
@@ -844,6 +1154,7 @@ filaments.bending = 6.52
             joined: Joined::default(),
             wall_seconds: 1.5,
             steps: 3,
+            ended: None,
         };
         let r = row(&s, &run, None, None, 1);
         assert_eq!(r.len(), COLUMNS.len());

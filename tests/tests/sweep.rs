@@ -462,3 +462,97 @@ fn a_sweep_directory_holds_one_campaign_and_kept_results_are_taken_on_a_fresh_ma
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_case_run_until_steady_is_judged_at_each_check_runs_on_and_ends_at_its_run_steps_at_most() {
+    let dir = work("steady");
+    // Started from rest at Re 10, the flow between the walls 2 apart relaxes over
+    // Re H²/π² ≈ 4: its wall stress cannot settle by t = 0.8, so the case is judged at t = 0.4
+    // (the first multiple of 0.2 at or past the window 0.3), 0.6 and 0.8, and ends at
+    // run.steps (80) not steady.
+    let campaign = "base = \"base.toml\"\ncommitted = \"kept\"\ncheckpoint_every = 1000\n\
+                    [until_steady]\nwindow = 0.3\ncheck_every = 0.2\n[set]\nrun.steps = 80\n\
+                    fluid.initial = \"rest\"\nfluid.reynolds = 10.0\n[[case]]\nname = \"a\"\n";
+    let c = write_campaign(&dir, 10, campaign);
+    let out = dir.join("out");
+    let (code, text) = sweep(&c, &out);
+    assert_eq!(code, Some(0), "{text}");
+    assert!(
+        text.contains("a: not yet steady at t = 0.4000")
+            && text.contains("it runs on to t = 0.6000"),
+        "{text}"
+    );
+    let segments: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("a/segments.json")).unwrap())
+            .unwrap();
+    let starts: Vec<u64> = segments
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["start_step"].as_u64().unwrap())
+        .collect();
+    assert_eq!(starts, [0, 40, 60]);
+    let row = &results(&out)[0];
+    assert_eq!(row["steps"], 80);
+    let ended = row["ended"].as_str().unwrap();
+    assert!(ended.starts_with("not steady by t = 0.8000: "), "{ended}");
+    // The same case run for a fixed 80 steps: the same results to the bit.
+    let fixed = dir.join("fixed");
+    std::fs::create_dir_all(&fixed).unwrap();
+    let f = write_campaign(
+        &fixed,
+        10,
+        "base = \"base.toml\"\n[set]\nrun.steps = 80\nfluid.initial = \"rest\"\n\
+         fluid.reynolds = 10.0\n[[case]]\nname = \"a\"\n",
+    );
+    let (code, text) = sweep(&f, &fixed.join("out"));
+    assert_eq!(code, Some(0), "{text}");
+    let whole = &results(&fixed.join("out"))[0];
+    for k in [
+        "eta_wall",
+        "eta_filaments",
+        "n1",
+        "window_from",
+        "end_to_end",
+    ] {
+        assert_eq!(row[k], whole[k], "{k}");
+    }
+    assert_eq!(whole["ended"], serde_json::Value::Null);
+    // The kept result (its scene at the steps it ran) is done on a fresh machine.
+    let (code, text) = sweep(&c, &dir.join("fresh"));
+    assert_eq!(code, Some(0), "{text}");
+    assert!(text.contains("a: done (its result is kept"), "{text}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_steady_case_ends_at_its_first_check() {
+    // Couette flow alone is steady from its first record: the case ends at t = 0.4, the first
+    // check (window 0.3), of its run.steps = 500.
+    let dir = work("steady-couette");
+    let base = base(10);
+    let fluid_only = &base[..base.find("[filaments]").unwrap()];
+    std::fs::write(
+        dir.join("base.toml"),
+        format!("{fluid_only}[record]\ninterval = 2\n"),
+    )
+    .unwrap();
+    let c = dir.join("campaign.toml");
+    std::fs::write(
+        &c,
+        "base = \"base.toml\"\n[until_steady]\nwindow = 0.3\ncheck_every = 0.2\n[set]\n\
+         run.steps = 500\n[[case]]\nname = \"couette\"\n",
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let (code, text) = sweep(&c, &out);
+    assert_eq!(code, Some(0), "{text}");
+    let row = &results(&out)[0];
+    assert_eq!(row["steps"], 40, "{text}");
+    assert!(
+        row["ended"].as_str().unwrap().starts_with("steady over"),
+        "{row:?}"
+    );
+    assert_eq!(row["segments"], 1);
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -226,7 +226,11 @@ enum State {
 struct Case {
     name: String,
     dir: PathBuf,
+    /// The scene it runs to now: the campaign's, or, run until steady, the campaign's with
+    /// run.steps the end of its next segment.
     scene: Scene,
+    /// The campaign's run.steps: the most a case run until steady runs.
+    max_steps: u64,
     state: State,
     child: Option<Child>,
     started: Option<Instant>,
@@ -339,8 +343,12 @@ impl Case {
     }
 }
 
-/// The joined records of a case's chain of segments, its steady state, its report and row.
-fn analyse(case: &Case, campaign: &Campaign) -> Result<serde_json::Map<String, Value>, String> {
+/// The joined records of a case's chain of segments, its steady state, its report and row;
+/// and, for a campaign run until steady, the rule's verdict.
+fn analyse(
+    case: &Case,
+    campaign: &Campaign,
+) -> Result<(serde_json::Map<String, Value>, Option<sweep::Verdict>), String> {
     let segments = chain(&read_segments(&case.dir));
     let mut recorded: Vec<Recorded> = vec![];
     let mut wall = 0.0;
@@ -366,6 +374,19 @@ fn analyse(case: &Case, campaign: &Campaign) -> Result<serde_json::Map<String, V
         .collect();
     let (joined, overlap): (Recorded, Joined) =
         sweep::join(recorded, &restarts, case.scene.run.dt)?;
+    let (times, values) = sweep::steady_series(&joined, &campaign.steady)?;
+    let verdict = campaign.until_steady.map(|r| r.judge(&times, &values));
+    let ended = verdict.as_ref().map(|v| {
+        if v.settled {
+            v.why.clone()
+        } else {
+            format!(
+                "not steady by t = {:.4}: {}",
+                steps as f64 * case.scene.run.dt,
+                v.why
+            )
+        }
+    });
     let run = CaseRun {
         name: case.name.clone(),
         status,
@@ -373,22 +394,57 @@ fn analyse(case: &Case, campaign: &Campaign) -> Result<serde_json::Map<String, V
         joined: overlap,
         wall_seconds: wall,
         steps,
+        ended,
     };
     let filaments = filament_node::placement::resolve(&case.scene)
         .map(|p| p.len())
         .unwrap_or(0);
     if joined.series.times.is_empty() {
-        return Ok(sweep::row(&case.scene, &run, None, None, filaments));
+        return Ok((
+            sweep::row(&case.scene, &run, None, None, filaments),
+            verdict,
+        ));
     }
-    let steady = sweep::steady_of(&joined, &campaign.steady)?;
+    let steady = sweep::mser(&times, &values);
     let report = crate::report::write(&joined, &case.dir.join("report"), steady.map(|s| s.from))?;
-    Ok(sweep::row(
-        &case.scene,
-        &run,
-        Some(&report),
-        steady,
-        filaments,
-    ))
+    let row = sweep::row(&case.scene, &run, Some(&report), steady, filaments);
+    Ok((row, verdict))
+}
+
+/// A case whose segment completed: its row when it is done (a fixed run, or steady, or at
+/// the campaign's run.steps); None when, run until steady and not yet steady, it was set to
+/// run on (its scene.toml rewritten to the next segment's end), with a line saying so.
+fn settle(
+    c: &mut Case,
+    campaign: &Campaign,
+    out: &mut dyn Write,
+) -> Result<Option<serde_json::Map<String, Value>>, SweepError> {
+    let (row, verdict) = match analyse(c, campaign) {
+        Ok(r) => r,
+        Err(e) => return Ok(Some(failed_analysis(c, &e))),
+    };
+    let (Some(rule), Some(v)) = (campaign.until_steady, verdict) else {
+        return Ok(Some(row));
+    };
+    if v.settled || c.scene.run.steps >= c.max_steps {
+        return Ok(Some(row));
+    }
+    let was = c.scene.run.steps;
+    c.scene.run.steps = rule.next_end(was, c.scene.run.dt, c.max_steps);
+    let file = c.dir.join("scene.toml");
+    crate::write_whole(&file, c.scene.to_toml().as_bytes()).map_err(io(&file))?;
+    c.state = State::Pending(c.latest_checkpoint());
+    say(
+        out,
+        format!(
+            "{}: not yet steady at t = {:.4} ({}): it runs on to t = {:.4}",
+            c.name,
+            was as f64 * c.scene.run.dt,
+            v.why,
+            c.scene.run.steps as f64 * c.scene.run.dt
+        ),
+    );
+    Ok(None)
 }
 
 /// A sweep directory holds one campaign: refused, naming them, when the campaign it last ran
@@ -434,7 +490,7 @@ enum Kept {
     Changed(String),
 }
 
-fn take_kept(kept: &Path, c: &Case) -> Kept {
+fn take_kept(kept: &Path, c: &Case, until_steady: bool) -> Kept {
     let dir = kept.join(&c.name);
     let (Ok(scene), Ok(row)) = (
         std::fs::read_to_string(dir.join("scene.toml")),
@@ -443,7 +499,13 @@ fn take_kept(kept: &Path, c: &Case) -> Kept {
         return Kept::None;
     };
     let mine = c.scene.to_toml();
-    let theirs = Scene::from_toml(&scene).map(|s| s.to_toml());
+    // Run until steady, a case ends at any step up to the campaign's run.steps.
+    let theirs = Scene::from_toml(&scene).map(|mut s| {
+        if until_steady && s.run.steps <= c.max_steps {
+            s.run.steps = c.scene.run.steps;
+        }
+        s.to_toml()
+    });
     match (
         theirs,
         serde_json::from_str::<serde_json::Map<String, Value>>(&row),
@@ -524,7 +586,9 @@ fn state_word(s: &State) -> String {
 
 /// The cases in DIR: a new case's folder and scene written; a case whose scene gained
 /// run.steps (and nothing else) rewritten to be extended, once every case is accepted; one
-/// whose scene changed otherwise refused.
+/// whose scene changed otherwise refused. Run until steady, a case's scene runs to the end of
+/// its current segment: a new case's to the first ([`sweep::UntilSteady::next_end`]), an
+/// existing one's as its scene.toml says (up to the campaign's run.steps).
 fn set_up_cases(
     campaign: &Campaign,
     scenes: Vec<(Scene, String)>,
@@ -537,22 +601,43 @@ fn set_up_cases(
     for (c, (scene, toml)) in campaign.cases.iter().zip(scenes) {
         let dir = out.join(&c.name);
         let file = dir.join("scene.toml");
+        let max_steps = scene.run.steps;
+        let (scene, toml) = match campaign.until_steady {
+            None => (scene, toml),
+            Some(rule) => {
+                let mut s = scene;
+                s.run.steps = rule.next_end(0, s.run.dt, max_steps);
+                let t = s.to_toml();
+                (s, t)
+            }
+        };
         // The same scene however written (a default spelt out or left out, comments), or the
         // same with more steps: the case is extended from its last checkpoint.
         let old = std::fs::read_to_string(&file)
             .ok()
             .map(|t| Scene::from_toml(&t).map_err(|e| bad(format!("{}: {e}", file.display()))))
             .transpose()?;
-        let longer = |o: &Scene| {
+        // The same but for run.steps.
+        let but_steps = |o: &Scene| {
             let mut o = o.clone();
             o.run.steps = scene.run.steps;
             o.to_toml() == scene.to_toml()
         };
+        let until_steady = campaign.until_steady.is_some();
+        let (same, kept_steps, longer) = match &old {
+            Some(o) => (
+                o.to_toml() == scene.to_toml(),
+                until_steady && o.run.steps <= max_steps && but_steps(o),
+                o.run.steps < scene.run.steps && but_steps(o),
+            ),
+            None => (false, false, false),
+        };
+        let mut scene = scene;
         match old {
-            Some(o) if o.to_toml() == scene.to_toml() => {}
-            Some(o) if o.run.steps < scene.run.steps && longer(&o) => {
-                extended.push((file.clone(), toml.clone()));
-            }
+            Some(_) if same => {}
+            // Run until steady: the segment's end its scene.toml says.
+            Some(o) if kept_steps => scene = o,
+            Some(_) if longer => extended.push((file.clone(), toml.clone())),
             Some(_) => {
                 return Err(bad(format!(
                     "case {}: its scene changed since {} was written (only more run.steps \
@@ -571,6 +656,7 @@ fn set_up_cases(
             name: c.name.clone(),
             dir,
             scene,
+            max_steps,
             state: State::Pending(None),
             child: None,
             started: None,
@@ -661,13 +747,25 @@ pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
     }
     // A case kept (committed) with the case's own scene is done, on any machine.
     let mut rows: Vec<Option<serde_json::Map<String, Value>>> = vec![None; cases.len()];
+    // A case run until steady whose segment completed before this sweep is judged now: done,
+    // or set to run on.
+    if campaign.until_steady.is_some() {
+        for (c, r) in cases.iter_mut().zip(rows.iter_mut()) {
+            if c.state == State::Completed {
+                *r = settle(c, &campaign, out)?;
+                if let (Some(k), Some(row)) = (&kept, r.as_ref()) {
+                    keep(k, c, row)?;
+                }
+            }
+        }
+    }
     let mut notes = vec![];
     if let Some(kept) = &kept {
         for (c, r) in cases.iter_mut().zip(rows.iter_mut()) {
             if c.state == State::Completed {
                 continue;
             }
-            match take_kept(kept, c) {
+            match take_kept(kept, c, campaign.until_steady.is_some()) {
                 Kept::None => {}
                 Kept::Done(row) => {
                     c.state = State::Completed;
@@ -767,6 +865,7 @@ pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
         }
         // Collect the cases that ended.
         let mut changed = false;
+        let mut failure = None;
         for (i, c) in cases.iter_mut().enumerate() {
             let Some(ch) = c.child.as_mut() else {
                 continue;
@@ -793,11 +892,24 @@ pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
                 )),
             };
             let wall = c.started.map_or(0.0, |s| s.elapsed().as_secs_f64());
+            let settled = if c.state == State::Completed {
+                // The newest checkpoint stays: a case extended (more run.steps) starts there.
+                c.prune(None);
+                match settle(c, &campaign, out) {
+                    // Not yet steady: it runs on (settle said so).
+                    Ok(None) => continue,
+                    Ok(row) => row,
+                    Err(e) => {
+                        failure = Some(e);
+                        break;
+                    }
+                }
+            } else {
+                None
+            };
             let line = match &c.state {
                 State::Completed => {
-                    // The newest checkpoint stays: a case extended (more run.steps) starts there.
-                    c.prune(None);
-                    let row = analyse(c, &campaign).unwrap_or_else(|e| failed_analysis(c, &e));
+                    let row = settled.expect("a completed case is settled");
                     let line = format!(
                         "{}: {} in {wall:.0} s; η_wall = {} ± {}, N1 = {} ± {} (t ≥ {}, \
                          steady: {})",
@@ -820,6 +932,10 @@ pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
                 _ => format!("{}: stopped; it resumes from its last checkpoint", c.name),
             };
             say(out, line);
+        }
+        if let Some(e) = failure {
+            stop_all(&mut cases);
+            return Err(e);
         }
         // Prune the running cases' old checkpoints, every few seconds (a checkpoint comes
         // every `checkpoint_every` steps, not every poll).
@@ -915,6 +1031,7 @@ fn failed_analysis(c: &Case, why: &str) -> serde_json::Map<String, Value> {
         joined: Joined::default(),
         wall_seconds: 0.0,
         steps: c.scene.run.steps,
+        ended: None,
     };
     sweep::row(&c.scene, &run, None, None, 0)
 }
@@ -943,7 +1060,7 @@ fn write_tables(
     let mut progress = vec![];
     for (c, r) in cases.iter().zip(rows.iter_mut()) {
         if r.is_none() && c.state == State::Completed {
-            let row = analyse(c, campaign).unwrap_or_else(|e| failed_analysis(c, &e));
+            let row = analyse(c, campaign).map_or_else(|e| failed_analysis(c, &e), |r| r.0);
             if let Some(k) = kept {
                 keep(k, c, &row)?;
             }
@@ -959,6 +1076,7 @@ fn write_tables(
                     joined: Joined::default(),
                     wall_seconds: 0.0,
                     steps: 0,
+                    ended: None,
                 };
                 sweep::row(&c.scene, &run, None, None, 0)
             }
