@@ -1,81 +1,218 @@
-"""Writes campaign.toml: the paper's 24 cases (its table 1) and the box and resolution checks,
-in the order that establishes the most trends first.
+"""Writes the paper's study twice, from one list of cases: grid/campaign.toml (the `grid`
+thickness rule: the paper's numerics, converged) and nominal/campaign.toml (a filament of
+diameter d). Each holds the paper's 24 cases (its table 1), the Δt check and the box check at
+the two Re 10 corners, and (grid only) the four φ = 0.053 corners in the paper's own box; each
+case at the Δt the speed study chose for its kind (validation/speed-accuracy), run until steady.
 
-    python3 validation/paper/make_campaign.py
+    python3 validation/paper/make_campaign.py            # writes both campaigns
+    python3 validation/paper/make_campaign.py --costs    # and prints the projected cost
 """
 import math
 import pathlib
+import sys
 
-RE = (0.1, 1.0, 10.0)
+HERE = pathlib.Path(__file__).parent
+RULES = ("grid", "nominal")
+T_MAX = 400.0
+CHECK_EVERY = 20.0
+RECORD_EVERY = 0.2   # time between records (MSER-5's batch: 1 time unit)
+SHAPES_EVERY = 20.0  # time between records of the filaments' shapes (a few hundred kB each)
+
+
+def cox_period(aspect):
+    """Jeffery's period T γ̇ = 2π(r_e + 1/r_e), Cox's r_e = 1.24 (L/d)/√ln(L/d)."""
+    r = 1.24 * aspect / math.sqrt(math.log(aspect))
+    return 2 * math.pi * (r + 1 / r)
+
+
+# The effective aspect ratio of each rule (validation/thickness): the grid rule's line of
+# markers is a cylinder ≈ 2.2 Δx across (L/d 7.1); the nominal rule's has the diameter d
+# (L/d 16, whose Jeffery period it reproduces to 0.2 %). The steady window spans two periods.
+ASPECT = {"grid": 7.1, "nominal": 16.0}
+WINDOW = {rule: round(2 * cox_period(a), 1) for rule, a in ASPECT.items()}
+
+# The chosen Δt of each corner (rule, Re, B̃, φ): validation/speed-accuracy/table.md, the
+# cheapest Δt within 1 % of the Δt/2 run and 2× below the first failure. The grid rule at
+# Re 0.1, φ 0.106 fails at 2e-3 and has no admissible Δt in the study: it runs at 1e-3, the
+# largest that ran (its accuracy unchecked; issue 28, item 8).
+CHOSEN = {
+    ("nominal", 10.0, 0.5, 0.053): 8e-3, ("nominal", 10.0, 0.005, 0.053): 8e-3,
+    ("nominal", 0.1, 0.5, 0.053): 2e-3, ("nominal", 0.1, 0.005, 0.053): 2e-3,
+    ("nominal", 10.0, 0.5, 0.106): 4e-3, ("nominal", 10.0, 0.005, 0.106): 4e-3,
+    ("nominal", 0.1, 0.5, 0.106): 2e-3, ("nominal", 0.1, 0.005, 0.106): 4e-3,
+    ("grid", 10.0, 0.5, 0.053): 8e-3, ("grid", 10.0, 0.005, 0.053): 4e-3,
+    ("grid", 0.1, 0.5, 0.053): 2e-3, ("grid", 0.1, 0.005, 0.053): 2e-3,
+    ("grid", 10.0, 0.5, 0.106): 4e-3, ("grid", 10.0, 0.005, 0.106): 2e-3,
+    ("grid", 0.1, 0.5, 0.106): 1e-3, ("grid", 0.1, 0.005, 0.106): 1e-3,
+}
+# Wall seconds a strain unit there (the same table, a loaded machine: good to a factor 1.5),
+# for the projection only.
+COST = {
+    ("nominal", 10.0, 0.5, 0.053): 3.3, ("nominal", 10.0, 0.005, 0.053): 6.0,
+    ("nominal", 0.1, 0.5, 0.053): 15.6, ("nominal", 0.1, 0.005, 0.053): 20.1,
+    ("nominal", 10.0, 0.5, 0.106): 11.7, ("nominal", 10.0, 0.005, 0.106): 22.6,
+    ("nominal", 0.1, 0.5, 0.106): 94.3, ("nominal", 0.1, 0.005, 0.106): 33.4,
+    ("grid", 10.0, 0.5, 0.053): 14.5, ("grid", 10.0, 0.005, 0.053): 25.6,
+    ("grid", 0.1, 0.5, 0.053): 85.7, ("grid", 0.1, 0.005, 0.053): 51.6,
+    ("grid", 10.0, 0.5, 0.106): 102.9, ("grid", 10.0, 0.005, 0.106): 138.9,
+    # 1e-3, never measured to a cost: twice the 2e-3 runs' 85.7 and 51.6 at φ 0.053, scaled
+    # by the twice as many filaments.
+    ("grid", 0.1, 0.5, 0.106): 4 * 85.7, ("grid", 0.1, 0.005, 0.106): 4 * 51.6,
+}
+
+
+def kind(re, bt, phi):
+    """The corners whose Δt bound a case's: every combination of the corners that bracket its
+    Re, B̃ and φ (φ below 0.053 takes φ 0.053's, the less crowded being no less stable)."""
+    res = [re] if re in (0.1, 10.0) else [0.1, 10.0]
+    bts = [bt] if bt in (0.005, 0.5) else [0.005, 0.5]
+    phis = [0.053] if phi <= 0.053 else ([0.106] if phi == 0.106 else [0.053, 0.106])
+    return [(r, b, p) for r in res for b in bts for p in phis]
+
+
+def chosen_dt(rule, re, bt, phi):
+    """The smallest chosen Δt of the corners bracketing the case (conservative)."""
+    return min(CHOSEN[(rule, *k)] for k in kind(re, bt, phi))
+
+
+def cost(rule, re, bt, phi):
+    """The largest cost a strain unit of those corners, scaled to the chosen Δt."""
+    dt = chosen_dt(rule, re, bt, phi)
+    return max(COST[(rule, *k)] * CHOSEN[(rule, *k)] / dt for k in kind(re, bt, phi))
+
+
 # B = B̃ / (π/4 (d/L)² Re) with d/L = 1/16, to three figures (0.5 at Re 0.1: the 1629.7 of
 # validation/rigid-suspension; 0.02 at Re 1: the 6.52 of scenes/suspension-reduced.toml).
 def bending(re, bt):
     b = bt / (math.pi / 4 / 256 * re)
     return 1629.7 if (re, bt) == (0.1, 0.5) else float(f"{b:.3g}")
 
+
 def name(re, bt, phi, extra=""):
     f = lambda x: f"{x:g}".replace(".", "p")
     return f"re{f(re)}-b{f(bt)}-phi{f(phi)}{extra}"
 
-GRID = [  # φ = 0.053: η, N1, budget, shapes against B̃ and Re
+
+GRID = [  # φ = 0.053: η, N1, budget, shapes against B̃ and Re; the corners first
     (0.1, 0.5), (10.0, 0.5), (0.1, 0.02), (10.0, 0.02),
     (1.0, 0.5), (1.0, 0.02), (10.0, 0.05), (1.0, 0.005),
     (10.0, 0.005), (1.0, 0.05), (0.1, 0.005), (0.1, 0.05),
 ]
-PHI = [(re, bt, phi) for phi in (0.106, 0.0265, 0.0795) for bt in (0.5, 0.02) for re in (10.0, 0.1)]
+PHI = [(re, bt, phi) for phi in (0.0265, 0.0795, 0.106) for bt in (0.5, 0.02)
+       for re in (10.0, 0.1)]
+assert len(GRID) + len(PHI) == 24
 
-def case(re, bt, phi, extra="", more=""):
+BOX = {"-box": ([60, 72, 60], [3.75, 4.5, 3.75]), "-paperbox": ([80, 128, 80], [5.0, 8.0, 5.0])}
+
+
+def case(rule, re, bt, phi, extra=""):
+    dt = chosen_dt(rule, re, bt, phi)
+    if extra == "-dt":
+        dt /= 2
+        extra = "-dt" + f"{dt:g}".replace(".", "p")
+    every = round(RECORD_EVERY / dt)
     s = (f'[[case]]\nname = "{name(re, bt, phi, extra)}"\nfluid.reynolds = {re}\n'
-         f'filaments.bending = {bending(re, bt)}\nfilaments.suspension.volume_fraction = {phi}\n')
+         f'filaments.bending = {bending(re, bt)}\nfilaments.suspension.volume_fraction = {phi}\n'
+         f'run.dt = {dt:g}\nrun.steps = {round(T_MAX / dt)}\n'
+         f'record.interval = {every}\nrecord.shapes_interval = {every * round(SHAPES_EVERY / RECORD_EVERY)}\n')
     if phi == 0.106:
         # d/4 apart is out of reach at this φ (random sequential addition stops at 0.1005).
-        s += "run.dt = 0.001\nrun.steps = 100000\nrecord.interval = 100\nfilaments.suspension.min_gap = 0.1\n"
-    return s + more
+        s += "filaments.suspension.min_gap = 0.1\n"
+    if extra in BOX:
+        cells, size = BOX[extra]
+        s += f"fluid.cells = {cells}\nfluid.size = {size}\n"
+    return s
 
-DT = ("# Resolution check in time: Δt halved, to t = 20 (compared over a common window). Not in space: the nominal thickness rule is\n"
-      "# calibrated at d = Δx only, so Δx cannot change with d = L/16 kept (validation/thickness;\n"
-      "# the grid check of validation/rheology used the grid rule).\n")
-BOX = "# Box check: 1.5× the box in every direction (3.75 × 4.5 × 3.75 L, 3.4× the filaments).\n"
+
+def cases(rule):
+    """(comment, re, bt, phi, extra) in the order that establishes the most trends first; the
+    costliest (φ 0.106, the paper's box) last."""
+    out = [("", re, bt, 0.053, "") for re, bt in GRID]
+    out += [("", re, bt, phi, "") for re, bt, phi in PHI if phi != 0.106]
+    out += [("# Δt check: Δt/2 (a case of its own, to its own steady state).\n", 10.0, bt, 0.053, "-dt")
+            for bt in (0.5, 0.02)]
+    out += [("# Box check: 1.5× the box in every direction (3.75 × 4.5 × 3.75 L, 3.4× the filaments).\n",
+             10.0, bt, 0.053, "-box") for bt in (0.5, 0.02)]
+    out += [("", re, bt, phi, "") for re, bt, phi in PHI if phi == 0.106]
+    if rule == "grid":
+        out += [("# The paper's own box (5 × 8 × 5 L, 80 × 128 × 80, 3455 filaments).\n",
+                 re, bt, 0.053, "-paperbox") for re, bt in GRID[:4]]
+    return out
+
 
 HEAD = '''# The paper's 24 cases (its table 1: Re 0.1, 1, 10; B̃ 0.005, 0.02, 0.05, 0.5 at φ = 0.053;
-# φ = 0.0265 … 0.106 at Re 0.1 and 10 for B̃ 0.02 and 0.5) on the reduced box of
+# φ = 0.0265 … 0.106 at Re 0.1 and 10 for B̃ 0.02 and 0.5) under the `{rule}` thickness rule,
+# {why}, on the reduced box of
 # scenes/suspension-reduced.toml (2.5 × 3 × 2.5 L, the paper's Δx = L/16, 17 nodes, d = L/16,
 # ghosts at d/2, lubrication and repulsion on), filaments placed at least d/4 apart and from the
-# walls (out of the Morse repulsion's reach: touching neighbours at t = 0 tore filaments apart at
-# the first step at Re 10, README), with the nominal thickness rule and the implicit
-# coupling (tolerance 1e-3), Δt = 2e-3 to t = 100 (Δt = 1e-3 at φ = 0.106, as
-# validation/rigid-suspension found it needs). B = B̃ / (π/4 (d/L)² Re) to three figures (the
-# results table gives the B̃ each case ran). In the order that establishes the most trends
-# first: the corners of the (Re, B̃) grid at φ = 0.053, the time-resolution checks of two of them
-# at Re 10, the rest of the grid, the box checks, then φ. Written by make_campaign.py.
+# walls (0.1 d at φ 0.106), implicit coupling (tolerance 1e-3), one core a node. Each case runs
+# at the Δt validation/speed-accuracy chose for its kind (the smallest of the corners around
+# it), until it is steady over two Jeffery periods of L/d {aspect} (2 × {period:.1f} = {window})
+# by the rule of `cosim sweep` (coordinator/src/sweep.rs), judged every {check:g} time units,
+# at most to t = {tmax:g}. B = B̃ / (π/4 (d/L)² Re) to three figures. Then the Δt and box checks
+# at the two Re 10 corners{extra}. Written by make_campaign.py.
 #
-#   cosim sweep validation/paper/campaign.toml --out validation/paper/out
+#   cosim sweep validation/paper/{rule}/campaign.toml --out validation/paper/{rule}/out --jobs 1
 #
-# (run again on the same --out to resume; validation/paper/README.md has the results.)
-base = "../../scenes/suspension-reduced.toml"
+# (run again on the same --out to resume; a fresh clone takes the committed cases as done.)
+base = "../../../scenes/suspension-reduced.toml"
 checkpoint_every = 1000
-# Each completed case is kept here (row, scene, report.json, series.csv), to commit: a sweep on
-# a fresh clone takes the kept cases as done.
+# Each completed case is kept here (row, scene, report.json, series.csv), to commit.
 committed = "cases"
 steady = "eta_wall"
 
+[until_steady]
+window = {window}
+check_every = {check:.1f}
+
 [set]
-# One core a case, two cases at once (the base scene computes each node on two threads).
 fluid.threads = 1
 filaments.threads = 1
-run.steps = 50000
-run.dt = 0.002
-filaments.thickness = "nominal"
+filaments.thickness = "{rule}"
 filaments.suspension.min_gap = 0.25
-record.interval = 50
 '''
 
-blocks = [case(re, bt, 0.053) for re, bt in GRID[:4]]
-blocks += [DT + case(10.0, bt, 0.053, "-dt1e-3", "run.dt = 0.001\nrun.steps = 20000\nrecord.interval = 50\n")
-           for bt in (0.5, 0.02)]
-blocks += [case(re, bt, 0.053) for re, bt in GRID[4:]]
-blocks += [BOX + case(10.0, bt, 0.053, "-box", "fluid.cells = [60, 72, 60]\nfluid.size = [3.75, 4.5, 3.75]\n")
-           for bt in (0.5, 0.02)]
-blocks += [case(*c) for c in PHI]
-assert len(GRID) + len(PHI) == 24
-pathlib.Path(__file__).with_name("campaign.toml").write_text(HEAD + "\n" + "\n".join(blocks))
+WHY = {"grid": "the paper's numerics converged (its one-shot forcing tends to it)",
+       "nominal": "the filament of diameter d (its friction and Jeffery period)"}
+
+
+def write(rule):
+    text = HEAD.format(rule=rule, why=WHY[rule], aspect=ASPECT[rule],
+                       period=cox_period(ASPECT[rule]), window=WINDOW[rule],
+                       check=CHECK_EVERY, tmax=T_MAX,
+                       extra=", the costliest (φ 0.106) last, and the four φ 0.053 corners in "
+                       "the paper's own box" if rule == "grid" else ", the costliest (φ 0.106) last")
+    blocks = [comment + case(rule, re, bt, phi, extra) for comment, re, bt, phi, extra in cases(rule)]
+    path = HERE / rule / "campaign.toml"
+    path.parent.mkdir(exist_ok=True)
+    path.write_text(text + "\n" + "\n".join(blocks))
+    return path
+
+
+def projection(rule):
+    """Wall hours of each case at the first check and at t = 400, one core a node."""
+    rows = []
+    first = math.ceil(WINDOW[rule] / CHECK_EVERY) * CHECK_EVERY
+    for _, re, bt, phi, extra in cases(rule):
+        c = cost(rule, re, bt, phi)
+        if extra == "-dt":
+            c *= 2
+        if extra == "-box":
+            c *= 3.4
+        if extra == "-paperbox":
+            c *= 3455 / 324
+        rows.append((name(re, bt, phi, extra), c * first / 3600, c * T_MAX / 3600))
+    return rows
+
+
+if __name__ == "__main__":
+    for rule in RULES:
+        print(write(rule))
+    if "--costs" in sys.argv:
+        for rule in RULES:
+            rows = projection(rule)
+            print(f"{rule}: window {WINDOW[rule]}; wall hours a case, at its first check … at t = {T_MAX:g}")
+            for n, lo, hi in rows:
+                print(f"  {n:32s} {lo:7.1f} … {hi:7.1f}")
+            print(f"  total (without the paper's box) {sum(r[1] for r in rows if 'paperbox' not in r[0]):.0f} … "
+                  f"{sum(r[2] for r in rows if 'paperbox' not in r[0]):.0f}")
