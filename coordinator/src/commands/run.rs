@@ -556,6 +556,168 @@ fn summary_of(
     })
 }
 
+/// What a run's nodes are started with, and the metadata that names it.
+struct Launch<'a> {
+    scene: &'a Scene,
+    /// The scene file and the run's folder, absolute (the nodes start elsewhere).
+    scene_path: PathBuf,
+    out_abs: PathBuf,
+    names: &'a [&'static str],
+    run_id: u64,
+    mode: WaitMode,
+    pins: &'a [(String, usize)],
+    restart: Option<&'a crate::checkpoint::Restart>,
+}
+
+impl Launch<'_> {
+    /// The core a node is pinned to: `--pin`, else the scene's `run.pin`.
+    fn core(&self, n: &str) -> Option<usize> {
+        self.pins
+            .iter()
+            .find(|(p, _)| p == n)
+            .map(|(_, c)| *c)
+            .or(match n {
+                "fluid" => self.scene.run.pin.fluid,
+                _ => self.scene.run.pin.filaments,
+            })
+    }
+
+    /// The state a node restarts from.
+    fn restore_of(&self, n: &str) -> Option<PathBuf> {
+        self.restart.map(|r| r.states[n].clone())
+    }
+
+    /// The run's metadata in run.mcap: machine, scene, run id, transport, threads and cores.
+    fn info(&self, transport: &str, restart: Option<&Path>) -> BTreeMap<String, String> {
+        let mut info = machine();
+        info.insert("scene.sha256".into(), scene_hash(self.scene));
+        info.insert("scene.path".into(), self.scene_path.display().to_string());
+        info.insert("run_id".into(), format!("{:x}", self.run_id));
+        info.insert("transport".into(), transport.to_string());
+        for (n, threads) in [
+            ("fluid", self.scene.fluid.as_ref().map(|f| f.threads)),
+            (
+                "filaments",
+                self.scene.filaments.as_ref().map(|f| f.threads),
+            ),
+        ] {
+            if let Some(t) = threads {
+                info.insert(format!("{n}.threads"), t.to_string());
+                info.insert(
+                    format!("{n}.core"),
+                    self.core(n).map_or("not pinned".into(), |c| c.to_string()),
+                );
+            }
+        }
+        if let Some(r) = restart {
+            info.insert("restart".into(), r.display().to_string());
+        }
+        info
+    }
+
+    /// Each node its own process (or, with `attach`, one the user starts by hand).
+    fn processes(&self, attach: bool) -> Result<Vec<Box<dyn NodeHandle>>, RunCommandError> {
+        let mut handles: Vec<Box<dyn NodeHandle>> = vec![];
+        for n in self.names {
+            let program = Program::for_node(self.scene, &self.scene_path, n);
+            if attach {
+                eprintln!(
+                    "waiting for {n}: {} --scene {} --attach {:x}",
+                    program.display(),
+                    self.scene_path.display(),
+                    self.run_id
+                );
+                handles.push(Box::new(Attached(n.to_string())));
+                continue;
+            }
+            let p = ProcessNode::spawn(
+                &program,
+                n,
+                &self.scene_path,
+                self.run_id,
+                self.core(n),
+                self.mode,
+                &self.out_abs,
+                self.restore_of(n).as_deref(),
+            )
+            .map_err(|why| RunCommandError::Start {
+                node: n.to_string(),
+                why,
+            })?;
+            handles.push(Box::new(p));
+        }
+        Ok(handles)
+    }
+
+    /// Each node a thread of this process over the in-process transport `t`, computing in a
+    /// pool of the scene's size, as its process would.
+    fn threads(&self, t: &InProcess) -> Result<Vec<Box<dyn NodeHandle>>, RunCommandError> {
+        let node_opts = |n: &str| NodeOptions {
+            run_id: self.run_id,
+            checkpoint_dir: Some(self.out_abs.clone()),
+            restore: self.restore_of(n),
+            parent: None,
+            idle_timeout: Duration::from_secs(120),
+            input_timeout: Duration::from_secs(120),
+        };
+        let scene = self.scene;
+        let mut handles: Vec<Box<dyn NodeHandle>> = vec![];
+        for n in self.names {
+            let t = t.clone();
+            let start = |why: String| RunCommandError::Start {
+                node: n.to_string(),
+                why,
+            };
+            let pool = |threads: usize| {
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .map_err(|e| start(e.to_string()))
+            };
+            let o = node_opts(n);
+            let h = if *n == "fluid" {
+                let c = FluidComponent::new(scene).map_err(|e| start(e.to_string()))?;
+                let p = pool(scene.fluid.as_ref().map_or(1, |f| f.threads))?;
+                ThreadNode::spawn(n, move || p.install(|| serve(&t, "fluid", c, &o)))
+            } else {
+                let c = FilamentComponent::new(scene).map_err(|e| start(e.to_string()))?;
+                let p = pool(scene.filaments.as_ref().map_or(1, |f| f.threads))?;
+                ThreadNode::spawn(n, move || p.install(|| serve(&t, "filaments", c, &o)))
+            };
+            handles.push(Box::new(h));
+        }
+        Ok(handles)
+    }
+}
+
+/// The transport as the records name it.
+fn transport_name(kind: TransportKind, mode: WaitMode) -> String {
+    match kind {
+        TransportKind::Iceoryx2 => match mode {
+            WaitMode::Spin => "iceoryx2 (spin)".to_string(),
+            WaitMode::Event { spin } => format!("iceoryx2 (event, polls {} µs)", spin.as_micros()),
+        },
+        TransportKind::InProcess => "in-process (threads)".to_string(),
+    }
+}
+
+/// Remove what crashed runs left in shared memory, saying so: (cleaned, not cleaned).
+fn clean_stale() -> Result<(u64, u64), RunCommandError> {
+    let stale = cleanup_stale()?;
+    if stale.0 > 0 || stale.1 > 0 {
+        eprintln!(
+            "cleaned the shared memory of {} dead iceoryx2 node(s) of crashed runs{}",
+            stale.0,
+            if stale.1 > 0 {
+                format!("; {} could not be cleaned", stale.1)
+            } else {
+                String::new()
+            }
+        );
+    }
+    Ok(stale)
+}
+
 pub fn run(a: &RunArgs) -> Result<Finished, RunCommandError> {
     follow_the_sweep()?;
     let Accepted {
@@ -578,46 +740,20 @@ pub fn run(a: &RunArgs) -> Result<Finished, RunCommandError> {
         let path = path.to_path_buf();
         move |source| RunCommandError::Io { path, source }
     };
-    let scene_path = std::fs::canonicalize(&a.scene).map_err(io(&a.scene))?;
-    let out_abs = std::fs::canonicalize(out).map_err(io(out))?;
-    let signals = Signals::get()?;
-    let core = |n: &str| {
-        pins.iter()
-            .find(|(p, _)| p == n)
-            .map(|(_, c)| *c)
-            .or(match n {
-                "fluid" => scene.run.pin.fluid,
-                _ => scene.run.pin.filaments,
-            })
-    };
     let mode = WaitMode::new(a.spin, a.spin_us);
-    let transport_name = match a.transport {
-        TransportKind::Iceoryx2 => match mode {
-            WaitMode::Spin => "iceoryx2 (spin)".to_string(),
-            WaitMode::Event { spin } => format!("iceoryx2 (event, polls {} µs)", spin.as_micros()),
-        },
-        TransportKind::InProcess => "in-process (threads)".to_string(),
+    let launch = Launch {
+        scene: &scene,
+        scene_path: std::fs::canonicalize(&a.scene).map_err(io(&a.scene))?,
+        out_abs: std::fs::canonicalize(out).map_err(io(out))?,
+        names: &names,
+        run_id,
+        mode,
+        pins: &pins,
+        restart: restart.as_ref(),
     };
-    let mut info = machine();
-    info.insert("scene.sha256".into(), scene_hash(&scene));
-    info.insert("scene.path".into(), scene_path.display().to_string());
-    info.insert("run_id".into(), format!("{run_id:x}"));
-    info.insert("transport".into(), transport_name.clone());
-    for (n, threads) in [
-        ("fluid", scene.fluid.as_ref().map(|f| f.threads)),
-        ("filaments", scene.filaments.as_ref().map(|f| f.threads)),
-    ] {
-        if let Some(t) = threads {
-            info.insert(format!("{n}.threads"), t.to_string());
-            info.insert(
-                format!("{n}.core"),
-                core(n).map_or("not pinned".into(), |c| c.to_string()),
-            );
-        }
-    }
-    if let Some(r) = &a.restart {
-        info.insert("restart".into(), r.display().to_string());
-    }
+    let signals = Signals::get()?;
+    let transport = transport_name(a.transport, mode);
+    let info = launch.info(&transport, a.restart.as_deref());
     let nodes = scene.filaments.as_ref().map_or(0, |f| f.nodes);
     let mut recorder = if a.no_record {
         None
@@ -628,13 +764,12 @@ pub fn run(a: &RunArgs) -> Result<Finished, RunCommandError> {
         )
     };
     let started = Instant::now();
-    let restore_of = |n: &str| restart.as_ref().map(|r| r.states[n].clone());
     let opts = Options {
         run_id,
         start_step: restart.as_ref().map_or(0, |r| r.step),
         restore: restart.is_some(),
         checkpoint_every: a.checkpoint_every,
-        checkpoint_dir: Some(out_abs.clone()),
+        checkpoint_dir: Some(launch.out_abs.clone()),
         scene_toml: scene.to_toml(),
         startup_timeout: Duration::from_secs_f64(a.startup_timeout),
         step_timeout: Duration::from_secs_f64(a.step_timeout),
@@ -652,56 +787,17 @@ pub fn run(a: &RunArgs) -> Result<Finished, RunCommandError> {
         scene.run.dt,
     );
     let mut tick = |done: u64| progress.update(done);
-    let mut stale = (0, 0);
-    let (outcome, placed) = match a.transport {
+    let filaments = scene.filaments.is_some();
+    let (outcome, placed, stale) = match a.transport {
         TransportKind::Iceoryx2 => {
-            stale = cleanup_stale()?;
-            if stale.0 > 0 || stale.1 > 0 {
-                eprintln!(
-                    "cleaned the shared memory of {} dead iceoryx2 node(s) of crashed runs{}",
-                    stale.0,
-                    if stale.1 > 0 {
-                        format!("; {} could not be cleaned", stale.1)
-                    } else {
-                        String::new()
-                    }
-                );
-            }
+            let stale = clean_stale()?;
             let t = Iceoryx2::new(run_id, "coordinator", mode)?;
-            let mut ports = Ports::open(&t, &names, scene.filaments.is_some(), markers)?;
-            let mut handles: Vec<Box<dyn NodeHandle>> = vec![];
-            for n in &names {
-                let program = Program::for_node(&scene, &scene_path, n);
-                if a.attach {
-                    eprintln!(
-                        "waiting for {n}: {} --scene {} --attach {run_id:x}",
-                        program.display(),
-                        scene_path.display()
-                    );
-                    handles.push(Box::new(Attached(n.to_string())));
-                    continue;
-                }
-                let p = ProcessNode::spawn(
-                    &program,
-                    n,
-                    &scene_path,
-                    run_id,
-                    core(n),
-                    mode,
-                    &out_abs,
-                    restore_of(n).as_deref(),
-                )
-                .map_err(|why| RunCommandError::Start {
-                    node: n.to_string(),
-                    why,
-                })?;
-                handles.push(Box::new(p));
-            }
-            let early = placement(&handles);
+            let mut ports = Ports::open(&t, &names, filaments, markers)?;
+            let mut handles = launch.processes(a.attach)?;
             let nodes_file = out.join("nodes.json");
             crate::write_whole(
                 &nodes_file,
-                serde_json::to_string_pretty(&early)
+                serde_json::to_string_pretty(&placement(&handles))
                     .expect("json")
                     .as_bytes(),
             )
@@ -714,46 +810,12 @@ pub fn run(a: &RunArgs) -> Result<Finished, RunCommandError> {
                 &signals.stop,
                 &mut tick,
             );
-            (o, placement(&handles))
+            (o, placement(&handles), stale)
         }
         TransportKind::InProcess => {
             let t = InProcess::new();
-            let mut ports = Ports::open(&t, &names, scene.filaments.is_some(), markers)?;
-            let node_opts = |n: &str| NodeOptions {
-                run_id,
-                checkpoint_dir: Some(out_abs.clone()),
-                restore: restore_of(n),
-                parent: None,
-                idle_timeout: Duration::from_secs(120),
-                input_timeout: Duration::from_secs(120),
-            };
-            let mut handles: Vec<Box<dyn NodeHandle>> = vec![];
-            for n in &names {
-                let t = t.clone();
-                let start = |why: String| RunCommandError::Start {
-                    node: n.to_string(),
-                    why,
-                };
-                // Each node thread computes in a pool of the scene's size, as its process would.
-                let pool = |threads: usize| {
-                    rayon::ThreadPoolBuilder::new()
-                        .num_threads(threads)
-                        .build()
-                        .map_err(|e| start(e.to_string()))
-                };
-                let h = if *n == "fluid" {
-                    let c = FluidComponent::new(&scene).map_err(|e| start(e.to_string()))?;
-                    let p = pool(scene.fluid.as_ref().map_or(1, |f| f.threads))?;
-                    let o = node_opts(n);
-                    ThreadNode::spawn(n, move || p.install(|| serve(&t, "fluid", c, &o)))
-                } else {
-                    let c = FilamentComponent::new(&scene).map_err(|e| start(e.to_string()))?;
-                    let p = pool(scene.filaments.as_ref().map_or(1, |f| f.threads))?;
-                    let o = node_opts(n);
-                    ThreadNode::spawn(n, move || p.install(|| serve(&t, "filaments", c, &o)))
-                };
-                handles.push(Box::new(h));
-            }
+            let mut ports = Ports::open(&t, &names, filaments, markers)?;
+            let mut handles = launch.threads(&t)?;
             let o = drive(
                 &mut ports,
                 &mut handles,
@@ -762,7 +824,7 @@ pub fn run(a: &RunArgs) -> Result<Finished, RunCommandError> {
                 &signals.stop,
                 &mut tick,
             );
-            (o, placement(&handles))
+            (o, placement(&handles), (0, 0))
         }
     };
     progress.finish();
@@ -786,7 +848,7 @@ pub fn run(a: &RunArgs) -> Result<Finished, RunCommandError> {
         opts.start_step,
         &outcome,
         wall,
-        &transport_name,
+        &transport,
         placed,
         stale,
     );

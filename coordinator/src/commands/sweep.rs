@@ -668,12 +668,12 @@ fn set_up_cases(
     Ok(cases)
 }
 
-pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
-    // Everything that can be refused is refused before any case runs.
-    let bad = |why: String| SweepError::Campaign {
-        path: a.campaign.clone(),
-        why,
-    };
+/// A campaign as read: its file's text, the campaign, and each case's scene (with its text).
+type Read = (String, Campaign, Vec<(Scene, String)>);
+
+/// The campaign file's text, the campaign, and each case's scene (validated, its placement
+/// resolved): everything a campaign can be refused for, before anything is written.
+fn read_campaign(a: &SweepArgs, bad: &dyn Fn(String) -> SweepError) -> Result<Read, SweepError> {
     if !(a.progress_every.is_finite() && a.progress_every >= 0.0) {
         return Err(SweepError::Argument {
             flag: "--progress-every",
@@ -714,15 +714,12 @@ pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
         }
         scenes.push((scene, toml));
     }
-    let _lock = claim(&a.out)?;
-    same_campaign(&a.out, &campaign).map_err(bad)?;
-    let kept = campaign
-        .committed
-        .as_ref()
-        .map(|k| a.campaign.parent().unwrap_or(Path::new(".")).join(k));
-    let mut cases = set_up_cases(&campaign, scenes, &a.out, &bad)?;
-    // A case still computing (a run of an earlier sweep that was killed and left it) is
-    // never started again beside it.
+    Ok((text, campaign, scenes))
+}
+
+/// A case still computing (a run of an earlier sweep that was killed and left it) is never
+/// started again beside it: refused, naming it.
+fn refuse_live_cases(out: &Path, cases: &[Case]) -> Result<(), SweepError> {
     let held: Vec<String> = cases
         .iter()
         .flat_map(|c| {
@@ -732,40 +729,60 @@ pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
             })
         })
         .collect();
-    if !held.is_empty() {
-        return Err(SweepError::Argument {
-            flag: "--out",
-            value: a.out.display().to_string(),
-            why: format!(
-                "cases are still running there: {}; wait for them or stop them first",
-                held.join(", ")
-            ),
-        });
+    if held.is_empty() {
+        return Ok(());
     }
-    for case in cases.iter_mut() {
-        case.assess(a.retry_failed);
-    }
-    // A case kept (committed) with the case's own scene is done, on any machine.
-    let mut rows: Vec<Option<serde_json::Map<String, Value>>> = vec![None; cases.len()];
-    // A case run until steady whose segment completed before this sweep is judged now: done,
-    // or set to run on.
-    if campaign.until_steady.is_some() {
-        for (c, r) in cases.iter_mut().zip(rows.iter_mut()) {
-            if c.state == State::Completed {
-                *r = settle(c, &campaign, out)?;
-                if let (Some(k), Some(row)) = (&kept, r.as_ref()) {
-                    keep(k, c, row)?;
+    Err(SweepError::Argument {
+        flag: "--out",
+        value: out.display().to_string(),
+        why: format!(
+            "cases are still running there: {}; wait for them or stop them first",
+            held.join(", ")
+        ),
+    })
+}
+
+/// A sweep under way: the campaign, its cases and their rows, and what runs.
+struct Scheduler<'a> {
+    campaign: &'a Campaign,
+    kept: Option<PathBuf>,
+    cases: Vec<Case>,
+    rows: Vec<Option<serde_json::Map<String, Value>>>,
+    jobs: usize,
+    stopping: bool,
+}
+
+impl Scheduler<'_> {
+    /// Where each case stands in DIR, resumed: its segments' state, a case run until steady
+    /// judged when its segment completed before this sweep, a kept (committed) case of the
+    /// case's own scene done on any machine. Returns the lines saying what was found.
+    fn resume(
+        &mut self,
+        retry_failed: bool,
+        out: &mut dyn Write,
+    ) -> Result<Vec<String>, SweepError> {
+        for case in self.cases.iter_mut() {
+            case.assess(retry_failed);
+        }
+        if self.campaign.until_steady.is_some() {
+            for (c, r) in self.cases.iter_mut().zip(self.rows.iter_mut()) {
+                if c.state == State::Completed {
+                    *r = settle(c, self.campaign, out)?;
+                    if let (Some(k), Some(row)) = (&self.kept, r.as_ref()) {
+                        keep(k, c, row)?;
+                    }
                 }
             }
         }
-    }
-    let mut notes = vec![];
-    if let Some(kept) = &kept {
-        for (c, r) in cases.iter_mut().zip(rows.iter_mut()) {
+        let mut notes = vec![];
+        let Some(kept) = &self.kept else {
+            return Ok(notes);
+        };
+        for (c, r) in self.cases.iter_mut().zip(self.rows.iter_mut()) {
             if c.state == State::Completed {
                 continue;
             }
-            match take_kept(kept, c, campaign.until_steady.is_some()) {
+            match take_kept(kept, c, self.campaign.until_steady.is_some()) {
                 Kept::None => {}
                 Kept::Done(row) => {
                     c.state = State::Completed;
@@ -783,90 +800,84 @@ pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
                 )),
             }
         }
+        Ok(notes)
     }
-    let copy = a.out.join("campaign.toml");
-    crate::write_whole(&copy, text.as_bytes()).map_err(io(&copy))?;
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let threads = cases
-        .iter()
-        .map(|c| {
-            let f = c.scene.fluid.as_ref().map_or(1, |f| f.threads);
-            let s = c.scene.filaments.as_ref().map_or(1, |f| f.threads);
-            f.max(s)
-        })
-        .max()
-        .unwrap_or(1);
-    let jobs = a.jobs.map_or((cores / threads).max(1), |j| j as usize);
-    let signals = super::run::Signals::get().map_err(|e| SweepError::Signal(e.to_string()))?;
-    writeln!(
-        out,
-        "{}: {} cases, {} at once; {} completed, {} failed before this sweep",
-        a.campaign.display(),
-        cases.len(),
-        jobs,
-        cases.iter().filter(|c| c.state == State::Completed).count(),
-        cases
+
+    /// Cases at once: `--jobs`, or the cores over the threads a case uses.
+    fn jobs(a: &SweepArgs, cases: &[Case]) -> usize {
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let threads = cases
             .iter()
-            .filter(|c| matches!(c.state, State::Failed(_)))
-            .count()
-    )
-    .map_err(super::OutputError)?;
-    for n in notes {
-        say(out, n);
+            .map(|c| {
+                let f = c.scene.fluid.as_ref().map_or(1, |f| f.threads);
+                let s = c.scene.filaments.as_ref().map_or(1, |f| f.threads);
+                f.max(s)
+            })
+            .max()
+            .unwrap_or(1);
+        a.jobs.map_or((cores / threads).max(1), |j| j as usize)
     }
-    let mut last_progress = Instant::now();
-    let mut last_prune = Instant::now();
-    let mut stopping = false;
-    // An error ends the sweep; its running cases are stopped first (they resume next time).
-    let stop_all = |cases: &mut [Case]| {
-        for c in cases.iter_mut() {
+
+    fn count(&self, f: impl Fn(&State) -> bool) -> usize {
+        self.cases.iter().filter(|c| f(&c.state)).count()
+    }
+
+    /// Stop every running case (they finalise their records and resume next time).
+    fn stop_all(&mut self) {
+        for c in self.cases.iter_mut() {
             if let Some(mut ch) = c.child.take() {
                 terminate(ch.id());
                 let _ = ch.wait();
             }
         }
-    };
-    loop {
-        if !stopping && signals.received().is_some() {
-            stopping = true;
-            for c in cases.iter_mut() {
-                if let Some(ch) = &c.child {
-                    terminate(ch.id());
-                }
-            }
+    }
+
+    /// Ask every running case to stop, once (a signal reached the sweep).
+    fn stop(&mut self) {
+        self.stopping = true;
+        for c in self.cases.iter().filter_map(|c| c.child.as_ref()) {
+            terminate(c.id());
         }
-        // Start cases while there is room, in the campaign's order.
-        let running = cases.iter().filter(|c| c.child.is_some()).count();
-        if !stopping && running < jobs {
-            if let Some(k) = cases
-                .iter()
-                .position(|c| matches!(c.state, State::Pending(_)))
-            {
-                let State::Pending(from) = cases[k].state.clone() else {
-                    unreachable!()
-                };
-                if let Err(e) = cases[k].start(campaign.checkpoint_every, from.clone()) {
-                    stop_all(&mut cases);
-                    return Err(e);
-                }
-                say(
-                    out,
-                    format!(
-                        "{}: started{}",
-                        cases[k].name,
-                        from.map_or(String::new(), |f| format!(
-                            " from its checkpoint at step {}",
-                            f.1
-                        ))
-                    ),
-                );
-                continue;
-            }
+    }
+
+    /// Start the next pending case in the campaign's order while there is room: whether one
+    /// started.
+    fn start_next(&mut self, out: &mut dyn Write) -> Result<bool, SweepError> {
+        let running = self.cases.iter().filter(|c| c.child.is_some()).count();
+        if self.stopping || running >= self.jobs {
+            return Ok(false);
         }
-        // Collect the cases that ended.
+        let Some(k) = self
+            .cases
+            .iter()
+            .position(|c| matches!(c.state, State::Pending(_)))
+        else {
+            return Ok(false);
+        };
+        let State::Pending(from) = self.cases[k].state.clone() else {
+            unreachable!()
+        };
+        self.cases[k].start(self.campaign.checkpoint_every, from.clone())?;
+        say(
+            out,
+            format!(
+                "{}: started{}",
+                self.cases[k].name,
+                from.map_or(String::new(), |f| format!(
+                    " from its checkpoint at step {}",
+                    f.1
+                ))
+            ),
+        );
+        Ok(true)
+    }
+
+    /// Collect the cases whose run ended: completed (judged, analysed, kept), interrupted (to
+    /// resume), failed. Whether any ended.
+    fn collect(&mut self, out: &mut dyn Write) -> Result<bool, SweepError> {
         let mut changed = false;
-        let mut failure = None;
-        for (i, c) in cases.iter_mut().enumerate() {
+        for i in 0..self.cases.len() {
+            let c = &mut self.cases[i];
             let Some(ch) = c.child.as_mut() else {
                 continue;
             };
@@ -884,7 +895,7 @@ pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
                 Some(s) if s == "completed" => State::Completed,
                 Some(s) if s.starts_with("interrupted") => State::Pending(c.latest_checkpoint()),
                 Some(s) => State::Failed(s),
-                None if stopping => State::Pending(c.latest_checkpoint()),
+                None if self.stopping => State::Pending(c.latest_checkpoint()),
                 None => State::Failed(format!(
                     "failed: cosim run exited with {code} without a summary (see {}/{}.log)",
                     c.dir.display(),
@@ -892,24 +903,14 @@ pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
                 )),
             };
             let wall = c.started.map_or(0.0, |s| s.elapsed().as_secs_f64());
-            let settled = if c.state == State::Completed {
-                // The newest checkpoint stays: a case extended (more run.steps) starts there.
-                c.prune(None);
-                match settle(c, &campaign, out) {
-                    // Not yet steady: it runs on (settle said so).
-                    Ok(None) => continue,
-                    Ok(row) => row,
-                    Err(e) => {
-                        failure = Some(e);
-                        break;
-                    }
-                }
-            } else {
-                None
-            };
             let line = match &c.state {
                 State::Completed => {
-                    let row = settled.expect("a completed case is settled");
+                    // The newest checkpoint stays: a case extended (more run.steps) starts there.
+                    c.prune(None);
+                    // Not yet steady: it runs on (settle said so).
+                    let Some(row) = settle(c, self.campaign, out)? else {
+                        continue;
+                    };
                     let line = format!(
                         "{}: {} in {wall:.0} s; η_wall = {} ± {}, N1 = {} ± {} (t ≥ {}, \
                          steady: {})",
@@ -922,10 +923,10 @@ pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
                         fmt(&row["window_from"]),
                         row["steady"]
                     );
-                    if let Some(k) = &kept {
+                    if let Some(k) = &self.kept {
                         keep(k, c, &row)?;
                     }
-                    rows[i] = Some(row);
+                    self.rows[i] = Some(row);
                     line
                 }
                 State::Failed(why) => format!("{}: {why} (the other cases go on)", c.name),
@@ -933,17 +934,12 @@ pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
             };
             say(out, line);
         }
-        if let Some(e) = failure {
-            stop_all(&mut cases);
-            return Err(e);
-        }
-        // Prune the running cases' old checkpoints, every few seconds (a checkpoint comes
-        // every `checkpoint_every` steps, not every poll).
-        let prune = last_prune.elapsed() >= PRUNE_EVERY;
-        if prune {
-            last_prune = Instant::now();
-        }
-        for c in cases.iter().filter(|c| prune && c.child.is_some()) {
+        Ok(changed)
+    }
+
+    /// Prune the running cases' old checkpoints (keeping the one each segment started from).
+    fn prune_running(&self) {
+        for c in self.cases.iter().filter(|c| c.child.is_some()) {
             let start = read_segments(&c.dir).last().and_then(|s| {
                 s.parent.as_ref().map(|p| {
                     c.dir
@@ -953,50 +949,135 @@ pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
             });
             c.prune(start.as_deref());
         }
-        let done = cases.iter().all(|c| c.child.is_none())
-            && (stopping || !cases.iter().any(|c| matches!(c.state, State::Pending(_))));
-        let tick = a.progress_every > 0.0
-            && last_progress.elapsed() >= Duration::from_secs_f64(a.progress_every);
-        if changed || tick || done {
-            if let Err(e) = write_tables(&a.out, &mut cases, &mut rows, &campaign, kept.as_deref())
-            {
-                stop_all(&mut cases);
-                return Err(e);
-            }
-        }
-        if tick {
-            last_progress = Instant::now();
-            for c in cases.iter().filter(|c| c.child.is_some()) {
-                if let Some((step, rate)) = c.progress() {
-                    let left = c.scene.run.steps.saturating_sub(step) as f64 / rate.max(1e-9);
-                    say(
-                        out,
-                        format!(
-                            "{}: step {step}/{} (t = {:.3}), {rate:.1} steps/s, ETA {left:.0} s",
-                            c.name,
-                            c.scene.run.steps,
-                            step as f64 * c.scene.run.dt
-                        ),
-                    );
-                }
-            }
-        }
-        if done {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(200));
     }
-    let completed = cases.iter().filter(|c| c.state == State::Completed).count();
-    let failed = cases
-        .iter()
-        .filter(|c| matches!(c.state, State::Failed(_)))
-        .count();
-    let signal = if stopping { signals.received() } else { None };
+
+    /// A progress line per running case.
+    fn progress(&self, out: &mut dyn Write) {
+        for c in self.cases.iter().filter(|c| c.child.is_some()) {
+            if let Some((step, rate)) = c.progress() {
+                let left = c.scene.run.steps.saturating_sub(step) as f64 / rate.max(1e-9);
+                say(
+                    out,
+                    format!(
+                        "{}: step {step}/{} (t = {:.3}), {rate:.1} steps/s, ETA {left:.0} s",
+                        c.name,
+                        c.scene.run.steps,
+                        step as f64 * c.scene.run.dt
+                    ),
+                );
+            }
+        }
+    }
+
+    /// Nothing runs, and nothing is left to start (or the sweep is stopping).
+    fn done(&self) -> bool {
+        self.cases.iter().all(|c| c.child.is_none())
+            && (self.stopping
+                || !self
+                    .cases
+                    .iter()
+                    .any(|c| matches!(c.state, State::Pending(_))))
+    }
+
+    /// Run the cases to the end (or to a signal), rewriting the tables as they go.
+    fn drive(
+        &mut self,
+        a: &SweepArgs,
+        signals: &super::run::Signals,
+        out: &mut dyn Write,
+    ) -> Result<(), SweepError> {
+        let mut last_progress = Instant::now();
+        let mut last_prune = Instant::now();
+        loop {
+            if !self.stopping && signals.received().is_some() {
+                self.stop();
+            }
+            if self.start_next(out)? {
+                continue;
+            }
+            let changed = self.collect(out)?;
+            // Every few seconds: a checkpoint comes every `checkpoint_every` steps, not every
+            // poll.
+            if last_prune.elapsed() >= PRUNE_EVERY {
+                last_prune = Instant::now();
+                self.prune_running();
+            }
+            let done = self.done();
+            let tick = a.progress_every > 0.0
+                && last_progress.elapsed() >= Duration::from_secs_f64(a.progress_every);
+            if changed || tick || done {
+                write_tables(
+                    &a.out,
+                    &mut self.cases,
+                    &mut self.rows,
+                    self.campaign,
+                    self.kept.as_deref(),
+                )?;
+            }
+            if tick {
+                last_progress = Instant::now();
+                self.progress(out);
+            }
+            if done {
+                return Ok(());
+            }
+            std::thread::sleep(Duration::from_millis(200));
+        }
+    }
+}
+
+pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
+    // Everything that can be refused is refused before any case runs.
+    let bad = |why: String| SweepError::Campaign {
+        path: a.campaign.clone(),
+        why,
+    };
+    let (text, campaign, scenes) = read_campaign(a, &bad)?;
+    let _lock = claim(&a.out)?;
+    same_campaign(&a.out, &campaign).map_err(bad)?;
+    let cases = set_up_cases(&campaign, scenes, &a.out, &bad)?;
+    refuse_live_cases(&a.out, &cases)?;
+    let mut s = Scheduler {
+        campaign: &campaign,
+        kept: campaign
+            .committed
+            .as_ref()
+            .map(|k| a.campaign.parent().unwrap_or(Path::new(".")).join(k)),
+        rows: vec![None; cases.len()],
+        jobs: Scheduler::jobs(a, &cases),
+        cases,
+        stopping: false,
+    };
+    let notes = s.resume(a.retry_failed, out)?;
+    let copy = a.out.join("campaign.toml");
+    crate::write_whole(&copy, text.as_bytes()).map_err(io(&copy))?;
+    let signals = super::run::Signals::get().map_err(|e| SweepError::Signal(e.to_string()))?;
+    writeln!(
+        out,
+        "{}: {} cases, {} at once; {} completed, {} failed before this sweep",
+        a.campaign.display(),
+        s.cases.len(),
+        s.jobs,
+        s.count(|c| *c == State::Completed),
+        s.count(|c| matches!(c, State::Failed(_)))
+    )
+    .map_err(super::OutputError)?;
+    for n in notes {
+        say(out, n);
+    }
+    // An error ends the sweep; its running cases are stopped first (they resume next time).
+    if let Err(e) = s.drive(a, signals, out) {
+        s.stop_all();
+        return Err(e);
+    }
+    let completed = s.count(|c| *c == State::Completed);
+    let failed = s.count(|c| matches!(c, State::Failed(_)));
+    let signal = if s.stopping { signals.received() } else { None };
     writeln!(
         out,
         "{} of {} cases completed, {failed} failed{}; {}/results.csv",
         completed,
-        cases.len(),
+        s.cases.len(),
         if signal.is_some() {
             format!(
                 "; stopped: run `cosim sweep {} --out {}` again to resume",
