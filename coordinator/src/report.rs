@@ -379,6 +379,8 @@ pub fn write(recorded: &Recorded, out: &Path, from: Option<f64>) -> Result<Value
         .map_err(|e| format!("viscosity.png: {e}"))?;
     plot_shapes(&recorded.last_shapes, &out.join("shapes.png"))
         .map_err(|e| format!("shapes.png: {e}"))?;
+    std::fs::write(out.join("shapes.csv"), shapes_csv(&recorded.last_shapes))
+        .map_err(|e| format!("shapes.csv: {e}"))?;
     if !recorded.coupling.is_empty() {
         plot_coupling(&recorded.coupling, &out.join("coupling.png"))
             .map_err(|e| format!("coupling.png: {e}"))?;
@@ -609,6 +611,22 @@ fn plot_series(series: &Series, from: f64, path: &Path) -> Result<(), Box<dyn st
 
 /// Every filament's shape about its own centre, projected on the shear plane (x, y), all
 /// drawn on one pair of axes (the paper's figure of co-located filaments).
+/// The filaments of the last record co-located (each less its centroid), in the shear plane:
+/// `filament,node,x,y`, to 1e-5 of a length (the paper's Fig. 11 from a few kB a filament).
+fn shapes_csv(shapes: &[Vec<[f64; 3]>]) -> String {
+    let mut csv = String::from("filament,node,x,y\n");
+    for (k, s) in shapes.iter().enumerate().filter(|(_, s)| !s.is_empty()) {
+        let n = s.len() as f64;
+        let (cx, cy) = s
+            .iter()
+            .fold((0.0, 0.0), |(a, b), p| (a + p[0] / n, b + p[1] / n));
+        for (i, p) in s.iter().enumerate() {
+            csv += &format!("{k},{i},{:.5},{:.5}\n", p[0] - cx, p[1] - cy);
+        }
+    }
+    csv
+}
+
 fn plot_shapes(shapes: &[Vec<[f64; 3]>], path: &Path) -> Result<(), Box<dyn std::error::Error>> {
     use plotters::prelude::*;
     let root = BitMapBackend::new(path, (560, 560)).into_drawing_area();

@@ -209,6 +209,30 @@ print(attached["scene.toml"].decode() == meta["scene"]["toml"])
         let bytes = std::fs::read(report_dir.join(png)).unwrap();
         assert_eq!(&bytes[1..4], b"PNG", "{png}");
     }
+    // The last shapes, co-located in the shear plane: the quickstart's one filament of 17
+    // nodes, its centroid at the origin to the file's 1e-5, no segment longer than the
+    // inextensible Δs = L/16 (to the inextensibility error and the rounding).
+    let shapes = std::fs::read_to_string(report_dir.join("shapes.csv")).unwrap();
+    let mut lines = shapes.lines();
+    assert_eq!(lines.next(), Some("filament,node,x,y"));
+    let points: Vec<[f64; 4]> = lines
+        .map(|l| {
+            let c: Vec<f64> = l.split(',').map(|c| c.parse().unwrap()).collect();
+            [c[0], c[1], c[2], c[3]]
+        })
+        .collect();
+    assert_eq!(points.len(), 17, "{shapes}");
+    for (i, p) in points.iter().enumerate() {
+        assert_eq!((p[0], p[1]), (0.0, i as f64));
+    }
+    for k in [2, 3] {
+        let mean = points.iter().map(|p| p[k]).sum::<f64>() / 17.0;
+        assert!(mean.abs() <= 1e-5, "centroid {mean}");
+    }
+    for w in points.windows(2) {
+        let ds = (w[1][2] - w[0][2]).hypot(w[1][3] - w[0][3]);
+        assert!(ds <= 1.0 / 16.0 * (1.0 + 1e-3) + 2e-5, "segment {ds}");
+    }
     // From after the end: refused, naming the option.
     let o = cosim()
         .arg("report")

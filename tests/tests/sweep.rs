@@ -418,7 +418,13 @@ fn a_sweep_directory_holds_one_campaign_and_kept_results_are_taken_on_a_fresh_ma
     assert_eq!(code, Some(0), "{text}");
     // Each completed case's result is kept beside the campaign.
     for case in ["a", "b"] {
-        for f in ["row.json", "scene.toml", "report.json", "series.csv"] {
+        for f in [
+            "row.json",
+            "scene.toml",
+            "report.json",
+            "series.csv",
+            "shapes.csv",
+        ] {
             assert!(
                 dir.join("kept").join(case).join(f).exists(),
                 "{case}: no {f}"

@@ -521,7 +521,7 @@ fn take_kept(kept: &Path, c: &Case, until_steady: bool) -> Kept {
 }
 
 /// Keep a completed case's result in the campaign's kept folder: its row, scene, and the
-/// report's report.json and series.csv (small files, to commit).
+/// report's report.json, series.csv and shapes.csv (small files, to commit).
 fn keep(kept: &Path, c: &Case, row: &serde_json::Map<String, Value>) -> Result<(), SweepError> {
     let dir = kept.join(&c.name);
     std::fs::create_dir_all(&dir).map_err(io(&dir))?;
@@ -533,7 +533,7 @@ fn keep(kept: &Path, c: &Case, row: &serde_json::Map<String, Value>) -> Result<(
         let f = dir.join(name);
         crate::write_whole(&f, &bytes).map_err(io(&f))?;
     }
-    for name in ["report.json", "series.csv"] {
+    for name in ["report.json", "series.csv", "shapes.csv"] {
         let from = c.dir.join("report").join(name);
         if from.exists() {
             let to = dir.join(name);
