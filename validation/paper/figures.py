@@ -1,21 +1,25 @@
-"""The paper's figures and trends from the results table of `cosim sweep` (validation/paper/
-campaign.toml): writes the figures beside this script and prints the trends table in Markdown
-(trend | the paper | measured here | reproduced), each trend judged from the cases that have
-completed (a trend whose cases have not run yet says so).
+"""The paper's figures and trends (its figures named by their LaTeX labels: fig_visc, fig_budg,
+e2e, coloc, bendenergy, normal, viscvf, vf_sc, orientation) under both thickness rules, from what the campaigns committed
+(validation/paper/{grid,nominal}/cases/<case>/: row.json, report.json, series.csv,
+shapes.csv), so that it runs on a fresh clone. Prints, in Markdown: the state of each campaign,
+its results table (with the momentum balance, flagged beyond 2 %), the checks (Δt/2, the box
+1.5×, the paper's box) and the trends table (trend | the paper | grid | nominal | reproduced
+with the paper's thickness | holds for a filament of diameter d). Also the rigid-fibre comparison with and without lubrication
+(validation/paper/lubrication/cases). Draws figures.png, n1_phi.png, shapes.png (the paper's
+figure coloc), rigid.png and transients.png beside this script.
 
-    python3 validation/paper/figures.py [RESULTS.csv [OUT]]
-    # default validation/paper/results.csv; with OUT also the cost table, the Δt check and
-    # transients.png, from each case's report.json and series.csv: OUT the sweep's folder
-    # (OUT/<case>/report/) or the committed validation/paper/cases (cases/<case>/)
+    python3 validation/paper/figures.py
 
 A difference counts when it exceeds twice the combined standard error of the two means
-(`cosim report`'s batch-means errors); a trend whose differences all have the paper's sign but
-do not all count is "within errors".
+(`cosim report`'s batch means over each case's steady window); a trend whose differences all
+have the paper's sign but do not all count is "within errors". A trend is "not established"
+while one of its cases has not run or has not reached its steady state (the row's `ended`).
 """
 import csv
+import json
 import math
 import pathlib
-import sys
+import re
 
 import matplotlib
 
@@ -23,58 +27,87 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 HERE = pathlib.Path(__file__).resolve().parent
+RULES = ("grid", "nominal")
 RES = (0.1, 1.0, 10.0)
 BTS = (0.005, 0.02, 0.05, 0.5)
 PHIS = (0.0265, 0.053, 0.0795, 0.106)
+CHECKS = ("-dt", "-box", "-paperbox")
+BALANCE = 0.02  # |η_stress/η_wall − 1| flagged beyond this
 
 
-def load(path):
+def campaign_cases(rule):
+    """The case names of a campaign, in its order."""
+    text = (HERE / rule / "campaign.toml").read_text()
+    return re.findall(r'^name = "([^"]+)"', text, flags=re.M)
+
+
+def kept(rule):
+    """name → row of every committed case of a campaign, with its folder."""
     rows = {}
-    for r in csv.DictReader(open(path)):
-        if r["status"] != "completed" or r["case"].endswith(("-box", "-dt1e-3")):
-            continue
-        key = (float(r["reynolds"]), round(float(r["bending_tilde"]), 3), float(r["volume_fraction"]))
-        row = {k: (float(v) if v not in ("", "true", "false") and k not in ("case", "status", "implementation") else v)
-               for k, v in r.items()}
-        # The share's error from those of its two means (taken as independent).
-        if isinstance(row.get("filament_share"), float) and row["eta_filaments"] and row["eta_wall"]:
-            row["filament_share_err"] = row["filament_share"] * math.hypot(
-                row["eta_filaments_err"] / row["eta_filaments"], row["eta_wall_err"] / row["eta_wall"])
-        rows[key] = row
+    for f in sorted((HERE / rule / "cases").glob("*/row.json")):
+        r = json.load(open(f))
+        r["dir"] = f.parent
+        if isinstance(r.get("filament_share"), float) and r.get("eta_filaments") and r.get("eta_wall"):
+            r["filament_share_err"] = r["filament_share"] * math.hypot(
+                (r.get("eta_filaments_err") or 0) / r["eta_filaments"], (r.get("eta_wall_err") or 0) / r["eta_wall"])
+        rows[r["case"]] = r
     return rows
 
 
-USED = set()
+def settled(r):
+    return isinstance(r.get("ended"), str) and r["ended"].startswith("steady")
 
 
-def get(rows, re, bt, phi, col):
-    r = rows.get((re, bt, phi))
-    if r is not None:
-        USED.add((re, bt, phi))
-    if r is None or r.get(col) in ("", None):
-        return None
-    err = r.get(col + "_err")
-    return r[col], (err if isinstance(err, float) else 0.0)
+def key(r):
+    return (float(r["reynolds"]), round(float(r["bending_tilde"]), 3), float(r["volume_fraction"]))
 
 
-def series(rows, col, fixed, over):
-    """(x, mean, err) over `over` ("bt", "re" or "phi") with the other two fixed."""
-    out = []
-    for x in {"bt": BTS, "re": RES, "phi": PHIS}[over]:
-        re, bt, phi = fixed.get("re"), fixed.get("bt"), fixed.get("phi")
-        key = {"bt": (re, x, phi), "re": (x, bt, phi), "phi": (re, bt, x)}[over]
-        v = get(rows, *key, col)
-        if v is not None:
-            out.append((x, *v))
-    return out
+def grid_rows(rows):
+    """(Re, B̃, φ) → row of the paper's cases (no checks)."""
+    return {key(r): r for n, r in rows.items() if not any(c in n for c in CHECKS) and "-nolub" not in n}
 
 
-def report_file(out, case, name):
-    """A case's report file in the sweep's layout (OUT/<case>/report/) or the committed one."""
-    for f in (out / case / "report" / name, out / case / name):
-        if f.exists():
-            return f
-    return None
+class Rule:
+    """One campaign's rows and the cases a trend read (to say whether it is established)."""
+
+    def __init__(self, rule):
+        self.rule = rule
+        self.all = kept(rule)
+        self.rows = grid_rows(self.all)
+        self.used, self.missing = set(), set()
+
+    def get(self, re_, bt, phi, col):
+        r = self.rows.get((re_, bt, phi))
+        if r is None:
+            self.missing.add((re_, bt, phi))
+            return None
+        self.used.add((re_, bt, phi))
+        if r.get(col) is None:
+            return None
+        err = r.get(col + "_err")
+        return r[col], (err if isinstance(err, float) else 0.0)
+
+    def series(self, col, fixed, over):
+        """(x, mean, err) over `over` ("bt", "re" or "phi") with the other two fixed."""
+        out = []
+        for x in {"bt": BTS, "re": RES, "phi": PHIS}[over]:
+            re_, bt, phi = fixed.get("re"), fixed.get("bt"), fixed.get("phi")
+            k = {"bt": (re_, x, phi), "re": (x, bt, phi), "phi": (re_, bt, x)}[over]
+            v = self.get(*k, col)
+            if v is not None:
+                out.append((x, *v))
+        return out
+
+    def established(self, verdict):
+        """The verdict, or why it is not established yet (cases not run or not steady)."""
+        unsteady = [k for k in self.used if not settled(self.rows[k])]
+        out = verdict
+        if self.missing or unsteady:
+            out = (f"not established ({len(self.missing)} case(s) not run, {len(unsteady)} not steady)"
+                   + (f"; so far: {verdict}" if verdict != "not run yet" else ""))
+        self.used.clear()
+        self.missing.clear()
+        return out
 
 
 def judge(pairs, sign=+1):
@@ -83,8 +116,7 @@ def judge(pairs, sign=+1):
         return "not run yet"
     counts, agrees = [], []
     for (ma, ea), (mb, eb) in pairs:
-        d = sign * (mb - ma)
-        agrees.append(d > 0)
+        agrees.append(sign * (mb - ma) > 0)
         # A difference counts above two combined errors and above 1e-4 of the values (the
         # end-to-end distance of stiff fibres differs by 1e-6 with errors of 1e-7).
         counts.append(abs(mb - ma) > max(2 * math.hypot(ea, eb), 1e-4 * abs(ma)))
@@ -97,7 +129,7 @@ def judge(pairs, sign=+1):
     return "within errors (some means the other way)"
 
 
-def fmt(s, col="", digits=3):
+def fmt(s, digits=3):
     return ", ".join(f"{x:g}: {m:.{digits}f} ± {e:.{digits}f}" for x, m, e in s)
 
 
@@ -105,13 +137,12 @@ def consecutive(s):
     return [((a[1], a[2]), (b[1], b[2])) for a, b in zip(s, s[1:])]
 
 
-def across(rows, col, each, over, show, minimum):
+def across(R, col, each, over, show, minimum):
     """The trend of `col` along `over` for each value of `each` at φ 0.053: the consecutive
-    pairs to judge, and the cells ("Re 0.1: …; Re 10: …") of the series with at least
-    `minimum` points, each shown by `show`."""
+    pairs to judge, and the text of the series with at least `minimum` points."""
     pairs, text = [], []
     for v in {"re": RES, "bt": BTS}[each]:
-        s = series(rows, col, {each: v, "phi": 0.053}, over)
+        s = R.series(col, {each: v, "phi": 0.053}, over)
         pairs += consecutive(s)
         if len(s) >= minimum:
             text.append(f"{'Re' if each == 're' else 'B̃'} {v:g}: {show(s)}")
@@ -122,102 +153,150 @@ def share(prefix):
     return lambda s: ", ".join(f"{prefix}{x:g}: {100 * m:.1f} ± {100 * e:.1f} %" for x, m, e in s)
 
 
-def trends(rows):
+def trends(R):
+    """[(trend, the paper, measured, verdict)] of one campaign."""
     table = []
 
     def add(trend, paper, measured, verdict):
-        # A trend read from averages of cases that have not settled is not established.
-        unsettled = sorted(k for k in USED if rows[k]["steady"] != "true")
-        if unsettled and verdict != "not run yet":
-            verdict += f" (not established: {len(unsettled)} of its {len(USED)} cases not steady)"
-        table.append((trend, paper, measured, verdict))
-        USED.clear()
+        table.append((trend, paper, measured, R.established(verdict)))
 
     phi = 0.053
-    # η with B̃, each Re.
-    pairs, text = across(rows, "eta_wall", "re", "bt", fmt, 1)
-    add("η rises with B̃ (φ 0.053)", "yes (Fig. 8a; no values in the text)", text,
-        judge(pairs))
-    pairs, text = across(rows, "eta_wall", "bt", "re", fmt, 2)
-    add("η rises with Re (φ 0.053)", "yes, \"especially for the most stiff cases\" (Fig. 8b)",
-        text, judge(pairs))
+    pairs, text = across(R, "eta_wall", "re", "bt", fmt, 1)
+    add("η rises with B̃ (φ 0.053)", "yes (fig_visc a)", text, judge(pairs))
+    pairs, text = across(R, "eta_wall", "bt", "re", fmt, 2)
+    add("η rises with Re (φ 0.053)", "yes, \"especially for the most stiff cases\" (fig_visc b)", text, judge(pairs))
     rise = {}
     for bt in BTS:
-        lo, hi = get(rows, 0.1, bt, phi, "eta_wall"), get(rows, 10.0, bt, phi, "eta_wall")
+        lo, hi = R.get(0.1, bt, phi, "eta_wall"), R.get(10.0, bt, phi, "eta_wall")
         if lo and hi:
             rise[bt] = (hi[0] - lo[0], math.hypot(hi[1], lo[1]))
-    stiff = [b for b in rise if b >= 0.5]
-    soft = [b for b in rise if b <= 0.02]
-    add("the rise with Re is strongest for stiff filaments",
-        "yes (L352: \"inertial effects are more evident for rigid rods\")",
+    stiff, soft = [b for b in rise if b >= 0.5], [b for b in rise if b <= 0.02]
+    add("the rise with Re is strongest for stiff filaments", "yes (\"inertial effects are more evident for rigid rods\")",
         ", ".join(f"B̃ {b:g}: η(Re 10) − η(Re 0.1) = {d:.3f} ± {e:.3f}" for b, (d, e) in sorted(rise.items())) or "-",
         judge([(rise[s], rise[b]) for b in stiff for s in soft]) if stiff and soft else "not run yet")
-    # N1.
-    n1 = [(k, get(rows, *k, "n1")) for k in rows if k[2] == phi]
-    neg = [k for k, v in n1 if v and v[0] < -2 * v[1]]
-    weak = [k for k, v in n1 if v and abs(v[0]) <= 2 * v[1]]
-    add("N1 > 0", "yes (L427)", "; ".join(f"Re {k[0]:g}, B̃ {k[1]:g}: {v[0]:.3f} ± {v[1]:.3f}" for k, v in n1) or "-",
+    n1 = [(k, R.get(*k, "n1")) for re_ in RES for bt in BTS for k in [(re_, bt, phi)]]
+    n1 = [(k, v) for k, v in n1 if v]
+    neg = [k for k, v in n1 if v[0] < -2 * v[1]]
+    weak = [k for k, v in n1 if abs(v[0]) <= 2 * v[1]]
+    add("N1 > 0", "yes", "; ".join(f"Re {k[0]:g}, B̃ {k[1]:g}: {v[0]:.3f} ± {v[1]:.3f}" for k, v in n1) or "-",
         ("no" if neg else "within errors" if weak else "yes") if n1 else "not run yet")
-    pairs, text = across(rows, "n1", "bt", "re", fmt, 2)
-    add("N1 grows with Re", "yes (Fig. 13)", text, judge(pairs))
+    pairs, text = across(R, "n1", "bt", "re", fmt, 2)
+    add("N1 grows with Re", "yes (normal)", text, judge(pairs))
     peaks = {}
-    for re in RES:
-        s = series(rows, "n1", {"re": re, "phi": phi}, "bt")
+    for re_ in RES:
+        s = R.series("n1", {"re": re_, "phi": phi}, "bt")
         if len(s) == len(BTS):
-            peaks[re] = max(s, key=lambda t: t[1])[0]
+            peaks[re_] = max(s, key=lambda t: t[1])[0]
     verdict = "not run yet"
     if len(peaks) >= 2:
         order = [peaks[r] for r in sorted(peaks)]
         verdict = "yes" if all(a <= b for a, b in zip(order, order[1:])) and order[0] != order[-1] else "no"
     add("N1 peaks at an intermediate B̃ that moves to stiffer filaments as Re grows",
-        "yes: peak at B̃ ≈ 0.005 (Re 1), ≈ 0.05 (Re 10), below 0.005 at Re 0.1 (L427)",
+        "yes: at B̃ ≈ 0.005 (Re 1), ≈ 0.05 (Re 10), below 0.005 at Re 0.1",
         ", ".join(f"Re {r:g}: peak at B̃ {b:g}" for r, b in sorted(peaks.items())) or "needs all four B̃ at a Re",
         verdict)
-    # Filament share.
-    pairs, text = across(rows, "filament_share", "re", "bt", share(""), 1)
-    add("the filament share of the stress grows with B̃", "yes (Fig. 9a)", text,
-        judge(pairs))
-    pairs, text = across(rows, "filament_share", "bt", "re", share("Re "), 2)
-    add("… and with Re", "yes (Fig. 9b)", text, judge(pairs))
-    v = get(rows, 10.0, 0.5, phi, "filament_share")
-    add("the filament share at Re 10, B̃ 0.5, φ 0.053", "66 % (L377)",
-        f"{100 * v[0]:.1f} %" if v else "-",
-        ("yes" if abs(100 * v[0] - 66) < 5 else "no") if v else "not run yet")
-    # End-to-end distance.
-    pairs, text = across(rows, "end_to_end", "re", "bt", lambda s: fmt(s, digits=4), 1)
-    add("the end-to-end distance grows with B̃", "yes (Fig. 10; ≈ 1 at B̃ 0.5)", text,
-        judge(pairs))
-    pairs, text = across(rows, "end_to_end", "bt", "re", lambda s: fmt(s, digits=4), 2)
-    add("… and falls with Re", "yes (Fig. 10)", text, judge(pairs, -1))
-    # Bending energy.
-    pairs, text = across(rows, "bending_energy", "bt", "re", lambda s: ", ".join(f"Re {x:g}: {m:.2e}" for x, m, _ in s), 2)
-    add("the bending energy grows with Re at a fixed B̃", "yes, especially from Re 1 to 10 (L417)",
-        text, judge(pairs))
-    # φ.
+    pairs, text = across(R, "filament_share", "re", "bt", share(""), 1)
+    add("the filament share of the stress grows with B̃", "yes (fig_budg a)", text, judge(pairs))
+    pairs, text = across(R, "filament_share", "bt", "re", share("Re "), 2)
+    add("… and with Re", "yes (fig_budg b)", text, judge(pairs))
+    v = R.get(10.0, 0.5, phi, "filament_share")
+    add("the filament share at Re 10, B̃ 0.5, φ 0.053", "66 % (fig_budg b)",
+        f"{100 * v[0]:.1f} ± {100 * v[1]:.1f} %" if v else "-",
+        ("yes" if abs(100 * v[0] - 66) < max(5, 200 * v[1]) else "no") if v else "not run yet")
+    pairs, text = across(R, "end_to_end", "re", "bt", lambda s: fmt(s, 4), 1)
+    add("the end-to-end distance grows with B̃", "yes (e2e; ≈ 1 at B̃ 0.5)", text, judge(pairs))
+    pairs, text = across(R, "end_to_end", "bt", "re", lambda s: fmt(s, 4), 2)
+    add("… and falls with Re", "yes (e2e)", text, judge(pairs, -1))
+    pairs, text = across(R, "bending_energy", "bt", "re", lambda s: ", ".join(f"Re {x:g}: {m:.2e}" for x, m, _ in s), 2)
+    add("the bending energy grows with Re at a fixed B̃", "yes, especially from Re 1 to 10 (bendenergy)", text, judge(pairs))
     pairs, text = [], []
-    for re, bt in ((10.0, 0.5), (10.0, 0.02), (0.1, 0.02)):
-        s = series(rows, "eta_wall", {"re": re, "bt": bt}, "phi")
+    for re_, bt in ((10.0, 0.5), (10.0, 0.02), (0.1, 0.02)):
+        s = R.series("eta_wall", {"re": re_, "bt": bt}, "phi")
         pairs += consecutive(s)
         if len(s) > 1:
-            text.append(f"Re {re:g}, B̃ {bt:g}: {fmt(s)}")
-    add("η grows with φ (Re 10; Re 0.1 flexible)", "yes (Fig. 15a)", "; ".join(text) or "-", judge(pairs))
-    s = series(rows, "eta_wall", {"re": 0.1, "bt": 0.5}, "phi")
+            text.append(f"Re {re_:g}, B̃ {bt:g}: {fmt(s)}")
+    add("η grows with φ (Re 10; Re 0.1 flexible)", "yes (viscvf a)", "; ".join(text) or "-", judge(pairs))
+    s = R.series("eta_wall", {"re": 0.1, "bt": 0.5}, "phi")
     top = [t for t in s if t[0] >= 0.0795]
-    add("… but saturates for stiff filaments at Re 0.1", "yes: \"a slight decrease\" from φ 0.0795 to 0.106 (L483)",
-        fmt(s) or "-", (judge([((top[0][1], top[0][2]), (top[1][1], top[1][2]))], -1)
-                        if len(top) == 2 else "not run yet"))
-    text = []
-    for re, bt in ((0.1, 0.5), (0.1, 0.02), (10.0, 0.02), (10.0, 0.5)):
-        s = series(rows, "eta_filaments", {"re": re, "bt": bt}, "phi")
-        if len(s) > 1:
-            text.append(f"Re {re:g}, B̃ {bt:g}: " + ", ".join(f"{x:g}: {m / x:.2f}" for x, m, _ in s))
-    add("the filament stress over φ, Σ^f_xy/φ", "flat at Re 0.1 and at Re 10 for B̃ 0.02; falls with φ at Re 10, B̃ 0.5 (Fig. 17a)",
-        "; ".join(text) or "-", "see the numbers" if text else "not run yet")
+    add("… except stiff filaments at Re 0.1, φ 0.0795 → 0.106", "yes: \"a slight decrease\" (viscvf a)",
+        fmt(s) or "-", judge([((top[0][1], top[0][2]), (top[1][1], top[1][2]))], -1) if len(top) == 2 else "not run yet")
+    for (re_, bt), paper, sign in (((0.1, 0.5), "flat", 0), ((0.1, 0.02), "flat", 0),
+                                   ((10.0, 0.5), "falls with φ", -1)):
+        s = [(x, m / x, e / x) for x, m, e in R.series("eta_filaments", {"re": re_, "bt": bt}, "phi")]
+        pairs = consecutive(s)
+        if sign:
+            verdict = judge(pairs, sign)
+        elif pairs:
+            # Flat: no consecutive difference counts.
+            verdict = "yes" if all(abs(b[0] - a[0]) <= 2 * math.hypot(a[1], b[1]) for a, b in pairs) else "no"
+        else:
+            verdict = "not run yet"
+        add(f"Σ^f_xy/φ at Re {re_:g}, B̃ {bt:g}", f"{paper} (vf_sc a)", fmt(s) or "-", verdict)
+    s = R.series("orientation_deg", {"re": 10.0, "bt": 0.5}, "phi")
+    add("the orientation at Re 10, B̃ 0.5 against φ", "figure orientation (read from it)", fmt(s, 2) or "-",
+        "see the numbers" if s else "not run yet")
     return table
 
 
-def plot(rows, out):
-    fig, ax = plt.subplots(3, 3, figsize=(15, 13))
+def yes_no(verdict):
+    if verdict.startswith("not established") or verdict in ("not run yet", "see the numbers"):
+        return verdict
+    return "yes" if verdict == "yes" else f"no ({verdict})"
+
+
+def state(rule, rows):
+    names = campaign_cases(rule)
+    done = [n for n in names if n in rows]
+    steady = [n for n in done if settled(rows[n])]
+    wall = sum(rows[n].get("wall_seconds") or 0 for n in done) / 3600
+    print(f"- `{rule}`: {len(done)} of {len(names)} cases committed ({len(steady)} steady, "
+          f"{len(done) - len(steady)} ended at t = 400 not steady), {wall:.1f} wall hours; "
+          f"to run: {', '.join(n for n in names if n not in rows) or 'none'}")
+
+
+def results(rule, rows):
+    print(f"\n#### `{rule}`\n")
+    print("| case | Re | B̃ | φ | Δt | ended | window | η_wall | η_stress | balance | N1 | filament share | "
+          "L_e | Ẽ_b | θ (deg) | it/step | segments (repeated, differing) | wall h |")
+    print("|---" * 18 + "|")
+    for n in campaign_cases(rule):
+        r = rows.get(n)
+        if r is None:
+            continue
+        v = lambda k, d=4: f"{r[k]:.{d}f}" if isinstance(r.get(k), (int, float)) else "-"
+        pm = lambda k, d=4: f"{v(k, d)} ± {v(k + '_err', d)}" if r.get(k) is not None else "-"
+        bal = r["eta_stress"] / r["eta_wall"] - 1 if r.get("eta_stress") and r.get("eta_wall") else None
+        flag = "" if bal is None or abs(bal) <= BALANCE else " **beyond 2 %**"
+        ended = (r.get("ended") or r["status"])[:70]
+        share_text = f"{100 * r['filament_share']:.1f} %" if r.get("filament_share") is not None else "-"
+        print(f"| {n} | {r['reynolds']:g} | {r['bending_tilde']:.4g} | {r['volume_fraction']:g} | {r['dt']:g} | "
+              f"{ended} | {v('window_from', 1)}–{v('window_to', 1)} | {pm('eta_wall')} | {pm('eta_stress')} | "
+              f"{(f'{100 * bal:+.2f} %' if bal is not None else '-')}{flag} | {pm('n1', 3)} | "
+              f"{share_text} | "
+              f"{pm('end_to_end')} | {v('bending_energy', 6)} | {pm('orientation_deg', 2)} | "
+              f"{v('mean_iterations', 2)} | {r['segments']} ({r['resume_overlap_records']}, "
+              f"{r['resume_overlap_differing']}) | {(r.get('wall_seconds') or 0) / 3600:.2f} |")
+
+
+def checks(rule, rows):
+    """Each check case against the case it checks, over each one's own steady window."""
+    out = []
+    for n, r in rows.items():
+        for c in CHECKS:
+            if c in n:
+                base = rows.get(n[:n.index(c)])
+                what = {"-dt": "Δt/2", "-box": "box 1.5×", "-paperbox": "the paper's box"}[c]
+                for col in ("eta_wall", "filament_share", "n1"):
+                    if base is None or r.get(col) is None or base.get(col) is None:
+                        continue
+                    e = math.hypot(r.get(col + "_err") or 0, base.get(col + "_err") or 0)
+                    out.append((rule, n, what, col, base[col], r[col], e, settled(r) and settled(base)))
+    return out
+
+
+def plot(rules):
+    style = {"grid": "-", "nominal": "--"}
+    fig, ax = plt.subplots(3, 3, figsize=(16, 14))
     phi = 0.053
     panels = [
         (ax[0, 0], "eta_wall", "bt", "re", "η against B̃ (φ 0.053)", "η"),
@@ -228,164 +307,189 @@ def plot(rows, out):
         (ax[2, 0], "orientation_deg", "bt", "re", "mean orientation in the shear plane", "θ (deg)"),
     ]
     for a, col, over, each, title, ylabel in panels:
-        for v in {"re": RES, "bt": BTS}[each]:
-            s = series(rows, col, {each: v, "phi": phi}, over)
-            if s:
-                a.errorbar([t[0] for t in s], [t[1] for t in s], yerr=[t[2] for t in s], marker="o",
-                           capsize=3, label=f"{'Re' if each == 're' else 'B̃'} {v:g}")
+        for k, v in enumerate({"re": RES, "bt": BTS}[each]):
+            for R in rules:
+                s = R.series(col, {each: v, "phi": phi}, over)
+                if s:
+                    a.errorbar([t[0] for t in s], [t[1] for t in s], yerr=[t[2] for t in s], marker="o", capsize=3,
+                               ls=style[R.rule], color=f"C{k}",
+                               label=f"{R.rule}, {'Re' if each == 're' else 'B̃'} {v:g}")
         a.set_xscale("log")
         a.set_xlabel("B̃" if over == "bt" else "Re")
-        a.set_title(title)
+        a.set_title(title + " (grid solid, nominal dashed)", fontsize=9)
         a.set_ylabel(ylabel)
-        a.legend(fontsize=8)
-    # The stress budget: viscous, filament (stresslet) and Reynolds shares.
+        a.legend(fontsize=6)
     a = ax[1, 0]
-    labels, vis, fil, rey = [], [], [], []
-    for re in RES:
-        for bt in BTS:
-            r = rows.get((re, bt, phi))
-            if r:
-                labels.append(f"{re:g}/{bt:g}")
-                vis.append(r["viscous_share"])
-                fil.append(r["filament_share"])
-                rey.append(r["reynolds_share"])
+    labels, parts = [], []
+    for R in rules:
+        for re_ in RES:
+            for bt in BTS:
+                r = R.rows.get((re_, bt, phi))
+                if r and r.get("viscous_share") is not None:
+                    labels.append(f"{R.rule[0]} {re_:g}/{bt:g}")
+                    parts.append((r["viscous_share"], r["filament_share"], r["reynolds_share"]))
     x = range(len(labels))
+    vis, fil, rey = ([p[i] for p in parts] for i in range(3))
     a.bar(x, vis, label="viscous")
     a.bar(x, fil, bottom=vis, label="filaments")
     a.bar(x, rey, bottom=[p + q for p, q in zip(vis, fil)], label="Reynolds")
-    a.set_xticks(list(x), labels, rotation=60, fontsize=7)
-    a.set_title("stress budget (share of η_wall), Re/B̃, φ 0.053")
-    a.legend(fontsize=8)
+    a.set_xticks(list(x), labels, rotation=70, fontsize=6)
+    a.set_title("stress budget (share of η_wall), rule Re/B̃, φ 0.053", fontsize=9)
+    a.legend(fontsize=7)
     for a, col, title, ylabel, scale in ((ax[2, 1], "eta_wall", "η against φ", "η", False),
                                          (ax[2, 2], "eta_filaments", "filament stress over φ", "Σ^f_xy / φ", True)):
-        for re in (0.1, 10.0):
-            for bt in (0.02, 0.5):
-                s = series(rows, col, {"re": re, "bt": bt}, "phi")
+        for k, (re_, bt) in enumerate(((0.1, 0.02), (0.1, 0.5), (10.0, 0.02), (10.0, 0.5))):
+            for R in rules:
+                s = R.series(col, {"re": re_, "bt": bt}, "phi")
                 if s:
-                    a.errorbar([t[0] for t in s], [t[1] / (t[0] if scale else 1) for t in s],
-                               yerr=[t[2] / (t[0] if scale else 1) for t in s], marker="o", capsize=3,
-                               label=f"Re {re:g}, B̃ {bt:g}")
+                    d = [t[0] if scale else 1 for t in s]
+                    a.errorbar([t[0] for t in s], [t[1] / q for t, q in zip(s, d)],
+                               yerr=[t[2] / q for t, q in zip(s, d)], marker="o", capsize=3, ls=style[R.rule],
+                               color=f"C{k}", label=f"{R.rule}, Re {re_:g}, B̃ {bt:g}")
         a.set_xlabel("φ")
-        a.set_title(title)
+        a.set_title(title + " (grid solid, nominal dashed)", fontsize=9)
         a.set_ylabel(ylabel)
-        a.legend(fontsize=8)
+        a.legend(fontsize=6)
     fig.tight_layout()
-    fig.savefig(out / "figures.png", dpi=90)
-    # N1 against φ on its own.
-    fig, a = plt.subplots(figsize=(6, 4.5))
-    for re in (0.1, 10.0):
-        for bt in (0.02, 0.5):
-            s = series(rows, "n1", {"re": re, "bt": bt}, "phi")
+    fig.savefig(HERE / "figures.png", dpi=80)
+    plt.close(fig)
+    fig, a = plt.subplots(figsize=(7, 5))
+    for k, (re_, bt) in enumerate(((0.1, 0.02), (0.1, 0.5), (10.0, 0.02), (10.0, 0.5))):
+        for R in rules:
+            s = R.series("n1", {"re": re_, "bt": bt}, "phi")
             if s:
-                a.errorbar([t[0] for t in s], [t[1] for t in s], yerr=[t[2] for t in s], marker="o",
-                           capsize=3, label=f"Re {re:g}, B̃ {bt:g}")
+                a.errorbar([t[0] for t in s], [t[1] for t in s], yerr=[t[2] for t in s], marker="o", capsize=3,
+                           ls=style[R.rule], color=f"C{k}", label=f"{R.rule}, Re {re_:g}, B̃ {bt:g}")
     a.set_xlabel("φ")
     a.set_ylabel("N1 / μγ̇")
-    a.set_title("N1 against φ")
-    a.legend(fontsize=8)
+    a.set_title("N1 against φ (grid solid, nominal dashed)")
+    a.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(out / "n1_phi.png", dpi=90)
+    fig.savefig(HERE / "n1_phi.png", dpi=80)
+    plt.close(fig)
+    # The paper's figure coloc: every filament of the last record co-located, in the shear plane.
+    picks = ((0.1, 0.5), (0.1, 0.005), (10.0, 0.005))
+    fig, ax = plt.subplots(2, 3, figsize=(13, 9))
+    for i, R in enumerate(rules):
+        for j, (re_, bt) in enumerate(picks):
+            a = ax[i, j]
+            r = R.rows.get((re_, bt, phi))
+            f = r["dir"] / "shapes.csv" if r else None
+            a.set_title(f"{R.rule}, Re {re_:g}, B̃ {bt:g}" + ("" if f and f.exists() else ": not run yet"), fontsize=9)
+            a.set_aspect("equal")
+            a.set_xlim(-0.55, 0.55)
+            a.set_ylim(-0.55, 0.55)
+            if not (f and f.exists()):
+                continue
+            lines = {}
+            for row in csv.DictReader(open(f)):
+                lines.setdefault(row["filament"], []).append((float(row["x"]), float(row["y"])))
+            for pts in lines.values():
+                a.plot([p[0] for p in pts], [p[1] for p in pts], lw=0.5, color="k", alpha=0.3)
+            a.set_xlabel("x / L")
+            a.set_ylabel("y / L")
+    fig.tight_layout()
+    fig.savefig(HERE / "shapes.png", dpi=80)
+    plt.close(fig)
+    fig, ax = plt.subplots(3, 2, figsize=(14, 10), sharex=True)
+    for i, R in enumerate(rules):
+        for n, r in R.all.items():
+            f = r["dir"] / "series.csv"
+            if not f.exists():
+                continue
+            rows = list(csv.DictReader(open(f)))
+            t = [float(x["time"]) for x in rows]
+            for a, col in zip(ax[:, i], ("eta_wall", "n1", "filaments.mean_orientation_deg")):
+                a.plot(t, [float(x[col]) for x in rows], lw=0.8, label=n)
+        ax[0, i].set_title(R.rule)
+        ax[0, i].legend(fontsize=5)
+        ax[-1, i].set_xlabel("t γ̇")
+    for a, y in zip(ax[:, 0], ("η_wall", "N1 / μγ̇", "mean orientation (deg)")):
+        a.set_ylabel(y)
+    fig.tight_layout()
+    fig.savefig(HERE / "transients.png", dpi=80)
+    plt.close(fig)
 
 
-def costs(path, out):
-    """`cosim report`'s cost per step (ms) of every completed case."""
-    import json
-    cols = [("step", "step"), ("fluid_navier_stokes", "Navier–Stokes"), ("ibm_spread", "spread"),
-            ("ibm_interpolate", "interpolate"), ("filament_structure_and_coupling", "filaments"),
-            ("interaction_search", "search"), ("interaction_forces", "contacts"),
-            ("coordination", "coordination"), ("recording", "recording")]
-    print("| case | it/step | " + " | ".join(c[1] for c in cols) + " | simulated time per wall hour | wall s |")
-    print("|---" * (len(cols) + 4) + "|")
-    for r in csv.DictReader(open(path)):
-        f = report_file(out, r["case"], "report.json")
-        if r["status"] != "completed" or f is None:
-            continue
-        c = json.load(open(f))["cost_per_step"]
-        cells = [f"{1e3 * c[k]:.2f}" if c.get(k) is not None else "-" for k, _ in cols]
-        print(f"| {r['case']} | {float(r['mean_iterations']):.3f} | " + " | ".join(cells) +
-              f" | {c['simulated_time_per_wall_hour']:.1f} | {float(r['wall_seconds']):.0f} |")
-
-
-def results(path):
-    """Every case of the table, its state and its averages."""
-    print("| case | Re | B̃ | φ | status | steady, window | η_wall | η_stress | N1 | filament share | "
-          "L_e | Ẽ_b | θ (deg) | resumed (differing) |")
-    print("|---" * 14 + "|")
-    for r in csv.DictReader(open(path)):
-        v = lambda k, d=4: f"{float(r[k]):.{d}f}" if r[k] else "-"
-        pm = lambda k, d=4: f"{v(k, d)} ± {v(k + '_err', d)}" if r[k] else "-"
-        done = r["status"] == "completed"
-        print(f"| {r['case']} | {float(r['reynolds']):g} | {float(r['bending_tilde']):.4g} | "
-              f"{float(r['volume_fraction']):g} | {r['status'][:60]} | "
-              + (f"{r['steady']}, {float(r['window_from']):.1f}–{float(r['window_to']):.1f} | " if done else "- | ")
-              + f"{pm('eta_wall')} | {pm('eta_stress')} | {pm('n1', 3)} | "
-              + (f"{100 * float(r['filament_share']):.1f} % | " if done else "- | ")
-              + f"{pm('end_to_end')} | {v('bending_energy', 6) if done else '-'} | {pm('orientation_deg', 2)} | "
-              + (f"{r['segments']} segments, {r['resume_overlap_records']} repeated ({r['resume_overlap_differing']}) |" if done else "- |"))
-
-
-def window_mean(csv_path, col, t0, t1, batches=10):
-    """Mean of `col` over t0 ≤ t ≤ t1 of a report's series.csv, with the standard error of
-    `batches` batch means (as `cosim report`)."""
-    v = [float(r[col]) for r in csv.DictReader(open(csv_path)) if t0 <= float(r["time"]) <= t1]
+def window(path, col, t0, t1, batches=10):
+    """Mean of `col` over t0 ≤ t ≤ t1 of a series.csv, with the standard error of `batches`
+    batch means (as `cosim report`), and the values."""
+    v = [float(r[col]) for r in csv.DictReader(open(path)) if t0 <= float(r["time"]) <= t1]
+    if len(v) < 2 * batches:
+        return None
     per = len(v) // batches
     means = [sum(v[b * per:(b + 1) * per]) / per for b in range(batches)]
     m = sum(means) / batches
-    return sum(v) / len(v), math.sqrt(sum((x - m) ** 2 for x in means) / (batches - 1) / batches)
+    return sum(v) / len(v), math.sqrt(sum((x - m) ** 2 for x in means) / (batches - 1) / batches), v
 
 
-def dt_check(out, t0=10.0, t1=20.0):
-    """The time-resolution check: each `-dt1e-3` case against its Δt = 2e-3 case over t0..t1."""
-    print(f"| case | Δt | η_wall, t = {t0:g}–{t1:g} | η_stress | N1 | momentum (η_stress/η_wall − 1) |")
-    print("|---|---|---|---|---|---|")
-    for half in sorted(p.name for p in out.glob("*-dt1e-3")):
-        for dt, case in (("2e-3", half.replace("-dt1e-3", "")), ("1e-3", half)):
-            f = report_file(out, case, "series.csv")
-            if f is None:
-                print(f"| {case} | {dt} | not run yet | | | |")
-                continue
-            w, s, n = (window_mean(f, c, t0, t1) for c in ("eta_wall", "eta_stress", "n1"))
-            print(f"| {case} | {dt} | {w[0]:.4f} ± {w[1]:.4f} | {s[0]:.4f} ± {s[1]:.4f} | "
-                  f"{n[0]:.3f} ± {n[1]:.3f} | {s[0] / w[0] - 1:+.2e} |")
+D = 1 / 16          # the filaments' diameter (the contact model's gaps are of it, under both rules)
+H_A = D / 4         # the gap below which the lubrication correction acts
+LUB = (20.0, 40.0)  # the window both runs share (validation/paper/lubrication/campaign.toml)
 
 
-def transients(out, dest):
-    """η_wall, N1 and the mean orientation against t of every case with a report."""
-    files = sorted(f for f in out.glob("*/report/series.csv")) or sorted(out.glob("*/series.csv"))
-    if not files:
-        return
-    fig, ax = plt.subplots(3, 1, figsize=(9, 10), sharex=True)
-    for f in files:
-        rows = list(csv.DictReader(open(f)))
-        t = [float(r["time"]) for r in rows]
-        for a, col in zip(ax, ("eta_wall", "n1", "filaments.mean_orientation_deg")):
-            a.plot(t, [float(r[col]) for r in rows], lw=1,
-                   label=f.parent.parent.name if f.parent.name == "report" else f.parent.name)
-    for a, y in zip(ax, ("η_wall", "N1 / μγ̇", "mean orientation (deg)")):
-        a.set_ylabel(y)
-    ax[0].legend(fontsize=7)
-    ax[-1].set_xlabel("t γ̇")
+def lubrication(rules):
+    """The rigid-fibre figure: η against φ at Re 0.1, B̃ 0.5 with and without the lubrication
+    correction over the same window from the same start, and how often a gap is within its
+    range; rigid.png."""
+    print(f"\n### Rigid fibres with and without lubrication (Re 0.1, B̃ 0.5, t = {LUB[0]:g} … {LUB[1]:g})\n")
+    print("| rule | φ | η_wall with | η_wall without | difference | smallest gap to a neighbour or a wall / d (mean over the window) | "
+          "records with a gap < h_a = d/4 |")
+    print("|---|---|---|---|---|---|---|")
+    fig, a = plt.subplots(figsize=(7, 5))
+    for k, R in enumerate(rules):
+        pts = {"with": [], "without": []}
+        for phi in PHIS:
+            n = f"re0p1-b0p5-phi{phi:g}".replace(".", "p")
+            with_f = HERE / R.rule / "cases" / n / "series.csv"
+            without_f = HERE / "lubrication" / "cases" / f"{R.rule}-{n}-nolub" / "series.csv"
+            w = window(with_f, "eta_wall", *LUB) if with_f.exists() else None
+            wo = window(without_f, "eta_wall", *LUB) if without_f.exists() else None
+            gap = window(with_f, "filaments.min_gap", *LUB) if with_f.exists() else None
+            if w:
+                pts["with"].append((phi, w[0], w[1]))
+            if wo:
+                pts["without"].append((phi, wo[0], wo[1]))
+            cell = lambda x: f"{x[0]:.4f} ± {x[1]:.4f}" if x else "not run yet"
+            diff = f"{wo[0] - w[0]:+.5f}" if w and wo else "-"
+            g = (f"{gap[0] / D:.3f}", f"{sum(x < H_A for x in gap[2])} of {len(gap[2])}") if gap else ("-", "-")
+            print(f"| {R.rule} | {phi:g} | {cell(w)} | {cell(wo)} | {diff} | {g[0]} | {g[1]} |")
+        for label, marker in (("with", "o"), ("without", "s")):
+            s = pts[label]
+            if s:
+                a.errorbar([t[0] for t in s], [t[1] for t in s], yerr=[t[2] for t in s], marker=marker,
+                           capsize=3, color=f"C{k}", ls="-" if label == "with" else ":",
+                           label=f"{R.rule}, {label} lubrication")
+    a.set_xlabel("φ")
+    a.set_ylabel("η")
+    a.set_title(f"rigid fibres (Re 0.1, B̃ 0.5), t = {LUB[0]:g} … {LUB[1]:g}")
+    a.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(dest / "transients.png", dpi=90)
+    fig.savefig(HERE / "rigid.png", dpi=80)
+    plt.close(fig)
 
 
 def main():
-    path = pathlib.Path(sys.argv[1]) if len(sys.argv) > 1 else HERE / "results.csv"
-    rows = load(path)
-    plot(rows, HERE)
-    results(path)
-    print()
-    print("| trend | the paper | measured here | reproduced |")
-    print("|---|---|---|---|")
-    for t in trends(rows):
-        print("| " + " | ".join(t) + " |")
-    if len(sys.argv) > 2:
-        out = pathlib.Path(sys.argv[2])
-        print()
-        costs(path, out)
-        print()
-        dt_check(out)
-        transients(out, HERE)
+    rules = [Rule(r) for r in RULES]
+    print("### State of the campaigns\n")
+    for R in rules:
+        state(R.rule, R.all)
+    print("\n### Results (each case over its steady window)")
+    for R in rules:
+        results(R.rule, R.all)
+    print("\n### Checks (the check case against the case it checks)\n")
+    print("| rule | case | check | column | case | check | difference (combined errors) | both steady |")
+    print("|---|---|---|---|---|---|---|---|")
+    for rule, n, what, col, a, b, e, st in sum((checks(R.rule, R.all) for R in rules), []):
+        print(f"| {rule} | {n} | {what} | {col} | {a:.4f} | {b:.4f} | {b - a:+.4f} ({abs(b - a) / e if e else float('inf'):.1f}) | {st} |")
+    table = {R.rule: trends(R) for R in rules}
+    print("\n### Trends\n")
+    print("| trend | the paper | `grid` | `nominal` | reproduced with the paper's thickness | holds for a filament of diameter d |")
+    print("|---|---|---|---|---|---|")
+    for g, n in zip(table["grid"], table["nominal"]):
+        print(f"| {g[0]} | {g[1]} | {g[2]} | {n[2]} | {yes_no(g[3])} | {yes_no(n[3])} |")
+    lubrication(rules)
+    plot(rules)
 
 
 if __name__ == "__main__":

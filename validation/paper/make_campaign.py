@@ -101,6 +101,7 @@ GRID = [  # φ = 0.053: η, N1, budget, shapes against B̃ and Re; the corners f
 PHI = [(re, bt, phi) for phi in (0.0265, 0.0795, 0.106) for bt in (0.5, 0.02)
        for re in (10.0, 0.1)]
 assert len(GRID) + len(PHI) == 24
+PHIS_ALL = (0.0265, 0.053, 0.0795, 0.106)
 
 BOX = {"-box": ([60, 72, 60], [3.75, 4.5, 3.75]), "-paperbox": ([80, 128, 80], [5.0, 8.0, 5.0])}
 
@@ -189,6 +190,42 @@ def write(rule):
     return path
 
 
+LUB_END = 40.0  # the lubrication check's runs, from the same start as the campaigns' cases
+LUB_HEAD = """# The rigid-fibre figure's other half (the paper's figure rigid): Re 0.1, B̃ 0.5 at the four φ
+# without the lubrication correction, under both thickness rules, each from the same start
+# (seed, placement, Δt) as its campaign's case with lubrication, to t = {end:g}: figures.py
+# compares the two over t = {start:g} … {end:g} (the same trajectory until lubrication acts). Written by
+# make_campaign.py.
+#
+#   cosim sweep validation/paper/lubrication/campaign.toml --out validation/paper/lubrication/out --jobs 1
+base = "../../../scenes/suspension-reduced.toml"
+checkpoint_every = 1000
+committed = "cases"
+steady = "eta_wall"
+
+[set]
+fluid.threads = 1
+filaments.threads = 1
+filaments.suspension.min_gap = 0.25
+filaments.interactions.lubrication = false
+"""
+
+
+def write_lubrication():
+    blocks = []
+    for rule in RULES:
+        for phi in PHIS_ALL:
+            c = case(rule, 0.1, 0.5, phi).replace(f'name = "{name(0.1, 0.5, phi)}"',
+                                                   f'name = "{rule}-{name(0.1, 0.5, phi)}-nolub"')
+            dt = chosen_dt(rule, 0.1, 0.5, phi)
+            c = c.replace(f"run.steps = {round(T_MAX / dt)}", f"run.steps = {round(LUB_END / dt)}")
+            blocks.append(c + f'filaments.thickness = "{rule}"\n')
+    path = HERE / "lubrication" / "campaign.toml"
+    path.parent.mkdir(exist_ok=True)
+    path.write_text(LUB_HEAD.format(start=LUB_END / 2, end=LUB_END) + "\n" + "\n".join(blocks))
+    return path
+
+
 def projection(rule):
     """Wall hours of each case at the first check and at t = 400, one core a node."""
     rows = []
@@ -208,6 +245,7 @@ def projection(rule):
 if __name__ == "__main__":
     for rule in RULES:
         print(write(rule))
+    print(write_lubrication())
     if "--costs" in sys.argv:
         for rule in RULES:
             rows = projection(rule)
