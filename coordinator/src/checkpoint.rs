@@ -164,3 +164,204 @@ pub fn read(file: &Path, scene: &Scene, names: &[&str]) -> Result<Restart, Strin
     }
     Ok(Restart { step, states })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use interfaces::state::{state_file, StateHeader};
+    use serde_json::json;
+
+    const SCENE: &str = r#"
+[run]
+name = "ck"
+steps = 100
+dt = 0.01
+
+[fluid]
+cells = [16, 16, 16]
+size = [2.0, 2.0, 2.0]
+reynolds = 0.1
+shear_rate = 1.0
+"#;
+    const RUN: u64 = 0xabc;
+    const STEP: u64 = 40;
+
+    /// A folder holding checkpoint-40.json of run abc and its fluid state, written by hand
+    /// in the documented format (not by the writer under test); `edit` changes its JSON.
+    fn folder(name: &str, edit: impl FnOnce(&mut serde_json::Value)) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("cosim-ck-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let scene = Scene::from_toml(SCENE).unwrap().to_toml();
+        let bytes = state_file(
+            StateHeader {
+                step: STEP,
+                run_id: RUN,
+            },
+            b"the fluid's state",
+        );
+        std::fs::write(dir.join("fluid-40.state"), &bytes).unwrap();
+        let mut c = json!({
+            "format": 2, "step": STEP, "run_id": "abc",
+            "scene": scene, "scene_sha256": sha256(scene.as_bytes()),
+            "states": {"fluid": {"file": "fluid-40.state", "bytes": bytes.len(),
+                                 "sha256": sha256(&bytes)}},
+        });
+        edit(&mut c);
+        std::fs::write(dir.join("checkpoint-40.json"), c.to_string()).unwrap();
+        dir
+    }
+
+    fn read_in(dir: &Path, scene: &str) -> Result<Restart, String> {
+        read(
+            &dir.join("checkpoint-40.json"),
+            &Scene::from_toml(scene).unwrap(),
+            &["fluid"],
+        )
+    }
+
+    fn refused(dir: &Path, scene: &str, says: &[&str]) {
+        let e = read_in(dir, scene).unwrap_err();
+        for s in says {
+            assert!(e.contains(s), "{e:?} should say {s:?}");
+        }
+        let _ = std::fs::remove_dir_all(dir);
+    }
+
+    #[test]
+    fn a_sound_checkpoint_is_read_with_its_states_beside_it_wherever_the_folder_is() {
+        let dir = folder("sound", |_| {});
+        let r = read_in(&dir, SCENE).unwrap();
+        assert_eq!(r.step, STEP);
+        let state = std::fs::canonicalize(dir.join("fluid-40.state")).unwrap();
+        assert_eq!(r.states, BTreeMap::from([("fluid".to_string(), state)]));
+        // Moved: the states are found beside the checkpoint.
+        let moved = dir.with_extension("moved");
+        let _ = std::fs::remove_dir_all(&moved);
+        std::fs::rename(&dir, &moved).unwrap();
+        let r = read_in(&moved, SCENE).unwrap();
+        assert_eq!(
+            r.states["fluid"].parent().unwrap(),
+            std::fs::canonicalize(&moved).unwrap()
+        );
+        // Extended: the same scene with more steps continues from it.
+        let longer = SCENE.replace("steps = 100", "steps = 200");
+        assert_eq!(read_in(&moved, &longer).unwrap().step, STEP);
+        let _ = std::fs::remove_dir_all(&moved);
+    }
+
+    #[test]
+    fn another_scene_or_step_is_refused_naming_the_field() {
+        let dir = folder("scene", |_| {});
+        let e = read_in(&dir, &SCENE.replace("reynolds = 0.1", "reynolds = 0.2")).unwrap_err();
+        assert!(
+            e.contains("fluid.reynolds is 0.1 in the checkpoint, 0.2 here"),
+            "{e}"
+        );
+        // Fewer steps is another scene too, and so is a step at or past the end.
+        refused(
+            &dir,
+            &SCENE.replace("steps = 100", "steps = 40"),
+            &["run.steps is 100 in the checkpoint, 40 here"],
+        );
+        let dir = folder("late", |c| {
+            c["step"] = json!(100);
+        });
+        refused(&dir, SCENE, &["step 100 is not before run.steps = 100"]);
+    }
+
+    #[test]
+    fn an_edited_or_foreign_checkpoint_is_refused() {
+        let dir = folder("edited", |c| {
+            let s = c["scene"].as_str().unwrap().replace("0.1", "0.2");
+            c["scene"] = json!(s);
+        });
+        refused(&dir, SCENE, &["does not match its scene_sha256"]);
+        let dir = folder("old", |c| {
+            c.as_object_mut().unwrap().remove("format");
+        });
+        refused(&dir, SCENE, &["older cosim"]);
+        let dir = folder("newer", |c| c["format"] = json!(3));
+        refused(&dir, SCENE, &["format 3; this cosim reads format 2"]);
+        let dir = folder("nostep", |c| {
+            c.as_object_mut().unwrap().remove("step");
+        });
+        refused(&dir, SCENE, &["no step"]);
+        let dir = folder("norun", |c| c["run_id"] = json!("not hex"));
+        refused(&dir, SCENE, &["no run id"]);
+        let dir = folder("nostate", |c| c["states"] = json!({}));
+        refused(&dir, SCENE, &["no state of the fluid node"]);
+        for path in [
+            "/tmp/fluid-40.state",
+            "../fluid-40.state",
+            "sub/fluid-40.state",
+        ] {
+            let dir = folder("path", |c| c["states"]["fluid"]["file"] = json!(path));
+            refused(&dir, SCENE, &["not a file name beside the checkpoint"]);
+        }
+    }
+
+    #[test]
+    fn a_missing_truncated_changed_or_foreign_state_is_refused_naming_it() {
+        let dir = folder("missing", |_| {});
+        std::fs::remove_file(dir.join("fluid-40.state")).unwrap();
+        refused(&dir, SCENE, &["the fluid state", "fluid-40.state"]);
+        let dir = folder("truncated", |_| {});
+        let f = dir.join("fluid-40.state");
+        let bytes = std::fs::read(&f).unwrap();
+        std::fs::write(&f, &bytes[..bytes.len() - 1]).unwrap();
+        refused(
+            &dir,
+            SCENE,
+            &["truncated or replaced", "the checkpoint wrote"],
+        );
+        // One bit flipped in the component's bytes: same size and header, another checksum.
+        let dir = folder("flipped", |_| {});
+        let f = dir.join("fluid-40.state");
+        let mut bytes = std::fs::read(&f).unwrap();
+        let last = bytes.len() - 1;
+        bytes[last] ^= 1;
+        std::fs::write(&f, &bytes).unwrap();
+        refused(&dir, SCENE, &["SHA-256", "its bytes changed"]);
+        // A state of another step, or of another run, under this checkpoint (its size and
+        // checksum recorded as its own, so that only the header can tell).
+        for (name, header, says) in [
+            (
+                "step",
+                StateHeader {
+                    step: 39,
+                    run_id: RUN,
+                },
+                "holds step 39, the checkpoint is of step 40",
+            ),
+            (
+                "run",
+                StateHeader {
+                    step: STEP,
+                    run_id: 0xdef,
+                },
+                "was written by run def, the checkpoint by run abc",
+            ),
+        ] {
+            let bytes = state_file(header, b"the fluid's state");
+            let dir = folder(name, |c| {
+                c["states"]["fluid"]["bytes"] = json!(bytes.len());
+                c["states"]["fluid"]["sha256"] = json!(sha256(&bytes));
+            });
+            std::fs::write(dir.join("fluid-40.state"), &bytes).unwrap();
+            refused(&dir, SCENE, &[says]);
+        }
+        let dir = folder("garbage", |c| c["states"]["fluid"]["bytes"] = json!(3));
+        std::fs::write(dir.join("fluid-40.state"), b"abc").unwrap();
+        refused(&dir, SCENE, &["too short for a state file"]);
+    }
+
+    #[test]
+    fn the_checksum_is_sha256() {
+        // FIPS 180-2's example.
+        assert_eq!(
+            sha256(b"abc"),
+            "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad"
+        );
+    }
+}
