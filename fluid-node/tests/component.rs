@@ -220,3 +220,43 @@ fn a_step_repeated_with_other_markers_gives_the_bits_of_its_last_iteration_taken
     );
     assert!(iterated.get_state().unwrap() == once.get_state().unwrap());
 }
+
+#[test]
+fn a_set_of_markers_has_its_stencils_computed_once_however_many_iterations_use_it() {
+    // Each iteration spreads at the step's start markers and interpolates at the markers it
+    // received: with the same markers in every iteration, one computation a step (the new
+    // markers'); with new markers in every iteration, one an iteration, never two.
+    let s = scene();
+    let m = s.marker_count();
+    let start = line_markers(m, 0.0);
+    let mut c = Lifecycled::new(FluidComponent::new(&s).unwrap());
+    c.enter_initialization_mode().unwrap();
+    let mut v = vec![Vec3::default(); m];
+    let mut io = Io {
+        inputs: vec![(names::MARKERS, PortSlice::Marker(&start))],
+        outputs: vec![(names::MARKER_VELOCITIES, PortSliceMut::Vec3(&mut v))],
+    };
+    c.exit_initialization_mode(&mut io).unwrap();
+    let computed = |c: &Lifecycled<FluidComponent>| c.inner().stencil_computations();
+    assert_eq!(computed(&c), 1);
+    let iterate = |c: &mut Lifecycled<FluidComponent>, step: u64, shifts: &[f64]| {
+        c.keep_step_start().unwrap();
+        for (k, &shift) in shifts.iter().enumerate() {
+            if k > 0 {
+                c.return_to_step_start().unwrap();
+            }
+            fluid_step(
+                c,
+                step,
+                &line_forces(m, 1.0 + k as f64),
+                &line_markers(m, shift),
+            );
+        }
+    };
+    iterate(&mut c, 0, &[0.5, 0.5, 0.5]);
+    assert_eq!(computed(&c), 2);
+    iterate(&mut c, 1, &[0.9, 0.9]);
+    assert_eq!(computed(&c), 3);
+    iterate(&mut c, 2, &[1.2, 1.3, 1.4]);
+    assert_eq!(computed(&c), 6);
+}
