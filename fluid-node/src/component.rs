@@ -10,7 +10,7 @@
 use crate::boundary::{Harmonic, Walls};
 use crate::field::Velocity;
 use crate::grid::{Grid, Location};
-use crate::ibm::{interpolate_at, spread_at, validate_markers, Stencils};
+use crate::ibm::{interpolate, spread, validate_markers};
 use crate::timestepper::{FluidParams, FluidSolver, FluidState};
 use interfaces::lifecycle::{
     Capabilities, Causality, Component, Io, LifecycleError, ModelDescription, PortDescription,
@@ -55,11 +55,6 @@ pub struct FluidComponent {
     forces: Vec<[f64; 3]>,
     velocities: Vec<[f64; 3]>,
     force_field: Velocity,
-    /// The kernel stencils of the last two sets of markers (the step's start, where its forces
-    /// are spread, and the latest received, where the velocity is interpolated), and which is
-    /// the latest: each set's computed once, however many coupling iterations use it.
-    stencils: [Stencils; 2],
-    latest: usize,
     /// The start of a step that may be repeated (implicit coupling): the solver's step count
     /// then (the solver undoes its step itself) and the markers its forces act at.
     start: Option<(u64, Vec<[f64; 3]>, Vec<f64>)>,
@@ -111,8 +106,6 @@ impl FluidComponent {
             weights: vec![0.0; m],
             forces: vec![[0.0; 3]; m],
             velocities: vec![[0.0; 3]; m],
-            stencils: Default::default(),
-            latest: 0,
             start: None,
             ibm_seconds: [0.0; 2],
             repeating: false,
@@ -121,24 +114,6 @@ impl FluidComponent {
 
     pub fn solver(&self) -> &FluidSolver {
         &self.solver
-    }
-
-    /// Times the markers' kernel stencils were computed.
-    pub fn stencil_computations(&self) -> u64 {
-        self.stencils.iter().map(Stencils::computed).sum()
-    }
-
-    /// Which of the two kept stencil sets is of the current markers (`positions`): one kept,
-    /// else the older computed again.
-    fn stencils_of_positions(&mut self) -> usize {
-        let grid = *self.solver.grid();
-        let found = [self.latest, 1 - self.latest]
-            .into_iter()
-            .find(|&k| self.stencils[k].are_of(&grid, &self.positions));
-        let k = found.unwrap_or(1 - self.latest);
-        self.stencils[k].update(&grid, &self.positions);
-        self.latest = k;
-        k
     }
 
     /// Take the markers of the next step from `io` and interpolate the velocity there.
@@ -160,11 +135,10 @@ impl FluidComponent {
         validate_markers(self.solver.grid(), &self.positions, &self.weights)
             .map_err(component_error)?;
         let started = std::time::Instant::now();
-        let k = self.stencils_of_positions();
-        interpolate_at(
+        interpolate(
             self.solver.grid(),
             self.solver.velocity(),
-            &self.stencils[k],
+            &self.positions,
             &mut self.velocities,
         );
         io.vec3_out(names::MARKER_VELOCITIES)?
@@ -287,10 +261,9 @@ impl Component for FluidComponent {
             }
             let grid = *self.solver.grid();
             let started = std::time::Instant::now();
-            let k = self.stencils_of_positions();
-            spread_at(
+            spread(
                 &grid,
-                &self.stencils[k],
+                &self.positions,
                 &self.weights,
                 &self.forces,
                 &mut self.force_field,

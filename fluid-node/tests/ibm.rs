@@ -4,9 +4,7 @@ mod common;
 
 use common::{random_velocity, rng};
 use fluid_node::ibm::kernel::roma;
-use fluid_node::ibm::{
-    interpolate, interpolate_at, spread, spread_at, validate_markers, wall_absorbed_force, Stencils,
-};
+use fluid_node::ibm::{interpolate, spread, validate_markers, wall_absorbed_force};
 use fluid_node::{Component, FluidError, Grid, Velocity};
 use rand::Rng;
 
@@ -446,80 +444,4 @@ fn same_bits_on_any_thread_count(g: &Grid, x: &[[f64; 3]], w: &[f64], f: &[[f64;
             "{threads} threads differ from one"
         );
     }
-}
-
-#[test]
-fn stencils_kept_give_the_bits_of_the_transfer_that_computes_its_own_and_follow_the_markers() {
-    // Markers over the whole channel: against both walls, across the periodic seams, enough
-    // for the slabs of the parallel spreading.
-    let g = Grid::new([16, 24, 12], [1.6, 2.4, 1.2]).unwrap();
-    let (mut x, w, f) = random_markers(&g, 6000, 17, (0.0, g.ly));
-    x[0][1] = 0.0;
-    x[1][1] = g.ly;
-    let bits3 = |v: &[[f64; 3]]| {
-        v.iter()
-            .flat_map(|p| p.map(f64::to_bits))
-            .collect::<Vec<_>>()
-    };
-    let field = |v: &Velocity| {
-        [&v.u.data, &v.v.data, &v.w.data].map(|d| d.iter().map(|x| x.to_bits()).collect::<Vec<_>>())
-    };
-    let mut st = Stencils::default();
-    assert!(st.update(&g, &x));
-    // Several iterations of one step: the same markers, other velocities and forces; each
-    // transfer with the kept stencils gives the bits of the one that computes them.
-    for it in 0..3 {
-        assert!(!st.update(&g, &x), "recomputed for the same markers");
-        let vel = random_velocity(&g, 40 + it);
-        let f: Vec<[f64; 3]> = f.iter().map(|v| v.map(|c| c * (1.0 + it as f64))).collect();
-        for threads in [1, 2, 3] {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
-            let (mut a, mut b) = (vec![[0.0; 3]; x.len()], vec![[0.0; 3]; x.len()]);
-            let (mut fa, mut fb) = (Velocity::zeros(&g), Velocity::zeros(&g));
-            pool.install(|| {
-                interpolate(&g, &vel, &x, &mut a);
-                interpolate_at(&g, &vel, &st, &mut b);
-                spread(&g, &x, &w, &f, &mut fa);
-                spread_at(&g, &st, &w, &f, &mut fb);
-            });
-            assert!(
-                bits3(&a) == bits3(&b),
-                "interpolation, iteration {it}, {threads} threads"
-            );
-            assert!(
-                field(&fa) == field(&fb),
-                "spreading, iteration {it}, {threads} threads"
-            );
-        }
-    }
-    assert_eq!(st.computed(), 1);
-    // One marker moved by one bit: recomputed, and the transfer follows it.
-    x[1234][0] = f64::from_bits(x[1234][0].to_bits() + 1);
-    assert!(!st.are_of(&g, &x));
-    assert!(st.update(&g, &x));
-    assert_eq!(st.positions(), &x[..]);
-    let vel = random_velocity(&g, 23);
-    let (mut a, mut b) = (vec![[0.0; 3]; x.len()], vec![[0.0; 3]; x.len()]);
-    interpolate(&g, &vel, &x, &mut a);
-    interpolate_at(&g, &vel, &st, &mut b);
-    assert!(bits3(&a) == bits3(&b));
-    // Another grid: recomputed too.
-    let h = Grid::new([16, 24, 12], [1.6, 2.4, 1.3]).unwrap();
-    assert!(!st.are_of(&h, &x));
-    assert_eq!(st.computed(), 2);
-}
-
-#[test]
-#[should_panic(expected = "stencils of another grid")]
-fn stencils_of_another_grid_are_refused() {
-    let g = Grid::new([16, 24, 12], [1.6, 2.4, 1.2]).unwrap();
-    let h = Grid::new([16, 24, 12], [1.6, 2.4, 1.3]).unwrap();
-    let (x, _, _) = random_markers(&g, 10, 3, (0.0, g.ly));
-    let mut st = Stencils::default();
-    st.update(&g, &x);
-    let mut out = vec![[0.0; 3]; x.len()];
-    interpolate_at(&h, &Velocity::zeros(&h), &st, &mut out);
 }

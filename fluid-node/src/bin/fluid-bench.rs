@@ -8,7 +8,7 @@
 //!   fluid-bench stability DIR       largest stable Δt against the advective CFL, Re = 10 and 0.1
 //! ```
 use fluid_node::exact;
-use fluid_node::ibm::{interpolate, interpolate_at, spread, spread_at, Stencils};
+use fluid_node::ibm::{interpolate, spread};
 use fluid_node::{Component, FluidParams, FluidSolver, Grid, Velocity, Walls};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -189,56 +189,22 @@ fn bench_ibm(count: usize) {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let counts = if cores == 1 { vec![1] } else { vec![1, cores] };
     for threads in counts {
-        // Each transfer computing its stencils, and with the stencils kept (computed once a
-        // set of markers: `Stencils::update`, timed on its own), in turn in one run.
-        let mut st = Stencils::default();
-        let moved: Vec<[f64; 3]> = x.iter().map(|p| [p[0] + 1e-9, p[1], p[2]]).collect();
-        let (ti, ts, tk, tu, tp) = pool(threads).install(|| {
-            let mut ti = vec![];
-            let mut ts = vec![];
-            let mut tk = vec![];
-            let mut tp = vec![];
-            let mut tu = vec![];
-            for _ in 0..reps {
-                ti.extend(timings(1, &mut || interpolate(&g, &vel, &x, &mut out)));
-                ts.extend(timings(1, &mut || spread(&g, &x, &w, &f, &mut force)));
-                // Two updates into the kept buffers: to other markers and back.
-                tu.extend(
-                    timings(1, &mut || {
-                        st.update(&g, &moved);
-                        st.update(&g, &x);
-                    })
-                    .iter()
-                    .map(|t| t / 2.0),
-                );
-                tk.extend(timings(1, &mut || interpolate_at(&g, &vel, &st, &mut out)));
-                tp.extend(timings(1, &mut || spread_at(&g, &st, &w, &f, &mut force)));
-            }
-            let m = |t: &mut Vec<f64>| {
-                t.sort_by(f64::total_cmp);
-                min_median(t)
-            };
-            (m(&mut ti), m(&mut ts), m(&mut tk), m(&mut tu), m(&mut tp))
+        let (ti, ts) = pool(threads).install(|| {
+            let ti = timings(reps, &mut || interpolate(&g, &vel, &x, &mut out));
+            let ts = timings(reps, &mut || spread(&g, &x, &w, &f, &mut force));
+            (min_median(&ti), min_median(&ts))
         });
         println!(
             "{count} markers (filaments of 17 at spacing Δx, paper grid), {threads} thread(s), \
              3 components:"
         );
-        println!("{:<32} {:>12} {:>12}   (ns/marker)", "", "min", "median");
+        println!("{:<16} {:>12} {:>12}   (ns/marker)", "", "min", "median");
         for (name, t) in [
             ("interpolation", ti),
             ("spreading", ts),
             ("together", (ti.0 + ts.0, ti.1 + ts.1)),
-            ("stencils (once a set of markers)", tu),
-            ("interpolation, stencils kept", tk),
-            ("spreading, stencils kept", tp),
-            ("together, stencils kept", (tk.0 + tp.0, tk.1 + tp.1)),
-            (
-                "a step of one iteration, kept",
-                (tu.0 + tk.0 + tp.0, tu.1 + tk.1 + tp.1),
-            ),
         ] {
-            println!("{:<32} {:>12.1} {:>12.1}", name, per(t.0), per(t.1));
+            println!("{:<16} {:>12.1} {:>12.1}", name, per(t.0), per(t.1));
         }
     }
 }

@@ -24,7 +24,7 @@ pub fn roma(r: f64) -> f64 {
 }
 
 /// The three grid points a marker touches along one axis, and their weights.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Stencil1 {
     pub index: [usize; 3],
     pub weight: [f64; 3],
@@ -45,7 +45,7 @@ fn three_weights(r: f64) -> [f64; 3] {
 
 /// What the kernel needs of the grid, with reciprocals precomputed so that no marker pays a
 /// division.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy)]
 pub struct KernelGrid {
     n: [usize; 3],
     length: [f64; 3],

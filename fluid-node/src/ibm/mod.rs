@@ -58,91 +58,14 @@ pub fn validate_markers(
     Ok(())
 }
 
-/// The six one-axis stencils of a marker: faces and centres along x, y and z.
-type Axes = [Stencil1; 6];
-
-#[inline(always)]
-fn axes(kg: &KernelGrid, x: &[f64; 3]) -> Axes {
-    let [xf, xc] = kg.periodic(0, x[0]);
-    let [yf, yc] = kg.wall(x[1]);
-    let [zf, zc] = kg.periodic(2, x[2]);
-    [xf, xc, yf, yc, zf, zc]
-}
-
 /// The stencils of one marker for each velocity component, (x, y, z): u on x-faces, v on
 /// y-faces, w on z-faces, each at centres along the other two axes.
 #[inline(always)]
-fn component_stencils(a: &Axes) -> [[Stencil1; 3]; 3] {
-    let [xf, xc, yf, yc, zf, zc] = *a;
+fn component_stencils(kg: &KernelGrid, x: &[f64; 3]) -> [[Stencil1; 3]; 3] {
+    let [xf, xc] = kg.periodic(0, x[0]);
+    let [yf, yc] = kg.wall(x[1]);
+    let [zf, zc] = kg.periodic(2, x[2]);
     [[xf, yc, zc], [xc, yf, zc], [xc, yc, zf]]
-}
-
-/// The kernel stencils of a set of markers, computed once when the markers move and reused by
-/// every interpolation ([`interpolate_at`]) and spreading ([`spread_at`]) at those positions:
-/// within a step's coupling iterations the markers stay put. They are the numbers
-/// [`interpolate`] and [`spread`] compute for themselves, so the results are the same to the
-/// bit.
-#[derive(Debug, Clone, Default)]
-pub struct Stencils {
-    grid: Option<KernelGrid>,
-    positions: Vec<[f64; 3]>,
-    axes: Vec<Axes>,
-    /// Times they were computed.
-    computed: u64,
-}
-
-impl Stencils {
-    /// Whether these are the stencils of `positions` on `grid` (the same bits).
-    pub fn are_of(&self, grid: &Grid, positions: &[[f64; 3]]) -> bool {
-        let bits = |x: &[f64; 3]| x.map(f64::to_bits);
-        self.grid == Some(KernelGrid::new(grid))
-            && self.positions.len() == positions.len()
-            && self
-                .positions
-                .iter()
-                .zip(positions)
-                .all(|(a, b)| bits(a) == bits(b))
-    }
-
-    /// Make these the stencils of `positions` on `grid`: recomputed when the grid or any
-    /// position differs (bit for bit) from what they are of. Returns whether they were.
-    pub fn update(&mut self, grid: &Grid, positions: &[[f64; 3]]) -> bool {
-        if self.are_of(grid, positions) {
-            return false;
-        }
-        let kg = KernelGrid::new(grid);
-        self.computed += 1;
-        self.grid = Some(kg);
-        self.positions.clear();
-        self.positions.extend_from_slice(positions);
-        self.axes.resize(positions.len(), [Stencil1::default(); 6]);
-        self.axes
-            .par_iter_mut()
-            .zip(positions.par_iter())
-            .with_min_len(256)
-            .for_each(|(a, x)| *a = axes(&kg, x));
-        true
-    }
-
-    /// The positions they are of.
-    pub fn positions(&self) -> &[[f64; 3]] {
-        &self.positions
-    }
-
-    /// Times they were computed (by [`Stencils::update`]).
-    pub fn computed(&self) -> u64 {
-        self.computed
-    }
-
-    fn check(&self, grid: &Grid) -> KernelGrid {
-        let kg = KernelGrid::new(grid);
-        assert_eq!(
-            self.grid,
-            Some(kg),
-            "stencils of another grid (Stencils::update first)"
-        );
-        kg
-    }
 }
 
 /// Σ over the 27 points of f · wx wy wz.
@@ -209,19 +132,7 @@ fn scatter(
     }
 }
 
-/// The velocity at a marker of stencils `a`.
-#[inline(always)]
-fn gather_all(vel: &Velocity, a: &Axes, nx: usize, plane: usize) -> [f64; 3] {
-    let [su, sv, sw] = component_stencils(a);
-    [
-        gather(&vel.u.data, &su, nx, plane),
-        gather(&vel.v.data, &sv, nx, plane),
-        gather(&vel.w.data, &sw, nx, plane),
-    ]
-}
-
-/// Interpolate the velocity at every marker: `out[m] = (U, V, W)(X_m)`, its stencils computed
-/// on the way (once: [`interpolate_at`] with [`Stencils`]).
+/// Interpolate the velocity at every marker: `out[m] = (U, V, W)(X_m)`.
 pub fn interpolate(grid: &Grid, vel: &Velocity, positions: &[[f64; 3]], out: &mut [[f64; 3]]) {
     assert_eq!(
         positions.len(),
@@ -233,22 +144,14 @@ pub fn interpolate(grid: &Grid, vel: &Velocity, positions: &[[f64; 3]], out: &mu
     out.par_iter_mut()
         .zip(positions.par_iter())
         .with_min_len(256)
-        .for_each(|(o, x)| *o = gather_all(vel, &axes(&kg, x), nx, plane));
-}
-
-/// [`interpolate`] at the markers `stencils` are of, with their stencils.
-pub fn interpolate_at(grid: &Grid, vel: &Velocity, stencils: &Stencils, out: &mut [[f64; 3]]) {
-    assert_eq!(
-        stencils.axes.len(),
-        out.len(),
-        "interpolate: one output per marker"
-    );
-    stencils.check(grid);
-    let (nx, plane) = (grid.nx, grid.plane());
-    out.par_iter_mut()
-        .zip(stencils.axes.par_iter())
-        .with_min_len(256)
-        .for_each(|(o, a)| *o = gather_all(vel, a, nx, plane));
+        .for_each(|(o, x)| {
+            let [su, sv, sw] = component_stencils(&kg, x);
+            *o = [
+                gather(&vel.u.data, &su, nx, plane),
+                gather(&vel.v.data, &sv, nx, plane),
+                gather(&vel.w.data, &sw, nx, plane),
+            ];
+        });
 }
 
 /// Markers below which spreading stays on one thread (the slabs' set-up would cost more).
@@ -264,37 +167,6 @@ const PARALLEL_SPREAD: usize = 2048;
 pub fn spread(
     grid: &Grid,
     positions: &[[f64; 3]],
-    weights: &[f64],
-    forces: &[[f64; 3]],
-    out: &mut Velocity,
-) {
-    spread_with(grid, positions, None, weights, forces, out)
-}
-
-/// [`spread`] at the markers `stencils` are of, with their stencils.
-pub fn spread_at(
-    grid: &Grid,
-    stencils: &Stencils,
-    weights: &[f64],
-    forces: &[[f64; 3]],
-    out: &mut Velocity,
-) {
-    stencils.check(grid);
-    spread_with(
-        grid,
-        &stencils.positions,
-        Some(&stencils.axes),
-        weights,
-        forces,
-        out,
-    )
-}
-
-/// Spreading with the markers' stencils given, or computed on the way.
-fn spread_with(
-    grid: &Grid,
-    positions: &[[f64; 3]],
-    given: Option<&[Axes]>,
     weights: &[f64],
     forces: &[[f64; 3]],
     out: &mut Velocity,
@@ -321,7 +193,7 @@ fn spread_with(
             v: &mut out.v.data,
             w: &mut out.w.data,
         };
-        slab.spread(&kg, positions, given, weights, forces, inv_dv, nx, plane);
+        slab.spread(&kg, positions, weights, forces, inv_dv, nx, plane);
         return;
     }
     let cuts = slab_cuts(grid, positions, threads);
@@ -350,7 +222,7 @@ fn spread_with(
     slabs
         .par_iter_mut()
         .with_max_len(1)
-        .for_each(|slab| slab.spread(&kg, positions, given, weights, forces, inv_dv, nx, plane));
+        .for_each(|slab| slab.spread(&kg, positions, weights, forces, inv_dv, nx, plane));
 }
 
 /// The y-planes [a, b) of the three force components that one thread adds to; the last slab's
@@ -364,12 +236,10 @@ struct Slab<'a> {
 }
 
 impl Slab<'_> {
-    #[allow(clippy::too_many_arguments)]
     fn spread(
         &mut self,
         kg: &KernelGrid,
         positions: &[[f64; 3]],
-        given: Option<&[Axes]>,
         weights: &[f64],
         forces: &[[f64; 3]],
         inv_dv: f64,
@@ -379,7 +249,7 @@ impl Slab<'_> {
         let [a, b] = self.planes;
         let whole = a == 0 && b == kg.cells(1);
         let top = if self.v_top { b + 1 } else { b };
-        for (m, ((x, &w), f)) in positions.iter().zip(weights).zip(forces).enumerate() {
+        for ((x, &w), f) in positions.iter().zip(weights).zip(forces) {
             // A marker touches the planes within 1.5 cells of it, faces or centres.
             if !whole {
                 let c = x[1] * kg.inv_h(1);
@@ -387,10 +257,7 @@ impl Slab<'_> {
                     continue;
                 }
             }
-            let [su, sv, sw] = match given {
-                Some(g) => component_stencils(&g[m]),
-                None => component_stencils(&axes(kg, x)),
-            };
+            let [su, sv, sw] = component_stencils(kg, x);
             let s = w * inv_dv;
             scatter(self.u, &su, f[0] * s, nx, plane, [a, b]);
             scatter(self.v, &sv, f[1] * s, nx, plane, [a, top]);
