@@ -469,6 +469,24 @@ def lubrication(rules):
     plt.close(fig)
 
 
+def paper_dt():
+    """Issue 28, item 9: the paper's one-shot forcing at its Δt against the implicit coupling
+    under both rules, over t = 0.5 … 1 from the same start (paper-dt/cases)."""
+    print("\n### Where the paper's numbers sit (Re 1, B̃ 0.02, φ 0.053, t = 0.5 … 1)\n")
+    print("| run | η_wall | η_filaments | N1 |")
+    print("|---|---|---|---|")
+    for n in ("explicit-grid-dt1e-5", "implicit-grid-dt1e-3", "implicit-nominal-dt1e-3"):
+        f = HERE / "paper-dt" / "cases" / n / "series.csv"
+        if not f.exists():
+            print(f"| {n} | not run yet | | |")
+            continue
+        cells = []
+        for col in ("eta_wall", "eta_filaments", "n1"):
+            w = window(f, col, 0.5, 1.0)
+            cells.append(f"{w[0]:.4f} ± {w[1]:.4f}" if w else "-")
+        print(f"| {n} | " + " | ".join(cells) + " |")
+
+
 def main():
     rules = [Rule(r) for r in RULES]
     print("### State of the campaigns\n")
@@ -489,6 +507,7 @@ def main():
     for g, n in zip(table["grid"], table["nominal"]):
         print(f"| {g[0]} | {g[1]} | {g[2]} | {n[2]} | {yes_no(g[3])} | {yes_no(n[3])} |")
     lubrication(rules)
+    paper_dt()
     plot(rules)
 
 

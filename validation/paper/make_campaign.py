@@ -226,6 +226,41 @@ def write_lubrication():
     return path
 
 
+PAPER_DT_HEAD = """# Where the paper's own numbers sit (issue 28, item 9): the corner Re 1, B̃ 0.02, φ 0.053 (the base
+# scene) from the same start to t = 1, with the paper's one-shot forcing at its Δt = 1e-5
+# (`grid` rule: the markers' own thickness, as the paper's) against the implicit coupling under
+# `grid` and `nominal` at Δt 1e-3; figures.py compares them over t = 0.5 … 1. Written by
+# make_campaign.py.
+#
+#   cosim sweep validation/paper/paper-dt/campaign.toml --out validation/paper/paper-dt/out --jobs 1
+base = "../../../scenes/suspension-reduced.toml"
+checkpoint_every = 10000
+committed = "cases"
+steady = "eta_wall"
+
+[set]
+fluid.threads = 1
+filaments.threads = 1
+filaments.suspension.min_gap = 0.25
+"""
+PAPER_DT = [  # name, scheme, thickness, Δt
+    ("explicit-grid-dt1e-5", "explicit", "grid", 1e-5),
+    ("implicit-grid-dt1e-3", "implicit", "grid", 1e-3),
+    ("implicit-nominal-dt1e-3", "implicit", "nominal", 1e-3),
+]
+
+
+def write_paper_dt():
+    blocks = [f'[[case]]\nname = "{n}"\ncoupling.scheme = "{scheme}"\nfilaments.thickness = "{rule}"\n'
+              f"run.dt = {dt:g}\nrun.steps = {round(1.0 / dt)}\nrecord.interval = {round(0.01 / dt)}\n"
+              f"record.shapes_interval = {round(0.5 / dt)}\n"
+              for n, scheme, rule, dt in PAPER_DT]
+    path = HERE / "paper-dt" / "campaign.toml"
+    path.parent.mkdir(exist_ok=True)
+    path.write_text(PAPER_DT_HEAD + "\n" + "\n".join(blocks))
+    return path
+
+
 def projection(rule):
     """Wall hours of each case at the first check and at t = 400, one core a node."""
     rows = []
@@ -246,6 +281,7 @@ if __name__ == "__main__":
     for rule in RULES:
         print(write(rule))
     print(write_lubrication())
+    print(write_paper_dt())
     if "--costs" in sys.argv:
         for rule in RULES:
             rows = projection(rule)
