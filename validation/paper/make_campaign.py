@@ -126,10 +126,13 @@ def case(rule, re, bt, phi, extra=""):
 
 
 def cases(rule):
-    """(comment, re, bt, phi, extra) in the order that establishes the most trends first; the
-    costliest (φ 0.106, the paper's box) last."""
-    out = [("", re, bt, 0.053, "") for re, bt in GRID]
-    out += [("", re, bt, phi, "") for re, bt, phi in PHI if phi != 0.106]
+    """(comment, re, bt, phi, extra): the cases at φ ≤ 0.0795 cheapest first (so that each
+    sitting completes as many as it can: a case in progress is carried from one machine to the
+    next only as its last checkpoint), then the checks; the costliest (φ 0.106, the paper's box)
+    last."""
+    main = [(re, bt, 0.053) for re, bt in GRID] + [c for c in PHI if c[2] != 0.106]
+    main.sort(key=lambda c: cost(rule, *c))
+    out = [("", re, bt, phi, "") for re, bt, phi in main]
     out += [("# Δt check: Δt/2 (a case of its own, to its own steady state).\n", 10.0, bt, 0.053, "-dt")
             for bt in (0.5, 0.02)]
     out += [("# Box check: 1.5× the box in every direction (3.75 × 4.5 × 3.75 L, 3.4× the filaments).\n",
