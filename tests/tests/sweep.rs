@@ -562,3 +562,108 @@ fn a_steady_case_ends_at_its_first_check() {
     assert_eq!(row["segments"], 1);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `python3 validation/paper/carry.py ACTION FOLDER`: its exit status and output.
+fn carry(action: &str, folder: &Path) -> (Option<i32>, String) {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../validation/paper/carry.py");
+    let o = std::process::Command::new("python3")
+        .arg(script)
+        .arg(action)
+        .arg(folder)
+        .output()
+        .unwrap();
+    (
+        o.status.code(),
+        format!(
+            "{}{}",
+            String::from_utf8_lossy(&o.stdout),
+            String::from_utf8_lossy(&o.stderr)
+        ),
+    )
+}
+
+#[test]
+fn a_case_in_progress_carried_to_a_fresh_folder_resumes_to_the_results_of_an_uninterrupted_one() {
+    let dir = work("carry");
+    let c = write_campaign(
+        &dir,
+        1500,
+        "base = \"base.toml\"\ncommitted = \"cases\"\ncheckpoint_every = 100\n\
+         [[case]]\nname = \"a\"\n[[case]]\nname = \"b\"\nfilaments.bending = 0.5\n",
+    );
+    let whole = dir.join("whole");
+    let (code, text) = sweep(&c, &whole);
+    assert_eq!(code, Some(0), "{text}");
+    std::fs::remove_dir_all(dir.join("cases")).unwrap();
+    let out = dir.join("out");
+    let mut child = sweep_in_background(&c, &out);
+    let started = Instant::now();
+    let checkpoints = |case: &str| {
+        std::fs::read_dir(out.join(case).join("seg-0"))
+            .map(|rd| {
+                rd.flatten()
+                    .filter(|e| e.file_name().to_string_lossy().starts_with("checkpoint-"))
+                    .count()
+            })
+            .unwrap_or(0)
+    };
+    while checkpoints("a") == 0 || checkpoints("b") == 0 {
+        assert!(
+            started.elapsed() < Duration::from_secs(120),
+            "no checkpoints"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // Nothing is packed while the sweep runs.
+    let (code, text) = carry("save", &dir);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(text.contains("a sweep is running there"), "{text}");
+    assert!(!dir.join("carry.tar.xz").exists());
+    let pid = child.id().to_string();
+    assert!(std::process::Command::new("kill")
+        .args(["-TERM", &pid])
+        .status()
+        .unwrap()
+        .success());
+    assert_eq!(child.wait().unwrap().code(), Some(128 + 15));
+    let (code, text) = carry("save", &dir);
+    assert_eq!(code, Some(0), "{text}");
+    assert!(text.contains("2 cases in progress carried"), "{text}");
+    // A new machine: only the committed folder, no sweep directory. The carry does not
+    // overwrite one that exists.
+    let (code, text) = carry("restore", &dir);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(text.contains("exists"), "{text}");
+    std::fs::remove_dir_all(&out).unwrap();
+    let (code, text) = carry("restore", &dir);
+    assert_eq!(code, Some(0), "{text}");
+    // What was carried: one checkpoint a case, with its states.
+    for case in ["a", "b"] {
+        assert_eq!(checkpoints(case), 1, "{case}");
+    }
+    let (code, text) = sweep(&c, &out);
+    assert_eq!(code, Some(0), "{text}");
+    assert!(text.contains("from its checkpoint"), "{text}");
+    for (x, y) in results(&whole).iter().zip(&results(&out)) {
+        assert_eq!(y["segments"], 2, "{y:?}");
+        assert_eq!(y["resume_overlap_differing"], 0, "{y:?}");
+        for (k, v) in x {
+            if [
+                "segments",
+                "resume_overlap_records",
+                "wall_seconds",
+                "simulated_time_per_wall_hour",
+            ]
+            .contains(&k.as_str())
+            {
+                continue;
+            }
+            assert_eq!(v, &y[k], "{}: {k}", x["case"]);
+        }
+    }
+    // Both completed and kept: nothing is left in progress to carry.
+    let (code, text) = carry("save", &dir);
+    assert_eq!(code, Some(0), "{text}");
+    assert!(text.contains("no case in progress"), "{text}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
