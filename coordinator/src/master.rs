@@ -881,6 +881,7 @@ mod tests {
                 can_roll_back: true,
                 can_iterate,
                 measures_convergence: measures,
+                can_snapshot: false,
             },
             diagnostics: vec![],
         }

@@ -571,6 +571,7 @@ impl Component for FilamentComponent {
                 can_roll_back: true,
                 can_iterate: true,
                 measures_convergence: m > 0,
+                can_snapshot: true,
             },
             diagnostics: self.diagnostic_names(),
         }
@@ -767,6 +768,20 @@ impl Component for FilamentComponent {
                 .collect(),
             fault,
         })
+    }
+
+    fn snapshot(
+        &self,
+        step: u64,
+        time: f64,
+        dt: f64,
+    ) -> Result<interfaces::snapshot::Snapshot, LifecycleError> {
+        Ok(crate::snapshot::snapshot(
+            self.suspension.filaments(),
+            step,
+            time,
+            dt,
+        ))
     }
 
     fn get_state(&self) -> Result<Vec<u8>, LifecycleError> {

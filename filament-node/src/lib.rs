@@ -13,6 +13,7 @@ pub mod memory;
 pub mod placement;
 pub mod reference;
 pub mod rigid;
+pub mod snapshot;
 pub mod vec3;
 
 pub use error::FilamentError;

@@ -200,6 +200,7 @@ impl Component for FluidComponent {
                 can_roll_back: true,
                 can_iterate: true,
                 measures_convergence: false,
+                can_snapshot: true,
             },
             diagnostics: self.diagnostic_names(),
         }
@@ -325,6 +326,22 @@ impl Component for FluidComponent {
                 .collect(),
             fault: None,
         })
+    }
+
+    fn snapshot(
+        &self,
+        step: u64,
+        time: f64,
+        _dt: f64,
+    ) -> Result<interfaces::snapshot::Snapshot, LifecycleError> {
+        Ok(crate::snapshot::snapshot(
+            self.solver.grid(),
+            self.solver.velocity(),
+            self.solver.pressure(),
+            &self.force_field,
+            step,
+            time,
+        ))
     }
 
     fn get_state(&self) -> Result<Vec<u8>, LifecycleError> {

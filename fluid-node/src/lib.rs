@@ -14,6 +14,7 @@ pub mod grid;
 pub mod ibm;
 pub mod memory;
 pub mod operators;
+pub mod snapshot;
 pub mod spectral;
 pub mod timestepper;
 

@@ -9,6 +9,7 @@ pub mod lifecycle;
 pub mod node;
 pub mod ports;
 pub mod scene;
+pub mod snapshot;
 pub mod state;
 pub mod thickness;
 pub mod transport;

@@ -69,6 +69,10 @@ pub struct Capabilities {
     /// iteration. Absent: false.
     #[serde(default)]
     pub measures_convergence: bool,
+    /// Writes snapshots of its fields for viewing (answers Snapshot:
+    /// [`Component::snapshot`], [`crate::snapshot`]). Absent: false.
+    #[serde(default)]
+    pub can_snapshot: bool,
 }
 
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -276,6 +280,19 @@ pub trait Component {
         let _ = io;
         Err(cannot_iterate())
     }
+    /// The fields to view after `step` steps of `dt`, at `time` (a component that describes
+    /// `can_snapshot`).
+    fn snapshot(
+        &self,
+        step: u64,
+        time: f64,
+        dt: f64,
+    ) -> Result<crate::snapshot::Snapshot, LifecycleError> {
+        let _ = (step, time, dt);
+        Err(LifecycleError::Component(
+            "this component writes no snapshots".into(),
+        ))
+    }
 }
 
 /// The convergence measure of one iteration.
@@ -373,6 +390,18 @@ impl<C: Component> Lifecycled<C> {
     pub fn converge(&mut self, io: &Io) -> Result<Convergence, LifecycleError> {
         self.expect("converge", State::StepMode)?;
         self.inner.converge(io)
+    }
+    pub fn snapshot(
+        &self,
+        step: u64,
+        time: f64,
+        dt: f64,
+    ) -> Result<crate::snapshot::Snapshot, LifecycleError> {
+        self.expect("snapshot", State::StepMode)?;
+        let s = self.inner.snapshot(step, time, dt)?;
+        s.validate()
+            .map_err(|e| LifecycleError::Component(format!("its snapshot: {e}")))?;
+        Ok(s)
     }
     pub fn terminate(&mut self) -> Result<(), LifecycleError> {
         if self.state == State::Terminated {

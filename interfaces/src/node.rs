@@ -409,6 +409,20 @@ pub fn serve<T: Transport, C: Component>(
                 c.terminate()?;
                 Ok(None)
             }
+            CommandKind::Snapshot => {
+                let dir = opts.checkpoint_dir.as_ref().ok_or_else(|| {
+                    NodeError::Protocol(
+                        "asked for a snapshot, but given no --checkpoint-dir".into(),
+                    )
+                })?;
+                let bytes = c.snapshot(cmd.step, cmd.time, cmd.dt)?.to_bytes();
+                let path = dir.join(format!("{node}-{}.snapshot", cmd.step));
+                let partial = path.with_extension("partial");
+                std::fs::write(&partial, &bytes)
+                    .and_then(|()| std::fs::rename(&partial, &path))
+                    .map_err(|e| NodeError::Protocol(format!("{}: {e}", path.display())))?;
+                Ok(None)
+            }
             CommandKind::Checkpoint => {
                 let dir = opts.checkpoint_dir.as_ref().ok_or_else(|| {
                     NodeError::Protocol("asked to checkpoint, but given no --checkpoint-dir".into())

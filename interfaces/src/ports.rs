@@ -134,6 +134,9 @@ pub enum CommandKind {
     /// convergence measure (report value 0: relative residual, 1: absolute, 2: columns) and
     /// keep the inputs for the next Step (which then receives none).
     Converge = 5,
+    /// Write the node's snapshot after `step` steps ([`crate::snapshot`]) to its checkpoint
+    /// folder, as `<node>-<step>.snapshot` (a node whose description has `can_snapshot`).
+    Snapshot = 6,
 }
 
 /// `Command.reserved` of an Initialise that restores the node's state first.
@@ -156,6 +159,7 @@ impl CommandKind {
             3 => Some(CommandKind::Stop),
             4 => Some(CommandKind::Checkpoint),
             5 => Some(CommandKind::Converge),
+            6 => Some(CommandKind::Snapshot),
             _ => None,
         }
     }

@@ -40,6 +40,7 @@ impl Component for Oscillator {
                 can_roll_back: true,
                 can_iterate: false,
                 measures_convergence: false,
+                can_snapshot: false,
             },
             diagnostics: vec!["energy".into()],
         }

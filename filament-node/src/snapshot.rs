@@ -1,0 +1,135 @@
+//! The filaments for viewing ([`interfaces::snapshot`]): one polyline a filament, with at each
+//! node its position, tension, curvature and velocity.
+//!
+//! - tension: the model's tension lives on the segments; a node takes the mean of its two
+//!   segments, and a free end the free-end condition T = 0;
+//! - curvature: |∂²X/∂s²| by the second difference (Δs the node spacing), 0 at a free end
+//!   (X_ss = 0 there);
+//! - velocity: the second-order backward difference of the last three positions,
+//!   (3Xⁿ − 4Xⁿ⁻¹ + Xⁿ⁻²)/(2Δt).
+
+use crate::filament::Filament;
+use interfaces::snapshot::{Array, Mesh, Snapshot};
+
+/// Per-node tension of a filament whose segments carry `segments` (one fewer than nodes).
+pub fn node_tension(segments: &[f64]) -> Vec<f64> {
+    let n = segments.len() + 1;
+    (0..n)
+        .map(|i| {
+            if i == 0 || i == n - 1 {
+                0.0
+            } else {
+                0.5 * (segments[i - 1] + segments[i])
+            }
+        })
+        .collect()
+}
+
+/// Per-node |X_ss| of nodes `x` spaced `ds` apart.
+pub fn node_curvature(x: &[[f64; 3]], ds: f64) -> Vec<f64> {
+    let n = x.len();
+    (0..n)
+        .map(|i| {
+            if i == 0 || i == n - 1 {
+                return 0.0;
+            }
+            let c: Vec<f64> = (0..3)
+                .map(|a| (x[i + 1][a] - 2.0 * x[i][a] + x[i - 1][a]) / (ds * ds))
+                .collect();
+            (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt()
+        })
+        .collect()
+}
+
+/// Per-node velocity from three levels of positions `dt` apart.
+pub fn node_velocity(levels: [&[[f64; 3]]; 3], dt: f64) -> Vec<[f64; 3]> {
+    let [x, x1, x2] = levels;
+    (0..x.len())
+        .map(|i| std::array::from_fn(|a| (3.0 * x[i][a] - 4.0 * x1[i][a] + x2[i][a]) / (2.0 * dt)))
+        .collect()
+}
+
+/// The snapshot of `filaments` after `step` steps of `dt`, at `time`.
+pub fn snapshot(filaments: &[Filament], step: u64, time: f64, dt: f64) -> Snapshot {
+    let (mut position, mut tension, mut curvature, mut velocity) = (vec![], vec![], vec![], vec![]);
+    for f in filaments {
+        let [x, x1, x2] = f.state();
+        position.extend(x.iter().flatten());
+        tension.extend(node_tension(f.tension()));
+        curvature.extend(node_curvature(x, f.spacing()));
+        velocity.extend(node_velocity([x, x1, x2], dt).into_iter().flatten());
+    }
+    let array = |name: &str, components, values| Array {
+        name: name.into(),
+        components,
+        values,
+    };
+    Snapshot {
+        node: "filaments".into(),
+        step,
+        time,
+        mesh: Mesh::Polylines {
+            lines: filaments.iter().map(|f| f.nodes()).collect(),
+        },
+        arrays: vec![
+            array("position", 3, position),
+            array("tension", 1, tension),
+            array("curvature", 1, curvature),
+            array("velocity", 3, velocity),
+        ],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_curvature_of_an_arc_is_its_inverse_radius() {
+        // Nodes on a circle a chord c apart: |X_{i+1} − 2X_i + X_{i−1}| = 2r(1 − cos θ) with
+        // c = 2r sin(θ/2), so the second difference over c² is 1/r exactly.
+        let arc = |n: usize| {
+            let (r, length) = (0.8, 1.0);
+            let ds = length / (n - 1) as f64;
+            let x: Vec<[f64; 3]> = (0..n)
+                .map(|i| {
+                    let t = i as f64 * ds / r;
+                    [r * t.sin(), r * (1.0 - t.cos()), 0.3]
+                })
+                .collect();
+            let chord = 2.0 * r * (ds / (2.0 * r)).sin();
+            let k = node_curvature(&x, chord);
+            assert_eq!([k[0], k[n - 1]], [0.0, 0.0]);
+            k[1..n - 1]
+                .iter()
+                .map(|k| (k - 1.0 / r).abs())
+                .fold(0.0, f64::max)
+        };
+        for n in [5, 17, 33] {
+            let e = arc(n);
+            assert!(e < 1e-10, "{n} nodes: {e:.3e}");
+        }
+        let straight: Vec<[f64; 3]> = (0..5).map(|i| [i as f64, 2.0 * i as f64, 0.0]).collect();
+        assert!(node_curvature(&straight, 5f64.sqrt())
+            .iter()
+            .all(|k| k.abs() < 1e-14));
+    }
+
+    #[test]
+    fn the_node_velocity_is_exact_for_a_uniformly_accelerated_motion() {
+        // X(t) = a + b t + c t²: the backward difference is exact for a quadratic in t.
+        let (dt, t) = (0.1, 2.0);
+        let at = |t: f64| [[1.0 + 0.5 * t + 0.25 * t * t, -t, 3.0]];
+        let (x, x1, x2) = (at(t), at(t - dt), at(t - 2.0 * dt));
+        let v = node_velocity([&x, &x1, &x2], dt);
+        for (a, want) in [0.5 + 0.5 * t, -1.0, 0.0].into_iter().enumerate() {
+            assert!((v[0][a] - want).abs() < 1e-12, "{:?}", v[0]);
+        }
+    }
+
+    #[test]
+    fn a_node_takes_the_mean_of_its_segments_tension_and_a_free_end_none() {
+        assert_eq!(node_tension(&[2.0, 4.0, -1.0]), vec![0.0, 3.0, 1.5, 0.0]);
+        assert_eq!(node_tension(&[5.0]), vec![0.0, 0.0]);
+    }
+}
