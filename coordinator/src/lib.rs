@@ -22,6 +22,7 @@ pub mod record;
 pub mod report;
 pub mod spawn;
 pub mod sweep;
+pub mod vtk;
 
 use filament_node::component::{FilamentComponent, NODES};
 use fluid_node::component::FluidComponent;

@@ -7,6 +7,7 @@
 //!   cosim run SCENE --out DIR      run it; DIR/run.mcap and DIR/summary.json
 //!   cosim inspect FILE.mcap        channels, message counts, time span, metadata, scene
 //!   cosim report FILE --out DIR    rheology of a recorded run
+//!   cosim export FILE --vtk DIR    its snapshots as VTK files and a .pvd for ParaView
 //!   cosim sweep CAMPAIGN --out DIR a campaign of cases, resumable; DIR/results.csv
 //!   cosim bench transport|coupled  benchmarks
 //! ```
@@ -44,6 +45,16 @@ enum Command {
         /// Start of the averaging window (default: half the recorded time).
         #[arg(long)]
         from: Option<f64>,
+    },
+    /// The snapshots of a run recorded with `[record] fields_every = N` as VTK files for
+    /// ParaView: DIR/snapshots/<node>-<step>.vti (the fluid: velocity, pressure, vorticity and
+    /// force density at cell centres) and .vtp (the filaments: position, tension, curvature and
+    /// velocity at the nodes), and DIR/run.pvd, the series with its times.
+    Export {
+        file: PathBuf,
+        /// The folder to write (made if missing).
+        #[arg(long)]
+        vtk: PathBuf,
     },
     /// Re-run the filaments' node against the inputs a record holds for it (a run recorded
     /// with `[record] markers = true`) and compare its outputs bit for bit: exit status 0 when
@@ -113,6 +124,7 @@ fn main() -> ExitCode {
             out: dir,
             from,
         } => status(commands::report::report(file, dir, *from, &mut out), ok),
+        Command::Export { file, vtk } => status(commands::export::export(file, vtk, &mut out), ok),
         Command::Replay(a) => status(commands::replay::replay(a, &mut out), ok),
         Command::Conform(a) => status(commands::conform::conform(a, &mut out), ok),
         Command::Sweep(a) => status(commands::sweep::sweep(a, &mut out), |s| s.exit_code()),

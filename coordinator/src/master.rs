@@ -91,6 +91,8 @@ pub struct Outcome {
     /// Coupling iterations over all steps of this run, and the most in one step.
     pub coupling_iterations: u64,
     pub coupling_max_iterations: u32,
+    /// Snapshots written (one a node that can, every `record.fields_every` steps).
+    pub snapshots: u64,
 }
 
 struct Side<T: Transport> {
@@ -289,6 +291,79 @@ fn checkpoint<T: Transport>(
     .map_err(|e| fail("coordinator", step, format!("{}: {e}", path.display())))
 }
 
+/// Every node that can writes its snapshot after `step` steps into `dir`; the coordinator
+/// records each in run.mcap, writes it as a VTK file into `dir/snapshots/` and rewrites
+/// `dir/run.pvd` (crate::vtk). Returns how many it wrote.
+fn snapshot<T: Transport>(
+    ports: &mut Ports<T>,
+    handles: &mut [Box<dyn NodeHandle>],
+    opts: &Options,
+    step: u64,
+    dir: &std::path::Path,
+    recorder: &mut Option<&mut Recorder>,
+) -> Result<u64, Ending> {
+    let mut written = 0;
+    let time = step as f64 * opts.dt;
+    for (side, h) in ports.sides.iter_mut().zip(handles.iter_mut()) {
+        if !side
+            .description
+            .as_ref()
+            .is_some_and(|d| d.capabilities.can_snapshot)
+        {
+            continue;
+        }
+        let c = Command {
+            kind: CommandKind::Snapshot as u32,
+            step,
+            time,
+            dt: opts.dt,
+            ..Command::default()
+        };
+        command(side, opts.run_id, c).map_err(|e| fail(&side.name, step, e))?;
+        let r = wait(
+            &mut side.report,
+            h.as_mut(),
+            opts.step_timeout,
+            None,
+            |_, s| s[0],
+        )
+        .map_err(|e| fail(&side.name, step, format!("snapshot: {e}")))?;
+        if r.code != Fault::Ok as u32 {
+            return Err(fail(&side.name, step, format!("snapshot: {}", r.message())));
+        }
+        let file = dir.join(format!("{}-{step}.snapshot", side.name));
+        let bad = |e: String| {
+            fail(
+                &side.name,
+                step,
+                format!("snapshot {}: {e}", file.display()),
+            )
+        };
+        let bytes = std::fs::read(&file).map_err(|e| bad(e.to_string()))?;
+        let s =
+            interfaces::snapshot::Snapshot::from_bytes(&bytes).map_err(|e| bad(e.to_string()))?;
+        if s.node != side.name || s.step != step {
+            return Err(bad(format!(
+                "it is {}'s of step {}, asked of {} at step {step}",
+                s.node, s.step, side.name
+            )));
+        }
+        if let Some(r) = recorder.as_deref_mut() {
+            r.record_snapshot(time, &bytes)
+                .map_err(|e| fail("coordinator", step, format!("recording: {e}")))?;
+        }
+        crate::vtk::write(dir, &s)
+            .and_then(|_| std::fs::remove_file(&file))
+            .map_err(|e| fail("coordinator", step, format!("snapshot: {e}")))?;
+        written += 1;
+    }
+    if written > 0 {
+        crate::vtk::write_pvd(dir, opts.dt)
+            .map_err(|e| fail("coordinator", step, format!("run.pvd: {e}")))?;
+    }
+    Ok(written)
+}
+
 /// Drive a run to its end. `handles[k]` is the node of `ports` side k.
 pub fn drive<T: Transport>(
     ports: &mut Ports<T>,
@@ -313,6 +388,7 @@ pub fn drive<T: Transport>(
         unconverged_steps: 0,
         coupling_iterations: 0,
         coupling_max_iterations: 0,
+        snapshots: 0,
     };
     let inner = drive_inner(
         ports,
@@ -847,6 +923,9 @@ fn drive_inner<T: Transport>(
             progress(n + 1);
         }
         out.last = record;
+        if let (true, Some(dir)) = (opts.record.fields_at(n + 1), &opts.checkpoint_dir) {
+            out.snapshots += snapshot(ports, handles, opts, n + 1, dir, recorder)?;
+        }
         if let (Some(every), Some(dir)) = (opts.checkpoint_every, &opts.checkpoint_dir) {
             // And at the last step, from which a run extended (more run.steps) goes on.
             if (n + 1) % every == 0 || n + 1 == opts.steps {

@@ -85,6 +85,9 @@ pub fn exchange_bytes(count: usize, width: usize) -> u64 {
 /// Every step's coupling iterations (JSON: step, iterations, residual, absolute, residuals,
 /// columns, converged), at the step's end time.
 pub const TOPIC_COUPLING: &str = "/coupling";
+/// A node's snapshot of its fields ([`interfaces::snapshot`]: the bytes of the file it wrote),
+/// `record.fields_every` steps apart.
+pub const TOPIC_SNAPSHOT: &str = "/snapshot";
 
 /// The filaments as one Foxglove `SceneUpdate` (JSON): an entity "filaments" with a line strip
 /// of its nodes for each filament. Serialised from borrowed slices, with no tree of values
@@ -236,6 +239,7 @@ pub struct Recorder {
     markers: u16,
     coupling: u16,
     exchange: u16,
+    snapshot: u16,
     sequence: u32,
     nodes_per_filament: usize,
     pub records: u64,
@@ -305,6 +309,13 @@ impl Recorder {
             writer.add_schema("cosim.Exchange", "cosim-layout", EXCHANGE_LAYOUT.as_bytes())?;
         let exchange =
             writer.add_channel(exchange_schema, TOPIC_EXCHANGE, "cosim-binary", &none)?;
+        let snapshot_schema = writer.add_schema(
+            "cosim.Snapshot",
+            "cosim-layout",
+            b"interfaces::snapshot: COSIMSNP, format u32, header length u32, JSON header, f64 LE arrays",
+        )?;
+        let snapshot =
+            writer.add_channel(snapshot_schema, TOPIC_SNAPSHOT, "cosim-snapshot", &none)?;
         writer.write_metadata(&Metadata {
             name: "scene".into(),
             metadata: BTreeMap::from([("toml".into(), scene_toml.into())]),
@@ -332,6 +343,7 @@ impl Recorder {
             markers,
             coupling,
             exchange,
+            snapshot,
             sequence: 0,
             nodes_per_filament,
             records: 0,
@@ -460,6 +472,12 @@ impl Recorder {
         v["step"] = serde_json::json!(step);
         let data = serde_json::to_vec(&v).expect("json");
         self.write(self.coupling, time, &data)
+    }
+
+    /// Record a node's snapshot (its file's bytes) at `time`.
+    pub fn record_snapshot(&mut self, time: f64, bytes: &[u8]) -> Result<(), mcap::McapError> {
+        self.write(self.snapshot, time, bytes)?;
+        self.writer.flush()
     }
 
     pub fn finish(mut self) -> Result<(), mcap::McapError> {

@@ -551,6 +551,14 @@ impl<C: Component> Component for Injected<C> {
     fn get_state(&self) -> Result<Vec<u8>, LifecycleError> {
         self.inner.get_state()
     }
+    fn snapshot(
+        &self,
+        step: u64,
+        time: f64,
+        dt: f64,
+    ) -> Result<crate::snapshot::Snapshot, LifecycleError> {
+        self.inner.snapshot(step, time, dt)
+    }
     fn set_state(&mut self, state: &[u8]) -> Result<(), LifecycleError> {
         self.inner.set_state(state)
     }

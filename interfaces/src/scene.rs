@@ -329,6 +329,12 @@ pub struct Record {
     /// long run records its shapes more rarely. The last step is always recorded.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub shapes_interval: Option<u64>,
+    /// Steps between snapshots of the fields for viewing (each node that can: the fluid's
+    /// velocity, pressure, vorticity and force density at cell centres, the filaments' nodes),
+    /// recorded in run.mcap and written as VTK files with a run.pvd for ParaView. None: no
+    /// snapshots.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fields_every: Option<u64>,
 }
 
 impl Default for Record {
@@ -337,11 +343,17 @@ impl Default for Record {
             interval: ten(),
             markers: false,
             shapes_interval: None,
+            fields_every: None,
         }
     }
 }
 
 impl Record {
+    /// Whether the fields are snapshot after step `step` (counted from 1).
+    pub fn fields_at(&self, step: u64) -> bool {
+        self.fields_every.is_some_and(|k| step.is_multiple_of(k))
+    }
+
     /// Whether the record after step `step` (counted from 1) holds the filaments' shapes.
     pub fn shapes_at(&self, step: u64, last: u64) -> bool {
         step == last || step.is_multiple_of(self.shapes_interval.unwrap_or(self.interval))
@@ -529,6 +541,9 @@ impl Scene {
                     ),
                 ));
             }
+        }
+        if let Some(k) = self.record.fields_every {
+            within("record.fields_every", k, 1, MAX_STEPS)?;
         }
         self.coupling.validate()?;
         Ok(())

@@ -42,7 +42,7 @@ impl From<std::io::Error> for CheckError {
 /// after the first line does not make it a success).
 pub fn check(path: &Path, out: &mut dyn Write) -> Result<Scene, CheckError> {
     let s = load(path)?;
-    let a = available();
+    let a = available(Path::new("."));
     let verdict = fits_in(&s, a);
     let first = match &verdict {
         Ok(()) => "valid".to_string(),
@@ -131,6 +131,28 @@ fn plan(
         )),
         bytes as f64 / 1e6
     )?;
+    if let Some((count, each)) = snapshot_bytes(s) {
+        let every = s.record.fields_every.unwrap_or(0);
+        if count == 0 {
+            writeln!(
+                out,
+                "  snapshots: none (record.fields_every = {every} is beyond the run's {} steps)",
+                s.run.steps
+            )?;
+        } else {
+            writeln!(
+                out,
+                "  snapshots: {count} (every {every} steps), ≈ {:.2} MB each: ≈ {:.1} MB of VTK \
+                 files in snapshots/ and as much in run.mcap; {} free where the run writes",
+                each as f64 / 1e6,
+                (count * each) as f64 / 1e6,
+                a.disk.map_or("unknown".to_string(), |d| format!(
+                    "{:.1} GB",
+                    d as f64 / 1e9
+                ))
+            )?;
+        }
+    }
     if s.record.markers && s.marker_count() > 0 {
         use crate::record::exchange_bytes;
         let m = s.marker_count();
@@ -252,21 +274,37 @@ pub fn estimates(scene: &Scene) -> Vec<(&'static str, NodeMemory)> {
     out
 }
 
-/// What this machine has free: available memory (MemAvailable) and free space on /dev/shm.
+/// What this machine has free: available memory (MemAvailable), free space on /dev/shm, and
+/// free space where the run's files go.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Available {
     pub memory: Option<u64>,
     pub shm: Option<u64>,
+    pub disk: Option<u64>,
 }
 
-pub fn available() -> Available {
+/// Free bytes on the filesystem of `path` (or of its nearest existing ancestor).
+fn free_disk(path: &Path) -> Option<u64> {
+    let abs = std::path::absolute(path).ok()?;
+    let existing = abs.ancestors().find(|p| p.exists())?;
+    rustix::fs::statvfs(existing)
+        .ok()
+        .map(|s| s.f_bavail * s.f_frsize)
+}
+
+/// What this machine has free, for a run writing into `out`.
+pub fn available(out: &Path) -> Available {
     let memory = std::fs::read_to_string("/proc/meminfo")
         .ok()
         .and_then(|m| crate::spawn::kilobytes(&m, "MemAvailable:"));
     let shm = rustix::fs::statvfs("/dev/shm")
         .ok()
         .map(|s| s.f_bavail * s.f_frsize);
-    Available { memory, shm }
+    Available {
+        memory,
+        shm,
+        disk: free_disk(out),
+    }
 }
 
 /// A scene too large for this machine.
@@ -276,6 +314,40 @@ pub enum MemoryError {
     Memory { need: f64, available: f64 },
     #[error("needs ≈ {need:.3} GB of shared memory for its ports, but /dev/shm has {free:.3} GB free; reduce the markers, or enlarge /dev/shm (e.g. docker --shm-size)")]
     SharedMemory { need: f64, free: f64 },
+    #[error("its snapshots (record.fields_every = {every}: {count} of ≈ {each:.1} MB, in VTK files and in run.mcap) need ≈ {need:.2} GB of disk, but {free:.2} GB is free where the run writes; raise record.fields_every")]
+    Disk {
+        every: u64,
+        count: u64,
+        each: f64,
+        need: f64,
+        free: f64,
+    },
+}
+
+/// The snapshots of `scene`: how many, and the bytes of one step's (every node's files).
+/// The fluid's: ten f64 a cell (velocity, pressure, vorticity, force density); the filaments':
+/// eight f64 a node (position, tension, curvature, velocity) and the lines' connectivity; each
+/// with a header of about a kilobyte.
+pub fn snapshot_bytes(scene: &Scene) -> Option<(u64, u64)> {
+    let every = scene.record.fields_every?;
+    let count = scene.run.steps / every;
+    let cells = scene
+        .fluid
+        .as_ref()
+        .map_or(0, |f| f.cells.iter().product::<usize>()) as u64;
+    let nodes = (scene.filaments.as_ref().map_or(0, |f| f.nodes) * scene.filament_count()) as u64;
+    let filaments = scene.filament_count() as u64;
+    let fluid = if scene.fluid.is_some() {
+        cells * 80 + 1024
+    } else {
+        0
+    };
+    let lines = if nodes > 0 {
+        nodes * 72 + filaments * 16 + 2048
+    } else {
+        0
+    };
+    Some((count, fluid + lines))
 }
 
 /// The memory the whole run needs at most: every node's own memory, every shared segment once
@@ -292,8 +364,8 @@ pub fn need(scene: &Scene) -> (u64, u64) {
 
 /// Refuse `scene` if it cannot fit in what this machine has available now; `shared`: its
 /// nodes talk through shared memory (not so for threads over the in-process transport).
-pub fn fits(scene: &Scene, shared: bool) -> Result<(), MemoryError> {
-    let a = available();
+pub fn fits(scene: &Scene, shared: bool, out: &Path) -> Result<(), MemoryError> {
+    let a = available(out);
     fits_in(
         scene,
         Available {
@@ -317,6 +389,19 @@ pub fn fits_in(scene: &Scene, a: Available) -> Result<(), MemoryError> {
             need: gb(shm),
             free: gb(s),
         });
+    }
+    if let (Some((count, each)), Some(free)) = (snapshot_bytes(scene), a.disk) {
+        // Each snapshot twice: its VTK file and its copy in run.mcap.
+        let need = 2 * count * each;
+        if need > free {
+            return Err(MemoryError::Disk {
+                every: scene.record.fields_every.unwrap_or(0),
+                count,
+                each: each as f64 / 1e6,
+                need: gb(need),
+                free: gb(free),
+            });
+        }
     }
     Ok(())
 }
@@ -347,7 +432,8 @@ mod tests {
                 &s,
                 Available {
                     memory: plenty,
-                    shm: plenty
+                    shm: plenty,
+                    disk: None,
                 }
             ),
             Ok(())
@@ -357,7 +443,8 @@ mod tests {
                 &s,
                 Available {
                     memory: None,
-                    shm: None
+                    shm: None,
+                    disk: None,
                 }
             ),
             Ok(())
@@ -367,6 +454,7 @@ mod tests {
             Available {
                 memory: Some(total - 1),
                 shm: plenty,
+                disk: None,
             },
         )
         .unwrap_err();
@@ -377,6 +465,7 @@ mod tests {
             Available {
                 memory: plenty,
                 shm: Some(shm - 1),
+                disk: None,
             },
         )
         .unwrap_err();
@@ -387,11 +476,48 @@ mod tests {
                 &s,
                 Available {
                     memory: Some(total),
-                    shm: Some(shm)
+                    shm: Some(shm),
+                    disk: None,
                 }
             ),
             Ok(())
         );
+    }
+
+    #[test]
+    fn snapshots_beyond_the_free_disk_are_refused_and_within_it_are_not() {
+        let mut s = quickstart();
+        s.record.fields_every = Some(100);
+        let (count, each) = snapshot_bytes(&s).unwrap();
+        // 400 steps: 4 snapshots; the fluid's 32³ cells of ten f64 dominate one.
+        assert_eq!(count, 4);
+        assert!(
+            each > 32 * 32 * 32 * 80 && each < 32 * 32 * 32 * 81,
+            "{each}"
+        );
+        let free = |disk| Available {
+            memory: None,
+            shm: None,
+            disk: Some(disk),
+        };
+        // Each twice: the VTK file and its copy in run.mcap.
+        assert_eq!(fits_in(&s, free(2 * count * each)), Ok(()));
+        let e = fits_in(&s, free(2 * count * each - 1)).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                MemoryError::Disk {
+                    every: 100,
+                    count: 4,
+                    ..
+                }
+            ),
+            "{e}"
+        );
+        assert!(e.to_string().contains("raise record.fields_every"), "{e}");
+        s.record.fields_every = None;
+        assert_eq!(snapshot_bytes(&s), None);
+        assert_eq!(fits_in(&s, free(0)), Ok(()));
     }
 
     #[test]

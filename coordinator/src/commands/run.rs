@@ -456,7 +456,7 @@ fn accept(a: &RunArgs) -> Result<Accepted, RunCommandError> {
             ),
         });
     }
-    super::check::fits(&scene, shared).map_err(|e| {
+    super::check::fits(&scene, shared, &a.out).map_err(|e| {
         RunCommandError::Scene(SceneError {
             path: a.scene.clone(),
             why: e.to_string(),
@@ -520,6 +520,7 @@ fn summary_of(
         "steps_completed": outcome.steps_completed,
         "steps_requested": scene.run.steps,
         "records": outcome.records,
+        "snapshots": outcome.snapshots,
         "wall_seconds": wall,
         "seconds_per_step": outcome.loop_seconds / taken.max(1) as f64,
         "startup_seconds": wall - outcome.loop_seconds,
@@ -865,9 +866,21 @@ pub fn run(a: &RunArgs) -> Result<Finished, RunCommandError> {
         Ending::Failed { node, step, cause } => Err(RunCommandError::Failed { node, step, cause }),
         _ => {
             // The closing line; a closed stdout does not undo a finished run.
+            let snapshots = match scene.record.fields_every {
+                None => String::new(),
+                Some(k) if outcome.snapshots == 0 => format!(
+                    "; no snapshot: record.fields_every = {k} is beyond the {} steps run",
+                    outcome.steps_completed - opts.start_step
+                ),
+                Some(_) => format!(
+                    "; {} snapshots, for ParaView: {}",
+                    outcome.snapshots,
+                    out.join("run.pvd").display()
+                ),
+            };
             let _ = writeln!(
                 std::io::stdout(),
-                "{}: {} ({} steps in {wall:.2} s); {}",
+                "{}: {} ({} steps in {wall:.2} s); {}{snapshots}",
                 scene.run.name,
                 status,
                 outcome.steps_completed,
