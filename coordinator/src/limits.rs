@@ -11,7 +11,10 @@
 //! 1.5 (Δt 6.4e-2) and the fluid alone to 2.06 (validation/fluid/stability.md). Weakening the
 //! repulsion tenfold at Δt 1.6e-2 (Re 10) does not save the run: the marker then goes through
 //! the wall at step 197 instead of 153; without repulsion a filament placed near a wall drifts
-//! through it by t ≈ 0.5 at any Δt.
+//! through it by t ≈ 0.5 at any Δt. Over a long run a rarer, closer contact can fail at a Δt
+//! that passed to t = 20: the campaign's nominal Re 10, φ 0.053, B̃ 0.5 case at 8e-3 threw a
+//! marker to y = 70 at t = 154 (validation/speed-accuracy/long_runs.md): that kind is listed
+//! stable to 4e-3 and failing at 8e-3.
 
 use interfaces::scene::Scene;
 use interfaces::thickness::Thickness;
@@ -29,12 +32,13 @@ pub struct Measured {
 }
 
 pub const MEASURED: [Measured; 8] = [
+    // To t = 20 it ran at 8e-3 and failed at 1.6e-2; at 8e-3 it failed at t = 154.
     Measured {
         thickness: Thickness::Nominal,
         reynolds: 10.0,
         volume_fraction: 0.053,
-        stable: 8e-3,
-        failed: 1.6e-2,
+        stable: 4e-3,
+        failed: 8e-3,
     },
     Measured {
         thickness: Thickness::Nominal,
@@ -179,7 +183,7 @@ pub fn describe(s: &Scene) -> (Vec<String>, Vec<String>) {
             lines.push(format!(
                 "contacts (explicit Morse repulsion and lubrication, what fails first): measured \
                  stable to Δt = {} under the {} rule at Re {}, φ {}, failing at {} (a marker \
-                 through a wall; validation/speed-accuracy)",
+                 thrown through a wall or out of the channel; validation/speed-accuracy)",
                 m.stable,
                 rule(m.thickness),
                 m.reynolds,
@@ -263,11 +267,11 @@ mod tests {
             s.fluid.as_mut().unwrap().reynolds = re.parse().unwrap();
             describe(&s).1
         };
-        // Re 10 under the nominal rule: stable to 8e-3, failed at 1.6e-2.
-        assert!(at(8e-3, "10").is_empty());
-        let w = at(1.2e-2, "10");
+        // Re 10 under the nominal rule: stable to 4e-3, failed at 8e-3 (at t = 154).
+        assert!(at(4e-3, "10").is_empty());
+        let w = at(6e-3, "10");
         assert!(
-            w.len() == 1 && w[0].contains("contact") && w[0].contains("0.008"),
+            w.len() == 1 && w[0].contains("contact") && w[0].contains("0.004"),
             "{w:?}"
         );
         // Re 0.1: stable to 4e-3.

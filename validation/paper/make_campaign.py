@@ -34,25 +34,29 @@ WINDOW = {rule: round(2 * cox_period(a), 1) for rule, a in ASPECT.items()}
 # The chosen Δt of each corner (rule, Re, B̃, φ): validation/speed-accuracy/table.md, the
 # cheapest Δt within 1 % of the Δt/2 run and 2× below the first failure. The grid rule at
 # Re 0.1, φ 0.106 fails at 2e-3 and has no admissible Δt in the study: it runs at 1e-3, the
-# largest that ran (its accuracy unchecked; issue 28, item 8).
+# largest that ran (its accuracy unchecked; issue 28, item 8). The study's runs end at t = 20:
+# the campaign's first case at 8e-3 (nominal, Re 10, B̃ 0.5, φ 0.053) failed at t = 154.08
+# (step 19260: a marker thrown to y = 70 after a close contact), so the Re 10, φ 0.053 kinds
+# chosen at 8e-3 run at 4e-3 (validation/speed-accuracy/long_runs.md).
 CHOSEN = {
-    ("nominal", 10.0, 0.5, 0.053): 8e-3, ("nominal", 10.0, 0.005, 0.053): 8e-3,
+    ("nominal", 10.0, 0.5, 0.053): 4e-3, ("nominal", 10.0, 0.005, 0.053): 4e-3,
     ("nominal", 0.1, 0.5, 0.053): 2e-3, ("nominal", 0.1, 0.005, 0.053): 2e-3,
     ("nominal", 10.0, 0.5, 0.106): 4e-3, ("nominal", 10.0, 0.005, 0.106): 4e-3,
     ("nominal", 0.1, 0.5, 0.106): 2e-3, ("nominal", 0.1, 0.005, 0.106): 4e-3,
-    ("grid", 10.0, 0.5, 0.053): 8e-3, ("grid", 10.0, 0.005, 0.053): 4e-3,
+    ("grid", 10.0, 0.5, 0.053): 4e-3, ("grid", 10.0, 0.005, 0.053): 4e-3,
     ("grid", 0.1, 0.5, 0.053): 2e-3, ("grid", 0.1, 0.005, 0.053): 2e-3,
     ("grid", 10.0, 0.5, 0.106): 4e-3, ("grid", 10.0, 0.005, 0.106): 2e-3,
     ("grid", 0.1, 0.5, 0.106): 1e-3, ("grid", 0.1, 0.005, 0.106): 1e-3,
 }
 # Wall seconds a strain unit there (the same table, a loaded machine: good to a factor 1.5),
 # for the projection only.
+# (The three kinds moved from 8e-3 to 4e-3 take twice their cost at 8e-3.)
 COST = {
-    ("nominal", 10.0, 0.5, 0.053): 3.3, ("nominal", 10.0, 0.005, 0.053): 6.0,
+    ("nominal", 10.0, 0.5, 0.053): 6.6, ("nominal", 10.0, 0.005, 0.053): 12.0,
     ("nominal", 0.1, 0.5, 0.053): 15.6, ("nominal", 0.1, 0.005, 0.053): 20.1,
     ("nominal", 10.0, 0.5, 0.106): 11.7, ("nominal", 10.0, 0.005, 0.106): 22.6,
     ("nominal", 0.1, 0.5, 0.106): 94.3, ("nominal", 0.1, 0.005, 0.106): 33.4,
-    ("grid", 10.0, 0.5, 0.053): 14.5, ("grid", 10.0, 0.005, 0.053): 25.6,
+    ("grid", 10.0, 0.5, 0.053): 29.0, ("grid", 10.0, 0.005, 0.053): 25.6,
     ("grid", 0.1, 0.5, 0.053): 85.7, ("grid", 0.1, 0.005, 0.053): 51.6,
     ("grid", 10.0, 0.5, 0.106): 102.9, ("grid", 10.0, 0.005, 0.106): 138.9,
     # 1e-3, never measured to a cost: twice the 2e-3 runs' 85.7 and 51.6 at φ 0.053, scaled
