@@ -83,6 +83,8 @@ pub struct Recorded {
     pub scene: Scene,
     pub series: Series,
     pub last_shapes: Vec<Vec<[f64; 3]>>,
+    /// The fluid's last snapshot (`[record] fields_every`), if any was recorded.
+    pub last_fluid: Option<interfaces::snapshot::Snapshot>,
     pub complete: bool,
     /// Every step's coupling (`/coupling`): time at its end, iterations, final residual
     /// (NaN: explicit), converged.
@@ -105,6 +107,7 @@ pub fn read(path: &Path) -> Result<Recorded, String> {
     let scene = scene.ok_or_else(|| format!("{}: no scene recorded", path.display()))?;
     let mut series = Series::default();
     let mut last_shapes = vec![];
+    let mut last_fluid = None;
     let mut coupling = vec![];
     let mut complete = true;
     let stream =
@@ -180,6 +183,12 @@ pub fn read(path: &Path) -> Result<Recorded, String> {
                 v["residual"].as_f64().unwrap_or(f64::NAN),
                 v["converged"].as_bool().unwrap_or(true),
             ));
+        } else if m.channel.topic == crate::record::TOPIC_SNAPSHOT {
+            let s = interfaces::snapshot::Snapshot::from_bytes(&m.data)
+                .map_err(|e| format!("{}: a snapshot: {e}", path.display()))?;
+            if s.node == "fluid" {
+                last_fluid = Some(s);
+            }
         } else if m.channel.topic == crate::record::TOPIC_FILAMENTS {
             let v: Value = serde_json::from_slice(&m.data).map_err(|e| e.to_string())?;
             last_shapes = v["entities"][0]["lines"]
@@ -212,6 +221,7 @@ pub fn read(path: &Path) -> Result<Recorded, String> {
         scene,
         series,
         last_shapes,
+        last_fluid,
         complete,
         coupling,
     })
@@ -379,6 +389,7 @@ pub fn write(recorded: &Recorded, out: &Path, from: Option<f64>) -> Result<Value
         .map_err(|e| format!("viscosity.png: {e}"))?;
     plot_shapes(&recorded.last_shapes, &out.join("shapes.png"))
         .map_err(|e| format!("shapes.png: {e}"))?;
+    plot_snapshot(recorded, &out.join("snapshot.png")).map_err(|e| format!("snapshot.png: {e}"))?;
     std::fs::write(out.join("shapes.csv"), shapes_csv(&recorded.last_shapes))
         .map_err(|e| format!("shapes.csv: {e}"))?;
     if !recorded.coupling.is_empty() {
@@ -627,6 +638,96 @@ fn shapes_csv(shapes: &[Vec<[f64; 3]>]) -> String {
     csv
 }
 
+/// The streamwise velocity disturbance u − U(y) in the mid plane z = l_z/2 of a fluid snapshot,
+/// U the undisturbed Couette flow of `scene` (γ̇ (y − l_y/2) plus the frame's velocity): the
+/// cells (nx, ny) and the values, x fastest.
+pub fn disturbance(
+    s: &interfaces::snapshot::Snapshot,
+    scene: &Scene,
+) -> Option<(usize, usize, Vec<f64>)> {
+    let interfaces::snapshot::Mesh::Image { cells, spacing, .. } = s.mesh else {
+        return None;
+    };
+    let f = scene.fluid.as_ref()?;
+    let u = s.array("velocity")?;
+    let [nx, ny, nz] = cells;
+    let k = nz / 2;
+    let ly = spacing[1] * ny as f64;
+    let mut out = Vec::with_capacity(nx * ny);
+    for j in 0..ny {
+        let y = (j as f64 + 0.5) * spacing[1];
+        let couette = f.shear_rate * (y - 0.5 * ly) + f.frame_velocity[0];
+        for i in 0..nx {
+            out.push(u.values[3 * ((k * ny + j) * nx + i)] - couette);
+        }
+    }
+    Some((nx, ny, out))
+}
+
+/// `snapshot.png`: the filaments of the last record projected on the shear plane (x, y), over
+/// the streamwise velocity disturbance in the mid plane of the fluid's last snapshot when the
+/// run recorded one (the paper's Fig. 1 style).
+fn plot_snapshot(recorded: &Recorded, path: &Path) -> Result<(), Box<dyn std::error::Error>> {
+    use plotters::prelude::*;
+    let scene = &recorded.scene;
+    let Some(f) = scene.fluid.as_ref() else {
+        return Ok(());
+    };
+    let (lx, ly) = (f.size[0], f.size[1]);
+    let (w, h) = (720u32, (720.0 * ly / lx).clamp(240.0, 1200.0) as u32 + 60);
+    let root = BitMapBackend::new(path, (w, h)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let field = recorded
+        .last_fluid
+        .as_ref()
+        .and_then(|s| disturbance(s, scene).map(|d| (s.time, d)));
+    let caption = match &field {
+        Some((t, (_, _, v))) => format!(
+            "filaments (last record) over u − U(y) at z = l_z/2, t = {t:.4} (max |u − U| = {:.3e})",
+            v.iter().fold(0.0_f64, |m, x| m.max(x.abs()))
+        ),
+        None => "filaments at the last record (no fields recorded: [record] fields_every)".into(),
+    };
+    let mut chart = ChartBuilder::on(&root)
+        .caption(caption, ("sans-serif", 14))
+        .margin(10)
+        .x_label_area_size(32)
+        .y_label_area_size(40)
+        .build_cartesian_2d(0.0..lx, 0.0..ly)?;
+    chart.configure_mesh().x_desc("x").y_desc("y").draw()?;
+    if let Some((_, (nx, ny, v))) = &field {
+        let (dx, dy) = (lx / *nx as f64, ly / *ny as f64);
+        let top = v.iter().fold(0.0_f64, |m, x| m.max(x.abs())).max(1e-300);
+        // Blue (slower than the shear flow) through white to red (faster).
+        let colour = |x: f64| {
+            let a = (x / top).clamp(-1.0, 1.0);
+            let fade = |c: f64| (255.0 * (1.0 - a.abs()) + c * a.abs()) as u8;
+            if a < 0.0 {
+                RGBColor(fade(30.0), fade(60.0), fade(200.0))
+            } else {
+                RGBColor(fade(200.0), fade(40.0), fade(30.0))
+            }
+        };
+        chart.draw_series((0..*ny).flat_map(|j| {
+            (0..*nx).map(move |i| {
+                let (x0, y0) = (i as f64 * dx, j as f64 * dy);
+                Rectangle::new(
+                    [(x0, y0), (x0 + dx, y0 + dy)],
+                    colour(v[j * nx + i]).filled(),
+                )
+            })
+        }))?;
+    }
+    for line in &recorded.last_shapes {
+        chart.draw_series(LineSeries::new(
+            line.iter().map(|p| (p[0], p[1])),
+            BLACK.mix(0.7).stroke_width(1),
+        ))?;
+    }
+    root.present()?;
+    Ok(())
+}
+
 fn plot_shapes(shapes: &[Vec<[f64; 3]>], path: &Path) -> Result<(), Box<dyn std::error::Error>> {
     use plotters::prelude::*;
     let root = BitMapBackend::new(path, (560, 560)).into_drawing_area();
@@ -672,6 +773,58 @@ fn plot_shapes(shapes: &[Vec<[f64; 3]>], path: &Path) -> Result<(), Box<dyn std:
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_disturbance_is_the_velocity_less_the_couette_flow_in_the_mid_plane() {
+        use interfaces::snapshot::{Array, Mesh, Snapshot};
+        let mut scene = Scene::from_toml(
+            &std::fs::read_to_string(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/../scenes/quickstart.toml"
+            ))
+            .unwrap(),
+        )
+        .unwrap();
+        let f = scene.fluid.as_mut().unwrap();
+        f.shear_rate = 0.5;
+        f.frame_velocity = [0.25, 0.0];
+        let (nx, ny, nz, h) = (4, 5, 6, 0.4);
+        // u = Couette + 0.1 in the mid plane k = 3 at cell (1, 2) only; Couette elsewhere.
+        let mut values = vec![0.0; 3 * nx * ny * nz];
+        for k in 0..nz {
+            for j in 0..ny {
+                for i in 0..nx {
+                    let y = (j as f64 + 0.5) * h;
+                    let mut u = 0.5 * (y - 0.5 * ny as f64 * h) + 0.25;
+                    if (i, j, k) == (1, 2, 3) {
+                        u += 0.1;
+                    }
+                    values[3 * ((k * ny + j) * nx + i)] = u;
+                }
+            }
+        }
+        let s = Snapshot {
+            node: "fluid".into(),
+            step: 1,
+            time: 0.1,
+            mesh: Mesh::Image {
+                cells: [nx, ny, nz],
+                spacing: [h; 3],
+                origin: [0.0; 3],
+            },
+            arrays: vec![Array {
+                name: "velocity".into(),
+                components: 3,
+                values,
+            }],
+        };
+        let (x, y, d) = disturbance(&s, &scene).unwrap();
+        assert_eq!((x, y), (nx, ny));
+        for (n, v) in d.iter().enumerate() {
+            let want = if n == 2 * nx + 1 { 0.1 } else { 0.0 };
+            assert!((v - want).abs() < 1e-14, "cell {n}: {v}");
+        }
+    }
 
     #[test]
     fn a_diagnostic_that_is_not_finite_in_some_records_keeps_its_column() {

@@ -513,6 +513,9 @@ pub fn join(
         out.coupling.retain(|c| c.0 <= t + 0.5 * dt);
         out.coupling
             .extend(next.coupling.iter().filter(|c| c.0 > t + 0.5 * dt));
+        if next.last_fluid.is_some() {
+            out.last_fluid = next.last_fluid;
+        }
         if !next.last_shapes.is_empty() {
             out.last_shapes = next.last_shapes;
         }
@@ -1076,6 +1079,7 @@ filaments.bending = 6.52
                 rows: times.iter().map(|&t| vec![value(t), wall, wall]).collect(),
             },
             last_shapes: vec![],
+            last_fluid: None,
             complete: true,
             coupling: times.iter().map(|&t| (t, 1, 0.0, true)).collect(),
         }

@@ -151,6 +151,22 @@ fn the_snapshots_read_back_in_vtk_as_recorded_and_the_series_lists_each_with_its
         (each * 1e6 - files).abs() < 0.01 * files,
         "{each} MB against {files} B"
     );
+    // The report draws the suspension over the fluid's last snapshot.
+    let report = dir.join("report");
+    let o = cosim()
+        .arg("report")
+        .arg(out.join("run.mcap"))
+        .arg("--out")
+        .arg(&report)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let png = std::fs::read(report.join("snapshot.png")).unwrap();
+    assert!(
+        png.starts_with(b"\x89PNG") && png.len() > 10_000,
+        "{}",
+        png.len()
+    );
     // `cosim export` writes the same files from the record alone.
     let exported = dir.join("exported");
     let o = cosim()

@@ -82,7 +82,7 @@ pub fn report(
     }
     writeln!(
         out,
-        "  wrote {}/report.json, series.csv, viscosity.png, shapes.png{}",
+        "  wrote {}/report.json, series.csv, viscosity.png, shapes.png, snapshot.png{}",
         dir.display(),
         if recorded.coupling.is_empty() {
             ""
