@@ -263,3 +263,47 @@ fn a_run_without_snapshots_says_so_and_export_and_check_refuse_what_cannot_be() 
     assert!(!dir.join("huge").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn the_analysis_example_recomputes_the_reports_viscosity_and_end_to_end_distance() {
+    let dir = work("analyse");
+    let out = dir.join("out");
+    let o = run(&tests::scenes().join("quickstart.toml"), &out);
+    assert!(o.status.success(), "{}", text(&o));
+    let report = dir.join("report");
+    let o = cosim()
+        .arg("report")
+        .arg(out.join("run.mcap"))
+        .arg("--out")
+        .arg(&report)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(report.join("report.json")).unwrap())
+            .unwrap();
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/analyse_run.py");
+    let o = Command::new("python3")
+        .arg(script)
+        .arg(out.join("run.mcap"))
+        .arg("--json")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let mine: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(mine["from"], r["window"]["from"]);
+    assert_eq!(mine["records"], r["window"]["records"]);
+    // From the raw wall stresses and the recorded points, against the report's averages (the
+    // sums in another order: round-off).
+    for (k, theirs) in [
+        ("eta_wall", &r["averages"]["eta_wall"]["mean"]),
+        (
+            "mean_end_to_end",
+            &r["averages"]["filaments.mean_end_to_end"]["mean"],
+        ),
+    ] {
+        let (a, b) = (mine[k].as_f64().unwrap(), theirs.as_f64().unwrap());
+        assert!((a - b).abs() <= 1e-12 * b.abs(), "{k}: {a} against {b}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
