@@ -1,8 +1,9 @@
 //! The filaments for viewing ([`interfaces::snapshot`]): one polyline a filament, with at each
 //! node its position, tension, curvature and velocity.
 //!
-//! - tension: the model's tension lives on the segments; a node takes the mean of its two
-//!   segments, and a free end the free-end condition T = 0;
+//! - tension: T of the model's equation (crate::filament: a X_tt = (T X_s)_s − B X_ssss + …,
+//!   in the units of B/L², like the forces per unit length f) lives on the segments; a node
+//!   takes the mean of its two segments, and a free end the free-end condition T = 0;
 //! - curvature: |∂²X/∂s²| by the second difference (Δs the node spacing), 0 at a free end
 //!   (X_ss = 0 there);
 //! - velocity: the second-order backward difference of the last three positions,
