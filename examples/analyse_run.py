@@ -14,7 +14,8 @@ What the record holds (docs/ports.md has every channel):
 
 Computed here, over the window t ≥ T (default: half the recorded time, as `cosim report`):
 - η_wall = Re (τ_bottom + τ_top) / (2 γ̇), the relative viscosity from the walls' momentum;
-- the mean end-to-end distance |X(L) − X(0)| of the filaments, from their recorded points.
+- the mean end-to-end distance |X(L) − X(0)| of the filaments, from their recorded points (over
+  the records that hold the shapes: all of them unless `[record] shapes_interval` is set).
 """
 import argparse
 import json
@@ -56,7 +57,9 @@ def main():
     ap.add_argument("--json", action="store_true", help="print the results as JSON")
     a = ap.parse_args()
     scene, diagnostics, shapes = read(a.mcap)
-    re, rate = scene["fluid"]["reynolds"], scene["fluid"].get("shear_rate", 1.0)
+    re, rate = scene["fluid"]["reynolds"], scene["fluid"].get("shear_rate", 0.0)  # the scene's default
+    if rate == 0.0:
+        sys.exit(f"{a.mcap}: fluid.shear_rate = 0: no shear, η_wall is not defined")
 
     t = np.array([d[0] for d in diagnostics])
     tau = np.array([0.5 * (d[1]["fluid"]["wall_shear_bottom"] + d[1]["fluid"]["wall_shear_top"])

@@ -47,7 +47,7 @@ enum Command {
         from: Option<f64>,
     },
     /// The snapshots of a run recorded with `[record] fields_every = N` as VTK files for
-    /// ParaView: DIR/snapshots/<node>-<step>.vti (the fluid: velocity, pressure, vorticity and
+    /// ParaView: DIR/snapshots/<node>-<step, 9 digits>.vti (the fluid: velocity, pressure, vorticity and
     /// force density at cell centres) and .vtp (the filaments: position, tension, curvature and
     /// velocity at the nodes), and DIR/run.pvd, the series with its times.
     Export {

@@ -332,29 +332,10 @@ fn snapshot<T: Transport>(
             return Err(fail(&side.name, step, format!("snapshot: {}", r.message())));
         }
         let file = dir.join(format!("{}-{step}.snapshot", side.name));
-        let bad = |e: String| {
-            fail(
-                &side.name,
-                step,
-                format!("snapshot {}: {e}", file.display()),
-            )
-        };
-        let bytes = std::fs::read(&file).map_err(|e| bad(e.to_string()))?;
-        let s =
-            interfaces::snapshot::Snapshot::from_bytes(&bytes).map_err(|e| bad(e.to_string()))?;
-        if s.node != side.name || s.step != step {
-            return Err(bad(format!(
-                "it is {}'s of step {}, asked of {} at step {step}",
-                s.node, s.step, side.name
-            )));
-        }
-        if let Some(r) = recorder.as_deref_mut() {
-            r.record_snapshot(time, &bytes)
-                .map_err(|e| fail("coordinator", step, format!("recording: {e}")))?;
-        }
-        crate::vtk::write(dir, &s)
-            .and_then(|_| std::fs::remove_file(&file))
-            .map_err(|e| fail("coordinator", step, format!("snapshot: {e}")))?;
+        let taken = take_snapshot(&file, &side.name, step, time, dir, recorder);
+        // The node's file is the coordinator's to remove, whatever became of it.
+        let _ = std::fs::remove_file(&file);
+        taken?;
         written += 1;
     }
     if written > 0 {
@@ -362,6 +343,33 @@ fn snapshot<T: Transport>(
             .map_err(|e| fail("coordinator", step, format!("run.pvd: {e}")))?;
     }
     Ok(written)
+}
+
+/// Read the snapshot `file` that `node` wrote after `step`, record it and write its VTK file.
+fn take_snapshot(
+    file: &std::path::Path,
+    node: &str,
+    step: u64,
+    time: f64,
+    dir: &std::path::Path,
+    recorder: &mut Option<&mut Recorder>,
+) -> Result<(), Ending> {
+    let bad = |e: String| fail(node, step, format!("snapshot {}: {e}", file.display()));
+    let bytes = std::fs::read(file).map_err(|e| bad(e.to_string()))?;
+    let s = interfaces::snapshot::Snapshot::from_bytes(&bytes).map_err(|e| bad(e.to_string()))?;
+    if s.node != node || s.step != step {
+        return Err(bad(format!(
+            "it is {}'s of step {}, asked of {node} at step {step}",
+            s.node, s.step
+        )));
+    }
+    if let Some(r) = recorder.as_deref_mut() {
+        r.record_snapshot(time, &bytes)
+            .map_err(|e| fail("coordinator", step, format!("recording: {e}")))?;
+    }
+    crate::vtk::write(dir, &s)
+        .map(|_| ())
+        .map_err(|e| fail("coordinator", step, format!("snapshot: {e}")))
 }
 
 /// Drive a run to its end. `handles[k]` is the node of `ports` side k.

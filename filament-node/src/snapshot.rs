@@ -3,22 +3,27 @@
 //!
 //! - tension: T of the model's equation (crate::filament: a X_tt = (T X_s)_s − B X_ssss + …,
 //!   in the units of B/L², like the forces per unit length f) lives on the segments; a node
-//!   takes the mean of its two segments, and a free end the free-end condition T = 0;
-//! - curvature: |∂²X/∂s²| by the second difference (Δs the node spacing), 0 at a free end
-//!   (X_ss = 0 there);
+//!   takes the mean of its two segments, a free end the free-end condition T = 0, a fixed end
+//!   (hinged, clamped) its segment's;
+//! - curvature: |∂²X/∂s²| by the second difference (Δs the node spacing); 0 at a free or hinged
+//!   end (X_ss = 0 there), the one-sided second-order difference at a clamped end;
 //! - velocity: the second-order backward difference of the last three positions,
 //!   (3Xⁿ − 4Xⁿ⁻¹ + Xⁿ⁻²)/(2Δt).
 
-use crate::filament::Filament;
+use crate::filament::{End, Filament};
 use interfaces::snapshot::{Array, Mesh, Snapshot};
 
-/// Per-node tension of a filament whose segments carry `segments` (one fewer than nodes).
-pub fn node_tension(segments: &[f64]) -> Vec<f64> {
+/// Per-node tension of a filament whose segments carry `segments` (one fewer than nodes), with
+/// the `ends` at s = 0 and s = L.
+pub fn node_tension(segments: &[f64], ends: [End; 2]) -> Vec<f64> {
     let n = segments.len() + 1;
+    let end = |e: End, segment: f64| if matches!(e, End::Free) { 0.0 } else { segment };
     (0..n)
         .map(|i| {
-            if i == 0 || i == n - 1 {
-                0.0
+            if i == 0 {
+                end(ends[0], segments[0])
+            } else if i == n - 1 {
+                end(ends[1], segments[n - 2])
             } else {
                 0.5 * (segments[i - 1] + segments[i])
             }
@@ -26,18 +31,36 @@ pub fn node_tension(segments: &[f64]) -> Vec<f64> {
         .collect()
 }
 
-/// Per-node |X_ss| of nodes `x` spaced `ds` apart.
-pub fn node_curvature(x: &[[f64; 3]], ds: f64) -> Vec<f64> {
+fn norm(c: [f64; 3]) -> f64 {
+    (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt()
+}
+
+/// Per-node |X_ss| of nodes `x` spaced `ds` apart, with the `ends` at s = 0 and s = L.
+pub fn node_curvature(x: &[[f64; 3]], ds: f64, ends: [End; 2]) -> Vec<f64> {
     let n = x.len();
+    // (2X₀ − 5X₁ + 4X₂ − X₃)/Δs², from the end inwards (`k` steps along).
+    let one_sided = |i: usize, k: isize| {
+        let at = |m: isize| x[(i as isize + m * k) as usize];
+        norm(std::array::from_fn(|a| {
+            (2.0 * at(0)[a] - 5.0 * at(1)[a] + 4.0 * at(2)[a] - at(3)[a]) / (ds * ds)
+        }))
+    };
     (0..n)
         .map(|i| {
-            if i == 0 || i == n - 1 {
-                return 0.0;
+            let end = if i == 0 {
+                Some((ends[0], 1))
+            } else if i == n - 1 {
+                Some((ends[1], -1))
+            } else {
+                None
+            };
+            match end {
+                Some((End::Clamped { .. }, k)) if n >= 4 => one_sided(i, k),
+                Some(_) => 0.0,
+                None => norm(std::array::from_fn(|a| {
+                    (x[i + 1][a] - 2.0 * x[i][a] + x[i - 1][a]) / (ds * ds)
+                })),
             }
-            let c: Vec<f64> = (0..3)
-                .map(|a| (x[i + 1][a] - 2.0 * x[i][a] + x[i - 1][a]) / (ds * ds))
-                .collect();
-            (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt()
         })
         .collect()
 }
@@ -56,8 +79,9 @@ pub fn snapshot(filaments: &[Filament], step: u64, time: f64, dt: f64) -> Snapsh
     for f in filaments {
         let [x, x1, x2] = f.state();
         position.extend(x.iter().flatten());
-        tension.extend(node_tension(f.tension()));
-        curvature.extend(node_curvature(x, f.spacing()));
+        let ends = f.params().ends;
+        tension.extend(node_tension(f.tension(), ends));
+        curvature.extend(node_curvature(x, f.spacing(), ends));
         velocity.extend(node_velocity([x, x1, x2], dt).into_iter().flatten());
     }
     let array = |name: &str, components, values| Array {
@@ -99,19 +123,37 @@ mod tests {
                 })
                 .collect();
             let chord = 2.0 * r * (ds / (2.0 * r)).sin();
-            let k = node_curvature(&x, chord);
+            let k = node_curvature(&x, chord, [End::Free, End::Hinged]);
             assert_eq!([k[0], k[n - 1]], [0.0, 0.0]);
-            k[1..n - 1]
+            let clamped = End::Clamped {
+                direction: [1.0, 0.0, 0.0],
+            };
+            let c = node_curvature(&x, chord, [clamped, clamped]);
+            assert_eq!(c[1..n - 1], k[1..n - 1]);
+            let interior = k[1..n - 1]
                 .iter()
                 .map(|k| (k - 1.0 / r).abs())
-                .fold(0.0, f64::max)
+                .fold(0.0, f64::max);
+            // The one-sided difference at a clamped end: second order.
+            (
+                interior,
+                (c[0] - 1.0 / r).abs().max((c[n - 1] - 1.0 / r).abs()),
+            )
         };
         for n in [5, 17, 33] {
-            let e = arc(n);
+            let (e, _) = arc(n);
             assert!(e < 1e-10, "{n} nodes: {e:.3e}");
         }
+        let (e1, e2) = (arc(17).1, arc(33).1);
+        assert!(
+            (3.5..4.5).contains(&(e1 / e2)),
+            "clamped end: {e1:.3e} → {e2:.3e}"
+        );
         let straight: Vec<[f64; 3]> = (0..5).map(|i| [i as f64, 2.0 * i as f64, 0.0]).collect();
-        assert!(node_curvature(&straight, 5f64.sqrt())
+        let clamped = End::Clamped {
+            direction: [1.0, 2.0, 0.0],
+        };
+        assert!(node_curvature(&straight, 5f64.sqrt(), [clamped, clamped])
             .iter()
             .all(|k| k.abs() < 1e-14));
     }
@@ -129,8 +171,16 @@ mod tests {
     }
 
     #[test]
-    fn a_node_takes_the_mean_of_its_segments_tension_and_a_free_end_none() {
-        assert_eq!(node_tension(&[2.0, 4.0, -1.0]), vec![0.0, 3.0, 1.5, 0.0]);
-        assert_eq!(node_tension(&[5.0]), vec![0.0, 0.0]);
+    fn a_node_takes_the_mean_of_its_segments_tension_a_free_end_none_a_fixed_end_its_own() {
+        let free = [End::Free, End::Free];
+        assert_eq!(
+            node_tension(&[2.0, 4.0, -1.0], free),
+            vec![0.0, 3.0, 1.5, 0.0]
+        );
+        assert_eq!(node_tension(&[5.0], free), vec![0.0, 0.0]);
+        assert_eq!(
+            node_tension(&[2.0, 4.0, -1.0], [End::Hinged, End::Free]),
+            vec![2.0, 3.0, 1.5, 0.0]
+        );
     }
 }

@@ -417,7 +417,7 @@ pub fn serve<T: Transport, C: Component>(
                 })?;
                 let bytes = c.snapshot(cmd.step, cmd.time, cmd.dt)?.to_bytes();
                 let path = dir.join(format!("{node}-{}.snapshot", cmd.step));
-                let partial = path.with_extension("partial");
+                let partial = crate::node::partial(&path);
                 std::fs::write(&partial, &bytes)
                     .and_then(|()| std::fs::rename(&partial, &path))
                     .map_err(|e| NodeError::Protocol(format!("{}: {e}", path.display())))?;
@@ -433,7 +433,7 @@ pub fn serve<T: Transport, C: Component>(
                 };
                 let state = crate::state::state_file(header, &c.get_state()?);
                 let path = dir.join(format!("{node}-{}.state", cmd.step));
-                let partial = path.with_extension("partial");
+                let partial = crate::node::partial(&path);
                 std::fs::write(&partial, &state)
                     .and_then(|()| std::fs::rename(&partial, &path))
                     .map_err(|e| NodeError::Protocol(format!("{}: {e}", path.display())))?;
@@ -462,6 +462,15 @@ pub fn serve<T: Transport, C: Component>(
             return Ok(());
         }
     }
+}
+
+/// The temporary name a node writes `path` under before renaming it: the whole name with
+/// `.partial` appended (`fluid-100.state.partial`), so that a state and a snapshot of one step
+/// never share it.
+pub fn partial(path: &std::path::Path) -> std::path::PathBuf {
+    let mut name = path.as_os_str().to_owned();
+    name.push(".partial");
+    name.into()
 }
 
 /// A fault injected into a node for testing the coordinator's fault handling, read from

@@ -39,8 +39,9 @@ impl Mesh {
     /// Values per component of an array on this mesh.
     pub fn entries(&self) -> usize {
         match self {
-            Mesh::Image { cells, .. } => cells.iter().product(),
-            Mesh::Polylines { lines } => lines.iter().sum(),
+            // Saturating: a hostile header's sizes fail the length checks, never wrap.
+            Mesh::Image { cells, .. } => cells.iter().fold(1, |a, &c| a.saturating_mul(c)),
+            Mesh::Polylines { lines } => lines.iter().fold(0, |a, &c| a.saturating_add(c)),
         }
     }
 }
@@ -98,8 +99,26 @@ impl Snapshot {
     }
 
     /// Every array has a positive number of components and the mesh's count of values; a
-    /// polylines mesh has its `position`; names are unique.
+    /// polylines mesh has its `position`; names (the node's and the arrays') are unique, of
+    /// ASCII letters, digits, `_`, `-` and `.` (they become file names and XML attributes).
     pub fn validate(&self) -> Result<(), SnapshotError> {
+        let plain = |s: &str| {
+            !s.is_empty()
+                && s.bytes()
+                    .all(|b| b.is_ascii_alphanumeric() || b"_-.".contains(&b))
+        };
+        if !plain(&self.node) {
+            return Err(SnapshotError::Header(format!(
+                "node name {:?}: letters, digits, _, - and . only",
+                self.node
+            )));
+        }
+        if let Some(a) = self.arrays.iter().find(|a| !plain(&a.name)) {
+            return Err(SnapshotError::Array {
+                name: a.name.clone(),
+                why: "a name of letters, digits, _, - and . only".into(),
+            });
+        }
         let n = self.mesh.entries();
         for (k, a) in self.arrays.iter().enumerate() {
             let bad = |why: String| SnapshotError::Array {
@@ -184,16 +203,17 @@ impl Snapshot {
         let mut at = 16 + len;
         let mut arrays = Vec::with_capacity(h.arrays.len());
         for a in h.arrays {
-            let count = n * a.components;
-            let data = bytes.get(at..at + 8 * count).ok_or_else(|| {
+            let size = n.checked_mul(a.components).and_then(|c| c.checked_mul(8));
+            let end = size.and_then(|b| b.checked_add(at));
+            let data = end.and_then(|end| bytes.get(at..end)).ok_or_else(|| {
                 SnapshotError::Truncated(format!(
                     "array {} needs {} bytes from byte {at}, of {}",
                     a.name,
-                    8 * count,
+                    size.map_or("more than 2^64".to_string(), |b| b.to_string()),
                     bytes.len()
                 ))
             })?;
-            at += 8 * count;
+            at += data.len();
             let values = data
                 .chunks_exact(8)
                 .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
@@ -320,6 +340,24 @@ mod tests {
             }],
         };
         assert_eq!(image.validate(), Ok(()));
+        let mut quoted = image.clone();
+        quoted.arrays[0].name = "u\"x".into();
+        assert!(matches!(
+            quoted.validate(),
+            Err(SnapshotError::Array { .. })
+        ));
+        let mut huge = image.clone();
+        huge.mesh = Mesh::Image {
+            cells: [usize::MAX, 2, 2],
+            spacing: [1.0; 3],
+            origin: [0.0; 3],
+        };
+        let mut bytes = huge.to_bytes();
+        bytes.truncate(bytes.len() - 8 * 72);
+        assert!(matches!(
+            Snapshot::from_bytes(&bytes),
+            Err(SnapshotError::Truncated(_))
+        ));
         assert_eq!(Snapshot::from_bytes(&image.to_bytes()), Ok(image));
     }
 }

@@ -41,7 +41,7 @@ def read_vtk(path):
 
 def main(run):
     run = pathlib.Path(run)
-    out = {"snapshots": [], "max_difference": 0.0, "missing": []}
+    out = {"snapshots": [], "max_difference": 0.0, "missing": [], "nan": False}
     with open(run / "run.mcap", "rb") as f:
         for _, channel, message in make_reader(f).iter_messages(topics=["/snapshot"]):
             header, arrays = decode(message.data)
@@ -65,7 +65,21 @@ def main(run):
                 if ext == "vtp" and name == "position":
                     continue
                 v = vtk_to_numpy(fields.GetArray(name)).reshape(values.shape)
-                out["max_difference"] = max(out["max_difference"], float(np.abs(v - values).max()))
+                if np.isnan(v).any() or np.isnan(values).any():
+                    out["nan"] = True
+                out["max_difference"] = max(out["max_difference"], float(np.nanmax(np.abs(v - values))))
+            if ext == "vti":
+                # Where VTK puts each cell: the x-z mean of u_x in each row of cells against the
+                # undisturbed Couette flow at the row's height (a wrong cell order mixes rows).
+                centres = vtk.vtkCellCenters()
+                centres.SetInputData(data)
+                centres.Update()
+                y = vtk_to_numpy(centres.GetOutput().GetPoints().GetData())[:, 1]
+                u = vtk_to_numpy(fields.GetArray("velocity"))[:, 0]
+                rows = np.unique(np.round(y, 12))
+                means = np.array([u[np.abs(y - r) < 1e-9].mean() for r in rows])
+                out["row_heights"] = rows.tolist()
+                out["row_mean_u"] = means.tolist()
             time = vtk_to_numpy(data.GetFieldData().GetArray("TimeValue"))[0]
             out["snapshots"].append({"node": header["node"], "step": header["step"],
                                      "time": header["time"], "file_time": float(time),

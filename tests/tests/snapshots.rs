@@ -123,8 +123,19 @@ fn the_snapshots_read_back_in_vtk_as_recorded_and_the_series_lists_each_with_its
             "{r}"
         );
     }
-    // The files hold the recorded values to the bit.
+    // The files hold the recorded values to the bit, none of them NaN.
     assert_eq!(r["max_difference"].as_f64().unwrap(), 0.0, "{r}");
+    assert_eq!(r["nan"], false, "{r}");
+    // Where VTK places the cells: each of the 32 rows of the last snapshot, averaged over x and
+    // z, moves with the Couette flow u = γ̇ (y − 1) at the row's height, to within the one
+    // filament's effect on the mean profile (0.015 measured; a wrong cell order mixes rows 1/16
+    // to 2 L apart, errors of 0.06 to 2).
+    let heights = r["row_heights"].as_array().unwrap();
+    assert_eq!(heights.len(), 32, "{r}");
+    for (y, u) in heights.iter().zip(r["row_mean_u"].as_array().unwrap()) {
+        let (y, u) = (y.as_f64().unwrap(), u.as_f64().unwrap());
+        assert!((u - (y - 1.0)).abs() < 0.03, "row at y = {y}: ⟨u⟩ = {u}");
+    }
     // The fluid's first cell (y = Δy/2 = 1/32 above the bottom wall, far from the filament)
     // moves with the Couette flow u = γ̇ (y − 1) to within the filament's disturbance.
     for x in snaps.iter().filter(|x| x["node"] == "fluid") {

@@ -641,10 +641,23 @@ fn a_case_in_progress_carried_to_a_fresh_folder_resumes_to_the_results_of_an_uni
     for case in ["a", "b"] {
         assert_eq!(checkpoints(case), 1, "{case}");
     }
+    // A carry is not replaced by a sweep directory that is behind it (here: without case a).
+    let aside = dir.join("a-aside");
+    std::fs::rename(out.join("a"), &aside).unwrap();
+    let (code, text) = carry("save", &dir);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(
+        text.contains("carries a from step") && text.contains("not at all"),
+        "{text}"
+    );
+    std::fs::rename(&aside, out.join("a")).unwrap();
     let (code, text) = sweep(&c, &out);
     assert_eq!(code, Some(0), "{text}");
     assert!(text.contains("from its checkpoint"), "{text}");
-    for (x, y) in results(&whole).iter().zip(&results(&out)) {
+    let (whole_rows, carried_rows) = (results(&whole), results(&out));
+    assert_eq!(whole_rows.len(), 2);
+    assert_eq!(carried_rows.len(), 2);
+    for (x, y) in whole_rows.iter().zip(&carried_rows) {
         assert_eq!(y["segments"], 2, "{y:?}");
         assert_eq!(y["resume_overlap_differing"], 0, "{y:?}");
         for (k, v) in x {

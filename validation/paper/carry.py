@@ -16,8 +16,10 @@ compressed); `restore` unpacks it into an out/ folder that does not exist yet, a
 
 Each argument is a campaign's folder (holding campaign.toml, cases/ and out/).
 
-`save` refuses while a sweep holds the folder (its lock), and a case whose newest checkpoint is
-incomplete is carried from the newest complete one. The resumed records are compared bit for bit
+`save` refuses while a sweep holds the folder (its lock), and refuses to replace a carry that
+holds a case further along than out/ does (a fresh clone whose sweep started without `restore`:
+restore first, or `save --force`). A case whose newest checkpoint is incomplete is carried from
+the newest complete one. The resumed records are compared bit for bit
 with the ones they replace, as on any resume.
 """
 import fcntl
@@ -69,25 +71,41 @@ def in_progress(campaign):
 
 
 def members(case):
-    """The files of a case to carry: all but checkpoints, states and locks, and its newest
-    complete checkpoint with its states."""
+    """The files of a case to carry: all but checkpoints, states, partial files, locks and
+    snapshots (VTK files for viewing), and its newest complete checkpoint with its states."""
     newest = max((c for seg in case.glob("seg-*/") for c in complete_checkpoints(seg)),
                  default=None, key=lambda c: c[0])
     files = [f for f in case.rglob("*") if f.is_file()
              and not f.name.startswith(".cosim")
-             and not f.name.endswith(".state")
+             and not f.name.endswith((".state", ".partial", ".snapshot"))
+             and "snapshots" not in f.relative_to(case).parts
              and not (f.name.startswith("checkpoint-") and f.name.endswith(".json"))]
     if newest is not None:
         files += [newest[1], *newest[2]]
     return sorted(files), (newest[0] if newest else None)
 
 
-def save(campaign):
+def carried_steps(carry):
+    """Each case of a carry and the step of the checkpoint it carries (None: none)."""
+    steps = {}
+    with tarfile.open(carry, "r:xz") as tar:
+        for m in tar.getmembers():
+            parts = pathlib.PurePosixPath(m.name).parts
+            if len(parts) < 2 or parts[0] == "campaign.toml":
+                continue
+            steps.setdefault(parts[0], None)
+            name = parts[-1]
+            if name.startswith("checkpoint-") and name.endswith(".json"):
+                steps[parts[0]] = max(steps[parts[0]] or 0, int(name[11:-5]))
+    return steps
+
+
+def save(campaign, force=False):
     rule = campaign.name
     out = campaign / "out"
     target = campaign / CARRY
-    if not out.is_dir():
-        raise Refused(f"{out}: no sweep directory to carry")
+    if not (out / "campaign.toml").is_file():
+        raise Refused(f"{out}: no sweep directory to carry (no {out / 'campaign.toml'})")
     if locked(out / ".cosim-sweep.lock"):
         raise Refused(f"{out}: a sweep is running there (its .cosim-sweep.lock is held): stop it "
                       "first (SIGTERM: its cases checkpoint where they are)")
@@ -95,6 +113,18 @@ def save(campaign):
     live = [c.name for c in cases for lock in c.glob("seg-*/.cosim.lock") if locked(lock)]
     if live:
         raise Refused(f"{out}: cases still running: {', '.join(live)}")
+    now = {c.name: members(c)[1] for c in cases}
+    if target.is_file() and not force:
+        kept = campaign / "cases"
+        for name, step in carried_steps(target).items():
+            if (kept / name / "row.json").is_file():
+                continue
+            mine = now.get(name)
+            if step is not None and (mine is None or mine < step):
+                raise Refused(
+                    f"{target} carries {name} from step {step}, {out} has it "
+                    f"{'at step ' + str(mine) if mine is not None else 'not at all'}: run "
+                    f"`carry.py restore` into a fresh out/ first, or `save --force` to replace it")
     if not cases:
         target.unlink(missing_ok=True)
         print(f"{rule}: no case in progress; {target} removed")
@@ -136,7 +166,8 @@ def main(argv):
     if len(argv) < 2 or argv[0] not in ("save", "restore"):
         print(__doc__)
         return 2
-    folders = [pathlib.Path(a) for a in argv[1:]]
+    force = "--force" in argv[1:]
+    folders = [pathlib.Path(a) for a in argv[1:] if a != "--force"]
     unknown = [str(f) for f in folders if not (f / "campaign.toml").is_file()]
     if unknown:
         print(f"not a campaign's folder (no campaign.toml): {', '.join(unknown)}", file=sys.stderr)
@@ -144,7 +175,10 @@ def main(argv):
     status = 0
     for folder in folders:
         try:
-            (save if argv[0] == "save" else restore)(folder)
+            if argv[0] == "save":
+                save(folder, force)
+            else:
+                restore(folder)
         except Refused as e:
             print(f"refused: {e}", file=sys.stderr)
             status = 1

@@ -143,7 +143,7 @@ fn plan(
             writeln!(
                 out,
                 "  snapshots: {count} (every {every} steps), ≈ {:.2} MB each: ≈ {:.1} MB of VTK \
-                 files in snapshots/ and as much in run.mcap; {} free where the run writes",
+                 files in snapshots/ and as much in run.mcap; {} free in the current folder",
                 each as f64 / 1e6,
                 (count * each) as f64 / 1e6,
                 a.disk.map_or("unknown".to_string(), |d| format!(
@@ -314,7 +314,7 @@ pub enum MemoryError {
     Memory { need: f64, available: f64 },
     #[error("needs ≈ {need:.3} GB of shared memory for its ports, but /dev/shm has {free:.3} GB free; reduce the markers, or enlarge /dev/shm (e.g. docker --shm-size)")]
     SharedMemory { need: f64, free: f64 },
-    #[error("its snapshots (record.fields_every = {every}: {count} of ≈ {each:.1} MB, in VTK files and in run.mcap) need ≈ {need:.2} GB of disk, but {free:.2} GB is free where the run writes; raise record.fields_every")]
+    #[error("its snapshots (record.fields_every = {every}: {count} of ≈ {each:.1} MB, in VTK files and in run.mcap) need ≈ {need:.2} GB of disk, but {free:.2} GB is free where the run writes (its --out; for `cosim check`, the current folder); raise record.fields_every")]
     Disk {
         every: u64,
         count: u64,

@@ -870,7 +870,7 @@ pub fn run(a: &RunArgs) -> Result<Finished, RunCommandError> {
                 None => String::new(),
                 Some(k) if outcome.snapshots == 0 => format!(
                     "; no snapshot: record.fields_every = {k} is beyond the {} steps run",
-                    outcome.steps_completed - opts.start_step
+                    outcome.steps_completed.saturating_sub(opts.start_step)
                 ),
                 Some(_) => format!(
                     "; {} snapshots, for ParaView: {}",

@@ -44,17 +44,24 @@ pub struct RunDir {
 fn is_run_file(name: &str) -> bool {
     let name = name.strip_suffix(".partial").unwrap_or(name);
     let step = |s: &str| !s.is_empty() && s.bytes().all(|b| b.is_ascii_digit());
-    let node_state = |n: &str| {
+    let node_file = |n: &str, ext: &str| {
         name.strip_prefix(n)
             .and_then(|r| r.strip_prefix('-'))
-            .and_then(|r| r.strip_suffix(".state"))
+            .and_then(|r| r.strip_suffix(ext))
             .is_some_and(step)
     };
     matches!(
         name,
-        "run.mcap" | "summary.json" | "nodes.json" | "fluid.log" | "filaments.log"
-    ) || node_state("fluid")
-        || node_state("filaments")
+        "run.mcap"
+            | "summary.json"
+            | "nodes.json"
+            | "fluid.log"
+            | "filaments.log"
+            | "run.pvd"
+            | crate::vtk::FOLDER
+    ) || ["fluid", "filaments"]
+        .iter()
+        .any(|n| node_file(n, ".state") || node_file(n, ".snapshot"))
         || name
             .strip_prefix("checkpoint-")
             .and_then(|r| r.strip_suffix(".json"))
@@ -204,7 +211,12 @@ impl RunDir {
                 }
             }
             for f in &files {
-                std::fs::remove_file(path.join(f)).map_err(io)?;
+                let p = path.join(f);
+                if p.is_dir() {
+                    std::fs::remove_dir_all(&p).map_err(io)?;
+                } else {
+                    std::fs::remove_file(&p).map_err(io)?;
+                }
             }
         }
         f.set_len(0).map_err(io)?;
