@@ -958,6 +958,7 @@ filaments.bending = 6.52
                 "window = -1\ncheck_every = 20.0",
                 "until_steady.window = -1",
             ),
+            ("window = 0\ncheck_every = 20.0", "until_steady.window = 0"),
             (
                 "window = nan\ncheck_every = 20.0",
                 "until_steady.window = nan",
