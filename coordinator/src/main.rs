@@ -9,6 +9,7 @@
 //!   cosim report FILE --out DIR    rheology of a recorded run
 //!   cosim export FILE --vtk DIR    its snapshots as VTK files and a .pvd for ParaView
 //!   cosim sweep CAMPAIGN --out DIR a campaign of cases, resumable; DIR/results.csv
+//!   cosim fmu export SCENE OUT.fmu the filaments of SCENE as an FMI 3.0 co-simulation FMU
 //!   cosim bench transport|coupled  benchmarks
 //! ```
 
@@ -70,12 +71,27 @@ enum Command {
     /// in DIR/results.csv and results.json. Run again on the same DIR to resume every unfinished
     /// case from its last checkpoint; exit status 1 when a case failed (the others go on).
     Sweep(commands::sweep::SweepArgs),
+    /// FMI 3.0: `export SCENE OUT.fmu` packs the filaments of SCENE as a Co-Simulation FMU
+    /// (docs/fmi.md).
+    Fmu {
+        #[command(subcommand)]
+        what: FmuKind,
+    },
     /// Benchmarks: `transport` (round trip against marker count) or `coupled SCENE` (the same
     /// run through iceoryx2 and in process, and with and without recording).
     Bench {
         #[command(subcommand)]
         what: BenchKind,
     },
+}
+
+#[derive(Subcommand)]
+enum FmuKind {
+    /// The filaments of SCENE as an FMU: modelDescription.xml generated from the filament
+    /// component's ports (marker velocities in; marker forces, markers, nodes and diagnostics
+    /// out, as Float64 arrays), the scene in resources/, the library in
+    /// binaries/x86_64-linux/; explicit coupling per DoStep, FMU state get/set/serialize.
+    Export(commands::fmu::ExportArgs),
 }
 
 #[derive(Subcommand)]
@@ -128,6 +144,9 @@ fn main() -> ExitCode {
         Command::Replay(a) => status(commands::replay::replay(a, &mut out), ok),
         Command::Conform(a) => status(commands::conform::conform(a, &mut out), ok),
         Command::Sweep(a) => status(commands::sweep::sweep(a, &mut out), |s| s.exit_code()),
+        Command::Fmu {
+            what: FmuKind::Export(a),
+        } => status(commands::fmu::export(a, &mut out), ok),
         Command::Bench { what } => match what {
             BenchKind::Transport { spin_us } => {
                 status(commands::bench::transport(*spin_us, &mut out), ok)

@@ -7,6 +7,7 @@ pub mod bench;
 pub mod check;
 pub mod conform;
 pub mod export;
+pub mod fmu;
 pub mod inspect;
 pub mod progress;
 pub mod replay;

@@ -1,0 +1,206 @@
+//! The filament solver as an FMI 3.0 FMU (`cosim fmu export`), checked by an independent host:
+//! FMPy 0.3.32 validates the FMU, runs it standalone (`simulate_fmu`) and drives it step by
+//! step (`FMU3Slave`), in the venv `.ci/run` makes (target/venv-fmi: fmpy, pythonfmu3,
+//! numpy < 2.4). The FMU's closed loop in a prescribed shear equals the native component's bit
+//! for bit; a step repeated from a Get or a Serialize/Deserialize FMU state gives the same
+//! outputs bit for bit.
+
+use filament_fmu::description::Layout;
+use filament_node::component::FilamentComponent;
+use interfaces::lifecycle::{Component, Io, PortSlice, PortSliceMut};
+use interfaces::ports::{Marker, Vec3};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn cosim() -> Command {
+    tests::binary("cosim")
+}
+
+fn work(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("cosim-fmu-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+/// The venv's Python with FMPy (COSIM_FMI_PYTHON names another).
+fn fmi_python() -> PathBuf {
+    let p = std::env::var_os("COSIM_FMI_PYTHON").map_or_else(
+        || {
+            PathBuf::from(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/../target/venv-fmi/bin/python"
+            ))
+        },
+        PathBuf::from,
+    );
+    assert!(
+        p.exists(),
+        "{}: no FMI venv; make it as .ci/run does: python3 -m venv target/venv-fmi && \
+         target/venv-fmi/bin/pip install fmpy==0.3.32 pythonfmu3==0.3.4 'numpy<2.4'",
+        p.display()
+    );
+    p
+}
+
+fn export(scene: &Path, fmu: &Path) -> Output {
+    cosim()
+        .args(["fmu", "export"])
+        .arg(scene)
+        .arg(fmu)
+        .output()
+        .unwrap()
+}
+
+/// The native filament component, stepped 200 times as fmu_check.py steps the FMU: the marker
+/// velocities of the shear u = (y − 1, 0, 0) at the markers of each step.
+fn native_closed_loop(scene_text: &str) -> (Vec<f64>, Vec<f64>) {
+    let scene = Layout::new(scene_text).unwrap().scene;
+    let mut c = FilamentComponent::new(&scene).unwrap();
+    let m = scene.marker_count();
+    let n = scene.filament_count() * scene.filaments.as_ref().unwrap().nodes;
+    let (mut nodes, mut markers, mut forces) = (
+        vec![Vec3::default(); n],
+        vec![Marker::default(); m],
+        vec![Vec3::default(); m],
+    );
+    c.enter_initialization_mode().unwrap();
+    let mut io = Io {
+        inputs: vec![],
+        outputs: vec![
+            ("nodes", PortSliceMut::Vec3(&mut nodes)),
+            ("markers", PortSliceMut::Marker(&mut markers)),
+        ],
+    };
+    c.exit_initialization_mode(&mut io).unwrap();
+    let angle = |nodes: &[Vec3]| {
+        let (a, b) = (nodes[0].v, nodes[nodes.len() - 1].v);
+        (b[1] - a[1]).atan2(b[0] - a[0])
+    };
+    let mut phi = vec![angle(&nodes)];
+    let dt = scene.run.dt;
+    for step in 0..200u64 {
+        let u: Vec<Vec3> = markers
+            .iter()
+            .map(|k| Vec3 {
+                v: [k.position[1] - 1.0, 0.0, 0.0],
+            })
+            .collect();
+        let mut io = Io {
+            inputs: vec![("marker-velocities", PortSlice::Vec3(&u))],
+            outputs: vec![
+                ("nodes", PortSliceMut::Vec3(&mut nodes)),
+                ("marker-forces", PortSliceMut::Vec3(&mut forces)),
+                ("markers", PortSliceMut::Marker(&mut markers)),
+            ],
+        };
+        c.do_step(step, step as f64 * dt, dt, &mut io).unwrap();
+        phi.push(angle(&nodes));
+    }
+    (phi, Vec3::arrays(&nodes).as_flattened().to_vec())
+}
+
+#[test]
+fn the_exported_fmu_validates_in_fmpy_runs_as_the_native_component_and_repeats_a_step_bit_for_bit()
+{
+    let dir = work("check");
+    let scene = tests::scenes().join("quickstart.toml");
+    let fmu = dir.join("filaments.fmu");
+    let o = export(&scene, &fmu);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        text(&o).contains("FMI 3.0 Co-Simulation FMU"),
+        "{}",
+        text(&o)
+    );
+    let o = Command::new(fmi_python())
+        .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/python/fmu_check.py"))
+        .arg(&fmu)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(r["problems"], serde_json::json!([]), "{r}");
+    // A step taken again from its start's FMU state repeats exactly, and it did move the
+    // filament (by ≈ Δt |u| ≈ 0.005 × 0.35).
+    assert_eq!(r["repeat_max_difference"].as_f64(), Some(0.0), "{r}");
+    assert_eq!(r["serialized_max_difference"].as_f64(), Some(0.0), "{r}");
+    assert!(r["moved"].as_f64().unwrap() > 1e-4, "{r}");
+    // simulate_fmu: 40 steps of 0.005 and the initial row, every value finite.
+    let s = &r["simulate"];
+    assert_eq!(s["rows"].as_u64(), Some(41), "{s}");
+    assert_eq!(s["time_end"].as_f64(), Some(40.0 * 0.005), "{s}");
+    assert_eq!(s["finite"], true, "{s}");
+    // The FMU in FMPy and the native component in process, fed the same shear: the same
+    // angles at every step and the same nodes at the end, bit for bit.
+    let scene_text = std::fs::read_to_string(&scene).unwrap();
+    let (phi, nodes) = native_closed_loop(&scene_text);
+    let loop_ = &r["closed_loop"];
+    let fmu_phi: Vec<f64> = serde_json::from_value(loop_["phi"].clone()).unwrap();
+    let fmu_nodes: Vec<f64> = serde_json::from_value(loop_["nodes"].clone()).unwrap();
+    assert_eq!(fmu_phi.len(), phi.len());
+    for (k, (a, b)) in fmu_phi.iter().zip(&phi).enumerate() {
+        assert_eq!(
+            a, b,
+            "step {k}: the FMU's angle {a}, the native component's {b}"
+        );
+    }
+    assert_eq!(fmu_nodes, nodes);
+    // The filament turns towards the flow (φ from 35° down), as a fibre in shear does.
+    assert!(phi[200] < phi[0] - 0.1, "{} → {}", phi[0], phi[200]);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn export_refuses_a_nominal_scene_an_existing_file_a_wrong_name_and_a_missing_library() {
+    let dir = work("refuse");
+    let quick = std::fs::read_to_string(tests::scenes().join("quickstart.toml")).unwrap();
+    let nominal = dir.join("nominal.toml");
+    std::fs::write(
+        &nominal,
+        quick
+            .replace("[filaments]", "[filaments]\nthickness = \"nominal\"")
+            .replace("ghost_radius = 1.0", "ghost_radius = 0.5")
+            .replace("diameter = 0.125", "diameter = 0.0625"),
+    )
+    .unwrap();
+    let o = export(&nominal, &dir.join("a.fmu"));
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        text(&o).contains("filaments.thickness = \"nominal\""),
+        "{}",
+        text(&o)
+    );
+    let quick_path = tests::scenes().join("quickstart.toml");
+    let o = export(&quick_path, &dir.join("a.zip"));
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("ends in .fmu"), "{}", text(&o));
+    let there = dir.join("there.fmu");
+    std::fs::write(&there, b"x").unwrap();
+    let o = export(&quick_path, &there);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("exists"), "{}", text(&o));
+    let o = cosim()
+        .args(["fmu", "export"])
+        .arg(&quick_path)
+        .arg(dir.join("b.fmu"))
+        .arg("--library")
+        .arg(dir.join("missing.so"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("missing.so"), "{}", text(&o));
+    // Nothing is left behind by a refused export.
+    for f in ["a.fmu", "a.zip", "b.fmu", "b.fmu.partial"] {
+        assert!(!dir.join(f).exists(), "{f}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
