@@ -33,6 +33,12 @@ pub fn elastoviscous(s: &Scene, fs: &FilamentScene) -> Option<f64> {
 
 /// Which filament model runs, and whether another would do.
 fn filament_model(s: &Scene, fs: &FilamentScene) -> String {
+    if let Some(f) = &fs.fmu {
+        return format!(
+            "filament model: the FMI 3.0 FMU {f} (filaments.fmu, relative to the scene), hosted \
+             by fmu-node: its variables are the ports (docs/fmi.md)"
+        );
+    }
     if let Some(c) = &fs.command {
         return format!(
             "filament model: an external program, `{}` (filaments.command), run in the scene's \

@@ -25,6 +25,7 @@ impl Program {
     pub fn for_node(scene: &interfaces::Scene, scene_path: &Path, name: &str) -> Program {
         match (name, scene.filaments.as_ref()) {
             ("fluid", _) => Program::Sibling("fluid-node"),
+            (_, Some(f)) if f.fmu.is_some() => Program::Sibling("fmu-node"),
             (_, Some(f)) => match &f.command {
                 Some(argv) => Program::Command {
                     argv: argv.clone(),

@@ -980,6 +980,12 @@ filaments.bending = 6.52
             .0;
             assert!(e.contains(names), "{e:?} should name {names:?}");
         }
+        let e = Campaign::from_toml("base = \"b\"\ncommitted = \"\"\n[[case]]\nname = \"a\"")
+            .unwrap_err()
+            .0;
+        assert!(e.contains("committed = \"\""), "{e}");
+        let c = Campaign::from_toml("base = \"b\"\ncommitted = \"cases\"\n[[case]]\nname = \"a\"");
+        assert_eq!(c.unwrap().committed.as_deref(), Some("cases"));
         let e = Campaign::from_toml("base = \"b\"\nuntil_steady = 3\n[[case]]\nname = \"a\"")
             .unwrap_err()
             .0;
@@ -1084,6 +1090,45 @@ filaments.bending = 6.52
             complete: true,
             coupling: times.iter().map(|&t| (t, 1, 0.0, true)).collect(),
         }
+    }
+
+    #[test]
+    fn a_column_series_is_read_from_the_record_and_its_steady_state_is_mser_5s() {
+        let times: Vec<f64> = (0..400).map(|i| i as f64 * 0.5).collect();
+        let f = |t: f64| 1.0 + 0.5 * (-t / 5.0).exp() + 0.01 * (7.0 * t).sin();
+        let r = recorded(&times, f, 3.0);
+        let (t, v) = steady_series(&r, "fluid.wall_shear_top").unwrap();
+        assert_eq!(t, times);
+        assert_eq!(v, times.iter().map(|&t| f(t)).collect::<Vec<_>>());
+        let s = steady_of(&r, "fluid.wall_shear_top").unwrap().unwrap();
+        assert_eq!(Some(s), mser(&times, &v));
+        assert!(s.from > 5.0, "{s:?}");
+        let e = steady_series(&r, "no_such").unwrap_err();
+        assert!(e.contains("\"no_such\""), "{e}");
+    }
+
+    #[test]
+    fn a_steady_part_spanning_exactly_the_window_is_steady() {
+        let decay = |t: f64| 1.0 + 0.5 * (-t / 5.0).exp();
+        let (t, y) = series(200.0, 7, decay);
+        let from = RULE.judge(&t, &y).steady.unwrap().from;
+        let exact = UntilSteady {
+            window: t[t.len() - 1] - from,
+            check_every: 20.0,
+        };
+        let v = exact.judge(&t, &y);
+        assert!(v.settled, "{v:?}");
+    }
+
+    #[test]
+    fn a_segment_always_ends_after_the_step_it_starts_from() {
+        // Δt 0.3 does not divide check_every 1: the next multiple (t = 1) rounds to step 3,
+        // where the segment starts; it ends one step later rather than not at all.
+        let r = UntilSteady {
+            window: 0.5,
+            check_every: 1.0,
+        };
+        assert_eq!(r.next_end(3, 0.3, 100), 4);
     }
 
     #[test]

@@ -651,6 +651,16 @@ pub fn node_main<C: Component>(
     threads: fn(&crate::scene::Scene) -> usize,
     build: impl FnOnce(&crate::scene::Scene) -> Result<C, LifecycleError> + Send,
 ) -> std::process::ExitCode {
+    node_main_in(node, threads, |scene, _| build(scene))
+}
+
+/// [`node_main`] for a component that also needs the scene file's path (to find files the
+/// scene names relative to its folder, e.g. an FMU).
+pub fn node_main_in<C: Component>(
+    node: &str,
+    threads: fn(&crate::scene::Scene) -> usize,
+    build: impl FnOnce(&crate::scene::Scene, &std::path::Path) -> Result<C, LifecycleError> + Send,
+) -> std::process::ExitCode {
     use clap::Parser;
     let args = NodeArgs::parse();
     let result = (|| -> Result<(), String> {
@@ -695,9 +705,10 @@ pub fn node_main<C: Component>(
         let mode = crate::ipc::WaitMode::new(args.spin, args.spin_us);
         let idle = args.idle_timeout;
         let (checkpoint_dir, restore) = (args.checkpoint_dir.clone(), args.restore.clone());
+        let scene_path = args.scene.clone();
         pool.install(move || {
             let component = Injected {
-                inner: build(&scene).map_err(|e| e.to_string())?,
+                inner: build(&scene, &scene_path).map_err(|e| e.to_string())?,
                 fault: injection(node),
             };
             let t = crate::ipc::Iceoryx2::new(run_id, node, mode).map_err(|e| e.to_string())?;

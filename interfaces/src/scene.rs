@@ -178,6 +178,11 @@ pub struct FilamentScene {
     /// (`--scene S --run-id ID ...`, docs/ports.md) appended.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub command: Option<Vec<String>>,
+    /// An FMI 3.0 Co-Simulation FMU to run as the filament node instead (a `.fmu` file or an
+    /// unpacked folder, relative to the scene's folder), hosted by `fmu-node`: its variables
+    /// are mapped to the ports by name (docs/fmi.md).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fmu: Option<String>,
     pub model: FilamentModel,
     #[serde(default)]
     pub inertia_coefficient: Option<f64>,
@@ -633,6 +638,29 @@ impl Scene {
                     "filaments.implementation",
                     fs.implementation,
                     "not with filaments.command: the command is the implementation",
+                ));
+            }
+        }
+        if let Some(f) = &fs.fmu {
+            if f.trim().is_empty() {
+                return Err(invalid(
+                    "filaments.fmu",
+                    f,
+                    "must name an FMU file or folder",
+                ));
+            }
+            if fs.command.is_some() {
+                return Err(invalid(
+                    "filaments.fmu",
+                    f,
+                    "not with filaments.command: name one program for the node",
+                ));
+            }
+            if fs.implementation != Implementation::Flexible {
+                return Err(invalid(
+                    "filaments.implementation",
+                    fs.implementation,
+                    "not with filaments.fmu: the FMU is the implementation",
                 ));
             }
         }

@@ -79,6 +79,9 @@ def main(path):
         fmu.doStep(t, dt)
         first = {n: get(n) for n in outputs}
         out["moved"] = float(np.max(np.abs(first["nodes"] - before)))
+        # Other inputs set after the Get: the restored state brings back the ones before it.
+        fmu.setFloat64([var["marker-velocities"].valueReference],
+                       [0.5] * size["marker-velocities"])
         fmu.setFMUState(state)
         fmu.doStep(t, dt)
         second = {n: get(n) for n in outputs}
@@ -108,8 +111,14 @@ def main(path):
         "rows": len(r),
         "time_end": float(r["time"][-1]),
         "max_inextensibility_error": float(np.max(r["diagnostics.max_inextensibility_error"][1:])),
-        "finite": bool(np.all(np.isfinite(r["diagnostics.mean_end_to_end"][1:]))),
+        # Every value after the first row (a diagnostic is NaN until the first step).
+        "finite": all(bool(np.all(np.isfinite(r[n][1:]))) for n in r.dtype.names),
     }
+    # With the start values of the model description alone (every input element's start).
+    d = simulate_fmu(path, fmi_type="CoSimulation", stop_time=steps * dt, output_interval=dt,
+                     output=["diagnostics.mean_end_to_end"])
+    out["simulate_defaults"] = {"rows": len(d), "finite": bool(np.all(np.isfinite(
+        d["diagnostics.mean_end_to_end"][1:])))}
     print(json.dumps(out))
 
 

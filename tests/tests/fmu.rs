@@ -139,6 +139,9 @@ fn the_exported_fmu_validates_in_fmpy_runs_as_the_native_component_and_repeats_a
     assert_eq!(s["rows"].as_u64(), Some(41), "{s}");
     assert_eq!(s["time_end"].as_f64(), Some(40.0 * 0.005), "{s}");
     assert_eq!(s["finite"], true, "{s}");
+    let d = &r["simulate_defaults"];
+    assert_eq!(d["rows"].as_u64(), Some(41), "{d}");
+    assert_eq!(d["finite"], true, "{d}");
     // The FMU in FMPy and the native component in process, fed the same shear: the same
     // angles at every step and the same nodes at the end, bit for bit.
     let scene_text = std::fs::read_to_string(&scene).unwrap();
@@ -202,5 +205,187 @@ fn export_refuses_a_nominal_scene_an_existing_file_a_wrong_name_and_a_missing_li
     for f in ["a.fmu", "a.zip", "b.fmu", "b.fmu.partial"] {
         assert!(!dir.join(f).exists(), "{f}");
     }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The quickstart cut to `steps` steps, under explicit coupling, written into `dir`.
+fn explicit_quickstart(dir: &Path, steps: u64) -> PathBuf {
+    let text = std::fs::read_to_string(tests::scenes().join("quickstart.toml"))
+        .unwrap()
+        .replace("steps = 400", &format!("steps = {steps}"))
+        .replace("[record]", "[coupling]\nscheme = \"explicit\"\n\n[record]");
+    let path = dir.join("native.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// `native` with its filaments replaced by the FMU (or unpacked folder) `fmu`, relative to `dir`.
+fn with_fmu(dir: &Path, native: &Path, fmu: &str, name: &str) -> PathBuf {
+    let text = std::fs::read_to_string(native)
+        .unwrap()
+        .replace("[filaments]", &format!("[filaments]\nfmu = \"{fmu}\""));
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// Every message of a record by topic, the diagnostics without their wall-clock timings.
+fn messages(run: &Path) -> std::collections::BTreeMap<String, Vec<serde_json::Value>> {
+    fn strip(v: &mut serde_json::Value) {
+        if let Some(m) = v.as_object_mut() {
+            m.retain(|k, _| k != "timings" && !k.ends_with("_seconds"));
+            m.values_mut().for_each(strip);
+        }
+    }
+    let bytes = std::fs::read(run.join("run.mcap")).unwrap();
+    let mut out = std::collections::BTreeMap::<String, Vec<serde_json::Value>>::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        let mut v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+        strip(&mut v);
+        out.entry(m.channel.topic.clone()).or_default().push(v);
+    }
+    out
+}
+
+#[test]
+fn the_exported_fmu_hosted_by_fmu_node_runs_the_quickstart_as_the_native_node_bit_for_bit() {
+    let dir = work("roundtrip");
+    let native = explicit_quickstart(&dir, 60);
+    let o = export(&native, &dir.join("filaments.fmu"));
+    assert!(o.status.success(), "{}", text(&o));
+    let hosted = with_fmu(&dir, &native, "filaments.fmu", "hosted.toml");
+    let o = cosim().arg("check").arg(&hosted).output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("FMU"), "{}", text(&o));
+    for (scene, out) in [(&native, "n"), (&hosted, "f")] {
+        let o = cosim()
+            .arg("run")
+            .arg(scene)
+            .arg("--out")
+            .arg(dir.join(out))
+            .arg("--quiet")
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", text(&o));
+    }
+    let (a, b) = (messages(&dir.join("n")), messages(&dir.join("f")));
+    for topic in ["/filaments", "/diagnostics", "/coupling"] {
+        assert!(!a[topic].is_empty(), "{topic}");
+        assert_eq!(a[topic], b[topic], "{topic}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bad_fmus_and_implicit_coupling_through_an_fmu_are_refused_by_cosim_check_naming_the_file() {
+    let dir = work("bad");
+    let native = explicit_quickstart(&dir, 10);
+    let fmu = dir.join("filaments.fmu");
+    let o = export(&native, &fmu);
+    assert!(o.status.success(), "{}", text(&o));
+    // An unpacked copy to break in several ways.
+    let unpack = |name: &str| {
+        let d = dir.join(name);
+        let o = Command::new("python3")
+            .args([
+                "-c",
+                "import sys, zipfile; zipfile.ZipFile(sys.argv[1]).extractall(sys.argv[2])",
+            ])
+            .arg(&fmu)
+            .arg(&d)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", text(&o));
+        d
+    };
+    let refused = |scene: &Path, says: &[&str]| {
+        let o = cosim().arg("check").arg(scene).output().unwrap();
+        assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+        for s in says {
+            assert!(text(&o).contains(s), "{s:?} not in {}", text(&o));
+        }
+    };
+    let edit = |d: &Path, from: &str, to: &str| {
+        let p = d.join("modelDescription.xml");
+        let x = std::fs::read_to_string(&p).unwrap();
+        assert!(x.contains(from), "{from}");
+        std::fs::write(&p, x.replacen(from, to, 1)).unwrap();
+    };
+    // A zip without modelDescription.xml.
+    let o = Command::new("python3")
+        .args([
+            "-c",
+            "import sys, zipfile; zipfile.ZipFile(sys.argv[1], 'w').writestr('resources/x', 'x')",
+        ])
+        .arg(dir.join("empty.fmu"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    refused(
+        &with_fmu(&dir, &native, "empty.fmu", "s1.toml"),
+        &["empty.fmu", "modelDescription.xml"],
+    );
+    // No binary for x86_64-linux.
+    let d = unpack("nobinary");
+    std::fs::remove_dir_all(d.join("binaries")).unwrap();
+    refused(
+        &with_fmu(&dir, &native, "nobinary", "s2.toml"),
+        &[
+            "nobinary",
+            "binaries/x86_64-linux/filament_fmu.so is missing",
+        ],
+    );
+    // A library without the fmi3 functions.
+    let d = unpack("nosymbol");
+    let so = d.join("binaries/x86_64-linux/filament_fmu.so");
+    let libm = [
+        "/lib/x86_64-linux-gnu/libm.so.6",
+        "/usr/lib/x86_64-linux-gnu/libm.so.6",
+    ]
+    .into_iter()
+    .find(|p| Path::new(p).exists())
+    .expect("libm");
+    std::fs::copy(libm, &so).unwrap();
+    refused(
+        &with_fmu(&dir, &native, "nosymbol", "s3.toml"),
+        &["filament_fmu.so", "exports no fmi3"],
+    );
+    // A variable the ports need, absent; another of the wrong size.
+    let d = unpack("novariable");
+    edit(&d, "name=\"marker-forces\"", "name=\"other-forces\"");
+    refused(
+        &with_fmu(&dir, &native, "novariable", "s4.toml"),
+        &["novariable", "no variable marker-forces"],
+    );
+    let d = unpack("wrongsize");
+    edit(&d, "<Dimension start=\"51\"/>", "<Dimension start=\"50\"/>");
+    refused(
+        &with_fmu(&dir, &native, "wrongsize", "s5.toml"),
+        &["wrongsize", "variable nodes holds 50 values", "need 51"],
+    );
+    // FMI 2.0, and Model Exchange only.
+    let d = unpack("fmi2");
+    edit(&d, "fmiVersion=\"3.0\"", "fmiVersion=\"2.0\"");
+    refused(
+        &with_fmu(&dir, &native, "fmi2", "s6.toml"),
+        &["fmi2", "fmiVersion = \"2.0\""],
+    );
+    let d = unpack("me");
+    edit(&d, "<CoSimulation", "<ModelExchange");
+    refused(
+        &with_fmu(&dir, &native, "me", "s7.toml"),
+        &["me", "no <CoSimulation> element", "ModelExchange"],
+    );
+    // Implicit coupling: refused, naming the scheme.
+    let implicit = dir.join("implicit.toml");
+    std::fs::write(
+        &implicit,
+        std::fs::read_to_string(with_fmu(&dir, &native, "filaments.fmu", "s8.toml"))
+            .unwrap()
+            .replace("scheme = \"explicit\"", "scheme = \"implicit\""),
+    )
+    .unwrap();
+    refused(&implicit, &["coupling.scheme = \"implicit\"", "explicit"]);
     let _ = std::fs::remove_dir_all(&dir);
 }

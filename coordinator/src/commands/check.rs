@@ -98,6 +98,12 @@ fn plan(
     for line in crate::models::summary(s) {
         writeln!(out, "    {line}")?;
     }
+    if s.filaments.as_ref().is_some_and(|f| f.fmu.is_some()) {
+        let dir = path.parent().unwrap_or(Path::new("."));
+        if let Ok(line) = fmu_node::component::inspect(s, dir) {
+            writeln!(out, "    filaments: {line}")?;
+        }
+    }
     let (limits, warnings) = crate::limits::describe(s);
     if !limits.is_empty() {
         writeln!(out, "  time step Δt = {}:", s.run.dt)?;

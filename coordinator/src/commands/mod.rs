@@ -78,6 +78,10 @@ pub fn load(path: &Path) -> Result<Scene, SceneError> {
     crate::spawn::Program::for_node(&scene, path, "filaments")
         .check()
         .map_err(err)?;
+    if scene.filaments.as_ref().is_some_and(|f| f.fmu.is_some()) {
+        let dir = path.parent().unwrap_or(Path::new("."));
+        fmu_node::component::inspect(&scene, dir).map_err(err)?;
+    }
     if scene
         .filaments
         .as_ref()

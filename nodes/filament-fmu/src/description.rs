@@ -171,9 +171,6 @@ impl Layout {
             "    <Category name=\"logStatusError\" description=\"why a call returned Error or \
              Fatal\"/>\n",
         );
-        x.push_str(
-            "    <Category name=\"logCalls\" description=\"unsupported calls, in words\"/>\n",
-        );
         x.push_str("  </LogCategories>\n");
         x.push_str(&format!(
             "  <DefaultExperiment startTime=\"0\" stopTime=\"{}\" stepSize=\"{}\"/>\n",
@@ -184,7 +181,11 @@ impl Layout {
         for v in &self.variables {
             let (causality, extra) = match (v.slot, v.causality) {
                 (Slot::Time, _) => ("independent", String::new()),
-                (_, Causality::Input) => ("input", " start=\"0\"".into()),
+                // Every element's start (FMI 3.0: an array's start lists them all).
+                (_, Causality::Input) => (
+                    "input",
+                    format!(" start=\"{}\"", vec!["0"; v.values].join(" ")),
+                ),
                 _ => ("output", String::new()),
             };
             let head = format!(
@@ -210,13 +211,13 @@ impl Layout {
             .filter(|v| v.slot != Slot::Time && v.causality == Causality::Output);
         for v in outputs.clone() {
             x.push_str(&format!(
-                "    <Output valueReference=\"{}\"/>\n",
+                "    <Output valueReference=\"{}\" dependencies=\"\"/>\n",
                 v.value_reference
             ));
         }
         for v in outputs {
             x.push_str(&format!(
-                "    <InitialUnknown valueReference=\"{}\"/>\n",
+                "    <InitialUnknown valueReference=\"{}\" dependencies=\"\"/>\n",
                 v.value_reference
             ));
         }
@@ -293,7 +294,10 @@ pub(crate) mod tests {
                 v.name, v.value_reference
             );
             assert_eq!(x.matches(&tag).count(), 1, "{tag}");
-            let out = format!("<Output valueReference=\"{}\"/>", v.value_reference);
+            let out = format!(
+                "<Output valueReference=\"{}\" dependencies=\"\"/>",
+                v.value_reference
+            );
             let listed = v.causality == Causality::Output && v.slot != Slot::Time;
             assert_eq!(x.matches(&out).count(), usize::from(listed), "{out}");
         }

@@ -38,10 +38,16 @@ struct Handle {
     env: *mut c_void,
     log: LogMessage,
     logging_on: bool,
+    /// A call panicked: the instance's state is unknown, every later call returns fmi3Fatal.
+    poisoned: bool,
 }
 
 impl Handle {
+    /// Errors and fatal errors are always logged; anything less only with logging on.
     fn log(&self, status: Fmi3Status, category: &str, message: &str) {
+        if status < FMI3_ERROR && !self.logging_on {
+            return;
+        }
         log(
             self.log,
             self.env,
@@ -80,8 +86,20 @@ fn with(
     let h = instance.cast::<Handle>();
     // SAFETY: a non-NULL instance is one fmi3InstantiateCoSimulation made (FMI 3.0 §2.3.1),
     // used by one thread at a time.
+    if unsafe { (*h).poisoned } {
+        unsafe { &*h }.log(
+            FMI3_FATAL,
+            "logStatusError",
+            &format!("{call}: an earlier call panicked; only fmi3FreeInstance is left"),
+        );
+        return FMI3_FATAL;
+    }
     let r = catch_unwind(AssertUnwindSafe(|| f(unsafe { &mut (*h).instance })));
-    // SAFETY: as above; the closure's borrow has ended.
+    if r.is_err() {
+        // SAFETY: as above; the closure's borrow has ended.
+        unsafe { (*h).poisoned = true };
+    }
+    // SAFETY: as above.
     let h = unsafe { &*h };
     match r {
         Ok(Ok(())) => FMI3_OK,
@@ -229,6 +247,7 @@ pub unsafe extern "C" fn fmi3InstantiateCoSimulation(
             env,
             log: log_message,
             logging_on,
+            poisoned: false,
         })
     }));
     let why = match made {
@@ -575,13 +594,14 @@ pub unsafe extern "C" fn fmi3DeserializeFMUState(
             return Err(FmiError("FMUState is NULL".into()));
         }
         // SAFETY: the host's buffer of `size` bytes; its out-parameter (a non-NULL state in it
-        // is one of ours, replaced).
+        // is one of ours, overwritten in place so the host's pointer stays valid).
         let bytes = unsafe { slice(serialized_state, size) }?.to_vec();
         unsafe {
-            if !(*state).is_null() {
-                drop(Box::from_raw((*state).cast::<StateBox>()));
+            if (*state).is_null() {
+                *state = Box::into_raw(Box::new(bytes)).cast();
+            } else {
+                *(*state).cast::<StateBox>() = bytes;
             }
-            *state = Box::into_raw(Box::new(bytes)).cast();
         }
         Ok(())
     })

@@ -166,24 +166,17 @@ impl Instance {
         Ok(())
     }
 
+    /// The component leaves its initialisation at once and writes its initial outputs (the
+    /// nodes and the markers of step 0), so that a host can read them during Initialization
+    /// Mode (every output is an InitialUnknown); no input is read before the first step.
     pub fn enter_initialization_mode(&mut self, start_time: f64) -> Result<(), FmiError> {
         self.expect("fmi3EnterInitializationMode", &[Mode::Instantiated])?;
         if start_time != 0.0 {
             return fail(format!(
-                "startTime = {start_time}: this FMU starts at t = 0 (the scene's step 0; a later \
-                 start is a restored FMU state)"
+                "startTime = {start_time}: this FMU starts at t = 0 (the scene's step 0; to \
+                 go on from a later time, set a saved FMU state in Step Mode)"
             ));
         }
-        self.component
-            .enter_initialization_mode()
-            .map_err(|e| FmiError(e.to_string()))?;
-        self.mode = Mode::Initialization;
-        Ok(())
-    }
-
-    /// The component writes its initial outputs (the nodes and the markers of step 0).
-    pub fn exit_initialization_mode(&mut self) -> Result<(), FmiError> {
-        self.expect("fmi3ExitInitializationMode", &[Mode::Initialization])?;
         let Instance {
             layout,
             component,
@@ -191,8 +184,17 @@ impl Instance {
             ports,
             ..
         } = self;
+        component
+            .enter_initialization_mode()
+            .map_err(|e| FmiError(e.to_string()))?;
         pool.install(|| component.exit_initialization_mode(&mut io(layout, ports)))
             .map_err(|e| FmiError(e.to_string()))?;
+        self.mode = Mode::Initialization;
+        Ok(())
+    }
+
+    pub fn exit_initialization_mode(&mut self) -> Result<(), FmiError> {
+        self.expect("fmi3ExitInitializationMode", &[Mode::Initialization])?;
         self.mode = Mode::Step;
         Ok(())
     }
@@ -202,13 +204,15 @@ impl Instance {
     pub fn do_step(&mut self, t: f64, h: f64) -> Result<(), FmiError> {
         self.expect("fmi3DoStep", &[Mode::Step])?;
         let dt = self.layout.scene.run.dt;
-        if (h - dt).abs() > 1e-9 * dt {
+        // A step size computed as t_{n+1} − t_n carries the round-off of t; a time accumulated
+        // by the host drifts by far less than a hundredth of a step.
+        if (h - dt).abs() > 1e-9 * dt + 1e-12 * t.abs() {
             return fail(format!(
                 "communicationStepSize = {h}: this FMU steps by the scene's Δt = {dt} \
                  (fixedInternalStepSize; canHandleVariableCommunicationStepSize is false)"
             ));
         }
-        if (t - self.time).abs() > 1e-6 * dt {
+        if (t - self.time).abs() > 0.01 * dt {
             return fail(format!(
                 "currentCommunicationPoint = {t}: the FMU is at t = {}",
                 self.time
@@ -253,7 +257,7 @@ impl Instance {
     }
 
     pub fn terminate(&mut self) -> Result<(), FmiError> {
-        self.expect("fmi3Terminate", &[Mode::Step, Mode::Failed])?;
+        self.expect("fmi3Terminate", &[Mode::Step])?;
         self.component
             .terminate()
             .map_err(|e| FmiError(e.to_string()))?;
@@ -330,13 +334,18 @@ impl Instance {
 
     /// The FMU state as bytes (Get and Serialize FMU state).
     pub fn save(&self) -> Result<Vec<u8>, FmiError> {
-        self.expect("fmi3GetFMUState", &[Mode::Step])?;
+        self.expect(
+            "fmi3GetFMUState",
+            &[Mode::Initialization, Mode::Step, Mode::Terminated],
+        )?;
         let state = self
             .component
             .get_state()
             .map_err(|e| FmiError(e.to_string()))?;
         let mut b = Vec::with_capacity(state.len() + 64);
         b.extend_from_slice(STATE_TAG);
+        put_bytes(&mut b, self.layout.token.as_bytes());
+        b.extend_from_slice(&(mode_code(self.mode)).to_le_bytes());
         b.extend_from_slice(&self.step.to_le_bytes());
         b.extend_from_slice(&self.time.to_le_bytes());
         let mut values = vec![];
@@ -361,6 +370,19 @@ impl Instance {
         if r.take(STATE_TAG.len())? != STATE_TAG {
             return fail("the FMU state is not one of this FMU's (its first bytes differ)");
         }
+        let n = r.u64()? as usize;
+        if r.take(n)? != self.layout.token.as_bytes() {
+            return fail(
+                "the FMU state was saved by an FMU of another scene (its instantiation token \
+                 differs)",
+            );
+        }
+        let mode = match r.u64()? {
+            1 => Mode::Initialization,
+            2 => Mode::Step,
+            3 => Mode::Terminated,
+            m => return fail(format!("the FMU state holds an unknown mode {m}")),
+        };
         let step = r.u64()?;
         let time = f64::from_le_bytes(r.take(8)?.try_into().expect("8 bytes"));
         let mut ports = self.ports.clone();
@@ -399,7 +421,7 @@ impl Instance {
         self.diagnostics = diagnostics;
         self.step = step;
         self.time = time;
-        self.mode = Mode::Step;
+        self.mode = mode;
         Ok(())
     }
 }
@@ -417,6 +439,21 @@ fn io<'a>(layout: &'a Layout, ports: &'a mut [Buffer]) -> Io<'a> {
         }
     }
     io
+}
+
+/// The modes an FMU state is saved in, as stored.
+fn mode_code(m: Mode) -> u64 {
+    match m {
+        Mode::Initialization => 1,
+        Mode::Step => 2,
+        Mode::Terminated => 3,
+        Mode::Instantiated | Mode::Failed => 0,
+    }
+}
+
+fn put_bytes(b: &mut Vec<u8>, v: &[u8]) {
+    b.extend_from_slice(&(v.len() as u64).to_le_bytes());
+    b.extend_from_slice(v);
 }
 
 fn put_f64s(b: &mut Vec<u8>, v: &[f64]) {

@@ -1,0 +1,442 @@
+//! An FMI 3.0 Co-Simulation FMU as the filament node's component: the FMU's Float64 variables
+//! mapped to the ports by name (docs/fmi.md), the step as SetFloat64 → DoStep → GetFloat64,
+//! checkpoints through Serialize/DeserializeFMUState. Explicit coupling only: implicit
+//! coupling is refused by name before the first step (docs/fmi.md says why: its convergence
+//! measure is the filaments' slip, which the variable convention does not carry yet).
+
+use crate::archive::{open, Unpacked};
+use crate::fmi::{CallError, Fmu};
+use crate::md::{Causality as MdCausality, Dimension, ModelDescription as Md};
+use interfaces::lifecycle::{
+    Capabilities, Causality, Component, Io, LifecycleError, ModelDescription, PortDescription,
+    StepFault, StepReport,
+};
+use interfaces::ports::{names, ElementType, Fault, Marker, Vec3};
+use interfaces::scene::Scene;
+use interfaces::state::StateWriter;
+use std::path::{Path, PathBuf};
+
+/// The prefix of the variables reported as the step's diagnostics.
+pub const DIAGNOSTIC_PREFIX: &str = "diagnostics.";
+const TAG: &str = "fmu-node/1";
+
+fn err(why: impl Into<String>) -> LifecycleError {
+    LifecycleError::Component(why.into())
+}
+
+fn call(e: CallError) -> LifecycleError {
+    err(e.to_string())
+}
+
+/// A port and the FMU variable behind it.
+#[derive(Debug, Clone)]
+pub struct Mapped {
+    pub port: PortDescription,
+    pub value_reference: u32,
+    /// Structural parameters giving its size, read back after initialisation.
+    pub structural: Vec<(u32, u64)>,
+}
+
+/// How the FMU's variables fill the filament node's ports for `scene`.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    pub ports: Vec<Mapped>,
+    pub diagnostics: Vec<(String, u32)>,
+    pub md: Md,
+}
+
+/// The FMU `scene` names (`filaments.fmu`, relative to the scene's folder `dir`).
+pub fn fmu_path(scene: &Scene, dir: &Path) -> Result<PathBuf, String> {
+    let f = scene
+        .filaments
+        .as_ref()
+        .and_then(|f| f.fmu.as_ref())
+        .ok_or("the scene names no FMU ([filaments] fmu = \"path/to/model.fmu\")")?;
+    Ok(dir.join(f))
+}
+
+/// Map the FMU's variables on the ports the scene needs, refusing, by name, a variable that is
+/// absent, not Float64, of the wrong causality or of the wrong size.
+pub fn plan(md: &Md, scene: &Scene, shown: &str) -> Result<Plan, String> {
+    let fs = scene
+        .filaments
+        .as_ref()
+        .ok_or("the scene has no [filaments] section")?;
+    let n = scene.filament_count() * fs.nodes;
+    let m = scene.marker_count();
+    let mut wanted = vec![(names::NODES, Causality::Output, ElementType::Vec3, n, true)];
+    if m > 0 {
+        wanted.push((
+            names::MARKER_VELOCITIES,
+            Causality::Input,
+            ElementType::Vec3,
+            m,
+            false,
+        ));
+        wanted.push((
+            names::MARKER_FORCES,
+            Causality::Output,
+            ElementType::Vec3,
+            m,
+            false,
+        ));
+        wanted.push((
+            names::MARKERS,
+            Causality::Output,
+            ElementType::Marker,
+            m,
+            true,
+        ));
+    }
+    let mut ports = vec![];
+    for (name, causality, element, count, initial) in wanted {
+        let v = md.variable(name).ok_or_else(|| {
+            format!("{shown}: no variable {name} (the port {name} of the filament node)")
+        })?;
+        let c = match v.causality {
+            MdCausality::Input => Causality::Input,
+            MdCausality::Output => Causality::Output,
+            _ => Causality::Parameter,
+        };
+        if v.kind != "Float64" || c != causality {
+            return Err(format!(
+                "{shown}: variable {name} is a {} {:?}; the port needs a Float64 {}",
+                v.kind,
+                v.causality,
+                if causality == Causality::Input {
+                    "input"
+                } else {
+                    "output"
+                }
+            ));
+        }
+        let per = match element {
+            ElementType::Vec3 => 3,
+            ElementType::Marker => 4,
+        };
+        let values = md.values(v).map_err(|e| format!("{shown}: {e}"))?;
+        if values != (per * count) as u64 {
+            return Err(format!(
+                "{shown}: variable {name} holds {values} values; the scene's {count} {} need {} \
+                 ({per} each)",
+                if name == names::NODES {
+                    "nodes"
+                } else {
+                    "markers"
+                },
+                per * count
+            ));
+        }
+        let structural = v
+            .dimensions
+            .iter()
+            .filter_map(|d| match d {
+                Dimension::Reference(r) => md
+                    .variables
+                    .iter()
+                    .find(|p| p.value_reference == *r)
+                    .and_then(|p| p.start.as_deref()?.parse().ok())
+                    .map(|s| (*r, s)),
+                Dimension::Start(_) => None,
+            })
+            .collect();
+        ports.push(Mapped {
+            port: PortDescription::coupling(name, causality, element, count, initial),
+            value_reference: v.value_reference,
+            structural,
+        });
+    }
+    let diagnostics = md
+        .variables
+        .iter()
+        .filter(|v| {
+            v.kind == "Float64" && v.causality == MdCausality::Output && v.dimensions.is_empty()
+        })
+        .filter_map(|v| {
+            v.name
+                .strip_prefix(DIAGNOSTIC_PREFIX)
+                .map(|d| (d.to_string(), v.value_reference))
+        })
+        .collect();
+    Ok(Plan {
+        ports,
+        diagnostics,
+        md: md.clone(),
+    })
+}
+
+/// What `cosim check` verifies of an FMU without running it: it opens, its description maps
+/// on the scene's ports, and its library loads with every function the host calls.
+pub fn inspect(scene: &Scene, dir: &Path) -> Result<String, String> {
+    let path = fmu_path(scene, dir)?;
+    let shown = path.display().to_string();
+    let u = open(&path)?;
+    let p = plan(&u.md, scene, &shown)?;
+    crate::fmi::check_library(&u.binary)?;
+    implicit_refused(scene, &shown)?;
+    Ok(format!(
+        "FMU {shown}: {} ({}), {} ports, {} diagnostics; get/set state {}, serialize {}",
+        u.md.model_name,
+        u.md.model_identifier,
+        p.ports.len(),
+        p.diagnostics.len(),
+        u.md.can_get_and_set_state,
+        u.md.can_serialize_state
+    ))
+}
+
+/// Implicit coupling is refused for an FMU (docs/fmi.md, "Implicit coupling"): the scheme's
+/// convergence measure is the filaments' slip against the fluid, which only the native node
+/// computes; iterating the FMU's step to a fixed point of the marker velocities converges the
+/// explicit penalty instead (measured on the quickstart: a filament stress 50 times smaller
+/// than the native implicit run's).
+fn implicit_refused(scene: &Scene, shown: &str) -> Result<(), String> {
+    if scene.coupling.is_implicit() && scene.marker_count() > 0 {
+        return Err(format!(
+            "{shown}: coupling.scheme = \"implicit\" is not available for an FMU (its \
+             convergence measure, the filaments' slip, is not among an FMU's variables: \
+             docs/fmi.md); set [coupling] scheme = \"explicit\""
+        ));
+    }
+    Ok(())
+}
+
+pub struct FmuComponent {
+    // Declared first, dropped first: the instance before the unpacked files.
+    fmu: Fmu,
+    _unpacked: Unpacked,
+    plan: Plan,
+    shown: String,
+    /// Each port's values.
+    buffers: Vec<Vec<f64>>,
+}
+
+impl FmuComponent {
+    /// Open and instantiate the FMU `scene` names (relative to the scene's folder `dir`).
+    pub fn new(scene: &Scene, dir: &Path) -> Result<FmuComponent, LifecycleError> {
+        let path = fmu_path(scene, dir).map_err(err)?;
+        let shown = path.display().to_string();
+        let unpacked = open(&path).map_err(err)?;
+        let plan = plan(&unpacked.md, scene, &shown).map_err(err)?;
+        implicit_refused(scene, &shown).map_err(err)?;
+        if let Some(h) = unpacked.md.fixed_step {
+            if !unpacked.md.can_handle_variable_step && (h - scene.run.dt).abs() > 1e-12 * h {
+                return Err(err(format!(
+                    "{shown}: fixedInternalStepSize = {h} but run.dt = {}",
+                    scene.run.dt
+                )));
+            }
+        }
+        let fmu = Fmu::instantiate(
+            &unpacked.binary,
+            "filaments",
+            &unpacked.md.token,
+            &unpacked.resources(),
+        )
+        .map_err(|e| err(format!("{shown}: {e}")))?;
+        let buffers = plan
+            .ports
+            .iter()
+            .map(|p| {
+                let per = if p.port.element == ElementType::Vec3 {
+                    3
+                } else {
+                    4
+                };
+                vec![0.0; per * p.port.count]
+            })
+            .collect();
+        Ok(FmuComponent {
+            fmu,
+            _unpacked: unpacked,
+            plan,
+            shown,
+            buffers,
+        })
+    }
+
+    fn index(&self, name: &str) -> Option<usize> {
+        self.plan.ports.iter().position(|p| p.port.name == name)
+    }
+
+    /// Read every output from the FMU and write the ports' loans.
+    fn outputs(&mut self, io: &mut Io) -> Result<(), LifecycleError> {
+        for (k, p) in self.plan.ports.iter().enumerate() {
+            if p.port.causality != Causality::Output {
+                continue;
+            }
+            let b = &mut self.buffers[k];
+            self.fmu.get_float64(p.value_reference, b).map_err(call)?;
+            match p.port.element {
+                ElementType::Vec3 => io.vec3_out(&p.port.name)?.write_slice(
+                    &b.chunks_exact(3)
+                        .map(|x| Vec3 {
+                            v: [x[0], x[1], x[2]],
+                        })
+                        .collect::<Vec<_>>(),
+                ),
+                ElementType::Marker => io.markers_out(&p.port.name)?.write_slice(
+                    &b.chunks_exact(4)
+                        .map(|x| Marker {
+                            position: [x[0], x[1], x[2]],
+                            weight: x[3],
+                        })
+                        .collect::<Vec<_>>(),
+                ),
+            }
+            .map_err(|e| err(format!("port {}: {e}", p.port.name)))?;
+        }
+        Ok(())
+    }
+
+    fn velocities(io: &Io) -> Result<Vec<f64>, LifecycleError> {
+        Ok(Vec3::arrays(io.vec3(names::MARKER_VELOCITIES)?)
+            .as_flattened()
+            .to_vec())
+    }
+}
+
+impl Component for FmuComponent {
+    fn model_description(&self) -> ModelDescription {
+        ModelDescription {
+            name: "filaments".into(),
+            model: format!(
+                "fmu: {} ({}, {})",
+                self.plan.md.model_name, self.plan.md.model_identifier, self.shown
+            ),
+            ports: self.plan.ports.iter().map(|p| p.port.clone()).collect(),
+            capabilities: Capabilities {
+                can_substep: false,
+                can_roll_back: self.plan.md.can_serialize_state,
+                can_iterate: false,
+                measures_convergence: false,
+                can_snapshot: false,
+            },
+            diagnostics: self.plan.diagnostics.iter().map(|d| d.0.clone()).collect(),
+        }
+    }
+
+    fn enter_initialization_mode(&mut self) -> Result<(), LifecycleError> {
+        self.fmu.enter_initialization(0.0).map_err(call)
+    }
+
+    fn exit_initialization_mode(&mut self, io: &mut Io) -> Result<(), LifecycleError> {
+        self.fmu.exit_initialization().map_err(call)?;
+        for p in &self.plan.ports {
+            for &(vr, expected) in &p.structural {
+                let got = self.fmu.get_uint64(vr).map_err(call)?;
+                if got != expected {
+                    return Err(err(format!(
+                        "{}: the structural parameter (value reference {vr}) sizing {} is {got} \
+                         after initialisation, {expected} in the model description",
+                        self.shown, p.port.name
+                    )));
+                }
+            }
+        }
+        // The initial outputs: the nodes and the markers of step 0.
+        let initial: Vec<usize> = (0..self.plan.ports.len())
+            .filter(|&k| {
+                let p = &self.plan.ports[k].port;
+                p.initial && p.causality == Causality::Output
+            })
+            .collect();
+        for k in initial {
+            let p = self.plan.ports[k].clone();
+            let b = &mut self.buffers[k];
+            self.fmu.get_float64(p.value_reference, b).map_err(call)?;
+            match p.port.element {
+                ElementType::Vec3 => {
+                    let v: Vec<Vec3> = b
+                        .chunks_exact(3)
+                        .map(|x| Vec3 {
+                            v: [x[0], x[1], x[2]],
+                        })
+                        .collect();
+                    io.vec3_out(&p.port.name)?.write_slice(&v)
+                }
+                ElementType::Marker => {
+                    let v: Vec<Marker> = b
+                        .chunks_exact(4)
+                        .map(|x| Marker {
+                            position: [x[0], x[1], x[2]],
+                            weight: x[3],
+                        })
+                        .collect();
+                    io.markers_out(&p.port.name)?.write_slice(&v)
+                }
+            }
+            .map_err(|e| err(format!("port {}: {e}", p.port.name)))?;
+        }
+        Ok(())
+    }
+
+    fn do_step(
+        &mut self,
+        _step: u64,
+        time: f64,
+        dt: f64,
+        io: &mut Io,
+    ) -> Result<StepReport, LifecycleError> {
+        if let Some(k) = self.index(names::MARKER_VELOCITIES) {
+            let u = Self::velocities(io)?;
+            if let Some(i) = u.iter().position(|x| !x.is_finite()) {
+                return Ok(StepReport {
+                    diagnostics: vec![],
+                    fault: Some(StepFault {
+                        code: Fault::NonFinite,
+                        message: format!("marker velocity {} received is not finite", i / 3),
+                    }),
+                });
+            }
+            let vr = self.plan.ports[k].value_reference;
+            self.fmu.set_float64(vr, &u).map_err(call)?;
+            self.buffers[k].copy_from_slice(&u);
+        }
+        self.fmu.do_step(time, dt).map_err(call)?;
+        self.outputs(io)?;
+        let mut diagnostics = Vec::with_capacity(self.plan.diagnostics.len());
+        for (name, vr) in &self.plan.diagnostics {
+            let mut v = [0.0];
+            self.fmu.get_float64(*vr, &mut v).map_err(call)?;
+            diagnostics.push((name.clone(), v[0]));
+        }
+        Ok(StepReport {
+            diagnostics,
+            fault: None,
+        })
+    }
+
+    /// The FMU's serialized state, after this node's tag.
+    fn get_state(&self) -> Result<Vec<u8>, LifecycleError> {
+        if !self.plan.md.can_serialize_state {
+            return Err(err(format!(
+                "{}: canSerializeFMUState is false: no checkpoint",
+                self.shown
+            )));
+        }
+        let mut b = StateWriter::new(TAG).finish();
+        b.extend_from_slice(&self.fmu.serialize().map_err(call)?);
+        Ok(b)
+    }
+
+    fn set_state(&mut self, state: &[u8]) -> Result<(), LifecycleError> {
+        if !self.plan.md.can_serialize_state {
+            return Err(err(format!(
+                "{}: canSerializeFMUState is false: no restart from a checkpoint",
+                self.shown
+            )));
+        }
+        let prefix = StateWriter::new(TAG).finish();
+        let fmu = state.strip_prefix(prefix.as_slice()).ok_or_else(|| {
+            err(format!(
+                "the state is not one of {TAG} (a checkpoint of another node's component)"
+            ))
+        })?;
+        self.fmu.deserialize(fmu).map_err(call)
+    }
+
+    fn terminate(&mut self) -> Result<(), LifecycleError> {
+        self.fmu.terminate().map_err(call)
+    }
+}
