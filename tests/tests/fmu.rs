@@ -389,3 +389,49 @@ fn bad_fmus_and_implicit_coupling_through_an_fmu_are_refused_by_cosim_check_nami
     refused(&implicit, &["coupling.scheme = \"implicit\"", "explicit"]);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_run_through_an_fmu_restarts_from_its_checkpoint_bit_for_bit() {
+    let dir = work("restart");
+    let native = explicit_quickstart(&dir, 60);
+    let o = export(&native, &dir.join("filaments.fmu"));
+    assert!(o.status.success(), "{}", text(&o));
+    let whole = with_fmu(&dir, &native, "filaments.fmu", "whole.toml");
+    let half = dir.join("half.toml");
+    std::fs::write(
+        &half,
+        std::fs::read_to_string(&whole)
+            .unwrap()
+            .replace("steps = 60", "steps = 30"),
+    )
+    .unwrap();
+    let run = |scene: &Path, out: &str, extra: &[&str]| {
+        let o = cosim()
+            .arg("run")
+            .arg(scene)
+            .arg("--out")
+            .arg(dir.join(out))
+            .arg("--quiet")
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", text(&o));
+    };
+    run(&whole, "whole", &[]);
+    run(&half, "half", &["--checkpoint-every", "30"]);
+    let checkpoint = dir.join("half/checkpoint-30.json");
+    run(&whole, "rest", &["--restart", checkpoint.to_str().unwrap()]);
+    let (a, b) = (messages(&dir.join("whole")), messages(&dir.join("rest")));
+    // The restarted run records steps 31 … 60: the uninterrupted run's second half.
+    for topic in ["/filaments", "/coupling"] {
+        let (x, y) = (&a[topic], &b[topic]);
+        assert!(
+            !y.is_empty() && y.len() < x.len(),
+            "{topic}: {} {}",
+            x.len(),
+            y.len()
+        );
+        assert_eq!(&x[x.len() - y.len()..], &y[..], "{topic}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -345,7 +345,6 @@ impl Instance {
         let mut b = Vec::with_capacity(state.len() + 64);
         b.extend_from_slice(STATE_TAG);
         put_bytes(&mut b, self.layout.token.as_bytes());
-        b.extend_from_slice(&(mode_code(self.mode)).to_le_bytes());
         b.extend_from_slice(&self.step.to_le_bytes());
         b.extend_from_slice(&self.time.to_le_bytes());
         let mut values = vec![];
@@ -377,12 +376,6 @@ impl Instance {
                  differs)",
             );
         }
-        let mode = match r.u64()? {
-            1 => Mode::Initialization,
-            2 => Mode::Step,
-            3 => Mode::Terminated,
-            m => return fail(format!("the FMU state holds an unknown mode {m}")),
-        };
         let step = r.u64()?;
         let time = f64::from_le_bytes(r.take(8)?.try_into().expect("8 bytes"));
         let mut ports = self.ports.clone();
@@ -421,7 +414,12 @@ impl Instance {
         self.diagnostics = diagnostics;
         self.step = step;
         self.time = time;
-        self.mode = mode;
+        // The mode is the instance's, not the state's: a host restoring a checkpoint between
+        // EnterInitializationMode and ExitInitializationMode (as the co-simulation's nodes do)
+        // leaves Initialization Mode as usual; after a failed step the instance steps again.
+        if self.mode == Mode::Failed {
+            self.mode = Mode::Step;
+        }
         Ok(())
     }
 }
@@ -439,16 +437,6 @@ fn io<'a>(layout: &'a Layout, ports: &'a mut [Buffer]) -> Io<'a> {
         }
     }
     io
-}
-
-/// The modes an FMU state is saved in, as stored.
-fn mode_code(m: Mode) -> u64 {
-    match m {
-        Mode::Initialization => 1,
-        Mode::Step => 2,
-        Mode::Terminated => 3,
-        Mode::Instantiated | Mode::Failed => 0,
-    }
 }
 
 fn put_bytes(b: &mut Vec<u8>, v: &[u8]) {
@@ -561,6 +549,33 @@ mod tests {
         // The filaments move: the step did something.
         i.restore(&saved).unwrap();
         assert_ne!(get(&i, "nodes"), nodes);
+    }
+
+    #[test]
+    fn a_state_restored_during_initialization_continues_as_the_instance_it_came_from() {
+        let mut a = started();
+        let dt = a.layout.scene.run.dt;
+        for _ in 0..3 {
+            shear(&mut a);
+            let t = a.time();
+            a.do_step(t, dt).unwrap();
+        }
+        let saved = a.save().unwrap();
+        // A fresh instance, restored between Enter- and ExitInitializationMode (a restart).
+        let token = a.layout.token.clone();
+        let mut b = Instance::new(SCENE, &token).unwrap();
+        b.enter_initialization_mode(0.0).unwrap();
+        b.restore(&saved).unwrap();
+        assert_eq!(b.mode(), Mode::Initialization);
+        b.exit_initialization_mode().unwrap();
+        assert_eq!(b.time(), a.time());
+        for i in [&mut a, &mut b] {
+            shear(i);
+            let t = i.time();
+            i.do_step(t, dt).unwrap();
+        }
+        assert_eq!(get(&a, "nodes"), get(&b, "nodes"));
+        assert_eq!(get(&a, "marker-forces"), get(&b, "marker-forces"));
     }
 
     #[test]
