@@ -4,7 +4,8 @@ use std::path::PathBuf;
 use std::process::Command;
 
 /// A workspace binary next to the running test (`target/<profile>/<name>`); the workspace must
-/// have been built (`cargo test --release --workspace` builds every binary first).
+/// have been built (`cargo build --release --workspace` first: `cargo test` builds a package's
+/// binaries only when that package has integration tests).
 pub fn binary(name: &str) -> Command {
     let exe = std::env::current_exe().expect("test executable");
     let dir = exe
@@ -14,7 +15,7 @@ pub fn binary(name: &str) -> Command {
     let path: PathBuf = dir.join(name);
     assert!(
         path.exists(),
-        "{} is not built: run the tests with `cargo test --release --workspace`",
+        "{} is not built: build them first: `cargo build --release --workspace && cargo test --release --workspace`",
         path.display()
     );
     Command::new(path)

@@ -248,6 +248,13 @@ fn messages(run: &Path) -> std::collections::BTreeMap<String, Vec<serde_json::Va
     out
 }
 
+/// The filament model a run's summary names.
+fn model(run: &Path) -> String {
+    let s: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(run.join("summary.json")).unwrap()).unwrap();
+    s["models"]["filaments"].as_str().unwrap().to_string()
+}
+
 #[test]
 fn the_exported_fmu_hosted_by_fmu_node_runs_the_quickstart_as_the_native_node_bit_for_bit() {
     let dir = work("roundtrip");
@@ -269,6 +276,9 @@ fn the_exported_fmu_hosted_by_fmu_node_runs_the_quickstart_as_the_native_node_bi
             .unwrap();
         assert!(o.status.success(), "{}", text(&o));
     }
+    // The hosted run's filaments were the FMU's, through fmu-node; the native run's not.
+    assert!(model(&dir.join("f")).starts_with("fmu: quickstart (filament_fmu"));
+    assert!(model(&dir.join("n")).starts_with("flexible"));
     let (a, b) = (messages(&dir.join("n")), messages(&dir.join("f")));
     for topic in ["/filaments", "/diagnostics", "/coupling"] {
         assert!(!a[topic].is_empty(), "{topic}");
@@ -369,13 +379,17 @@ fn bad_fmus_and_implicit_coupling_through_an_fmu_are_refused_by_cosim_check_nami
     edit(&d, "fmiVersion=\"3.0\"", "fmiVersion=\"2.0\"");
     refused(
         &with_fmu(&dir, &native, "fmi2", "s6.toml"),
-        &["fmi2", "fmiVersion = \"2.0\""],
+        &[d.to_str().unwrap(), "fmiVersion = \"2.0\""],
     );
     let d = unpack("me");
     edit(&d, "<CoSimulation", "<ModelExchange");
     refused(
         &with_fmu(&dir, &native, "me", "s7.toml"),
-        &["me", "no <CoSimulation> element", "ModelExchange"],
+        &[
+            d.to_str().unwrap(),
+            "no <CoSimulation> element",
+            "ModelExchange",
+        ],
     );
     // Implicit coupling: refused, naming the scheme.
     let implicit = dir.join("implicit.toml");
@@ -421,6 +435,7 @@ fn a_run_through_an_fmu_restarts_from_its_checkpoint_bit_for_bit() {
     run(&half, "half", &["--checkpoint-every", "30"]);
     let checkpoint = dir.join("half/checkpoint-30.json");
     run(&whole, "rest", &["--restart", checkpoint.to_str().unwrap()]);
+    assert!(model(&dir.join("rest")).starts_with("fmu:"));
     let (a, b) = (messages(&dir.join("whole")), messages(&dir.join("rest")));
     // The restarted run records steps 31 … 60: the uninterrupted run's second half.
     for topic in ["/filaments", "/coupling"] {

@@ -10,18 +10,11 @@ pub const PLATFORM: &str = "x86_64-linux";
 #[derive(Debug)]
 pub struct Unpacked {
     pub dir: PathBuf,
-    /// Whether `dir` is ours to remove.
-    temporary: bool,
+    /// The temporary folder a zip was unpacked into (removed when dropped; a node killed
+    /// outright leaves it in the system's temporary directory, named `cosim-fmu-*`).
+    _temporary: Option<tempfile::TempDir>,
     pub md: ModelDescription,
     pub binary: PathBuf,
-}
-
-impl Drop for Unpacked {
-    fn drop(&mut self) {
-        if self.temporary {
-            let _ = std::fs::remove_dir_all(&self.dir);
-        }
-    }
 }
 
 impl Unpacked {
@@ -36,13 +29,16 @@ pub fn open(path: &Path) -> Result<Unpacked, String> {
     let shown = path.display();
     let meta = std::fs::metadata(path).map_err(|e| format!("{shown}: {e}"))?;
     let (dir, temporary) = if meta.is_dir() {
-        (path.to_path_buf(), false)
+        // FMI 3.0 asks for an absolute resource path.
+        let dir = path.canonicalize().map_err(|e| format!("{shown}: {e}"))?;
+        (dir, None)
     } else {
-        (unzip(path)?, true)
+        let t = unzip(path)?;
+        (t.path().to_path_buf(), Some(t))
     };
     let mut u = Unpacked {
         dir,
-        temporary,
+        _temporary: temporary,
         md: ModelDescription {
             model_name: String::new(),
             token: String::new(),
@@ -74,22 +70,17 @@ pub fn open(path: &Path) -> Result<Unpacked, String> {
     Ok(u)
 }
 
-fn unzip(path: &Path) -> Result<PathBuf, String> {
+/// Unpack into a new folder of random name, readable by this user only (so that nobody can
+/// swap the library between the unpacking and its loading).
+fn unzip(path: &Path) -> Result<tempfile::TempDir, String> {
     let shown = path.display();
     let file = std::fs::File::open(path).map_err(|e| format!("{shown}: {e}"))?;
     let mut zip = zip::ZipArchive::new(file).map_err(|e| format!("{shown}: not a zip: {e}"))?;
-    static COUNT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
-    let dir = std::env::temp_dir().join(format!(
-        "cosim-fmu-{}-{}",
-        std::process::id(),
-        COUNT.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
-    ));
-    let _ = std::fs::remove_dir_all(&dir);
-    let r = zip
-        .extract(&dir)
-        .map_err(|e| format!("{shown}: cannot unpack: {e}"));
-    if r.is_err() {
-        let _ = std::fs::remove_dir_all(&dir);
-    }
-    r.map(|()| dir)
+    let dir = tempfile::Builder::new()
+        .prefix("cosim-fmu-")
+        .tempdir()
+        .map_err(|e| format!("{shown}: no temporary folder to unpack into: {e}"))?;
+    zip.extract(dir.path())
+        .map_err(|e| format!("{shown}: cannot unpack: {e}"))?;
+    Ok(dir)
 }

@@ -174,6 +174,7 @@ pub fn inspect(scene: &Scene, dir: &Path) -> Result<String, String> {
     let p = plan(&u.md, scene, &shown)?;
     crate::fmi::check_library(&u.binary)?;
     implicit_refused(scene, &shown)?;
+    fixed_step(&u.md, scene, &shown)?;
     Ok(format!(
         "FMU {shown}: {} ({}), {} ports, {} diagnostics; get/set state {}, serialize {}",
         u.md.model_name,
@@ -201,6 +202,20 @@ fn implicit_refused(scene: &Scene, shown: &str) -> Result<(), String> {
     Ok(())
 }
 
+/// An FMU with a fixed step runs only at that step.
+fn fixed_step(md: &Md, scene: &Scene, shown: &str) -> Result<(), String> {
+    match md.fixed_step {
+        Some(h) if !md.can_handle_variable_step && (h - scene.run.dt).abs() > 1e-12 * h => {
+            Err(format!(
+                "{shown}: fixedInternalStepSize = {h} but run.dt = {}: the FMU steps only by \
+                 its own step",
+                scene.run.dt
+            ))
+        }
+        _ => Ok(()),
+    }
+}
+
 pub struct FmuComponent {
     // Declared first, dropped first: the instance before the unpacked files.
     fmu: Fmu,
@@ -209,6 +224,12 @@ pub struct FmuComponent {
     shown: String,
     /// Each port's values.
     buffers: Vec<Vec<f64>>,
+    /// A checkpoint's FMU state given during initialisation, set after
+    /// ExitInitializationMode (an FMU may recompute its state when it leaves initialisation,
+    /// and one that restores its mode with its state would be in Step Mode already).
+    pending: Option<Vec<u8>>,
+    /// Between EnterInitializationMode and ExitInitializationMode.
+    initialising: bool,
 }
 
 impl FmuComponent {
@@ -219,14 +240,7 @@ impl FmuComponent {
         let unpacked = open(&path).map_err(err)?;
         let plan = plan(&unpacked.md, scene, &shown).map_err(err)?;
         implicit_refused(scene, &shown).map_err(err)?;
-        if let Some(h) = unpacked.md.fixed_step {
-            if !unpacked.md.can_handle_variable_step && (h - scene.run.dt).abs() > 1e-12 * h {
-                return Err(err(format!(
-                    "{shown}: fixedInternalStepSize = {h} but run.dt = {}",
-                    scene.run.dt
-                )));
-            }
-        }
+        fixed_step(&unpacked.md, scene, &shown).map_err(err)?;
         let fmu = Fmu::instantiate(
             &unpacked.binary,
             "filaments",
@@ -252,7 +266,21 @@ impl FmuComponent {
             plan,
             shown,
             buffers,
+            pending: None,
+            initialising: false,
         })
+    }
+
+    /// The frame of a state of `len` bytes of this FMU.
+    fn frame(&self, len: usize) -> Vec<u8> {
+        let mut w = StateWriter::new(TAG);
+        w.u64(len as u64);
+        let mut b = w.finish();
+        for s in [&self.plan.md.model_identifier, &self.plan.md.token] {
+            b.extend_from_slice(&(s.len() as u64).to_le_bytes());
+            b.extend_from_slice(s.as_bytes());
+        }
+        b
     }
 
     fn index(&self, name: &str) -> Option<usize> {
@@ -317,11 +345,17 @@ impl Component for FmuComponent {
     }
 
     fn enter_initialization_mode(&mut self) -> Result<(), LifecycleError> {
-        self.fmu.enter_initialization(0.0).map_err(call)
+        self.fmu.enter_initialization(0.0).map_err(call)?;
+        self.initialising = true;
+        Ok(())
     }
 
     fn exit_initialization_mode(&mut self, io: &mut Io) -> Result<(), LifecycleError> {
         self.fmu.exit_initialization().map_err(call)?;
+        self.initialising = false;
+        if let Some(state) = self.pending.take() {
+            self.fmu.deserialize(&state).map_err(call)?;
+        }
         for p in &self.plan.ports {
             for &(vr, expected) in &p.structural {
                 let got = self.fmu.get_uint64(vr).map_err(call)?;
@@ -407,7 +441,8 @@ impl Component for FmuComponent {
         })
     }
 
-    /// The FMU's serialized state, after this node's tag.
+    /// The FMU's serialized state, after a frame naming this node, the FMU's model
+    /// identifier and instantiation token, and the state's length.
     fn get_state(&self) -> Result<Vec<u8>, LifecycleError> {
         if !self.plan.md.can_serialize_state {
             return Err(err(format!(
@@ -415,11 +450,14 @@ impl Component for FmuComponent {
                 self.shown
             )));
         }
-        let mut b = StateWriter::new(TAG).finish();
-        b.extend_from_slice(&self.fmu.serialize().map_err(call)?);
+        let fmu = self.fmu.serialize().map_err(call)?;
+        let mut b = self.frame(fmu.len());
+        b.extend_from_slice(&fmu);
         Ok(b)
     }
 
+    /// A checkpoint's state: checked against this FMU, and set after ExitInitializationMode
+    /// when given during initialisation (the nodes' restart), at once otherwise.
     fn set_state(&mut self, state: &[u8]) -> Result<(), LifecycleError> {
         if !self.plan.md.can_serialize_state {
             return Err(err(format!(
@@ -427,13 +465,22 @@ impl Component for FmuComponent {
                 self.shown
             )));
         }
-        let prefix = StateWriter::new(TAG).finish();
-        let fmu = state.strip_prefix(prefix.as_slice()).ok_or_else(|| {
-            err(format!(
-                "the state is not one of {TAG} (a checkpoint of another node's component)"
-            ))
-        })?;
-        self.fmu.deserialize(fmu).map_err(call)
+        let n = state.len().saturating_sub(self.frame(0).len());
+        let fmu = state
+            .strip_prefix(self.frame(n).as_slice())
+            .ok_or_else(|| {
+                err(format!(
+                    "the state is not one of {} {} (another node's or another FMU's \
+                     checkpoint)",
+                    self.plan.md.model_identifier, self.plan.md.token
+                ))
+            })?;
+        if self.initialising {
+            self.pending = Some(fmu.to_vec());
+            Ok(())
+        } else {
+            self.fmu.deserialize(fmu).map_err(call)
+        }
     }
 
     fn terminate(&mut self) -> Result<(), LifecycleError> {

@@ -13,6 +13,10 @@ type Status = c_int;
 type LogFn = unsafe extern "C" fn(*mut c_void, Status, *const c_char, *const c_char);
 
 const STATUS: [&str; 5] = ["OK", "Warning", "Discard", "Error", "Fatal"];
+const FATAL: Status = 4;
+/// An FMU returned fmi3Fatal: no function of it may be called again, not even
+/// fmi3FreeInstance (FMI 3.0 §2.2.3); the process ends soon after.
+static FATAL_SEEN: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
 fn status_name(s: Status) -> String {
     usize::try_from(s)
@@ -52,7 +56,11 @@ unsafe extern "C" fn log_message(
             unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned()
         }
     };
-    eprintln!(
+    // Never a panic inside an extern "C" callback: a stderr that cannot be written loses
+    // the message.
+    use std::io::Write;
+    let _ = writeln!(
+        std::io::stderr().lock(),
         "fmu {} [{}]: {}",
         status_name(status),
         text(category),
@@ -121,10 +129,10 @@ pub struct Fmu {
     _lib: libloading::Library,
 }
 
-// SAFETY: the instance is used by one thread at a time (the node's), as FMI requires.
-unsafe impl Send for Fmu {}
-
 fn check(function: &'static str, s: Status) -> Result<(), CallError> {
+    if s == FATAL {
+        FATAL_SEEN.store(true, std::sync::atomic::Ordering::Relaxed);
+    }
     if s == 0 || s == 1 {
         Ok(())
     } else {
@@ -295,6 +303,9 @@ impl Fmu {
 
 impl Drop for Fmu {
     fn drop(&mut self) {
+        if FATAL_SEEN.load(std::sync::atomic::Ordering::Relaxed) {
+            return;
+        }
         // SAFETY: our instance, freed once, before the library unloads.
         unsafe { (self.f.free_instance)(self.instance) };
     }

@@ -5,8 +5,8 @@
 //! - [`md`]: the model description's parts a host needs;
 //! - [`archive`]: a `.fmu` zip or an unpacked folder, its binary for x86_64-linux;
 //! - [`fmi`]: the FMI functions, loaded by name (hand-written over libloading);
-//! - [`component`]: the node's component: ports, step, implicit coupling through the FMU
-//!   state, checkpoints through its serialization.
+//! - [`component`]: the node's component: ports, step (explicit coupling; implicit is
+//!   refused, docs/fmi.md says why), checkpoints through the FMU state's serialization.
 
 pub mod archive;
 pub mod component;
