@@ -301,6 +301,18 @@ pub(crate) mod tests {
             let listed = v.causality == Causality::Output && v.slot != Slot::Time;
             assert_eq!(x.matches(&out).count(), usize::from(listed), "{out}");
         }
+        assert!(x.contains("name=\"time\" valueReference=\"0\" causality=\"independent\""));
+        let u = l
+            .variables
+            .iter()
+            .find(|v| v.name == "marker-velocities")
+            .unwrap();
+        let zeros = vec!["0"; u.values].join(" ");
+        assert!(x.contains(&format!(
+            "name=\"marker-velocities\" valueReference=\"{}\" causality=\"input\"",
+            u.value_reference
+        )));
+        assert!(x.contains(&format!("start=\"{zeros}\">")));
         assert!(x.contains(&format!("instantiationToken=\"{}\"", l.token)));
         assert!(x.contains(&format!("fixedInternalStepSize=\"{}\"", l.scene.run.dt)));
     }

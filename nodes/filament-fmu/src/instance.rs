@@ -619,7 +619,7 @@ mod tests {
                     ("markers", PortSliceMut::Marker(&mut markers)),
                 ],
             };
-            native.do_step(step, step as f64 * dt, dt, &mut io).unwrap();
+            let report = native.do_step(step, step as f64 * dt, dt, &mut io).unwrap();
             let t = i.time();
             i.do_step(t, dt).unwrap();
             assert_eq!(get(&i, "nodes"), Vec3::arrays(&nodes).as_flattened());
@@ -627,6 +627,13 @@ mod tests {
                 get(&i, "marker-forces"),
                 Vec3::arrays(&forces).as_flattened()
             );
+            assert!(!report.diagnostics.is_empty());
+            for (name, value) in &report.diagnostics {
+                let fmu = get(&i, &format!("diagnostics.{name}"))[0];
+                if !name.ends_with("_seconds") {
+                    assert_eq!(fmu.to_bits(), value.to_bits(), "{name}");
+                }
+            }
         }
     }
 
@@ -671,6 +678,51 @@ mod tests {
         longer.push(0);
         assert!(i.restore(&longer).unwrap_err().0.contains("after its end"));
         i.restore(&saved).unwrap();
+    }
+
+    #[test]
+    fn steps_advance_time_by_dt_within_the_stated_tolerances_and_end_with_terminate() {
+        let mut i = started();
+        let dt = i.layout.scene.run.dt;
+        // A step size off by more than 1e-9 Δt + 1e-12 t is refused; within it, taken.
+        assert!(i.do_step(0.0, dt * (1.0 + 1e-8)).is_err());
+        assert!(i.do_step(0.0, dt * (1.0 - 1e-8)).is_err());
+        // A time off by 2 % of a step is refused, one off by 0.5 % taken.
+        assert!(i.do_step(0.02 * dt, dt).is_err());
+        assert!(i.do_step(-0.02 * dt, dt).is_err());
+        for k in 1..=3u32 {
+            let t = i.time() + 0.005 * dt;
+            i.do_step(t, dt * (1.0 + 1e-10)).unwrap();
+            assert_eq!(i.time(), f64::from(k) * dt);
+        }
+        i.terminate().unwrap();
+        assert_eq!(i.mode(), Mode::Terminated);
+        let e = i.do_step(i.time(), dt).unwrap_err().0;
+        assert!(e.contains("Terminated"), "{e}");
+        assert_eq!(format!("{}", FmiError("why".into())), "why");
+    }
+
+    #[test]
+    fn several_references_in_one_call_are_laid_out_one_after_another() {
+        let mut i = started();
+        let (t, n, u) = (
+            reference(&i, "time"),
+            reference(&i, "nodes"),
+            reference(&i, "marker-velocities"),
+        );
+        let nodes = get(&i, "nodes");
+        let mut both = vec![0.0; 1 + nodes.len()];
+        i.get_float64(&[t, n], &mut both).unwrap();
+        assert_eq!(both[0], i.time());
+        assert_eq!(&both[1..], &nodes[..]);
+        let mut back = vec![0.0; nodes.len() + 1];
+        i.get_float64(&[n, t], &mut back).unwrap();
+        assert_eq!(&back[..nodes.len()], &nodes[..]);
+        // The same input twice: the second values win.
+        let m = get(&i, "marker-velocities").len();
+        let values: Vec<f64> = (0..2 * m).map(|k| k as f64).collect();
+        i.set_float64(&[u, u], &values).unwrap();
+        assert_eq!(get(&i, "marker-velocities"), &values[m..]);
     }
 
     #[test]
