@@ -391,6 +391,75 @@ fn bad_fmus_and_implicit_coupling_through_an_fmu_are_refused_by_cosim_check_nami
             "ModelExchange",
         ],
     );
+    // A variable of the wrong causality; one of another type; another fixed step.
+    let d = unpack("causality");
+    let x = std::fs::read_to_string(d.join("modelDescription.xml")).unwrap();
+    let line = x
+        .lines()
+        .find(|l| l.contains("name=\"marker-forces\""))
+        .unwrap()
+        .to_string();
+    edit(
+        &d,
+        &line,
+        &line.replace("causality=\"output\"", "causality=\"input\""),
+    );
+    refused(
+        &with_fmu(&dir, &native, "causality", "s9.toml"),
+        &[
+            "variable marker-forces is a Float64 Input",
+            "needs a Float64 output",
+        ],
+    );
+    let d = unpack("type");
+    let x = std::fs::read_to_string(d.join("modelDescription.xml")).unwrap();
+    let at = x.find("<Float64 name=\"nodes\"").unwrap();
+    let end = at + x[at..].find("</Float64>").unwrap();
+    let typed = format!(
+        "{}{}</Float32>{}",
+        &x[..at],
+        x[at..end].replacen("<Float64", "<Float32", 1),
+        &x[end + "</Float64>".len()..]
+    );
+    std::fs::write(d.join("modelDescription.xml"), typed).unwrap();
+    refused(
+        &with_fmu(&dir, &native, "type", "s10.toml"),
+        &["variable nodes is a Float32"],
+    );
+    let d = unpack("step");
+    edit(
+        &d,
+        "fixedInternalStepSize=\"0.005\"",
+        "fixedInternalStepSize=\"0.01\"",
+    );
+    refused(
+        &with_fmu(&dir, &native, "step", "s11.toml"),
+        &["fixedInternalStepSize = 0.01 but run.dt = 0.005"],
+    );
+    // An FMU that cannot serialize its state runs, but a checkpoint fails, naming the flag.
+    let d = unpack("noserialize");
+    edit(
+        &d,
+        "canSerializeFMUState=\"true\"",
+        "canSerializeFMUState=\"false\"",
+    );
+    let scene = with_fmu(&dir, &native, "noserialize", "s12.toml");
+    let o = cosim().arg("check").arg(&scene).output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let o = cosim()
+        .arg("run")
+        .arg(&scene)
+        .arg("--out")
+        .arg(dir.join("noserialize-run"))
+        .args(["--quiet", "--checkpoint-every", "5"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(
+        text(&o).contains("canSerializeFMUState is false"),
+        "{}",
+        text(&o)
+    );
     // Implicit coupling: refused, naming the scheme.
     let implicit = dir.join("implicit.toml");
     std::fs::write(
