@@ -519,3 +519,79 @@ fn a_run_through_an_fmu_restarts_from_its_checkpoint_bit_for_bit() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Ask the FMI venv's Python for one value.
+fn venv(code: &str) -> String {
+    let o = Command::new(fmi_python())
+        .args(["-c", code])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    String::from_utf8(o.stdout).unwrap().trim().to_string()
+}
+
+#[test]
+fn a_third_party_fmu_built_with_pythonfmu3_runs_as_the_filament_node_and_moves_with_the_flow() {
+    let dir = work("pythonfmu3");
+    std::fs::copy(
+        concat!(env!("CARGO_MANIFEST_DIR"), "/python/rod_fmu.py"),
+        dir.join("rod_fmu.py"),
+    )
+    .unwrap();
+    let o = Command::new(fmi_python())
+        .args([
+            "-m",
+            "pythonfmu3",
+            "build",
+            "-f",
+            "rod_fmu.py",
+            "--no-external-tool",
+        ])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let native = explicit_quickstart(&dir, 40);
+    let scene = with_fmu(&dir, &native, "Rod.fmu", "rod.toml");
+    // A pythonfmu3 binary expects libpython's symbols in the process, and pythonfmu3 on the
+    // path.
+    let libpython = venv(
+        "import sysconfig, os; print(os.path.join(sysconfig.get_config_var('LIBDIR'), \
+         sysconfig.get_config_var('INSTSONAME')))",
+    );
+    let site =
+        venv("import os, pythonfmu3; print(os.path.dirname(os.path.dirname(pythonfmu3.__file__)))");
+    let o = cosim()
+        .arg("run")
+        .arg(&scene)
+        .arg("--out")
+        .arg(dir.join("run"))
+        .arg("--quiet")
+        .env("COSIM_FMU_PRELOAD", &libpython)
+        .env("PYTHONPATH", &site)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(model(&dir.join("run")).starts_with("fmu: Rod"));
+    // The fluid stays the Couette flow u = (y − 1, 0, 0) (the rod exerts no force), which the
+    // interpolation reproduces exactly (a linear field), so the rod moves by 40 Δt u(ȳ), ȳ the
+    // mean height of its nodes, to round-off.
+    let shapes = &messages(&dir.join("run"))["/filaments"];
+    let points = shapes.last().unwrap()["entities"][0]["lines"][0]["points"]
+        .as_array()
+        .unwrap()
+        .clone();
+    let t = [1.0f64, 0.7];
+    let norm = t[0].hypot(t[1]);
+    let y_mean = 0.65 + 0.5 * t[1] / norm;
+    let shift = 40.0 * 0.005 * (y_mean - 1.0);
+    for (i, p) in points.iter().enumerate() {
+        let s = i as f64 / 16.0;
+        let x = 0.5 + s * t[0] / norm + shift;
+        let y = 0.65 + s * t[1] / norm;
+        let (px, py) = (p["x"].as_f64().unwrap(), p["y"].as_f64().unwrap());
+        assert!((px - x).abs() < 1e-10, "node {i}: x = {px}, expected {x}");
+        assert!((py - y).abs() < 1e-12, "node {i}: y = {py}, expected {y}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -112,11 +112,46 @@ functions! {
     deserialize: "fmi3DeserializeFMUState" fn(Instance, *const u8, usize, *mut State) -> Status;
 }
 
+/// The environment variable naming libraries (colon-separated) to load with RTLD_GLOBAL
+/// before an FMU's own: what an FMU that embeds an interpreter needs from its host (a
+/// pythonfmu3 FMU: libpython, whose symbols its binary expects to find in the process).
+pub const PRELOAD: &str = "COSIM_FMU_PRELOAD";
+
+/// Load the libraries of [`PRELOAD`] (once a process: they stay loaded) and then `binary`.
+fn load(binary: &Path) -> Result<libloading::Library, String> {
+    static PRELOADED: std::sync::OnceLock<Result<(), String>> = std::sync::OnceLock::new();
+    PRELOADED
+        .get_or_init(|| {
+            let Some(list) = std::env::var_os(PRELOAD) else {
+                return Ok(());
+            };
+            for lib in std::env::split_paths(&list) {
+                use libloading::os::unix::{Library, RTLD_GLOBAL, RTLD_NOW};
+                // SAFETY: a library the user named to preload, kept for the process's life.
+                let l = unsafe { Library::open(Some(&lib), RTLD_NOW | RTLD_GLOBAL) }
+                    .map_err(|e| format!("{PRELOAD}: {}: {e}", lib.display()))?;
+                std::mem::forget(l);
+            }
+            Ok(())
+        })
+        .clone()?;
+    // SAFETY: loading runs the library's initialisers; an FMU is trusted code by design.
+    unsafe { libloading::Library::new(binary) }.map_err(|e| {
+        format!(
+            "{}: cannot load: {e}{}",
+            binary.display(),
+            if e.to_string().contains("undefined symbol: _Py") {
+                format!(" (an FMU that embeds Python: set {PRELOAD} to the path of libpython)")
+            } else {
+                String::new()
+            }
+        )
+    })
+}
+
 /// Load `binary` and find every function the host calls, without instantiating it.
 pub fn check_library(binary: &Path) -> Result<(), String> {
-    // SAFETY: loading runs the library's initialisers; an FMU is trusted code by design.
-    let lib = unsafe { libloading::Library::new(binary) }
-        .map_err(|e| format!("{}: cannot load: {e}", binary.display()))?;
+    let lib = load(binary)?;
     Functions::load(&lib)
         .map(|_| ())
         .map_err(|e| format!("{}: {e}", binary.display()))
@@ -151,9 +186,7 @@ impl Fmu {
         token: &str,
         resources: &str,
     ) -> Result<Fmu, String> {
-        // SAFETY: loading runs the library's initialisers; an FMU is trusted code by design.
-        let lib = unsafe { libloading::Library::new(binary) }
-            .map_err(|e| format!("{}: cannot load: {e}", binary.display()))?;
+        let lib = load(binary)?;
         let f = Functions::load(&lib).map_err(|e| format!("{}: {e}", binary.display()))?;
         let c = |s: &str| CString::new(s).map_err(|_| format!("{s:?} holds a NUL"));
         let (name, token, resources) = (c(name)?, c(token)?, c(resources)?);
