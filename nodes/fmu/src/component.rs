@@ -14,6 +14,7 @@ use interfaces::lifecycle::{
 use interfaces::ports::{names, ElementType, Fault, Marker, Vec3};
 use interfaces::scene::Scene;
 use interfaces::state::StateWriter;
+use interfaces::transport::WriteFn;
 use std::path::{Path, PathBuf};
 
 /// The prefix of the variables reported as the step's diagnostics.
@@ -288,39 +289,26 @@ impl FmuComponent {
     }
 
     /// Read every output from the FMU and write the ports' loans.
-    fn outputs(&mut self, io: &mut Io) -> Result<(), LifecycleError> {
+    /// Read the outputs (only those written in initialisation, with `initial`) from the FMU
+    /// and write the ports' loans in place.
+    fn outputs(&mut self, io: &mut Io, initial: bool) -> Result<(), LifecycleError> {
         for (k, p) in self.plan.ports.iter().enumerate() {
-            if p.port.causality != Causality::Output {
+            if p.port.causality != Causality::Output || (initial && !p.port.initial) {
                 continue;
             }
             let b = &mut self.buffers[k];
             self.fmu.get_float64(p.value_reference, b).map_err(call)?;
             match p.port.element {
-                ElementType::Vec3 => io.vec3_out(&p.port.name)?.write_slice(
-                    &b.chunks_exact(3)
-                        .map(|x| Vec3 {
-                            v: [x[0], x[1], x[2]],
-                        })
-                        .collect::<Vec<_>>(),
-                ),
-                ElementType::Marker => io.markers_out(&p.port.name)?.write_slice(
-                    &b.chunks_exact(4)
-                        .map(|x| Marker {
-                            position: [x[0], x[1], x[2]],
-                            weight: x[3],
-                        })
-                        .collect::<Vec<_>>(),
-                ),
+                ElementType::Vec3 => io.vec3_out(&p.port.name)?.write_fn(|i| Vec3 {
+                    v: [b[3 * i], b[3 * i + 1], b[3 * i + 2]],
+                }),
+                ElementType::Marker => io.markers_out(&p.port.name)?.write_fn(|i| Marker {
+                    position: [b[4 * i], b[4 * i + 1], b[4 * i + 2]],
+                    weight: b[4 * i + 3],
+                }),
             }
-            .map_err(|e| err(format!("port {}: {e}", p.port.name)))?;
         }
         Ok(())
-    }
-
-    fn velocities(io: &Io) -> Result<Vec<f64>, LifecycleError> {
-        Ok(Vec3::arrays(io.vec3(names::MARKER_VELOCITIES)?)
-            .as_flattened()
-            .to_vec())
     }
 }
 
@@ -369,40 +357,7 @@ impl Component for FmuComponent {
             }
         }
         // The initial outputs: the nodes and the markers of step 0.
-        let initial: Vec<usize> = (0..self.plan.ports.len())
-            .filter(|&k| {
-                let p = &self.plan.ports[k].port;
-                p.initial && p.causality == Causality::Output
-            })
-            .collect();
-        for k in initial {
-            let p = self.plan.ports[k].clone();
-            let b = &mut self.buffers[k];
-            self.fmu.get_float64(p.value_reference, b).map_err(call)?;
-            match p.port.element {
-                ElementType::Vec3 => {
-                    let v: Vec<Vec3> = b
-                        .chunks_exact(3)
-                        .map(|x| Vec3 {
-                            v: [x[0], x[1], x[2]],
-                        })
-                        .collect();
-                    io.vec3_out(&p.port.name)?.write_slice(&v)
-                }
-                ElementType::Marker => {
-                    let v: Vec<Marker> = b
-                        .chunks_exact(4)
-                        .map(|x| Marker {
-                            position: [x[0], x[1], x[2]],
-                            weight: x[3],
-                        })
-                        .collect();
-                    io.markers_out(&p.port.name)?.write_slice(&v)
-                }
-            }
-            .map_err(|e| err(format!("port {}: {e}", p.port.name)))?;
-        }
-        Ok(())
+        self.outputs(io, true)
     }
 
     fn do_step(
@@ -413,7 +368,15 @@ impl Component for FmuComponent {
         io: &mut Io,
     ) -> Result<StepReport, LifecycleError> {
         if let Some(k) = self.index(names::MARKER_VELOCITIES) {
-            let u = Self::velocities(io)?;
+            let given = Vec3::arrays(io.vec3(names::MARKER_VELOCITIES)?).as_flattened();
+            let u = &mut self.buffers[k];
+            if given.len() != u.len() {
+                return Err(LifecycleError::Port {
+                    port: names::MARKER_VELOCITIES.into(),
+                    why: format!("{} velocities; {} expected", given.len() / 3, u.len() / 3),
+                });
+            }
+            u.copy_from_slice(given);
             if let Some(i) = u.iter().position(|x| !x.is_finite()) {
                 return Ok(StepReport {
                     diagnostics: vec![],
@@ -424,11 +387,10 @@ impl Component for FmuComponent {
                 });
             }
             let vr = self.plan.ports[k].value_reference;
-            self.fmu.set_float64(vr, &u).map_err(call)?;
-            self.buffers[k].copy_from_slice(&u);
+            self.fmu.set_float64(vr, u).map_err(call)?;
         }
         self.fmu.do_step(time, dt).map_err(call)?;
-        self.outputs(io)?;
+        self.outputs(io, false)?;
         let mut diagnostics = Vec::with_capacity(self.plan.diagnostics.len());
         for (name, vr) in &self.plan.diagnostics {
             let mut v = [0.0];
