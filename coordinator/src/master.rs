@@ -231,6 +231,24 @@ fn command(side: &mut Side<impl Transport>, run_id: u64, c: Command) -> Result<(
         .map_err(|e| e.to_string())
 }
 
+/// Send `c` to one node and wait for its answer, a fault in it failing the run as `what`.
+fn ask<T: Transport>(
+    side: &mut Side<T>,
+    h: &mut dyn NodeHandle,
+    opts: &Options,
+    c: Command,
+    what: &str,
+) -> Result<(), Ending> {
+    let step = c.step;
+    command(side, opts.run_id, c).map_err(|e| fail(&side.name, step, e))?;
+    let r = wait(&mut side.report, h, opts.step_timeout, None, |_, s| s[0])
+        .map_err(|e| fail(&side.name, step, format!("{what}: {e}")))?;
+    if r.code != Fault::Ok as u32 {
+        return Err(fail(&side.name, step, format!("{what}: {}", r.message())));
+    }
+    Ok(())
+}
+
 /// Every node writes its state after `step` steps; then the coordinator writes
 /// `checkpoint-<step>.json` naming them (a restart reads only complete checkpoints).
 fn checkpoint<T: Transport>(
@@ -247,22 +265,7 @@ fn checkpoint<T: Transport>(
             step,
             ..Command::default()
         };
-        command(side, opts.run_id, c).map_err(|e| fail(&side.name, step, e))?;
-        let r = wait(
-            &mut side.report,
-            h.as_mut(),
-            opts.step_timeout,
-            None,
-            |_, s| s[0],
-        )
-        .map_err(|e| fail(&side.name, step, format!("checkpoint: {e}")))?;
-        if r.code != Fault::Ok as u32 {
-            return Err(fail(
-                &side.name,
-                step,
-                format!("checkpoint: {}", r.message()),
-            ));
-        }
+        ask(side, h.as_mut(), opts, c, "checkpoint")?;
         // Named relative to the checkpoint (a moved directory restarts), with its size and
         // checksum (a restart refuses any other bytes).
         let name = format!("{}-{step}.state", side.name);
@@ -319,18 +322,7 @@ fn snapshot<T: Transport>(
             dt: opts.dt,
             ..Command::default()
         };
-        command(side, opts.run_id, c).map_err(|e| fail(&side.name, step, e))?;
-        let r = wait(
-            &mut side.report,
-            h.as_mut(),
-            opts.step_timeout,
-            None,
-            |_, s| s[0],
-        )
-        .map_err(|e| fail(&side.name, step, format!("snapshot: {e}")))?;
-        if r.code != Fault::Ok as u32 {
-            return Err(fail(&side.name, step, format!("snapshot: {}", r.message())));
-        }
+        ask(side, h.as_mut(), opts, c, "snapshot")?;
         let file = dir.join(format!("{}-{step}.snapshot", side.name));
         let taken = take_snapshot(&file, &side.name, step, time, dir, recorder);
         // The node's file is the coordinator's to remove, whatever became of it.
