@@ -74,6 +74,21 @@ struct Coupling {
     height: f64,
     /// Present with implicit coupling.
     implicit: Option<Implicit>,
+    /// The implicit scheme's forcing gain ([`forcing_gain`]).
+    iteration_gain: f64,
+    /// Present when a host iterates the steps from outside ([`FilamentComponent::iterate_externally`]).
+    external: Option<External>,
+}
+
+/// One iteration of the implicit scheme per step, driven by a host that keeps the step's
+/// start and measures the slip itself (an FMU's host: docs/fmi.md, "Implicit coupling"). The
+/// filaments step with the rigid cross-section part P x of the marker velocities x the host
+/// gives (the projection of [`Implicit`]: what a cross-section cannot resist it does not force)
+/// and the forcing's time scale τ = Δt/gain of the implicit scheme; the host's fixed point
+/// x = x + V − (x + τ F), V the fluid's answer, is then the native scheme's P V = P x + τ P F.
+struct External {
+    gain: f64,
+    rigid: Vec<Rigid>,
 }
 
 /// The implicit coupling of the filaments: the fixed point of the step on the velocity x
@@ -354,6 +369,8 @@ impl FilamentComponent {
                         spare: vec![],
                         image: vec![],
                     }),
+                    iteration_gain: forcing_gain(scene),
+                    external: None,
                 })
             }
             _ => None,
@@ -469,6 +486,39 @@ impl FilamentComponent {
     /// ghost point beyond the wall, where the fluid has no velocity; that ghost is published on
     /// the wall, so the filament's surface is flattened against the wall by at most the ghost
     /// radius. A node itself beyond a wall is left there, and the fluid refuses it.
+    /// Step as one iteration of the implicit scheme for a host that iterates the steps itself
+    /// ([`External`]), or again as the explicit scheme (`on` false). The scene's coupling must
+    /// be explicit (the host's, not the node's, iteration). Returns τ/Δt, the forcing's time
+    /// scale per Δt (1/gain when on, 1 when off), with which the structure's marker velocities
+    /// are x + τ F for the marker velocities x given and the forces F sent.
+    pub fn set_external_iteration(&mut self, on: bool) -> Result<f64, LifecycleError> {
+        let nodes = self
+            .suspension
+            .filaments()
+            .iter()
+            .map(Filament::nodes)
+            .sum();
+        let c = self
+            .coupling
+            .as_mut()
+            .ok_or_else(|| component_error("the filaments are not coupled to a fluid"))?;
+        if c.implicit.is_some() {
+            return Err(component_error(
+                "the node iterates its own steps (coupling.scheme = \"implicit\"): a host \
+                 cannot iterate them too",
+            ));
+        }
+        if !on {
+            c.external = None;
+            return Ok(1.0);
+        }
+        c.external = Some(External {
+            gain: c.iteration_gain,
+            rigid: vec![[[0.0; 3]; 2]; nodes],
+        });
+        Ok(1.0 / c.iteration_gain)
+    }
+
     fn place_markers(&mut self) -> Result<(), LifecycleError> {
         if let Some(c) = &mut self.coupling {
             let per = self.suspension.filaments()[0].nodes() * MARKERS_PER_NODE;
@@ -644,7 +694,15 @@ impl Component for FilamentComponent {
                 // The implicit coupling's projections are on the node frames of the step's
                 // start, where the markers were placed.
                 let start = &c.frames;
-                let gain = c.implicit.as_ref().map_or(1.0, |i| i.gain);
+                let gain = match (&c.implicit, &c.external) {
+                    (Some(i), _) => i.gain,
+                    (None, Some(e)) => e.gain,
+                    (None, None) => 1.0,
+                };
+                if let Some(e) = &mut c.external {
+                    reduce_all(&layout, start, nodes, &c.u_ib, &mut e.rigid)?;
+                    expand_all(&layout, start, nodes, &e.rigid, &mut c.u_ib)?;
+                }
                 if let Some(imp) = &mut c.implicit {
                     imp.dt = dt / imp.gain;
                     if !std::mem::take(&mut imp.repeating) {

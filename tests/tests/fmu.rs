@@ -288,7 +288,7 @@ fn the_exported_fmu_hosted_by_fmu_node_runs_the_quickstart_as_the_native_node_bi
 }
 
 #[test]
-fn bad_fmus_and_implicit_coupling_through_an_fmu_are_refused_by_cosim_check_naming_the_file() {
+fn bad_fmus_are_refused_by_cosim_check_naming_the_file_and_what_is_wrong() {
     let dir = work("bad");
     let native = explicit_quickstart(&dir, 10);
     let fmu = dir.join("filaments.fmu");
@@ -460,26 +460,97 @@ fn bad_fmus_and_implicit_coupling_through_an_fmu_are_refused_by_cosim_check_nami
         "{}",
         text(&o)
     );
-    // Implicit coupling: refused, naming the scheme.
-    let implicit = dir.join("implicit.toml");
+    // Implicit coupling: accepted for the exported FMU; refused, naming what is missing, for
+    // an FMU that cannot get and set its state or has no structure velocities.
+    let implicit = |fmu: &str, name: &str| {
+        let p = dir.join(name);
+        std::fs::write(
+            &p,
+            std::fs::read_to_string(with_fmu(&dir, &native, fmu, "s8.toml"))
+                .unwrap()
+                .replace("scheme = \"explicit\"", "scheme = \"implicit\""),
+        )
+        .unwrap();
+        p
+    };
+    let o = cosim()
+        .arg("check")
+        .arg(implicit("filaments.fmu", "i1.toml"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        text(&o).contains("implicit coupling iterated by the host"),
+        "{}",
+        text(&o)
+    );
+    let d = unpack("nogetset");
+    edit(
+        &d,
+        "canGetAndSetFMUState=\"true\"",
+        "canGetAndSetFMUState=\"false\"",
+    );
+    refused(
+        &implicit("nogetset", "i2.toml"),
+        &[
+            "nogetset",
+            "coupling.scheme = \"implicit\"",
+            "canGetAndSetFMUState is false",
+        ],
+    );
+    let d = unpack("nostructure");
+    edit(
+        &d,
+        "name=\"structure-velocities\"",
+        "name=\"other-velocities\"",
+    );
+    refused(
+        &implicit("nostructure", "i3.toml"),
+        &["nostructure", "output structure-velocities"],
+    );
+    let d = unpack("structuresize");
+    let x = std::fs::read_to_string(d.join("modelDescription.xml")).unwrap();
+    let at = x.find("name=\"structure-velocities\"").unwrap();
+    let dim = at + x[at..].find("<Dimension start=\"255\"/>").unwrap();
     std::fs::write(
-        &implicit,
-        std::fs::read_to_string(with_fmu(&dir, &native, "filaments.fmu", "s8.toml"))
-            .unwrap()
-            .replace("scheme = \"explicit\"", "scheme = \"implicit\""),
+        d.join("modelDescription.xml"),
+        format!(
+            "{}<Dimension start=\"254\"/>{}",
+            &x[..dim],
+            &x[dim + "<Dimension start=\"255\"/>".len()..]
+        ),
     )
     .unwrap();
-    refused(&implicit, &["coupling.scheme = \"implicit\"", "explicit"]);
+    refused(
+        &implicit("structuresize", "i4.toml"),
+        &[
+            "variable structure-velocities",
+            "254 values",
+            "needs a Float64 output of 255",
+        ],
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
-fn a_run_through_an_fmu_restarts_from_its_checkpoint_bit_for_bit() {
-    let dir = work("restart");
+fn a_run_through_an_fmu_restarts_from_its_checkpoint_bit_for_bit_explicit_and_implicit() {
+    for scheme in ["explicit", "implicit"] {
+        restart_through_an_fmu(scheme);
+    }
+}
+
+fn restart_through_an_fmu(scheme: &str) {
+    let dir = work(&format!("restart-{scheme}"));
     let native = explicit_quickstart(&dir, 60);
     let o = export(&native, &dir.join("filaments.fmu"));
     assert!(o.status.success(), "{}", text(&o));
     let whole = with_fmu(&dir, &native, "filaments.fmu", "whole.toml");
+    let t = std::fs::read_to_string(&whole).unwrap();
+    std::fs::write(
+        &whole,
+        t.replace("scheme = \"explicit\"", &format!("scheme = \"{scheme}\"")),
+    )
+    .unwrap();
     let half = dir.join("half.toml");
     std::fs::write(
         &half,
@@ -515,8 +586,111 @@ fn a_run_through_an_fmu_restarts_from_its_checkpoint_bit_for_bit() {
             x.len(),
             y.len()
         );
-        assert_eq!(&x[x.len() - y.len()..], &y[..], "{topic}");
+        assert_eq!(&x[x.len() - y.len()..], &y[..], "{scheme} {topic}");
     }
+    if scheme == "implicit" {
+        let iterated = b["/coupling"]
+            .iter()
+            .filter(|c| c["iterations"].as_u64().unwrap() > 1)
+            .count();
+        assert!(iterated > 0, "no step of the restarted run was iterated");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The quickstart cut to `steps` steps under implicit coupling at `tolerance`, into `dir`.
+fn implicit_quickstart(dir: &Path, steps: u64, tolerance: &str) -> PathBuf {
+    let text = std::fs::read_to_string(tests::scenes().join("quickstart.toml"))
+        .unwrap()
+        .replace("steps = 400", &format!("steps = {steps}"))
+        .replace(
+            "[record]",
+            &format!(
+                "[coupling]\nscheme = \"implicit\"\ntolerance = {tolerance}\nmax_iterations = 200\n\n[record]"
+            ),
+        );
+    let path = dir.join(format!("native-{tolerance}.toml"));
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// The mean iterations a step, and the recorded filament stress σ_xy, of a run.
+fn iterations_and_stress(run: &Path) -> (f64, Vec<f64>) {
+    let m = messages(run);
+    let it: Vec<f64> = m["/coupling"]
+        .iter()
+        .map(|c| c["iterations"].as_f64().unwrap())
+        .collect();
+    let stress = m["/diagnostics"]
+        .iter()
+        .map(|d| d["filaments"]["filament_stress_xy"].as_f64().unwrap())
+        .collect();
+    (it.iter().sum::<f64>() / it.len() as f64, stress)
+}
+
+/// The mean relative difference of two series.
+fn gap(a: &[f64], b: &[f64]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| ((x - y) / x).abs())
+        .sum::<f64>()
+        / a.len() as f64
+}
+
+/// Implicit coupling through the exported FMU, iterated by fmu-node (Get/SetFMUState, its
+/// own IQN-ILS on the marker velocities, the slip against `structure-velocities`), has the
+/// native node's fixed point: the two runs differ by the coupling tolerance's error, not by
+/// their physics. The native node's own error at tolerance 1e-3 is its change when the
+/// tolerance is cut to 1e-4; the hosted run stays within three times it of the native at 1e-3,
+/// and the gap closes by more than half when both cut the tolerance to 1e-4. The iterations
+/// differ (the host iterates on 3 values a marker, the native node on 6 a node) but by little.
+#[test]
+fn implicit_coupling_through_the_exported_fmu_converges_to_the_native_nodes_fixed_point() {
+    let dir = work("implicit");
+    let mut runs = vec![];
+    for tolerance in ["1e-3", "1e-4"] {
+        let native = implicit_quickstart(&dir, 100, tolerance);
+        let fmu = format!("filaments-{tolerance}.fmu");
+        let o = export(&native, &dir.join(&fmu));
+        assert!(o.status.success(), "{}", text(&o));
+        let hosted = with_fmu(&dir, &native, &fmu, &format!("hosted-{tolerance}.toml"));
+        let mut pair = vec![];
+        for (scene, out) in [(&native, "n"), (&hosted, "f")] {
+            let out = dir.join(format!("{out}-{tolerance}"));
+            let o = cosim()
+                .arg("run")
+                .arg(scene)
+                .arg("--out")
+                .arg(&out)
+                .arg("--quiet")
+                .output()
+                .unwrap();
+            assert!(o.status.success(), "{}", text(&o));
+            pair.push(iterations_and_stress(&out));
+        }
+        assert!(model(&dir.join(format!("f-{tolerance}"))).starts_with("fmu:"));
+        runs.push(pair);
+    }
+    let (coarse, fine) = (&runs[0], &runs[1]);
+    for pair in &runs {
+        let (native, hosted) = (pair[0].0, pair[1].0);
+        assert!(native > 1.0 && hosted > 1.0, "{native} {hosted}");
+        assert!(
+            (hosted / native - 1.0).abs() < 0.25,
+            "iterations a step: native {native}, hosted {hosted}"
+        );
+    }
+    let own = gap(&coarse[0].1, &fine[0].1);
+    let (at_coarse, at_fine) = (gap(&coarse[0].1, &coarse[1].1), gap(&fine[0].1, &fine[1].1));
+    assert!(
+        at_coarse < 3.0 * own,
+        "hosted vs native at 1e-3: {at_coarse:.3e}; the native's own error {own:.3e}"
+    );
+    assert!(
+        at_fine < 0.5 * at_coarse,
+        "hosted vs native: {at_coarse:.3e} at 1e-3, {at_fine:.3e} at 1e-4"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 

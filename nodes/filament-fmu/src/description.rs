@@ -4,7 +4,9 @@
 //!
 //! Value references: 0 is `time`; then one Float64 array per port, in the component's order
 //! (a Vec3 port of n elements is 3n values x₀ y₀ z₀ x₁ …; a Marker port is 4n: x y z w); then
-//! one Float64 scalar output per diagnostic, named `diagnostics.<name>`.
+//! one Float64 scalar output per diagnostic, named `diagnostics.<name>`; then, for filaments
+//! coupled to a fluid, the Float64 output `structure-velocities` (3 values a marker) and the
+//! Boolean parameter `iterated` (docs/fmi.md, "Implicit coupling").
 
 use filament_node::component::FilamentComponent;
 use interfaces::coupling::Scheme;
@@ -20,6 +22,10 @@ pub const MODEL_IDENTIFIER: &str = "filament_fmu";
 pub const SCENE_FILE: &str = "scene.toml";
 /// The diagnostics' prefix in the variables' names.
 pub const DIAGNOSTIC_PREFIX: &str = "diagnostics.";
+/// The structure's velocity at each marker: what no slip asks of the fluid there.
+pub const STRUCTURE_VELOCITIES: &str = "structure-velocities";
+/// The Boolean parameter a host that iterates the steps sets to true.
+pub const ITERATED: &str = "iterated";
 
 /// What a value reference stands for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -29,6 +35,11 @@ pub enum Slot {
     Port(usize),
     /// A diagnostic (its index in the description's diagnostics).
     Diagnostic(usize),
+    /// `structure-velocities`: x + τ F of the last step, for the marker velocities x given
+    /// and the forces F sent (τ the forcing's time scale).
+    StructureVelocities,
+    /// `iterated`, the one Boolean variable.
+    Iterated,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -124,6 +135,39 @@ impl Layout {
                 description: format!("the diagnostic {d} of the last step"),
             });
         }
+        if let Some(m) = description
+            .ports
+            .iter()
+            .find(|p| p.name == interfaces::ports::names::MARKER_VELOCITIES)
+        {
+            variables.push(Variable {
+                name: STRUCTURE_VELOCITIES.into(),
+                value_reference: variables.len() as u32,
+                slot: Slot::StructureVelocities,
+                causality: Causality::Output,
+                values: 3 * m.count,
+                array: true,
+                description: format!(
+                    "the structure's velocity at each of the {} markers of the step's start \
+                     (x y z, one after another; {}): the marker velocities given plus the \
+                     forcing's time scale times the forces sent, what no slip asks of the fluid",
+                    m.count, m.units
+                ),
+            });
+            variables.push(Variable {
+                name: ITERATED.into(),
+                value_reference: variables.len() as u32,
+                slot: Slot::Iterated,
+                causality: Causality::Parameter,
+                values: 1,
+                array: false,
+                description: "true: each DoStep is one iteration of an implicit coupling that \
+                              the host iterates (the cross-sections forced by the rigid part of \
+                              the marker velocities, with the implicit scheme's forcing gain); \
+                              false: explicit coupling"
+                    .into(),
+            });
+        }
         let token = token(scene_text);
         Ok(Layout {
             scene,
@@ -134,8 +178,11 @@ impl Layout {
         })
     }
 
+    /// The Float64 variable of `value_reference`.
     pub fn variable(&self, value_reference: u32) -> Option<&Variable> {
-        self.variables.get(value_reference as usize)
+        self.variables
+            .get(value_reference as usize)
+            .filter(|v| v.slot != Slot::Iterated)
     }
 
     /// The `modelDescription.xml` of the FMU.
@@ -150,7 +197,8 @@ impl Layout {
             escape(&run.name),
             self.token,
             escape(&format!(
-                "{} — the filaments of scene {}, explicit coupling per DoStep",
+                "{} — the filaments of scene {}, one explicit coupled step per DoStep (one implicit \
+                 iteration with iterated = true)",
                 self.description.model, run.name
             )),
             env!("CARGO_PKG_VERSION"),
@@ -179,6 +227,16 @@ impl Layout {
         ));
         x.push_str("  <ModelVariables>\n");
         for v in &self.variables {
+            if v.slot == Slot::Iterated {
+                x.push_str(&format!(
+                    "    <Boolean name=\"{}\" valueReference=\"{}\" causality=\"parameter\" \
+                     variability=\"fixed\" start=\"false\" description=\"{}\"/>\n",
+                    escape(&v.name),
+                    v.value_reference,
+                    escape(&v.description)
+                ));
+                continue;
+            }
             let (causality, extra) = match (v.slot, v.causality) {
                 (Slot::Time, _) => ("independent", String::new()),
                 // Every element's start (FMI 3.0: an array's start lists them all).
@@ -272,6 +330,13 @@ pub(crate) mod tests {
         assert_eq!(by_name("marker-forces").values, 3 * m);
         assert_eq!(by_name("markers").values, 4 * m);
         assert_eq!(by_name("nodes").values, 3 * n);
+        assert_eq!(by_name(STRUCTURE_VELOCITIES).values, 3 * m);
+        assert_eq!(by_name(STRUCTURE_VELOCITIES).causality, Causality::Output);
+        assert_eq!(by_name(ITERATED).slot, Slot::Iterated);
+        assert!(l.variable(by_name(ITERATED).value_reference).is_none());
+        assert!(l
+            .model_description_xml()
+            .contains("<Boolean name=\"iterated\""));
         for (k, v) in l.variables.iter().enumerate() {
             assert_eq!(v.value_reference as usize, k);
         }

@@ -337,6 +337,38 @@ pub unsafe extern "C" fn fmi3SetFloat64(
     })
 }
 
+#[no_mangle]
+pub unsafe extern "C" fn fmi3GetBoolean(
+    instance: Fmi3Instance,
+    value_references: *const u32,
+    n_value_references: usize,
+    values: *mut bool,
+    n_values: usize,
+) -> Fmi3Status {
+    with(instance, "fmi3GetBoolean", |i| {
+        // SAFETY: the host's arrays of the lengths given.
+        let refs = unsafe { slice(value_references, n_value_references) }?;
+        let values = unsafe { slice_mut(values, n_values) }?;
+        i.get_boolean(refs, values)
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi3SetBoolean(
+    instance: Fmi3Instance,
+    value_references: *const u32,
+    n_value_references: usize,
+    values: *const bool,
+    n_values: usize,
+) -> Fmi3Status {
+    with(instance, "fmi3SetBoolean", |i| {
+        // SAFETY: the host's arrays of the lengths given.
+        let refs = unsafe { slice(value_references, n_value_references) }?;
+        let values = unsafe { slice(values, n_values) }?;
+        i.set_boolean(refs, values)
+    })
+}
+
 /// Get and Set of the types this FMU has no variable of: fine for no value reference, an
 /// error naming the first otherwise.
 macro_rules! no_variables {
@@ -354,7 +386,7 @@ macro_rules! no_variables {
                 match unsafe { slice(value_references, n_value_references) }?.first() {
                     None => Ok(()),
                     Some(r) => Err(FmiError(format!(
-                        "value reference {r}: this FMU has no {} variable (all are Float64)",
+                        "value reference {r}: this FMU has no {} variable (all are Float64 but the Boolean iterated)",
                         $kind
                     ))),
                 }
@@ -373,7 +405,6 @@ no_variables! {
     fmi3GetUInt32, "UInt32", (values: *mut u32, n_values: usize);
     fmi3GetInt64, "Int64", (values: *mut i64, n_values: usize);
     fmi3GetUInt64, "UInt64", (values: *mut u64, n_values: usize);
-    fmi3GetBoolean, "Boolean", (values: *mut bool, n_values: usize);
     fmi3GetString, "String", (values: *mut *const c_char, n_values: usize);
     fmi3GetBinary, "Binary", (value_sizes: *mut usize, values: *mut *const u8, n_values: usize);
     fmi3GetClock, "Clock", (values: *mut bool);
@@ -386,7 +417,6 @@ no_variables! {
     fmi3SetUInt32, "UInt32", (values: *const u32, n_values: usize);
     fmi3SetInt64, "Int64", (values: *const i64, n_values: usize);
     fmi3SetUInt64, "UInt64", (values: *const u64, n_values: usize);
-    fmi3SetBoolean, "Boolean", (values: *const bool, n_values: usize);
     fmi3SetString, "String", (values: *const *const c_char, n_values: usize);
     fmi3SetBinary, "Binary", (value_sizes: *const usize, values: *const *const u8, n_values: usize);
     fmi3SetClock, "Clock", (values: *const bool);

@@ -5,7 +5,10 @@
 //!
 //! The FMU state is everything a DoStep reads or a Get returns: the component's state bytes,
 //! the inputs as last set, the outputs and diagnostics of the last step, the step and the time.
-//! Set → DoStep therefore repeats a step exactly, which is how a host iterates a step.
+//! Set → DoStep therefore repeats a step exactly, which is how a host iterates a step. With the
+//! parameter `iterated` true, a DoStep is one iteration of the implicit scheme for a host that
+//! iterates ([`FilamentComponent::set_external_iteration`]), and `structure-velocities` is
+//! x + τ F (x the marker velocities given, F the forces sent, τ the forcing's time scale).
 
 use crate::description::{Layout, Slot};
 use filament_node::component::FilamentComponent;
@@ -93,10 +96,15 @@ pub struct Instance {
     time: f64,
     ports: Vec<Buffer>,
     diagnostics: Vec<f64>,
+    /// The parameter `iterated`, and the forcing's time scale per Δt it gives.
+    iterated: bool,
+    tau_per_dt: f64,
+    /// `structure-velocities` of the last step (3 values a marker; empty when uncoupled).
+    structure: Vec<f64>,
 }
 
 /// The FMU state's first bytes (and its layout's version).
-const STATE_TAG: &[u8; 16] = b"filament-fmu/1\0\0";
+const STATE_TAG: &[u8; 16] = b"filament-fmu/2\0\0";
 
 impl Instance {
     /// An instance of the FMU of `scene_text`, given the token the host read from the FMU's
@@ -124,6 +132,7 @@ impl Instance {
             .map(|p| Buffer::new(p.element, p.count))
             .collect();
         let diagnostics = vec![f64::NAN; layout.description.diagnostics.len()];
+        let structure = structure_buffer(&layout);
         Ok(Instance {
             layout,
             component,
@@ -133,6 +142,9 @@ impl Instance {
             time: 0.0,
             ports,
             diagnostics,
+            iterated: false,
+            tau_per_dt: 1.0,
+            structure,
         })
     }
 
@@ -160,9 +172,67 @@ impl Instance {
             *b = Buffer::new(p.element, p.count);
         }
         self.diagnostics.fill(f64::NAN);
+        self.structure.fill(0.0);
+        self.iterated = false;
+        self.tau_per_dt = 1.0;
         self.step = 0;
         self.time = 0.0;
         self.mode = Mode::Instantiated;
+        Ok(())
+    }
+
+    /// The parameter `iterated` (fixed: set before ExitInitializationMode).
+    pub fn set_iterated(&mut self, on: bool) -> Result<(), FmiError> {
+        self.expect(
+            "fmi3SetBoolean",
+            &[Mode::Instantiated, Mode::Initialization],
+        )?;
+        self.tau_per_dt = self
+            .component
+            .set_external_iteration(on)
+            .map_err(|e| FmiError(format!("{}: {e}", crate::description::ITERATED)))?;
+        self.iterated = on;
+        Ok(())
+    }
+
+    /// The Boolean variables of `refs` (only `iterated`) into `values`.
+    pub fn get_boolean(&self, refs: &[u32], values: &mut [bool]) -> Result<(), FmiError> {
+        self.booleans(refs, values.len())?;
+        values.fill(self.iterated);
+        Ok(())
+    }
+
+    /// Set the Boolean variables of `refs` (only `iterated`).
+    pub fn set_boolean(&mut self, refs: &[u32], values: &[bool]) -> Result<(), FmiError> {
+        self.booleans(refs, values.len())?;
+        match values.first() {
+            Some(&on) if values.iter().all(|&v| v == on) => self.set_iterated(on),
+            Some(_) => fail(format!(
+                "{}: given both true and false in one call",
+                crate::description::ITERATED
+            )),
+            None => Ok(()),
+        }
+    }
+
+    fn booleans(&self, refs: &[u32], n_values: usize) -> Result<(), FmiError> {
+        for &r in refs {
+            match self.layout.variables.get(r as usize) {
+                Some(v) if v.slot == Slot::Iterated => {}
+                _ => {
+                    return fail(format!(
+                        "value reference {r}: not a Boolean variable (the only one is {})",
+                        crate::description::ITERATED
+                    ))
+                }
+            }
+        }
+        if n_values != refs.len() {
+            return fail(format!(
+                "nValues = {n_values}: the value references {refs:?} hold {} values",
+                refs.len()
+            ));
+        }
         Ok(())
     }
 
@@ -240,6 +310,7 @@ impl Instance {
             self.mode = Mode::Failed;
             return fail(format!("step {n}: fault {:?}: {}", f.code, f.message));
         }
+        self.structure_velocities(dt);
         for (value, name) in self
             .diagnostics
             .iter_mut()
@@ -254,6 +325,34 @@ impl Instance {
         self.step = n + 1;
         self.time = self.step as f64 * dt;
         Ok(())
+    }
+
+    /// `structure-velocities` = x + τ F from the marker velocities given and the forces sent.
+    fn structure_velocities(&mut self, dt: f64) {
+        let port = |name: &str| {
+            self.layout
+                .description
+                .ports
+                .iter()
+                .position(|p| p.name == name)
+        };
+        let (Some(u), Some(f)) = (
+            port(interfaces::ports::names::MARKER_VELOCITIES),
+            port(interfaces::ports::names::MARKER_FORCES),
+        ) else {
+            return;
+        };
+        let (Buffer::Vec3(u), Buffer::Vec3(f)) = (&self.ports[u], &self.ports[f]) else {
+            return;
+        };
+        let tau = self.tau_per_dt * dt;
+        let (u, f) = (
+            Vec3::arrays(u).as_flattened(),
+            Vec3::arrays(f).as_flattened(),
+        );
+        for ((s, x), f) in self.structure.iter_mut().zip(u).zip(f) {
+            *s = x + tau * f;
+        }
     }
 
     pub fn terminate(&mut self) -> Result<(), FmiError> {
@@ -282,6 +381,8 @@ impl Instance {
                 Slot::Time => out[0] = self.time,
                 Slot::Port(p) => self.ports[p].read(out),
                 Slot::Diagnostic(d) => out[0] = self.diagnostics[d],
+                Slot::StructureVelocities => out.copy_from_slice(&self.structure),
+                Slot::Iterated => unreachable!("not a Float64 variable: refused by count"),
             }
             at += v.values;
         }
@@ -354,6 +455,8 @@ impl Instance {
             put_f64s(&mut b, &values);
         }
         put_f64s(&mut b, &self.diagnostics);
+        put_f64s(&mut b, &self.structure);
+        b.push(u8::from(self.iterated));
         b.extend_from_slice(&(state.len() as u64).to_le_bytes());
         b.extend_from_slice(&state);
         Ok(b)
@@ -399,6 +502,19 @@ impl Instance {
                 self.diagnostics.len()
             ));
         }
+        let structure = r.f64s()?;
+        if structure.len() != self.structure.len() {
+            return fail(format!(
+                "the FMU state holds {} structure velocities, this FMU {}",
+                structure.len(),
+                self.structure.len()
+            ));
+        }
+        let iterated = match r.take(1)?[0] {
+            0 => false,
+            1 => true,
+            b => return fail(format!("the FMU state's flag iterated is {b}, not 0 or 1")),
+        };
         let n = r.u64()? as usize;
         let state = r.take(n)?;
         if r.at != bytes.len() {
@@ -410,6 +526,14 @@ impl Instance {
         self.component
             .set_state(state)
             .map_err(|e| FmiError(e.to_string()))?;
+        if iterated != self.iterated {
+            self.tau_per_dt = self
+                .component
+                .set_external_iteration(iterated)
+                .map_err(|e| FmiError(e.to_string()))?;
+            self.iterated = iterated;
+        }
+        self.structure = structure;
         self.ports = ports;
         self.diagnostics = diagnostics;
         self.step = step;
@@ -422,6 +546,15 @@ impl Instance {
         }
         Ok(())
     }
+}
+
+/// `structure-velocities`' values, zero until the first step.
+fn structure_buffer(layout: &Layout) -> Vec<f64> {
+    layout
+        .variables
+        .iter()
+        .find(|v| v.slot == Slot::StructureVelocities)
+        .map_or(vec![], |v| vec![0.0; v.values])
 }
 
 /// The component's view of the buffers: inputs lent as slices, outputs as loans.
@@ -491,6 +624,7 @@ impl<'a> Reader<'a> {
 mod tests {
     use super::*;
     use crate::description::tests::SCENE;
+    use interfaces::scene::Scene;
 
     fn started() -> Instance {
         let token = Layout::new(SCENE).unwrap().token;
@@ -525,6 +659,69 @@ mod tests {
             .collect();
         let r = reference(i, "marker-velocities");
         i.set_float64(&[r], &u).unwrap();
+    }
+
+    /// One step from the start with the shear plus `squeeze` times each ghost's offset from
+    /// its node (a strain of every cross-section: no translation, no rotation), `iterated` on
+    /// or off: the forces and the structure velocities.
+    fn squeezed_step(iterated: bool, squeeze: f64) -> (Vec<f64>, Vec<f64>, Vec<f64>, f64) {
+        let token = Layout::new(SCENE).unwrap().token;
+        let mut i = Instance::new(SCENE, &token).unwrap();
+        i.set_boolean(&[reference(&i, "iterated")], &[iterated])
+            .unwrap();
+        i.enter_initialization_mode(0.0).unwrap();
+        i.exit_initialization_mode().unwrap();
+        let markers = get(&i, "markers");
+        let mut u: Vec<f64> = markers
+            .chunks_exact(4)
+            .flat_map(|m| [m[1] - 1.0, 0.0, 0.0])
+            .collect();
+        for (k, m) in markers.chunks_exact(4).enumerate() {
+            let node = &markers[4 * (k - k % 5)..];
+            for c in 0..3 {
+                u[3 * k + c] += squeeze * (m[c] - node[c]);
+            }
+        }
+        let r = reference(&i, "marker-velocities");
+        i.set_float64(&[r], &u).unwrap();
+        let dt = i.layout.scene.run.dt;
+        i.do_step(0.0, dt).unwrap();
+        let f = get(&i, "marker-forces");
+        let largest = f.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+        (u, f, get(&i, "structure-velocities"), largest)
+    }
+
+    /// With `iterated`, what a cross-section cannot resist (its strain) changes none of the
+    /// forces (the projection on the rigid motions), and the structure velocities are x + τ F
+    /// with the implicit forcing gain, τ = Δt/(1 + Δt/(Re Δx²)); without it the strain is forced
+    /// (the explicit one-shot forcing of every marker) and τ = Δt.
+    #[test]
+    fn iterated_steps_force_the_cross_sections_rigid_part_and_give_x_plus_tau_f() {
+        let scene = Scene::from_toml(SCENE).unwrap();
+        let (dt, dx) = (scene.run.dt, scene.dx().unwrap());
+        let re = scene.fluid.as_ref().unwrap().reynolds;
+        for (iterated, tau) in [(true, dt / (1.0 + dt / (re * dx * dx))), (false, dt)] {
+            let (u, f, s, largest) = squeezed_step(iterated, 0.0);
+            let (uq, fq, sq, _) = squeezed_step(iterated, 0.3);
+            assert!(largest > 0.0);
+            let moved = f
+                .iter()
+                .zip(&fq)
+                .fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
+            if iterated {
+                assert!(moved < 1e-12 * largest, "{moved} against {largest}");
+            } else {
+                assert!(moved > 1e-3 * largest, "{moved} against {largest}");
+            }
+            for (x, f, s) in [(&u, &f, &s), (&uq, &fq, &sq)] {
+                for ((x, f), s) in x.iter().zip(f).zip(s) {
+                    assert!(
+                        (s - (x + tau * f)).abs() <= 1e-14 * (1.0 + s.abs()),
+                        "{s} {x} {f}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]

@@ -1,25 +1,33 @@
 //! An FMI 3.0 Co-Simulation FMU as the filament node's component: the FMU's Float64 variables
 //! mapped to the ports by name (docs/fmi.md), the step as SetFloat64 → DoStep → GetFloat64,
-//! checkpoints through Serialize/DeserializeFMUState. Explicit coupling only: implicit
-//! coupling is refused by name before the first step (docs/fmi.md says why: its convergence
-//! measure is the filaments' slip, which the variable convention does not carry yet).
+//! checkpoints through Serialize/DeserializeFMUState. Implicit coupling the FMI way
+//! (docs/fmi.md, "Implicit coupling"): fmi3GetFMUState at the step's start, per iteration
+//! fmi3SetFMUState → the iterate x set as the marker velocities → DoStep, and the slip
+//! V − U of the fluid's answer V against the FMU's `structure-velocities` U measured and
+//! accelerated (IQN-ILS) here; the FMU knows nothing of either.
 
 use crate::archive::{open, Unpacked};
 use crate::fmi::{CallError, Fmu};
 use crate::md::{Causality as MdCausality, Dimension, ModelDescription as Md};
+use interfaces::coupling::Accelerator;
 use interfaces::lifecycle::{
-    Capabilities, Causality, Component, Io, LifecycleError, ModelDescription, PortDescription,
-    StepFault, StepReport,
+    Capabilities, Causality, Component, Convergence, Io, LifecycleError, ModelDescription,
+    PortDescription, StepFault, StepReport,
 };
 use interfaces::ports::{names, ElementType, Fault, Marker, Vec3};
 use interfaces::scene::Scene;
-use interfaces::state::StateWriter;
+use interfaces::state::{StateReader, StateWriter};
 use interfaces::transport::WriteFn;
 use std::path::{Path, PathBuf};
 
 /// The prefix of the variables reported as the step's diagnostics.
 pub const DIAGNOSTIC_PREFIX: &str = "diagnostics.";
+/// The FMU's output of the structure's velocity at each marker, which implicit coupling needs.
+pub const STRUCTURE_VELOCITIES: &str = "structure-velocities";
+/// The FMU's optional Boolean parameter a host that iterates the steps sets to true.
+pub const ITERATED: &str = "iterated";
 const TAG: &str = "fmu-node/1";
+const ITERATION_TAG: &str = "fmu-node-iteration/1";
 
 fn err(why: impl Into<String>) -> LifecycleError {
     LifecycleError::Component(why.into())
@@ -174,33 +182,84 @@ pub fn inspect(scene: &Scene, dir: &Path) -> Result<String, String> {
     let u = open(&path)?;
     let p = plan(&u.md, scene, &shown)?;
     crate::fmi::check_library(&u.binary)?;
-    implicit_refused(scene, &shown)?;
+    let implicit = implicit_needs(&u.md, scene, &shown)?;
     fixed_step(&u.md, scene, &shown)?;
     Ok(format!(
-        "FMU {shown}: {} ({}), {} ports, {} diagnostics; get/set state {}, serialize {}",
+        "FMU {shown}: {} ({}), {} ports, {} diagnostics; get/set state {}, serialize {}; {}",
         u.md.model_name,
         u.md.model_identifier,
         p.ports.len(),
         p.diagnostics.len(),
         u.md.can_get_and_set_state,
-        u.md.can_serialize_state
+        u.md.can_serialize_state,
+        match implicit {
+            None => "explicit coupling".to_string(),
+            Some((_, iterated)) => format!(
+                "implicit coupling iterated by the host (slip against {STRUCTURE_VELOCITIES}{})",
+                if iterated.is_some() {
+                    format!("; {ITERATED} set to true")
+                } else {
+                    String::new()
+                }
+            ),
+        }
     ))
 }
 
-/// Implicit coupling is refused for an FMU (docs/fmi.md, "Implicit coupling"): the scheme's
-/// convergence measure is the filaments' slip against the fluid, which only the native node
-/// computes; iterating the FMU's step to a fixed point of the marker velocities converges the
-/// explicit penalty instead (measured on the quickstart: a filament stress 50 times smaller
-/// than the native implicit run's).
-fn implicit_refused(scene: &Scene, shown: &str) -> Result<(), String> {
-    if scene.coupling.is_implicit() && scene.marker_count() > 0 {
+/// What implicit coupling needs of an FMU, refused by name otherwise: `canGetAndSetFMUState`
+/// (each iteration starts again from the step's start) and the Float64 output
+/// `structure-velocities` of 3 values a marker (the slip is measured against it). Returns the
+/// value references of that output and of the Boolean parameter `iterated` (optional; an
+/// `iterated` of another type or causality is refused), or None for explicit coupling.
+pub fn implicit_needs(
+    md: &Md,
+    scene: &Scene,
+    shown: &str,
+) -> Result<Option<(u32, Option<u32>)>, String> {
+    if !scene.coupling.is_implicit() || scene.marker_count() == 0 {
+        return Ok(None);
+    }
+    let how = "docs/fmi.md, \"Implicit coupling\"; or set [coupling] scheme = \"explicit\"";
+    if !md.can_get_and_set_state {
         return Err(format!(
-            "{shown}: coupling.scheme = \"implicit\" is not available for an FMU (its \
-             convergence measure, the filaments' slip, is not among an FMU's variables: \
-             docs/fmi.md); set [coupling] scheme = \"explicit\""
+            "{shown}: coupling.scheme = \"implicit\" takes each step again from its start, but \
+             the FMU's canGetAndSetFMUState is false ({how})"
         ));
     }
-    Ok(())
+    let m = scene.marker_count();
+    let u = md
+        .variables
+        .iter()
+        .find(|v| v.name == STRUCTURE_VELOCITIES)
+        .ok_or_else(|| {
+            format!(
+                "{shown}: coupling.scheme = \"implicit\" measures the slip against the FMU's \
+                 output {STRUCTURE_VELOCITIES}, which it does not have ({how})"
+            )
+        })?;
+    let values = md.values(u).map_err(|e| format!("{shown}: {e}"))?;
+    if u.kind != "Float64" || u.causality != MdCausality::Output || values != 3 * m as u64 {
+        return Err(format!(
+            "{shown}: variable {STRUCTURE_VELOCITIES} is a {} {:?} of {values} values; implicit \
+             coupling needs a Float64 output of {} (3 for each of the {m} markers)",
+            u.kind,
+            u.causality,
+            3 * m
+        ));
+    }
+    let iterated = match md.variables.iter().find(|v| v.name == ITERATED) {
+        None => None,
+        Some(v) if v.kind == "Boolean" && v.causality == MdCausality::Parameter => {
+            Some(v.value_reference)
+        }
+        Some(v) => {
+            return Err(format!(
+                "{shown}: variable {ITERATED} is a {} {:?}; a host sets it as a Boolean parameter",
+                v.kind, v.causality
+            ))
+        }
+    };
+    Ok(Some((u.value_reference, iterated)))
 }
 
 /// An FMU with a fixed step runs only at that step.
@@ -231,6 +290,32 @@ pub struct FmuComponent {
     pending: Option<Vec<u8>>,
     /// Between EnterInitializationMode and ExitInitializationMode.
     initialising: bool,
+    /// Present with implicit coupling.
+    iteration: Option<Iteration>,
+}
+
+/// The implicit coupling of an FMU, iterated by this host: the unknown is x, the marker
+/// velocities the FMU is given (3 a marker); after the FMU's step with x and the fluid's
+/// answer V at the step's end, H(x) = x + V − U, with U the FMU's `structure-velocities`.
+/// H(x) = x where the fluid moves with the structure at every marker (no slip). The exported
+/// filament FMU gives U = x + τ F on the rigid cross-section part of x (docs/fmi.md), so its
+/// fixed point is the native node's.
+struct Iteration {
+    structure: u32,
+    accelerator: Accelerator,
+    /// The velocity scale the slip is measured against (the scene's, or the rms of V).
+    scale: f64,
+    /// x and U of the iteration just taken, and H(x).
+    x: Vec<f64>,
+    u: Vec<f64>,
+    image: Vec<f64>,
+    /// x − U of the last iteration measured: after a commit, the warm start's offset
+    /// (x₀ = V + x − U of the step before: the native scheme's P V − τ P F).
+    offset: Vec<f64>,
+    /// The step is being taken again from its start.
+    repeating: bool,
+    /// A state was kept for this step.
+    kept: bool,
 }
 
 impl FmuComponent {
@@ -240,15 +325,36 @@ impl FmuComponent {
         let shown = path.display().to_string();
         let unpacked = open(&path).map_err(err)?;
         let plan = plan(&unpacked.md, scene, &shown).map_err(err)?;
-        implicit_refused(scene, &shown).map_err(err)?;
+        let implicit = implicit_needs(&unpacked.md, scene, &shown).map_err(err)?;
         fixed_step(&unpacked.md, scene, &shown).map_err(err)?;
-        let fmu = Fmu::instantiate(
+        let mut fmu = Fmu::instantiate(
             &unpacked.binary,
             "filaments",
             &unpacked.md.token,
             &unpacked.resources(),
         )
         .map_err(|e| err(format!("{shown}: {e}")))?;
+        let m = 3 * scene.marker_count();
+        let iteration = match implicit {
+            None => None,
+            Some((structure, iterated)) => {
+                if let Some(vr) = iterated {
+                    fmu.set_boolean(vr, true)
+                        .map_err(|e| err(format!("{shown}: {ITERATED}: {e}")))?;
+                }
+                Some(Iteration {
+                    structure,
+                    accelerator: Accelerator::new(&scene.coupling),
+                    scale: scene.velocity_scale(),
+                    x: vec![0.0; m],
+                    u: vec![0.0; m],
+                    image: vec![0.0; m],
+                    offset: vec![0.0; m],
+                    repeating: false,
+                    kept: false,
+                })
+            }
+        };
         let buffers = plan
             .ports
             .iter()
@@ -269,6 +375,7 @@ impl FmuComponent {
             buffers,
             pending: None,
             initialising: false,
+            iteration,
         })
     }
 
@@ -312,6 +419,11 @@ impl FmuComponent {
     }
 }
 
+fn iterating(it: &mut Option<Iteration>) -> Result<&mut Iteration, LifecycleError> {
+    it.as_mut()
+        .ok_or_else(|| err("the FMU's coupling is explicit: no step is taken again"))
+}
+
 impl Component for FmuComponent {
     fn model_description(&self) -> ModelDescription {
         ModelDescription {
@@ -324,8 +436,8 @@ impl Component for FmuComponent {
             capabilities: Capabilities {
                 can_substep: false,
                 can_roll_back: self.plan.md.can_serialize_state,
-                can_iterate: false,
-                measures_convergence: false,
+                can_iterate: self.iteration.is_some(),
+                measures_convergence: self.iteration.is_some(),
                 can_snapshot: false,
             },
             diagnostics: self.plan.diagnostics.iter().map(|d| d.0.clone()).collect(),
@@ -386,11 +498,30 @@ impl Component for FmuComponent {
                     }),
                 });
             }
+            if let Some(it) = &mut self.iteration {
+                if std::mem::take(&mut it.repeating) {
+                    it.x = it.accelerator.next_iterate().ok_or_else(|| {
+                        err("a step taken again without a convergence measure before it")
+                    })?;
+                } else {
+                    // A new step: x₀ = V + (x − U) of the step before.
+                    it.accelerator.new_window();
+                    for ((x, v), d) in it.x.iter_mut().zip(u.iter()).zip(&it.offset) {
+                        *x = v + d;
+                    }
+                }
+                u.copy_from_slice(&it.x);
+            }
             let vr = self.plan.ports[k].value_reference;
             self.fmu.set_float64(vr, u).map_err(call)?;
         }
         self.fmu.do_step(time, dt).map_err(call)?;
         self.outputs(io, false)?;
+        if let Some(it) = &mut self.iteration {
+            self.fmu
+                .get_float64(it.structure, &mut it.u)
+                .map_err(call)?;
+        }
         let mut diagnostics = Vec::with_capacity(self.plan.diagnostics.len());
         for (name, vr) in &self.plan.diagnostics {
             let mut v = [0.0];
@@ -415,6 +546,12 @@ impl Component for FmuComponent {
         let fmu = self.fmu.serialize().map_err(call)?;
         let mut b = self.frame(fmu.len());
         b.extend_from_slice(&fmu);
+        if let Some(it) = &self.iteration {
+            let mut w = StateWriter::new(ITERATION_TAG);
+            it.accelerator.save(&mut w);
+            w.f64s(&it.offset);
+            b.extend_from_slice(&w.finish());
+        }
         Ok(b)
     }
 
@@ -427,9 +564,15 @@ impl Component for FmuComponent {
                 self.shown
             )));
         }
-        let n = state.len().saturating_sub(self.frame(0).len());
-        let fmu = state
+        // The frame's length field follows its tag (StateWriter: u64 length, then the tag).
+        let at = 8 + TAG.len();
+        let n = state.get(at..at + 8).map_or(0, |b| {
+            u64::from_le_bytes(b.try_into().expect("8 bytes")) as usize
+        });
+        let (fmu, rest) = state
             .strip_prefix(self.frame(n).as_slice())
+            .filter(|body| body.len() >= n)
+            .map(|body| body.split_at(n))
             .ok_or_else(|| {
                 err(format!(
                     "the state is not one of {} {} (another node's or another FMU's \
@@ -437,12 +580,79 @@ impl Component for FmuComponent {
                     self.plan.md.model_identifier, self.plan.md.token
                 ))
             })?;
+        match &mut self.iteration {
+            Some(it) => {
+                let mut r = StateReader::new(rest, ITERATION_TAG)?;
+                it.accelerator.load(&mut r)?;
+                r.f64s_into(&mut it.offset, "the warm start's offset")?;
+                r.finish()?;
+            }
+            None if !rest.is_empty() => {
+                return Err(err(format!(
+                    "the state holds {} bytes after the FMU's: a checkpoint of an implicit \
+                     run, restarted with explicit coupling",
+                    rest.len()
+                )))
+            }
+            None => {}
+        }
         if self.initialising {
             self.pending = Some(fmu.to_vec());
             Ok(())
         } else {
             self.fmu.deserialize(fmu).map_err(call)
         }
+    }
+
+    fn keep_step_start(&mut self) -> Result<(), LifecycleError> {
+        let it = iterating(&mut self.iteration)?;
+        self.fmu.keep().map_err(call)?;
+        it.kept = true;
+        Ok(())
+    }
+
+    fn return_to_step_start(&mut self) -> Result<(), LifecycleError> {
+        let it = iterating(&mut self.iteration)?;
+        if !it.kept {
+            return Err(err("asked to take a step again whose start was not kept"));
+        }
+        self.fmu.restore().map_err(call)?;
+        it.repeating = true;
+        Ok(())
+    }
+
+    /// The slip of the iteration just taken: with V the marker velocities the fluid answered
+    /// and U the FMU's structure velocities, r = V − U; the residual is the rms of |r| over the
+    /// markers against the velocity scale (the scene's, or the rms of |V| where larger).
+    fn converge(&mut self, io: &Io) -> Result<Convergence, LifecycleError> {
+        let it = iterating(&mut self.iteration)?;
+        let v = Vec3::arrays(io.vec3(names::MARKER_VELOCITIES)?).as_flattened();
+        if v.len() != it.x.len() {
+            return Err(LifecycleError::Port {
+                port: names::MARKER_VELOCITIES.into(),
+                why: format!("{} velocities; {} expected", v.len() / 3, it.x.len() / 3),
+            });
+        }
+        let (mut slip, mut speed) = (0.0, 0.0);
+        for (((h, x), u), v) in it.image.iter_mut().zip(&it.x).zip(&it.u).zip(v) {
+            let r = v - u;
+            *h = x + r;
+            slip += r * r;
+            speed += v * v;
+        }
+        for ((d, x), u) in it.offset.iter_mut().zip(&it.x).zip(&it.u) {
+            *d = x - u;
+        }
+        let count = (it.x.len() / 3).max(1) as f64;
+        let absolute = (slip / count).sqrt();
+        let scale = it.scale.max((speed / count).sqrt());
+        let finite = v.iter().all(|x| x.is_finite());
+        it.accelerator.observe(&it.x, &it.image);
+        Ok(Convergence {
+            residual: if finite { absolute / scale } else { f64::NAN },
+            absolute,
+            columns: it.accelerator.columns_used(),
+        })
     }
 
     fn terminate(&mut self) -> Result<(), LifecycleError> {

@@ -102,6 +102,7 @@ functions! {
     get_float64: "fmi3GetFloat64" fn(Instance, *const u32, usize, *mut f64, usize) -> Status;
     set_float64: "fmi3SetFloat64" fn(Instance, *const u32, usize, *const f64, usize) -> Status;
     get_uint64: "fmi3GetUInt64" fn(Instance, *const u32, usize, *mut u64, usize) -> Status;
+    set_boolean: "fmi3SetBoolean" fn(Instance, *const u32, usize, *const bool, usize) -> Status;
     do_step: "fmi3DoStep" fn(Instance, f64, f64, bool, *mut bool, *mut bool, *mut bool, *mut f64)
         -> Status;
     get_state: "fmi3GetFMUState" fn(Instance, *mut State) -> Status;
@@ -161,6 +162,8 @@ pub fn check_library(binary: &Path) -> Result<(), String> {
 pub struct Fmu {
     f: Functions,
     instance: Instance,
+    /// The state [`Fmu::keep`] got (null until then), freed with the instance.
+    kept: State,
     _lib: libloading::Library,
 }
 
@@ -215,6 +218,7 @@ impl Fmu {
         Ok(Fmu {
             f,
             instance,
+            kept: std::ptr::null_mut(),
             _lib: lib,
         })
     }
@@ -251,6 +255,36 @@ impl Fmu {
         // SAFETY: one reference and a buffer of the length passed.
         check("fmi3SetFloat64", unsafe {
             (self.f.set_float64)(self.instance, &vr, 1, values.as_ptr(), values.len())
+        })
+    }
+
+    pub fn set_boolean(&mut self, vr: u32, value: bool) -> Result<(), CallError> {
+        // SAFETY: one reference, one value.
+        check("fmi3SetBoolean", unsafe {
+            (self.f.set_boolean)(self.instance, &vr, 1, &value, 1)
+        })
+    }
+
+    /// Keep the FMU's state now (fmi3GetFMUState, into the one state this host keeps: the
+    /// FMU overwrites it after the first time).
+    pub fn keep(&mut self) -> Result<(), CallError> {
+        // SAFETY: our instance and the state it made (or null the first time).
+        check("fmi3GetFMUState", unsafe {
+            (self.f.get_state)(self.instance, &mut self.kept)
+        })
+    }
+
+    /// Return to the state [`Fmu::keep`] kept (fmi3SetFMUState).
+    pub fn restore(&mut self) -> Result<(), CallError> {
+        if self.kept.is_null() {
+            return Err(CallError {
+                function: "fmi3SetFMUState",
+                status: "not called: no state was kept".into(),
+            });
+        }
+        // SAFETY: a state of our instance.
+        check("fmi3SetFMUState", unsafe {
+            (self.f.set_state)(self.instance, self.kept)
         })
     }
 
@@ -339,7 +373,12 @@ impl Drop for Fmu {
         if FATAL_SEEN.load(std::sync::atomic::Ordering::Relaxed) {
             return;
         }
-        // SAFETY: our instance, freed once, before the library unloads.
-        unsafe { (self.f.free_instance)(self.instance) };
+        // SAFETY: our instance and its kept state, freed once, before the library unloads.
+        unsafe {
+            if !self.kept.is_null() {
+                (self.f.free_state)(self.instance, &mut self.kept);
+            }
+            (self.f.free_instance)(self.instance)
+        };
     }
 }
