@@ -704,12 +704,13 @@ fn venv(code: &str) -> String {
     String::from_utf8(o.stdout).unwrap().trim().to_string()
 }
 
-#[test]
-fn a_third_party_fmu_built_with_pythonfmu3_runs_as_the_filament_node_and_moves_with_the_flow() {
-    let dir = work("pythonfmu3");
+/// Build the FMU of `tests/python/<script>` with pythonfmu3 in `dir` (`flags` added).
+fn pythonfmu3_build(dir: &Path, script: &str, flags: &[&str]) {
     std::fs::copy(
-        concat!(env!("CARGO_MANIFEST_DIR"), "/python/rod_fmu.py"),
-        dir.join("rod_fmu.py"),
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("python")
+            .join(script),
+        dir.join(script),
     )
     .unwrap();
     let o = Command::new(fmi_python())
@@ -718,33 +719,100 @@ fn a_third_party_fmu_built_with_pythonfmu3_runs_as_the_filament_node_and_moves_w
             "pythonfmu3",
             "build",
             "-f",
-            "rod_fmu.py",
+            script,
             "--no-external-tool",
         ])
-        .current_dir(&dir)
+        .args(flags)
+        .current_dir(dir)
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", text(&o));
-    let native = explicit_quickstart(&dir, 40);
-    let scene = with_fmu(&dir, &native, "Rod.fmu", "rod.toml");
-    // A pythonfmu3 binary expects libpython's symbols in the process, and pythonfmu3 on the
-    // path.
+}
+
+/// A pythonfmu3 binary expects libpython's symbols in the process, and pythonfmu3 on the path.
+fn with_python(c: &mut Command) -> &mut Command {
     let libpython = venv(
         "import sysconfig, os; print(os.path.join(sysconfig.get_config_var('LIBDIR'), \
          sysconfig.get_config_var('INSTSONAME')))",
     );
     let site =
         venv("import os, pythonfmu3; print(os.path.dirname(os.path.dirname(pythonfmu3.__file__)))");
+    c.env("COSIM_FMU_PRELOAD", libpython)
+        .env("PYTHONPATH", site)
+}
+
+/// `cosim conform` passes its eight checks for the exported filament FMU (exported from each of
+/// the suite's scenes and hosted by fmu-node) and for a third-party FMU, a free rigid rod built
+/// with pythonfmu3 (tests/python/rigid_rod_fmu.py: Get/Set and Serialize FMU state,
+/// structure-velocities, implicit coupling iterated by the host); the tracer rod, which has
+/// neither FMU state nor structure velocities, fails it (implicit coupling refused by name).
+#[test]
+fn cosim_conform_passes_its_eight_checks_for_the_exported_fmu_and_a_pythonfmu3_rigid_rod() {
+    let dir = work("conform");
     let o = cosim()
-        .arg("run")
-        .arg(&scene)
-        .arg("--out")
-        .arg(dir.join("run"))
-        .arg("--quiet")
-        .env("COSIM_FMU_PRELOAD", &libpython)
-        .env("PYTHONPATH", &site)
+        .args(["conform", "--exported-fmu", "--work"])
+        .arg(dir.join("exported"))
         .output()
         .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("all 8 checks passed"), "{}", text(&o));
+    assert!(
+        text(&o).contains("fmu: conform-shear (filament_fmu"),
+        "{}",
+        text(&o)
+    );
+    pythonfmu3_build(
+        &dir,
+        "rigid_rod_fmu.py",
+        &["--handle-state", "--serialize-state"],
+    );
+    let o = with_python(
+        cosim()
+            .args(["conform", "--fmu"])
+            .arg(dir.join("RigidRod.fmu"))
+            .arg("--work")
+            .arg(dir.join("rigid")),
+    )
+    .output()
+    .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("all 8 checks passed"), "{}", text(&o));
+    assert!(text(&o).contains("fmu: RigidRod"), "{}", text(&o));
+    pythonfmu3_build(&dir, "rod_fmu.py", &[]);
+    let o = with_python(
+        cosim()
+            .args(["conform", "--fmu"])
+            .arg(dir.join("Rod.fmu"))
+            .arg("--work")
+            .arg(dir.join("tracer")),
+    )
+    .output()
+    .unwrap();
+    assert!(!o.status.success(), "{}", text(&o));
+    assert!(
+        text(&o).contains("canGetAndSetFMUState is false"),
+        "{}",
+        text(&o)
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_third_party_fmu_built_with_pythonfmu3_runs_as_the_filament_node_and_moves_with_the_flow() {
+    let dir = work("pythonfmu3");
+    pythonfmu3_build(&dir, "rod_fmu.py", &[]);
+    let native = explicit_quickstart(&dir, 40);
+    let scene = with_fmu(&dir, &native, "Rod.fmu", "rod.toml");
+    let o = with_python(
+        cosim()
+            .arg("run")
+            .arg(&scene)
+            .arg("--out")
+            .arg(dir.join("run")),
+    )
+    .arg("--quiet")
+    .output()
+    .unwrap();
     assert!(o.status.success(), "{}", text(&o));
     assert!(model(&dir.join("run")).starts_with("fmu: Rod"));
     // The fluid stays the Couette flow u = (y − 1, 0, 0) (the rod exerts no force), which the

@@ -1,9 +1,12 @@
-//! `cosim conform [--implementation MODEL] [-- COMMAND ...]`: the conformance suite every
-//! filament implementation must pass, run through `cosim run` itself (the node as a process
-//! over iceoryx2, coupled to the real fluid node): one small scene per check, each a real run
-//! into `WORK/<case>`. An external program is given as the command line after `--` (it becomes
-//! the scene's `filaments.command`; arguments naming existing files are made absolute, since
-//! the command runs in the scene's directory).
+//! `cosim conform [--implementation MODEL | --fmu FILE | --exported-fmu] [-- COMMAND ...]`: the
+//! conformance suite every filament implementation must pass, run through `cosim run` itself
+//! (the node as a process over iceoryx2, coupled to the real fluid node): one small scene per
+//! check, each a real run into `WORK/<case>`. An external program is given as the command line
+//! after `--` (it becomes the scene's `filaments.command`; arguments naming existing files are
+//! made absolute, since the command runs in the scene's directory). An FMU (`--fmu`) is hosted
+//! by fmu-node in every scene (it must be one of the suite's fibre: 17 nodes, 85 markers,
+//! placed as the scene places it); `--exported-fmu` exports the filament solver of each scene
+//! as an FMU (`cosim fmu export`) and hosts that.
 //!
 //! The checks, each stated with what it measured:
 //! 1. start-up: the node joins, describes itself as `filaments` with a model and the coupled
@@ -34,6 +37,12 @@ pub struct ConformArgs {
     /// removed when every check passed.
     #[arg(long)]
     pub work: Option<PathBuf>,
+    /// An FMI 3.0 Co-Simulation FMU as the filament node, hosted by fmu-node in every scene.
+    #[arg(long, conflicts_with = "exported_fmu")]
+    pub fmu: Option<PathBuf>,
+    /// Export the filament solver of each scene as an FMU and host it by fmu-node.
+    #[arg(long)]
+    pub exported_fmu: bool,
     /// An external filament node: its command line, after `--`.
     #[arg(last = true)]
     pub command: Vec<String>,
@@ -123,6 +132,13 @@ interval = 5
 
 /// The `[filaments]` lines that select what is tested.
 fn target(a: &ConformArgs) -> String {
+    if let Some(f) = &a.fmu {
+        let f = std::fs::canonicalize(f).unwrap_or_else(|_| f.clone());
+        return format!("fmu = {:?}", f.display().to_string());
+    }
+    if a.exported_fmu {
+        return EXPORTED.into();
+    }
     if a.command.is_empty() {
         return format!("implementation = {:?}", a.implementation.name());
     }
@@ -135,6 +151,30 @@ fn target(a: &ConformArgs) -> String {
         })
         .collect();
     format!("command = {argv:?}")
+}
+
+/// The filament solver of `text` (the flexible model) exported as `WORK/<run name>.fmu` (the
+/// same file for the runs of one scene, as a restart's checkpoint names it), and the scene with
+/// that FMU as its filaments.
+fn export_fmu(work: &Path, case: &str, text: &str) -> Result<String, String> {
+    let own = text.replace(EXPORTED, "implementation = \"flexible\"");
+    let name = Scene::from_toml(&own)
+        .map_err(|e| format!("{case}: {e}"))?
+        .run
+        .name;
+    let native = work.join(format!("{name}-native.toml"));
+    let fmu = work.join(format!("{name}.fmu"));
+    std::fs::write(&native, &own).map_err(|e| format!("{}: {e}", native.display()))?;
+    if fmu.exists() {
+        std::fs::remove_file(&fmu).map_err(|e| format!("{}: {e}", fmu.display()))?;
+    }
+    let a = super::fmu::ExportArgs {
+        scene: native,
+        out: fmu.clone(),
+        library: None,
+    };
+    super::fmu::export(&a, &mut std::io::sink()).map_err(|e| format!("cosim fmu export: {e}"))?;
+    Ok(text.replace(EXPORTED, &format!("fmu = {:?}", fmu.display().to_string())))
 }
 
 /// One check's verdict.
@@ -153,6 +193,10 @@ fn largest(v: &[f64]) -> f64 {
     v.iter().fold(0.0, |m: f64, x| m.max(x.abs()))
 }
 
+/// The line a scene's `[filaments]` gets for `--exported-fmu`: it is replaced by the FMU
+/// exported from the scene without it.
+const EXPORTED: &str = "# the filaments: the FMU exported from this scene";
+
 /// Run `text` as `WORK/<case>`; `restart` continues from a checkpoint.
 fn run_case(
     work: &Path,
@@ -162,6 +206,11 @@ fn run_case(
     restart: Option<PathBuf>,
 ) -> Result<(serde_json::Value, PathBuf), String> {
     let file = work.join(format!("{case}.toml"));
+    let text = if text.contains(EXPORTED) {
+        export_fmu(work, case, text)?
+    } else {
+        text.to_string()
+    };
     std::fs::write(&file, text).map_err(|e| format!("{}: {e}", file.display()))?;
     let out = work.join(case);
     let mut a = RunArgs::new(&file, &out);
