@@ -718,6 +718,66 @@ fn scheme_setup<T: Transport>(ports: &Ports<T>, opts: &Options) -> Result<Scheme
     })
 }
 
+/// Why a part of the protocol ended the run, as a type: the part, the node and step it
+/// concerns, and what went wrong. Every one becomes [`Ending::Failed`] with the same words.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+enum Failure {
+    /// Start-up: a node's model description did not come.
+    #[error("start-up: {cause}")]
+    NoDescription { node: String, cause: String },
+    #[error("unreadable model description: {cause}")]
+    UnreadableDescription { node: String, cause: String },
+    #[error(
+        "its model description is named {got:?}: a node started as {node:?} must describe \
+         itself by that name (docs/ports.md)"
+    )]
+    Misnamed { node: String, got: String },
+    /// Start-up: an input that no output feeds, or of another type or size.
+    #[error("{0}")]
+    Connections(interfaces::lifecycle::LifecycleError),
+    /// Initialisation: the command, its answer, or the initial outputs.
+    #[error("initialisation: {cause}")]
+    NoInitialisation { node: String, cause: String },
+    #[error("{cause}")]
+    InitialisationRefused { node: String, cause: String },
+    #[error("{cause}")]
+    InitialOutputs { node: String, cause: String },
+    /// Writing run.mcap.
+    #[error("recording: {cause}")]
+    Recording { step: u64, cause: String },
+    /// A step's iterations, a checkpoint or a snapshot (already named by node and step).
+    #[error("{0:?}")]
+    Step(Ending),
+}
+
+impl From<Failure> for Ending {
+    fn from(f: Failure) -> Ending {
+        let cause = match &f {
+            Failure::Step(_) => String::new(),
+            _ => f.to_string(),
+        };
+        match f {
+            Failure::NoDescription { node, .. }
+            | Failure::UnreadableDescription { node, .. }
+            | Failure::Misnamed { node, .. }
+            | Failure::NoInitialisation { node, .. }
+            | Failure::InitialisationRefused { node, .. }
+            | Failure::InitialOutputs { node, .. } => fail(&node, 0, cause),
+            Failure::Connections(_) => fail("coordinator", 0, cause),
+            Failure::Recording { step, .. } => fail("coordinator", step, cause),
+            Failure::Step(e) => e,
+        }
+    }
+}
+
+impl From<Ending> for Failure {
+    fn from(e: Ending) -> Failure {
+        Failure::Step(e)
+    }
+}
+
+/// The protocol: start-up, initialisation, the steps. (The stop is [`drive`]'s, whatever
+/// ended the run.)
 fn drive_inner<T: Transport>(
     ports: &mut Ports<T>,
     handles: &mut [Box<dyn NodeHandle>],
@@ -727,8 +787,31 @@ fn drive_inner<T: Transport>(
     progress: &mut dyn FnMut(u64),
     out: &mut Outcome,
 ) -> Result<Ending, Ending> {
-    // Start-up: every node's model description, then the connections.
+    start_up(ports, handles, opts, interrupted, out)?;
+    let scheme = initialise(ports, handles, opts, recorder, interrupted, out)?;
+    Ok(run_steps(
+        ports,
+        handles,
+        opts,
+        &scheme,
+        recorder,
+        interrupted,
+        progress,
+        out,
+    )?)
+}
+
+/// Start-up: every node's model description (named as the node was started), then the
+/// connections between them; the models and placements go to the outcome.
+fn start_up<T: Transport>(
+    ports: &mut Ports<T>,
+    handles: &mut [Box<dyn NodeHandle>],
+    opts: &Options,
+    interrupted: &AtomicBool,
+    out: &mut Outcome,
+) -> Result<(), Failure> {
     for (side, h) in ports.sides.iter_mut().zip(handles.iter_mut()) {
+        let node = side.name.clone();
         let d = wait(
             &mut side.describe,
             h.as_mut(),
@@ -736,18 +819,16 @@ fn drive_inner<T: Transport>(
             Some(interrupted),
             |_, s| serde_json::from_slice::<ModelDescription>(s),
         )
-        .map_err(|e| fail(&side.name, 0, format!("start-up: {e}")))?
-        .map_err(|e| fail(&side.name, 0, format!("unreadable model description: {e}")))?;
+        .map_err(|cause| Failure::NoDescription {
+            node: node.clone(),
+            cause,
+        })?
+        .map_err(|e| Failure::UnreadableDescription {
+            node: node.clone(),
+            cause: e.to_string(),
+        })?;
         if d.name != side.name {
-            return Err(fail(
-                &side.name,
-                0,
-                format!(
-                    "its model description is named {:?}: a node started as {:?} must describe \
-                     itself by that name (docs/ports.md)",
-                    d.name, side.name
-                ),
-            ));
+            return Err(Failure::Misnamed { node, got: d.name });
         }
         side.description = Some(d);
     }
@@ -756,7 +837,7 @@ fn drive_inner<T: Transport>(
         .iter()
         .map(|s| s.description.as_ref().expect("described"))
         .collect();
-    check_connections(&descriptions).map_err(|e| fail("coordinator", 0, e.to_string()))?;
+    check_connections(&descriptions).map_err(Failure::Connections)?;
     out.models = ports
         .sides
         .iter()
@@ -769,7 +850,20 @@ fn drive_inner<T: Transport>(
         .iter()
         .map(|h| (h.name().to_string(), h.placement()))
         .collect();
-    // Initialise producers of initial outputs first: nodes with no initial inputs.
+    Ok(())
+}
+
+/// Initialisation: every node initialised (producers of initial outputs first: nodes with no
+/// initial inputs), the initial outputs taken (the nodes, and the markers and their velocities
+/// where they are tapped), and the coupling scheme set up.
+fn initialise<T: Transport>(
+    ports: &mut Ports<T>,
+    handles: &mut [Box<dyn NodeHandle>],
+    opts: &Options,
+    recorder: &mut Option<&mut Recorder>,
+    interrupted: &AtomicBool,
+    out: &mut Outcome,
+) -> Result<SchemeSetup, Failure> {
     let mut order: Vec<usize> = (0..ports.sides.len()).collect();
     order.sort_by_key(|&k| {
         let d = ports.sides[k].description.as_ref().expect("described");
@@ -779,6 +873,7 @@ fn drive_inner<T: Transport>(
     });
     for k in order {
         let side = &mut ports.sides[k];
+        let node = side.name.clone();
         let h = handles[k].as_mut();
         let init = Command {
             kind: CommandKind::Initialise as u32,
@@ -791,7 +886,10 @@ fn drive_inner<T: Transport>(
             time: opts.start_step as f64 * opts.dt,
             dt: opts.dt,
         };
-        command(side, opts.run_id, init).map_err(|e| fail(&side.name, 0, e))?;
+        command(side, opts.run_id, init).map_err(|cause| Failure::InitialisationRefused {
+            node: node.clone(),
+            cause,
+        })?;
         let r = wait(
             &mut side.report,
             h,
@@ -799,11 +897,22 @@ fn drive_inner<T: Transport>(
             Some(interrupted),
             |_, s| s[0],
         )
-        .map_err(|e| fail(&side.name, 0, format!("initialisation: {e}")))?;
+        .map_err(|cause| Failure::NoInitialisation {
+            node: node.clone(),
+            cause,
+        })?;
         if r.code != Fault::Ok as u32 {
-            return Err(fail(&side.name, 0, r.message()));
+            return Err(Failure::InitialisationRefused {
+                node,
+                cause: r.message(),
+            });
         }
     }
+    let names: Vec<String> = ports.sides.iter().map(|s| s.name.clone()).collect();
+    let initial = |k: usize, cause| Failure::InitialOutputs {
+        node: names[k].clone(),
+        cause,
+    };
     let shape_handle = ports.sides.iter().position(|s| {
         s.description
             .as_ref()
@@ -817,11 +926,10 @@ fn drive_inner<T: Transport>(
             Some(interrupted),
             |_, s| s.to_vec(),
         )
-        .map_err(|e| fail(&ports.sides[k].name, 0, e))?;
+        .map_err(|e| initial(k, e))?;
     }
     let scheme = scheme_setup(ports, opts)?;
-    let (fluid_handle, filament_handle) = (scheme.fluid, scheme.filaments);
-    if let (Some(m), Some(kf), Some(kl)) = (&mut ports.markers, fluid_handle, filament_handle) {
+    if let (Some(m), Some(kf), Some(kl)) = (&mut ports.markers, scheme.fluid, scheme.filaments) {
         let to = opts.step_timeout;
         m.markers = wait(
             &mut m.markers_sub,
@@ -830,7 +938,7 @@ fn drive_inner<T: Transport>(
             Some(interrupted),
             |_, s| s.to_vec(),
         )
-        .map_err(|e| fail(&ports.sides[kl].name, 0, e))?;
+        .map_err(|e| initial(kl, e))?;
         m.velocities = wait(
             &mut m.velocities_sub,
             handles[kf].as_mut(),
@@ -838,21 +946,40 @@ fn drive_inner<T: Transport>(
             Some(interrupted),
             |_, s| s.to_vec(),
         )
-        .map_err(|e| fail(&ports.sides[kf].name, 0, e))?;
+        .map_err(|e| initial(kf, e))?;
         if let Some(r) = recorder.as_deref_mut() {
             let t = opts.start_step as f64 * opts.dt;
-            record_exchange(r, t, opts.start_step, None, m, &out.last_nodes)
-                .map_err(|e| fail("coordinator", 0, e))?;
+            record_exchange(r, t, opts.start_step, None, m, &out.last_nodes).map_err(|cause| {
+                Failure::Recording {
+                    step: opts.start_step,
+                    cause: cause.trim_start_matches("recording: ").to_string(),
+                }
+            })?;
         }
     }
+    Ok(scheme)
+}
+
+/// The steps, from the start step to the last: each iterated by the coupling scheme, then
+/// recorded, snapshot and checkpointed as the options ask. A stop asked between steps
+/// checkpoints (unless the last checkpoint is of this step) and ends the run as interrupted.
+#[allow(clippy::too_many_arguments)]
+fn run_steps<T: Transport>(
+    ports: &mut Ports<T>,
+    handles: &mut [Box<dyn NodeHandle>],
+    opts: &Options,
+    scheme: &SchemeSetup,
+    recorder: &mut Option<&mut Recorder>,
+    interrupted: &AtomicBool,
+    progress: &mut dyn FnMut(u64),
+    out: &mut Outcome,
+) -> Result<Ending, Failure> {
     let loop_start = Instant::now();
     out.steps_completed = opts.start_step;
     for n in opts.start_step..opts.steps {
         out.loop_seconds = loop_start.elapsed().as_secs_f64();
         let step_start = Instant::now();
         if interrupted.load(Ordering::SeqCst) {
-            // Between steps: checkpoint here (unless the last one is of this step), so that a
-            // restart continues with no step computed again.
             if let (Some(every), Some(dir)) = (opts.checkpoint_every, &opts.checkpoint_dir) {
                 if n > opts.start_step && n % every != 0 {
                     checkpoint(ports, handles, opts, n, dir)?;
@@ -860,65 +987,11 @@ fn drive_inner<T: Transport>(
             }
             return Ok(Ending::Interrupted);
         }
-        let mut record = StepRecord {
-            step: n,
-            time: n as f64 * opts.dt,
-            ..StepRecord::default()
-        };
-        let taps = ports.markers.is_some();
-        let mut step = MasterStep {
-            ports: &mut *ports,
-            handles: &mut *handles,
-            opts,
-            interrupted,
-            step: n,
-            record: &mut record,
-            last_nodes: &mut out.last_nodes,
-            scheme: &scheme,
-            exchange: if taps { recorder.as_deref_mut() } else { None },
-        };
-        let c = crate::coupling::run_step(&opts.coupling, scheme.implicit, &mut step)?;
-        if !c.converged {
-            out.unconverged_steps += 1;
-        }
-        out.coupling_iterations += c.iterations as u64;
-        out.coupling_max_iterations = out.coupling_max_iterations.max(c.iterations);
-        if let (Some(r), true) = (recorder.as_deref_mut(), scheme.coupled) {
-            r.record_coupling((n + 1) as f64 * opts.dt, n + 1, &c)
-                .map_err(|e| fail("coordinator", n, format!("recording: {e}")))?;
-        }
-        if scheme.coupled {
-            record.coupling = Some(c);
-        }
+        let record = step(ports, handles, opts, scheme, recorder, interrupted, n, out)?;
         out.steps_completed = n + 1;
         if (n + 1) % opts.record.interval == 0 || n + 1 == opts.steps {
             if let Some(r) = recorder.as_deref_mut() {
-                let recording_start = Instant::now();
-                // The recording time so far, before this record's own.
-                let coordinator = serde_json::json!({
-                    "step_seconds": step_start.elapsed().as_secs_f64(),
-                    "recording_seconds": out.recording_seconds,
-                });
-                r.record(
-                    &record,
-                    (n + 1) as f64 * opts.dt,
-                    &out.last_nodes,
-                    opts.record.shapes_at(n + 1, opts.steps),
-                    &coordinator,
-                )
-                .map_err(|e| fail("coordinator", n, format!("recording: {e}")))?;
-                if let Some(m) = &ports.markers {
-                    r.record_markers(
-                        (n + 1) as f64 * opts.dt,
-                        n + 1,
-                        &m.markers,
-                        &m.velocities,
-                        &m.forces,
-                    )
-                    .map_err(|e| fail("coordinator", n, format!("recording: {e}")))?;
-                }
-                out.recording_seconds += recording_start.elapsed().as_secs_f64();
-                out.records += 1;
+                record_step(r, ports, opts, &record, step_start, n, out)?;
             }
             progress(n + 1);
         }
@@ -935,6 +1008,98 @@ fn drive_inner<T: Transport>(
     }
     out.loop_seconds = loop_start.elapsed().as_secs_f64();
     Ok(Ending::Completed)
+}
+
+/// Step `n`: its iterations ([`crate::coupling::run_step`] over [`MasterStep`]), their
+/// coupling record, and the step's record for the series.
+#[allow(clippy::too_many_arguments)]
+fn step<T: Transport>(
+    ports: &mut Ports<T>,
+    handles: &mut [Box<dyn NodeHandle>],
+    opts: &Options,
+    scheme: &SchemeSetup,
+    recorder: &mut Option<&mut Recorder>,
+    interrupted: &AtomicBool,
+    n: u64,
+    out: &mut Outcome,
+) -> Result<StepRecord, Failure> {
+    let mut record = StepRecord {
+        step: n,
+        time: n as f64 * opts.dt,
+        ..StepRecord::default()
+    };
+    let taps = ports.markers.is_some();
+    let mut iterations = MasterStep {
+        ports: &mut *ports,
+        handles: &mut *handles,
+        opts,
+        interrupted,
+        step: n,
+        record: &mut record,
+        last_nodes: &mut out.last_nodes,
+        scheme,
+        exchange: if taps { recorder.as_deref_mut() } else { None },
+    };
+    let c = crate::coupling::run_step(&opts.coupling, scheme.implicit, &mut iterations)?;
+    if !c.converged {
+        out.unconverged_steps += 1;
+    }
+    out.coupling_iterations += c.iterations as u64;
+    out.coupling_max_iterations = out.coupling_max_iterations.max(c.iterations);
+    if let (Some(r), true) = (recorder.as_deref_mut(), scheme.coupled) {
+        r.record_coupling((n + 1) as f64 * opts.dt, n + 1, &c)
+            .map_err(|e| Failure::Recording {
+                step: n,
+                cause: e.to_string(),
+            })?;
+    }
+    if scheme.coupled {
+        record.coupling = Some(c);
+    }
+    Ok(record)
+}
+
+/// The record of step `n` (and the markers', where tapped) into run.mcap.
+fn record_step<T: Transport>(
+    r: &mut Recorder,
+    ports: &Ports<T>,
+    opts: &Options,
+    record: &StepRecord,
+    step_start: Instant,
+    n: u64,
+    out: &mut Outcome,
+) -> Result<(), Failure> {
+    let recording = |e: &dyn std::fmt::Display| Failure::Recording {
+        step: n,
+        cause: e.to_string(),
+    };
+    let recording_start = Instant::now();
+    // The recording time so far, before this record's own.
+    let coordinator = serde_json::json!({
+        "step_seconds": step_start.elapsed().as_secs_f64(),
+        "recording_seconds": out.recording_seconds,
+    });
+    r.record(
+        record,
+        (n + 1) as f64 * opts.dt,
+        &out.last_nodes,
+        opts.record.shapes_at(n + 1, opts.steps),
+        &coordinator,
+    )
+    .map_err(|e| recording(&e))?;
+    if let Some(m) = &ports.markers {
+        r.record_markers(
+            (n + 1) as f64 * opts.dt,
+            n + 1,
+            &m.markers,
+            &m.velocities,
+            &m.forces,
+        )
+        .map_err(|e| recording(&e))?;
+    }
+    out.recording_seconds += recording_start.elapsed().as_secs_f64();
+    out.records += 1;
+    Ok(())
 }
 
 #[cfg(test)]
@@ -986,6 +1151,67 @@ mod tests {
                 scheme,
                 ..Default::default()
             },
+        }
+    }
+
+    /// Each part's failure ends the run naming the node (the coordinator for its own parts)
+    /// and the step, in the words the run's summary and the user see.
+    #[test]
+    fn failures_name_the_node_the_step_and_what_went_wrong() {
+        let cases = [
+            (
+                Failure::NoDescription {
+                    node: "fluid".into(),
+                    cause: "no message within 5s".into(),
+                },
+                ("fluid", 0, "start-up: no message within 5s"),
+            ),
+            (
+                Failure::Misnamed {
+                    node: "filaments".into(),
+                    got: "rod".into(),
+                },
+                (
+                    "filaments",
+                    0,
+                    "its model description is named \"rod\": a node started as \"filaments\" \
+                     must describe itself by that name (docs/ports.md)",
+                ),
+            ),
+            (
+                Failure::NoInitialisation {
+                    node: "fluid".into(),
+                    cause: "gone".into(),
+                },
+                ("fluid", 0, "initialisation: gone"),
+            ),
+            (
+                Failure::Recording {
+                    step: 7,
+                    cause: "disk full".into(),
+                },
+                ("coordinator", 7, "recording: disk full"),
+            ),
+            (
+                Failure::Step(fail("filaments", 9, "non-finite")),
+                ("filaments", 9, "non-finite"),
+            ),
+        ];
+        for (f, (node, step, cause)) in cases {
+            assert_eq!(Ending::from(f), fail(node, step, cause));
+        }
+        let e = Ending::from(Failure::Connections(
+            interfaces::lifecycle::LifecycleError::Unconnected {
+                node: "fluid".into(),
+                port: "marker-forces".into(),
+            },
+        ));
+        match e {
+            Ending::Failed { node, step, cause } => {
+                assert_eq!((node.as_str(), step), ("coordinator", 0));
+                assert!(cause.contains("marker-forces"), "{cause}");
+            }
+            other => panic!("{other:?}"),
         }
     }
 
