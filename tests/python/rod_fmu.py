@@ -3,7 +3,13 @@ pythonfmu3 (`python -m pythonfmu3 build -f rod_fmu.py`): the simplest structural
 exercises the variable convention of docs/fmi.md with arrays, written without the project's
 code. A passive rigid rod of 17 nodes (the quickstart's filament, 5 markers a node, all at the
 node) translates with the mean fluid velocity at its markers and exerts no force: a tracer.
+
+`ROD_FMU_FAULT=<kind>:<step>` makes DoStep of that step fail, for the fault tests: `false`
+(do_step returns False), `raise` (an exception) or `hang` (it sleeps for an hour).
 """
+import os
+import time
+
 import numpy as np
 from pythonfmu3 import Fmi3Slave, Fmi3Causality, Fmi3Variability, Float64, Dimension
 
@@ -50,6 +56,14 @@ class Rod(Fmi3Slave):
         return list(np.hstack([m, np.full((len(m), 1), W)]).ravel())
 
     def do_step(self, current_time, step_size):
+        kind, _, step = os.environ.get("ROD_FMU_FAULT", "").partition(":")
+        if kind and round(current_time / step_size) == int(step):
+            if kind == "false":
+                return False
+            if kind == "raise":
+                raise RuntimeError(f"the rod was asked to fail at step {step}")
+            if kind == "hang":
+                time.sleep(3600)
         u = np.array(self.u).reshape(-1, 3)
         self.x = self.x + step_size * u.mean(axis=0)
         self.time = current_time + step_size

@@ -837,3 +837,46 @@ fn a_third_party_fmu_built_with_pythonfmu3_runs_as_the_filament_node_and_moves_w
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// An FMU whose DoStep fails mid-run ends the run as any node fault does: the node, the step,
+/// the FMI function and its status named, the FMU's own message in the node's log, and the
+/// run's records readable. tests/python/rod_fmu.py fails at step 5 as `ROD_FMU_FAULT` asks:
+/// do_step returning False (pythonfmu3 answers fmi3Discard), an exception (fmi3Fatal), a hang
+/// (the coordinator's step timeout).
+#[test]
+fn an_fmu_that_fails_raises_or_hangs_mid_run_ends_the_run_naming_the_node_step_and_call() {
+    let dir = work("faults");
+    pythonfmu3_build(&dir, "rod_fmu.py", &[]);
+    let native = explicit_quickstart(&dir, 20);
+    let scene = with_fmu(&dir, &native, "Rod.fmu", "rod.toml");
+    for (kind, says, logged) in [
+        ("false", "fmi3DoStep returned fmi3Discard", ""),
+        (
+            "raise",
+            "fmi3DoStep returned fmi3Fatal",
+            "the rod was asked to fail at step 5",
+        ),
+        ("hang", "no answer within 5s: hung", ""),
+    ] {
+        let run = dir.join(kind);
+        let o = with_python(cosim().arg("run").arg(&scene).arg("--out").arg(&run))
+            .args(["--quiet", "--step-timeout", "5"])
+            .env("ROD_FMU_FAULT", format!("{kind}:5"))
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(1), "{kind}: {}", text(&o));
+        assert!(
+            text(&o).contains("filaments at step 5") && text(&o).contains(says),
+            "{kind}: {}",
+            text(&o)
+        );
+        let log = std::fs::read_to_string(run.join("filaments.log")).unwrap();
+        assert!(log.contains(logged), "{kind}: {log}");
+        let s: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(run.join("summary.json")).unwrap()).unwrap();
+        assert_eq!(s["steps_completed"].as_u64(), Some(5), "{kind}");
+        assert!(s["status"].as_str().unwrap().contains(says), "{kind}");
+        assert!(!messages(&run)["/coupling"].is_empty(), "{kind}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
