@@ -880,3 +880,35 @@ fn an_fmu_that_fails_raises_or_hangs_mid_run_ends_the_run_naming_the_node_step_a
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The FMU's binary exports the 75 FMI 3.0 functions and no other symbol (nothing of
+/// iceoryx2, which the component's crates link for the native nodes, is left in it).
+#[test]
+fn the_fmu_library_exports_the_75_fmi3_functions_and_nothing_else() {
+    let exe = std::env::current_exe().unwrap();
+    let lib = exe
+        .parent()
+        .and_then(|deps| deps.parent())
+        .unwrap()
+        .join("libfilament_fmu.so");
+    assert!(lib.exists(), "{} is not built", lib.display());
+    let o = Command::new("nm")
+        .args(["-D", "--defined-only"])
+        .arg(&lib)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let names: Vec<String> = String::from_utf8(o.stdout)
+        .unwrap()
+        .lines()
+        .filter_map(|l| l.split_whitespace().nth(2).map(str::to_string))
+        .collect();
+    let others: Vec<&String> = names.iter().filter(|n| !n.starts_with("fmi3")).collect();
+    assert!(others.is_empty(), "{others:?}");
+    assert_eq!(names.len(), 75, "{names:?}");
+    let o = Command::new("nm").arg("-C").arg(&lib).output().unwrap();
+    let iceoryx2 = String::from_utf8_lossy(&o.stdout)
+        .matches("iceoryx2")
+        .count();
+    assert_eq!(iceoryx2, 0);
+}
