@@ -624,6 +624,7 @@ impl<'a> Reader<'a> {
 mod tests {
     use super::*;
     use crate::description::tests::SCENE;
+    use filament_node::component::forcing_gain;
     use interfaces::scene::Scene;
 
     fn started() -> Instance {
@@ -659,6 +660,50 @@ mod tests {
             .collect();
         let r = reference(i, "marker-velocities");
         i.set_float64(&[r], &u).unwrap();
+    }
+
+    /// `iterated` is the one Boolean: read back as set, refused for another reference, for
+    /// nValues other than the references', for true and false in one call, and after
+    /// initialisation (a fixed parameter).
+    #[test]
+    fn the_boolean_iterated_is_read_back_and_bad_calls_are_refused_in_words() {
+        let token = Layout::new(SCENE).unwrap().token;
+        let mut i = Instance::new(SCENE, &token).unwrap();
+        let b = reference(&i, "iterated");
+        let f = reference(&i, "nodes");
+        let mut v = [true];
+        i.get_boolean(&[b], &mut v).unwrap();
+        assert_eq!(v, [false]);
+        i.set_boolean(&[b], &[true]).unwrap();
+        i.get_boolean(&[b], &mut v).unwrap();
+        assert_eq!(v, [true]);
+        assert_eq!(i.tau_per_dt, 1.0 / forcing_gain(&i.layout.scene));
+        let e = i.set_boolean(&[f], &[true]).unwrap_err();
+        assert!(e.0.contains("not a Boolean variable"), "{e}");
+        let e = i.get_boolean(&[b], &mut [true, true]).unwrap_err();
+        assert!(e.0.contains("nValues = 2"), "{e}");
+        let e = i.set_boolean(&[b, b], &[true, false]).unwrap_err();
+        assert!(e.0.contains("both true and false"), "{e}");
+        assert!(i.get_float64(&[b], &mut [0.0]).is_err());
+        i.set_boolean(&[b], &[false]).unwrap();
+        assert_eq!(i.tau_per_dt, 1.0);
+        i.enter_initialization_mode(0.0).unwrap();
+        i.exit_initialization_mode().unwrap();
+        let e = i.set_boolean(&[b], &[true]).unwrap_err();
+        assert!(e.0.contains("not allowed in Step mode"), "{e}");
+        // The flag travels with the FMU state: a state of an iterated instance makes an
+        // instance iterated, and back.
+        let mut j = Instance::new(SCENE, &token).unwrap();
+        j.set_boolean(&[b], &[true]).unwrap();
+        j.enter_initialization_mode(0.0).unwrap();
+        let iterated = j.save().unwrap();
+        let plain = i.save().unwrap();
+        i.restore(&iterated).unwrap();
+        i.get_boolean(&[b], &mut v).unwrap();
+        assert_eq!((v, i.tau_per_dt), ([true], j.tau_per_dt));
+        i.restore(&plain).unwrap();
+        i.get_boolean(&[b], &mut v).unwrap();
+        assert_eq!((v, i.tau_per_dt), ([false], 1.0));
     }
 
     /// One step from the start with the shear plus `squeeze` times each ghost's offset from
