@@ -5,13 +5,15 @@ code. A passive rigid rod of 17 nodes (the quickstart's filament, 5 markers a no
 node) translates with the mean fluid velocity at its markers and exerts no force: a tracer.
 
 `ROD_FMU_FAULT=<kind>:<step>` makes DoStep of that step fail, for the fault tests: `false`
-(do_step returns False), `raise` (an exception) or `hang` (it sleeps for an hour).
+(do_step returns False), `raise` (an exception) or `hang` (it sleeps for an hour). The size of
+`nodes` is the structural parameter `node_values` (start 51); `ROD_FMU_NODE_VALUES` makes the
+FMU report another value for it after initialisation, which a host must refuse.
 """
 import os
 import time
 
 import numpy as np
-from pythonfmu3 import Fmi3Slave, Fmi3Causality, Fmi3Variability, Float64, Dimension
+from pythonfmu3 import Fmi3Slave, Fmi3Causality, Fmi3Variability, Float64, UInt64, Dimension
 
 N, L = 17, 1.0
 START = np.array([0.5, 0.65, 1.0])
@@ -31,6 +33,11 @@ class Rod(Fmi3Slave):
         self.u = [0.0] * (3 * 5 * N)
         self.register_variable(Float64("time", causality=Fmi3Causality.independent,
                                        variability=Fmi3Variability.continuous))
+        # Value reference 1: the number of values of `nodes`.
+        self.register_variable(UInt64("node_values", causality=Fmi3Causality.structuralParameter,
+                                      variability=Fmi3Variability.fixed, start=3 * N,
+                                      getter=lambda: int(os.environ.get("ROD_FMU_NODE_VALUES",
+                                                                        3 * N))))
         self.register_variable(Float64("marker-velocities", causality=Fmi3Causality.input,
                                        variability=Fmi3Variability.continuous,
                                        start=[0.0] * (15 * N),
@@ -40,7 +47,7 @@ class Rod(Fmi3Slave):
                                nested=False)
         self.register_variable(Float64("nodes", causality=Fmi3Causality.output,
                                        variability=Fmi3Variability.continuous,
-                                       dimensions=[Dimension(start=str(3 * N))],
+                                       dimensions=[Dimension(valueReference="1")],
                                        getter=lambda: list(self.x.ravel())), nested=False)
         self.register_variable(Float64("marker-forces", causality=Fmi3Causality.output,
                                        variability=Fmi3Variability.continuous,

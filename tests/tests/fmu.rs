@@ -912,3 +912,41 @@ fn the_fmu_library_exports_the_75_fmi3_functions_and_nothing_else() {
         .count();
     assert_eq!(iceoryx2, 0);
 }
+
+/// An array sized by a structural parameter: fmu-node reads its start from the model
+/// description, maps the port by it, and reads it back with GetUInt64 after initialisation;
+/// an FMU that then reports another size is refused before the first step, naming the
+/// parameter, the port and both values (tests/python/rod_fmu.py: `nodes` sized by
+/// `node_values`, value reference 1, start 51).
+#[test]
+fn a_structural_parameter_is_read_back_after_initialisation_and_a_changed_size_refused() {
+    let dir = work("structural");
+    pythonfmu3_build(&dir, "rod_fmu.py", &[]);
+    let native = explicit_quickstart(&dir, 10);
+    let scene = with_fmu(&dir, &native, "Rod.fmu", "rod.toml");
+    for (values, ok) in [("51", true), ("50", false)] {
+        let o = with_python(
+            cosim()
+                .arg("run")
+                .arg(&scene)
+                .arg("--out")
+                .arg(dir.join(values)),
+        )
+        .arg("--quiet")
+        .env("ROD_FMU_NODE_VALUES", values)
+        .output()
+        .unwrap();
+        assert_eq!(o.status.success(), ok, "{values}: {}", text(&o));
+        if !ok {
+            assert!(
+                text(&o).contains(
+                    "the structural parameter (value reference 1) sizing nodes is 50 after \
+                     initialisation, 51 in the model description"
+                ),
+                "{}",
+                text(&o)
+            );
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
