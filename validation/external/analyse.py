@@ -73,11 +73,12 @@ def main():
         p, _ = period(tip_x(os.path.join(run, "run.mcap")))
         step, fil, wall = cost(run)
         print(f"| {name} | {p:.5f} | {p / REFERENCE - 1:+.2e} | {step:.2e} | {fil:.2e} | {wall:.1f} |")
-    print("\n## Jeffery orbit, L/d = 16 (explicit coupling, Δt = 0.005, t = 0 … 100)\n")
+    print("\n## Jeffery orbit, L/d = 16 (explicit coupling, Δt = 0.005, t = 0 … 100; with ghosts through the FMU, 0 … 60)\n")
     print("| model | flips (φ = 90°) | period 2 × (flip₂ − flip₁) | r_e, T from the first flip | φ at t = 10, 20, 40 (deg) | s a step (all) | filaments s a step | wall s |")
     print("|---|---|---|---|---|---|---|---|")
     series = {}
-    for name in ("jeffery-native", "jeffery-centreline", "jeffery-elastica"):
+    for name in ("jeffery-native", "jeffery-elastica", "jeffery-centreline",
+                 "jeffery-elastica-centreline"):
         run = os.path.join(out, name)
         a = angles(os.path.join(run, "run.mcap"))
         series[name] = a
@@ -93,10 +94,12 @@ def main():
             at.append(f"{math.degrees(a[k][1]):.2f}")
         step, fil, wall = cost(run)
         print(f"| {name} | {', '.join(f'{x:.2f}' for x in f) or '—'} | {per} | {first} | {', '.join(at)} | {step:.2e} | {fil:.2e} | {wall:.0f} |")
-    a, b = series["jeffery-centreline"], series["jeffery-elastica"]
-    gap = max(abs(math.degrees(((x[1] - y[1] + math.pi / 2) % math.pi) - math.pi / 2))
-              for x, y in zip(a, b))
-    print(f"\nLargest |φ_elastica − φ_centreline| over the records: {gap:.3f}°")
+    for native, elastica, until in (("jeffery-native", "jeffery-elastica", 40.0),
+                                    ("jeffery-centreline", "jeffery-elastica-centreline", 80.0)):
+        a, b = series[native], series[elastica]
+        gap = max(abs(math.degrees(((x[1] - y[1] + math.pi / 2) % math.pi) - math.pi / 2))
+                  for x, y in zip(a, b) if x[0] <= until)
+        print(f"\nLargest |φ({elastica}) − φ({native})| for t ≤ {until:g}: {gap:.3f}°")
 
 
 if __name__ == "__main__":
