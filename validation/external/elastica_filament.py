@@ -175,18 +175,3 @@ class ElasticaFilament:
                         "ijk,kj->ik", self.rod.director_collection, lab)
             self.time = self.stepper.step(self.sim, self.time, h)
         self.marker_forces /= self.substeps
-
-    def state(self):
-        """What a restart needs, as lists (JSON)."""
-        r = self.rod
-        return {name: getattr(r, name).tolist() for name in (
-            "position_collection", "velocity_collection", "director_collection",
-            "omega_collection", "acceleration_collection", "alpha_collection")} | {
-            "time": float(self.time)}
-
-    def restore(self, s):
-        for name, value in s.items():
-            if name == "time":
-                self.time = value
-            else:
-                getattr(self.rod, name)[...] = np.array(value)
