@@ -5,8 +5,9 @@
 //! - [`md`]: the model description's parts a host needs;
 //! - [`archive`]: a `.fmu` zip or an unpacked folder, its binary for x86_64-linux;
 //! - [`fmi`]: the FMI functions, loaded by name (hand-written over libloading);
-//! - [`component`]: the node's component: ports, step (explicit coupling; implicit is
-//!   refused, docs/fmi.md says why), checkpoints through the FMU state's serialization.
+//! - [`component`]: the node's component: ports, step (explicit coupling, or implicit iterated
+//!   here through Get/SetFMUState, docs/fmi.md), checkpoints through the FMU state's
+//!   serialization.
 
 pub mod archive;
 pub mod component;
