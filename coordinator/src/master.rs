@@ -952,7 +952,10 @@ fn initialise<T: Transport>(
             record_exchange(r, t, opts.start_step, None, m, &out.last_nodes).map_err(|cause| {
                 Failure::Recording {
                     step: opts.start_step,
-                    cause: cause.trim_start_matches("recording: ").to_string(),
+                    cause: cause
+                        .strip_prefix("recording: ")
+                        .unwrap_or(&cause)
+                        .to_string(),
                 }
             })?;
         }

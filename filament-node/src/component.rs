@@ -481,11 +481,6 @@ impl FilamentComponent {
         self.coupling.as_ref().map_or(0, |c| c.positions.len())
     }
 
-    /// The markers (and weights) of the filaments as they are now. A node closer to a wall than
-    /// the ghost radius (a wall contact under compression: the wall's repulsion is soft) has a
-    /// ghost point beyond the wall, where the fluid has no velocity; that ghost is published on
-    /// the wall, so the filament's surface is flattened against the wall by at most the ghost
-    /// radius. A node itself beyond a wall is left there, and the fluid refuses it.
     /// Step as one iteration of the implicit scheme for a host that iterates the steps itself
     /// ([`External`]), or again as the explicit scheme (`on` false). The scene's coupling must
     /// be explicit (the host's, not the node's, iteration). Returns τ/Δt, the forcing's time
@@ -519,6 +514,11 @@ impl FilamentComponent {
         Ok(1.0 / c.iteration_gain)
     }
 
+    /// The markers (and weights) of the filaments as they are now. A node closer to a wall than
+    /// the ghost radius (a wall contact under compression: the wall's repulsion is soft) has a
+    /// ghost point beyond the wall, where the fluid has no velocity; that ghost is published on
+    /// the wall, so the filament's surface is flattened against the wall by at most the ghost
+    /// radius. A node itself beyond a wall is left there, and the fluid refuses it.
     fn place_markers(&mut self) -> Result<(), LifecycleError> {
         if let Some(c) = &mut self.coupling {
             let per = self.suspension.filaments()[0].nodes() * MARKERS_PER_NODE;

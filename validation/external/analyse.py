@@ -3,6 +3,9 @@ period against the rod-chain reference, the Jeffery orbit's flips and orientatio
 cost per step of each node.
 
     python3 validation/external/analyse.py OUT
+
+Needs the `mcap` package (pip install mcap) in the Python that runs it (run.sh uses the
+system's python3).
 """
 import importlib.util
 import json
@@ -56,6 +59,44 @@ def first_flip_period(t, start=math.radians(30.0)):
     return lo, 2 * math.pi * (lo + 1 / lo)
 
 
+def unwrapped(series):
+    """θ from the flow direction, continuous (it decreases by π a flip), from φ in (0, π)."""
+    out, prev = [], None
+    for t, p in series:
+        x = p if p <= math.pi / 2 else p - math.pi
+        if prev is not None:
+            while x - prev > math.pi / 2:
+                x -= math.pi
+            while x - prev < -math.pi / 2:
+                x += math.pi
+        out.append((t, x))
+        prev = x
+    return out
+
+
+def fitted_aspect_ratio(series, until, start=math.radians(30.0)):
+    """r_e of Jeffery's orbit from `start` nearest (least squares in θ) to the run's θ(t) for
+    t ≤ until (golden section on log r_e in [2, 1e4])."""
+    data = [(t, x) for t, x in unwrapped(series) if t <= until]
+
+    def theta(r, t):
+        psi = math.atan(r * math.tan(start)) - t * r / (r * r + 1)
+        return math.atan(math.tan(psi) / r) + math.floor((psi + math.pi / 2) / math.pi) * math.pi
+
+    def error(r):
+        return sum((theta(r, t) - x) ** 2 for t, x in data)
+
+    a, b = math.log(2.0), math.log(1e4)
+    for _ in range(100):
+        c, d = b - (b - a) / 1.618, a + (b - a) / 1.618
+        if error(math.exp(c)) < error(math.exp(d)):
+            b = d
+        else:
+            a = c
+    r = math.exp(0.5 * (a + b))
+    return r, math.degrees(math.sqrt(error(r) / len(data)))
+
+
 def cost(run):
     s = json.load(open(os.path.join(run, "summary.json")))
     f = s["timings"]["filaments"]
@@ -74,11 +115,16 @@ def main():
         step, fil, wall = cost(run)
         print(f"| {name} | {p:.5f} | {p / REFERENCE - 1:+.2e} | {step:.2e} | {fil:.2e} | {wall:.1f} |")
     print("\n## Jeffery orbit, L/d = 16 (explicit coupling, Δt = 0.005, t = 0 … 100; with ghosts through the FMU, 0 … 60)\n")
-    print("| model | flips (φ = 90°) | period 2 × (flip₂ − flip₁) | r_e, T from the first flip | φ at t = 10, 20, 40 (deg) | s a step (all) | filaments s a step | wall s |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| run | model | flips (φ = 90°) | period 2 × (flip₂ − flip₁) | r_e, T from the first flip | r_e fitted to θ(t), t ≤ 20 / whole run (rms) | φ at t = 10, 20, 40 (deg) | s a step (all) | filaments s a step | wall s |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     series = {}
-    for name in ("jeffery-native", "jeffery-elastica", "jeffery-centreline",
-                 "jeffery-elastica-centreline"):
+    models = {
+        "jeffery-native": "native, ghosts at d/2",
+        "jeffery-elastica": "PyElastica, ghosts at d/2",
+        "jeffery-centreline": "native, ghosts at Δx/4",
+        "jeffery-elastica-centreline": "PyElastica, no ghosts",
+    }
+    for name, model in models.items():
         run = os.path.join(out, name)
         a = angles(os.path.join(run, "run.mcap"))
         series[name] = a
@@ -93,13 +139,13 @@ def main():
             k = min(range(len(a)), key=lambda i: abs(a[i][0] - t))
             at.append(f"{math.degrees(a[k][1]):.2f}")
         step, fil, wall = cost(run)
-        print(f"| {name} | {', '.join(f'{x:.2f}' for x in f) or '—'} | {per} | {first} | {', '.join(at)} | {step:.2e} | {fil:.2e} | {wall:.0f} |")
-    for native, elastica, until in (("jeffery-native", "jeffery-elastica", 40.0),
-                                    ("jeffery-centreline", "jeffery-elastica-centreline", 80.0)):
-        a, b = series[native], series[elastica]
-        gap = max(abs(math.degrees(((x[1] - y[1] + math.pi / 2) % math.pi) - math.pi / 2))
-                  for x, y in zip(a, b) if x[0] <= until)
-        print(f"\nLargest |φ({elastica}) − φ({native})| for t ≤ {until:g}: {gap:.3f}°")
+        (r20, e20), (rall, eall) = fitted_aspect_ratio(a, 20.0), fitted_aspect_ratio(a, 1e9)
+        fit = f"{r20:.1f} ({e20:.3f}°) / {rall:.1f} ({eall:.3f}°)"
+        print(f"| {name} | {model} | {', '.join(f'{x:.2f}' for x in f) or '—'} | {per} | {first} | {fit} | {', '.join(at)} | {step:.2e} | {fil:.2e} | {wall:.0f} |")
+    a, b = series["jeffery-native"], series["jeffery-elastica"]
+    gap = max(abs(math.degrees(((x[1] - y[1] + math.pi / 2) % math.pi) - math.pi / 2))
+              for x, y in zip(a, b) if x[0] <= 40.0)
+    print(f"\nWith ghosts at d/2, largest |φ(PyElastica) − φ(native)| for t ≤ 40: {gap:.3f}°")
 
 
 if __name__ == "__main__":

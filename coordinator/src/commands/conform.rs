@@ -38,10 +38,11 @@ pub struct ConformArgs {
     #[arg(long)]
     pub work: Option<PathBuf>,
     /// An FMI 3.0 Co-Simulation FMU as the filament node, hosted by fmu-node in every scene.
-    #[arg(long, conflicts_with = "exported_fmu")]
+    #[arg(long, conflicts_with_all = ["exported_fmu", "implementation", "command"])]
     pub fmu: Option<PathBuf>,
-    /// Export the filament solver of each scene as an FMU and host it by fmu-node.
-    #[arg(long)]
+    /// Export the filament solver (the flexible model) of each scene as an FMU and host it by
+    /// fmu-node.
+    #[arg(long, conflicts_with_all = ["implementation", "command"])]
     pub exported_fmu: bool,
     /// An external filament node: its command line, after `--`.
     #[arg(last = true)]
@@ -233,6 +234,13 @@ pub fn conform(a: &ConformArgs, out: &mut dyn Write) -> Result<(), ConformError>
         path: work.clone(),
         source,
     })?;
+    if let Some(f) = &a.fmu {
+        // The scenes are written into WORK: the FMU is named by its absolute path.
+        std::fs::canonicalize(f).map_err(|source| ConformError::Io {
+            path: f.clone(),
+            source,
+        })?;
+    }
     let target = target(a);
     writeln!(
         out,

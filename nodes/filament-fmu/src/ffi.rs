@@ -358,14 +358,16 @@ pub unsafe extern "C" fn fmi3SetBoolean(
     instance: Fmi3Instance,
     value_references: *const u32,
     n_value_references: usize,
-    values: *const bool,
+    values: *const u8,
     n_values: usize,
 ) -> Fmi3Status {
     with(instance, "fmi3SetBoolean", |i| {
-        // SAFETY: the host's arrays of the lengths given.
+        // SAFETY: the host's arrays of the lengths given; fmi3Boolean is C's bool, read as
+        // bytes (any non-zero byte is true) so that no byte a host writes is undefined here.
         let refs = unsafe { slice(value_references, n_value_references) }?;
-        let values = unsafe { slice(values, n_values) }?;
-        i.set_boolean(refs, values)
+        let bytes = unsafe { slice(values, n_values) }?;
+        let values: Vec<bool> = bytes.iter().map(|&b| b != 0).collect();
+        i.set_boolean(refs, &values)
     })
 }
 

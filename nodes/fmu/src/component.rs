@@ -303,6 +303,8 @@ pub struct FmuComponent {
 struct Iteration {
     structure: u32,
     accelerator: Accelerator,
+    /// The accelerator as the scene makes it, into which a checkpoint's is read.
+    fresh: Accelerator,
     /// The velocity scale the slip is measured against (the scene's, or the rms of V).
     scale: f64,
     /// x and U of the iteration just taken, and H(x).
@@ -345,6 +347,7 @@ impl FmuComponent {
                 Some(Iteration {
                     structure,
                     accelerator: Accelerator::new(&scene.coupling),
+                    fresh: Accelerator::new(&scene.coupling),
                     scale: scene.velocity_scale(),
                     x: vec![0.0; m],
                     u: vec![0.0; m],
@@ -581,11 +584,22 @@ impl Component for FmuComponent {
                 ))
             })?;
         match &mut self.iteration {
+            Some(_) if rest.is_empty() => {
+                return Err(err(
+                    "the state holds the FMU's alone: a checkpoint of an explicit run, \
+                     restarted with implicit coupling (restart it with scheme = \"explicit\")",
+                ))
+            }
             Some(it) => {
+                // Read whole before anything is applied.
                 let mut r = StateReader::new(rest, ITERATION_TAG)?;
-                it.accelerator.load(&mut r)?;
-                r.f64s_into(&mut it.offset, "the warm start's offset")?;
+                let mut accelerator = it.fresh.clone();
+                accelerator.load(&mut r)?;
+                let mut offset = vec![0.0; it.offset.len()];
+                r.f64s_into(&mut offset, "the warm start's offset")?;
                 r.finish()?;
+                it.accelerator = accelerator;
+                it.offset = offset;
             }
             None if !rest.is_empty() => {
                 return Err(err(format!(
