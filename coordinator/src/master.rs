@@ -787,279 +787,271 @@ fn drive_inner<T: Transport>(
     progress: &mut dyn FnMut(u64),
     out: &mut Outcome,
 ) -> Result<Ending, Ending> {
-    start_up(ports, handles, opts, interrupted, out)?;
-    let scheme = initialise(ports, handles, opts, recorder, interrupted, out)?;
-    Ok(run_steps(
+    let mut master = Master {
         ports,
         handles,
         opts,
-        &scheme,
         recorder,
         interrupted,
-        progress,
         out,
-    )?)
-}
-
-/// Start-up: every node's model description (named as the node was started), then the
-/// connections between them; the models and placements go to the outcome.
-fn start_up<T: Transport>(
-    ports: &mut Ports<T>,
-    handles: &mut [Box<dyn NodeHandle>],
-    opts: &Options,
-    interrupted: &AtomicBool,
-    out: &mut Outcome,
-) -> Result<(), Failure> {
-    for (side, h) in ports.sides.iter_mut().zip(handles.iter_mut()) {
-        let node = side.name.clone();
-        let d = wait(
-            &mut side.describe,
-            h.as_mut(),
-            opts.startup_timeout,
-            Some(interrupted),
-            |_, s| serde_json::from_slice::<ModelDescription>(s),
-        )
-        .map_err(|cause| Failure::NoDescription {
-            node: node.clone(),
-            cause,
-        })?
-        .map_err(|e| Failure::UnreadableDescription {
-            node: node.clone(),
-            cause: e.to_string(),
-        })?;
-        if d.name != side.name {
-            return Err(Failure::Misnamed { node, got: d.name });
-        }
-        side.description = Some(d);
-    }
-    let descriptions: Vec<&ModelDescription> = ports
-        .sides
-        .iter()
-        .map(|s| s.description.as_ref().expect("described"))
-        .collect();
-    check_connections(&descriptions).map_err(Failure::Connections)?;
-    out.models = ports
-        .sides
-        .iter()
-        .map(|s| {
-            let d = s.description.as_ref().expect("described");
-            (s.name.clone(), d.model.clone())
-        })
-        .collect();
-    out.placement = handles
-        .iter()
-        .map(|h| (h.name().to_string(), h.placement()))
-        .collect();
-    Ok(())
-}
-
-/// Initialisation: every node initialised (producers of initial outputs first: nodes with no
-/// initial inputs), the initial outputs taken (the nodes, and the markers and their velocities
-/// where they are tapped), and the coupling scheme set up.
-fn initialise<T: Transport>(
-    ports: &mut Ports<T>,
-    handles: &mut [Box<dyn NodeHandle>],
-    opts: &Options,
-    recorder: &mut Option<&mut Recorder>,
-    interrupted: &AtomicBool,
-    out: &mut Outcome,
-) -> Result<SchemeSetup, Failure> {
-    let mut order: Vec<usize> = (0..ports.sides.len()).collect();
-    order.sort_by_key(|&k| {
-        let d = ports.sides[k].description.as_ref().expect("described");
-        d.ports
-            .iter()
-            .any(|p| p.initial && p.causality == interfaces::lifecycle::Causality::Input)
-    });
-    for k in order {
-        let side = &mut ports.sides[k];
-        let node = side.name.clone();
-        let h = handles[k].as_mut();
-        let init = Command {
-            kind: CommandKind::Initialise as u32,
-            reserved: if opts.restore {
-                interfaces::ports::RESTORE
-            } else {
-                0
-            },
-            step: opts.start_step,
-            time: opts.start_step as f64 * opts.dt,
-            dt: opts.dt,
-        };
-        command(side, opts.run_id, init).map_err(|cause| Failure::InitialisationRefused {
-            node: node.clone(),
-            cause,
-        })?;
-        let r = wait(
-            &mut side.report,
-            h,
-            opts.startup_timeout,
-            Some(interrupted),
-            |_, s| s[0],
-        )
-        .map_err(|cause| Failure::NoInitialisation {
-            node: node.clone(),
-            cause,
-        })?;
-        if r.code != Fault::Ok as u32 {
-            return Err(Failure::InitialisationRefused {
-                node,
-                cause: r.message(),
-            });
-        }
-    }
-    let names: Vec<String> = ports.sides.iter().map(|s| s.name.clone()).collect();
-    let initial = |k: usize, cause| Failure::InitialOutputs {
-        node: names[k].clone(),
-        cause,
     };
-    let shape_handle = ports.sides.iter().position(|s| {
-        s.description
-            .as_ref()
-            .is_some_and(|d| d.port(NODES).is_some())
-    });
-    if let (Some(sub), Some(k)) = (&mut ports.shapes, shape_handle) {
-        out.last_nodes = wait(
-            sub,
-            handles[k].as_mut(),
-            opts.step_timeout,
-            Some(interrupted),
-            |_, s| s.to_vec(),
-        )
-        .map_err(|e| initial(k, e))?;
-    }
-    let scheme = scheme_setup(ports, opts)?;
-    if let (Some(m), Some(kf), Some(kl)) = (&mut ports.markers, scheme.fluid, scheme.filaments) {
-        let to = opts.step_timeout;
-        m.markers = wait(
-            &mut m.markers_sub,
-            handles[kl].as_mut(),
-            to,
-            Some(interrupted),
-            |_, s| s.to_vec(),
-        )
-        .map_err(|e| initial(kl, e))?;
-        m.velocities = wait(
-            &mut m.velocities_sub,
-            handles[kf].as_mut(),
-            to,
-            Some(interrupted),
-            |_, s| s.to_vec(),
-        )
-        .map_err(|e| initial(kf, e))?;
-        if let Some(r) = recorder.as_deref_mut() {
-            let t = opts.start_step as f64 * opts.dt;
-            record_exchange(r, t, opts.start_step, None, m, &out.last_nodes).map_err(|cause| {
-                Failure::Recording {
-                    step: opts.start_step,
-                    cause: cause
-                        .strip_prefix("recording: ")
-                        .unwrap_or(&cause)
-                        .to_string(),
-                }
-            })?;
-        }
-    }
-    Ok(scheme)
+    master.start_up()?;
+    let scheme = master.initialise()?;
+    Ok(master.run_steps(&scheme, progress)?)
 }
 
-/// The steps, from the start step to the last: each iterated by the coupling scheme, then
-/// recorded, snapshot and checkpointed as the options ask. A stop asked between steps
-/// checkpoints (unless the last checkpoint is of this step) and ends the run as interrupted.
-#[allow(clippy::too_many_arguments)]
-fn run_steps<T: Transport>(
-    ports: &mut Ports<T>,
-    handles: &mut [Box<dyn NodeHandle>],
-    opts: &Options,
-    scheme: &SchemeSetup,
-    recorder: &mut Option<&mut Recorder>,
-    interrupted: &AtomicBool,
-    progress: &mut dyn FnMut(u64),
-    out: &mut Outcome,
-) -> Result<Ending, Failure> {
-    let loop_start = Instant::now();
-    out.steps_completed = opts.start_step;
-    for n in opts.start_step..opts.steps {
-        out.loop_seconds = loop_start.elapsed().as_secs_f64();
-        let step_start = Instant::now();
-        if interrupted.load(Ordering::SeqCst) {
-            if let (Some(every), Some(dir)) = (opts.checkpoint_every, &opts.checkpoint_dir) {
-                if n > opts.start_step && n % every != 0 {
-                    checkpoint(ports, handles, opts, n, dir)?;
-                }
-            }
-            return Ok(Ending::Interrupted);
-        }
-        let record = step(ports, handles, opts, scheme, recorder, interrupted, n, out)?;
-        out.steps_completed = n + 1;
-        if (n + 1) % opts.record.interval == 0 || n + 1 == opts.steps {
-            if let Some(r) = recorder.as_deref_mut() {
-                record_step(r, ports, opts, &record, step_start, n, out)?;
-            }
-            progress(n + 1);
-        }
-        out.last = record;
-        if let (true, Some(dir)) = (opts.record.fields_at(n + 1), &opts.checkpoint_dir) {
-            out.snapshots += snapshot(ports, handles, opts, n + 1, dir, recorder)?;
-        }
-        if let (Some(every), Some(dir)) = (opts.checkpoint_every, &opts.checkpoint_dir) {
-            // And at the last step, from which a run extended (more run.steps) goes on.
-            if (n + 1) % every == 0 || n + 1 == opts.steps {
-                checkpoint(ports, handles, opts, n + 1, dir)?;
-            }
-        }
-    }
-    out.loop_seconds = loop_start.elapsed().as_secs_f64();
-    Ok(Ending::Completed)
+/// What every part of the protocol works with: the nodes' ports and handles, the options,
+/// the recorder, the stop flag and the outcome it fills in.
+struct Master<'a, 'r, T: Transport> {
+    ports: &'a mut Ports<T>,
+    handles: &'a mut [Box<dyn NodeHandle>],
+    opts: &'a Options,
+    recorder: &'a mut Option<&'r mut Recorder>,
+    interrupted: &'a AtomicBool,
+    out: &'a mut Outcome,
 }
 
-/// Step `n`: its iterations ([`crate::coupling::run_step`] over [`MasterStep`]), their
-/// coupling record, and the step's record for the series.
-#[allow(clippy::too_many_arguments)]
-fn step<T: Transport>(
-    ports: &mut Ports<T>,
-    handles: &mut [Box<dyn NodeHandle>],
-    opts: &Options,
-    scheme: &SchemeSetup,
-    recorder: &mut Option<&mut Recorder>,
-    interrupted: &AtomicBool,
-    n: u64,
-    out: &mut Outcome,
-) -> Result<StepRecord, Failure> {
-    let mut record = StepRecord {
-        step: n,
-        time: n as f64 * opts.dt,
-        ..StepRecord::default()
-    };
-    let taps = ports.markers.is_some();
-    let mut iterations = MasterStep {
-        ports: &mut *ports,
-        handles: &mut *handles,
-        opts,
-        interrupted,
-        step: n,
-        record: &mut record,
-        last_nodes: &mut out.last_nodes,
-        scheme,
-        exchange: if taps { recorder.as_deref_mut() } else { None },
-    };
-    let c = crate::coupling::run_step(&opts.coupling, scheme.implicit, &mut iterations)?;
-    if !c.converged {
-        out.unconverged_steps += 1;
-    }
-    out.coupling_iterations += c.iterations as u64;
-    out.coupling_max_iterations = out.coupling_max_iterations.max(c.iterations);
-    if let (Some(r), true) = (recorder.as_deref_mut(), scheme.coupled) {
-        r.record_coupling((n + 1) as f64 * opts.dt, n + 1, &c)
-            .map_err(|e| Failure::Recording {
-                step: n,
+impl<T: Transport> Master<'_, '_, T> {
+    /// Start-up: every node's model description (named as the node was started), then the
+    /// connections between them; the models and placements go to the outcome.
+    fn start_up(&mut self) -> Result<(), Failure> {
+        let (ports, handles, opts) = (&mut *self.ports, &mut *self.handles, self.opts);
+        let (interrupted, out) = (self.interrupted, &mut *self.out);
+        for (side, h) in ports.sides.iter_mut().zip(handles.iter_mut()) {
+            let node = side.name.clone();
+            let d = wait(
+                &mut side.describe,
+                h.as_mut(),
+                opts.startup_timeout,
+                Some(interrupted),
+                |_, s| serde_json::from_slice::<ModelDescription>(s),
+            )
+            .map_err(|cause| Failure::NoDescription {
+                node: node.clone(),
+                cause,
+            })?
+            .map_err(|e| Failure::UnreadableDescription {
+                node: node.clone(),
                 cause: e.to_string(),
             })?;
+            if d.name != side.name {
+                return Err(Failure::Misnamed { node, got: d.name });
+            }
+            side.description = Some(d);
+        }
+        let descriptions: Vec<&ModelDescription> = ports
+            .sides
+            .iter()
+            .map(|s| s.description.as_ref().expect("described"))
+            .collect();
+        check_connections(&descriptions).map_err(Failure::Connections)?;
+        out.models = ports
+            .sides
+            .iter()
+            .map(|s| {
+                let d = s.description.as_ref().expect("described");
+                (s.name.clone(), d.model.clone())
+            })
+            .collect();
+        out.placement = handles
+            .iter()
+            .map(|h| (h.name().to_string(), h.placement()))
+            .collect();
+        Ok(())
     }
-    if scheme.coupled {
-        record.coupling = Some(c);
+
+    /// Initialisation: every node initialised (producers of initial outputs first: nodes with no
+    /// initial inputs), the initial outputs taken (the nodes, and the markers and their velocities
+    /// where they are tapped), and the coupling scheme set up.
+    fn initialise(&mut self) -> Result<SchemeSetup, Failure> {
+        let (ports, handles, opts) = (&mut *self.ports, &mut *self.handles, self.opts);
+        let (recorder, interrupted, out) = (&mut *self.recorder, self.interrupted, &mut *self.out);
+        let mut order: Vec<usize> = (0..ports.sides.len()).collect();
+        order.sort_by_key(|&k| {
+            let d = ports.sides[k].description.as_ref().expect("described");
+            d.ports
+                .iter()
+                .any(|p| p.initial && p.causality == interfaces::lifecycle::Causality::Input)
+        });
+        for k in order {
+            let side = &mut ports.sides[k];
+            let node = side.name.clone();
+            let h = handles[k].as_mut();
+            let init = Command {
+                kind: CommandKind::Initialise as u32,
+                reserved: if opts.restore {
+                    interfaces::ports::RESTORE
+                } else {
+                    0
+                },
+                step: opts.start_step,
+                time: opts.start_step as f64 * opts.dt,
+                dt: opts.dt,
+            };
+            command(side, opts.run_id, init).map_err(|cause| Failure::InitialisationRefused {
+                node: node.clone(),
+                cause,
+            })?;
+            let r = wait(
+                &mut side.report,
+                h,
+                opts.startup_timeout,
+                Some(interrupted),
+                |_, s| s[0],
+            )
+            .map_err(|cause| Failure::NoInitialisation {
+                node: node.clone(),
+                cause,
+            })?;
+            if r.code != Fault::Ok as u32 {
+                return Err(Failure::InitialisationRefused {
+                    node,
+                    cause: r.message(),
+                });
+            }
+        }
+        let names: Vec<String> = ports.sides.iter().map(|s| s.name.clone()).collect();
+        let initial = |k: usize, cause| Failure::InitialOutputs {
+            node: names[k].clone(),
+            cause,
+        };
+        let shape_handle = ports.sides.iter().position(|s| {
+            s.description
+                .as_ref()
+                .is_some_and(|d| d.port(NODES).is_some())
+        });
+        if let (Some(sub), Some(k)) = (&mut ports.shapes, shape_handle) {
+            out.last_nodes = wait(
+                sub,
+                handles[k].as_mut(),
+                opts.step_timeout,
+                Some(interrupted),
+                |_, s| s.to_vec(),
+            )
+            .map_err(|e| initial(k, e))?;
+        }
+        let scheme = scheme_setup(ports, opts)?;
+        if let (Some(m), Some(kf), Some(kl)) = (&mut ports.markers, scheme.fluid, scheme.filaments)
+        {
+            let to = opts.step_timeout;
+            m.markers = wait(
+                &mut m.markers_sub,
+                handles[kl].as_mut(),
+                to,
+                Some(interrupted),
+                |_, s| s.to_vec(),
+            )
+            .map_err(|e| initial(kl, e))?;
+            m.velocities = wait(
+                &mut m.velocities_sub,
+                handles[kf].as_mut(),
+                to,
+                Some(interrupted),
+                |_, s| s.to_vec(),
+            )
+            .map_err(|e| initial(kf, e))?;
+            if let Some(r) = recorder.as_deref_mut() {
+                let t = opts.start_step as f64 * opts.dt;
+                record_exchange(r, t, opts.start_step, None, m, &out.last_nodes).map_err(
+                    |cause| Failure::Recording {
+                        step: opts.start_step,
+                        cause: cause
+                            .strip_prefix("recording: ")
+                            .unwrap_or(&cause)
+                            .to_string(),
+                    },
+                )?;
+            }
+        }
+        Ok(scheme)
     }
-    Ok(record)
+
+    /// The steps, from the start step to the last: each iterated by the coupling scheme, then
+    /// recorded, snapshot and checkpointed as the options ask. A stop asked between steps
+    /// checkpoints (unless the last checkpoint is of this step) and ends the run as interrupted.
+    fn run_steps(
+        &mut self,
+        scheme: &SchemeSetup,
+        progress: &mut dyn FnMut(u64),
+    ) -> Result<Ending, Failure> {
+        let opts = self.opts;
+        let loop_start = Instant::now();
+        self.out.steps_completed = opts.start_step;
+        for n in opts.start_step..opts.steps {
+            self.out.loop_seconds = loop_start.elapsed().as_secs_f64();
+            let step_start = Instant::now();
+            if self.interrupted.load(Ordering::SeqCst) {
+                if let (Some(every), Some(dir)) = (opts.checkpoint_every, &opts.checkpoint_dir) {
+                    if n > opts.start_step && n % every != 0 {
+                        checkpoint(self.ports, self.handles, opts, n, dir)?;
+                    }
+                }
+                return Ok(Ending::Interrupted);
+            }
+            let record = self.step(scheme, n)?;
+            self.out.steps_completed = n + 1;
+            if (n + 1) % opts.record.interval == 0 || n + 1 == opts.steps {
+                if let Some(r) = self.recorder.as_deref_mut() {
+                    record_step(r, self.ports, opts, &record, step_start, n, self.out)?;
+                }
+                progress(n + 1);
+            }
+            self.out.last = record;
+            if let (true, Some(dir)) = (opts.record.fields_at(n + 1), &opts.checkpoint_dir) {
+                self.out.snapshots +=
+                    snapshot(self.ports, self.handles, opts, n + 1, dir, self.recorder)?;
+            }
+            if let (Some(every), Some(dir)) = (opts.checkpoint_every, &opts.checkpoint_dir) {
+                // And at the last step, from which a run extended (more run.steps) goes on.
+                if (n + 1) % every == 0 || n + 1 == opts.steps {
+                    checkpoint(self.ports, self.handles, opts, n + 1, dir)?;
+                }
+            }
+        }
+        self.out.loop_seconds = loop_start.elapsed().as_secs_f64();
+        Ok(Ending::Completed)
+    }
+
+    /// Step `n`: its iterations ([`crate::coupling::run_step`] over [`MasterStep`]), their
+    /// coupling record, and the step's record for the series.
+    fn step(&mut self, scheme: &SchemeSetup, n: u64) -> Result<StepRecord, Failure> {
+        let (ports, handles, opts) = (&mut *self.ports, &mut *self.handles, self.opts);
+        let (recorder, interrupted, out) = (&mut *self.recorder, self.interrupted, &mut *self.out);
+        let mut record = StepRecord {
+            step: n,
+            time: n as f64 * opts.dt,
+            ..StepRecord::default()
+        };
+        let taps = ports.markers.is_some();
+        let mut iterations = MasterStep {
+            ports: &mut *ports,
+            handles: &mut *handles,
+            opts,
+            interrupted,
+            step: n,
+            record: &mut record,
+            last_nodes: &mut out.last_nodes,
+            scheme,
+            exchange: if taps { recorder.as_deref_mut() } else { None },
+        };
+        let c = crate::coupling::run_step(&opts.coupling, scheme.implicit, &mut iterations)?;
+        if !c.converged {
+            out.unconverged_steps += 1;
+        }
+        out.coupling_iterations += c.iterations as u64;
+        out.coupling_max_iterations = out.coupling_max_iterations.max(c.iterations);
+        if let (Some(r), true) = (recorder.as_deref_mut(), scheme.coupled) {
+            r.record_coupling((n + 1) as f64 * opts.dt, n + 1, &c)
+                .map_err(|e| Failure::Recording {
+                    step: n,
+                    cause: e.to_string(),
+                })?;
+        }
+        if scheme.coupled {
+            record.coupling = Some(c);
+        }
+        Ok(record)
+    }
 }
 
 /// The record of step `n` (and the markers', where tapped) into run.mcap.

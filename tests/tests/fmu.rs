@@ -766,28 +766,24 @@ fn cosim_conform_passes_its_eight_checks_for_the_exported_fmu_and_a_pythonfmu3_r
         "rigid_rod_fmu.py",
         &["--handle-state", "--serialize-state"],
     );
-    let o = with_python(
-        cosim()
-            .args(["conform", "--fmu"])
-            .arg(dir.join("RigidRod.fmu"))
-            .arg("--work")
-            .arg(dir.join("rigid")),
-    )
-    .output()
-    .unwrap();
+    // `cosim conform --fmu DIR/<fmu>` into DIR/<work>, with the pythonfmu3 environment.
+    let conform = |fmu: &str, work: &str| {
+        with_python(
+            cosim()
+                .args(["conform", "--fmu"])
+                .arg(dir.join(fmu))
+                .arg("--work")
+                .arg(dir.join(work)),
+        )
+        .output()
+        .unwrap()
+    };
+    let o = conform("RigidRod.fmu", "rigid");
     assert!(o.status.success(), "{}", text(&o));
     assert!(text(&o).contains("all 8 checks passed"), "{}", text(&o));
     assert!(text(&o).contains("fmu: RigidRod"), "{}", text(&o));
     pythonfmu3_build(&dir, "rod_fmu.py", &[]);
-    let o = with_python(
-        cosim()
-            .args(["conform", "--fmu"])
-            .arg(dir.join("Rod.fmu"))
-            .arg("--work")
-            .arg(dir.join("tracer")),
-    )
-    .output()
-    .unwrap();
+    let o = conform("Rod.fmu", "tracer");
     assert!(!o.status.success(), "{}", text(&o));
     assert!(
         text(&o).contains("canGetAndSetFMUState is false"),

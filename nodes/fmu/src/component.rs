@@ -303,8 +303,8 @@ pub struct FmuComponent {
 struct Iteration {
     structure: u32,
     accelerator: Accelerator,
-    /// The accelerator as the scene makes it, into which a checkpoint's is read.
-    fresh: Accelerator,
+    /// The scene's coupling, from which a checkpoint's accelerator is made.
+    coupling: interfaces::coupling::CouplingScene,
     /// The velocity scale the slip is measured against (the scene's, or the rms of V).
     scale: f64,
     /// x and U of the iteration just taken, and H(x).
@@ -316,8 +316,6 @@ struct Iteration {
     offset: Vec<f64>,
     /// The step is being taken again from its start.
     repeating: bool,
-    /// A state was kept for this step.
-    kept: bool,
 }
 
 impl FmuComponent {
@@ -347,14 +345,13 @@ impl FmuComponent {
                 Some(Iteration {
                     structure,
                     accelerator: Accelerator::new(&scene.coupling),
-                    fresh: Accelerator::new(&scene.coupling),
+                    coupling: scene.coupling.clone(),
                     scale: scene.velocity_scale(),
                     x: vec![0.0; m],
                     u: vec![0.0; m],
                     image: vec![0.0; m],
                     offset: vec![0.0; m],
                     repeating: false,
-                    kept: false,
                 })
             }
         };
@@ -593,7 +590,7 @@ impl Component for FmuComponent {
             Some(it) => {
                 // Read whole before anything is applied.
                 let mut r = StateReader::new(rest, ITERATION_TAG)?;
-                let mut accelerator = it.fresh.clone();
+                let mut accelerator = Accelerator::new(&it.coupling);
                 accelerator.load(&mut r)?;
                 let mut offset = vec![0.0; it.offset.len()];
                 r.f64s_into(&mut offset, "the warm start's offset")?;
@@ -619,17 +616,13 @@ impl Component for FmuComponent {
     }
 
     fn keep_step_start(&mut self) -> Result<(), LifecycleError> {
-        let it = iterating(&mut self.iteration)?;
-        self.fmu.keep().map_err(call)?;
-        it.kept = true;
-        Ok(())
+        iterating(&mut self.iteration)?;
+        self.fmu.keep().map_err(call)
     }
 
+    /// Back to the state kept at the step's start (an error if none was: [`Fmu::restore`]).
     fn return_to_step_start(&mut self) -> Result<(), LifecycleError> {
         let it = iterating(&mut self.iteration)?;
-        if !it.kept {
-            return Err(err("asked to take a step again whose start was not kept"));
-        }
         self.fmu.restore().map_err(call)?;
         it.repeating = true;
         Ok(())
