@@ -475,6 +475,7 @@ def paper_dt():
     print("\n### Where the paper's numbers sit (Re 1, B̃ 0.02, φ 0.053, t = 0.5 … 1)\n")
     print("| run | η_wall | η_filaments | N1 |")
     print("|---|---|---|---|")
+    got = {}
     for n in ("explicit-grid-dt1e-5", "implicit-grid-dt1e-3", "implicit-nominal-dt1e-3"):
         f = HERE / "paper-dt" / "cases" / n / "series.csv"
         if not f.exists():
@@ -483,8 +484,16 @@ def paper_dt():
         cells = []
         for col in ("eta_wall", "eta_filaments", "n1"):
             w = window(f, col, 0.5, 1.0)
+            got[(n, col)] = w
             cells.append(f"{w[0]:.4f} ± {w[1]:.4f}" if w else "-")
         print(f"| {n} | " + " | ".join(cells) + " |")
+    e, g, m = "explicit-grid-dt1e-5", "implicit-grid-dt1e-3", "implicit-nominal-dt1e-3"
+    for col in ("eta_wall", "eta_filaments"):
+        a, b, c = (got.get((k, col)) for k in (e, g, m))
+        if a and b and c and b[0] != c[0]:
+            print(f"\n{col}: the paper's one-shot forcing at Δt 1e-5 is {a[0] / b[0]:.3f} of the "
+                  f"converged `grid` value and sits {(a[0] - c[0]) / (b[0] - c[0]):.3f} of the way "
+                  f"from `nominal` (0) to `grid` (1)")
 
 
 def main():
