@@ -104,12 +104,22 @@ pub fn summary(s: &Scene) -> Vec<String> {
         return out;
     };
     match (&s.fluid, s.dx()) {
-        (Some(_), Some(dx)) => {
+        (Some(f), Some(dx)) => {
             out.push(format!(
                 "coupling: on, immersed boundary with 5 markers a node (the node and 4 ghosts \
-                 at r = {} = {} Δx, whose couple turns the filament with the flow's rotation)",
+                 at r = {} = {} Δx, whose couple turns the filament with the flow's rotation); {}",
                 fs.ghost_radius * dx,
-                fs.ghost_radius
+                fs.ghost_radius,
+                match f.wall_stencil {
+                    interfaces::scene::WallStencil::Renormalised => {
+                        "at the walls v's stencil renormalised (a marker on a wall still moves \
+                         with a fifth of v one cell in)"
+                    }
+                    interfaces::scene::WallStencil::Image => {
+                        "at the walls v's stencil with odd images (v vanishes on a wall: no \
+                         marker is carried through it)"
+                    }
+                }
             ));
             if let Some(d) = fs.diameter {
                 out.push(interfaces::thickness::describe(

@@ -17,7 +17,7 @@ use interfaces::lifecycle::{
     StepFault, StepReport,
 };
 use interfaces::ports::{names, ElementType, Fault, Vec3};
-use interfaces::scene::{FluidScene, InitialFlow, Scene};
+use interfaces::scene::{FluidScene, InitialFlow, Scene, WallStencil};
 use interfaces::state::{StateReader, StateWriter};
 
 const TAG: &str = "fluid-node/1";
@@ -48,6 +48,8 @@ const IBM_DIAGNOSTICS: [&str; 5] = [
 
 pub struct FluidComponent {
     solver: FluidSolver,
+    /// v's immersed-boundary stencil at the walls (the scene's `fluid.wall_stencil`).
+    wall: WallStencil,
     markers: usize,
     /// Markers of the current step (where this step's forces act).
     positions: Vec<[f64; 3]>,
@@ -101,6 +103,7 @@ impl FluidComponent {
         Ok(FluidComponent {
             force_field: Velocity::zeros(&grid),
             solver,
+            wall: f.wall_stencil,
             markers: m,
             positions: vec![[0.0; 3]; m],
             weights: vec![0.0; m],
@@ -137,6 +140,7 @@ impl FluidComponent {
         let started = std::time::Instant::now();
         interpolate(
             self.solver.grid(),
+            self.wall,
             self.solver.velocity(),
             &self.positions,
             &mut self.velocities,
@@ -264,6 +268,7 @@ impl Component for FluidComponent {
             let started = std::time::Instant::now();
             spread(
                 &grid,
+                self.wall,
                 &self.positions,
                 &self.weights,
                 &self.forces,

@@ -3,7 +3,7 @@
 mod common;
 
 use common::{random_velocity, rng};
-use fluid_node::ibm::kernel::roma;
+use fluid_node::ibm::kernel::{roma, WallStencil};
 use fluid_node::ibm::{interpolate, spread, validate_markers, wall_absorbed_force};
 use fluid_node::{Component, FluidError, Grid, Velocity};
 use rand::Rng;
@@ -80,7 +80,7 @@ fn linear_fields_are_interpolated_exactly_away_from_walls_and_seams() {
         })
         .collect();
     let mut out = vec![[0.0; 3]; x.len()];
-    interpolate(&g, &u, &x, &mut out);
+    interpolate(&g, WallStencil::Renormalised, &u, &x, &mut out);
     for (xm, o) in x.iter().zip(&out) {
         for c in Component::ALL {
             let a = coef(c);
@@ -101,7 +101,7 @@ fn spreading_conserves_force_up_to_the_walls() {
     let (x, w, f) = random_markers(&g, 400, 5, (0.0, g.ly));
     validate_markers(&g, &x, &w).unwrap();
     let mut field = Velocity::zeros(&g);
-    spread(&g, &x, &w, &f, &mut field);
+    spread(&g, WallStencil::Renormalised, &x, &w, &f, &mut field);
     let dv = g.cell_volume();
     for c in Component::ALL {
         let total: f64 = field.component(c).data.iter().sum::<f64>() * dv;
@@ -123,11 +123,15 @@ fn spreading_conserves_force_up_to_the_walls() {
 #[test]
 fn interpolation_and_spreading_are_adjoint() {
     let g = grid();
-    for (seed, y_range) in [(1, (0.0, 1.0)), (2, (0.0, 0.15)), (3, (0.85, 1.0))] {
+    let cases = [(1, (0.0, 1.0)), (2, (0.0, 0.15)), (3, (0.85, 1.0))];
+    for ((seed, y_range), wall) in cases
+        .into_iter()
+        .flat_map(|c| [(c, WallStencil::Renormalised), (c, WallStencil::Image)])
+    {
         let (x, w, f) = random_markers(&g, 300, seed, y_range);
         let u = random_velocity(&g, seed + 10);
         let mut iu = vec![[0.0; 3]; x.len()];
-        interpolate(&g, &u, &x, &mut iu);
+        interpolate(&g, wall, &u, &x, &mut iu);
         let lhs: f64 = iu
             .iter()
             .zip(&f)
@@ -135,7 +139,7 @@ fn interpolation_and_spreading_are_adjoint() {
             .map(|((a, b), w)| w * (a[0] * b[0] + a[1] * b[1] + a[2] * b[2]))
             .sum();
         let mut sf = Velocity::zeros(&g);
-        spread(&g, &x, &w, &f, &mut sf);
+        spread(&g, wall, &x, &w, &f, &mut sf);
         let rhs: f64 = Component::ALL
             .iter()
             .map(|&c| {
@@ -147,8 +151,130 @@ fn interpolation_and_spreading_are_adjoint() {
         // Same weights on both sides; only the summation order differs.
         assert!(
             (lhs - rhs).abs() < 1e-12 * lhs.abs().max(1.0),
-            "⟨Iu,F⟩ = {lhs}, ⟨u,SF⟩ = {rhs}"
+            "{wall:?}: ⟨Iu,F⟩ = {lhs}, ⟨u,SF⟩ = {rhs}"
         );
+    }
+}
+
+/// Markers within 1.5 cells of either wall (x and z anywhere, the wall itself included).
+fn near_the_walls(g: &Grid, n: usize, seed: u64) -> Vec<[f64; 3]> {
+    let mut r = rng(seed);
+    let band = 1.5 * g.dy();
+    let mut x: Vec<[f64; 3]> = (0..n)
+        .map(|k| {
+            let d = r.gen_range(0.0..band);
+            let y = if k % 2 == 0 { d } else { g.ly - d };
+            [r.gen_range(0.0..g.lx), y, r.gen_range(0.0..g.lz)]
+        })
+        .collect();
+    x.extend([[0.3, 0.0, 0.2], [0.7, g.ly, 0.5]]);
+    x
+}
+
+#[test]
+fn the_image_stencil_interpolates_a_wall_normal_velocity_that_vanishes_on_the_wall_exactly() {
+    let g = grid();
+    // v = α y near the bottom wall and β (ly − y) near the top, any x and z: the odd images
+    // extend each line past its wall as the same line, which the kernel reproduces (its zero
+    // first moment), so the interpolated v is the line to round-off, 0 on the walls.
+    let (alpha, beta) = (0.8, -1.3);
+    let line = |y: f64| {
+        if y < 0.5 * g.ly {
+            alpha * y
+        } else {
+            beta * (g.ly - y)
+        }
+    };
+    let mut u = Velocity::zeros(&g);
+    u.set_from(&g, |c, x| if c == Component::V { line(x[1]) } else { 0.0 });
+    let x = near_the_walls(&g, 400, 21);
+    let mut out = vec![[0.0; 3]; x.len()];
+    interpolate(&g, WallStencil::Image, &u, &x, &mut out);
+    for (xm, o) in x.iter().zip(&out) {
+        // Three O(0.1) terms: a few ulps.
+        assert!(
+            (o[1] - line(xm[1])).abs() < 1e-15,
+            "v at {xm:?}: {} against {}",
+            o[1],
+            line(xm[1])
+        );
+    }
+    // The renormalised stencil does not: on the wall it reads a fifth of the face inside.
+    let mut renorm = vec![[0.0; 3]; x.len()];
+    interpolate(&g, WallStencil::Renormalised, &u, &x, &mut renorm);
+    let on_wall = renorm[x.len() - 2][1];
+    let want = 0.2 * alpha * g.dy();
+    assert!(
+        (on_wall - want).abs() < 1e-15,
+        "renormalised v on the bottom wall: {on_wall} against {want}"
+    );
+}
+
+#[test]
+fn the_image_stencil_gives_no_wall_normal_velocity_on_a_wall_for_any_field() {
+    let g = grid();
+    // A random field with v = 0 on the wall faces (the solver's boundary condition).
+    let u = random_velocity(&g, 31);
+    let mut r = rng(32);
+    let x: Vec<[f64; 3]> = (0..200)
+        .map(|k| {
+            [
+                r.gen_range(0.0..g.lx),
+                if k % 2 == 0 { 0.0 } else { g.ly },
+                r.gen_range(0.0..g.lz),
+            ]
+        })
+        .collect();
+    let mut out = vec![[0.0; 3]; x.len()];
+    interpolate(&g, WallStencil::Image, &u, &x, &mut out);
+    for (xm, o) in x.iter().zip(&out) {
+        // The image's weight cancels the face inside exactly: 0, not round-off.
+        assert_eq!(o[1], 0.0, "v on the wall at {xm:?}");
+    }
+    // u and w are the renormalised stencil's in both.
+    let mut renorm = vec![[0.0; 3]; x.len()];
+    interpolate(&g, WallStencil::Renormalised, &u, &x, &mut renorm);
+    for (a, b) in out.iter().zip(&renorm) {
+        assert_eq!([a[0], a[2]], [b[0], b[2]]);
+    }
+    assert!(
+        renorm.iter().any(|o| o[1].abs() > 1e-3),
+        "the renormalised stencil reads v inside"
+    );
+}
+
+#[test]
+fn with_the_image_stencil_the_walls_take_what_is_spread_beyond_them() {
+    let g = grid();
+    // A wall-normal force spread at one marker near the bottom wall: the fluid's faces inside
+    // get Σ (w_j − w_image) and the wall face its own weight; an image weight is the negative of
+    // the kernel's weight of the point beyond the wall, which the wall takes.
+    let dy = g.dy();
+    for frac in [0.0, 0.1, 0.3, 0.49] {
+        let x = [0.5, frac * dy, 0.4];
+        let mut f = Velocity::zeros(&g);
+        spread(
+            &g,
+            WallStencil::Image,
+            &[x],
+            &[1.0],
+            &[[0.0, 1.0, 0.0]],
+            &mut f,
+        );
+        let dv = g.cell_volume();
+        let planes: Vec<f64> = (0..3)
+            .map(|j| f.v.plane_slice(j).iter().sum::<f64>() * dv)
+            .collect();
+        let s = frac;
+        let want = [roma(s), roma(s - 1.0) - roma(s + 1.0), roma(s - 2.0)];
+        for j in 0..3 {
+            assert!(
+                (planes[j] - want[j]).abs() < 1e-14,
+                "y = {frac} Δy, face {j}: {} against {}",
+                planes[j],
+                want[j]
+            );
+        }
     }
 }
 
@@ -162,7 +288,7 @@ fn markers_across_the_periodic_seam_behave_like_interior_ones() {
     let force = [[0.7, -0.2, 0.4]];
     let spread_one = |x: [f64; 3]| {
         let mut f = Velocity::zeros(&g);
-        spread(&g, &[x], &[1.0], &force, &mut f);
+        spread(&g, WallStencil::Renormalised, &[x], &[1.0], &force, &mut f);
         f
     };
     let (fs, fi) = (spread_one(seam), spread_one(inner));
@@ -193,7 +319,7 @@ fn markers_across_the_periodic_seam_behave_like_interior_ones() {
     });
     let xs = [seam, [seam[0] + g.lx, seam[1], seam[2] - g.lz]];
     let mut out = [[0.0; 3]; 2];
-    interpolate(&g, &u, &xs, &mut out);
+    interpolate(&g, WallStencil::Renormalised, &u, &xs, &mut out);
     for c in 0..3 {
         assert!(
             (out[0][c] - out[1][c]).abs() < 1e-13,
@@ -347,9 +473,16 @@ fn weights_by_hand(g: &Grid) {
     let u = random_velocity(&g, 33);
     for x in xs {
         let mut f = Velocity::zeros(&g);
-        spread(&g, &[x], &[g.cell_volume()], &[force], &mut f);
+        spread(
+            &g,
+            WallStencil::Renormalised,
+            &[x],
+            &[g.cell_volume()],
+            &[force],
+            &mut f,
+        );
         let mut iu = [[0.0; 3]];
-        interpolate(&g, &u, &[x], &mut iu);
+        interpolate(&g, WallStencil::Renormalised, &u, &[x], &mut iu);
         let mut absorbed_by_hand = [0.0; 2];
         for c in Component::ALL {
             let field = f.component(c);
@@ -430,7 +563,7 @@ fn same_bits_on_any_thread_count(g: &Grid, x: &[[f64; 3]], w: &[f64], f: &[[f64;
             .build()
             .unwrap();
         let mut out = Velocity::zeros(&g);
-        pool.install(|| spread(&g, x, w, f, &mut out));
+        pool.install(|| spread(&g, WallStencil::Renormalised, x, w, f, &mut out));
         out
     };
     let one = run(1);

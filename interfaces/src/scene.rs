@@ -16,6 +16,7 @@
 //! shear_rate = 1.0           # plane Couette: walls at ∓ γ̇ Ly/2
 //! initial = "couette"        # or "rest"
 //! frame_velocity = [0.0, 0.0]  # (u, w) added to both walls and the initial flow
+//! wall_stencil = "renormalised"  # or "image": the IBM's wall-normal stencil at the walls
 //!
 //! [filaments]                # optional: a fluid-only scene has none
 //! implementation = "flexible"  # or "rigid" (rigid-fibre-node); or command = ["python3", "x.py"]
@@ -90,6 +91,23 @@ pub enum InitialFlow {
     Couette,
 }
 
+/// How the immersed boundary's stencil of the wall-normal velocity v meets a wall (the stencils
+/// of u and w drop the points beyond a wall and renormalise in both).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum WallStencil {
+    /// The points beyond the wall dropped and the weights renormalised to sum to one: forces are
+    /// conserved up to the wall, but a marker on the wall still moves with a fifth of v one cell
+    /// in, and is carried through the wall by it.
+    #[default]
+    Renormalised,
+    /// The points beyond the wall taken as odd images of those inside (v(−y) = −v(y) about the
+    /// wall): the interpolated v vanishes on the wall and grows with the distance from it, as the
+    /// no-penetration condition has it, so no marker is carried through a wall; the wall takes
+    /// the part of a wall-normal force that is spread beyond it.
+    Image,
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FluidScene {
@@ -109,6 +127,8 @@ pub struct FluidScene {
     pub frame_velocity: [f64; 2],
     #[serde(default = "one")]
     pub threads: usize,
+    #[serde(default)]
+    pub wall_stencil: WallStencil,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

@@ -8,6 +8,7 @@
 //!   fluid-bench stability DIR       largest stable Δt against the advective CFL, Re = 10 and 0.1
 //! ```
 use fluid_node::exact;
+use fluid_node::ibm::kernel::WallStencil;
 use fluid_node::ibm::{interpolate, spread};
 use fluid_node::{Component, FluidParams, FluidSolver, Grid, Velocity, Walls};
 use std::fmt::Write as _;
@@ -190,8 +191,12 @@ fn bench_ibm(count: usize) {
     let counts = if cores == 1 { vec![1] } else { vec![1, cores] };
     for threads in counts {
         let (ti, ts) = pool(threads).install(|| {
-            let ti = timings(reps, &mut || interpolate(&g, &vel, &x, &mut out));
-            let ts = timings(reps, &mut || spread(&g, &x, &w, &f, &mut force));
+            let ti = timings(reps, &mut || {
+                interpolate(&g, WallStencil::Renormalised, &vel, &x, &mut out)
+            });
+            let ts = timings(reps, &mut || {
+                spread(&g, WallStencil::Renormalised, &x, &w, &f, &mut force)
+            });
             (min_median(&ti), min_median(&ts))
         });
         println!(

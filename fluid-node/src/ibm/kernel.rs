@@ -9,6 +9,7 @@
 //! with r in grid units. Σ_i φ(s - i) = 1 and Σ_i (s - i) φ(s - i) = 0 for every s.
 
 use crate::grid::Grid;
+pub use interfaces::scene::WallStencil;
 
 #[inline]
 pub fn roma(r: f64) -> f64 {
@@ -50,14 +51,16 @@ pub struct KernelGrid {
     n: [usize; 3],
     length: [f64; 3],
     inv_h: [f64; 3],
+    wall: WallStencil,
 }
 
 impl KernelGrid {
-    pub fn new(grid: &Grid) -> KernelGrid {
+    pub fn new(grid: &Grid, wall: WallStencil) -> KernelGrid {
         KernelGrid {
             n: [grid.nx, grid.ny, grid.nz],
             length: [grid.lx, grid.ly, grid.lz],
             inv_h: [1.0 / grid.dx(), 1.0 / grid.dy(), 1.0 / grid.dz()],
+            wall,
         }
     }
 
@@ -88,16 +91,23 @@ impl KernelGrid {
     }
 
     /// The stencils of coordinate `y` between the walls for quantities on faces (v) and at
-    /// centres (u, w). Points beyond the walls are dropped and the remaining weights renormalised
-    /// to sum to one, so that partition of unity, force conservation and the interpolation/
-    /// spreading adjointness hold up to the walls (the first moment does not, within 1.5 cells of
-    /// a wall). For face-located v the wall faces themselves are kept: there v = 0 is known,
-    /// interpolation reads it, and the force spread onto a wall face is taken by the wall.
+    /// centres (u, w). At centres the points beyond the walls are dropped and the remaining
+    /// weights renormalised to sum to one, so that partition of unity, force conservation and
+    /// the interpolation/spreading adjointness hold up to the walls (the first moment does not,
+    /// within 1.5 cells of a wall). For face-located v the wall faces themselves are kept: there
+    /// v = 0 is known, interpolation reads it, and the force spread onto a wall face is taken by
+    /// the wall; the points beyond a wall are renormalised away as at centres
+    /// ([`WallStencil::Renormalised`]) or taken as odd images of the faces inside
+    /// ([`WallStencil::Image`], [`image_one`]).
     #[inline(always)]
     pub fn wall(&self, y: f64) -> [Stencil1; 2] {
         let n = self.n[1];
         let s = y * self.inv_h[1];
-        [wall_one(s, n), wall_one(s - 0.5, n - 1)]
+        let faces = match self.wall {
+            WallStencil::Renormalised => wall_one(s, n),
+            WallStencil::Image => image_one(s, n),
+        };
+        [faces, wall_one(s - 0.5, n - 1)]
     }
 }
 
@@ -129,6 +139,32 @@ fn periodic_one(s: f64, n: usize) -> Stencil1 {
         index,
         weight: three_weights(r),
     }
+}
+
+/// Stencil of a face quantity at grid coordinate s ∈ [0, last] between wall faces 0 and `last`
+/// on which it vanishes (v), with the point beyond a wall taken as the odd image of the face
+/// as far inside: v(−j) = −v(j) about face 0, v(last + j) = −v(last − j) about face `last`. Its
+/// weight is subtracted from that face's, which is already in the stencil, so the stencil keeps
+/// its three points. The odd extension of a profile that vanishes on the wall and is linear
+/// within 1.5 cells of it is that line, which the kernel interpolates exactly (its first
+/// moment): the interpolated v vanishes on the wall and grows as the distance from it.
+#[inline(always)]
+fn image_one(s: f64, last: usize) -> Stencil1 {
+    let (c, r) = nearest(s);
+    let mut weight = three_weights(r);
+    let mut index = [c.wrapping_sub(1), c, c + 1];
+    if c == 0 {
+        // Point −1 is the image of point 1 (index[2]).
+        weight[2] -= weight[0];
+        index[0] = 0;
+        weight[0] = 0.0;
+    } else if c == last {
+        // Point last + 1 is the image of point last − 1 (index[0]).
+        weight[0] -= weight[2];
+        index[2] = 0;
+        weight[2] = 0.0;
+    }
+    Stencil1 { index, weight }
 }
 
 /// Stencil at grid coordinate s ≥ -1/2 with valid points 0..=last (see [`KernelGrid::wall`]).

@@ -10,15 +10,15 @@
 //!
 //! each component at its own staggered location. The two use the same weights, so they are
 //! discrete adjoints: Σ_m w_m F_m·U(X_m) = Σ_x ΔV f(x)·u(x). Markers may sit anywhere in x and z
-//! (wrapped periodically); in y they must lie in [0, ly]. Near-wall treatment:
-//! [`kernel::wall_stencil`].
+//! (wrapped periodically); in y they must lie in [0, ly]. Near-wall treatment: `wall`
+//! ([`KernelGrid::wall`]).
 
 pub mod kernel;
 
 use crate::error::FluidError;
 use crate::field::{Field, Velocity};
 use crate::grid::Grid;
-use kernel::{KernelGrid, Stencil1};
+use kernel::{KernelGrid, Stencil1, WallStencil};
 use rayon::prelude::*;
 
 /// Check marker positions (finite, inside the walls) and weights (finite, non-negative).
@@ -132,15 +132,22 @@ fn scatter(
     }
 }
 
-/// Interpolate the velocity at every marker: `out[m] = (U, V, W)(X_m)`.
-pub fn interpolate(grid: &Grid, vel: &Velocity, positions: &[[f64; 3]], out: &mut [[f64; 3]]) {
+/// Interpolate the velocity at every marker: `out[m] = (U, V, W)(X_m)`, with v's stencil at
+/// the walls as `wall` says.
+pub fn interpolate(
+    grid: &Grid,
+    wall: WallStencil,
+    vel: &Velocity,
+    positions: &[[f64; 3]],
+    out: &mut [[f64; 3]],
+) {
     assert_eq!(
         positions.len(),
         out.len(),
         "interpolate: one output per marker"
     );
     let (nx, plane) = (grid.nx, grid.plane());
-    let kg = KernelGrid::new(grid);
+    let kg = KernelGrid::new(grid, wall);
     out.par_iter_mut()
         .zip(positions.par_iter())
         .with_min_len(256)
@@ -157,7 +164,8 @@ pub fn interpolate(grid: &Grid, vel: &Velocity, positions: &[[f64; 3]], out: &mu
 /// Markers below which spreading stays on one thread (the slabs' set-up would cost more).
 const PARALLEL_SPREAD: usize = 2048;
 
-/// Add the spread marker forces to `out`: f_c(x) += Σ_m F_c,m w_m δ_h(x - X_m).
+/// Add the spread marker forces to `out`: f_c(x) += Σ_m F_c,m w_m δ_h(x - X_m), with v's
+/// stencil at the walls as `wall` says (the adjoint of [`interpolate`] with the same).
 ///
 /// Every grid point sums its markers' contributions in marker order, whatever the thread
 /// count, so the result is the same to the bit on any number of threads. On several threads
@@ -166,6 +174,7 @@ const PARALLEL_SPREAD: usize = 2048;
 /// of its own slab.
 pub fn spread(
     grid: &Grid,
+    wall: WallStencil,
     positions: &[[f64; 3]],
     weights: &[f64],
     forces: &[[f64; 3]],
@@ -183,7 +192,7 @@ pub fn spread(
     );
     let (nx, plane) = (grid.nx, grid.plane());
     let inv_dv = 1.0 / grid.cell_volume();
-    let kg = KernelGrid::new(grid);
+    let kg = KernelGrid::new(grid, wall);
     let threads = rayon::current_num_threads().min(grid.ny);
     if threads < 2 || positions.len() < PARALLEL_SPREAD {
         let mut slab = Slab {
