@@ -92,7 +92,8 @@ pub fn read(file: &Path, scene: &Scene, names: &[&str]) -> Result<Restart, Strin
     }
     let theirs = Scene::from_toml(written).map_err(|e| format!("its scene: {e}"))?;
     let mine = scene.to_toml();
-    if written != mine {
+    // Compared as read: a field a later cosim added, at its default, is the same scene.
+    if theirs.to_toml() != mine {
         let mut extended = theirs.clone();
         extended.run.steps = scene.run.steps;
         if theirs.run.steps >= scene.run.steps || extended.to_toml() != mine {
@@ -248,6 +249,27 @@ shear_rate = 1.0
         let longer = SCENE.replace("steps = 100", "steps = 200");
         assert_eq!(read_in(&moved, &longer).unwrap().step, STEP);
         let _ = std::fs::remove_dir_all(&moved);
+    }
+
+    #[test]
+    fn a_checkpoint_of_an_older_cosim_that_left_out_a_defaulted_field_is_the_same_scene() {
+        // As a cosim before `fluid.wall_stencil` wrote it: the field absent, at its default.
+        let dir = folder("older", |c| {
+            let s = c["scene"]
+                .as_str()
+                .unwrap()
+                .replace("wall_stencil = \"renormalised\"\n", "");
+            assert!(!s.contains("wall_stencil"), "{s}");
+            c["scene_sha256"] = json!(sha256(s.as_bytes()));
+            c["scene"] = json!(s);
+        });
+        assert_eq!(read_in(&dir, SCENE).unwrap().step, STEP);
+        // The same field at another value is another scene.
+        let image = SCENE.replace(
+            "shear_rate = 1.0",
+            "shear_rate = 1.0\nwall_stencil = \"image\"",
+        );
+        refused(&dir, &image, &["fluid.wall_stencil"]);
     }
 
     #[test]
