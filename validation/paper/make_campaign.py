@@ -34,7 +34,9 @@ WINDOW = {rule: round(2 * cox_period(a), 1) for rule, a in ASPECT.items()}
 # The chosen Δt of each corner (rule, Re, B̃, φ): validation/speed-accuracy/table.md, the
 # cheapest Δt within 1 % of the Δt/2 run and 2× below the first failure. The grid rule at
 # Re 0.1, φ 0.106 fails at 2e-3 and has no admissible Δt in the study: it runs at 1e-3, the
-# largest that ran (its accuracy unchecked; issue 28, item 8). The study's runs end at t = 20:
+# largest that ran. With the wall crossing removed (WALL_IMAGE) it still fails at 2e-3: the
+# coupling stops converging at t = 3.47 after the filaments' inextensibility error has grown to
+# 2–12 % in their contacts (issue 28, item 8; README, "The crowded cases"). The study's runs end at t = 20:
 # the campaign's first case at 8e-3 (nominal, Re 10, B̃ 0.5, φ 0.053) failed at t = 154.08
 # (step 19260: a marker thrown to y = 70 after a close contact), so the Re 10, φ 0.053 kinds
 # chosen at 8e-3 run at 4e-3 (validation/speed-accuracy/long_runs.md).
@@ -63,6 +65,14 @@ COST = {
     # by the twice as many filaments.
     ("grid", 0.1, 0.5, 0.106): 4 * 85.7, ("grid", 0.1, 0.005, 0.106): 4 * 51.6,
 }
+
+
+# The kinds whose chosen Δt has no margin below a marker carried through a wall (the grid rule
+# at Re 0.1, φ 0.106: through the top wall at step 1307 at Δt 2e-3, whatever the repulsion or
+# lubrication): v's stencil at the walls with odd images, which no marker crosses
+# (fluid.wall_stencil; README, "The crowded cases"). At Δt 1e-3 over t = 2 … 6 it moves η_wall
+# by +0.33 % (0.16 combined errors) from the renormalised stencil's.
+WALL_IMAGE = {("grid", 0.1, 0.106)}
 
 
 def kind(re, bt, phi):
@@ -111,6 +121,7 @@ BOX = {"-box": ([60, 72, 60], [3.75, 4.5, 3.75]), "-paperbox": ([80, 128, 80], [
 
 
 def case(rule, re, bt, phi, extra=""):
+    """The campaign's case block under `rule` (its name, parameters, Δt and records)."""
     dt = chosen_dt(rule, re, bt, phi)
     if extra == "-dt":
         dt /= 2
@@ -123,6 +134,8 @@ def case(rule, re, bt, phi, extra=""):
     if phi == 0.106:
         # d/4 apart is out of reach at this φ (random sequential addition stops at 0.1005).
         s += "filaments.suspension.min_gap = 0.1\n"
+    if (rule, re, phi) in WALL_IMAGE:
+        s += 'fluid.wall_stencil = "image"\n'
     if extra in BOX:
         cells, size = BOX[extra]
         s += f"fluid.cells = {cells}\nfluid.size = {size}\n"
