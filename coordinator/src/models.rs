@@ -116,8 +116,8 @@ pub fn summary(s: &Scene) -> Vec<String> {
                          with a fifth of v one cell in)"
                     }
                     interfaces::scene::WallStencil::Image => {
-                        "at the walls v's stencil with odd images (v vanishes on a wall: no \
-                         marker is carried through it)"
+                        "at the walls v's stencil with odd images (v vanishes on a wall: the \
+                         flow carries no marker through it)"
                     }
                 }
             ));

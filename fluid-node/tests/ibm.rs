@@ -100,20 +100,26 @@ fn spreading_conserves_force_up_to_the_walls() {
     // Markers everywhere, including within a kernel width of both walls and across the seams.
     let (x, w, f) = random_markers(&g, 400, 5, (0.0, g.ly));
     validate_markers(&g, &x, &w).unwrap();
-    let mut field = Velocity::zeros(&g);
-    spread(&g, WallStencil::Renormalised, &x, &w, &f, &mut field);
+    for wall in [WallStencil::Renormalised, WallStencil::Image] {
+        conserved(&g, wall, &x, &w, &f);
+    }
+}
+
+fn conserved(g: &Grid, wall: WallStencil, x: &[[f64; 3]], w: &[f64], f: &[[f64; 3]]) {
+    let mut field = Velocity::zeros(g);
+    spread(g, wall, x, w, f, &mut field);
     let dv = g.cell_volume();
     for c in Component::ALL {
         let total: f64 = field.component(c).data.iter().sum::<f64>() * dv;
-        let want: f64 = f.iter().zip(&w).map(|(f, w)| f[c.index()] * w).sum();
+        let want: f64 = f.iter().zip(w).map(|(f, w)| f[c.index()] * w).sum();
         // 400 markers × 27 points of O(1) terms: round-off ~ 1e4 ulps of the O(100) total at most.
         assert!(
             (total - want).abs() < 1e-12 * want.abs().max(1.0) * 100.0,
-            "{c}: {total} vs {want}"
+            "{wall:?}, {c}: {total} vs {want}"
         );
     }
     // The share of v on the wall faces is the part the walls take; the rest enters the fluid.
-    let absorbed = wall_absorbed_force(&g, &field.v);
+    let absorbed = wall_absorbed_force(g, &field.v);
     assert!(
         absorbed[0] != 0.0 && absorbed[1] != 0.0,
         "some markers touch each wall"
@@ -246,33 +252,44 @@ fn the_image_stencil_gives_no_wall_normal_velocity_on_a_wall_for_any_field() {
 #[test]
 fn with_the_image_stencil_the_walls_take_what_is_spread_beyond_them() {
     let g = grid();
-    // A wall-normal force spread at one marker near the bottom wall: the fluid's faces inside
-    // get Σ (w_j − w_image) and the wall face its own weight; an image weight is the negative of
-    // the kernel's weight of the point beyond the wall, which the wall takes.
-    let dy = g.dy();
+    // A unit wall-normal force at one marker within half a cell of a wall, at s = frac from
+    // it: the face inside gets φ(1 − s) − φ(1 + s) (the beyond point's weight φ(1 + s) as its
+    // odd image), the wall face φ(s) + 2 φ(1 + s) (what the fluid does not get), the face two
+    // in nothing; the three sum to one.
+    let (dy, ny, dv) = (g.dy(), g.ny, g.cell_volume());
     for frac in [0.0, 0.1, 0.3, 0.49] {
-        let x = [0.5, frac * dy, 0.4];
-        let mut f = Velocity::zeros(&g);
-        spread(
-            &g,
-            WallStencil::Image,
-            &[x],
-            &[1.0],
-            &[[0.0, 1.0, 0.0]],
-            &mut f,
-        );
-        let dv = g.cell_volume();
-        let planes: Vec<f64> = (0..3)
-            .map(|j| f.v.plane_slice(j).iter().sum::<f64>() * dv)
-            .collect();
-        let s = frac;
-        let want = [roma(s), roma(s - 1.0) - roma(s + 1.0), roma(s - 2.0)];
-        for j in 0..3 {
+        let want = [
+            roma(frac) + 2.0 * roma(1.0 + frac),
+            roma(1.0 - frac) - roma(1.0 + frac),
+            0.0,
+        ];
+        // Bottom (faces 0, 1, 2) and top (faces ny, ny − 1, ny − 2), the force towards it.
+        for (y, faces, sign) in [
+            (frac * dy, [0, 1, 2], 1.0),
+            (g.ly - frac * dy, [ny, ny - 1, ny - 2], -1.0),
+        ] {
+            let mut f = Velocity::zeros(&g);
+            spread(
+                &g,
+                WallStencil::Image,
+                &[[0.5, y, 0.4]],
+                &[1.0],
+                &[[0.0, sign, 0.0]],
+                &mut f,
+            );
+            for (k, j) in faces.into_iter().enumerate() {
+                let got = sign * f.v.plane_slice(j).iter().sum::<f64>() * dv;
+                assert!(
+                    (got - want[k]).abs() < 1e-14,
+                    "y = {y}: face {j}: {got} against {}",
+                    want[k]
+                );
+            }
+            let absorbed = wall_absorbed_force(&g, &f.v);
+            let taken = if sign > 0.0 { absorbed[0] } else { absorbed[1] };
             assert!(
-                (planes[j] - want[j]).abs() < 1e-14,
-                "y = {frac} Δy, face {j}: {} against {}",
-                planes[j],
-                want[j]
+                (sign * taken - want[0]).abs() < 1e-14,
+                "the wall takes {taken}"
             );
         }
     }
@@ -551,11 +568,19 @@ fn spreading_gives_the_same_bits_on_any_number_of_threads() {
         p[1] = g.ly - 0.9 * g.dy() * (p[1] / g.ly);
     }
     for x in [x, top] {
-        same_bits_on_any_thread_count(&g, &x, &w, &f);
+        for wall in [WallStencil::Renormalised, WallStencil::Image] {
+            same_bits_on_any_thread_count(&g, wall, &x, &w, &f);
+        }
     }
 }
 
-fn same_bits_on_any_thread_count(g: &Grid, x: &[[f64; 3]], w: &[f64], f: &[[f64; 3]]) {
+fn same_bits_on_any_thread_count(
+    g: &Grid,
+    wall: WallStencil,
+    x: &[[f64; 3]],
+    w: &[f64],
+    f: &[[f64; 3]],
+) {
     let g = *g;
     let run = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new()
@@ -563,7 +588,7 @@ fn same_bits_on_any_thread_count(g: &Grid, x: &[[f64; 3]], w: &[f64], f: &[[f64;
             .build()
             .unwrap();
         let mut out = Velocity::zeros(&g);
-        pool.install(|| spread(&g, WallStencil::Renormalised, x, w, f, &mut out));
+        pool.install(|| spread(&g, wall, x, w, f, &mut out));
         out
     };
     let one = run(1);
@@ -574,7 +599,7 @@ fn same_bits_on_any_thread_count(g: &Grid, x: &[[f64; 3]], w: &[f64], f: &[[f64;
     for threads in [2, 3, 4, 7, 24, 40] {
         assert!(
             bits(&run(threads)) == bits(&one),
-            "{threads} threads differ from one"
+            "{wall:?}: {threads} threads differ from one"
         );
     }
 }

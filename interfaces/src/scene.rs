@@ -103,8 +103,10 @@ pub enum WallStencil {
     Renormalised,
     /// The points beyond the wall taken as odd images of those inside (v(−y) = −v(y) about the
     /// wall): the interpolated v vanishes on the wall and grows with the distance from it, as the
-    /// no-penetration condition has it, so no marker is carried through a wall; the wall takes
-    /// the part of a wall-normal force that is spread beyond it.
+    /// no-penetration condition has it, so that the flow does not carry a marker through a wall
+    /// (within half a cell a marker moves at r v₁, r its distance in cells and v₁ the face
+    /// inside: it cannot reach the wall in a step while |v₁| Δt < Δy). Forces stay conserved:
+    /// the wall takes the part of a wall-normal force the fluid is not given.
     Image,
 }
 

@@ -143,26 +143,36 @@ fn periodic_one(s: f64, n: usize) -> Stencil1 {
 
 /// Stencil of a face quantity at grid coordinate s ∈ [0, last] between wall faces 0 and `last`
 /// on which it vanishes (v), with the point beyond a wall taken as the odd image of the face
-/// as far inside: v(−j) = −v(j) about face 0, v(last + j) = −v(last − j) about face `last`. Its
-/// weight is subtracted from that face's, which is already in the stencil, so the stencil keeps
-/// its three points. The odd extension of a profile that vanishes on the wall and is linear
-/// within 1.5 cells of it is that line, which the kernel interpolates exactly (its first
-/// moment): the interpolated v vanishes on the wall and grows as the distance from it.
+/// as far inside: v(−j) = −v(j) about face 0, v(last + j) = −v(last − j) about face `last`.
+///
+/// Within half a cell of a wall (the only place a stencil reaches past it) the beyond point's
+/// weight w_b is subtracted from the face inside, which is already in the stencil, so the
+/// stencil keeps its three points; the interpolated v is then r v₁ exactly (r = s − c, v₁ the
+/// face inside), 0 on the wall. The odd extension of a profile that vanishes on the wall and is
+/// linear over the two cells next to it is that line, which the kernel interpolates exactly (its
+/// first moment). The wall face itself, where v = 0 whatever its weight, takes 2 w_b more, so
+/// that the weights still sum to one: a spread wall-normal force is conserved, the fluid given
+/// its share and the wall the rest (`wall_absorbed_force`), as with the renormalised stencil.
 #[inline(always)]
 fn image_one(s: f64, last: usize) -> Stencil1 {
     let (c, r) = nearest(s);
     let mut weight = three_weights(r);
     let mut index = [c.wrapping_sub(1), c, c + 1];
-    if c == 0 {
+    let beyond = if c == 0 {
         // Point −1 is the image of point 1 (index[2]).
-        weight[2] -= weight[0];
-        index[0] = 0;
-        weight[0] = 0.0;
+        Some((0, 2))
     } else if c == last {
         // Point last + 1 is the image of point last − 1 (index[0]).
-        weight[0] -= weight[2];
-        index[2] = 0;
-        weight[2] = 0.0;
+        Some((2, 0))
+    } else {
+        None
+    };
+    if let Some((b, inside)) = beyond {
+        let w = weight[b];
+        weight[inside] -= w;
+        weight[1] += 2.0 * w;
+        index[b] = 0;
+        weight[b] = 0.0;
     }
     Stencil1 { index, weight }
 }
