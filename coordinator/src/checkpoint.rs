@@ -97,7 +97,7 @@ pub fn read(file: &Path, scene: &Scene, names: &[&str]) -> Result<Restart, Strin
         let mut extended = theirs.clone();
         extended.run.steps = scene.run.steps;
         if theirs.run.steps >= scene.run.steps || extended.to_toml() != mine {
-            let why = scene_difference(written, &mine, "in the checkpoint")
+            let why = scene_difference(&theirs.to_toml(), &mine, "in the checkpoint")
                 .unwrap_or_else(|| "the scenes differ".into());
             return Err(format!(
                 "written by another scene: {why} (only a larger run.steps may differ)"
@@ -269,6 +269,9 @@ shear_rate = 1.0
             "shear_rate = 1.0",
             "shear_rate = 1.0\nwall_stencil = \"image\"",
         );
+        // Another field is named as itself, not as the field the older cosim left out.
+        let e = read_in(&dir, &SCENE.replace("dt = 0.01", "dt = 0.02")).unwrap_err();
+        assert!(e.contains("run.dt") && !e.contains("wall_stencil"), "{e}");
         refused(&dir, &image, &["fluid.wall_stencil"]);
     }
 
