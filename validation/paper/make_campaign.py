@@ -69,9 +69,9 @@ COST = {
 
 # The kinds whose chosen Δt has no margin below a marker carried through a wall (the grid rule
 # at Re 0.1, φ 0.106: through the top wall at step 1307 at Δt 2e-3, whatever the repulsion or
-# lubrication): v's stencil at the walls with odd images, which no marker crosses
-# (fluid.wall_stencil; README, "The crowded cases"). At Δt 1e-3 over t = 2 … 6 it moves η_wall
-# by +0.33 % (0.16 combined errors) from the renormalised stencil's.
+# lubrication): v's stencil at the walls with odd images, under which v vanishes on a wall and
+# no marker crossed (fluid.wall_stencil; crowded/README.md). At Δt 1e-3 over t = 2 … 6 it moves
+# η_wall by +0.33 % (0.16 combined errors) from the renormalised stencil's.
 WALL_IMAGE = {("grid", 0.1, 0.106)}
 
 
