@@ -347,7 +347,22 @@ fn a_sweep_killed_outright_leaves_no_case_running_and_resumes_and_a_live_case_is
         assert!(started.elapsed() < Duration::from_secs(60), "no cases ran");
         std::thread::sleep(Duration::from_millis(20));
     }
-    std::thread::sleep(Duration::from_millis(500));
+    // Killed once both cases have a checkpoint to resume from (however loaded the machine).
+    let checkpointed = |case: &str| {
+        std::fs::read_dir(parts.join(case).join("seg-0")).is_ok_and(|d| {
+            d.flatten().any(|e| {
+                let n = e.file_name().to_string_lossy().to_string();
+                n.starts_with("checkpoint-") && n.ends_with(".json")
+            })
+        })
+    };
+    while !(checkpointed("a") && checkpointed("b")) {
+        assert!(
+            started.elapsed() < Duration::from_secs(120),
+            "no checkpoint of both cases in 120 s"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
     child.kill().unwrap();
     child.wait().unwrap();
     // The cases stop with their sweep (they checkpoint the step they were at).
