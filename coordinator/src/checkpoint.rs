@@ -93,11 +93,12 @@ pub fn read(file: &Path, scene: &Scene, names: &[&str]) -> Result<Restart, Strin
     let theirs = Scene::from_toml(written).map_err(|e| format!("its scene: {e}"))?;
     let mine = scene.to_toml();
     // Compared as read: a field a later cosim added, at its default, is the same scene.
-    if theirs.to_toml() != mine {
+    let read = theirs.to_toml();
+    if read != mine {
         let mut extended = theirs.clone();
         extended.run.steps = scene.run.steps;
         if theirs.run.steps >= scene.run.steps || extended.to_toml() != mine {
-            let why = scene_difference(&theirs.to_toml(), &mine, "in the checkpoint")
+            let why = scene_difference(&read, &mine, "in the checkpoint")
                 .unwrap_or_else(|| "the scenes differ".into());
             return Err(format!(
                 "written by another scene: {why} (only a larger run.steps may differ)"
