@@ -254,9 +254,15 @@ LUB_REPEAT = """ The one case with lubrication,
 # case's, bit for bit)."""
 
 
+# The order the lubrication cases run in: first φ 0.053, whose cases with lubrication completed
+# first under both rules, so that the first pair to compare lands first.
+LUB_ORDER = (0.053, 0.0265, 0.0795, 0.106)
+assert sorted(LUB_ORDER) == sorted(PHIS_ALL)
+
+
 def write_lubrication(rule):
     blocks = []
-    for phi in PHIS_ALL:
+    for phi in LUB_ORDER:
         c = case(rule, 0.1, 0.5, phi).replace(f'name = "{name(0.1, 0.5, phi)}"',
                                                f'name = "{name(0.1, 0.5, phi)}-nolub"')
         if "record.contacts" not in c:
