@@ -603,13 +603,15 @@ fn a_case_in_progress_carried_to_a_fresh_folder_resumes_to_the_results_of_an_uni
     let c = write_campaign(
         &dir,
         1500,
-        "base = \"base.toml\"\ncommitted = \"cases\"\ncheckpoint_every = 100\n\
+        // Kept elsewhere than cases/ (as the box checks keep theirs in their campaign's):
+        // carry.py reads where.
+        "base = \"base.toml\"\ncommitted = \"kept\"\ncheckpoint_every = 100\n\
          [[case]]\nname = \"a\"\n[[case]]\nname = \"b\"\nfilaments.bending = 0.5\n",
     );
     let whole = dir.join("whole");
     let (code, text) = sweep(&c, &whole);
     assert_eq!(code, Some(0), "{text}");
-    std::fs::remove_dir_all(dir.join("cases")).unwrap();
+    std::fs::remove_dir_all(dir.join("kept")).unwrap();
     let out = dir.join("out");
     let mut child = sweep_in_background(&c, &out);
     let started = Instant::now();

@@ -14,7 +14,8 @@ compressed); `restore` unpacks it into an out/ folder that does not exist yet, a
     python3 carry.py save grid nominal      # after the sweeps stopped (SIGTERM)
     python3 carry.py restore grid nominal   # on a fresh clone, before the sweeps
 
-Each argument is a campaign's folder (holding campaign.toml, cases/ and out/).
+Each argument is a campaign's folder (holding campaign.toml and out/; its completed cases are
+kept where its `committed` says: cases/, or another campaign's for the box checks in box/).
 
 `save` refuses while a sweep holds the folder (its lock), and refuses to replace a carry that
 holds a case further along than out/ does (a fresh clone whose sweep started without `restore`:
@@ -27,6 +28,7 @@ import json
 import pathlib
 import sys
 import tarfile
+import tomllib
 
 CARRY = "carry.tar.xz"
 
@@ -62,10 +64,17 @@ def complete_checkpoints(seg):
     return sorted(out)
 
 
+def kept_folder(campaign):
+    """The folder the campaign keeps its completed cases in (its `committed`, relative to the
+    campaign file; cases/ where it names none: nothing is kept there then)."""
+    with open(campaign / "campaign.toml", "rb") as f:
+        return campaign / tomllib.load(f).get("committed", "cases")
+
+
 def in_progress(campaign):
-    """The case folders of out/ that have run and are not kept in cases/ (completed)."""
+    """The case folders of out/ that have run and are not kept (completed)."""
     out = campaign / "out"
-    kept = campaign / "cases"
+    kept = kept_folder(campaign)
     return sorted(d for d in out.iterdir()
                   if (d / "segments.json").is_file() and not (kept / d.name / "row.json").is_file())
 
@@ -101,7 +110,7 @@ def carried_steps(carry):
 
 
 def save(campaign, force=False):
-    rule = campaign.name
+    rule = str(campaign)
     out = campaign / "out"
     target = campaign / CARRY
     if not (out / "campaign.toml").is_file():
@@ -115,7 +124,7 @@ def save(campaign, force=False):
         raise Refused(f"{out}: cases still running: {', '.join(live)}")
     now = {c.name: members(c)[1] for c in cases}
     if target.is_file() and not force:
-        kept = campaign / "cases"
+        kept = kept_folder(campaign)
         for name, step in carried_steps(target).items():
             if (kept / name / "row.json").is_file():
                 continue
@@ -144,7 +153,7 @@ def save(campaign, force=False):
 
 
 def restore(campaign):
-    rule = campaign.name
+    rule = str(campaign)
     out = campaign / "out"
     source = campaign / CARRY
     if not source.is_file():

@@ -278,6 +278,37 @@ def write_lubrication(rule):
     return path
 
 
+BOX_HEAD = """# The box check of the `{rule}` campaign ({rule}/campaign.toml, issue 28 item 7) run beside it:
+# its two cases (Re 10, B̃ 0.5 and 0.02, φ 0.053 in 1.5× the box: 3.75 × 4.5 × 3.75 L, 4.5 L high
+# against 3 L, 3.4× the filaments), the same blocks, the same base and settings, so the same
+# scenes. Each completed case is kept in the campaign's own cases/ folder, where its sweep takes
+# it as done (a case's scene is checked there); the campaign queues them late, behind 12 other
+# cases, and what sets the stress budget waits for them. Written by make_campaign.py.
+#
+#   cosim sweep validation/paper/box/{rule}/campaign.toml --out validation/paper/box/{rule}/out --jobs 1
+#
+"""
+
+
+def write_box(rule):
+    """The box cases of `rule`'s campaign as a campaign of their own, kept in the same folder."""
+    text = HEAD.format(rule=rule, why=WHY[rule], aspect=ASPECT[rule],
+                       period=cox_period(ASPECT[rule]), window=WINDOW[rule],
+                       check=CHECK_EVERY, tmax=T_MAX, extra="")
+    body = text[text.index("base = "):]
+    for old, new in (('base = "../../../', 'base = "../../../../'),
+                     ('committed = "cases"', f'committed = "../../{rule}/cases"')):
+        assert old in body
+        body = body.replace(old, new)
+    blocks = [comment + case(rule, re, bt, phi, extra)
+              for comment, re, bt, phi, extra in cases(rule) if extra == "-box"]
+    assert len(blocks) == 2
+    path = HERE / "box" / rule / "campaign.toml"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(BOX_HEAD.format(rule=rule) + body + "\n" + "\n".join(blocks))
+    return path
+
+
 PAPER_DT_HEAD = """# Where the paper's own numbers sit (issue 28, item 9): the corner Re 1, B̃ 0.02, φ 0.053 (the base
 # scene) from the same start to t = 1, with the paper's one-shot forcing at its Δt = 1e-5
 # (`grid` rule: the markers' own thickness, as the paper's) against the implicit coupling under
@@ -335,6 +366,8 @@ if __name__ == "__main__":
     for rule in RULES:
         print(write_lubrication(rule))
     print(write_paper_dt())
+    for rule in RULES:
+        print(write_box(rule))
     if "--costs" in sys.argv:
         for rule in RULES:
             rows = projection(rule)
