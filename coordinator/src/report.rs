@@ -640,7 +640,9 @@ fn shapes_csv(shapes: &[Vec<[f64; 3]>]) -> String {
 
 /// The streamwise velocity disturbance u − U(y) in the mid plane z = l_z/2 of a fluid snapshot,
 /// U the undisturbed Couette flow of `scene` (γ̇ (y − l_y/2) plus the frame's velocity): the
-/// cells (nx, ny) and the values, x fastest.
+/// cells (nx, ny) and the values, x fastest. The snapshot holds cell centres: for odd n_z the
+/// middle plane of centres lies on z = l_z/2; for even n_z the two planes half a cell either
+/// side are averaged (the linear interpolation to z = l_z/2).
 pub fn disturbance(
     s: &interfaces::snapshot::Snapshot,
     scene: &Scene,
@@ -651,14 +653,23 @@ pub fn disturbance(
     let f = scene.fluid.as_ref()?;
     let u = s.array("velocity")?;
     let [nx, ny, nz] = cells;
-    let k = nz / 2;
+    let planes = if nz % 2 == 1 {
+        vec![nz / 2]
+    } else {
+        vec![nz / 2 - 1, nz / 2]
+    };
     let ly = spacing[1] * ny as f64;
     let mut out = Vec::with_capacity(nx * ny);
     for j in 0..ny {
         let y = (j as f64 + 0.5) * spacing[1];
         let couette = f.shear_rate * (y - 0.5 * ly) + f.frame_velocity[0];
         for i in 0..nx {
-            out.push(u.values[3 * ((k * ny + j) * nx + i)] - couette);
+            let mid = planes
+                .iter()
+                .map(|k| u.values[3 * ((k * ny + j) * nx + i)])
+                .sum::<f64>()
+                / planes.len() as f64;
+            out.push(mid - couette);
         }
     }
     Some((nx, ny, out))
@@ -788,41 +799,46 @@ mod tests {
         let f = scene.fluid.as_mut().unwrap();
         f.shear_rate = 0.5;
         f.frame_velocity = [0.25, 0.0];
-        let (nx, ny, nz, h) = (4, 5, 6, 0.4);
-        // u = Couette + 0.1 in the mid plane k = 3 at cell (1, 2) only; Couette elsewhere.
-        let mut values = vec![0.0; 3 * nx * ny * nz];
-        for k in 0..nz {
-            for j in 0..ny {
-                for i in 0..nx {
-                    let y = (j as f64 + 0.5) * h;
-                    let mut u = 0.5 * (y - 0.5 * ny as f64 * h) + 0.25;
-                    if (i, j, k) == (1, 2, 3) {
-                        u += 0.1;
+        // u = Couette + 0.3 (z − l_z/2) everywhere, + 0.1 at column (1, 2): at z = l_z/2 the
+        // disturbance is 0.1 there and 0 elsewhere, whether a plane of centres lies on
+        // z = l_z/2 (odd n_z) or not (even n_z).
+        for nz in [5, 6] {
+            let (nx, ny, h) = (4, 5, 0.4);
+            let mut values = vec![0.0; 3 * nx * ny * nz];
+            for k in 0..nz {
+                for j in 0..ny {
+                    for i in 0..nx {
+                        let (y, z) = ((j as f64 + 0.5) * h, (k as f64 + 0.5) * h);
+                        let mut u = 0.5 * (y - 0.5 * ny as f64 * h) + 0.25;
+                        u += 0.3 * (z - 0.5 * nz as f64 * h);
+                        if (i, j) == (1, 2) {
+                            u += 0.1;
+                        }
+                        values[3 * ((k * ny + j) * nx + i)] = u;
                     }
-                    values[3 * ((k * ny + j) * nx + i)] = u;
                 }
             }
-        }
-        let s = Snapshot {
-            node: "fluid".into(),
-            step: 1,
-            time: 0.1,
-            mesh: Mesh::Image {
-                cells: [nx, ny, nz],
-                spacing: [h; 3],
-                origin: [0.0; 3],
-            },
-            arrays: vec![Array {
-                name: "velocity".into(),
-                components: 3,
-                values,
-            }],
-        };
-        let (x, y, d) = disturbance(&s, &scene).unwrap();
-        assert_eq!((x, y), (nx, ny));
-        for (n, v) in d.iter().enumerate() {
-            let want = if n == 2 * nx + 1 { 0.1 } else { 0.0 };
-            assert!((v - want).abs() < 1e-14, "cell {n}: {v}");
+            let s = Snapshot {
+                node: "fluid".into(),
+                step: 1,
+                time: 0.1,
+                mesh: Mesh::Image {
+                    cells: [nx, ny, nz],
+                    spacing: [h; 3],
+                    origin: [0.0; 3],
+                },
+                arrays: vec![Array {
+                    name: "velocity".into(),
+                    components: 3,
+                    values,
+                }],
+            };
+            let (x, y, d) = disturbance(&s, &scene).unwrap();
+            assert_eq!((x, y), (nx, ny));
+            for (n, v) in d.iter().enumerate() {
+                let want = if n == 2 * nx + 1 { 0.1 } else { 0.0 };
+                assert!((v - want).abs() < 1e-14, "n_z {nz}, cell {n}: {v}");
+            }
         }
     }
 
