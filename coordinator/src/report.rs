@@ -639,8 +639,10 @@ fn shapes_csv(shapes: &[Vec<[f64; 3]>]) -> String {
 }
 
 /// The streamwise velocity disturbance u − U(y) in the mid plane z = l_z/2 of a fluid snapshot,
-/// U the undisturbed Couette flow of `scene` (γ̇ (y − l_y/2) plus the frame's velocity): the
-/// cells (nx, ny) and the values, x fastest. The snapshot holds cell centres: for odd n_z the
+/// U the undisturbed steady flow of `scene`: the Couette flow γ̇ (y − l_y/2) plus the frame's
+/// velocity, plus the Poiseuille flow of an imposed pressure gradient G = dP/dx, which solves
+/// 0 = −G + U''/Re with U = 0 on both walls: (Re G/2) y (y − l_y). The cells (nx, ny) and the
+/// values, x fastest. The snapshot holds cell centres: for odd n_z the
 /// middle plane of centres lies on z = l_z/2; for even n_z the two planes half a cell either
 /// side are averaged (the linear interpolation to z = l_z/2).
 pub fn disturbance(
@@ -662,7 +664,9 @@ pub fn disturbance(
     let mut out = Vec::with_capacity(nx * ny);
     for j in 0..ny {
         let y = (j as f64 + 0.5) * spacing[1];
-        let couette = f.shear_rate * (y - 0.5 * ly) + f.frame_velocity[0];
+        let couette = f.shear_rate * (y - 0.5 * ly)
+            + f.frame_velocity[0]
+            + 0.5 * f.reynolds * f.pressure_gradient[0] * y * (y - ly);
         for i in 0..nx {
             let mid = planes
                 .iter()
@@ -799,7 +803,9 @@ mod tests {
         let f = scene.fluid.as_mut().unwrap();
         f.shear_rate = 0.5;
         f.frame_velocity = [0.25, 0.0];
-        // u = Couette + 0.3 (z − l_z/2) everywhere, + 0.1 at column (1, 2): at z = l_z/2 the
+        f.pressure_gradient = [0.2, 0.0];
+        let re = f.reynolds;
+        // u = Couette + Poiseuille + 0.3 (z − l_z/2) everywhere, + 0.1 at column (1, 2): at z = l_z/2 the
         // disturbance is 0.1 there and 0 elsewhere, whether a plane of centres lies on
         // z = l_z/2 (odd n_z) or not (even n_z).
         for nz in [5, 6] {
@@ -809,7 +815,10 @@ mod tests {
                 for j in 0..ny {
                     for i in 0..nx {
                         let (y, z) = ((j as f64 + 0.5) * h, (k as f64 + 0.5) * h);
-                        let mut u = 0.5 * (y - 0.5 * ny as f64 * h) + 0.25;
+                        let ly = ny as f64 * h;
+                        // U'' = Re G, U(0) = U(l_y) = 0.
+                        let poiseuille = 0.5 * re * 0.2 * y * (y - ly);
+                        let mut u = 0.5 * (y - 0.5 * ly) + 0.25 + poiseuille;
                         u += 0.3 * (z - 0.5 * nz as f64 * h);
                         if (i, j) == (1, 2) {
                             u += 0.1;
