@@ -816,7 +816,8 @@ mod tests {
                     for i in 0..nx {
                         let (y, z) = ((j as f64 + 0.5) * h, (k as f64 + 0.5) * h);
                         let ly = ny as f64 * h;
-                        // U'' = Re G, U(0) = U(l_y) = 0.
+                        // U'' = Re G, U(0) = U(l_y) = 0 (the solver reaches this profile:
+                        // fluid-node/tests/flows.rs).
                         let poiseuille = 0.5 * re * 0.2 * y * (y - ly);
                         let mut u = 0.5 * (y - 0.5 * ly) + 0.25 + poiseuille;
                         u += 0.3 * (z - 0.5 * nz as f64 * h);

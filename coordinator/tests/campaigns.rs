@@ -20,6 +20,22 @@ fn campaigns(dir: &Path, found: &mut Vec<PathBuf>) {
     }
 }
 
+/// `dir` joined with the relative `path`, its `.` and `..` resolved.
+fn resolved(dir: &Path, path: &str) -> PathBuf {
+    dir.join(path)
+        .components()
+        .fold(PathBuf::new(), |mut p, c| {
+            match c {
+                std::path::Component::ParentDir => {
+                    p.pop();
+                }
+                std::path::Component::CurDir => {}
+                c => p.push(c),
+            }
+            p
+        })
+}
+
 #[test]
 fn every_committed_campaign_builds_every_case_scene() {
     let root = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../validation"));
@@ -41,11 +57,9 @@ fn every_committed_campaign_builds_every_case_scene() {
         );
     }
     let mut cases = 0;
-    // Each case's scene by the folder its result is kept in and its name.
-    let mut kept: std::collections::BTreeMap<
-        (PathBuf, String),
-        (PathBuf, interfaces::scene::Scene),
-    > = Default::default();
+    // Each campaign that keeps its results: its file, its settings, the folder it keeps them
+    // in (resolved) and its cases' scenes by name.
+    let mut keeping = vec![];
     for path in &found {
         let text = std::fs::read_to_string(path).unwrap();
         let campaign =
@@ -54,42 +68,72 @@ fn every_committed_campaign_builds_every_case_scene() {
         let base = std::fs::read_to_string(&base_path)
             .unwrap_or_else(|e| panic!("{}: base {}: {e}", path.display(), base_path.display()));
         assert!(!campaign.cases.is_empty(), "{}: no case", path.display());
-        let folder = campaign.committed.as_ref().map(|k| {
-            std::fs::canonicalize(path.parent().unwrap())
-                .unwrap()
-                .join(k)
-                .components()
-                .fold(PathBuf::new(), |mut p, c| {
-                    match c {
-                        std::path::Component::ParentDir => {
-                            p.pop();
-                        }
-                        c => p.push(c),
-                    }
-                    p
-                })
-        });
+        let mut scenes = std::collections::BTreeMap::new();
         for case in &campaign.cases {
             let (scene, _) = case_scene(&base, case)
                 .unwrap_or_else(|e| panic!("{}: case {}: {e}", path.display(), case.name));
+            scenes.insert(case.name.clone(), scene);
             cases += 1;
-            // A case kept in a folder another campaign keeps its cases in (the box check run
-            // beside its campaign) is that campaign's case: the same scene, or its result would be
-            // refused there.
-            if let Some(folder) = &folder {
-                match kept.entry((folder.clone(), case.name.clone())) {
-                    std::collections::btree_map::Entry::Occupied(o) => assert!(
-                        o.get().1 == scene,
-                        "case {} of {} and of {} is kept in {} with two scenes",
-                        case.name,
-                        o.get().0.display(),
-                        path.display(),
+        }
+        if let Some(k) = &campaign.committed {
+            let folder = resolved(&std::fs::canonicalize(path.parent().unwrap()).unwrap(), k);
+            keeping.push((path.clone(), campaign, folder, scenes));
+        }
+    }
+    // Two campaigns that keep their cases in one folder (the box checks run beside their
+    // campaign) judge them alike, and a case both hold has one scene: a sweep takes a kept
+    // case as done only when its scene is the case's.
+    for (i, (p, c, folder, scenes)) in keeping.iter().enumerate() {
+        for (q, d, other, theirs) in &keeping[i + 1..] {
+            if folder != other {
+                continue;
+            }
+            let settings = |c: &Campaign| (c.checkpoint_every, c.steady.clone(), c.until_steady);
+            assert_eq!(
+                settings(c),
+                settings(d),
+                "{} and {} keep their cases in {} but judge them differently",
+                p.display(),
+                q.display(),
+                folder.display()
+            );
+            for (name, scene) in scenes {
+                if let Some(s) = theirs.get(name) {
+                    assert!(
+                        s == scene,
+                        "case {name} of {} and of {} is kept in {} with two scenes",
+                        p.display(),
+                        q.display(),
                         folder.display()
-                    ),
-                    std::collections::btree_map::Entry::Vacant(v) => {
-                        v.insert((path.clone(), scene));
-                    }
+                    );
                 }
+            }
+        }
+        // A campaign keeping its cases outside its own folder keeps them with the campaign
+        // whose folder holds them, and each of its cases is one of that campaign's.
+        let own = std::fs::canonicalize(p.parent().unwrap()).unwrap();
+        if !folder.starts_with(&own) {
+            let (q, _, _, theirs) = keeping
+                .iter()
+                .find(|(q, _, f, _)| {
+                    f == folder
+                        && folder.starts_with(std::fs::canonicalize(q.parent().unwrap()).unwrap())
+                })
+                .unwrap_or_else(|| {
+                    panic!(
+                        "{} keeps its cases in {}, which no campaign keeps its own in",
+                        p.display(),
+                        folder.display()
+                    )
+                });
+            for name in scenes.keys() {
+                assert!(
+                    theirs.contains_key(name),
+                    "{}: case {name} is kept in {} but is not a case of {}",
+                    p.display(),
+                    folder.display(),
+                    q.display()
+                );
             }
         }
     }

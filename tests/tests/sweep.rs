@@ -697,3 +697,62 @@ fn a_case_in_progress_carried_to_a_fresh_folder_resumes_to_the_results_of_an_uni
     assert!(text.contains("no case in progress"), "{text}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_case_kept_by_another_sweep_while_this_one_runs_is_taken_as_done_not_run_again() {
+    let dir = work("kept-meanwhile");
+    let c = write_campaign(
+        &dir,
+        1500,
+        "base = \"base.toml\"\ncommitted = \"kept\"\ncheckpoint_every = 500\n\
+         [[case]]\nname = \"first\"\n[[case]]\nname = \"second\"\nfilaments.bending = 0.5\n",
+    );
+    let (code, text) = sweep(&c, &dir.join("whole"));
+    assert_eq!(code, Some(0), "{text}");
+    let (kept, aside) = (dir.join("kept"), dir.join("second-aside"));
+    std::fs::remove_dir_all(kept.join("first")).unwrap();
+    std::fs::rename(kept.join("second"), &aside).unwrap();
+    // A second sweep, one case at a time: "second" waits behind "first". While "first" runs,
+    // another sweep (here: the rename) keeps "second".
+    let out = dir.join("out");
+    let log = dir.join("sweep.log");
+    let mut child = tests::binary("cosim")
+        .arg("sweep")
+        .arg(&c)
+        .arg("--out")
+        .arg(&out)
+        .args(["--progress-every", "0", "--jobs", "1"])
+        .stdout(std::fs::File::create(&log).unwrap())
+        .spawn()
+        .unwrap();
+    let started = Instant::now();
+    while !out.join("first").join("seg-0").is_dir() {
+        assert!(
+            started.elapsed() < Duration::from_secs(120),
+            "first never started"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    assert!(
+        !out.join("second").join("segments.json").exists(),
+        "second started before first ended"
+    );
+    std::fs::rename(&aside, kept.join("second")).unwrap();
+    assert_eq!(child.wait().unwrap().code(), Some(0));
+    let text = std::fs::read_to_string(&log).unwrap();
+    assert!(
+        text.contains("second: done (its result was kept in"),
+        "{text}"
+    );
+    assert!(
+        !out.join("second").join("segments.json").exists(),
+        "second ran again: {text}"
+    );
+    let (whole, now) = (results(&dir.join("whole")), results(&out));
+    assert_eq!(now.len(), 2);
+    for k in ["case", "eta_wall", "n1"] {
+        assert_eq!(whole[1].get(k), now[1].get(k), "{k}");
+    }
+    assert!(now[1].contains_key("eta_wall"), "{:?}", now[1]);
+    let _ = std::fs::remove_dir_all(&dir);
+}

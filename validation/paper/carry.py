@@ -1,7 +1,7 @@
 """Carries a campaign's cases in progress from one machine to the next.
 
-A completed case is committed under its campaign's cases/ folder and a fresh clone takes it as
-done. A case still running when a sitting ends lives only in the ignored out/ folder; at
+A completed case is committed under the folder its campaign keeps its cases in (cases/, or for
+the box checks the main campaign's) and a fresh clone takes it as done. A case still running when a sitting ends lives only in the ignored out/ folder; at
 φ 0.053 under the `grid` rule one case takes 2–10 wall hours, more than a sitting, so without
 this it would start over on every new machine and never end. `save` packs, for each case in
 progress, what `cosim sweep` needs to resume it (its scene, its segments' records, summaries and
@@ -11,8 +11,8 @@ compressed); `restore` unpacks it into an out/ folder that does not exist yet, a
 `cosim sweep` resumes from there (a moved sweep directory resumes: coordinator/src/checkpoint.rs).
 
     cd validation/paper
-    python3 carry.py save grid nominal      # after the sweeps stopped (SIGTERM)
-    python3 carry.py restore grid nominal   # on a fresh clone, before the sweeps
+    python3 carry.py save grid nominal lubrication/grid box/grid      # after the sweeps stopped (SIGTERM)
+    python3 carry.py restore grid nominal lubrication/grid box/grid   # on a fresh clone, before the sweeps
 
 Each argument is a campaign's folder (holding campaign.toml and out/; its completed cases are
 kept where its `committed` says: cases/, or another campaign's for the box checks in box/).

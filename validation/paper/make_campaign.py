@@ -282,8 +282,9 @@ BOX_HEAD = """# The box check of the `{rule}` campaign ({rule}/campaign.toml, is
 # its two cases (Re 10, B̃ 0.5 and 0.02, φ 0.053 in 1.5× the box: 3.75 × 4.5 × 3.75 L, 4.5 L high
 # against 3 L, 3.4× the filaments), the same blocks, the same base and settings, so the same
 # scenes. Each completed case is kept in the campaign's own cases/ folder, where its sweep takes
-# it as done (a case's scene is checked there); the campaign queues them late, behind 12 other
-# cases, and what sets the stress budget waits for them. Written by make_campaign.py.
+# it as done (a case's scene is checked there, also by a sweep already running when it is kept);
+# the campaign queues them late, and what sets the stress budget waits for them. Written by
+# make_campaign.py.
 #
 #   cosim sweep validation/paper/box/{rule}/campaign.toml --out validation/paper/box/{rule}/out --jobs 1
 #

@@ -841,7 +841,9 @@ impl Scheduler<'_> {
     }
 
     /// Start the next pending case in the campaign's order while there is room: whether one
-    /// started.
+    /// started, or was found done. A case kept since the sweep started (by another sweep that
+    /// keeps its cases in the same folder, e.g. validation/paper/box/) is taken as done, not
+    /// run again.
     fn start_next(&mut self, out: &mut dyn Write) -> Result<bool, SweepError> {
         let running = self.cases.iter().filter(|c| c.child.is_some()).count();
         if self.stopping || running >= self.jobs {
@@ -854,6 +856,23 @@ impl Scheduler<'_> {
         else {
             return Ok(false);
         };
+        if let Some(kept) = &self.kept {
+            if let Kept::Done(row) =
+                take_kept(kept, &self.cases[k], self.campaign.until_steady.is_some())
+            {
+                self.cases[k].state = State::Completed;
+                self.rows[k] = Some(row);
+                say(
+                    out,
+                    format!(
+                        "{}: done (its result was kept in {} while this sweep ran)",
+                        self.cases[k].name,
+                        kept.join(&self.cases[k].name).display()
+                    ),
+                );
+                return Ok(true);
+            }
+        }
         let State::Pending(from) = self.cases[k].state.clone() else {
             unreachable!()
         };
