@@ -57,8 +57,8 @@ fn every_committed_campaign_builds_every_case_scene() {
         );
     }
     let mut cases = 0;
-    // Each campaign that keeps its results: its file, its settings, the folder it keeps them
-    // in (resolved) and its cases' scenes by name.
+    // Each campaign that keeps its results: its file, its own folder, its settings, the folder
+    // it keeps them in (resolved) and its cases' scenes by name.
     let mut keeping = vec![];
     for path in &found {
         let text = std::fs::read_to_string(path).unwrap();
@@ -76,15 +76,16 @@ fn every_committed_campaign_builds_every_case_scene() {
             cases += 1;
         }
         if let Some(k) = &campaign.committed {
-            let folder = resolved(&std::fs::canonicalize(path.parent().unwrap()).unwrap(), k);
-            keeping.push((path.clone(), campaign, folder, scenes));
+            let own = std::fs::canonicalize(path.parent().unwrap()).unwrap();
+            let folder = resolved(&own, k);
+            keeping.push((path.clone(), own, campaign, folder, scenes));
         }
     }
     // Two campaigns that keep their cases in one folder (the box checks run beside their
     // campaign) judge them alike, and a case both hold has one scene: a sweep takes a kept
     // case as done only when its scene is the case's.
-    for (i, (p, c, folder, scenes)) in keeping.iter().enumerate() {
-        for (q, d, other, theirs) in &keeping[i + 1..] {
+    for (i, (p, own, c, folder, scenes)) in keeping.iter().enumerate() {
+        for (q, _, d, other, theirs) in &keeping[i + 1..] {
             if folder != other {
                 continue;
             }
@@ -111,14 +112,10 @@ fn every_committed_campaign_builds_every_case_scene() {
         }
         // A campaign keeping its cases outside its own folder keeps them with the campaign
         // whose folder holds them, and each of its cases is one of that campaign's.
-        let own = std::fs::canonicalize(p.parent().unwrap()).unwrap();
-        if !folder.starts_with(&own) {
-            let (q, _, _, theirs) = keeping
+        if !folder.starts_with(own) {
+            let (q, _, _, _, theirs) = keeping
                 .iter()
-                .find(|(q, _, f, _)| {
-                    f == folder
-                        && folder.starts_with(std::fs::canonicalize(q.parent().unwrap()).unwrap())
-                })
+                .find(|(_, theirs_own, _, f, _)| f == folder && folder.starts_with(theirs_own))
                 .unwrap_or_else(|| {
                     panic!(
                         "{} keeps its cases in {}, which no campaign keeps its own in",

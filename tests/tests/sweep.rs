@@ -72,15 +72,21 @@ fn sweep(campaign: &Path, out: &Path) -> (Option<i32>, String) {
     )
 }
 
-/// A sweep of `campaign` into `out` left running, both cases at once on any machine.
-fn sweep_in_background(campaign: &Path, out: &Path) -> std::process::Child {
+/// A sweep of `campaign` into `out` left running, `jobs` cases at once on any machine, its
+/// output to `stdout`.
+fn sweep_in_background(
+    campaign: &Path,
+    out: &Path,
+    jobs: u32,
+    stdout: impl Into<std::process::Stdio>,
+) -> std::process::Child {
     tests::binary("cosim")
         .arg("sweep")
         .arg(campaign)
         .arg("--out")
         .arg(out)
-        .args(["--progress-every", "0", "--jobs", "2"])
-        .stdout(std::process::Stdio::null())
+        .args(["--progress-every", "0", "--jobs", &jobs.to_string()])
+        .stdout(stdout)
         .spawn()
         .unwrap()
 }
@@ -166,7 +172,7 @@ filaments.bending = 0.5
     let (code, text) = sweep(&c, &whole);
     assert_eq!(code, Some(0), "{text}");
     let parts = dir.join("parts");
-    let mut child = sweep_in_background(&c, &parts);
+    let mut child = sweep_in_background(&c, &parts, 2, std::process::Stdio::null());
     // Stop it once both cases have a checkpoint.
     let started = Instant::now();
     let checkpointed = |case: &str| {
@@ -341,7 +347,7 @@ fn a_sweep_killed_outright_leaves_no_case_running_and_resumes_and_a_live_case_is
     let whole = dir.join("whole");
     assert_eq!(sweep(&c, &whole).0, Some(0));
     let parts = dir.join("parts");
-    let mut child = sweep_in_background(&c, &parts);
+    let mut child = sweep_in_background(&c, &parts, 2, std::process::Stdio::null());
     let started = Instant::now();
     while runs_under(&parts).len() < 2 {
         assert!(started.elapsed() < Duration::from_secs(60), "no cases ran");
@@ -613,7 +619,7 @@ fn a_case_in_progress_carried_to_a_fresh_folder_resumes_to_the_results_of_an_uni
     assert_eq!(code, Some(0), "{text}");
     std::fs::remove_dir_all(dir.join("kept")).unwrap();
     let out = dir.join("out");
-    let mut child = sweep_in_background(&c, &out);
+    let mut child = sweep_in_background(&c, &out, 2, std::process::Stdio::null());
     let started = Instant::now();
     let checkpoints = |case: &str| {
         std::fs::read_dir(out.join(case).join("seg-0"))
@@ -716,15 +722,7 @@ fn a_case_kept_by_another_sweep_while_this_one_runs_is_taken_as_done_not_run_aga
     // another sweep (here: the rename) keeps "second".
     let out = dir.join("out");
     let log = dir.join("sweep.log");
-    let mut child = tests::binary("cosim")
-        .arg("sweep")
-        .arg(&c)
-        .arg("--out")
-        .arg(&out)
-        .args(["--progress-every", "0", "--jobs", "1"])
-        .stdout(std::fs::File::create(&log).unwrap())
-        .spawn()
-        .unwrap();
+    let mut child = sweep_in_background(&c, &out, 1, std::fs::File::create(&log).unwrap());
     let started = Instant::now();
     while !out.join("first").join("seg-0").is_dir() {
         assert!(

@@ -775,32 +775,46 @@ impl Scheduler<'_> {
             }
         }
         let mut notes = vec![];
-        let Some(kept) = &self.kept else {
-            return Ok(notes);
-        };
-        for (c, r) in self.cases.iter_mut().zip(self.rows.iter_mut()) {
-            if c.state == State::Completed {
+        for k in 0..self.cases.len() {
+            if self.cases[k].state == State::Completed {
                 continue;
             }
-            match take_kept(kept, c, self.campaign.until_steady.is_some()) {
+            match self.adopt_kept(k) {
                 Kept::None => {}
-                Kept::Done(row) => {
-                    c.state = State::Completed;
-                    *r = Some(row);
-                    notes.push(format!(
-                        "{}: done (its result is kept in {})",
-                        c.name,
-                        kept.join(&c.name).display()
-                    ));
-                }
+                Kept::Done(_) => notes.push(format!(
+                    "{}: done (its result is kept in {})",
+                    self.cases[k].name,
+                    self.kept_dir(k).display()
+                )),
                 Kept::Changed(why) => notes.push(format!(
                     "{}: its kept result ({}) is of another scene ({why}): it runs again",
-                    c.name,
-                    kept.join(&c.name).display()
+                    self.cases[k].name,
+                    self.kept_dir(k).display()
                 )),
             }
         }
         Ok(notes)
+    }
+
+    /// Case k taken as done where a result of its own scene is kept (its row the kept one):
+    /// what was found.
+    fn adopt_kept(&mut self, k: usize) -> Kept {
+        let Some(kept) = &self.kept else {
+            return Kept::None;
+        };
+        let found = take_kept(kept, &self.cases[k], self.campaign.until_steady.is_some());
+        if let Kept::Done(row) = &found {
+            self.cases[k].state = State::Completed;
+            self.rows[k] = Some(row.clone());
+        }
+        found
+    }
+
+    /// Where case k's result is kept (only asked for with a kept folder).
+    fn kept_dir(&self, k: usize) -> PathBuf {
+        self.kept
+            .as_ref()
+            .map_or_else(PathBuf::new, |d| d.join(&self.cases[k].name))
     }
 
     /// Cases at once: `--jobs`, or the cores over the threads a case uses.
@@ -856,22 +870,16 @@ impl Scheduler<'_> {
         else {
             return Ok(false);
         };
-        if let Some(kept) = &self.kept {
-            if let Kept::Done(row) =
-                take_kept(kept, &self.cases[k], self.campaign.until_steady.is_some())
-            {
-                self.cases[k].state = State::Completed;
-                self.rows[k] = Some(row);
-                say(
-                    out,
-                    format!(
-                        "{}: done (its result was kept in {} while this sweep ran)",
-                        self.cases[k].name,
-                        kept.join(&self.cases[k].name).display()
-                    ),
-                );
-                return Ok(true);
-            }
+        if let Kept::Done(_) = self.adopt_kept(k) {
+            say(
+                out,
+                format!(
+                    "{}: done (its result was kept in {} while this sweep ran)",
+                    self.cases[k].name,
+                    self.kept_dir(k).display()
+                ),
+            );
+            return Ok(true);
         }
         let State::Pending(from) = self.cases[k].state.clone() else {
             unreachable!()
