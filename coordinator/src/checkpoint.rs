@@ -84,7 +84,9 @@ pub fn read(file: &Path, scene: &Scene, names: &[&str]) -> Result<Restart, Strin
         }
         Some(f) => return Err(format!("format {f}; this cosim reads format {FORMAT}")),
     }
-    // The same scene, or the same with more steps (the run extended).
+    // The same scene, or the same with more steps (the run extended) or other records (what
+    // is recorded does not change what is simulated: each record option is tested to leave
+    // the nodes' states bit for bit as they are).
     let written = c["scene"].as_str().ok_or("the checkpoint holds no scene")?;
     let recorded = c["scene_sha256"].as_str().unwrap_or("");
     if recorded != sha256(written.as_bytes()) {
@@ -97,11 +99,16 @@ pub fn read(file: &Path, scene: &Scene, names: &[&str]) -> Result<Restart, Strin
     if read != mine {
         let mut extended = theirs.clone();
         extended.run.steps = scene.run.steps;
-        if theirs.run.steps >= scene.run.steps || extended.to_toml() != mine {
-            let why = scene_difference(&read, &mine, "in the checkpoint")
+        extended.record = scene.record.clone();
+        if theirs.run.steps > scene.run.steps || extended.to_toml() != mine {
+            // Named past the records, which may differ.
+            let mut beside = theirs.clone();
+            beside.record = scene.record.clone();
+            let why = scene_difference(&beside.to_toml(), &mine, "in the checkpoint")
                 .unwrap_or_else(|| "the scenes differ".into());
             return Err(format!(
-                "written by another scene: {why} (only a larger run.steps may differ)"
+                "written by another scene: {why} (only a larger run.steps and the [record] \
+                 table may differ)"
             ));
         }
     }
@@ -274,6 +281,28 @@ shear_rate = 1.0
         let e = read_in(&dir, &SCENE.replace("dt = 0.01", "dt = 0.02")).unwrap_err();
         assert!(e.contains("run.dt") && !e.contains("wall_stencil"), "{e}");
         refused(&dir, &image, &["fluid.wall_stencil"]);
+    }
+
+    #[test]
+    fn other_records_continue_from_it_and_other_physics_beside_them_is_refused() {
+        let dir = folder("record", |_| {});
+        // What is recorded, and how often: the same simulation, with or without more steps.
+        let records = SCENE.to_string() + "\n[record]\ninterval = 20\nfields_every = 40\n";
+        assert_eq!(read_in(&dir, &records).unwrap().step, STEP);
+        let longer = records.replace("steps = 100", "steps = 200");
+        assert_eq!(read_in(&dir, &longer).unwrap().step, STEP);
+        // Not fewer steps, and not another field beside the records.
+        refused(
+            &dir,
+            &records.replace("steps = 100", "steps = 60"),
+            &["run.steps is 100 in the checkpoint, 60 here"],
+        );
+        let dir = folder("record", |_| {});
+        refused(
+            &dir,
+            &records.replace("reynolds = 0.1", "reynolds = 0.2"),
+            &["fluid.reynolds", "[record] table may differ"],
+        );
     }
 
     #[test]

@@ -9,7 +9,8 @@
 
 use crate::filament::shape_from_angle;
 use crate::ibm::{
-    step_coupled, stresslet, CouplingScratch, Frame, MarkerLayout, Rigid, MARKERS_PER_NODE,
+    net_force_moment_xy, step_coupled, stresslet, CouplingScratch, Frame, MarkerLayout, Rigid,
+    MARKERS_PER_NODE,
 };
 use crate::interactions::{InteractionParams, Interactions, Morse};
 use crate::rigid::{step_rigid, RigidFibre, RigidScratch, STATE_VALUES};
@@ -154,6 +155,11 @@ pub struct FilamentComponent {
     interaction_values: Vec<f64>,
     /// Whether the contact statistics are recorded (`record.contacts`).
     contacts: bool,
+    /// Whether the parts of the stress balance are recorded (`record.stress_parts`).
+    stress_parts: bool,
+    /// The pair forces' centre-to-centre moments of the step ([`STRESS_PART_DIAGNOSTICS`]'s
+    /// last two, kept for its repeats).
+    centre_virial: [f64; 2],
 }
 
 /// Mean angle of the end-to-end vectors in the shear plane (x, y) from the flow direction, in
@@ -190,9 +196,9 @@ const INTERACTION_DIAGNOSTICS: [&str; 5] = [
 /// With `record.contacts`: what the interactions found, each evaluation. `contact_pairs`: the
 /// pairs of filaments closer than h_a; `gap_pairs_q1` … `q4`: the segment pairs with
 /// 0 < h < h_a by quarter of h_a, and `overlaps` those with h ≤ 0; `min_pair_gap`: the
-/// smallest gap between filaments (`min_gap` is the smaller of it and the walls'). Seven, so
-/// that a coupled filament node with interactions reports 24 values, all that a report carries
-/// (`interfaces::ports::REPORT_VALUES`).
+/// smallest gap between filaments (`min_gap` is the smaller of it and the walls'). With
+/// [`STRESS_PART_DIAGNOSTICS`] as well, a coupled filament node with interactions reports 27
+/// values, within what a report carries (`interfaces::ports::REPORT_VALUES`).
 const CONTACT_DIAGNOSTICS: [&str; 7] = [
     "contact_pairs",
     "overlaps",
@@ -201,6 +207,25 @@ const CONTACT_DIAGNOSTICS: [&str; 7] = [
     "gap_pairs_q3",
     "gap_pairs_q4",
     "min_pair_gap",
+];
+
+/// Added with `record.stress_parts` (coupled, with interactions for the last two): what the
+/// filaments' stresslets about their own centres leave out of the momentum balance, in the
+/// filament stress's units (η's share: Re times it over γ̇).
+/// - `net_force_moment_xy`: −(1/V) Σ_f F_f,x (c_f,y − L_y/2), the x-force each filament exerts
+///   on the fluid (over its markers, −w_k F_k's reaction) times its centre's height from the
+///   channel's middle. With it, the filament stress is the markers' first moment about the
+///   channel, −(1/V) Σ_k w_k F_k,x (y_k − L_y/2), which the mean of the two walls' stresses
+///   balances with the viscous and Reynolds stresses.
+/// - `contact_stress_xy`, `lubrication_stress_xy`: the same moment of the pair forces, the
+///   repulsion (with the friction) and the lubrication correction, between the pairs'
+///   centres ([`crate::interactions::InteractionReport::centre_virial_xy`], times the markers'
+///   weight per length over V): the net-force moment's part the contacts transmit, filament to
+///   filament.
+const STRESS_PART_DIAGNOSTICS: [&str; 3] = [
+    "net_force_moment_xy",
+    "contact_stress_xy",
+    "lubrication_stress_xy",
 ];
 
 fn component_error(e: impl std::fmt::Display) -> LifecycleError {
@@ -458,6 +483,8 @@ impl FilamentComponent {
                 .map_or(1.0, |f| f.size[0] * f.size[1] * f.size[2]),
             interaction_values: vec![],
             contacts: scene.record.contacts,
+            stress_parts: scene.record.stress_parts,
+            centre_virial: [0.0; 2],
         })
     }
 
@@ -477,11 +504,20 @@ impl FilamentComponent {
         } else {
             &[]
         };
+        let parts: &[&str] = match (
+            self.stress_parts && self.coupling.is_some(),
+            &self.interactions,
+        ) {
+            (false, _) => &[],
+            (true, None) => &STRESS_PART_DIAGNOSTICS[..1],
+            (true, Some(_)) => &STRESS_PART_DIAGNOSTICS,
+        };
         DIAGNOSTICS
             .iter()
             .chain(coupled)
             .chain(extra)
             .chain(contacts)
+            .chain(parts)
             .map(|d| d.to_string())
             .collect()
     }
@@ -679,6 +715,7 @@ impl Component for FilamentComponent {
             it.search(self.suspension.filaments(), dt);
             let t1 = std::time::Instant::now();
             let r = it.forces(self.suspension.filaments(), &mut self.extra);
+            self.centre_virial = r.centre_virial_xy;
             self.interaction_values = vec![
                 r.pairs as f64,
                 r.min_gap.min(r.min_wall_gap),
@@ -847,6 +884,24 @@ impl Component for FilamentComponent {
             (Some(_), Some(_)) => vec![f64::NAN; COUPLED_DIAGNOSTICS.len()],
             (None, _) => vec![],
         };
+        let parts = match (&self.coupling, self.stress_parts) {
+            (Some(c), true) => {
+                let per = self.suspension.filaments()[0].nodes() * MARKERS_PER_NODE;
+                let v = self.volume;
+                let moment =
+                    net_force_moment_xy(&c.positions, &c.weights, &c.forces, per, 0.5 * c.height);
+                let w = c.layout.weight_per_length;
+                let pairs = self.centre_virial.map(|m| w * m / v);
+                let all = [moment / v, pairs[0], pairs[1]];
+                let n = if self.interactions.is_some() { 3 } else { 1 };
+                let nan = fault.is_some();
+                all[..n]
+                    .iter()
+                    .map(|&x| if nan { f64::NAN } else { x })
+                    .collect()
+            }
+            _ => vec![],
+        };
         if fault.is_none() {
             self.write_outputs(io)?;
         }
@@ -858,7 +913,8 @@ impl Component for FilamentComponent {
                     values
                         .into_iter()
                         .chain(coupled_values)
-                        .chain(self.interaction_values.iter().copied()),
+                        .chain(self.interaction_values.iter().copied())
+                        .chain(parts),
                 )
                 .collect(),
             fault,

@@ -582,6 +582,33 @@ pub fn stresslet(positions: &[V3], weights: &[f64], forces: &[V3], per: usize) -
     s
 }
 
+/// The xy moment the stresslets about the filaments' own centres ([`stresslet`]) leave out:
+/// −Σ_f F_f,x (c_f,y − `middle`), with F_f = Σ_k w_k F_k the force filament f's markers exert on
+/// the fluid and c_f their weighted centre. [`stresslet`]'s S_xy plus this is the markers' first
+/// moment about the plane y = `middle`, −Σ_k w_k F_k,x (y_k − middle), which the wall stresses
+/// balance (a plane average of the fluid's x-momentum); the two differ wherever a filament's
+/// net force on the fluid is not zero (pair forces, wall contacts, its own inertia).
+pub fn net_force_moment_xy(
+    positions: &[V3],
+    weights: &[f64],
+    forces: &[V3],
+    per: usize,
+    middle: f64,
+) -> f64 {
+    let mut moment = 0.0;
+    for ((x, w), f) in positions
+        .chunks(per)
+        .zip(weights.chunks(per))
+        .zip(forces.chunks(per))
+    {
+        let total: f64 = w.iter().sum();
+        let centre: f64 = x.iter().zip(w).map(|(xk, wk)| xk[1] * wk).sum::<f64>() / total;
+        let force: f64 = f.iter().zip(w).map(|(fk, wk)| wk * fk[0]).sum();
+        moment -= force * (centre - middle);
+    }
+    moment
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -297,6 +297,18 @@ fn cross(a: V3, b: V3) -> V3 {
     ]
 }
 
+/// The centre of length of a filament's nodes `x` (equally spaced): each node weighted by its
+/// share of length, Δs inside and Δs/2 at the ends, as the filament's markers are.
+fn centre_of_length(x: &[V3]) -> V3 {
+    let m = x.len();
+    let mut c = [0.0; 3];
+    for (i, xi) in x.iter().enumerate() {
+        let w = if i == 0 || i == m - 1 { 0.5 } else { 1.0 };
+        c = add(c, scale(*xi, w));
+    }
+    scale(c, 1.0 / (m as f64 - 1.0).max(1.0))
+}
+
 /// What the forces need of a segment besides its ends: the filament's Δs, 1/(length share)
 /// of its two nodes (Δs inside, Δs/2 at a filament's end), its first node (global).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -341,6 +353,15 @@ pub struct InteractionReport {
     /// The acting segment pairs with 0 < h < h_a, by quarter of h_a (`[0]`: h < h_a/4, ...,
     /// `[3]`: 3h_a/4 ≤ h < h_a); with `overlaps`, the distribution of the gaps within h_a.
     pub gap_quarters: [usize; 4],
+    /// The stress the filament pairs' forces carry from one filament's centre to the other's,
+    /// xy component: −Σ_pairs F_x (c_a − c_b)_y over the pairs (F on a, −F on b; c the
+    /// filaments' centres of length, b's moved by the pair's image shift), for the repulsion
+    /// (with the friction, `[0]`) and the lubrication correction (`[1]`), in the units of the
+    /// forces times length. A filament's stresslet about its own centre leaves out its net
+    /// force's moment about the channel; without inertia that net force is the pair forces',
+    /// so these are what the filaments' stresslets miss of the momentum balance (the walls'
+    /// forces are normal to them and carry no x-force).
+    pub centre_virial_xy: [f64; 2],
 }
 
 /// The neighbour search and the forces, with their buffers (nothing allocated per step once
@@ -353,6 +374,8 @@ pub struct Interactions {
     seg: Vec<(V3, V3)>,
     /// Node velocities (Xⁿ − Xⁿ⁻¹)/Δt, all filaments one after another.
     node_vel: Vec<V3>,
+    /// Every filament's centre of length (nodes weighted by their share of length).
+    centres: Vec<V3>,
     owner: Vec<u32>,
     info: Vec<SegmentInfo>,
     cell_of: Vec<u32>,
@@ -397,6 +420,7 @@ impl Interactions {
             params,
             seg: vec![],
             node_vel: vec![],
+            centres: vec![],
             owner: vec![],
             info: vec![],
             cell_of: vec![],
@@ -452,6 +476,7 @@ impl Interactions {
     fn load(&mut self, filaments: &[Filament], dt: f64) {
         self.seg.clear();
         self.node_vel.clear();
+        self.centres.clear();
         self.owner.clear();
         self.info.clear();
         let mut node = 0;
@@ -461,6 +486,7 @@ impl Interactions {
             let v = |j: usize| scale(sub(x[j], x1[j]), 1.0 / dt);
             self.node_vel.extend((0..x.len()).map(v));
             let (m, ds) = (x.len(), f.spacing());
+            self.centres.push(centre_of_length(x));
             let inv_share = |j: usize| {
                 if j == 0 || j == m - 1 {
                     2.0 / ds
@@ -988,14 +1014,23 @@ impl Interactions {
             }
             // Force per unit length on a's side, along n.
             let mut f = scale(n, kc * hdot + slope);
+            let mut friction = [0.0; 3];
             if p.friction > 0.0 && slope != 0.0 {
                 let rel = sub(vp, vq);
                 let tangential = sub(rel, scale(n, dot(rel, n)));
                 let speed = norm(tangential);
                 if speed > 0.0 {
                     let mag = p.friction * slope.abs();
-                    f = add(f, scale(tangential, -mag / speed));
+                    friction = scale(tangential, -mag / speed);
+                    f = add(f, friction);
                 }
+            }
+            // The moments of the repulsion (with the friction) and of the lubrication, apart.
+            let (fa, fb) = (self.owner[q.a] as usize, self.owner[q.b] as usize);
+            let dy = self.centres[fa][1] - (self.centres[fb][1] + q.shift[1]);
+            let parts = [n[0] * slope + friction[0], n[0] * kc * hdot];
+            for (moment, part) in report.centre_virial_xy.iter_mut().zip(parts) {
+                *moment -= weight * ds * part * dy;
             }
             // The contact's share, as force (per length × Δs), to the four nodes, each divided
             // by its share of length.

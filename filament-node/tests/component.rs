@@ -383,3 +383,165 @@ scheme = "explicit"
         "no node came within the ghost radius of the wall"
     );
 }
+
+/// Two filaments along z, their centrelines 1.1 d apart on a diagonal of the shear plane
+/// (inside the repulsion's cut-off 1.25 d), in a channel 2 high; `record` is appended.
+fn diagonal_pair(record: &str) -> Scene {
+    let d = 0.0625;
+    let (dx, dy) = (0.8 * 1.1 * d, 0.6 * 1.1 * d);
+    Scene::from_toml(&format!(
+        r#"
+[run]
+name = "pair"
+steps = 20
+dt = 0.001
+[fluid]
+cells = [16, 16, 16]
+size = [2.0, 2.0, 2.0]
+reynolds = 1.0
+[filaments]
+model = "neutrally-buoyant"
+nodes = 17
+length = 1.0
+bending = 0.05
+diameter = {d:?}
+[filaments.interactions]
+friction = 0.3
+[[filaments.placement]]
+start = [0.8, 0.9, 0.5]
+direction = [0.0, 0.0, 1.0]
+[[filaments.placement]]
+start = [{:?}, {:?}, 0.5]
+direction = [0.0, 0.0, 1.0]
+[coupling]
+scheme = "explicit"
+{record}"#,
+        0.8 + dx,
+        0.9 + dy
+    ))
+    .unwrap()
+}
+
+/// Per step: the diagnostics, the markers the forces were spread at (the step's start), the
+/// forces, and the nodes at the step's start, in a shear u = (y − 1, 0, 0) sampled at them.
+type Coupled = Vec<(Vec<(String, f64)>, Vec<Marker>, Vec<Vec3>, Vec<[f64; 3]>)>;
+
+fn run_coupled(scene: &Scene) -> Coupled {
+    let m = scene.marker_count();
+    let n = m / interfaces::scene::MARKERS_PER_NODE;
+    let mut c = Lifecycled::new(FilamentComponent::new(scene).unwrap());
+    c.enter_initialization_mode().unwrap();
+    let (mut nodes, mut forces, mut markers) = (
+        vec![Vec3::default(); n],
+        vec![Vec3::default(); m],
+        vec![Marker::default(); m],
+    );
+    let mut io = Io {
+        inputs: vec![],
+        outputs: vec![
+            (NODES, PortSliceMut::Vec3(&mut nodes)),
+            (names::MARKERS, PortSliceMut::Marker(&mut markers)),
+        ],
+    };
+    c.exit_initialization_mode(&mut io).unwrap();
+    let dt = scene.run.dt;
+    let mut out = vec![];
+    for k in 0..scene.run.steps {
+        let (start, at) = (markers.clone(), nodes.iter().map(|v| v.v).collect());
+        let shear: Vec<Vec3> = markers
+            .iter()
+            .map(|x| Vec3 {
+                v: [x.position[1] - 1.0, 0.0, 0.0],
+            })
+            .collect();
+        let mut io = Io {
+            inputs: vec![(names::MARKER_VELOCITIES, PortSlice::Vec3(&shear))],
+            outputs: vec![
+                (NODES, PortSliceMut::Vec3(&mut nodes)),
+                (names::MARKER_FORCES, PortSliceMut::Vec3(&mut forces)),
+                (names::MARKERS, PortSliceMut::Marker(&mut markers)),
+            ],
+        };
+        let report = c.do_step(k, k as f64 * dt, dt, &mut io).unwrap();
+        out.push((report.diagnostics, start, forces.clone(), at));
+    }
+    out
+}
+
+#[test]
+fn the_stress_parts_are_recorded_without_changing_a_bit_and_are_the_moments_they_name() {
+    let plain = diagonal_pair("[record]\ncontacts = true\n");
+    let asked = diagonal_pair("[record]\ncontacts = true\nstress_parts = true\n");
+    assert!(asked.record.stress_parts && !plain.record.stress_parts);
+    let (r0, r1) = (run_coupled(&plain), run_coupled(&asked));
+    let c = Lifecycled::new(FilamentComponent::new(&asked).unwrap());
+    let described = c.model_description().diagnostics.clone();
+    assert!(described.len() <= REPORT_VALUES, "{described:?}");
+    let (d, volume) = (0.0625, 8.0);
+    let area = std::f64::consts::FRAC_PI_4 * d * d;
+    let fp = FilamentParams {
+        length: 1.0,
+        bending: 0.05,
+        inertia: Inertia::Inertial { coefficient: 1.0 },
+        gravity: [0.0; 3],
+        ends: [End::Free, End::Free],
+    };
+    let mut p = InteractionParams::paper(d, 16.0, 1.0, [2.0; 3]);
+    p.friction = 0.3;
+    let mut lubricated = 0;
+    for (k, (a, b)) in r0.iter().zip(&r1).enumerate() {
+        // The motion and the forces bit for bit; the same diagnostics, then the three parts.
+        assert_eq!(a.2, b.2, "step {k}: recording the parts changed the forces");
+        let reported: Vec<&String> = b.0.iter().map(|x| &x.0).collect();
+        assert_eq!(described.iter().collect::<Vec<_>>(), reported);
+        assert_eq!(a.0.len() + 3, b.0.len());
+        for (p, q) in a.0.iter().zip(&b.0) {
+            assert!(
+                p.0 == q.0 && (p.1.to_bits() == q.1.to_bits() || p.0.ends_with("seconds")),
+                "{p:?} {q:?}"
+            );
+        }
+        let get = |name: &str| b.0.iter().find(|x| x.0 == name).unwrap().1;
+        // The net-force moment from the markers and forces the fluid received, by hand: per
+        // filament (85 markers) its x-force times its weighted centre's height above y = 1.
+        let (mut want, mut size) = (0.0, 0.0);
+        for (xs, fs) in b.1.chunks(85).zip(b.2.chunks(85)) {
+            let w: f64 = xs.iter().map(|x| x.weight).sum();
+            let cy = xs.iter().map(|x| x.weight * x.position[1]).sum::<f64>() / w;
+            let fx: f64 = xs.iter().zip(fs).map(|(x, f)| x.weight * f.v[0]).sum();
+            want -= fx * (cy - 1.0) / volume;
+            size += (fx * (cy - 1.0) / volume).abs();
+        }
+        let got = get("net_force_moment_xy");
+        assert!(
+            (got - want).abs() <= 1e-13 * size,
+            "step {k}: net_force_moment_xy {got} against {want}"
+        );
+        // The contacts' part: what the interactions find at the step's start, times the
+        // markers' weight per length (the cross-section) over the volume. The first step
+        // starts at rest (no lubrication, no friction: positions alone), so it is compared bit
+        // for bit; later ones need the node velocities, and the lubrication must then act.
+        if k == 0 {
+            let fs: Vec<Filament> =
+                b.3.chunks(17)
+                    .map(|x| Filament::new(fp, x).unwrap())
+                    .collect();
+            let mut it = Interactions::new(p).unwrap();
+            it.search(&fs, 1e-3);
+            let mut forces = vec![[0.0; 3]; 34];
+            let r = it.forces(&fs, &mut forces);
+            let contact = area * r.centre_virial_xy[0] / volume;
+            assert!(
+                contact != 0.0,
+                "the pair placed within the cut-off is not repelled"
+            );
+            assert_eq!(get("contact_stress_xy").to_bits(), contact.to_bits());
+            assert_eq!(get("lubrication_stress_xy"), 0.0, "at rest: no lubrication");
+        }
+        lubricated += usize::from(get("lubrication_stress_xy") != 0.0);
+    }
+    assert!(
+        lubricated > 0,
+        "the shear never drove a lubricated gap: nothing tested"
+    );
+}

@@ -784,3 +784,51 @@ fn a_time_step_that_is_not_positive_and_finite_is_refused() {
         );
     }
 }
+
+#[test]
+fn the_net_force_moment_is_what_the_stresslets_leave_of_the_first_moment_about_the_middle() {
+    // Filament 1: the force dipole of the test above (no net force): no net-force moment.
+    // Filament 2: two markers (weight 2) at y = 1 and 2, both pushed by (0.5, 0, 0): net force
+    // 2 along x at its centre y = 1.5, so about the plane y = 1 the moment is −2 · 0.5 = −1 (by
+    // hand), while its stresslet about its centre has S_xy = 0.
+    let positions = [
+        [0.3, 0.5, 0.1],
+        [0.5, 0.1, 0.4],
+        [1.0, 1.0, 1.0],
+        [3.0, 2.0, 0.5],
+    ];
+    let weights = [1.0, 3.0, 2.0, 2.0];
+    let forces = [
+        [0.6, -1.2, 0.3],
+        [-0.2, 0.4, -0.1],
+        [0.5, 0.0, 0.0],
+        [0.5, 0.0, 0.0],
+    ];
+    let middle = 1.0;
+    let m = filament_node::ibm::net_force_moment_xy(&positions, &weights, &forces, 2, middle);
+    assert!((m - (-1.0)).abs() < 1e-15, "moment {m} against −1 by hand");
+    // With it, the stresslets make the markers' first moment about the plane, summed here
+    // marker by marker: −Σ w F_x (y − 1) = −(1·0.6·(−0.5) + 3·(−0.2)·(−0.9) + 0 + 2·0.5·1).
+    let s = filament_node::ibm::stresslet(&positions, &weights, &forces, 2);
+    let direct: f64 = -positions
+        .iter()
+        .zip(&weights)
+        .zip(&forces)
+        .map(|((x, w), f)| w * f[0] * (x[1] - middle))
+        .sum::<f64>();
+    assert!((direct - (-1.24)).abs() < 1e-15, "{direct}");
+    assert!(
+        (s[0][1] + m - direct).abs() < 1e-15,
+        "S_xy {} + moment {m} against the first moment {direct}",
+        s[0][1]
+    );
+    // Forces without a net part on any filament (a dipole each) have none.
+    let dipoles = [
+        [0.6, -1.2, 0.3],
+        [-0.2, 0.4, -0.1],
+        [0.5, 0.0, 0.0],
+        [-0.5, 0.0, 0.0],
+    ];
+    let z = filament_node::ibm::net_force_moment_xy(&positions, &weights, &dipoles, 2, middle);
+    assert!(z.abs() < 1e-15, "{z}");
+}

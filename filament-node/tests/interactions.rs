@@ -1448,3 +1448,69 @@ fn closest_points_of_segments_are_those_found_by_hand() {
         "nearly parallel: ({s}, {t}), by hand (0.625, 0.25)"
     );
 }
+
+/// −Σ_f F_f,x c_f,y: each filament's net x-force from the per-length nodal `forces` times the
+/// height of its centre of length (the nodes weighted by their share of length, by hand), and
+/// the sum of the magnitudes of its terms.
+fn net_force_moment(fs: &[Filament], forces: &[[f64; 3]]) -> (f64, f64) {
+    let (mut moment, mut size) = (0.0, 0.0);
+    let mut k = 0;
+    for fil in fs {
+        let n = fil.nodes();
+        let (mut fx, mut cy, mut length) = (0.0, 0.0, 0.0);
+        for (i, x) in fil.positions().iter().enumerate() {
+            let l = if i == 0 || i == n - 1 { 0.5 } else { 1.0 } * fil.spacing();
+            fx += forces[k][0] * l;
+            cy += x[1] * l;
+            length += l;
+            k += 1;
+        }
+        moment -= fx * cy / length;
+        size += (fx * cy / length).abs();
+    }
+    (moment, size)
+}
+
+#[test]
+fn the_centre_virial_is_the_moment_of_each_filaments_net_pair_force_about_its_centre_height() {
+    // Only pair forces (no walls): a filament's net force is its pairs', and the pairs' moments
+    // between the centres add up to −Σ_f F_f,x c_f,y. Once with the repulsion (and friction)
+    // alone, once with the lubrication alone: each lands in its own part.
+    let dt = 1e-3;
+    for seed in 20..23 {
+        let fs = random_suspension(seed, 120, dt);
+        for (lubrication, repulsion, friction) in [(false, true, 0.5), (true, false, 0.0)] {
+            let mut p = InteractionParams::paper(D, 16.0, 1.0, BOX);
+            p.walls = false;
+            p.lubrication = lubrication;
+            p.friction = friction;
+            if !repulsion {
+                p.repulsion = None;
+            }
+            let mut it = Interactions::new(p).unwrap();
+            it.search(&fs, dt);
+            let mut forces = vec![[0.0; 3]; fs.len() * 17];
+            let report = it.forces(&fs, &mut forces);
+            let (want, size) = net_force_moment(&fs, &forces);
+            let [contact, lubricated] = report.centre_virial_xy;
+            let (got, other) = if repulsion {
+                (contact, lubricated)
+            } else {
+                (lubricated, contact)
+            };
+            assert!(
+                size > 0.0 && want.abs() > 1e-6 * size,
+                "seed {seed}: nothing to test"
+            );
+            assert_eq!(
+                other, 0.0,
+                "seed {seed}: the part switched off has a moment"
+            );
+            // Round-off: the same products summed in another order, O(100) terms.
+            assert!(
+                (got - want).abs() < 1e-12 * size,
+                "seed {seed} (lubrication {lubrication}): {got} against {want} of {size:e}"
+            );
+        }
+    }
+}

@@ -166,7 +166,7 @@ impl CommandKind {
 }
 
 /// Diagnostic values a report carries (named by the model description).
-pub const REPORT_VALUES: usize = 24;
+pub const REPORT_VALUES: usize = 32;
 /// Bytes of a report's message (UTF-8, zero-padded).
 pub const REPORT_MESSAGE: usize = 240;
 
@@ -284,11 +284,11 @@ mod tests {
         }
         assert_eq!(Fault::from_code(4), None);
         assert_eq!((size_of::<Command>(), align_of::<Command>()), (32, 8));
-        assert_eq!(size_of::<Report>(), 488);
+        assert_eq!(size_of::<Report>(), 552);
         assert_eq!(std::mem::offset_of!(Report, values), 40);
-        assert_eq!(std::mem::offset_of!(Report, message), 232);
-        assert_eq!(std::mem::offset_of!(Report, compute_cpu_ns), 472);
-        assert_eq!(std::mem::offset_of!(Report, publish_cpu_ns), 480);
+        assert_eq!(std::mem::offset_of!(Report, message), 296);
+        assert_eq!(std::mem::offset_of!(Report, compute_cpu_ns), 536);
+        assert_eq!(std::mem::offset_of!(Report, publish_cpu_ns), 544);
         let mut r = Report::default();
         r.set_message("fluid: non-finite velocity à l'étape 3");
         assert_eq!(r.message(), "fluid: non-finite velocity à l'étape 3");

@@ -43,6 +43,7 @@
 //! [record]
 //! interval = 10              # steps between records
 //! contacts = false           # also the contact statistics (needs [filaments.interactions])
+//! stress_parts = false       # also what the filaments' stresslets leave out of the balance
 //! ```
 
 use crate::thickness::Thickness;
@@ -370,6 +371,12 @@ pub struct Record {
     /// `[filaments.interactions]`.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub contacts: bool,
+    /// Also record the parts of the momentum balance that the filaments' stresslets about
+    /// their own centres leave out (`filaments.net_force_moment_xy`, and with
+    /// `[filaments.interactions]` the pair forces' part of it, `filaments.contact_stress_xy`
+    /// and `filaments.lubrication_stress_xy`). Needs a fluid and this project's filament node.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub stress_parts: bool,
 }
 
 impl Default for Record {
@@ -380,6 +387,7 @@ impl Default for Record {
             shapes_interval: None,
             fields_every: None,
             contacts: false,
+            stress_parts: false,
         }
     }
 }
@@ -597,6 +605,19 @@ impl Scene {
             };
             if let Some(allowed) = allowed {
                 return Err(invalid("record.contacts", true, allowed));
+            }
+        }
+        if self.record.stress_parts {
+            let fs = self.filaments.as_ref();
+            let allowed = if self.fluid.is_none() || fs.is_none() {
+                Some("must come with a [fluid] and [filaments]: the parts are those of the coupled filaments' stress")
+            } else if fs.is_some_and(|f| f.command.is_some() || f.fmu.is_some()) {
+                Some("must be recorded by this project's filament node (implementation = \"flexible\" or \"rigid\"): a filaments.command or filaments.fmu node does not report them")
+            } else {
+                None
+            };
+            if let Some(allowed) = allowed {
+                return Err(invalid("record.stress_parts", true, allowed));
             }
         }
         self.coupling.validate()?;

@@ -355,3 +355,29 @@ fn contact_statistics_are_asked_for_only_where_a_filament_node_has_interactions(
     assert_names(&e, "record.contacts");
     assert!(e.to_string().contains("filaments.command"), "{e}");
 }
+
+#[test]
+fn the_stress_parts_are_asked_for_only_of_coupled_filaments_of_this_projects_node() {
+    let reduced = std::fs::read_to_string(scenes_dir().join("suspension-reduced.toml")).unwrap();
+    let asked = reduced.replace("[record]\n", "[record]\nstress_parts = true\n");
+    assert_ne!(asked, reduced, "no [record] in suspension-reduced.toml");
+    let s = Scene::from_toml(&asked).unwrap();
+    assert!(s.record.stress_parts);
+    assert_eq!(Scene::from_toml(&s.to_toml()).unwrap(), s);
+    // Off by default, and then not written: the scene text of a run without it is unchanged.
+    let plain = Scene::from_toml(&reduced).unwrap();
+    assert!(!plain.record.stress_parts);
+    assert!(
+        !plain.to_toml().contains("stress_parts"),
+        "{}",
+        plain.to_toml()
+    );
+    for (node, named) in [
+        ("command = [\"python3\", \"node.py\"]", "filaments.command"),
+        ("fmu = \"model.fmu\"", "filaments.fmu"),
+    ] {
+        let e = refused(&asked.replace("[filaments]\n", &format!("[filaments]\n{node}\n")));
+        assert_names(&e, "record.stress_parts");
+        assert!(e.to_string().contains(named), "{e}");
+    }
+}

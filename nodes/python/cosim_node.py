@@ -37,7 +37,7 @@ if importlib.metadata.version("iceoryx2") != ICEORYX2:
                      f"cosim nodes speak iceoryx2 {ICEORYX2} exactly: "
                      f"pip install iceoryx2=={ICEORYX2}")
 
-REPORT_VALUES = 24
+REPORT_VALUES = 32
 REPORT_MESSAGE = 240
 RESTORE = 1
 ITERATIVE = 1 << 31
@@ -124,7 +124,7 @@ class Report(ctypes.Structure):
 
 
 # The sizes docs/ports.md fixes: a mismatch would be refused by iceoryx2 at open, but say why.
-for _t, _size in [(Vec3, 24), (Marker, 32), (Header, 56), (Command, 32), (Report, 488)]:
+for _t, _size in [(Vec3, 24), (Marker, 32), (Header, 56), (Command, 32), (Report, 552)]:
     assert ctypes.sizeof(_t) == _size and ctypes.alignment(_t) == 8, _t.type_name()
 
 # A state file (docs/ports.md): the magic, the step and the run id (u64, little-endian), then

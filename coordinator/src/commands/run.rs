@@ -73,7 +73,8 @@ pub struct RunArgs {
     #[arg(long)]
     pub checkpoint_every: Option<u64>,
     /// Continue a run from a checkpoint (DIR/checkpoint-<step>.json of the same scene, or of
-    /// the same with fewer steps: the run extended).
+    /// the same with fewer steps: the run extended; the [record] table may differ: what is
+    /// recorded does not change what is simulated).
     #[arg(long)]
     pub restart: Option<PathBuf>,
     /// No progress on stderr.
