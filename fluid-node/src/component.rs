@@ -10,7 +10,7 @@
 use crate::boundary::{Harmonic, Walls};
 use crate::field::Velocity;
 use crate::grid::{Grid, Location};
-use crate::ibm::{interpolate, spread, validate_markers};
+use crate::ibm::{force_moment_xy, interpolate, spread, validate_markers};
 use crate::timestepper::{FluidParams, FluidSolver, FluidState};
 use interfaces::lifecycle::{
     Capabilities, Causality, Component, Io, LifecycleError, ModelDescription, PortDescription,
@@ -46,6 +46,16 @@ const IBM_DIAGNOSTICS: [&str; 5] = [
     "interpolate_seconds",
 ];
 
+/// Added with markers and `record.stress_parts`: what the walls' stresses balance in the
+/// discrete x-momentum. `force_moment_xy`: the moment of the spread x-force about the channel's
+/// middle ([`crate::ibm::force_moment_xy`]). `inner_velocity_difference`: ⟨u⟩ of the last row
+/// of cell centres less that of the first, Δu. Summed by parts over the rows of centres, the
+/// steady plane-averaged balance is (L_y − Δy) τ̄_w Re = Δu + Re L_y (F_xy − ⟨uv⟩) (τ̄_w the
+/// mean of the two walls' stresses, whose discrete flux is the solver's wall row): the viscous
+/// part is the shear between the first and last centres, which differs from γ̇ where the cells
+/// next to the walls shear otherwise.
+const STRESS_PART_DIAGNOSTICS: [&str; 2] = ["force_moment_xy", "inner_velocity_difference"];
+
 pub struct FluidComponent {
     solver: FluidSolver,
     /// v's immersed-boundary stencil at the walls (the scene's `fluid.wall_stencil`).
@@ -57,6 +67,8 @@ pub struct FluidComponent {
     forces: Vec<[f64; 3]>,
     velocities: Vec<[f64; 3]>,
     force_field: Velocity,
+    /// Whether the moment of the spread force is recorded (`record.stress_parts`).
+    stress_parts: bool,
     /// The start of a step that may be repeated (implicit coupling): the solver's step count
     /// then (the solver undoes its step itself) and the markers its forces act at.
     start: Option<(u64, Vec<[f64; 3]>, Vec<f64>)>,
@@ -102,6 +114,7 @@ impl FluidComponent {
         let m = scene.marker_count();
         Ok(FluidComponent {
             force_field: Velocity::zeros(&grid),
+            stress_parts: scene.record.stress_parts,
             solver,
             wall: f.wall_stencil,
             markers: m,
@@ -157,9 +170,15 @@ impl FluidComponent {
         } else {
             &[]
         };
+        let parts: &[&str] = if self.markers > 0 && self.stress_parts {
+            &STRESS_PART_DIAGNOSTICS
+        } else {
+            &[]
+        };
         DIAGNOSTICS
             .iter()
             .chain(ibm)
+            .chain(parts)
             .map(|d| d.to_string())
             .collect()
     }
@@ -232,7 +251,7 @@ impl Component for FluidComponent {
         if !std::mem::take(&mut self.repeating) {
             self.ibm_seconds = [0.0; 2];
         }
-        let (mut spread_seconds, mut spread_force) = (0.0, [0.0; 3]);
+        let (mut spread_seconds, mut spread_force, mut moment) = (0.0, [0.0; 3], 0.0);
         let force = if self.markers > 0 {
             let forces = io.vec3(names::MARKER_FORCES)?;
             if forces.len() != self.markers {
@@ -282,6 +301,9 @@ impl Component for FluidComponent {
                 &self.force_field.w,
             ]
             .map(|c| c.data.iter().sum::<f64>() * dv);
+            if self.stress_parts {
+                moment = force_moment_xy(&grid, &self.force_field.u);
+            }
             Some(&self.force_field)
         } else {
             None
@@ -304,7 +326,11 @@ impl Component for FluidComponent {
                 diagnostics: self
                     .diagnostic_names()
                     .into_iter()
-                    .zip(values.into_iter().chain([f64::NAN; IBM_DIAGNOSTICS.len()]))
+                    .zip(
+                        values.into_iter().chain(
+                            [f64::NAN; IBM_DIAGNOSTICS.len() + STRESS_PART_DIAGNOSTICS.len()],
+                        ),
+                    )
                     .collect(),
                 fault: Some(StepFault {
                     code: Fault::NonFinite,
@@ -312,6 +338,13 @@ impl Component for FluidComponent {
                 }),
             });
         }
+        let parts = if self.stress_parts {
+            let (u, g) = (&self.solver.velocity().u, self.solver.grid());
+            let mean = |j: usize| u.plane_slice(j).iter().sum::<f64>() / g.plane() as f64;
+            [moment, mean(g.ny - 1) - mean(0)]
+        } else {
+            [f64::NAN; 2]
+        };
         let interpolate_seconds = self.receive_markers_and_interpolate(io)?;
         self.ibm_seconds[0] += spread_seconds;
         self.ibm_seconds[1] += interpolate_seconds;
@@ -327,7 +360,7 @@ impl Component for FluidComponent {
             diagnostics: self
                 .diagnostic_names()
                 .into_iter()
-                .zip(values.into_iter().chain(ibm))
+                .zip(values.into_iter().chain(ibm).chain(parts))
                 .collect(),
             fault: None,
         })

@@ -220,3 +220,77 @@ fn a_step_repeated_with_other_markers_gives_the_bits_of_its_last_iteration_taken
     );
     assert!(iterated.get_state().unwrap() == once.get_state().unwrap());
 }
+
+#[test]
+fn the_spread_force_moment_is_recorded_with_stress_parts_without_changing_a_bit() {
+    let plain = scene();
+    let mut asked = plain.clone();
+    asked.record.stress_parts = true;
+    let m = plain.marker_count();
+    let start = line_markers(m, 0.0);
+    let run = |s: &Scene| {
+        let mut c = Lifecycled::new(FluidComponent::new(s).unwrap());
+        c.enter_initialization_mode().unwrap();
+        let mut v = vec![Vec3::default(); m];
+        let mut io = Io {
+            inputs: vec![(names::MARKERS, PortSlice::Marker(&start))],
+            outputs: vec![(names::MARKER_VELOCITIES, PortSliceMut::Vec3(&mut v))],
+        };
+        c.exit_initialization_mode(&mut io).unwrap();
+        let forces = line_forces(m, 1.0);
+        let next = line_markers(m, 0.5);
+        let mut v = vec![Vec3::default(); m];
+        let mut io = Io {
+            inputs: vec![
+                (names::MARKERS, PortSlice::Marker(&next)),
+                (names::MARKER_FORCES, PortSlice::Vec3(&forces)),
+            ],
+            outputs: vec![(names::MARKER_VELOCITIES, PortSliceMut::Vec3(&mut v))],
+        };
+        let r = c.do_step(0, 0.0, 0.01, &mut io).unwrap();
+        let described = c.model_description().diagnostics.clone();
+        (c.get_state().unwrap(), r.diagnostics, described, forces)
+    };
+    let (state0, d0, _, _) = run(&plain);
+    let (state1, d1, described, forces) = run(&asked);
+    assert!(state0 == state1, "recording the moment changed the fluid");
+    assert_eq!(
+        described,
+        d1.iter().map(|x| x.0.clone()).collect::<Vec<_>>()
+    );
+    assert_eq!(d0.len() + 2, d1.len());
+    let get = |name: &str| d1.iter().find(|x| x.0 == name).unwrap().1;
+    // The markers are more than a cell from the walls (y ≈ 0.6 of 2): the markers' own moment
+    // about the middle, −(1/V) Σ w F_x (Y − 1), by hand.
+    let [lx, ly, lz] = plain.fluid.as_ref().unwrap().size;
+    let (mut want, mut size) = (0.0, 0.0);
+    for (x, f) in start.iter().zip(&forces) {
+        let term = x.weight * f.v[0] * (x.position[1] - 0.5 * ly) / (lx * ly * lz);
+        want -= term;
+        size += term.abs();
+    }
+    let got = get("force_moment_xy");
+    assert!(
+        (got - want).abs() < 1e-12 * size,
+        "force_moment_xy {got} against {want}"
+    );
+    // The plane means of u in the first and last rows of centres, from the state's velocity.
+    let mut c = Lifecycled::new(FluidComponent::new(&asked).unwrap());
+    c.enter_initialization_mode().unwrap();
+    let mut v = vec![Vec3::default(); m];
+    let mut io = Io {
+        inputs: vec![(names::MARKERS, PortSlice::Marker(&start))],
+        outputs: vec![(names::MARKER_VELOCITIES, PortSliceMut::Vec3(&mut v))],
+    };
+    c.exit_initialization_mode(&mut io).unwrap();
+    c.set_state(&state1).unwrap();
+    let u = &c.inner().solver().velocity().u;
+    let (plane, rows) = (
+        u.plane_slice(0).len(),
+        u.data.len() / u.plane_slice(0).len(),
+    );
+    let mean = |j: usize| u.plane_slice(j).iter().sum::<f64>() / plane as f64;
+    let du = mean(rows - 1) - mean(0);
+    assert!(du > 0.0, "the Couette start: {du}");
+    assert_eq!(get("inner_velocity_difference").to_bits(), du.to_bits());
+}

@@ -4,7 +4,9 @@ mod common;
 
 use common::{random_velocity, rng};
 use fluid_node::ibm::kernel::{roma, WallStencil};
-use fluid_node::ibm::{interpolate, spread, validate_markers, wall_absorbed_force};
+use fluid_node::ibm::{
+    force_moment_xy, interpolate, spread, validate_markers, wall_absorbed_force,
+};
 use fluid_node::{Component, FluidError, Grid, Velocity};
 use rand::Rng;
 
@@ -602,4 +604,65 @@ fn same_bits_on_any_thread_count(
             "{wall:?}: {threads} threads differ from one"
         );
     }
+}
+
+#[test]
+fn the_spread_x_force_keeps_the_markers_moment_about_the_middle_except_within_a_cell_of_a_wall() {
+    let g = grid();
+    let volume = g.lx * g.ly * g.lz;
+    let middle = 0.5 * g.ly;
+    // Away from the walls (more than a cell: the stencil of u, at cell centres in y, reaches
+    // past a wall only within Δy of it), the kernel's first moment makes the grid's moment the
+    // markers', −(1/V) Σ w F_x (Y − l_y/2), whatever the markers and the wall stencil.
+    let dy = g.dy();
+    let (x, w, f) = random_markers(&g, 300, 41, (dy * 1.001, g.ly - dy * 1.001));
+    let want: f64 = -x
+        .iter()
+        .zip(&w)
+        .zip(&f)
+        .map(|((x, w), f)| w * f[0] * (x[1] - middle))
+        .sum::<f64>()
+        / volume;
+    let size: f64 = x
+        .iter()
+        .zip(&w)
+        .zip(&f)
+        .map(|((x, w), f)| (w * f[0] * (x[1] - middle)).abs())
+        .sum::<f64>()
+        / volume;
+    for wall in [WallStencil::Renormalised, WallStencil::Image] {
+        let mut field = Velocity::zeros(&g);
+        spread(&g, wall, &x, &w, &f, &mut field);
+        let got = force_moment_xy(&g, &field.u);
+        // 300 markers × 27 points: round-off of 1e4 ulps of the sum of magnitudes at most.
+        assert!(
+            (got - want).abs() < 1e-12 * size,
+            "{wall:?}: {got} against {want}"
+        );
+    }
+    // One marker a quarter cell above the bottom wall: u's stencil drops the centre below the
+    // wall and renormalises, so the force acts at the centroid of the two centres inside,
+    // weighted by Roma's φ (by hand), above the marker.
+    let y = 0.25 * dy;
+    let r = y / dy - 0.5; // from the nearest centre, y_0 = Δy/2
+    let (w0, w1) = (roma_by_hand(r), roma_by_hand(1.0 - r));
+    let centroid = (w0 * 0.5 * dy + w1 * 1.5 * dy) / (w0 + w1);
+    assert!(centroid > y);
+    let (fx, weight) = (0.7, 0.3);
+    let mut field = Velocity::zeros(&g);
+    spread(
+        &g,
+        WallStencil::Renormalised,
+        &[[0.55, y, 0.45]],
+        &[weight],
+        &[[fx, 0.0, 0.0]],
+        &mut field,
+    );
+    let got = force_moment_xy(&g, &field.u);
+    let want = -weight * fx * (centroid - middle) / volume;
+    assert!(
+        (got - want).abs() < 1e-14 * want.abs(),
+        "{got} against {want} (the marker's own moment: {})",
+        -weight * fx * (y - middle) / volume
+    );
 }
