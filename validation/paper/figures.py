@@ -50,6 +50,11 @@ def kept(rule):
         if isinstance(r.get("filament_share"), float) and r.get("eta_filaments") and r.get("eta_wall"):
             r["filament_share_err"] = r["filament_share"] * math.hypot(
                 (r.get("eta_filaments_err") or 0) / r["eta_filaments"], (r.get("eta_wall_err") or 0) / r["eta_wall"])
+        if isinstance(r.get("eta_wall"), float) and isinstance(r.get("eta_reynolds"), float):
+            # The filaments' share with the contacts' direct stress (balance/README.md): all of
+            # η_wall that is neither viscous nor Reynolds, as the paper's share counts them.
+            r["share_with_contacts"] = 1 - (1 + r["eta_reynolds"]) / r["eta_wall"]
+            r["share_with_contacts_err"] = (1 + r["eta_reynolds"]) * (r.get("eta_wall_err") or 0) / r["eta_wall"] ** 2
         rows[r["case"]] = r
     return rows
 
@@ -200,9 +205,11 @@ def trends(R):
     pairs, text = across(R, "filament_share", "bt", "re", share("Re "), 2)
     add("… and with Re", "yes (fig_budg b)", text, judge(pairs))
     v = R.get(10.0, 0.5, phi, "filament_share")
-    add("the filament share at Re 10, B̃ 0.5, φ 0.053", "66 % (fig_budg b)",
-        f"{100 * v[0]:.1f} ± {100 * v[1]:.1f} %" if v else "-",
-        ("yes" if abs(100 * v[0] - 66) < max(5, 200 * v[1]) else "no") if v else "not run yet")
+    c = R.get(10.0, 0.5, phi, "share_with_contacts")
+    add("the filament share at Re 10, B̃ 0.5, φ 0.053", "66 % (fig_budg b; with \"lubrication and collision forces\")",
+        f"{100 * c[0]:.1f} ± {100 * c[1]:.1f} % with the contacts' direct stress "
+        f"({100 * v[0]:.1f} ± {100 * v[1]:.1f} % from the stresslets alone; balance/)" if v and c else "-",
+        ("yes" if abs(100 * c[0] - 66) < max(5, 200 * c[1]) else "no") if c else "not run yet")
     pairs, text = across(R, "end_to_end", "re", "bt", lambda s: fmt(s, 4), 1)
     add("the end-to-end distance grows with B̃", "yes (e2e; ≈ 1 at B̃ 0.5)", text, judge(pairs))
     pairs, text = across(R, "end_to_end", "bt", "re", lambda s: fmt(s, 4), 2)
