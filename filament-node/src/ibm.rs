@@ -587,7 +587,8 @@ pub fn stresslet(positions: &[V3], weights: &[f64], forces: &[V3], per: usize) -
 /// the fluid and c_f their weighted centre. [`stresslet`]'s S_xy plus this is the markers' first
 /// moment about the plane y = `middle`, −Σ_k w_k F_k,x (y_k − middle), which the wall stresses
 /// balance (a plane average of the fluid's x-momentum); the two differ wherever a filament's
-/// net force on the fluid is not zero (pair forces, wall contacts, its own inertia).
+/// net force on the fluid has an x part (pair forces, its own inertia; the walls' contact
+/// forces are normal to them and enter the yx and yy parts only).
 pub fn net_force_moment_xy(
     positions: &[V3],
     weights: &[f64],

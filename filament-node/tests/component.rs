@@ -393,7 +393,7 @@ fn diagonal_pair(record: &str) -> Scene {
         r#"
 [run]
 name = "pair"
-steps = 20
+steps = 200
 dt = 0.001
 [fluid]
 cells = [16, 16, 16]
@@ -539,6 +539,19 @@ fn the_stress_parts_are_recorded_without_changing_a_bit_and_are_the_moments_they
             assert_eq!(get("lubrication_stress_xy"), 0.0, "at rest: no lubrication");
         }
         lubricated += usize::from(get("lubrication_stress_xy") != 0.0);
+        // A filament's net force on the fluid is its pair forces' less the rate of change of
+        // its momentum. Started at rest in the shear, the pair's net-force moment oscillates
+        // about the pair forces' for some 20 steps; once the filaments move with the flow
+        // (from step 50: measured, the difference is then 4e-4 … 7e-4 of it, the slow
+        // deceleration of the pair pushed apart) the two agree to 2e-3.
+        let pairs = get("contact_stress_xy") + get("lubrication_stress_xy");
+        let net = get("net_force_moment_xy");
+        if k >= 50 {
+            assert!(
+                (net - pairs).abs() <= 2e-3 * pairs.abs() && pairs != 0.0,
+                "step {k}: net-force moment {net} against the pair forces' {pairs}"
+            );
+        }
     }
     assert!(
         lubricated > 0,

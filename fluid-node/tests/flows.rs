@@ -385,3 +385,45 @@ fn velocity_fluctuations_are_measured_about_the_plane_means() {
         );
     }
 }
+
+#[test]
+fn the_walls_stress_balances_the_force_moment_by_the_discrete_sum_over_the_rows() {
+    // Couette flow with a steady x-force varying across the channel (no v, so no Reynolds
+    // stress), run to its steady state from rest (the slowest mode decays as e^(−π² t/Re):
+    // t = 8 leaves e^−79). Summed by parts over the rows of cell centres, with the solver's
+    // wall row (the same quadratic ghost as the recorded wall stress), the steady balance is
+    // (L_y − Δy) Re τ̄_w = Δu + Re L_y F_xy: the mean wall stress against the force's moment
+    // about the middle (fluid-node's `force_moment_xy`) and the shear between the first and
+    // last centres. It holds to round-off; the continuous form, Re τ̄_w = γ̇ + Re F_xy, only to
+    // O(Δy).
+    let (re, ly) = (0.5, 1.0);
+    let g = Grid::new([8, 16, 8], [1.0, ly, 1.0]).unwrap();
+    let mut s = FluidSolver::new(g, FluidParams::new(re, 0.01, Walls::couette(1.0, ly))).unwrap();
+    let mut force = Velocity::zeros(&g);
+    force.set_from(&g, |c, x| match c {
+        Component::U => 3.0 * (std::f64::consts::TAU * x[1]).cos() + 2.0 * (x[1] - 0.3),
+        _ => 0.0,
+    });
+    for _ in 0..800 {
+        assert!(s.step(Some(&force)).is_finite());
+    }
+    let h = s.health();
+    let tau = 0.5 * (h.wall_shear.bottom[0] + h.wall_shear.top[0]);
+    let f_xy = fluid_node::ibm::force_moment_xy(&g, &force.u);
+    let u = &s.velocity().u;
+    let mean = |j: usize| u.plane_slice(j).iter().sum::<f64>() / g.plane() as f64;
+    let du = mean(g.ny - 1) - mean(0);
+    let dy = g.dy();
+    let lhs = (ly - dy) * re * tau;
+    let rhs = du + re * ly * f_xy;
+    // Round-off: O(100) ulps of the O(1) terms.
+    assert!(
+        (lhs - rhs).abs() < 1e-12,
+        "(L − Δy) Re τ̄ = {lhs} against Δu + Re L F_xy = {rhs}"
+    );
+    let continuous = re * tau - (1.0 + re * f_xy);
+    assert!(
+        continuous.abs() > 1e-6,
+        "the continuous form holds too well ({continuous:e}): the forcing does not test the rows"
+    );
+}

@@ -43,7 +43,7 @@
 //! [record]
 //! interval = 10              # steps between records
 //! contacts = false           # also the contact statistics (needs [filaments.interactions])
-//! stress_parts = false       # also what the filaments' stresslets leave out of the balance
+//! stress_parts = false       # also the parts of the wall-stress balance (validation/paper/balance)
 //! ```
 
 use crate::thickness::Thickness;
@@ -374,7 +374,9 @@ pub struct Record {
     /// Also record the parts of the momentum balance that the filaments' stresslets about
     /// their own centres leave out (`filaments.net_force_moment_xy`, and with
     /// `[filaments.interactions]` the pair forces' part of it, `filaments.contact_stress_xy`
-    /// and `filaments.lubrication_stress_xy`). Needs a fluid and this project's filament node.
+    /// and `filaments.lubrication_stress_xy`), and the fluid's side of the wall-stress
+    /// balance (`fluid.force_moment_xy`, `fluid.inner_velocity_difference`;
+    /// validation/paper/balance). Needs a fluid and this project's filament node.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub stress_parts: bool,
 }

@@ -372,6 +372,12 @@ fn the_stress_parts_are_asked_for_only_of_coupled_filaments_of_this_projects_nod
         "{}",
         plain.to_toml()
     );
+    // Filaments alone: nothing to balance.
+    let alone = std::fs::read_to_string(scenes_dir().join("hanging-filament.toml")).unwrap();
+    assert!(!alone.contains("[fluid]"));
+    let e = refused(&alone.replace("[record]\n", "[record]\nstress_parts = true\n"));
+    assert_names(&e, "record.stress_parts");
+    assert!(e.to_string().contains("[fluid]"), "{e}");
     for (node, named) in [
         ("command = [\"python3\", \"node.py\"]", "filaments.command"),
         ("fmu = \"model.fmu\"", "filaments.fmu"),

@@ -51,8 +51,9 @@ def kept(rule):
             r["filament_share_err"] = r["filament_share"] * math.hypot(
                 (r.get("eta_filaments_err") or 0) / r["eta_filaments"], (r.get("eta_wall_err") or 0) / r["eta_wall"])
         if isinstance(r.get("eta_wall"), float) and isinstance(r.get("eta_reynolds"), float):
-            # The filaments' share with the contacts' direct stress (balance/README.md): all of
-            # η_wall that is neither viscous nor Reynolds, as the paper's share counts them.
+            # All of η_wall that is neither viscous nor Reynolds: over a steady window the
+            # stresslets plus the contacts' direct stress (balance/README.md), as the paper's
+            # filament share counts "lubrication and collision forces".
             r["share_with_contacts"] = 1 - (1 + r["eta_reynolds"]) / r["eta_wall"]
             r["share_with_contacts_err"] = (1 + r["eta_reynolds"]) * (r.get("eta_wall_err") or 0) / r["eta_wall"] ** 2
         rows[r["case"]] = r
@@ -207,8 +208,9 @@ def trends(R):
     v = R.get(10.0, 0.5, phi, "filament_share")
     c = R.get(10.0, 0.5, phi, "share_with_contacts")
     add("the filament share at Re 10, B̃ 0.5, φ 0.053", "66 % (fig_budg b; with \"lubrication and collision forces\")",
-        f"{100 * c[0]:.1f} ± {100 * c[1]:.1f} % with the contacts' direct stress "
-        f"({100 * v[0]:.1f} ± {100 * v[1]:.1f} % from the stresslets alone; balance/)" if v and c else "-",
+        f"{100 * c[0]:.1f} ± {100 * c[1]:.1f} %, all of η_wall neither viscous nor Reynolds (the "
+        f"stresslets and the contacts' direct stress; {100 * v[0]:.1f} ± {100 * v[1]:.1f} % from the "
+        f"stresslets alone; balance/)" if v and c else "-",
         ("yes" if abs(100 * c[0] - 66) < max(5, 200 * c[1]) else "no") if c else "not run yet")
     pairs, text = across(R, "end_to_end", "re", "bt", lambda s: fmt(s, 4), 1)
     add("the end-to-end distance grows with B̃", "yes (e2e; ≈ 1 at B̃ 0.5)", text, judge(pairs))

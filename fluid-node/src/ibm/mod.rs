@@ -312,8 +312,8 @@ pub fn wall_absorbed_force(grid: &Grid, force: &Field) -> [f64; 2] {
 /// −(1/V) Σ ΔV f_u (y − l_y/2) over every u point: the xy moment about the channel's middle of
 /// the x-force spread into the fluid, with the sign of the particle stress (the filament node's
 /// stresslet). The plane average of the fluid's x-momentum balance makes the mean of the two
-/// walls' stresses the mean viscous stress minus the mean Reynolds stress plus this (× Re/γ̇
-/// as η), up to the change of the fluid's own moment over the averaging. Where the kernel keeps
+/// walls' stresses the mean viscous stress minus the mean ⟨uv⟩ plus this (× Re/γ̇ as η;
+/// fluid-node's component.rs, `STRESS_PART_DIAGNOSTICS`, has the discrete form), up to the change of the fluid's own moment over the averaging. Where the kernel keeps
 /// its first moment (away from the walls) it is the markers' own moment, −(1/V) Σ w F_x
 /// (Y − l_y/2); within a cell of a wall the renormalised stencil moves the force's centre
 /// off the wall, and the two differ.

@@ -30,6 +30,7 @@ import pathlib
 import sys
 import tomllib
 
+from mcap.exceptions import EndOfFile, RecordLengthLimitExceeded
 from mcap.stream_reader import StreamReader
 
 HERE = pathlib.Path(__file__).parent
@@ -66,10 +67,16 @@ def save(name, path):
                     except (ValueError, UnicodeDecodeError):
                         continue
                     if isinstance(d, dict) and "filaments" in d and "fluid" in d:
-                        rows.append([d["time"]] + [d[c.split(".")[0]].get(c.split(".")[1], 0.0)
+                        missing = [c for c in RAW if c.split(".")[1] not in d[c.split(".")[0]]]
+                        if missing:
+                            sys.exit(f"{path}: no {', '.join(missing)} in the record at t = "
+                                     f"{d['time']}: recorded without record.stress_parts?")
+                        rows.append([d["time"]] + [d[c.split(".")[0]][c.split(".")[1]]
                                                     for c in RAW])
-        except Exception:  # a run still being written ends mid-record
+        except (EndOfFile, RecordLengthLimitExceeded):  # a run still being written
             pass
+    if scene is None or not rows:
+        sys.exit(f"{path}: no scene or no diagnostics records")
     fluid = scene["fluid"]
     out = HERE / f"{name}.csv"
     with open(out, "w", newline="") as f:
