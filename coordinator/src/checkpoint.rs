@@ -97,13 +97,13 @@ pub fn read(file: &Path, scene: &Scene, names: &[&str]) -> Result<Restart, Strin
     // Compared as read: a field a later cosim added, at its default, is the same scene.
     let read = theirs.to_toml();
     if read != mine {
-        let mut extended = theirs.clone();
+        // Their scene with my records, and with my steps as well.
+        let mut beside = theirs.clone();
+        beside.record = scene.record.clone();
+        let mut extended = beside.clone();
         extended.run.steps = scene.run.steps;
-        extended.record = scene.record.clone();
         if theirs.run.steps > scene.run.steps || extended.to_toml() != mine {
             // Named past the records, which may differ.
-            let mut beside = theirs.clone();
-            beside.record = scene.record.clone();
             let why = scene_difference(&beside.to_toml(), &mine, "in the checkpoint")
                 .unwrap_or_else(|| "the scenes differ".into());
             return Err(format!(

@@ -326,28 +326,13 @@ scheme = "explicit"
     )
     .unwrap();
     let m = s.marker_count();
-    let n = m / interfaces::scene::MARKERS_PER_NODE;
     let towards = vec![
         Vec3 {
             v: [0.0, -5.0, 0.0]
         };
         m
     ];
-    let mut c = Lifecycled::new(FilamentComponent::new(&s).unwrap());
-    c.enter_initialization_mode().unwrap();
-    let (mut nodes, mut forces, mut markers) = (
-        vec![Vec3::default(); n],
-        vec![Vec3::default(); m],
-        vec![Marker::default(); m],
-    );
-    let mut io = Io {
-        inputs: vec![],
-        outputs: vec![
-            (NODES, PortSliceMut::Vec3(&mut nodes)),
-            (names::MARKERS, PortSliceMut::Marker(&mut markers)),
-        ],
-    };
-    c.exit_initialization_mode(&mut io).unwrap();
+    let (mut c, mut nodes, mut forces, mut markers) = initialised(&s);
     let mut on_wall = 0;
     for k in 0..10 {
         let mut io = Io {
@@ -426,12 +411,21 @@ scheme = "explicit"
 /// forces, and the nodes at the step's start, in a shear u = (y − 1, 0, 0) sampled at them.
 type Coupled = Vec<(Vec<(String, f64)>, Vec<Marker>, Vec<Vec3>, Vec<[f64; 3]>)>;
 
-fn run_coupled(scene: &Scene) -> Coupled {
+/// A coupled component of `scene` through its initialisation, with its nodes, marker forces
+/// and markers (those of the first step's start).
+fn initialised(
+    scene: &Scene,
+) -> (
+    Lifecycled<FilamentComponent>,
+    Vec<Vec3>,
+    Vec<Vec3>,
+    Vec<Marker>,
+) {
     let m = scene.marker_count();
     let n = m / interfaces::scene::MARKERS_PER_NODE;
     let mut c = Lifecycled::new(FilamentComponent::new(scene).unwrap());
     c.enter_initialization_mode().unwrap();
-    let (mut nodes, mut forces, mut markers) = (
+    let (mut nodes, forces, mut markers) = (
         vec![Vec3::default(); n],
         vec![Vec3::default(); m],
         vec![Marker::default(); m],
@@ -444,6 +438,11 @@ fn run_coupled(scene: &Scene) -> Coupled {
         ],
     };
     c.exit_initialization_mode(&mut io).unwrap();
+    (c, nodes, forces, markers)
+}
+
+fn run_coupled(scene: &Scene) -> Coupled {
+    let (mut c, mut nodes, mut forces, mut markers) = initialised(scene);
     let dt = scene.run.dt;
     let mut out = vec![];
     for k in 0..scene.run.steps {

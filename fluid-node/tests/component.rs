@@ -163,6 +163,19 @@ fn fluid_step(
         .collect()
 }
 
+/// A component of `scene` through its initialisation, with the markers `start`.
+fn initialised(scene: &Scene, start: &[Marker]) -> Lifecycled<FluidComponent> {
+    let mut c = Lifecycled::new(FluidComponent::new(scene).unwrap());
+    c.enter_initialization_mode().unwrap();
+    let mut v = vec![Vec3::default(); start.len()];
+    let mut io = Io {
+        inputs: vec![(names::MARKERS, PortSlice::Marker(start))],
+        outputs: vec![(names::MARKER_VELOCITIES, PortSliceMut::Vec3(&mut v))],
+    };
+    c.exit_initialization_mode(&mut io).unwrap();
+    c
+}
+
 #[test]
 fn a_step_repeated_with_other_markers_gives_the_bits_of_its_last_iteration_taken_once() {
     // Every iteration of a repeated step must spread at the step's start markers (put back by
@@ -172,17 +185,7 @@ fn a_step_repeated_with_other_markers_gives_the_bits_of_its_last_iteration_taken
     let s = scene();
     let m = s.marker_count();
     let start = line_markers(m, 0.0);
-    let fresh = || {
-        let mut c = Lifecycled::new(FluidComponent::new(&s).unwrap());
-        c.enter_initialization_mode().unwrap();
-        let mut v = vec![Vec3::default(); m];
-        let mut io = Io {
-            inputs: vec![(names::MARKERS, PortSlice::Marker(&start))],
-            outputs: vec![(names::MARKER_VELOCITIES, PortSliceMut::Vec3(&mut v))],
-        };
-        c.exit_initialization_mode(&mut io).unwrap();
-        c
-    };
+    let fresh = || initialised(&s, &start);
     let iterates = [(0.3, 1.0), (0.7, 2.0), (1.1, -1.5)];
     let (last_shift, last_scale) = iterates[2];
     let mut iterated = fresh();
@@ -229,14 +232,7 @@ fn the_spread_force_moment_is_recorded_with_stress_parts_without_changing_a_bit(
     let m = plain.marker_count();
     let start = line_markers(m, 0.0);
     let run = |s: &Scene| {
-        let mut c = Lifecycled::new(FluidComponent::new(s).unwrap());
-        c.enter_initialization_mode().unwrap();
-        let mut v = vec![Vec3::default(); m];
-        let mut io = Io {
-            inputs: vec![(names::MARKERS, PortSlice::Marker(&start))],
-            outputs: vec![(names::MARKER_VELOCITIES, PortSliceMut::Vec3(&mut v))],
-        };
-        c.exit_initialization_mode(&mut io).unwrap();
+        let mut c = initialised(s, &start);
         let forces = line_forces(m, 1.0);
         let next = line_markers(m, 0.5);
         let mut v = vec![Vec3::default(); m];
@@ -249,10 +245,10 @@ fn the_spread_force_moment_is_recorded_with_stress_parts_without_changing_a_bit(
         };
         let r = c.do_step(0, 0.0, 0.01, &mut io).unwrap();
         let described = c.model_description().diagnostics.clone();
-        (c.get_state().unwrap(), r.diagnostics, described, forces)
+        (c.get_state().unwrap(), r.diagnostics, described, forces, c)
     };
-    let (state0, d0, _, _) = run(&plain);
-    let (state1, d1, described, forces) = run(&asked);
+    let (state0, d0, _, _, _) = run(&plain);
+    let (state1, d1, described, forces, c) = run(&asked);
     assert!(state0 == state1, "recording the moment changed the fluid");
     assert_eq!(
         described,
@@ -274,16 +270,8 @@ fn the_spread_force_moment_is_recorded_with_stress_parts_without_changing_a_bit(
         (got - want).abs() < 1e-12 * size,
         "force_moment_xy {got} against {want}"
     );
-    // The plane means of u in the first and last rows of centres, from the state's velocity.
-    let mut c = Lifecycled::new(FluidComponent::new(&asked).unwrap());
-    c.enter_initialization_mode().unwrap();
-    let mut v = vec![Vec3::default(); m];
-    let mut io = Io {
-        inputs: vec![(names::MARKERS, PortSlice::Marker(&start))],
-        outputs: vec![(names::MARKER_VELOCITIES, PortSliceMut::Vec3(&mut v))],
-    };
-    c.exit_initialization_mode(&mut io).unwrap();
-    c.set_state(&state1).unwrap();
+    // The plane means of u in the first and last rows of centres, from the velocity after the
+    // step.
     let u = &c.inner().solver().velocity().u;
     let (plane, rows) = (
         u.plane_slice(0).len(),

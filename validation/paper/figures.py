@@ -420,16 +420,24 @@ def plot(rules):
     plt.close(fig)
 
 
+def batch_mean(v, batches=10):
+    """Mean of the values `v` and the standard error of `batches` batch means (as `cosim
+    report`); NaN for fewer values than batches."""
+    per = len(v) // batches
+    if per == 0:
+        return float("nan"), float("nan")
+    means = [sum(v[b * per:(b + 1) * per]) / per for b in range(batches)]
+    m = sum(means) / batches
+    return sum(v) / len(v), math.sqrt(sum((x - m) ** 2 for x in means) / (batches - 1) / batches)
+
+
 def window(path, col, t0, t1, batches=10):
     """Mean of `col` over t0 ≤ t ≤ t1 of a series.csv, with the standard error of `batches`
-    batch means (as `cosim report`), and the values."""
+    batch means, and the values."""
     v = [float(r[col]) for r in csv.DictReader(open(path)) if t0 <= float(r["time"]) <= t1]
     if len(v) < 2 * batches:
         return None
-    per = len(v) // batches
-    means = [sum(v[b * per:(b + 1) * per]) / per for b in range(batches)]
-    m = sum(means) / batches
-    return sum(v) / len(v), math.sqrt(sum((x - m) ** 2 for x in means) / (batches - 1) / batches), v
+    return (*batch_mean(v, batches), v)
 
 
 D = 1 / 16          # the filaments' diameter (the contact model's gaps are of it, under both rules)

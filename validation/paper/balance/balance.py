@@ -34,6 +34,8 @@ from mcap.exceptions import EndOfFile, RecordLengthLimitExceeded
 from mcap.stream_reader import StreamReader
 
 HERE = pathlib.Path(__file__).parent
+sys.path.insert(0, str(HERE.parent))
+from figures import batch_mean  # noqa: E402  (the campaigns' batch means)
 RAW = (
     "fluid.wall_shear_bottom", "fluid.wall_shear_top", "fluid.mean_uv",
     "fluid.force_moment_xy", "fluid.inner_velocity_difference",
@@ -116,17 +118,6 @@ def derive(r, re, gamma, ly, dy):
                                 + re * ly * (r["fluid.force_moment_xy"] - r["fluid.mean_uv"]))
         / ((ly - dy) * gamma),
     }
-
-
-def batch_mean(xs, batches=10):
-    """Mean and the standard error of `batches` batch means."""
-    n = len(xs) // batches
-    if n == 0:
-        return float("nan"), float("nan")
-    means = [sum(xs[b * n:(b + 1) * n]) / n for b in range(batches)]
-    m = sum(means) / batches
-    var = sum((x - m) ** 2 for x in means) / (batches - 1)
-    return sum(xs) / len(xs), (var / batches) ** 0.5
 
 
 def table(t0):
