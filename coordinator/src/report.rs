@@ -12,6 +12,7 @@
 //!   η_filaments   = Re Σ^f_xy / γ̇                          the stresslet (batchelor1, 1st term)
 //!   η_reynolds    = −Re ⟨u′v′⟩ / γ̇                         the Reynolds stress (2nd term)
 //!   η_stress      = 1 + η_filaments + η_reynolds            to compare with η_wall
+//!   η_particle    = η_wall − 1 − η_reynolds                 the balance's particle stress
 //!   N1 = Re (Σ^f_xx − Σ^f_yy) / γ̇,  N2 = Re (Σ^f_yy − Σ^f_zz) / γ̇
 //! ```
 
@@ -228,11 +229,12 @@ pub fn read(path: &Path) -> Result<Recorded, String> {
 }
 
 /// The derived columns [`derive`] adds (those whose inputs were recorded).
-pub const DERIVED: [&str; 6] = [
+pub const DERIVED: [&str; 7] = [
     "eta_wall",
     "eta_stress",
     "eta_filaments",
     "eta_reynolds",
+    "eta_particle",
     "n1",
     "n2",
 ];
@@ -265,6 +267,20 @@ pub fn derive(series: &mut Series, reynolds: f64, shear_rate: f64, filaments: bo
     let uv = series.column("fluid.mean_uv");
     if let Some(uv) = &uv {
         series.push_column("eta_reynolds", uv.iter().map(|x| -scale * x).collect());
+    }
+    // The particle stress as the residual of the momentum balance: all of η_wall that is
+    // neither the mean viscous stress (1: the walls fix the mean gradient) nor the Reynolds
+    // stress. It holds the stresslets, the stress the contacts carry from filament to filament
+    // (their centre-to-centre moment, which a stresslet about each filament's own centre leaves
+    // out) and the fluid's unsteadiness over the window: the paper's filament contribution,
+    // which "includes also lubrication and collision forces" (validation/paper/balance).
+    if let (Some(eta), Some(uv)) = (series.column("eta_wall"), &uv) {
+        let particle = eta
+            .iter()
+            .zip(uv)
+            .map(|(e, x)| e - 1.0 + scale * x)
+            .collect();
+        series.push_column("eta_particle", particle);
     }
     if let (Some(sxy), Some(uv)) = (&sxy, &uv) {
         let total = sxy
@@ -354,6 +370,7 @@ pub fn write(recorded: &Recorded, out: &Path, from: Option<f64>) -> Result<Value
             "relative_difference": (s - w) / w,
             "viscous_share": 1.0 / w,
             "filament_share": mean("eta_filaments").map(|f| f / w),
+            "particle_share": mean("eta_particle").map(|p| p / w),
             "reynolds_share": mean("eta_reynolds").map(|r| r / w),
         }),
         _ => Value::Null,
@@ -956,6 +973,15 @@ mod tests {
                     "{name}: {got:?} against {want:?}"
                 );
             }
+        }
+        // η_particle = η_wall − 1 − η_reynolds = 2.05 − 1 − 0.02 / 1.05 − 1 + 0.03: a difference
+        // of O(1) values, so its rounding is a few ε of η_wall, not of itself.
+        let particle = s.column("eta_particle").unwrap();
+        for (g, (w, scale)) in particle.iter().zip([(1.03, 2.05), (0.08, 1.05)]) {
+            assert!(
+                (g - w).abs() <= 4.0 * f64::EPSILON * scale,
+                "eta_particle: {particle:?}"
+            );
         }
         // Without filaments the filament stress is zero: η_stress = 1 − Re⟨u′v′⟩/γ̇, N1 = N2 = 0.
         let fluid_only = Series {

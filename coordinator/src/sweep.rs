@@ -535,7 +535,7 @@ pub fn bending_tilde(scene: &Scene) -> Option<f64> {
 
 /// The columns of every row, in order: the case, what it ran, then each average's mean and
 /// standard error, the shares of the stress, the cost.
-pub const COLUMNS: [&str; 41] = [
+pub const COLUMNS: [&str; 44] = [
     "case",
     "status",
     "reynolds",
@@ -558,12 +558,15 @@ pub const COLUMNS: [&str; 41] = [
     "eta_filaments_err",
     "eta_reynolds",
     "eta_reynolds_err",
+    "eta_particle",
+    "eta_particle_err",
     "n1",
     "n1_err",
     "n2",
     "n2_err",
     "viscous_share",
     "filament_share",
+    "particle_share",
     "reynolds_share",
     "end_to_end",
     "end_to_end_err",
@@ -668,7 +671,12 @@ pub fn row(
         let eb = bending_tilde(scene).map_or(f64::NAN, |b| b * length / filaments.max(1) as f64);
         put(&mut r, "bending_energy", "filaments.curvature_integral", eb);
         let b = &rep["viscosity_balance"];
-        for k in ["viscous_share", "filament_share", "reynolds_share"] {
+        for k in [
+            "viscous_share",
+            "filament_share",
+            "particle_share",
+            "reynolds_share",
+        ] {
             r.insert(k.into(), b[k].clone());
         }
         let c = &rep["coupling"]["window"];

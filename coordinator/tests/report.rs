@@ -67,6 +67,7 @@ interval = 4
         ("eta_stress", 1.0),
         ("eta_filaments", 0.0),
         ("eta_reynolds", 0.0),
+        ("eta_particle", 0.0),
         ("n1", 0.0),
         ("n2", 0.0),
     ] {

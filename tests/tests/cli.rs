@@ -142,6 +142,7 @@ print(attached["scene.toml"].decode() == meta["scene"]["toml"])
         "eta_stress",
         "eta_filaments",
         "eta_reynolds",
+        "eta_particle",
         "n1",
         "n2",
     ] {

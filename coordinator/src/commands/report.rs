@@ -63,6 +63,21 @@ pub fn report(
             writeln!(out, "  {name:>14} = {} ± {}", a["mean"], a["stderr"])?;
         }
     }
+    let b = &r["viscosity_balance"];
+    let percent = |k: &str| b[k].as_f64().map(|x| format!("{:.1} %", 100.0 * x));
+    if let (Some(v), Some(f), Some(p), Some(re)) = (
+        percent("viscous_share"),
+        percent("filament_share"),
+        percent("particle_share"),
+        percent("reynolds_share"),
+    ) {
+        writeln!(
+            out,
+            "  stress budget of η_wall: viscous {v}, Reynolds {re}, filaments {p} (the \
+             stresslets {f}, the contacts' direct stress and the window's unsteadiness the \
+             rest)"
+        )?;
+    }
     let c = &r["coupling"]["window"];
     if !c.is_null() {
         writeln!(
