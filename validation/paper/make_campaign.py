@@ -291,8 +291,28 @@ BOX_HEAD = """# The box check of the `{rule}` campaign ({rule}/campaign.toml, is
 """
 
 
-def write_box(rule):
-    """The box cases of `rule`'s campaign as a campaign of their own, kept in the same folder."""
+RIGID_HEAD = """# The rigid-fibre figure's cases with the lubrication correction (issue 28 item 5) from the
+# `{rule}` campaign ({rule}/campaign.toml), run beside it: Re 0.1, B̃ 0.5 at the φ whose cases
+# have not yet run there ({phis}), in the order the lubrication campaign runs
+# their partners without it (lubrication/{rule}/), so that each pair lands together instead of
+# late in the campaign's queue. The same blocks, base and settings, so the same scenes; each
+# completed case is kept in the campaign's own cases/ folder, where its sweep takes it as done
+# (a case's scene is checked there, also by a sweep already running when it is kept). Written
+# by make_campaign.py.
+#
+#   cosim sweep validation/paper/rigid/{rule}/campaign.toml --out validation/paper/rigid/{rule}/out --jobs 1
+#
+"""
+
+# The φ of the rigid-fibre cases with lubrication that each rule's campaign had not run when
+# their side campaign started (the rest are in {rule}/cases).
+RIGID_PHIS = {"grid": (0.0265, 0.0795, 0.106), "nominal": (0.0795, 0.106)}
+
+
+def write_side(rule, folder, head, keep):
+    """The cases of `rule`'s campaign that `keep(re, bt, phi, extra)` selects, in the order of
+    the list it returns them in, as a campaign of their own in `folder`/`rule`, kept in the same
+    cases/ folder as the campaign's."""
     text = HEAD.format(rule=rule, why=WHY[rule], aspect=ASPECT[rule],
                        period=cox_period(ASPECT[rule]), window=WINDOW[rule],
                        check=CHECK_EVERY, tmax=T_MAX, extra="")
@@ -301,12 +321,32 @@ def write_box(rule):
                      ('committed = "cases"', f'committed = "../../{rule}/cases"')):
         assert old in body
         body = body.replace(old, new)
-    blocks = [comment + case(rule, re, bt, phi, extra)
-              for comment, re, bt, phi, extra in cases(rule) if extra == "-box"]
-    assert len(blocks) == 2
-    path = HERE / "box" / rule / "campaign.toml"
+    chosen = [(keep(re, bt, phi, extra), comment + case(rule, re, bt, phi, extra))
+              for comment, re, bt, phi, extra in cases(rule)]
+    blocks = [b for k, b in sorted((k, b) for k, b in chosen if k is not None)]
+    path = HERE / folder / rule / "campaign.toml"
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(BOX_HEAD.format(rule=rule) + body + "\n" + "\n".join(blocks))
+    path.write_text(head + body + "\n" + "\n".join(blocks))
+    return path, len(blocks)
+
+
+def write_box(rule):
+    """The box cases of `rule`'s campaign as a campaign of their own, kept in the same folder."""
+    path, n = write_side(rule, "box", BOX_HEAD.format(rule=rule),
+                         lambda re, bt, phi, extra: (-bt,) if extra == "-box" else None)
+    assert n == 2
+    return path
+
+
+def write_rigid(rule):
+    """The rigid-fibre cases with lubrication not yet run by `rule`'s campaign, beside it, in
+    the lubrication campaign's order."""
+    phis = RIGID_PHIS[rule]
+    order = [phi for phi in LUB_ORDER if phi in phis]
+    path, n = write_side(rule, "rigid", RIGID_HEAD.format(rule=rule, phis=", ".join(f"φ {p:g}" for p in order)),
+                         lambda re, bt, phi, extra: (order.index(phi),)
+                         if (re, bt, extra) == (0.1, 0.5, "") and phi in order else None)
+    assert n == len(phis)
     return path
 
 
@@ -369,6 +409,8 @@ if __name__ == "__main__":
     print(write_paper_dt())
     for rule in RULES:
         print(write_box(rule))
+    for rule in RULES:
+        print(write_rigid(rule))
     if "--costs" in sys.argv:
         for rule in RULES:
             rows = projection(rule)
