@@ -10,8 +10,9 @@ figure coloc), rigid.png and transients.png beside this script.
 
     python3 validation/paper/figures.py
 
-A difference counts when it exceeds twice the combined standard error of the two means
-(`cosim report`'s batch means over each case's steady window); a trend whose differences all
+A difference counts when it exceeds twice the combined standard error of the two means (each
+the larger of `cosim report`'s batch means and the autocorrelation-time estimate, over each
+case's steady window); a trend whose differences all
 have the paper's sign but do not all count is "within errors". A trend is "not established"
 while one of its cases has not run or has not reached its steady state (the row's `ended`).
 """
@@ -41,21 +42,101 @@ def campaign_cases(rule):
     return re.findall(r'^name = "([^"]+)"', text, flags=re.M)
 
 
+# The row's columns whose errors are checked against the series' autocorrelation, and the
+# series.csv column each is the window mean of (bending_energy: of it times a constant).
+ERROR_COLUMNS = {
+    "eta_wall": "eta_wall", "eta_stress": "eta_stress", "eta_filaments": "eta_filaments",
+    "eta_reynolds": "eta_reynolds", "n1": "n1", "n2": "n2",
+    "end_to_end": "filaments.mean_end_to_end", "orientation_deg": "filaments.mean_orientation_deg",
+    "bending_energy": "filaments.curvature_integral",
+}
+# (case, column, autocorrelation error / batch-means error) of every row read: the check.
+ERROR_RATIOS = []
+
+
+def tau_int(v, c=5.0):
+    """The integrated autocorrelation time τ = 1 + 2 Σ_{k ≤ M} ρ(k) of the series `v`, in
+    records, with Sokal's automatic window: the smallest M ≥ c τ(M) (Madras & Sokal 1988,
+    J. Stat. Phys. 50, 109). Var(mean) = τ σ² / n."""
+    import numpy as np
+    x = np.asarray(v, dtype=float)
+    x = x - x.mean()
+    n = len(x)
+    f = np.fft.rfft(x, 2 * n)
+    acf = np.fft.irfft(f * np.conj(f))[:n]
+    if acf[0] == 0:
+        return 1.0
+    rho = acf / acf[0]
+    tau = 1.0
+    for m in range(1, n):
+        tau += 2 * rho[m]
+        if m >= c * tau:
+            break
+    return max(tau, 1.0)
+
+
+def autocorrelation_error(v):
+    """Standard error of the mean of `v` from its integrated autocorrelation time."""
+    n = len(v)
+    m = sum(v) / n
+    var = sum((x - m) ** 2 for x in v) / (n - 1)
+    return math.sqrt(tau_int(v) * var / n)
+
+
+def window_series(r):
+    """The records of a row's series.csv within its window, by column."""
+    path = r["dir"] / "series.csv"
+    if not path.is_file() or not isinstance(r.get("window_from"), (int, float)):
+        return None
+    rows = [x for x in csv.DictReader(open(path))
+            if r["window_from"] <= float(x["time"]) <= r["window_to"]]
+    return {k: [float(x[k]) for x in rows] for k in rows[0]} if len(rows) >= 20 else None
+
+
+def conservative_errors(r):
+    """Each mean's error as the larger of two estimates from the same window: `cosim report`'s
+    10 batch means (in the row) and the integrated autocorrelation time. The two agree within
+    their own scatter (the checks print the ratio), and the larger guards against batches not
+    much longer than the correlation time. Also the errors of the shares."""
+    w = window_series(r)
+    if w is None:
+        return
+    for col, series_col in ERROR_COLUMNS.items():
+        v, batch = w.get(series_col), r.get(col + "_err")
+        if v is None or not isinstance(r.get(col), float) or not isinstance(batch, float):
+            continue
+        scale = 1.0
+        if col == "bending_energy":
+            mean = sum(v) / len(v)
+            scale = r[col] / mean if mean else 0.0
+        auto = abs(scale) * autocorrelation_error(v)
+        if batch > 0:
+            ERROR_RATIOS.append((r["case"], col, auto / batch))
+        r[col + "_err_batches"] = batch
+        r[col + "_err"] = max(batch, auto)
+    if "eta_wall" in w and "eta_reynolds" in w and isinstance(r.get("eta_wall"), float):
+        # The particle stress η_wall − 1 − η_reynolds record by record: its error with the
+        # correlation of the two terms.
+        p = [a - 1 - b for a, b in zip(w["eta_wall"], w["eta_reynolds"])]
+        r["share_with_contacts_err"] = max(batch_mean(p)[1], autocorrelation_error(p)) / r["eta_wall"]
+
+
 def kept(rule):
     """name → row of every committed case of a campaign, with its folder."""
     rows = {}
     for f in sorted((HERE / rule / "cases").glob("*/row.json")):
         r = json.load(open(f))
         r["dir"] = f.parent
-        if isinstance(r.get("filament_share"), float) and r.get("eta_filaments") and r.get("eta_wall"):
-            r["filament_share_err"] = r["filament_share"] * math.hypot(
-                (r.get("eta_filaments_err") or 0) / r["eta_filaments"], (r.get("eta_wall_err") or 0) / r["eta_wall"])
         if isinstance(r.get("eta_wall"), float) and isinstance(r.get("eta_reynolds"), float):
             # All of η_wall that is neither viscous nor Reynolds: over a steady window the
             # stresslets plus the contacts' direct stress (balance/README.md), as the paper's
             # filament share counts "lubrication and collision forces".
             r["share_with_contacts"] = 1 - (1 + r["eta_reynolds"]) / r["eta_wall"]
             r["share_with_contacts_err"] = (1 + r["eta_reynolds"]) * (r.get("eta_wall_err") or 0) / r["eta_wall"] ** 2
+        conservative_errors(r)
+        if isinstance(r.get("filament_share"), float) and r.get("eta_filaments") and r.get("eta_wall"):
+            r["filament_share_err"] = r["filament_share"] * math.hypot(
+                (r.get("eta_filaments_err") or 0) / r["eta_filaments"], (r.get("eta_wall_err") or 0) / r["eta_wall"])
         rows[r["case"]] = r
     return rows
 
@@ -613,6 +694,22 @@ def paper_dt():
                   f"from `nominal` (0) to `grid` (1)")
 
 
+def errors_check():
+    """The error from the integrated autocorrelation time against `cosim report`'s batch means,
+    over every committed case of the two campaigns read so far, column by column."""
+    print("\n### Errors (two estimates of each mean's standard error, from the same window)\n")
+    print("Each mean's error below and in the trends is the larger of the two: `cosim report`'s 10 batch "
+          "means and √(τ σ²/n) with τ the series' integrated autocorrelation time (Sokal's window, "
+          "c = 5). Their ratio, autocorrelation over batch means:\n")
+    print("| column | cases | smallest | median | largest | cases where the batch means' is the smaller |")
+    print("|---|---|---|---|---|---|")
+    for col in ERROR_COLUMNS:
+        q = sorted(x for _, c, x in ERROR_RATIOS if c == col)
+        if q:
+            print(f"| {col} | {len(q)} | {q[0]:.2f} | {q[len(q) // 2]:.2f} | {q[-1]:.2f} | "
+                  f"{sum(x > 1 for x in q)} |")
+
+
 def main():
     rules = [Rule(r) for r in RULES]
     print("### State of the campaigns\n")
@@ -626,6 +723,7 @@ def main():
     print("|---|---|---|---|---|---|---|---|")
     for rule, n, what, col, a, b, e, st in sum((checks(R.rule, R.all) for R in rules), []):
         print(f"| {rule} | {n} | {what} | {col} | {a:.4f} | {b:.4f} | {b - a:+.4f} ({abs(b - a) / e if e else float('inf'):.1f}) | {st} |")
+    errors_check()
     table = {R.rule: trends(R) for R in rules}
     print("\n### Trends\n")
     print("| trend | the paper | `grid` | `nominal` | reproduced with the paper's thickness | holds for a filament of diameter d |")
