@@ -43,12 +43,60 @@ impl Series {
 }
 
 /// Mean of `values` over the records at or after `from`, with the standard error of the mean
-/// from `batches` batch means (None with fewer than two records a batch).
+/// from `batches` batch means (None with fewer than two records a batch), and a second
+/// estimate of it from the window's integrated autocorrelation time.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Average {
     pub mean: f64,
     pub stderr: Option<f64>,
     pub records: usize,
+    /// The integrated autocorrelation time, in records ([`autocorrelation_time`]).
+    pub tau: Option<f64>,
+    /// √(τ σ²/n): the standard error of the mean from τ.
+    pub stderr_autocorrelation: Option<f64>,
+}
+
+/// Sokal's window factor: the autocorrelation is summed up to the first lag M ≥ 5 τ(M).
+pub const SOKAL_WINDOW: f64 = 5.0;
+
+/// Windows shorter than this many autocorrelation times get a warning: both error estimates of
+/// their means are themselves uncertain (Sokal 1997 asks for n ≳ 1000 τ; 50 τ is a common floor).
+pub const TRUSTED_LENGTH: f64 = 50.0;
+
+/// The integrated autocorrelation time τ = 1 + 2 Σ_{k=1}^{M} ρ(k) of `x`, in samples, so that
+/// the variance of its mean is τ σ²/n; the autocorrelation ρ is summed up to the first lag M
+/// with M ≥ c τ(M), c = [`SOKAL_WINDOW`] (Madras & Sokal 1988, J. Stat. Phys. 50, 109, §3.3;
+/// Sokal 1997, "Monte Carlo methods in statistical mechanics", eq. 3.19); at least 1. The
+/// estimate is sound for a series much longer than τ (n ≳ 50 τ; [`TRUSTED_LENGTH`]): about the
+/// mean of its own samples every autocorrelation sums to −1/2 over all lags, so a series that
+/// drifts across the whole window comes out with a short τ. None for fewer than two samples;
+/// 1 for a constant series.
+pub fn autocorrelation_time(x: &[f64]) -> Option<f64> {
+    let n = x.len();
+    if n < 2 {
+        return None;
+    }
+    let mean = x.iter().sum::<f64>() / n as f64;
+    let d: Vec<f64> = x.iter().map(|v| v - mean).collect();
+    let lag = |k: usize| {
+        d[..n - k]
+            .iter()
+            .zip(&d[k..])
+            .map(|(a, b)| a * b)
+            .sum::<f64>()
+    };
+    let c0 = lag(0);
+    if c0 == 0.0 {
+        return Some(1.0);
+    }
+    let mut tau = 1.0;
+    for m in 1..n {
+        tau += 2.0 * lag(m) / c0;
+        if m as f64 >= SOKAL_WINDOW * tau {
+            break;
+        }
+    }
+    Some(tau.max(1.0))
 }
 
 pub fn average(times: &[f64], values: &[f64], from: f64, batches: usize) -> Option<Average> {
@@ -72,10 +120,17 @@ pub fn average(times: &[f64], values: &[f64], from: f64, batches: usize) -> Opti
         let var = means.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (batches - 1) as f64;
         (var / batches as f64).sqrt()
     });
+    let tau = autocorrelation_time(&window);
+    let stderr_autocorrelation = tau.map(|tau| {
+        let var = window.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / (n - 1) as f64;
+        (tau * var / n as f64).sqrt()
+    });
     Some(Average {
         mean,
         stderr,
         records: n,
+        tau,
+        stderr_autocorrelation,
     })
 }
 
@@ -358,7 +413,8 @@ pub fn write(recorded: &Recorded, out: &Path, from: Option<f64>) -> Result<Value
         if let Some(a) = average(&series.times, &v, from, batches) {
             averages.insert(
                 name.clone(),
-                json!({"mean": a.mean, "stderr": a.stderr, "records": a.records}),
+                json!({"mean": a.mean, "stderr": a.stderr, "records": a.records,
+                       "tau_records": a.tau, "stderr_autocorrelation": a.stderr_autocorrelation}),
             );
         }
     }
@@ -928,6 +984,44 @@ mod tests {
         assert!((b.stderr.unwrap() - (sd / 10.0).sqrt()).abs() < 1e-12);
         // Too few records for batches: a mean, no error.
         assert_eq!(average(&t, &t, 195.0, 10).unwrap().stderr, None);
+    }
+
+    #[test]
+    fn the_autocorrelation_time_of_an_ar1_series_is_its_formula() {
+        // x_{i+1} = ρ x_i + ε_i with ε Gaussian: ρ(k) = ρ^k, so τ = 1 + 2 Σ ρ^k = (1 + ρ)/(1 − ρ),
+        // 9 for ρ = 0.8 (the window's truncation, 2 ρ^(M+1)/(1 − ρ) at M ≈ 5τ, is 3e-4). Over
+        // n = 400 000 samples the estimate scatters by τ √(2(2M + 1)/n) ≈ 0.015 τ (Madras &
+        // Sokal, eq. 2.19): 5 % is more than three of that.
+        use rand::SeedableRng;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let (rho, n) = (0.8, 400_000);
+        let mut x = Vec::with_capacity(n);
+        let mut v = 0.0;
+        for _ in 0..n {
+            v = rho * v + normal(&mut rng);
+            x.push(v);
+        }
+        let want = (1.0 + rho) / (1.0 - rho);
+        let tau = autocorrelation_time(&x).unwrap();
+        assert!((tau / want - 1.0).abs() < 0.05, "τ = {tau} against {want}");
+        // Independent samples: τ = 1 within the same scatter (M ≈ 5, √(22/n)).
+        let white: Vec<f64> = (0..n).map(|_| normal(&mut rng)).collect();
+        let tau = autocorrelation_time(&white).unwrap();
+        assert!((tau - 1.0).abs() < 0.05, "τ = {tau} for white noise");
+        // The error of the mean of the AR(1) series: σ² = 1/(1 − ρ²), so √(τ σ²/n).
+        let t: Vec<f64> = (0..n).map(|i| i as f64).collect();
+        let a = average(&t, &x, 0.0, 10).unwrap();
+        let exact = (want / (1.0 - rho * rho) / n as f64).sqrt();
+        let got = a.stderr_autocorrelation.unwrap();
+        assert!((got / exact - 1.0).abs() < 0.06, "{got} against {exact}");
+        assert_eq!(autocorrelation_time(&[1.0; 10]), Some(1.0));
+        assert_eq!(autocorrelation_time(&[1.0]), None);
+    }
+
+    /// A standard normal sample by Box–Muller (the workspace has no rand_distr).
+    fn normal(rng: &mut impl rand::Rng) -> f64 {
+        let (u, v): (f64, f64) = (rng.gen(), rng.gen());
+        (-2.0 * (1.0 - u).ln()).sqrt() * (std::f64::consts::TAU * v).cos()
     }
 
     #[test]

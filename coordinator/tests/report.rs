@@ -159,7 +159,14 @@ fn the_report_reads_the_last_shapes_and_refuses_a_window_too_short_or_outside_th
     let whole = report("0");
     assert!(whole.status.success(), "{}", text(&whole));
     assert!(
-        text(&whole).contains("10 batch means") && !text(&whole).contains("warning"),
+        text(&whole).contains("10 batch means") && !text(&whole).contains("warning: only"),
+        "{}",
+        text(&whole)
+    );
+    // 40 records of one filament's Jeffery orbit, correlated over several records each: fewer
+    // than 50 autocorrelation times, so the errors come with the second warning.
+    assert!(
+        text(&whole).contains("autocorrelation times of eta_wall"),
         "{}",
         text(&whole)
     );

@@ -60,7 +60,30 @@ pub fn report(
     }
     for name in crate::report::DERIVED {
         if let Some(a) = r["averages"].get(name) {
-            writeln!(out, "  {name:>14} = {} ± {}", a["mean"], a["stderr"])?;
+            let by_tau = match (
+                a["tau_records"].as_f64(),
+                a["stderr_autocorrelation"].as_f64(),
+            ) {
+                (Some(tau), Some(e)) => format!(" (± {e:.3e} from τ = {tau:.1} records)"),
+                _ => String::new(),
+            };
+            writeln!(
+                out,
+                "  {name:>14} = {} ± {}{by_tau}",
+                a["mean"], a["stderr"]
+            )?;
+        }
+    }
+    let eta = &r["averages"]["eta_wall"];
+    if let (Some(tau), Some(n)) = (eta["tau_records"].as_f64(), eta["records"].as_f64()) {
+        if n < crate::report::TRUSTED_LENGTH * tau {
+            writeln!(
+                out,
+                "  warning: the window holds {:.0} autocorrelation times of eta_wall (τ = {tau:.1} \
+                 records), fewer than {}: both error estimates are themselves uncertain",
+                n / tau,
+                crate::report::TRUSTED_LENGTH
+            )?;
         }
     }
     let b = &r["viscosity_balance"];
