@@ -52,6 +52,8 @@ ERROR_COLUMNS = {
 }
 # (case, column, autocorrelation error / batch-means error) of every row read: the check.
 ERROR_RATIOS = []
+# (case, the window's length in autocorrelation times of η_wall).
+WINDOW_LENGTHS = []
 
 
 def tau_int(v, c=5.0):
@@ -112,6 +114,8 @@ def conservative_errors(r):
         auto = abs(scale) * autocorrelation_error(v)
         if batch > 0:
             ERROR_RATIOS.append((r["case"], col, auto / batch))
+        if col == "eta_wall":
+            WINDOW_LENGTHS.append((f"{r['dir'].parent.parent.name}/{r['case']}", len(v) / tau_int(v)))
         r[col + "_err_batches"] = batch
         r[col + "_err"] = max(batch, auto)
     if "eta_wall" in w and "eta_reynolds" in w and isinstance(r.get("eta_wall"), float):
@@ -708,6 +712,14 @@ def errors_check():
         if q:
             print(f"| {col} | {len(q)} | {q[0]:.2f} | {q[len(q) // 2]:.2f} | {q[-1]:.2f} | "
                   f"{sum(x > 1 for x in q)} |")
+    if WINDOW_LENGTHS:
+        q = sorted(x for _, x in WINDOW_LENGTHS)
+        short = min(WINDOW_LENGTHS, key=lambda c: c[1])
+        print(f"\nThe steady windows hold {q[0]:.0f} to {q[-1]:.0f} autocorrelation times of η_wall "
+              f"(median {q[len(q) // 2]:.0f}; the shortest: {short[0]}); {sum(x < 50 for x in q)} of "
+              f"{len(q)} hold fewer than the 50 above which either estimate is itself accurate. So each "
+              "error is good to some tens of percent (10 batch means: ±24 % at one standard "
+              "deviation), which is why the larger of the two is used.")
 
 
 def main():
