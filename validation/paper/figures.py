@@ -119,10 +119,12 @@ def conservative_errors(r):
         r[col + "_err_batches"] = batch
         r[col + "_err"] = max(batch, auto)
     if "eta_wall" in w and "eta_reynolds" in w and isinstance(r.get("eta_wall"), float):
-        # The particle stress η_wall − 1 − η_reynolds record by record: its error with the
+        # The share 1 − (1 + η_Re)/η_wall of the two means, linearised about them record by
+        # record (δs = (1 + η_Re) δη_wall/η_wall² − δη_Re/η_wall), so that its error keeps the
         # correlation of the two terms.
-        p = [a - 1 - b for a, b in zip(w["eta_wall"], w["eta_reynolds"])]
-        r["share_with_contacts_err"] = max(batch_mean(p)[1], autocorrelation_error(p)) / r["eta_wall"]
+        ew, er = r["eta_wall"], r["eta_reynolds"]
+        q = [(1 + er) * a / ew ** 2 - b / ew for a, b in zip(w["eta_wall"], w["eta_reynolds"])]
+        r["share_with_contacts_err"] = max(batch_mean(q)[1], autocorrelation_error(q))
 
 
 def kept(rule):
