@@ -692,13 +692,14 @@ pub fn row(
     r
 }
 
-/// The results table as CSV: [`COLUMNS`], one line per row; absent values are empty.
+/// The results table as CSV: [`COLUMNS`], one line per row; absent values are empty, also
+/// the columns a row kept by an earlier build does not have.
 pub fn csv(rows: &[serde_json::Map<String, Value>]) -> String {
     let mut s = COLUMNS.join(",") + "\n";
     for r in rows {
         let cells: Vec<String> = COLUMNS
             .iter()
-            .map(|c| match &r[*c] {
+            .map(|c| match r.get(*c).unwrap_or(&Value::Null) {
                 Value::Null => String::new(),
                 Value::String(t) => {
                     if t.contains([',', '"', '\n']) {
@@ -1220,5 +1221,36 @@ filaments.bending = 6.52
         let lines: Vec<&str> = text.lines().collect();
         assert_eq!(lines[0], COLUMNS.join(","));
         assert!(lines[1].starts_with("a,\"failed: fluid at step 3: x, y\",0.1,1629.7,"));
+    }
+
+    #[test]
+    fn a_row_kept_by_an_earlier_build_without_some_columns_gets_them_empty() {
+        // A committed row.json from before a column existed: its line has every column, the
+        // missing ones empty, and the others where they were.
+        let s = Scene::from_toml(BASE).unwrap();
+        let run = CaseRun {
+            name: "old".into(),
+            status: "completed".into(),
+            segments: 1,
+            joined: Joined::default(),
+            wall_seconds: 1.5,
+            steps: 3,
+            ended: None,
+        };
+        let mut r = row(&s, &run, None, None, 1);
+        let dropped = ["eta_particle", "eta_particle_err", "particle_share"];
+        for c in dropped {
+            r.remove(c);
+        }
+        r.insert("eta_wall".into(), json!(2.5));
+        let text = csv(&[r]);
+        let lines: Vec<&str> = text.lines().collect();
+        let cells: Vec<&str> = lines[1].split(',').collect();
+        assert_eq!(cells.len(), COLUMNS.len(), "{}", lines[1]);
+        let at = |name: &str| cells[COLUMNS.iter().position(|c| *c == name).unwrap()];
+        assert_eq!(at("eta_wall"), "2.5");
+        for c in dropped {
+            assert_eq!(at(c), "", "{c}");
+        }
     }
 }
