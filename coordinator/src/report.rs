@@ -56,21 +56,25 @@ pub struct Average {
     pub stderr_autocorrelation: Option<f64>,
 }
 
-/// Sokal's window factor: the autocorrelation is summed up to the first lag M ≥ 5 τ(M).
+/// The automatic window's factor: the autocorrelation is summed up to the first lag
+/// M ≥ 5 τ(M), with τ = 1 + 2 Σ ρ (emcee's convention and factor: Foreman-Mackey et al. 2013,
+/// PASP 125, 306; Goodman & Weare 2010). In Madras & Sokal's τ_int = 1/2 + Σ ρ = τ/2 this is
+/// their c = 10.
 pub const SOKAL_WINDOW: f64 = 5.0;
 
 /// Windows shorter than this many autocorrelation times get a warning: both error estimates of
-/// their means are themselves uncertain (Sokal 1997 asks for n ≳ 1000 τ; 50 τ is a common floor).
+/// their means are themselves uncertain (emcee's documentation asks for n ≳ 50 τ).
 pub const TRUSTED_LENGTH: f64 = 50.0;
 
 /// The integrated autocorrelation time τ = 1 + 2 Σ_{k=1}^{M} ρ(k) of `x`, in samples, so that
 /// the variance of its mean is τ σ²/n; the autocorrelation ρ is summed up to the first lag M
-/// with M ≥ c τ(M), c = [`SOKAL_WINDOW`] (Madras & Sokal 1988, J. Stat. Phys. 50, 109, §3.3;
-/// Sokal 1997, "Monte Carlo methods in statistical mechanics", eq. 3.19); at least 1. The
-/// estimate is sound for a series much longer than τ (n ≳ 50 τ; [`TRUSTED_LENGTH`]): about the
-/// mean of its own samples every autocorrelation sums to −1/2 over all lags, so a series that
-/// drifts across the whole window comes out with a short τ. None for fewer than two samples;
-/// 1 for a constant series.
+/// with M ≥ c τ(M), c = [`SOKAL_WINDOW`] (the automatic window of Madras & Sokal 1988,
+/// J. Stat. Phys. 50, 109, §3.3, in the convention of [`SOKAL_WINDOW`]); at least 1. The
+/// estimate runs low on a series not much longer than τ: about the mean of its own samples the
+/// autocorrelations sum to −1/2 over all lags, which takes of the order of 10 τ/n off τ (an
+/// AR(1) series of 38 τ gives about 0.85 τ, of 13 τ about 0.55 τ), and a series that drifts
+/// across the whole window comes out with a short τ. Hence the warning below
+/// [`TRUSTED_LENGTH`] τ. None for fewer than two samples; 1 for a constant series.
 pub fn autocorrelation_time(x: &[f64]) -> Option<f64> {
     let n = x.len();
     if n < 2 {
@@ -327,7 +331,9 @@ pub fn derive(series: &mut Series, reynolds: f64, shear_rate: f64, filaments: bo
     // neither the mean viscous stress (1: the walls fix the mean gradient) nor the Reynolds
     // stress. It holds the stresslets, the stress the contacts carry from filament to filament
     // (their centre-to-centre moment, which a stresslet about each filament's own centre leaves
-    // out) and the fluid's unsteadiness over the window: the paper's filament contribution,
+    // out), the fluid's unsteadiness over the window and the walls' discretisation (the
+    // kernel's cut, the one-sided wall rows: ±0.002 of η, validation/paper/balance): the paper's
+    // filament contribution,
     // which "includes also lubrication and collision forces" (validation/paper/balance).
     if let (Some(eta), Some(uv)) = (series.column("eta_wall"), &uv) {
         let particle = eta
@@ -989,12 +995,12 @@ mod tests {
     #[test]
     fn the_autocorrelation_time_of_an_ar1_series_is_its_formula() {
         // x_{i+1} = ρ x_i + ε_i with ε Gaussian: ρ(k) = ρ^k, so τ = 1 + 2 Σ ρ^k = (1 + ρ)/(1 − ρ),
-        // 9 for ρ = 0.8 (the window's truncation, 2 ρ^(M+1)/(1 − ρ) at M ≈ 5τ, is 3e-4). Over
-        // n = 400 000 samples the estimate scatters by τ √(2(2M + 1)/n) ≈ 0.015 τ (Madras &
-        // Sokal, eq. 2.19): 5 % is more than three of that.
+        // 9 for ρ = 0.8 (the window's truncation, 2 ρ^(M+1)/(1 − ρ) at M = 45, is 4e-4; the bias
+        // of the mean's subtraction, ≈ τ/n, is 1e-5). Over n = 10⁶ samples the estimate
+        // scatters by τ √(2(2M + 1)/n) = 0.013 τ (Madras & Sokal, eq. 2.19): 5 % is 3.7 of that.
         use rand::SeedableRng;
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
-        let (rho, n) = (0.8, 400_000);
+        let (rho, n) = (0.8, 1_000_000);
         let mut x = Vec::with_capacity(n);
         let mut v = 0.0;
         for _ in 0..n {
@@ -1004,7 +1010,7 @@ mod tests {
         let want = (1.0 + rho) / (1.0 - rho);
         let tau = autocorrelation_time(&x).unwrap();
         assert!((tau / want - 1.0).abs() < 0.05, "τ = {tau} against {want}");
-        // Independent samples: τ = 1 within the same scatter (M ≈ 5, √(22/n)).
+        // Independent samples: τ = 1 within the same scatter (M ≈ 5, √(22/n) = 0.005).
         let white: Vec<f64> = (0..n).map(|_| normal(&mut rng)).collect();
         let tau = autocorrelation_time(&white).unwrap();
         assert!((tau - 1.0).abs() < 0.05, "τ = {tau} for white noise");
@@ -1013,7 +1019,8 @@ mod tests {
         let a = average(&t, &x, 0.0, 10).unwrap();
         let exact = (want / (1.0 - rho * rho) / n as f64).sqrt();
         let got = a.stderr_autocorrelation.unwrap();
-        assert!((got / exact - 1.0).abs() < 0.06, "{got} against {exact}");
+        // It scatters by half τ's 1.3 % and σ²'s √(2τ/n) = 0.4 %: 4 % is about five of that.
+        assert!((got / exact - 1.0).abs() < 0.04, "{got} against {exact}");
         assert_eq!(autocorrelation_time(&[1.0; 10]), Some(1.0));
         assert_eq!(autocorrelation_time(&[1.0]), None);
     }

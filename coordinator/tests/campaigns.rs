@@ -83,8 +83,8 @@ fn every_committed_campaign_builds_every_case_scene() {
             keeping.push((path.clone(), own, campaign, folder, scenes));
         }
     }
-    // Two campaigns that keep their cases in one folder (the box checks and the rigid-fibre
-    // cases run beside their campaign) judge them alike, and a case both hold has one scene: a sweep takes a kept
+    // Two campaigns that keep their cases in one folder (the box checks and the
+    // rigid-fibre cases run beside their campaign) judge them alike, and a case both hold has one scene: a sweep takes a kept
     // case as done only when its scene is the case's.
     for (i, (p, own, c, folder, scenes)) in keeping.iter().enumerate() {
         for (q, _, d, other, theirs) in &keeping[i + 1..] {

@@ -163,8 +163,8 @@ fn the_report_reads_the_last_shapes_and_refuses_a_window_too_short_or_outside_th
         "{}",
         text(&whole)
     );
-    // 40 records of one filament's Jeffery orbit, correlated over several records each: fewer
-    // than 50 autocorrelation times, so the errors come with the second warning.
+    // 40 records are fewer than 50 autocorrelation times whatever τ (≥ 1): the errors come with
+    // the second warning.
     assert!(
         text(&whole).contains("autocorrelation times of eta_wall"),
         "{}",

@@ -96,9 +96,9 @@ pub fn report(
     ) {
         writeln!(
             out,
-            "  stress budget of η_wall: viscous {v}, Reynolds {re}, filaments {p} (the \
-             stresslets {f}, the contacts' direct stress and the window's unsteadiness the \
-             rest)"
+            "  stress budget of η_wall: viscous {v}, Reynolds {re}, particles {p} (the \
+             balance's residual: the stresslets {f}; the rest the contacts' direct stress, the \
+             window's unsteadiness and the walls' discretisation)"
         )?;
     }
     let c = &r["coupling"]["window"];
