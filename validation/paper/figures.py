@@ -12,7 +12,8 @@ figure coloc), rigid.png and transients.png beside this script.
 
 A difference counts when it exceeds twice the combined standard error of the two means (each
 the larger of `cosim report`'s batch means and the autocorrelation-time estimate, over each
-case's steady window); a trend whose differences all
+case's steady window; the paper-dt comparison, over a fixed short window, uses the batch means
+alone); a trend whose differences all
 have the paper's sign but do not all count is "within errors". A trend is "not established"
 while one of its cases has not run or has not reached its steady state (the row's `ended`).
 """
@@ -97,9 +98,10 @@ def window_series(r):
 
 def conservative_errors(r):
     """Each mean's error as the larger of two estimates from the same window: `cosim report`'s
-    10 batch means (in the row) and the integrated autocorrelation time. The two agree within
-    their own scatter (the checks print the ratio), and the larger guards against batches not
-    much longer than the correlation time. Also the errors of the shares."""
+    10 batch means (in the row) and the integrated autocorrelation time. Both run low on a
+    window of a few tens of correlation times (the τ estimate by 10–45 % at 13–38 τ, on AR(1)
+    series; batches of a few τ each likewise), and each scatters by tens of percent, so the
+    larger is the safer (errors_check prints their ratio). Also the errors of the shares."""
     w = window_series(r)
     if w is None:
         return
@@ -125,6 +127,11 @@ def conservative_errors(r):
         ew, er = r["eta_wall"], r["eta_reynolds"]
         q = [(1 + er) * a / ew ** 2 - b / ew for a, b in zip(w["eta_wall"], w["eta_reynolds"])]
         r["share_with_contacts_err"] = max(batch_mean(q)[1], autocorrelation_error(q))
+        if "eta_filaments" in w and isinstance(r.get("eta_filaments"), float):
+            # The stresslets' share η_f/η_wall linearised likewise: δs = δη_f/η_wall − η_f δη_wall/η_wall².
+            ef = r["eta_filaments"]
+            q = [f / ew - ef * a / ew ** 2 for a, f in zip(w["eta_wall"], w["eta_filaments"])]
+            r["filament_share_err"] = max(batch_mean(q)[1], autocorrelation_error(q))
 
 
 def kept(rule):
@@ -136,13 +143,16 @@ def kept(rule):
         if isinstance(r.get("eta_wall"), float) and isinstance(r.get("eta_reynolds"), float):
             # All of η_wall that is neither viscous nor Reynolds: over a steady window the
             # stresslets plus the contacts' direct stress (balance/README.md), as the paper's
-            # filament share counts "lubrication and collision forces".
+            # filament share counts "lubrication and collision forces". Its error comes from
+            # the series (conservative_errors); without one, from η_wall's alone.
             r["share_with_contacts"] = 1 - (1 + r["eta_reynolds"]) / r["eta_wall"]
             r["share_with_contacts_err"] = (1 + r["eta_reynolds"]) * (r.get("eta_wall_err") or 0) / r["eta_wall"] ** 2
-        conservative_errors(r)
         if isinstance(r.get("filament_share"), float) and r.get("eta_filaments") and r.get("eta_wall"):
+            # Without a series: the two errors as if independent (an overestimate: the
+            # stresslets and the wall stress fluctuate together).
             r["filament_share_err"] = r["filament_share"] * math.hypot(
                 (r.get("eta_filaments_err") or 0) / r["eta_filaments"], (r.get("eta_wall_err") or 0) / r["eta_wall"])
+        conservative_errors(r)
         rows[r["case"]] = r
     return rows
 
@@ -614,6 +624,7 @@ def lubrication(rules):
             for label, folder in (("without", lub / f"{n}-nolub"), ("again", lub / f"{n}-lub")):
                 if (folder / "row.json").exists():
                     runs[label] = json.load(open(folder / "row.json")) | {"dir": folder}
+                    conservative_errors(runs[label])
             steady = {x: r for x, r in runs.items() if r and settled(r)}
             shapes = next((r["dir"] / "shapes.csv" for r in runs.values()
                            if r and (r["dir"] / "shapes.csv").exists()), None)
@@ -702,11 +713,12 @@ def paper_dt():
 
 def errors_check():
     """The error from the integrated autocorrelation time against `cosim report`'s batch means,
-    over every committed case of the two campaigns read so far, column by column."""
+    over every committed case of the two campaigns and the lubrication campaigns, column by
+    column."""
     print("\n### Errors (two estimates of each mean's standard error, from the same window)\n")
-    print("Each mean's error below and in the trends is the larger of the two: `cosim report`'s 10 batch "
-          "means and √(τ σ²/n) with τ the series' integrated autocorrelation time (Sokal's window, "
-          "c = 5). Their ratio, autocorrelation over batch means:\n")
+    print("Each mean's error in the tables above is the larger of the two: `cosim report`'s 10 batch "
+          "means and √(τ σ²/n) with τ = 1 + 2 Σ ρ the series' integrated autocorrelation time (the "
+          "automatic window M ≥ 5 τ, emcee's convention). Their ratio, autocorrelation over batch means:\n")
     print("| column | cases | smallest | median | largest | cases where the batch means' is the smaller |")
     print("|---|---|---|---|---|---|")
     for col in ERROR_COLUMNS:
@@ -719,9 +731,10 @@ def errors_check():
         short = min(WINDOW_LENGTHS, key=lambda c: c[1])
         print(f"\nThe steady windows hold {q[0]:.0f} to {q[-1]:.0f} autocorrelation times of η_wall "
               f"(median {q[len(q) // 2]:.0f}; the shortest: {short[0]}); {sum(x < 50 for x in q)} of "
-              f"{len(q)} hold fewer than the 50 above which either estimate is itself accurate. So each "
-              "error is good to some tens of percent (10 batch means: ±24 % at one standard "
-              "deviation), which is why the larger of the two is used.")
+              f"{len(q)} hold fewer than the 50 above which either estimate is itself accurate. At these "
+              "lengths the τ estimate runs low (on AR(1) series by about 15 % at 38 τ and 45 % at 13 τ), "
+              "and 10 batch means scatter by ±24 % at one standard deviation: each error is good to "
+              "some tens of percent, which is why the larger of the two is used.")
 
 
 def main():
@@ -737,7 +750,6 @@ def main():
     print("|---|---|---|---|---|---|---|---|")
     for rule, n, what, col, a, b, e, st in sum((checks(R.rule, R.all) for R in rules), []):
         print(f"| {rule} | {n} | {what} | {col} | {a:.4f} | {b:.4f} | {b - a:+.4f} ({abs(b - a) / e if e else float('inf'):.1f}) | {st} |")
-    errors_check()
     table = {R.rule: trends(R) for R in rules}
     print("\n### Trends\n")
     print("| trend | the paper | `grid` | `nominal` | reproduced with the paper's thickness | holds for a filament of diameter d |")
@@ -745,6 +757,7 @@ def main():
     for g, n in zip(table["grid"], table["nominal"]):
         print(f"| {g[0]} | {g[1]} | {g[2]} | {n[2]} | {yes_no(g[3])} | {yes_no(n[3])} |")
     lubrication(rules)
+    errors_check()
     paper_dt()
     plot(rules)
 

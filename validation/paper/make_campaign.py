@@ -310,9 +310,9 @@ RIGID_PHIS = {"grid": (0.0265, 0.0795, 0.106), "nominal": (0.0795, 0.106)}
 
 
 def write_side(rule, folder, head, keep):
-    """The cases of `rule`'s campaign that `keep(re, bt, phi, extra)` selects, in the order of
-    the list it returns them in, as a campaign of their own in `folder`/`rule`, kept in the same
-    cases/ folder as the campaign's."""
+    """The cases of `rule`'s campaign for which `keep(re, bt, phi, extra)` returns a sort key
+    (None: left out), in the order of the keys, as a campaign of their own in `folder`/`rule`,
+    kept in the same cases/ folder as the campaign's."""
     text = HEAD.format(rule=rule, why=WHY[rule], aspect=ASPECT[rule],
                        period=cox_period(ASPECT[rule]), window=WINDOW[rule],
                        check=CHECK_EVERY, tmax=T_MAX, extra="")
