@@ -332,9 +332,8 @@ pub fn derive(series: &mut Series, reynolds: f64, shear_rate: f64, filaments: bo
     // stress. It holds the stresslets, the stress the contacts carry from filament to filament
     // (their centre-to-centre moment, which a stresslet about each filament's own centre leaves
     // out), the fluid's unsteadiness over the window and the walls' discretisation (the
-    // kernel's cut, the one-sided wall rows: ±0.002 of η, validation/paper/balance): the paper's
-    // filament contribution,
-    // which "includes also lubrication and collision forces" (validation/paper/balance).
+    // kernel's cut, the one-sided wall rows: ±0.002 of η; validation/paper/balance). It is the
+    // paper's filament contribution, which "includes also lubrication and collision forces".
     if let (Some(eta), Some(uv)) = (series.column("eta_wall"), &uv) {
         let particle = eta
             .iter()

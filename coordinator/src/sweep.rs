@@ -1203,19 +1203,29 @@ filaments.bending = 6.52
         assert!((bending_tilde(&s).unwrap() - 0.02).abs() < 1e-4);
     }
 
-    #[test]
-    fn the_results_table_has_every_column_and_quotes_what_needs_it() {
-        let s = Scene::from_toml(BASE).unwrap();
-        let run = CaseRun {
-            name: "a".into(),
-            status: "failed: fluid at step 3: x, y".into(),
+    /// A case that ran 3 steps in one segment of 1.5 s, without a report.
+    fn three_steps(name: &str, status: &str) -> CaseRun {
+        CaseRun {
+            name: name.into(),
+            status: status.into(),
             segments: 1,
             joined: Joined::default(),
             wall_seconds: 1.5,
             steps: 3,
             ended: None,
-        };
-        let r = row(&s, &run, None, None, 1);
+        }
+    }
+
+    #[test]
+    fn the_results_table_has_every_column_and_quotes_what_needs_it() {
+        let s = Scene::from_toml(BASE).unwrap();
+        let r = row(
+            &s,
+            &three_steps("a", "failed: fluid at step 3: x, y"),
+            None,
+            None,
+            1,
+        );
         assert_eq!(r.len(), COLUMNS.len());
         let text = csv(&[r]);
         let lines: Vec<&str> = text.lines().collect();
@@ -1228,16 +1238,7 @@ filaments.bending = 6.52
         // A committed row.json from before a column existed: its line has every column, the
         // missing ones empty, and the others where they were.
         let s = Scene::from_toml(BASE).unwrap();
-        let run = CaseRun {
-            name: "old".into(),
-            status: "completed".into(),
-            segments: 1,
-            joined: Joined::default(),
-            wall_seconds: 1.5,
-            steps: 3,
-            ended: None,
-        };
-        let mut r = row(&s, &run, None, None, 1);
+        let mut r = row(&s, &three_steps("old", "completed"), None, None, 1);
         let dropped = ["eta_particle", "eta_particle_err", "particle_share"];
         for c in dropped {
             r.remove(c);

@@ -59,8 +59,10 @@ WINDOW_LENGTHS = []
 
 def tau_int(v, c=5.0):
     """The integrated autocorrelation time τ = 1 + 2 Σ_{k ≤ M} ρ(k) of the series `v`, in
-    records, with Sokal's automatic window: the smallest M ≥ c τ(M) (Madras & Sokal 1988,
-    J. Stat. Phys. 50, 109). Var(mean) = τ σ² / n."""
+    records, with the automatic window: the smallest M ≥ c τ(M) (Madras & Sokal 1988, J. Stat.
+    Phys. 50, 109, in emcee's convention: their c = 10). Var(mean) = τ σ² / n. The same as
+    `cosim report`'s (coordinator/src/report.rs, autocorrelation_time), for the committed rows
+    written before it reported τ."""
     import numpy as np
     x = np.asarray(v, dtype=float)
     x = x - x.mean()
@@ -78,12 +80,13 @@ def tau_int(v, c=5.0):
     return max(tau, 1.0)
 
 
-def autocorrelation_error(v):
-    """Standard error of the mean of `v` from its integrated autocorrelation time."""
+def autocorrelation_error(v, tau=None):
+    """Standard error of the mean of `v` from its integrated autocorrelation time `tau`
+    (tau_int's, when not given)."""
     n = len(v)
     m = sum(v) / n
     var = sum((x - m) ** 2 for x in v) / (n - 1)
-    return math.sqrt(tau_int(v) * var / n)
+    return math.sqrt((tau_int(v) if tau is None else tau) * var / n)
 
 
 def window_series(r):
@@ -113,11 +116,12 @@ def conservative_errors(r):
         if col == "bending_energy":
             mean = sum(v) / len(v)
             scale = r[col] / mean if mean else 0.0
-        auto = abs(scale) * autocorrelation_error(v)
+        tau = tau_int(v)
+        auto = abs(scale) * autocorrelation_error(v, tau)
         if batch > 0:
             ERROR_RATIOS.append((r["case"], col, auto / batch))
         if col == "eta_wall":
-            WINDOW_LENGTHS.append((f"{r['dir'].parent.parent.name}/{r['case']}", len(v) / tau_int(v)))
+            WINDOW_LENGTHS.append((f"{r['dir'].parent.parent.name}/{r['case']}", len(v) / tau))
         r[col + "_err_batches"] = batch
         r[col + "_err"] = max(batch, auto)
     if "eta_wall" in w and "eta_reynolds" in w and isinstance(r.get("eta_wall"), float):
