@@ -55,6 +55,21 @@ ERROR_COLUMNS = {
 ERROR_RATIOS = []
 # (case, the window's length in autocorrelation times of η_wall).
 WINDOW_LENGTHS = []
+# The quantities whose drift over each steady window is measured (drift_check): the row's
+# column and how its record-by-record series is made from series.csv.
+DRIFT_COLUMNS = {
+    "eta_wall": lambda w: w["eta_wall"],
+    "n1": lambda w: w["n1"],
+    "share_with_contacts": lambda w: [1 - (1 + r) / e for e, r in zip(w["eta_wall"], w["eta_reynolds"])],
+    "filament_share": lambda w: [f / e for e, f in zip(w["eta_wall"], w["eta_filaments"])],
+    "end_to_end": lambda w: w["filaments.mean_end_to_end"],
+    "bending_energy": lambda w: w["filaments.curvature_integral"],
+    "orientation_deg": lambda w: w["filaments.mean_orientation_deg"],
+}
+# (campaign/case, column, z): the two halves' means apart in combined errors, each half's from
+# 5 batch means, as the sweep judges η_wall (coordinator/src/sweep.rs, `judge`).
+DRIFTS = []
+DRIFT_ERRORS = 3.0  # the sweep's DRIFT_ERRORS
 
 
 def tau_int(v, c=5.0):
@@ -124,6 +139,15 @@ def conservative_errors(r):
             WINDOW_LENGTHS.append((f"{r['dir'].parent.parent.name}/{r['case']}", len(v) / tau))
         r[col + "_err_batches"] = batch
         r[col + "_err"] = max(batch, auto)
+    if settled(r):
+        for col, make in DRIFT_COLUMNS.items():
+            try:
+                v = make(w)
+            except KeyError:
+                continue
+            z = halves_drift(v)
+            if math.isfinite(z):
+                DRIFTS.append((f"{r['dir'].parent.parent.name}/{r['case']}", col, z))
     if "eta_wall" in w and "eta_reynolds" in w and isinstance(r.get("eta_wall"), float):
         # The share 1 − (1 + η_Re)/η_wall of the two means, linearised about them record by
         # record (δs = (1 + η_Re) δη_wall/η_wall² − δη_Re/η_wall), so that its error keeps the
@@ -532,6 +556,16 @@ def batch_mean(v, batches=10):
     return sum(v) / len(v), math.sqrt(sum((x - m) ** 2 for x in means) / (batches - 1) / batches)
 
 
+def halves_drift(v):
+    """How far apart the means of the two halves of `v` lie, in their combined standard error,
+    each half's error from 5 batch means: the test the sweep's steadiness rule applies to
+    η_wall, applied to any series (signed: second half minus first)."""
+    h = len(v) // 2
+    (a, ea), (b, eb) = batch_mean(v[:h], 5), batch_mean(v[h:], 5)
+    e = math.hypot(ea, eb)
+    return (b - a) / e if e > 0 else float("nan")
+
+
 def window(path, col, t0, t1, batches=10):
     """Mean of `col` over t0 ≤ t ≤ t1 of a series.csv, with the standard error of `batches`
     batch means, and the values."""
@@ -741,6 +775,27 @@ def errors_check():
               "some tens of percent, which is why the larger of the two is used.")
 
 
+def drift_check():
+    """The steadiness rule's test (halves within 3 combined errors) on every quantity a trend
+    reads, over each steady case's window: the rule judges η_wall alone."""
+    print("\n### Drift within the steady windows (the steadiness test applied to every quantity)\n")
+    print(f"The sweep calls a case steady when, after MSER-5's truncation, the two halves of its "
+          f"window give η_wall means within {DRIFT_ERRORS:g} combined standard errors (5 batch means a half). "
+          "The same test on the other quantities the trends read, over the same windows "
+          "(z: second half minus first, in combined errors). For a stationary series z follows about a "
+          "Student t of 8 degrees of freedom (each half's error from 5 batch means), so |z| > 3 "
+          "comes in about 1.7 % of the tests by chance:\n")
+    print("| quantity | cases | median abs(z) | cases with abs(z) > 3 | those cases (z) |")
+    print("|---|---|---|---|---|")
+    for col in DRIFT_COLUMNS:
+        q = [(c, z) for c, k, z in DRIFTS if k == col]
+        if not q:
+            continue
+        a = sorted(abs(z) for _, z in q)
+        out = [f"{c} ({z:+.1f})" for c, z in q if abs(z) > DRIFT_ERRORS]
+        print(f"| {col} | {len(q)} | {a[len(a) // 2]:.2f} | {len(out)} | {', '.join(out) or '—'} |")
+
+
 def main():
     rules = [Rule(r) for r in RULES]
     print("### State of the campaigns\n")
@@ -762,6 +817,7 @@ def main():
         print(f"| {g[0]} | {g[1]} | {g[2]} | {n[2]} | {yes_no(g[3])} | {yes_no(n[3])} |")
     lubrication(rules)
     errors_check()
+    drift_check()
     paper_dt()
     plot(rules)
 
