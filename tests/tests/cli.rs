@@ -21,8 +21,8 @@ fn out_dir(name: &str) -> PathBuf {
     d
 }
 
-/// `cosim report RUN --out DIR` (it must succeed) and the report.json it wrote.
-fn report(run: &Path, dir: &Path) -> serde_json::Value {
+/// `cosim report RUN --out DIR` (it must succeed): the report.json it wrote and what it printed.
+fn report(run: &Path, dir: &Path) -> (serde_json::Value, String) {
     let o = cosim()
         .arg("report")
         .arg(run)
@@ -31,7 +31,9 @@ fn report(run: &Path, dir: &Path) -> serde_json::Value {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap()
+    let json =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap();
+    (json, String::from_utf8_lossy(&o.stdout).into_owned())
 }
 
 #[test]
@@ -123,7 +125,7 @@ print(attached["scene.toml"].decode() == meta["scene"]["toml"])
     layout_paths_exist(&out.join("run.mcap"));
     // The report: averages after the transient with errors, the time series and the plots.
     let report_dir = out.join("report");
-    let r = report(&out.join("run.mcap"), &report_dir);
+    let (r, printed) = report(&out.join("run.mcap"), &report_dir);
     assert_eq!(
         r["window"]["from"], 1.0,
         "half the recorded time by default"
@@ -136,6 +138,23 @@ print(attached["scene.toml"].decode() == meta["scene"]["toml"])
     assert_eq!(c["unconverged_steps"], 0, "{c}");
     assert!(c["mean_iterations"].as_f64().unwrap() >= 1.0, "{c}");
     assert!(c["max_residual"].as_f64().unwrap() <= 1e-3, "{c}");
+    // The record's iterations are the run's own count (summary.json, kept by the coordinator
+    // as it ran), and the printed line gives the window's mean and the whole run's.
+    let counted = summary["coupling"]["mean_iterations"].as_f64().unwrap();
+    assert_eq!(c["mean_iterations"].as_f64().unwrap(), counted, "{c}");
+    let window = &r["coupling"]["window"];
+    let steps = window["steps"].as_u64().unwrap();
+    assert!(
+        (200..=201).contains(&steps),
+        "t ≥ 1 of 400 steps of 0.005: {window}"
+    );
+    let line = format!(
+        "{:.3} iterations a step over the window's {steps} steps",
+        window["mean_iterations"].as_f64().unwrap()
+    );
+    assert!(printed.contains(&line), "{line} in {printed}");
+    let line = format!("over the whole run's 400 steps {counted:.3}");
+    assert!(printed.contains(&line), "{line} in {printed}");
     assert!(report_dir.join("coupling.png").is_file());
     for name in [
         "eta_wall",

@@ -101,15 +101,23 @@ pub fn report(
              window's unsteadiness and the walls' discretisation)"
         )?;
     }
-    let c = &r["coupling"]["window"];
+    let (c, whole) = (&r["coupling"]["window"], &r["coupling"]["run"]);
     if !c.is_null() {
+        let mean = |c: &serde_json::Value| c["mean_iterations"].as_f64().unwrap_or(f64::NAN);
+        // The start-up's first steps take tens of iterations: the whole run's mean says so.
         writeln!(
             out,
-            "  coupling ({}): {} iterations per step on average, at most {}, {} unconverged",
+            "  coupling ({}): {:.3} iterations a step over the window's {} steps, at most {}, {} \
+             unconverged; over the whole run's {} steps {:.3}, at most {}, {} unconverged",
             r["coupling"]["scheme"].as_str().unwrap_or("?"),
-            c["mean_iterations"],
+            mean(c),
+            c["steps"],
             c["max_iterations"],
-            c["unconverged_steps"]
+            c["unconverged_steps"],
+            whole["steps"],
+            mean(whole),
+            whole["max_iterations"],
+            whole["unconverged_steps"]
         )?;
     }
     if !recorded.complete {
