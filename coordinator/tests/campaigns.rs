@@ -52,6 +52,7 @@ fn every_committed_campaign_builds_every_case_scene() {
         "box/nominal",
         "rigid/grid",
         "rigid/nominal",
+        "seed/grid",
     ] {
         assert!(
             found.contains(&paper.join(name).join("campaign.toml")),

@@ -5,7 +5,8 @@ shapes.csv), so that it runs on a fresh clone. Prints, in Markdown: the state of
 its results table (with the momentum balance, flagged beyond 2 %), the checks (Δt/2, the box
 1.5×, the paper's box) and the trends table (trend | the paper | grid | nominal | reproduced
 with the paper's thickness | holds for a filament of diameter d). Also the rigid-fibre comparison with and without lubrication
-(validation/paper/lubrication/{grid,nominal}/cases). Draws figures.png, n1_phi.png, shapes.png (the paper's
+(validation/paper/lubrication/{grid,nominal}/cases), with a second placement of its φ 0.0265
+pair under `grid` (validation/paper/seed/grid/cases). Draws figures.png, n1_phi.png, shapes.png (the paper's
 figure coloc), rigid.png and transients.png beside this script.
 
     python3 validation/paper/figures.py
@@ -722,6 +723,41 @@ def lubrication(rules):
     plt.close(fig)
 
 
+def seed_check():
+    """A second placement of the rigid-fibre pair at φ 0.0265 under `grid` (seed/grid/): each
+    case against seed 1's (two samples of one steady state: a test of the error bars) and the
+    difference without the correction under each seed."""
+    print("\n### A second placement (seed 2) of the rigid-fibre pair at φ 0.0265 (`grid`, Re 0.1, B̃ 0.5)\n")
+    base = "re0p1-b0p5-phi0p0265"
+    seed1 = {"with": HERE / "grid" / "cases" / base,
+             "without": HERE / "lubrication" / "grid" / "cases" / f"{base}-nolub"}
+    seed2 = {"with": HERE / "seed" / "grid" / "cases" / f"{base}-seed2",
+             "without": HERE / "seed" / "grid" / "cases" / f"{base}-seed2-nolub"}
+
+    def row(folder):
+        if not (folder / "row.json").exists():
+            return None
+        r = json.load(open(folder / "row.json")) | {"dir": folder}
+        conservative_errors(r)
+        return r if settled(r) else None
+
+    def apart(a, b):
+        if not (a and b):
+            return "-"
+        d = b["eta_wall"] - a["eta_wall"]
+        return f"{d:+.4f} ({abs(d) / math.hypot(a['eta_wall_err'], b['eta_wall_err']):.1f})"
+
+    runs = {(seed, label): row(f) for seed, d in ((1, seed1), (2, seed2)) for label, f in d.items()}
+    cell = lambda r: f"{r['eta_wall']:.4f} ± {r['eta_wall_err']:.4f}" if r else "not complete yet"
+    print("| lubrication | seed 1 | seed 2 | seed 2 − seed 1 (combined errors) |")
+    print("|---|---|---|---|")
+    for label in ("with", "without"):
+        a, b = runs[(1, label)], runs[(2, label)]
+        print(f"| {label} | {cell(a)} | {cell(b)} | {apart(a, b)} |")
+    print(f"| without − with | {apart(runs[(1, 'with')], runs[(1, 'without')])} | "
+          f"{apart(runs[(2, 'with')], runs[(2, 'without')])} | |")
+
+
 def paper_dt():
     """Issue 28, item 9: the paper's one-shot forcing at its Δt against the implicit coupling
     under both rules, over t = 0.5 … 1 from the same start (paper-dt/cases)."""
@@ -818,6 +854,7 @@ def main():
     lubrication(rules)
     errors_check()
     drift_check()
+    seed_check()
     paper_dt()
     plot(rules)
 

@@ -350,6 +350,45 @@ def write_rigid(rule):
     return path
 
 
+SEED_HEAD = """# A second placement (seed 2) of the one rigid-fibre pair whose steady means disagree by more
+# than their errors: `grid`, Re 0.1, B̃ 0.5, φ 0.0265, with the lubrication correction
+# (grid/cases/re0p1-b0p5-phi0p0265, η_wall 1.5567 ± 0.0092) and without it
+# (lubrication/grid/cases/re0p1-b0p5-phi0p0265-nolub, 1.5921 ± 0.0092): 2.7 combined errors,
+# of the opposite sign to the paper's, with the same gap distributions. The same two cases from
+# another random placement, run as the campaign's (same blocks, rule, window and checks, until
+# steady). The case with the correction against seed 1's tests the error bars themselves (two
+# samples of one steady state); the pair tells whether the difference follows the correction or
+# the sample. Written by make_campaign.py.
+#
+#   cosim sweep validation/paper/seed/grid/campaign.toml --out validation/paper/seed/grid/out --jobs 1
+#
+"""
+SEED = 2
+
+
+def write_seed(rule="grid", phi=0.0265):
+    """The campaign's Re 0.1, B̃ 0.5 case at `phi` from placement seed SEED, with and without
+    the lubrication correction, as a campaign of its own (its own cases/ folder)."""
+    text = HEAD.format(rule=rule, why=WHY[rule], aspect=ASPECT[rule],
+                       period=cox_period(ASPECT[rule]), window=WINDOW[rule],
+                       check=CHECK_EVERY, tmax=T_MAX, extra="")
+    body = text[text.index("base = "):].replace('base = "../../../', 'base = "../../../../')
+    c = case(rule, 0.1, 0.5, phi)
+    own = f'name = "{name(0.1, 0.5, phi)}"'
+    assert own in c
+    blocks = []
+    for suffix, lubrication in (("", None), ("-nolub", "false")):
+        b = c.replace(own, f'name = "{name(0.1, 0.5, phi)}-seed{SEED}{suffix}"')
+        b += f"filaments.suspension.seed = {SEED}\n"
+        if lubrication:
+            b += f"filaments.interactions.lubrication = {lubrication}\n"
+        blocks.append(b)
+    path = HERE / "seed" / rule / "campaign.toml"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(SEED_HEAD + body + "\n" + "\n".join(blocks))
+    return path
+
+
 PAPER_DT_HEAD = """# Where the paper's own numbers sit (issue 28, item 9): the corner Re 1, B̃ 0.02, φ 0.053 (the base
 # scene) from the same start to t = 1, with the paper's one-shot forcing at its Δt = 1e-5
 # (`grid` rule: the markers' own thickness, as the paper's) against the implicit coupling under
@@ -411,6 +450,7 @@ if __name__ == "__main__":
         print(write_box(rule))
     for rule in RULES:
         print(write_rigid(rule))
+    print(write_seed())
     if "--costs" in sys.argv:
         for rule in RULES:
             rows = projection(rule)
