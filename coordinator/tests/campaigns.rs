@@ -143,3 +143,53 @@ fn every_committed_campaign_builds_every_case_scene() {
         found.len()
     );
 }
+
+/// The scene of case `name` in the committed campaign `campaign` (under validation/paper).
+fn paper_case(campaign: &str, name: &str) -> interfaces::scene::Scene {
+    let dir = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../validation/paper")).join(campaign);
+    let text = std::fs::read_to_string(dir.join("campaign.toml")).unwrap();
+    let c = Campaign::from_toml(&text).unwrap();
+    let base = std::fs::read_to_string(dir.join(&c.base)).unwrap();
+    let case = c.cases.iter().find(|k| k.name == name).unwrap_or_else(|| {
+        panic!("{campaign}: no case {name}");
+    });
+    case_scene(&base, case).unwrap().0
+}
+
+#[test]
+fn the_second_placement_is_the_campaigns_case_but_for_the_seed_and_the_correction() {
+    let base = "re0p1-b0p5-phi0p0265";
+    // The second placement against seed 1's pair: the `grid` campaign's case (with the
+    // correction) and the lubrication campaign's (without).
+    for (ours, theirs) in [
+        (format!("{base}-seed2"), paper_case("grid", base)),
+        (
+            format!("{base}-seed2-nolub"),
+            paper_case("lubrication/grid", &format!("{base}-nolub")),
+        ),
+    ] {
+        let mut scene = paper_case("seed/grid", &ours);
+        let s = scene
+            .filaments
+            .as_mut()
+            .unwrap()
+            .suspension
+            .as_mut()
+            .unwrap();
+        assert_eq!(s.seed, 2, "{ours}");
+        assert_eq!(
+            theirs
+                .filaments
+                .as_ref()
+                .unwrap()
+                .suspension
+                .as_ref()
+                .unwrap()
+                .seed,
+            1
+        );
+        s.seed = 1;
+        scene.run.name = theirs.run.name.clone();
+        assert!(scene == theirs, "{ours}: more than the seed differs");
+    }
+}

@@ -148,12 +148,15 @@ print(attached["scene.toml"].decode() == meta["scene"]["toml"])
         (200..=201).contains(&steps),
         "t ≥ 1 of 400 steps of 0.005: {window}"
     );
+    let in_window = window["mean_iterations"].as_f64().unwrap();
+    // The start-up takes more iterations than the window: the two means tell the parts apart.
+    assert_ne!(format!("{in_window:.3}"), format!("{counted:.3}"), "{r}");
     let line = format!(
-        "{:.3} iterations a step over the window's {steps} steps",
-        window["mean_iterations"].as_f64().unwrap()
+        "coupling (implicit): {in_window:.3} iterations a step over the window's {steps} steps, \
+         at most {}, {} unconverged; over the whole run's 400 steps: {counted:.3} a step, at most \
+         {}, 0 unconverged",
+        window["max_iterations"], window["unconverged_steps"], c["max_iterations"]
     );
-    assert!(printed.contains(&line), "{line} in {printed}");
-    let line = format!("over the whole run's 400 steps {counted:.3}");
     assert!(printed.contains(&line), "{line} in {printed}");
     assert!(report_dir.join("coupling.png").is_file());
     for name in [

@@ -105,6 +105,11 @@ def autocorrelation_error(v, tau=None):
     return math.sqrt((tau_int(v) if tau is None else tau) * var / n)
 
 
+def label(r):
+    """campaign/case of a kept row (e.g. lubrication/grid/re0p1-b0p5-phi0p053-nolub)."""
+    return f"{r['dir'].parent.parent.relative_to(HERE)}/{r['case']}"
+
+
 def window_series(r):
     """The records of a row's series.csv within its window, by column."""
     path = r["dir"] / "series.csv"
@@ -137,7 +142,7 @@ def conservative_errors(r):
         if batch > 0:
             ERROR_RATIOS.append((r["case"], col, auto / batch))
         if col == "eta_wall":
-            WINDOW_LENGTHS.append((f"{r['dir'].parent.parent.name}/{r['case']}", len(v) / tau))
+            WINDOW_LENGTHS.append((label(r), len(v) / tau))
         r[col + "_err_batches"] = batch
         r[col + "_err"] = max(batch, auto)
     if settled(r):
@@ -148,7 +153,7 @@ def conservative_errors(r):
                 continue
             z = halves_drift(v)
             if math.isfinite(z):
-                DRIFTS.append((f"{r['dir'].parent.parent.name}/{r['case']}", col, z))
+                DRIFTS.append((label(r), col, z))
     if "eta_wall" in w and "eta_reynolds" in w and isinstance(r.get("eta_wall"), float):
         # The share 1 − (1 + η_Re)/η_wall of the two means, linearised about them record by
         # record (δs = (1 + η_Re) δη_wall/η_wall² − δη_Re/η_wall), so that its error keeps the
@@ -163,27 +168,50 @@ def conservative_errors(r):
             r["filament_share_err"] = max(batch_mean(q)[1], autocorrelation_error(q))
 
 
+# folder → its row, read once (so that each case enters ERROR_RATIOS, WINDOW_LENGTHS and
+# DRIFTS once, whichever section reads it first).
+ROWS = {}
+# The folders whose cases the error and drift sections count: the two campaigns (with their
+# box checks), the lubrication campaigns and the second placement.
+COUNTED = ("grid", "nominal", "lubrication/grid", "lubrication/nominal", "seed/grid")
+
+
+def load_row(folder):
+    """The row of the case kept in `folder` (None if it has none), with its folder, its shares
+    and the conservative errors of its means."""
+    folder = pathlib.Path(folder)
+    if folder not in ROWS:
+        ROWS[folder] = read_row(folder) if (folder / "row.json").exists() else None
+    return ROWS[folder]
+
+
 def kept(rule):
     """name → row of every committed case of a campaign, with its folder."""
     rows = {}
     for f in sorted((HERE / rule / "cases").glob("*/row.json")):
-        r = json.load(open(f))
-        r["dir"] = f.parent
-        if isinstance(r.get("eta_wall"), float) and isinstance(r.get("eta_reynolds"), float):
-            # All of η_wall that is neither viscous nor Reynolds: over a steady window the
-            # stresslets plus the contacts' direct stress (balance/README.md), as the paper's
-            # filament share counts "lubrication and collision forces". Its error comes from
-            # the series (conservative_errors); without one, from η_wall's alone.
-            r["share_with_contacts"] = 1 - (1 + r["eta_reynolds"]) / r["eta_wall"]
-            r["share_with_contacts_err"] = (1 + r["eta_reynolds"]) * (r.get("eta_wall_err") or 0) / r["eta_wall"] ** 2
-        if isinstance(r.get("filament_share"), float) and r.get("eta_filaments") and r.get("eta_wall"):
-            # Without a series: the two errors as if independent (an overestimate: the
-            # stresslets and the wall stress fluctuate together).
-            r["filament_share_err"] = r["filament_share"] * math.hypot(
-                (r.get("eta_filaments_err") or 0) / r["eta_filaments"], (r.get("eta_wall_err") or 0) / r["eta_wall"])
-        conservative_errors(r)
+        r = load_row(f.parent)
         rows[r["case"]] = r
     return rows
+
+
+def read_row(folder):
+    """A kept case's row.json with its folder, its two shares and their errors (see load_row)."""
+    r = json.load(open(folder / "row.json"))
+    r["dir"] = folder
+    if isinstance(r.get("eta_wall"), float) and isinstance(r.get("eta_reynolds"), float):
+        # All of η_wall that is neither viscous nor Reynolds: over a steady window the
+        # stresslets plus the contacts' direct stress (balance/README.md), as the paper's
+        # filament share counts "lubrication and collision forces". Its error comes from
+        # the series (conservative_errors); without one, from η_wall's alone.
+        r["share_with_contacts"] = 1 - (1 + r["eta_reynolds"]) / r["eta_wall"]
+        r["share_with_contacts_err"] = (1 + r["eta_reynolds"]) * (r.get("eta_wall_err") or 0) / r["eta_wall"] ** 2
+    if isinstance(r.get("filament_share"), float) and r.get("eta_filaments") and r.get("eta_wall"):
+        # Without a series: the two errors as if independent (an overestimate: the
+        # stresslets and the wall stress fluctuate together).
+        r["filament_share_err"] = r["filament_share"] * math.hypot(
+            (r.get("eta_filaments_err") or 0) / r["eta_filaments"], (r.get("eta_wall_err") or 0) / r["eta_wall"])
+    conservative_errors(r)
+    return r
 
 
 def settled(r):
@@ -560,7 +588,9 @@ def batch_mean(v, batches=10):
 def halves_drift(v):
     """How far apart the means of the two halves of `v` lie, in their combined standard error,
     each half's error from 5 batch means: the test the sweep's steadiness rule applies to
-    η_wall, applied to any series (signed: second half minus first)."""
+    η_wall, applied to any series (signed: second half minus first; non-finite records dropped
+    first, as there)."""
+    v = [x for x in v if math.isfinite(x)]
     h = len(v) // 2
     (a, ea), (b, eb) = batch_mean(v[:h], 5), batch_mean(v[h:], 5)
     e = math.hypot(ea, eb)
@@ -661,9 +691,7 @@ def lubrication(rules):
             n = f"re0p1-b0p5-phi{phi:g}".replace(".", "p")
             runs = {"with": R.rows.get((0.1, 0.5, phi)), "without": None, "again": None}
             for label, folder in (("without", lub / f"{n}-nolub"), ("again", lub / f"{n}-lub")):
-                if (folder / "row.json").exists():
-                    runs[label] = json.load(open(folder / "row.json")) | {"dir": folder}
-                    conservative_errors(runs[label])
+                runs[label] = load_row(folder)
             steady = {x: r for x, r in runs.items() if r and settled(r)}
             shapes = next((r["dir"] / "shapes.csv" for r in runs.values()
                            if r and (r["dir"] / "shapes.csv").exists()), None)
@@ -734,21 +762,19 @@ def seed_check():
     seed2 = {"with": HERE / "seed" / "grid" / "cases" / f"{base}-seed2",
              "without": HERE / "seed" / "grid" / "cases" / f"{base}-seed2-nolub"}
 
-    def row(folder):
-        if not (folder / "row.json").exists():
-            return None
-        r = json.load(open(folder / "row.json")) | {"dir": folder}
-        conservative_errors(r)
-        return r if settled(r) else None
-
     def apart(a, b):
-        if not (a and b):
+        if not (a and b and settled(a) and settled(b)):
             return "-"
         d = b["eta_wall"] - a["eta_wall"]
         return f"{d:+.4f} ({abs(d) / math.hypot(a['eta_wall_err'], b['eta_wall_err']):.1f})"
 
-    runs = {(seed, label): row(f) for seed, d in ((1, seed1), (2, seed2)) for label, f in d.items()}
-    cell = lambda r: f"{r['eta_wall']:.4f} ± {r['eta_wall_err']:.4f}" if r else "not complete yet"
+    runs = {(seed, label): load_row(f) for seed, d in ((1, seed1), (2, seed2)) for label, f in d.items()}
+
+    def cell(r):
+        if not r:
+            return "not complete yet"
+        return f"{r['eta_wall']:.4f} ± {r['eta_wall_err']:.4f}" + ("" if settled(r) else " (not steady)")
+
     print("| lubrication | seed 1 | seed 2 | seed 2 − seed 1 (combined errors) |")
     print("|---|---|---|---|")
     for label in ("with", "without"):
@@ -787,8 +813,7 @@ def paper_dt():
 
 def errors_check():
     """The error from the integrated autocorrelation time against `cosim report`'s batch means,
-    over every committed case of the two campaigns and the lubrication campaigns, column by
-    column."""
+    over every committed case of the folders of COUNTED, column by column."""
     print("\n### Errors (two estimates of each mean's standard error, from the same window)\n")
     print("Each mean's error in the tables above is the larger of the two: `cosim report`'s 10 batch "
           "means and √(τ σ²/n) with τ = 1 + 2 Σ ρ the series' integrated autocorrelation time (the "
@@ -812,27 +837,36 @@ def errors_check():
 
 
 def drift_check():
-    """The steadiness rule's test (halves within 3 combined errors) on every quantity a trend
-    reads, over each steady case's window: the rule judges η_wall alone."""
+    """The steadiness rule's test (halves within DRIFT_ERRORS combined errors) on every quantity
+    a trend reads, over each steady case's window: the rule judges η_wall alone."""
     print("\n### Drift within the steady windows (the steadiness test applied to every quantity)\n")
     print(f"The sweep calls a case steady when, after MSER-5's truncation, the two halves of its "
           f"window give η_wall means within {DRIFT_ERRORS:g} combined standard errors (5 batch means a half). "
-          "The same test on the other quantities the trends read, over the same windows "
-          "(z: second half minus first, in combined errors). For a stationary series z follows about a "
-          "Student t of 8 degrees of freedom (each half's error from 5 batch means), so |z| > 3 "
-          "comes in about 1.7 % of the tests by chance:\n")
-    print("| quantity | cases | median abs(z) | cases with abs(z) > 3 | those cases (z) |")
+          "The same test on the other quantities the trends read, over the same windows (z: second half "
+          "minus first, in combined errors), for every steady case of the campaigns, the lubrication "
+          "campaigns and the second placement. The η_wall row only checks that this script reproduces the "
+          "sweep's verdicts (the window was chosen by that test), and share_with_contacts ≈ 1 − 1/η_wall is "
+          "the same test again. For the others, were the batch means independent, z would follow a Student t "
+          f"of 8 degrees of freedom: abs(z) > {DRIFT_ERRORS:g} in 1.7 % of the tests by chance, median abs(z) "
+          "0.71. The batches here hold a few autocorrelation times each, which raises that rate (2–4 % on "
+          "AR(1) series at 67–13 τ a window), and the quantities are correlated with each other, so the "
+          "counts below are not independent trials.\n")
+    print(f"| quantity | cases | median abs(z) | cases with abs(z) > {DRIFT_ERRORS:g} | those cases (z) |")
     print("|---|---|---|---|---|")
+    note = {"eta_wall": " (the rule itself)", "share_with_contacts": " (≈ 1 − 1/η_wall: η_wall's test)"}
     for col in DRIFT_COLUMNS:
         q = [(c, z) for c, k, z in DRIFTS if k == col]
         if not q:
             continue
         a = sorted(abs(z) for _, z in q)
         out = [f"{c} ({z:+.1f})" for c, z in q if abs(z) > DRIFT_ERRORS]
-        print(f"| {col} | {len(q)} | {a[len(a) // 2]:.2f} | {len(out)} | {', '.join(out) or '—'} |")
+        print(f"| {col}{note.get(col, '')} | {len(q)} | {a[len(a) // 2]:.2f} | {len(out)} | {', '.join(out) or '—'} |")
 
 
 def main():
+    for c in COUNTED:
+        for f in sorted((HERE / c / "cases").glob("*/row.json")):
+            load_row(f.parent)
     rules = [Rule(r) for r in RULES]
     print("### State of the campaigns\n")
     for R in rules:

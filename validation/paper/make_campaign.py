@@ -366,13 +366,17 @@ SEED_HEAD = """# A second placement (seed 2) of the one rigid-fibre pair whose s
 SEED = 2
 
 
-def write_seed(rule="grid", phi=0.0265):
-    """The campaign's Re 0.1, B̃ 0.5 case at `phi` from placement seed SEED, with and without
-    the lubrication correction, as a campaign of its own (its own cases/ folder)."""
+def write_seed():
+    """The `grid` campaign's Re 0.1, B̃ 0.5, φ 0.0265 case (SEED_HEAD's) from placement seed
+    SEED, with and without the lubrication correction, as a campaign of its own (its own
+    cases/ folder)."""
+    rule, phi = "grid", 0.0265
     text = HEAD.format(rule=rule, why=WHY[rule], aspect=ASPECT[rule],
                        period=cox_period(ASPECT[rule]), window=WINDOW[rule],
                        check=CHECK_EVERY, tmax=T_MAX, extra="")
-    body = text[text.index("base = "):].replace('base = "../../../', 'base = "../../../../')
+    body = text[text.index("base = "):]
+    assert 'base = "../../../' in body
+    body = body.replace('base = "../../../', 'base = "../../../../')
     c = case(rule, 0.1, 0.5, phi)
     own = f'name = "{name(0.1, 0.5, phi)}"'
     assert own in c

@@ -103,12 +103,12 @@ pub fn report(
     }
     let (c, whole) = (&r["coupling"]["window"], &r["coupling"]["run"]);
     if !c.is_null() {
-        let mean = |c: &serde_json::Value| c["mean_iterations"].as_f64().unwrap_or(f64::NAN);
+        let mean = |part: &serde_json::Value| part["mean_iterations"].as_f64().unwrap_or(f64::NAN);
         // The start-up's first steps take tens of iterations: the whole run's mean says so.
         writeln!(
             out,
             "  coupling ({}): {:.3} iterations a step over the window's {} steps, at most {}, {} \
-             unconverged; over the whole run's {} steps {:.3}, at most {}, {} unconverged",
+             unconverged; over the whole run's {} steps: {:.3} a step, at most {}, {} unconverged",
             r["coupling"]["scheme"].as_str().unwrap_or("?"),
             mean(c),
             c["steps"],
