@@ -671,6 +671,22 @@ def same_bits(a, b, t1):
     return len(common), sum(any(ra[t][c] != rb[t][c] for c in cols) for t in common), sorted(bad)
 
 
+def eta_cell(r, missing):
+    """A row's η_wall with its error for a table, `missing` without a row."""
+    if not r:
+        return missing
+    return f"{r['eta_wall']:.4f} ± {r['eta_wall_err']:.4f}" + ("" if settled(r) else " (not steady)")
+
+
+def eta_apart(a, b):
+    """η_wall of row b less a's, with the difference in combined errors; "-" unless both are
+    steady."""
+    if not (a and b and settled(a) and settled(b)):
+        return "-"
+    d = b["eta_wall"] - a["eta_wall"]
+    return f"{d:+.4f} ({abs(d) / math.hypot(a['eta_wall_err'], b['eta_wall_err']):.1f})"
+
+
 def lubrication(rules):
     """The rigid-fibre figure (the paper's figure rigid, issue 28 item 5): η − 1 against φ at
     Re 0.1, B̃ 0.5 with lubrication (the campaigns' cases) and without (lubrication/<rule>/),
@@ -713,21 +729,12 @@ def lubrication(rules):
                     r = steady[label]
                     pts[label].append((phi, r["eta_wall"] - 1, r["eta_wall_err"]))
 
-            def cell(label):
-                r = runs[label]
-                if not r:
-                    return "not run yet"
-                return f"{r['eta_wall']:.4f} ± {r['eta_wall_err']:.4f}" + ("" if settled(r) else " (not steady)")
-
-            w, wo = steady.get("with"), steady.get("without")
-            diff = (f"{wo['eta_wall'] - w['eta_wall']:+.4f} "
-                    f"({abs(wo['eta_wall'] - w['eta_wall']) / math.hypot(w['eta_wall_err'], wo['eta_wall_err']):.1f})"
-                    if w and wo else "-")
+            diff = eta_apart(runs["with"], runs["without"])
             pair = lambda key, fmt: " / ".join(fmt(c[key]) if c else "-" for c in (cw, cwo))
             shares = "; ".join(f"{label}: " + (" / ".join(f"{100 * x:.0f} %" for x in c["shares"])
                                                if c["shares"] else "none within h_a")
                                for label, c in (("with", cw), ("without", cwo)) if c) or "-"
-            print(f"| {R.rule} | {phi:g} | {cell('with')} | {cell('without')} | {diff} | "
+            print(f"| {R.rule} | {phi:g} | {eta_cell(runs['with'], 'not run yet')} | {eta_cell(runs['without'], 'not run yet')} | {diff} | "
                   f"{jeffery_dilute(phi, ASPECT[R.rule]):.3f} | "
                   f"{pair('neighbours', lambda x: f'{x:.2f}')} | {pair('segment_pairs', lambda x: f'{x:.2f}')} | {shares} |")
         for label, marker in (("with", "o"), ("without", "s")):
@@ -762,26 +769,16 @@ def seed_check():
     seed2 = {"with": HERE / "seed" / "grid" / "cases" / f"{base}-seed2",
              "without": HERE / "seed" / "grid" / "cases" / f"{base}-seed2-nolub"}
 
-    def apart(a, b):
-        if not (a and b and settled(a) and settled(b)):
-            return "-"
-        d = b["eta_wall"] - a["eta_wall"]
-        return f"{d:+.4f} ({abs(d) / math.hypot(a['eta_wall_err'], b['eta_wall_err']):.1f})"
-
     runs = {(seed, label): load_row(f) for seed, d in ((1, seed1), (2, seed2)) for label, f in d.items()}
-
-    def cell(r):
-        if not r:
-            return "not complete yet"
-        return f"{r['eta_wall']:.4f} ± {r['eta_wall_err']:.4f}" + ("" if settled(r) else " (not steady)")
+    cell = lambda r: eta_cell(r, "not complete yet")
 
     print("| lubrication | seed 1 | seed 2 | seed 2 − seed 1 (combined errors) |")
     print("|---|---|---|---|")
     for label in ("with", "without"):
         a, b = runs[(1, label)], runs[(2, label)]
-        print(f"| {label} | {cell(a)} | {cell(b)} | {apart(a, b)} |")
-    print(f"| without − with | {apart(runs[(1, 'with')], runs[(1, 'without')])} | "
-          f"{apart(runs[(2, 'with')], runs[(2, 'without')])} | |")
+        print(f"| {label} | {cell(a)} | {cell(b)} | {eta_apart(a, b)} |")
+    print(f"| without − with | {eta_apart(runs[(1, 'with')], runs[(1, 'without')])} | "
+          f"{eta_apart(runs[(2, 'with')], runs[(2, 'without')])} | |")
 
 
 def paper_dt():
@@ -865,8 +862,7 @@ def drift_check():
 
 def main():
     for c in COUNTED:
-        for f in sorted((HERE / c / "cases").glob("*/row.json")):
-            load_row(f.parent)
+        kept(c)
     rules = [Rule(r) for r in RULES]
     print("### State of the campaigns\n")
     for R in rules:

@@ -309,18 +309,25 @@ RIGID_HEAD = """# The rigid-fibre figure's cases with the lubrication correction
 RIGID_PHIS = {"grid": (0.0265, 0.0795, 0.106), "nominal": (0.0795, 0.106)}
 
 
-def write_side(rule, folder, head, keep):
-    """The cases of `rule`'s campaign for which `keep(re, bt, phi, extra)` returns a sort key
-    (None: left out), in the order of the keys, as a campaign of their own in `folder`/`rule`,
-    kept in the same cases/ folder as the campaign's."""
+def side_body(rule, committed):
+    """`rule`'s campaign settings (HEAD without its comment) for a campaign one folder deeper,
+    keeping its cases in `committed`."""
     text = HEAD.format(rule=rule, why=WHY[rule], aspect=ASPECT[rule],
                        period=cox_period(ASPECT[rule]), window=WINDOW[rule],
                        check=CHECK_EVERY, tmax=T_MAX, extra="")
     body = text[text.index("base = "):]
     for old, new in (('base = "../../../', 'base = "../../../../'),
-                     ('committed = "cases"', f'committed = "../../{rule}/cases"')):
+                     ('committed = "cases"', f'committed = "{committed}"')):
         assert old in body
         body = body.replace(old, new)
+    return body
+
+
+def write_side(rule, folder, head, keep):
+    """The cases of `rule`'s campaign for which `keep(re, bt, phi, extra)` returns a sort key
+    (None: left out), in the order of the keys, as a campaign of their own in `folder`/`rule`,
+    kept in the same cases/ folder as the campaign's."""
+    body = side_body(rule, f"../../{rule}/cases")
     chosen = [(keep(re, bt, phi, extra), comment + case(rule, re, bt, phi, extra))
               for comment, re, bt, phi, extra in cases(rule)]
     blocks = [b for k, b in sorted((k, b) for k, b in chosen if k is not None)]
@@ -371,12 +378,7 @@ def write_seed():
     SEED, with and without the lubrication correction, as a campaign of its own (its own
     cases/ folder)."""
     rule, phi = "grid", 0.0265
-    text = HEAD.format(rule=rule, why=WHY[rule], aspect=ASPECT[rule],
-                       period=cox_period(ASPECT[rule]), window=WINDOW[rule],
-                       check=CHECK_EVERY, tmax=T_MAX, extra="")
-    body = text[text.index("base = "):]
-    assert 'base = "../../../' in body
-    body = body.replace('base = "../../../', 'base = "../../../../')
+    body = side_body(rule, "cases")
     c = case(rule, 0.1, 0.5, phi)
     own = f'name = "{name(0.1, 0.5, phi)}"'
     assert own in c
