@@ -754,3 +754,152 @@ fn a_case_kept_by_another_sweep_while_this_one_runs_is_taken_as_done_not_run_aga
     assert!(now[1].contains_key("eta_wall"), "{:?}", now[1]);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `cosim sweep` with `extra` arguments, left running, its output to a file.
+fn sweep_with(campaign: &Path, out: &Path, extra: &[&str], log: &Path) -> std::process::Child {
+    tests::binary("cosim")
+        .arg("sweep")
+        .arg(campaign)
+        .arg("--out")
+        .arg(out)
+        .args(["--progress-every", "0"])
+        .args(extra)
+        .stdout(std::fs::File::create(log).unwrap())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap()
+}
+
+#[test]
+fn single_cases_share_a_sweep_directory_and_collect_gives_the_whole_sweeps_table() {
+    let dir = work("single");
+    let c = write_campaign(
+        &dir,
+        1500,
+        "base = \"base.toml\"\ncheckpoint_every = 200\n[[case]]\nname = \"a\"\n\
+         [[case]]\nname = \"b\"\nfilaments.bending = 0.5\n",
+    );
+    let whole = dir.join("whole");
+    assert_eq!(sweep(&c, &whole).0, Some(0));
+    let parts = dir.join("parts");
+    // A case the campaign lacks is refused, naming the ones it has.
+    let o = tests::binary("cosim")
+        .args([
+            "sweep",
+            c.to_str().unwrap(),
+            "--out",
+            parts.to_str().unwrap(),
+        ])
+        .args(["--case", "nosuch"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{text}");
+    assert!(
+        text.contains("--case nosuch") && text.contains("its cases are a, b"),
+        "{text}"
+    );
+    let mut a = sweep_with(&c, &parts, &["--case", "a"], &dir.join("a.log"));
+    let mut b = sweep_with(&c, &parts, &["--case", "b"], &dir.join("b.log"));
+    let started = Instant::now();
+    while runs_under(&parts).len() < 2 {
+        assert!(started.elapsed() < Duration::from_secs(60), "no cases ran");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // While they run: the whole campaign, its tables and a second sweep of case a are refused.
+    for (extra, held) in [
+        (&[][..], parts.clone()),
+        (&["--collect"][..], parts.clone()),
+        (&["--case", "a"][..], parts.join("a")),
+    ] {
+        let o = tests::binary("cosim")
+            .args([
+                "sweep",
+                c.to_str().unwrap(),
+                "--out",
+                parts.to_str().unwrap(),
+            ])
+            .args(extra)
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {text}");
+        assert!(
+            text.contains(&format!(
+                "--out {}: another sweep is running in it",
+                held.display()
+            )),
+            "{extra:?}: {text}"
+        );
+    }
+    assert_eq!(a.wait().unwrap().code(), Some(0));
+    assert_eq!(b.wait().unwrap().code(), Some(0));
+    let said = std::fs::read_to_string(dir.join("a.log")).unwrap();
+    assert!(said.contains("a: completed;"), "{said}");
+    // A single case writes no campaign table: that is --collect's.
+    assert!(!parts.join("results.json").exists());
+    let (code, text) = {
+        let o = tests::binary("cosim")
+            .args([
+                "sweep",
+                c.to_str().unwrap(),
+                "--out",
+                parts.to_str().unwrap(),
+            ])
+            .arg("--collect")
+            .output()
+            .unwrap();
+        (
+            o.status.code(),
+            String::from_utf8_lossy(&o.stdout).to_string(),
+        )
+    };
+    assert_eq!(code, Some(0), "{text}");
+    assert!(text.contains("2 of 2 cases completed"), "{text}");
+    assert!(runs_under(&parts).is_empty(), "--collect started a case");
+    for (x, y) in results(&whole).iter().zip(&results(&parts)) {
+        for (k, v) in x {
+            if ["wall_seconds", "simulated_time_per_wall_hour"].contains(&k.as_str()) {
+                continue;
+            }
+            assert_eq!(v, &y[k], "{}: {k}", x["case"]);
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn collect_starts_nothing_and_names_the_cases_not_completed() {
+    let dir = work("collect");
+    let c = write_campaign(
+        &dir,
+        40,
+        "base = \"base.toml\"\n[[case]]\nname = \"a\"\n[[case]]\nname = \"b\"\n",
+    );
+    let out = dir.join("out");
+    let o = tests::binary("cosim")
+        .args(["sweep", c.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .args(["--case", "b", "--progress-every", "0"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0));
+    let o = tests::binary("cosim")
+        .args(["sweep", c.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .arg("--collect")
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(0), "{text}");
+    assert!(
+        text.contains("1 of 2 cases completed") && text.contains("not completed: a (pending)"),
+        "{text}"
+    );
+    assert!(
+        !out.join("a/segments.json").exists(),
+        "--collect ran case a"
+    );
+    let rows = results(&out);
+    assert_eq!(rows[0]["status"], "pending");
+    assert_eq!(rows[1]["status"], "completed");
+    let _ = std::fs::remove_dir_all(&dir);
+}

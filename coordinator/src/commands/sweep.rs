@@ -7,6 +7,13 @@
 //! scene gained steps (run.steps raised in the campaign, nothing else) is extended from its last
 //! checkpoint, which a completed case keeps for this.
 //!
+//! `--case NAME` runs one case alone, as a task of a batch job array does: sweeps of single
+//! cases share DIR (a shared lock on DIR, each its case's folder alone) and leave the tables
+//! to `--collect`, which starts no case, or to a sweep of the whole campaign, which holds DIR
+//! alone. `--scheduler slurm` submits the cases not yet completed as a SLURM job array of such
+//! tasks and a `--collect` job after it (DIR/slurm/: the two scripts, the tasks' logs and
+//! submitted.json, each submission's jobs and cases).
+//!
 //! ```text
 //!   DIR/campaign.toml           the campaign as last run
 //!   DIR/results.csv, .json      one row per case (crate::sweep::COLUMNS), rewritten as cases end
@@ -16,6 +23,7 @@
 //!   DIR/<case>/seg-<k>/         a `cosim run` folder (run.mcap, summary.json, checkpoints)
 //!   DIR/<case>/seg-<k>.log      that run's output
 //!   DIR/<case>/report/          `cosim report` of the joined records, window from the steady state
+//!   DIR/slurm/                  array.sh, collect.sh, submitted.json, the jobs' logs (--scheduler)
 //! ```
 
 use super::exit;
@@ -43,6 +51,30 @@ pub struct SweepArgs {
     /// Seconds between progress lines (0: none).
     #[arg(long, default_value_t = 30.0)]
     pub progress_every: f64,
+    /// Run this one case of the campaign (by name), as one task of a batch job array does.
+    /// Several such sweeps may share DIR, each in its own case's folder; the campaign's tables
+    /// are left to `--collect` (or a sweep of the whole campaign).
+    #[arg(long, conflicts_with_all = ["collect", "scheduler"])]
+    pub case: Option<String>,
+    /// Start no case: judge and analyse the completed ones, rewrite the tables and name the
+    /// cases that remain.
+    #[arg(long, conflicts_with = "scheduler")]
+    pub collect: bool,
+    /// Submit the cases not yet completed to a batch scheduler instead of running them here:
+    /// a job array of one task a case (each `--case`), and a job after it that writes the
+    /// tables (`--collect`). `--jobs` caps the tasks that run at once.
+    #[arg(long, value_enum)]
+    pub scheduler: Option<BatchScheduler>,
+    /// An option passed to sbatch as it is, for both jobs (repeatable), e.g.
+    /// `--sbatch=--time=48:00:00 --sbatch=--partition=long`.
+    #[arg(long = "sbatch", allow_hyphen_values = true, requires = "scheduler")]
+    pub sbatch: Vec<String>,
+}
+
+/// The batch schedulers `--scheduler` submits to.
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BatchScheduler {
+    Slurm,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -58,8 +90,11 @@ pub enum SweepError {
     },
     #[error(transparent)]
     OutPath(super::rundir::DirError),
-    #[error("--out {path}: another sweep is running in it (pid {holder})")]
+    #[error("--out {path}: another sweep is running in it ({holder})")]
     Locked { path: PathBuf, holder: String },
+    /// The batch scheduler's command could not be run or refused the job.
+    #[error("{command}: {why}")]
+    Submit { command: String, why: String },
     #[error("{path}: {source}")]
     Io {
         path: PathBuf,
@@ -543,8 +578,18 @@ fn keep(kept: &Path, c: &Case, row: &serde_json::Map<String, Value>) -> Result<(
     Ok(())
 }
 
-/// Claim DIR for this sweep: an advisory lock released when the process ends.
-fn claim(out: &Path) -> Result<File, SweepError> {
+/// How a sweep holds a folder's lock.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Hold {
+    /// Alone: a sweep of the whole campaign (also `--collect`, `--scheduler`) holds DIR so, and
+    /// a `--case` sweep its case's folder. Its pid is written in the lock file.
+    Alone,
+    /// Beside others of its kind: `--case` sweeps hold DIR so, each its own case alone.
+    Shared,
+}
+
+/// Claim a folder for this sweep: an advisory lock released when the process ends.
+fn claim(out: &Path, hold: Hold) -> Result<File, SweepError> {
     // The mistakes a path can hold, named as `cosim run --out` names them.
     if let Some(e) = super::rundir::path_mistake(out) {
         return Err(SweepError::OutPath(e));
@@ -558,19 +603,38 @@ fn claim(out: &Path) -> Result<File, SweepError> {
         .truncate(false)
         .open(&path)
         .map_err(io(&path))?;
-    match f.try_lock() {
+    let got = match hold {
+        Hold::Alone => f.try_lock(),
+        Hold::Shared => f.try_lock_shared(),
+    };
+    match got {
         Ok(()) => {}
         Err(TryLockError::WouldBlock) => {
-            let holder = std::fs::read_to_string(&path).unwrap_or_default();
+            let text = std::fs::read_to_string(&path).unwrap_or_default();
+            let alive = text
+                .trim()
+                .parse::<i32>()
+                .ok()
+                .and_then(rustix::process::Pid::from_raw)
+                .is_some_and(|p| rustix::process::test_kill_process(p).is_ok());
+            // A shared holder writes no pid: the one in the file is then an earlier sweep's.
+            let holder = match (hold, alive) {
+                (Hold::Shared, _) | (Hold::Alone, true) => format!("pid {}", text.trim()),
+                (Hold::Alone, false) => "single cases of its campaign (`--case`), e.g. the \
+                                         tasks of a batch job array"
+                    .to_string(),
+            };
             return Err(SweepError::Locked {
                 path: out.to_path_buf(),
-                holder: holder.trim().to_string(),
+                holder,
             });
         }
         Err(TryLockError::Error(e)) => return Err(io(&path)(e)),
     }
-    f.set_len(0).map_err(io(&path))?;
-    write!(f, "{}", std::process::id()).map_err(io(&path))?;
+    if hold == Hold::Alone {
+        f.set_len(0).map_err(io(&path))?;
+        write!(f, "{}", std::process::id()).map_err(io(&path))?;
+    }
     Ok(f)
 }
 
@@ -750,6 +814,9 @@ struct Scheduler<'a> {
     rows: Vec<Option<serde_json::Map<String, Value>>>,
     jobs: usize,
     stopping: bool,
+    /// Whether it writes the campaign's tables (not a `--case` sweep: its campaign's other
+    /// cases may be running beside it).
+    tables: bool,
 }
 
 impl Scheduler<'_> {
@@ -1032,7 +1099,7 @@ impl Scheduler<'_> {
             let done = self.done();
             let tick = a.progress_every > 0.0
                 && last_progress.elapsed() >= Duration::from_secs_f64(a.progress_every);
-            if changed || tick || done {
+            if self.tables && (changed || tick || done) {
                 write_tables(
                     &a.out,
                     &mut self.cases,
@@ -1053,15 +1120,58 @@ impl Scheduler<'_> {
     }
 }
 
+/// What a sweep does: run the campaign here, one case of it, only its tables, or submit it.
+enum Mode<'a> {
+    Whole,
+    Case(&'a str),
+    Collect,
+    Submit(BatchScheduler),
+}
+
 pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
     // Everything that can be refused is refused before any case runs.
     let bad = |why: String| SweepError::Campaign {
         path: a.campaign.clone(),
         why,
     };
-    let (text, campaign, scenes) = read_campaign(a, &bad)?;
-    let _lock = claim(&a.out)?;
+    let mode = match (&a.case, a.collect, a.scheduler) {
+        (Some(name), _, _) => Mode::Case(name),
+        (None, true, _) => Mode::Collect,
+        (None, false, Some(s)) => Mode::Submit(s),
+        (None, false, None) => Mode::Whole,
+    };
+    let (text, mut campaign, mut scenes) = read_campaign(a, &bad)?;
+    let campaign_len = campaign.cases.len();
+    let _lock = claim(
+        &a.out,
+        if matches!(mode, Mode::Case(_)) {
+            Hold::Shared
+        } else {
+            Hold::Alone
+        },
+    )?;
     same_campaign(&a.out, &campaign).map_err(bad)?;
+    // A single case holds its own folder alone, and the sweep knows only it.
+    let _case_lock = match mode {
+        Mode::Case(name) => {
+            let Some(k) = campaign.cases.iter().position(|c| c.name == name) else {
+                let names: Vec<&str> = campaign.cases.iter().map(|c| c.name.as_str()).collect();
+                return Err(SweepError::Argument {
+                    flag: "--case",
+                    value: name.to_string(),
+                    why: format!(
+                        "not a case of {}; its cases are {}",
+                        a.campaign.display(),
+                        names.join(", ")
+                    ),
+                });
+            };
+            campaign.cases = vec![campaign.cases.swap_remove(k)];
+            scenes = vec![scenes.swap_remove(k)];
+            Some(claim(&a.out.join(name), Hold::Alone)?)
+        }
+        _ => None,
+    };
     let cases = set_up_cases(&campaign, scenes, &a.out, &bad)?;
     refuse_live_cases(&a.out, &cases)?;
     let mut s = Scheduler {
@@ -1074,21 +1184,49 @@ pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
         jobs: Scheduler::jobs(a, &cases),
         cases,
         stopping: false,
+        tables: !matches!(mode, Mode::Case(_)),
     };
     let notes = s.resume(a.retry_failed, out)?;
     let copy = a.out.join("campaign.toml");
-    crate::write_whole(&copy, text.as_bytes()).map_err(io(&copy))?;
+    // Single cases sharing DIR leave a copy that is already the campaign's as it is.
+    if std::fs::read_to_string(&copy).ok().as_deref() != Some(text.as_str()) {
+        crate::write_whole(&copy, text.as_bytes()).map_err(io(&copy))?;
+    }
+    let before = |at_once: String| {
+        format!(
+            "{}: {}{at_once}; {} completed, {} failed before this sweep",
+            a.campaign.display(),
+            match mode {
+                Mode::Case(name) => format!("case {name} of {}", campaign_len),
+                _ => format!("{} cases", s.cases.len()),
+            },
+            s.count(|c| *c == State::Completed),
+            s.count(|c| matches!(c, State::Failed(_)))
+        )
+    };
+    match mode {
+        Mode::Collect => {
+            writeln!(out, "{}", before(String::new())).map_err(super::OutputError)?;
+            for n in notes {
+                say(out, n);
+            }
+            return collect_tables(a, &mut s, out);
+        }
+        Mode::Submit(scheduler) => {
+            writeln!(out, "{}", before(String::new())).map_err(super::OutputError)?;
+            for n in notes {
+                say(out, n);
+            }
+            return submit(a, &mut s, scheduler, _lock, out);
+        }
+        Mode::Whole | Mode::Case(_) => {}
+    }
     let signals = super::run::Signals::get().map_err(|e| SweepError::Signal(e.to_string()))?;
-    writeln!(
-        out,
-        "{}: {} cases, {} at once; {} completed, {} failed before this sweep",
-        a.campaign.display(),
-        s.cases.len(),
-        s.jobs,
-        s.count(|c| *c == State::Completed),
-        s.count(|c| matches!(c, State::Failed(_)))
-    )
-    .map_err(super::OutputError)?;
+    let at_once = match mode {
+        Mode::Case(_) => String::new(),
+        _ => format!(", {} at once", s.jobs),
+    };
+    writeln!(out, "{}", before(at_once)).map_err(super::OutputError)?;
     for n in notes {
         say(out, n);
     }
@@ -1100,28 +1238,303 @@ pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
     let completed = s.count(|c| *c == State::Completed);
     let failed = s.count(|c| matches!(c, State::Failed(_)));
     let signal = if s.stopping { signals.received() } else { None };
-    writeln!(
-        out,
-        "{} of {} cases completed, {failed} failed{}; {}/results.csv",
-        completed,
-        s.cases.len(),
-        if signal.is_some() {
-            format!(
-                "; stopped: run `cosim sweep {} --out {}` again to resume",
-                a.campaign.display(),
-                a.out.display()
-            )
-        } else {
-            String::new()
-        },
-        a.out.display()
-    )
+    let again = |extra: &str| {
+        format!(
+            "; stopped: run `cosim sweep {} --out {}{extra}` again to resume",
+            a.campaign.display(),
+            a.out.display()
+        )
+    };
+    match mode {
+        Mode::Case(name) => writeln!(
+            out,
+            "{name}: {}{}; `cosim sweep {} --out {} --collect` writes the campaign's tables",
+            state_word(&s.cases[0].state),
+            if signal.is_some() {
+                again(&format!(" --case {name}"))
+            } else {
+                String::new()
+            },
+            a.campaign.display(),
+            a.out.display()
+        ),
+        _ => writeln!(
+            out,
+            "{} of {} cases completed, {failed} failed{}; {}/results.csv",
+            completed,
+            s.cases.len(),
+            if signal.is_some() {
+                again("")
+            } else {
+                String::new()
+            },
+            a.out.display()
+        ),
+    }
     .map_err(super::OutputError)?;
     Ok(Swept {
         completed,
         failed,
         signal,
     })
+}
+
+/// `--collect`: the tables of what has completed, and the cases that remain, named.
+fn collect_tables(
+    a: &SweepArgs,
+    s: &mut Scheduler,
+    out: &mut dyn Write,
+) -> Result<Swept, SweepError> {
+    write_tables(
+        &a.out,
+        &mut s.cases,
+        &mut s.rows,
+        s.campaign,
+        s.kept.as_deref(),
+    )?;
+    let completed = s.count(|c| *c == State::Completed);
+    let failed = s.count(|c| matches!(c, State::Failed(_)));
+    let left: Vec<String> = s
+        .cases
+        .iter()
+        .filter(|c| c.state != State::Completed)
+        .map(|c| format!("{} ({})", c.name, state_word(&c.state)))
+        .collect();
+    writeln!(
+        out,
+        "{completed} of {} cases completed, {failed} failed; {}/results.csv{}",
+        s.cases.len(),
+        a.out.display(),
+        if left.is_empty() {
+            String::new()
+        } else {
+            format!("; not completed: {}", left.join(", "))
+        }
+    )
+    .map_err(super::OutputError)?;
+    Ok(Swept {
+        completed,
+        failed,
+        signal: None,
+    })
+}
+
+/// A word for a POSIX shell: single-quoted.
+fn shell_word(w: &str) -> String {
+    format!("'{}'", w.replace('\'', r"'\''"))
+}
+
+/// An absolute path (the batch jobs run elsewhere, later).
+fn absolute(p: &Path) -> Result<PathBuf, SweepError> {
+    std::fs::canonicalize(p).map_err(io(p))
+}
+
+/// The two batch scripts of a submission: the job array (task k runs the campaign's case k
+/// with `--case`) and the job that writes the tables after it (`--collect`).
+fn slurm_scripts(
+    campaign: &Path,
+    out: &Path,
+    cases: &[Case],
+    cpus: usize,
+    retry_failed: bool,
+) -> Result<[String; 2], SweepError> {
+    let exe = std::env::current_exe().map_err(io(Path::new("cosim")))?;
+    let cwd = std::env::current_dir().map_err(io(Path::new(".")))?;
+    let stem = campaign
+        .parent()
+        .and_then(|p| p.file_name())
+        .map_or("campaign".into(), |n| n.to_string_lossy().to_string());
+    let logs = out.join("slurm");
+    let head = |what: &str, job: &str| {
+        format!(
+            "#!/bin/bash\n\
+             # {what}, written by `cosim sweep {} --out {} --scheduler slurm`.\n\
+             #SBATCH --job-name={job}\n\
+             #SBATCH --chdir={}\n",
+            campaign.display(),
+            out.display(),
+            cwd.display()
+        )
+    };
+    let names: Vec<String> = cases.iter().map(|c| shell_word(&c.name)).collect();
+    let array = format!(
+        "{}\
+         #SBATCH --output={}/task-%A_%a.log\n\
+         #SBATCH --cpus-per-task={cpus}\n\
+         # SIGTERM to the sweep 2 minutes before the time limit: its case checkpoints and the\n\
+         # next submission resumes it there.\n\
+         #SBATCH --signal=B:TERM@120\n\
+         set -eu\n\
+         # The campaign's cases in its order: task k runs case k.\n\
+         cases=({})\n\
+         exec {} sweep {} --out {} --case \"${{cases[$SLURM_ARRAY_TASK_ID]}}\" \
+         --progress-every 600{}\n",
+        head(
+            "One task a case of the campaign, each run and resumed as `cosim sweep --case` does",
+            &format!("cosim-{stem}")
+        ),
+        logs.display(),
+        names.join(" "),
+        shell_word(&exe.to_string_lossy()),
+        shell_word(&campaign.to_string_lossy()),
+        shell_word(&out.to_string_lossy()),
+        if retry_failed { " --retry-failed" } else { "" }
+    );
+    let collect = format!(
+        "{}\
+         #SBATCH --output={}/collect-%j.log\n\
+         #SBATCH --cpus-per-task=1\n\
+         exec {} sweep {} --out {} --collect\n",
+        head(
+            "The campaign's tables once its tasks have ended",
+            &format!("cosim-{stem}-collect")
+        ),
+        logs.display(),
+        shell_word(&exe.to_string_lossy()),
+        shell_word(&campaign.to_string_lossy()),
+        shell_word(&out.to_string_lossy()),
+    );
+    Ok([array, collect])
+}
+
+/// Run sbatch with `args`: the job id it prints (`--parsable`).
+fn sbatch(args: &[String]) -> Result<String, SweepError> {
+    let command = format!("sbatch {}", args.join(" "));
+    let o = Command::new("sbatch")
+        .arg("--parsable")
+        .args(args)
+        .stdin(Stdio::null())
+        .output()
+        .map_err(|e| SweepError::Submit {
+            command: command.clone(),
+            why: if e.kind() == std::io::ErrorKind::NotFound {
+                "sbatch is not on PATH: submit from a machine with SLURM's commands (a login \
+                 node)"
+                    .into()
+            } else {
+                e.to_string()
+            },
+        })?;
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let id = stdout.trim().split(';').next().unwrap_or("").to_string();
+    if !o.status.success() || id.is_empty() || !id.chars().all(|c| c.is_ascii_digit()) {
+        return Err(SweepError::Submit {
+            command,
+            why: format!(
+                "exited with {}: {}{}",
+                o.status,
+                stdout.trim(),
+                String::from_utf8_lossy(&o.stderr).trim()
+            ),
+        });
+    }
+    Ok(id)
+}
+
+/// `--scheduler slurm`: the cases not completed submitted as a job array, and the tables'
+/// job after it; recorded in DIR/slurm/submitted.json.
+fn submit(
+    a: &SweepArgs,
+    s: &mut Scheduler,
+    scheduler: BatchScheduler,
+    lock: File,
+    out: &mut dyn Write,
+) -> Result<Swept, SweepError> {
+    let BatchScheduler::Slurm = scheduler;
+    write_tables(
+        &a.out,
+        &mut s.cases,
+        &mut s.rows,
+        s.campaign,
+        s.kept.as_deref(),
+    )?;
+    let todo: Vec<usize> = (0..s.cases.len())
+        .filter(|&k| matches!(s.cases[k].state, State::Pending(_)))
+        .collect();
+    let completed = s.count(|c| *c == State::Completed);
+    let failed = s.count(|c| matches!(c, State::Failed(_)));
+    let done = Swept {
+        completed,
+        failed,
+        signal: None,
+    };
+    if todo.is_empty() {
+        writeln!(
+            out,
+            "nothing to submit: {completed} of {} cases completed, {failed} failed{}; {}/results.csv",
+            s.cases.len(),
+            if failed > 0 { " (--retry-failed submits them again)" } else { "" },
+            a.out.display()
+        )
+        .map_err(super::OutputError)?;
+        return Ok(done);
+    }
+    let campaign = absolute(&a.campaign)?;
+    let dir = absolute(&a.out)?;
+    let cpus = s
+        .cases
+        .iter()
+        .map(|c| {
+            let f = c.scene.fluid.as_ref().map_or(1, |f| f.threads);
+            let t = c.scene.filaments.as_ref().map_or(1, |f| f.threads);
+            f.max(t)
+        })
+        .max()
+        .unwrap_or(1);
+    let [array, collect] = slurm_scripts(&campaign, &dir, &s.cases, cpus, a.retry_failed)?;
+    let logs = dir.join("slurm");
+    std::fs::create_dir_all(&logs).map_err(io(&logs))?;
+    let (array_path, collect_path) = (logs.join("array.sh"), logs.join("collect.sh"));
+    for (p, text) in [(&array_path, &array), (&collect_path, &collect)] {
+        crate::write_whole(p, text.as_bytes()).map_err(io(p))?;
+    }
+    // The tasks hold DIR beside each other: this sweep lets go of it first.
+    drop(lock);
+    let indices: Vec<String> = todo.iter().map(|k| k.to_string()).collect();
+    let mut args = vec![format!(
+        "--array={}{}",
+        indices.join(","),
+        a.jobs.map_or(String::new(), |j| format!("%{j}"))
+    )];
+    args.extend(a.sbatch.iter().cloned());
+    args.push(array_path.display().to_string());
+    let array_job = sbatch(&args)?;
+    let mut args = vec![format!("--dependency=afterany:{array_job}")];
+    args.extend(a.sbatch.iter().cloned());
+    args.push(collect_path.display().to_string());
+    let collect_job = sbatch(&args)?;
+    let names: Vec<&str> = todo.iter().map(|&k| s.cases[k].name.as_str()).collect();
+    let record = logs.join("submitted.json");
+    let mut all: Vec<Value> = std::fs::read_to_string(&record)
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .unwrap_or_default();
+    all.push(json!({
+        "submitted_unix": std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_secs()),
+        "array_job": array_job,
+        "collect_job": collect_job,
+        "tasks": todo,
+        "cases": names,
+        "sbatch": a.sbatch,
+    }));
+    let text = serde_json::to_string_pretty(&all).expect("json") + "\n";
+    crate::write_whole(&record, text.as_bytes()).map_err(io(&record))?;
+    writeln!(
+        out,
+        "submitted {} case{} as SLURM job array {array_job} (tasks {}: {}), and job \
+         {collect_job} after it for the tables; `squeue -j {array_job},{collect_job}` \
+         shows them, {}/slurm/ has their logs, and running this again submits what they \
+         leave unfinished",
+        todo.len(),
+        if todo.len() == 1 { "" } else { "s" },
+        indices.join(","),
+        names.join(", "),
+        dir.display()
+    )
+    .map_err(super::OutputError)?;
+    Ok(done)
 }
 
 /// A progress line: best effort, so that a closed output (a terminal gone, `| head`) cannot
