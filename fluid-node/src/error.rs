@@ -33,6 +33,13 @@ pub enum FluidError {
     MarkerOutsideDomain { marker: usize, y: f64, ly: f64 },
     #[error("marker {marker} has weight {value}; weights must be finite and >= 0")]
     InvalidMarkerWeight { marker: usize, value: f64 },
+    #[error("the fluid cannot be split over {ranks} ranks: each rank needs a z-plane (nz = {nz}) and an x-wavenumber (nx/2 + 1 = {nxh}), so at most {limit} ranks")]
+    RanksUnsupported {
+        ranks: usize,
+        limit: usize,
+        nz: usize,
+        nxh: usize,
+    },
     #[error("{what} has {got} entries; {expected} are needed")]
     LengthMismatch {
         what: &'static str,

@@ -6,6 +6,7 @@
 //! the driver decides what to do with it.
 
 pub mod boundary;
+pub mod comm;
 pub mod component;
 pub mod error;
 pub mod exact;
@@ -14,6 +15,7 @@ pub mod grid;
 pub mod ibm;
 pub mod memory;
 pub mod operators;
+pub mod slab;
 pub mod snapshot;
 pub mod spectral;
 pub mod timestepper;

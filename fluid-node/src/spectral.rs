@@ -22,8 +22,10 @@
 //!   transpose to [k_x][z], c2c FFT along z; (2) per k_x, Thomas sweeps over j for all k_z at
 //!   once; (3) per y-plane, the inverse of (1).
 
+use crate::comm::Communicator;
 use crate::grid::Grid;
 use crate::operators::{periodic_eigenvalue, YStencil};
+use crate::slab::Slabs;
 use rayon::prelude::*;
 use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
 use rustfft::num_complex::Complex64;
@@ -326,6 +328,151 @@ impl SpectralSolver {
         }
     }
 
+    /// [`Self::solve`] with the field split in z-slabs over the ranks of `comm`: `local` holds
+    /// this rank's part (n planes of its z-rows of nx, x fastest; [`Slabs::local`]). The
+    /// r2c transforms in x run on the z-slabs, an all-to-all moves the spectra to slabs of
+    /// k_x, the z-transforms and the sweeps in y run there, and the way back is the mirror.
+    /// Each value is computed by the same operations as in [`Self::solve`], so the result is
+    /// the serial solve's to the bit on any number of ranks.
+    pub fn solve_slabs(&self, local: &mut [f64], slabs: &Slabs, comm: &dyn Communicator) {
+        let (nx, nz, nxh, n) = (self.nx, self.nz, self.nxh, self.n);
+        let (me, size) = (comm.rank(), comm.size());
+        assert_eq!(slabs.ranks(), size, "spectral solve: one slab per rank");
+        assert_eq!(
+            slabs.z(size - 1).end,
+            nz,
+            "spectral solve: slabs of another grid"
+        );
+        assert_eq!(
+            slabs.kx(size - 1).end,
+            nxh,
+            "spectral solve: slabs of another grid"
+        );
+        let (zr, kr) = (slabs.z(me), slabs.kx(me));
+        let (nzl, nkl) = (zr.len(), kr.len());
+        assert_eq!(
+            local.len(),
+            n * nzl * nx,
+            "spectral solve: local data has the wrong length"
+        );
+        let mut scratch = vec![Complex64::default(); self.scratch_len];
+        let mut rows = vec![Complex64::default(); n * nzl * nxh];
+        for (row, out) in local.chunks_exact_mut(nx).zip(rows.chunks_exact_mut(nxh)) {
+            let _ =
+                self.r2c
+                    .process_with_scratch(row, out, &mut scratch[..self.r2c.get_scratch_len()]);
+        }
+        // To k_x slabs: rank q gets, for every plane and every z-row here, its wavenumbers.
+        let counts = |z: usize, k: usize| 2 * n * z * k;
+        let send_counts: Vec<usize> = (0..size).map(|q| counts(nzl, slabs.kx(q).len())).collect();
+        let recv_counts: Vec<usize> = (0..size).map(|p| counts(slabs.z(p).len(), nkl)).collect();
+        let mut send = Vec::with_capacity(send_counts.iter().sum());
+        for q in 0..size {
+            for row in rows.chunks_exact(nxh) {
+                for c in &row[slabs.kx(q)] {
+                    send.extend([c.re, c.im]);
+                }
+            }
+        }
+        let recv = comm.alltoallv(&send, &send_counts, &recv_counts);
+        // Lines along z, layout [j][k_x here][z].
+        let mut lines = vec![Complex64::default(); n * nkl * nz];
+        let mut values = recv.chunks_exact(2).map(|c| Complex64::new(c[0], c[1]));
+        for p in 0..size {
+            for j in 0..n {
+                for z in slabs.z(p) {
+                    for kxl in 0..nkl {
+                        lines[(j * nkl + kxl) * nz + z] = values.next().expect("counts");
+                    }
+                }
+            }
+        }
+        self.fz.process_with_scratch(
+            &mut lines,
+            &mut scratch[..self.fz.get_inplace_scratch_len()],
+        );
+        // The sweeps in y, layout [k_x here][j][k_z].
+        let mut sol = vec![Complex64::default(); nkl * n * nz];
+        for (kxl, x) in sol.chunks_exact_mut(n * nz).enumerate() {
+            let line = |j: usize| &lines[(j * nkl + kxl) * nz..(j * nkl + kxl + 1) * nz];
+            self.sweep_y(kr.start + kxl, line, x);
+        }
+        self.ifz
+            .process_with_scratch(&mut sol, &mut scratch[..self.ifz.get_inplace_scratch_len()]);
+        // Back to z slabs: rank p gets, for every plane and each of its z-rows, these k_x.
+        let send_counts = recv_counts;
+        let recv_counts: Vec<usize> = (0..size).map(|q| counts(nzl, slabs.kx(q).len())).collect();
+        let mut send = Vec::with_capacity(send_counts.iter().sum());
+        for p in 0..size {
+            for j in 0..n {
+                for z in slabs.z(p) {
+                    for kxl in 0..nkl {
+                        let c = sol[(kxl * n + j) * nz + z];
+                        send.extend([c.re, c.im]);
+                    }
+                }
+            }
+        }
+        let recv = comm.alltoallv(&send, &send_counts, &recv_counts);
+        let mut values = recv.chunks_exact(2).map(|c| Complex64::new(c[0], c[1]));
+        for q in 0..size {
+            for row in rows.chunks_exact_mut(nxh) {
+                for c in &mut row[slabs.kx(q)] {
+                    *c = values.next().expect("counts");
+                }
+            }
+        }
+        let nyquist = nx.is_multiple_of(2).then_some(nx / 2);
+        for (row, inp) in local.chunks_exact_mut(nx).zip(rows.chunks_exact_mut(nxh)) {
+            // A real signal has real mean and Nyquist coefficients; drop round-off.
+            inp[0].im = 0.0;
+            if let Some(q) = nyquist {
+                inp[q].im = 0.0;
+            }
+            let _ =
+                self.c2r
+                    .process_with_scratch(inp, row, &mut scratch[..self.c2r.get_scratch_len()]);
+        }
+    }
+
+    /// The Thomas sweeps in y of wavenumber k_x for all k_z at once: `spec(j)` is plane j's
+    /// transformed right-hand side (nz values), `x` the solution, layout [j][k_z].
+    fn sweep_y<'s>(&self, kx: usize, spec: impl Fn(usize) -> &'s [Complex64], x: &mut [Complex64]) {
+        let (nz, n, modes) = (self.nz, self.n, self.nxh * self.nz);
+        let scale = 1.0 / (self.nx * nz) as f64;
+        let at = |j: usize| j * modes + kx * nz..j * modes + (kx + 1) * nz;
+        for j in 0..n {
+            let (done, rest) = x.split_at_mut(j * nz);
+            let below = (j > 0).then(|| &done[(j - 1) * nz..]);
+            eliminate(
+                spec(j),
+                below,
+                self.lower[j],
+                &self.inv[at(j)],
+                scale,
+                &mut rest[..nz],
+            );
+            if j == 0 && kx == 0 && self.singular_zero_mode {
+                rest[0] = Complex64::default();
+            }
+        }
+        let first = if kx == 0 && self.singular_zero_mode {
+            self.zero_mode_gauge(x, nz, |j| self.cprime[j * modes]);
+            1
+        } else {
+            0
+        };
+        for j in (0..n.saturating_sub(1)).rev() {
+            let (lo, hi) = x.split_at_mut((j + 1) * nz);
+            let r = at(j);
+            substitute(
+                &hi[first..nz],
+                &self.cprime[r.start + first..r.end],
+                &mut lo[j * nz + first..],
+            );
+        }
+    }
+
     fn solve_in_stages(&self, data: &mut [f64], work: &mut SpectralWork) {
         let (nx, nz, nxh, n) = (self.nx, self.nz, self.nxh, self.n);
         let (plane_r, modes) = (nx * nz, nxh * nz);
@@ -354,40 +501,13 @@ impl SpectralSolver {
             });
 
         // Stage 2: Thomas sweeps in y, one k_x at a time, all k_z together.
-        let scale = 1.0 / (nx * nz) as f64;
         let spec_r = &*spec;
         sol.par_chunks_mut(n * nz).enumerate().for_each(|(kx, x)| {
-            let at = |j: usize| j * modes + kx * nz..j * modes + (kx + 1) * nz;
-            for j in 0..n {
-                let (done, rest) = x.split_at_mut(j * nz);
-                let below = (j > 0).then(|| &done[(j - 1) * nz..]);
-                eliminate(
-                    &spec_r[at(j)],
-                    below,
-                    self.lower[j],
-                    &self.inv[at(j)],
-                    scale,
-                    &mut rest[..nz],
-                );
-                if j == 0 && kx == 0 && self.singular_zero_mode {
-                    rest[0] = Complex64::default();
-                }
-            }
-            let first = if kx == 0 && self.singular_zero_mode {
-                self.zero_mode_gauge(x, nz, |j| self.cprime[j * modes]);
-                1
-            } else {
-                0
-            };
-            for j in (0..n.saturating_sub(1)).rev() {
-                let (lo, hi) = x.split_at_mut((j + 1) * nz);
-                let r = at(j);
-                substitute(
-                    &hi[first..nz],
-                    &self.cprime[r.start + first..r.end],
-                    &mut lo[j * nz + first..],
-                );
-            }
+            self.sweep_y(
+                kx,
+                |j| &spec_r[j * modes + kx * nz..j * modes + (kx + 1) * nz],
+                x,
+            )
         });
 
         // Stage 3: inverse transforms, plane by plane.

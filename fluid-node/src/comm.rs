@@ -1,0 +1,357 @@
+//! The fluid's communicator: the few collective operations a slab-decomposed solve needs
+//! (rank and size, all-to-all with counts, send-receive, all-gather with counts, broadcast,
+//! max-reduce), over f64 buffers, behind a trait of the project's own so that the numerics do
+//! not depend on a binding. Implementations: [`Serial`] (one rank) and [`Threads`] (ranks as
+//! threads of one process, for tests without MPI).
+//!
+//! Every operation is collective: all ranks call it, in the same order. Data arrive in rank
+//! order, so whatever a rank sums from them is summed in the same order on every rank and for
+//! every implementation.
+
+use std::sync::{Arc, Condvar, Mutex};
+
+pub trait Communicator: Sync {
+    fn rank(&self) -> usize;
+    fn size(&self) -> usize;
+
+    /// All-to-all: `send` holds, one after another, `send_counts[q]` values for each rank q;
+    /// the result holds, one after another, what each rank p sent to this one (`recv_counts[p]`
+    /// values each, which the caller knows from the decomposition).
+    fn alltoallv(&self, send: &[f64], send_counts: &[usize], recv_counts: &[usize]) -> Vec<f64>;
+
+    /// Send `send` to rank `dest` and receive `count` values from rank `source`.
+    fn sendrecv(&self, send: &[f64], dest: usize, source: usize, count: usize) -> Vec<f64>;
+
+    /// Every rank's `send`, in rank order (`counts[p]` values from rank p).
+    fn allgatherv(&self, send: &[f64], counts: &[usize]) -> Vec<f64>;
+
+    /// Rank `root`'s `data` on every rank (`data` has the same length everywhere).
+    fn bcast(&self, data: &mut [f64], root: usize);
+
+    /// The largest of every rank's `x` (NaN if any is NaN).
+    fn max(&self, x: f64) -> f64;
+}
+
+/// Offsets of consecutive blocks of the given lengths.
+fn offsets(counts: &[usize]) -> Vec<usize> {
+    let mut at = Vec::with_capacity(counts.len() + 1);
+    at.push(0);
+    for c in counts {
+        at.push(at.last().copied().unwrap_or(0) + c);
+    }
+    at
+}
+
+fn check_counts(what: &str, counts: &[usize], size: usize) {
+    assert_eq!(counts.len(), size, "{what}: one count per rank");
+}
+
+/// The largest of `values`, NaN if any is NaN.
+fn max_of(values: impl Iterator<Item = f64>) -> f64 {
+    values.fold(f64::NEG_INFINITY, |m, v| {
+        if m.is_nan() || v.is_nan() {
+            f64::NAN
+        } else {
+            m.max(v)
+        }
+    })
+}
+
+/// One rank: every operation is a copy.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Serial;
+
+impl Communicator for Serial {
+    fn rank(&self) -> usize {
+        0
+    }
+    fn size(&self) -> usize {
+        1
+    }
+    fn alltoallv(&self, send: &[f64], send_counts: &[usize], recv_counts: &[usize]) -> Vec<f64> {
+        check_counts("alltoallv", send_counts, 1);
+        check_counts("alltoallv", recv_counts, 1);
+        assert_eq!(send.len(), send_counts[0], "alltoallv: send length");
+        assert_eq!(recv_counts[0], send_counts[0], "alltoallv: counts disagree");
+        send.to_vec()
+    }
+    fn sendrecv(&self, send: &[f64], dest: usize, source: usize, count: usize) -> Vec<f64> {
+        assert!(dest == 0 && source == 0, "sendrecv: one rank");
+        assert_eq!(send.len(), count, "sendrecv: counts disagree");
+        send.to_vec()
+    }
+    fn allgatherv(&self, send: &[f64], counts: &[usize]) -> Vec<f64> {
+        check_counts("allgatherv", counts, 1);
+        assert_eq!(send.len(), counts[0], "allgatherv: send length");
+        send.to_vec()
+    }
+    fn bcast(&self, _data: &mut [f64], root: usize) {
+        assert_eq!(root, 0, "bcast: one rank");
+    }
+    fn max(&self, x: f64) -> f64 {
+        x
+    }
+}
+
+/// A barrier that a rank's panic opens for the others, who then panic too (instead of
+/// waiting for it forever).
+struct Gate {
+    state: Mutex<(usize, u64, bool)>,
+    turned: Condvar,
+    size: usize,
+}
+
+impl Gate {
+    fn wait(&self) {
+        let mut s = self.state.lock().unwrap_or_else(|e| e.into_inner());
+        let generation = s.1;
+        s.0 += 1;
+        if s.0 == self.size {
+            s.0 = 0;
+            s.1 += 1;
+            self.turned.notify_all();
+            return;
+        }
+        while s.1 == generation && !s.2 {
+            s = self.turned.wait(s).unwrap_or_else(|e| e.into_inner());
+        }
+        assert!(!s.2, "another rank panicked");
+    }
+    fn poison(&self) {
+        self.state.lock().unwrap_or_else(|e| e.into_inner()).2 = true;
+        self.turned.notify_all();
+    }
+}
+
+/// What the ranks of [`Threads`] share: a mailbox per (sender, receiver) and a barrier.
+struct World {
+    size: usize,
+    mail: Mutex<Vec<Option<Vec<f64>>>>,
+    gate: Gate,
+}
+
+/// Ranks as threads of one process: each thread holds one endpoint. Made by [`Threads::run`].
+pub struct Threads {
+    rank: usize,
+    world: Arc<World>,
+}
+
+impl Threads {
+    /// Run `f` on `size` ranks, each on a thread of its own with its endpoint; their results in
+    /// rank order. A panic on any rank is raised here (the other ranks stop at their next
+    /// collective operation).
+    pub fn run<R: Send>(size: usize, f: impl Fn(&Threads) -> R + Sync) -> Vec<R> {
+        assert!(size >= 1, "at least one rank");
+        let world = Arc::new(World {
+            size,
+            mail: Mutex::new(vec![None; size * size]),
+            gate: Gate {
+                state: Mutex::new((0, 0, false)),
+                turned: Condvar::new(),
+                size,
+            },
+        });
+        std::thread::scope(|s| {
+            let handles: Vec<_> = (0..size)
+                .map(|rank| {
+                    let comm = Threads {
+                        rank,
+                        world: world.clone(),
+                    };
+                    let f = &f;
+                    s.spawn(move || {
+                        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| f(&comm)));
+                        if r.is_err() {
+                            comm.world.gate.poison();
+                        }
+                        r
+                    })
+                })
+                .collect();
+            let results: Vec<_> = handles
+                .into_iter()
+                .map(|h| h.join().expect("the rank's panic is caught"))
+                .collect();
+            results
+                .into_iter()
+                .map(|r| r.unwrap_or_else(|e| std::panic::resume_unwind(e)))
+                .collect()
+        })
+    }
+
+    /// Each rank's message to each rank delivered: `out(q)` is sent to q, and what each p sent
+    /// here is returned in rank order.
+    fn exchange(&self, out: impl Fn(usize) -> Option<Vec<f64>>) -> Vec<Option<Vec<f64>>> {
+        let w = &self.world;
+        {
+            let mut mail = w.mail.lock().unwrap_or_else(|e| e.into_inner());
+            for q in 0..w.size {
+                if let Some(d) = out(q) {
+                    let slot = &mut mail[self.rank * w.size + q];
+                    assert!(slot.is_none(), "a rank sent twice to one rank");
+                    *slot = Some(d);
+                }
+            }
+        }
+        w.gate.wait();
+        let got = {
+            let mut mail = w.mail.lock().unwrap_or_else(|e| e.into_inner());
+            (0..w.size)
+                .map(|p| mail[p * w.size + self.rank].take())
+                .collect()
+        };
+        // No rank sends again before every rank has taken its messages.
+        w.gate.wait();
+        got
+    }
+}
+
+impl Communicator for Threads {
+    fn rank(&self) -> usize {
+        self.rank
+    }
+    fn size(&self) -> usize {
+        self.world.size
+    }
+    fn alltoallv(&self, send: &[f64], send_counts: &[usize], recv_counts: &[usize]) -> Vec<f64> {
+        let size = self.world.size;
+        check_counts("alltoallv", send_counts, size);
+        check_counts("alltoallv", recv_counts, size);
+        let at = offsets(send_counts);
+        assert_eq!(send.len(), at[size], "alltoallv: send length");
+        let got = self.exchange(|q| Some(send[at[q]..at[q + 1]].to_vec()));
+        let mut out = Vec::with_capacity(recv_counts.iter().sum());
+        for (p, d) in got.into_iter().enumerate() {
+            let d = d.expect("every rank sends to every rank");
+            assert_eq!(d.len(), recv_counts[p], "alltoallv: from rank {p}");
+            out.extend_from_slice(&d);
+        }
+        out
+    }
+    fn sendrecv(&self, send: &[f64], dest: usize, source: usize, count: usize) -> Vec<f64> {
+        let got = self.exchange(|q| (q == dest).then(|| send.to_vec()));
+        let d = got[source]
+            .clone()
+            .unwrap_or_else(|| panic!("sendrecv: rank {source} sent nothing here"));
+        assert_eq!(d.len(), count, "sendrecv: from rank {source}");
+        d
+    }
+    fn allgatherv(&self, send: &[f64], counts: &[usize]) -> Vec<f64> {
+        let size = self.world.size;
+        check_counts("allgatherv", counts, size);
+        let got = self.exchange(|_| Some(send.to_vec()));
+        let mut out = Vec::with_capacity(counts.iter().sum());
+        for (p, d) in got.into_iter().enumerate() {
+            let d = d.expect("every rank sends");
+            assert_eq!(d.len(), counts[p], "allgatherv: from rank {p}");
+            out.extend_from_slice(&d);
+        }
+        out
+    }
+    fn bcast(&self, data: &mut [f64], root: usize) {
+        let mine = self.rank == root;
+        let got = self.exchange(|_| mine.then(|| data.to_vec()));
+        let d = got[root].as_ref().expect("the root sends");
+        assert_eq!(d.len(), data.len(), "bcast: length");
+        data.copy_from_slice(d);
+    }
+    fn max(&self, x: f64) -> f64 {
+        let got = self.exchange(|_| Some(vec![x]));
+        max_of(got.into_iter().map(|d| d.expect("every rank sends")[0]))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// What rank p sends to rank q in the tests: p + q + 1 values, each naming (p, q, i).
+    fn message(p: usize, q: usize) -> Vec<f64> {
+        (0..p + q + 1)
+            .map(|i| (100 * p + 10 * q + i) as f64)
+            .collect()
+    }
+
+    #[test]
+    fn alltoallv_delivers_each_block_to_its_rank_in_rank_order() {
+        for size in 1..=4 {
+            let got = Threads::run(size, |c| {
+                let r = c.rank();
+                let send: Vec<f64> = (0..size).flat_map(|q| message(r, q)).collect();
+                let send_counts: Vec<usize> = (0..size).map(|q| r + q + 1).collect();
+                let recv_counts: Vec<usize> = (0..size).map(|p| p + r + 1).collect();
+                // Twice: the mailboxes are reusable.
+                let first = c.alltoallv(&send, &send_counts, &recv_counts);
+                let second = c.alltoallv(&send, &send_counts, &recv_counts);
+                assert_eq!(first, second);
+                first
+            });
+            for (r, got) in got.iter().enumerate() {
+                let expected: Vec<f64> = (0..size).flat_map(|p| message(p, r)).collect();
+                assert_eq!(got, &expected, "size {size}, rank {r}");
+            }
+        }
+        let one = Serial.alltoallv(&message(0, 0), &[1], &[1]);
+        assert_eq!(one, message(0, 0));
+    }
+
+    #[test]
+    fn sendrecv_shifts_round_a_ring() {
+        for size in 1..=4 {
+            let got = Threads::run(size, |c| {
+                let r = c.rank();
+                let next = (r + 1) % size;
+                let prev = (r + size - 1) % size;
+                c.sendrecv(&message(r, next), next, prev, prev + r + 1)
+            });
+            for (r, got) in got.iter().enumerate() {
+                let prev = (r + size - 1) % size;
+                assert_eq!(got, &message(prev, r), "size {size}, rank {r}");
+            }
+        }
+    }
+
+    #[test]
+    fn allgatherv_bcast_and_max_agree_on_every_rank() {
+        for size in 1..=4 {
+            let counts: Vec<usize> = (0..size).map(|p| p + 1).collect();
+            let got = Threads::run(size, |c| {
+                let r = c.rank();
+                let all = c.allgatherv(&message(r, 0), &counts);
+                let mut b = vec![r as f64; 3];
+                c.bcast(&mut b, size - 1);
+                let m = c.max(if r == 1 { 7.5 } else { -(r as f64) });
+                let nan = c.max(if r + 1 == size { f64::NAN } else { 1.0 });
+                (all, b, m, nan)
+            });
+            let all: Vec<f64> = (0..size).flat_map(|p| message(p, 0)).collect();
+            for (r, (a, b, m, nan)) in got.into_iter().enumerate() {
+                assert_eq!(a, all, "size {size}, rank {r}");
+                assert_eq!(b, vec![(size - 1) as f64; 3]);
+                assert_eq!(m, if size > 1 { 7.5 } else { 0.0 });
+                assert!(nan.is_nan());
+            }
+        }
+    }
+
+    #[test]
+    fn a_panic_on_one_rank_reaches_the_caller_and_does_not_hang_the_others() {
+        let r = std::panic::catch_unwind(|| {
+            Threads::run(3, |c| {
+                assert!(c.rank() != 1, "rank 1 fails");
+                // Ranks 0 and 2 wait in a collective for rank 1, which never comes.
+                c.max(0.0)
+            })
+        });
+        let e = r.expect_err("the panic is raised");
+        let said = e
+            .downcast_ref::<String>()
+            .cloned()
+            .or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string()))
+            .unwrap_or_default();
+        assert!(
+            said.contains("rank 1 fails") || said.contains("another rank"),
+            "{said}"
+        );
+    }
+}
