@@ -261,6 +261,85 @@ impl Communicator for Threads {
     }
 }
 
+/// The ranks of an MPI communicator (feature `mpi`, through ferrompi). An MPI error ends the
+/// process with the operation named, as MPI's default error handler would.
+#[cfg(feature = "mpi")]
+pub struct Mpi {
+    comm: ferrompi::Communicator,
+}
+
+#[cfg(feature = "mpi")]
+impl Mpi {
+    /// Every rank of the MPI job (`mpi` must stay alive while this is used).
+    pub fn world(mpi: &ferrompi::Mpi) -> Mpi {
+        Mpi { comm: mpi.world() }
+    }
+}
+
+#[cfg(feature = "mpi")]
+fn mpi_ok<T>(what: &str, r: ferrompi::Result<T>) -> T {
+    r.unwrap_or_else(|e| panic!("MPI {what} failed: {e}"))
+}
+
+#[cfg(feature = "mpi")]
+fn mpi_counts(counts: &[usize]) -> (Vec<i32>, Vec<i32>) {
+    let c: Vec<i32> = counts
+        .iter()
+        .map(|&n| i32::try_from(n).expect("an MPI count fits an int"))
+        .collect();
+    let d = offsets(counts)[..counts.len()]
+        .iter()
+        .map(|&n| i32::try_from(n).expect("an MPI displacement fits an int"))
+        .collect();
+    (c, d)
+}
+
+#[cfg(feature = "mpi")]
+impl Communicator for Mpi {
+    fn rank(&self) -> usize {
+        self.comm.rank() as usize
+    }
+    fn size(&self) -> usize {
+        self.comm.size() as usize
+    }
+    fn alltoallv(&self, send: &[f64], send_counts: &[usize], recv_counts: &[usize]) -> Vec<f64> {
+        check_counts("alltoallv", send_counts, self.size());
+        check_counts("alltoallv", recv_counts, self.size());
+        let (sc, sd) = mpi_counts(send_counts);
+        let (rc, rd) = mpi_counts(recv_counts);
+        let mut recv = vec![0.0; recv_counts.iter().sum()];
+        mpi_ok(
+            "alltoallv",
+            self.comm.alltoallv(send, &sc, &sd, &mut recv, &rc, &rd),
+        );
+        recv
+    }
+    fn sendrecv(&self, send: &[f64], dest: usize, source: usize, count: usize) -> Vec<f64> {
+        let mut recv = vec![0.0; count];
+        mpi_ok(
+            "sendrecv",
+            self.comm
+                .sendrecv(send, dest as i32, 0, &mut recv, source as i32, 0),
+        );
+        recv
+    }
+    fn allgatherv(&self, send: &[f64], counts: &[usize]) -> Vec<f64> {
+        check_counts("allgatherv", counts, self.size());
+        let (c, d) = mpi_counts(counts);
+        let mut recv = vec![0.0; counts.iter().sum()];
+        mpi_ok("allgatherv", self.comm.allgatherv(send, &mut recv, &c, &d));
+        recv
+    }
+    fn bcast(&self, data: &mut [f64], root: usize) {
+        mpi_ok("bcast", self.comm.broadcast(data, root as i32));
+    }
+    fn max(&self, x: f64) -> f64 {
+        // MPI's max of a NaN is undefined: gathered, and taken in rank order as elsewhere.
+        let all = self.allgatherv(&[x], &vec![1; self.size()]);
+        max_of(all.into_iter())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
