@@ -40,6 +40,14 @@ pub enum FluidError {
         nz: usize,
         nxh: usize,
     },
+    #[error("the fluid's {nz} z-planes over {ranks} ranks leave a slab of {planes} z-planes, thinner than its halo of {width}: at most {most} ranks give every slab {width} planes")]
+    SlabTooThin {
+        ranks: usize,
+        nz: usize,
+        planes: usize,
+        width: usize,
+        most: usize,
+    },
     #[error("{what} has {got} entries; {expected} are needed")]
     LengthMismatch {
         what: &'static str,

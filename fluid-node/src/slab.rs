@@ -4,6 +4,7 @@
 //! tridiagonal sweeps in y. Both splits give the first ranks one plane (or wavenumber) more
 //! when the count does not divide.
 
+use crate::comm::Communicator;
 use crate::error::FluidError;
 use crate::grid::Grid;
 use std::ops::Range;
@@ -89,9 +90,97 @@ impl Slabs {
     }
 }
 
+/// Halos in z: a rank's part of a field with `width` rows on each side, layout per y-plane
+/// `width` rows below its own, its own rows, `width` rows above (each row nx values).
+impl Slabs {
+    /// Refused, naming the limit, when a slab is thinner than `width` (its neighbours' halos
+    /// would need planes of ranks further away).
+    pub fn check_halo(&self, width: usize) -> Result<(), FluidError> {
+        let thinnest = self.z.iter().map(|r| r.len()).min().unwrap_or(0);
+        if thinnest < width {
+            let nz = self.z.last().map_or(0, |r| r.end);
+            return Err(FluidError::SlabTooThin {
+                ranks: self.ranks(),
+                nz,
+                planes: thinnest,
+                width,
+                most: nz / width,
+            });
+        }
+        Ok(())
+    }
+
+    /// Rank `rank`'s part of a whole field with `width` halo rows each side (periodic in z).
+    pub fn local_with_halo(
+        &self,
+        rank: usize,
+        full: &[f64],
+        nx: usize,
+        planes: usize,
+        width: usize,
+    ) -> Vec<f64> {
+        let nz = self.z.last().map_or(0, |r| r.end);
+        assert_eq!(full.len(), planes * nz * nx, "slab: field length");
+        let z = self.z(rank);
+        let mut out = Vec::with_capacity(planes * (z.len() + 2 * width) * nx);
+        for j in 0..planes {
+            for k in 0..z.len() + 2 * width {
+                let zg = (z.start + nz + k - width) % nz;
+                out.extend_from_slice(&full[(j * nz + zg) * nx..(j * nz + zg + 1) * nx]);
+            }
+        }
+        out
+    }
+
+    /// Fill the `width` halo rows on each side of this rank's part `data` (layout of
+    /// [`Self::local_with_halo`]) from its neighbours in z, periodically: two send-receives,
+    /// upwards then downwards. Needs [`Self::check_halo`] to hold.
+    pub fn fill_halos(
+        &self,
+        comm: &dyn Communicator,
+        data: &mut [f64],
+        nx: usize,
+        planes: usize,
+        width: usize,
+    ) {
+        let (rank, size) = (comm.rank(), comm.size());
+        let nzl = self.z(rank).len();
+        let rows = nzl + 2 * width;
+        assert_eq!(data.len(), planes * rows * nx, "slab: haloed length");
+        assert!(nzl >= width, "slab thinner than its halo (check_halo)");
+        if width == 0 {
+            return;
+        }
+        let (up, down) = ((rank + 1) % size, (rank + size - 1) % size);
+        let block = |data: &[f64], from: usize| -> Vec<f64> {
+            (0..planes)
+                .flat_map(|j| {
+                    let at = (j * rows + from) * nx;
+                    data[at..at + width * nx].iter().copied()
+                })
+                .collect()
+        };
+        let put = |data: &mut [f64], to: usize, got: &[f64]| {
+            for j in 0..planes {
+                let at = (j * rows + to) * nx;
+                data[at..at + width * nx]
+                    .copy_from_slice(&got[j * width * nx..(j + 1) * width * nx]);
+            }
+        };
+        let count = planes * width * nx;
+        // My top own rows become the lower halo of the rank above.
+        let got = comm.sendrecv(&block(data, nzl), up, down, count);
+        put(data, 0, &got);
+        // My bottom own rows become the upper halo of the rank below.
+        let got = comm.sendrecv(&block(data, width), down, up, count);
+        put(data, width + nzl, &got);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::comm::Threads;
 
     #[test]
     fn split_covers_the_range_in_order_with_the_longer_runs_first() {
@@ -137,5 +226,41 @@ mod tests {
             }
             assert_eq!(back, full);
         }
+    }
+
+    #[test]
+    fn halos_filled_from_the_neighbours_are_the_fields_periodic_rows() {
+        let g = Grid::new([10, 12, 7], [1.0, 1.0, 1.0]).unwrap();
+        let full: Vec<f64> = (0..12 * 7 * 10).map(|i| i as f64).collect();
+        for ranks in 1..=3 {
+            let s = Slabs::new(&g, ranks).unwrap();
+            for width in 0..=2 {
+                s.check_halo(width).unwrap();
+                let got = Threads::run(ranks, |c| {
+                    let r = c.rank();
+                    // Own rows from the field, halos unknown until filled.
+                    let mut data = s.local_with_halo(r, &full, 10, 12, width);
+                    let rows = s.z(r).len() + 2 * width;
+                    for j in 0..12 {
+                        for k in (0..width).chain(rows - width..rows) {
+                            data[(j * rows + k) * 10..(j * rows + k + 1) * 10].fill(f64::NAN);
+                        }
+                    }
+                    s.fill_halos(c, &mut data, 10, 12, width);
+                    data
+                });
+                for (r, data) in got.iter().enumerate() {
+                    let expected = s.local_with_halo(r, &full, 10, 12, width);
+                    assert_eq!(data, &expected, "{ranks} ranks, width {width}, rank {r}");
+                }
+            }
+        }
+        // Three ranks over 7 planes leave slabs of 2: a halo of 3 is refused by name.
+        let s = Slabs::new(&g, 3).unwrap();
+        let said = s.check_halo(3).unwrap_err().to_string();
+        assert!(
+            said.contains("2 z-planes") && said.contains("halo of 3") && said.contains("at most 2"),
+            "{said}"
+        );
     }
 }

@@ -1,8 +1,9 @@
 //! `mpirun -np N fluid-mpi-check`: the MPI communicator's check (feature `mpi`). Every rank
 //! solves the same right-hand sides with the serial spectral solver and, split in z-slabs over
 //! the N ranks, with [`SpectralSolver::solve_slabs`]; each compares its part of the two bit for
-//! bit. On odd grids with uneven splits, for the three wall-normal stencils, then the other
-//! operations of the communicator against what they must deliver. Exit status 0 when every
+//! bit. On odd grids with uneven splits, for the three wall-normal stencils; then the z-halos
+//! against the field's periodic rows, and the other operations of the communicator against
+//! what they must deliver. Exit status 0 when every
 //! rank agrees, 1 naming the first difference otherwise.
 
 use fluid_node::comm::{Communicator, Mpi};
@@ -64,6 +65,29 @@ fn check(comm: &Mpi) -> Result<usize, String> {
             checked += local.len();
         }
     }
+    // The halos in z, against the field's periodic rows.
+    let g = Grid::new([10, 12, 7], [1.0, 1.0, 1.0]).map_err(|e| e.to_string())?;
+    let slabs = Slabs::new(&g, size).map_err(|e| e.to_string())?;
+    let full = rhs(12 * 7 * 10, 1);
+    for width in 1..=2 {
+        slabs.check_halo(width).map_err(|e| e.to_string())?;
+        let expected = slabs.local_with_halo(rank, &full, 10, 12, width);
+        let mut data = expected.clone();
+        let rows = slabs.z(rank).len() + 2 * width;
+        for j in 0..12 {
+            for k in (0..width).chain(rows - width..rows) {
+                data[(j * rows + k) * 10..(j * rows + k + 1) * 10].fill(f64::NAN);
+            }
+        }
+        slabs.fill_halos(comm, &mut data, 10, 12, width);
+        if data
+            .iter()
+            .zip(&expected)
+            .any(|(a, b)| a.to_bits() != b.to_bits())
+        {
+            return Err(format!("halos of width {width} on rank {rank} of {size}"));
+        }
+    }
     // The other operations, against what they must deliver.
     let ring = comm.sendrecv(
         &[rank as f64; 3],
@@ -109,8 +133,8 @@ fn main() -> ExitCode {
             if comm.rank() == 0 {
                 println!(
                     "fluid-mpi-check: {} ranks: the split spectral solves equal the serial ones \
-                     bit for bit ({n} values on rank 0), and sendrecv, allgatherv, bcast and max \
-                     deliver what they must{}",
+                     bit for bit ({n} values on rank 0), the z-halos are the field's rows, and \
+                     sendrecv, allgatherv, bcast and max deliver what they must{}",
                     comm.size(),
                     if failed > 0.0 {
                         "; but another rank differs"
