@@ -332,6 +332,19 @@ impl Neighbours {
             kzp,
         }
     }
+
+    /// The neighbours within a z-slab of `rows` rows that carries its halos
+    /// ([`crate::slab::Slabs::halo_grid`]): row k's are k ± 1, not wrapped (the outermost
+    /// rows, halo, see themselves), with the whole grid's spacings. Every stencil then gives
+    /// the whole grid's values, bit for bit, at the rows at least one row inside the halo.
+    pub fn for_slab(grid: &Grid, rows: usize) -> Neighbours {
+        Neighbours {
+            nx: grid.nx,
+            inv_h: [1.0 / grid.dx(), 1.0 / grid.dy(), 1.0 / grid.dz()],
+            kzm: (0..rows).map(|k| k.saturating_sub(1)).collect(),
+            kzp: (0..rows).map(|k| (k + 1).min(rows - 1)).collect(),
+        }
+    }
 }
 
 /// Flux scratch of [`advection`]: four planes per group of planes processed by one task.
@@ -448,7 +461,7 @@ fn advect_component<const C: usize>(
     let uc = &vel.component(c).data;
     let (u, v, w) = (&vel.u.data, &vel.v.data, &vel.w.data);
     let unknown = c.unknown_planes(grid);
-    let (rx, ry, rz) = (1.0 / grid.dx(), 1.0 / grid.dy(), 1.0 / grid.dz());
+    let [rx, ry, rz] = sh.inv_h;
     let n = unknown.len();
     let per_group = n.div_ceil(groups);
     out.data[..unknown.start * plane].fill(0.0);

@@ -110,6 +110,18 @@ impl Slabs {
         Ok(())
     }
 
+    /// The grid of rank `rank`'s part with `width` halo rows each side: the whole grid's but
+    /// for nz, its rows (and lz, their length), for the stencils with
+    /// [`crate::operators::Neighbours::for_slab`], which keep the whole grid's spacings.
+    pub fn halo_grid(&self, grid: &Grid, rank: usize, width: usize) -> Grid {
+        let rows = self.z(rank).len() + 2 * width;
+        Grid {
+            nz: rows,
+            lz: grid.dz() * rows as f64,
+            ..*grid
+        }
+    }
+
     /// Rank `rank`'s part of a whole field with `width` halo rows each side (periodic in z).
     pub fn local_with_halo(
         &self,

@@ -99,3 +99,122 @@ fn the_split_solve_inverts_the_operator() {
     let rel = res / ((alpha.abs() + beta.abs() * h2) * xmax);
     assert!(rel < 1e-13, "relative residual {rel:e}");
 }
+
+/// Rank `rank`'s own rows of `local` (a haloed slab of `planes` y-planes) against the whole
+/// field's rows, bit for bit.
+fn own_rows_equal(
+    slabs: &Slabs,
+    rank: usize,
+    local: &[f64],
+    full: &[f64],
+    nx: usize,
+    width: usize,
+) -> bool {
+    let z = slabs.z(rank);
+    let rows = z.len() + 2 * width;
+    let nz = slabs.z(slabs.ranks() - 1).end;
+    let planes = full.len() / (nz * nx);
+    assert_eq!(local.len(), planes * rows * nx);
+    (0..planes).all(|j| {
+        (0..z.len()).all(|k| {
+            let l = &local[(j * rows + width + k) * nx..(j * rows + width + k + 1) * nx];
+            let f = &full[(j * nz + z.start + k) * nx..(j * nz + z.start + k + 1) * nx];
+            l.iter().zip(f).all(|(a, b)| a.to_bits() == b.to_bits())
+        })
+    })
+}
+
+#[test]
+fn the_stencils_on_a_slab_with_its_halo_give_the_whole_grids_bits() {
+    use fluid_node::operators::{advection, divergence, subtract_gradient, AdvectionScratch};
+    use fluid_node::{Component, Field, Velocity};
+    let g = Grid::new([10, 12, 7], [1.3, 1.0, 0.8]).unwrap();
+    let vel = common::random_velocity(&g, 3);
+    let p = Field {
+        data: random_vec(g.ny * g.plane(), 4),
+        ..Field::centred(&g)
+    };
+    let nb = Neighbours::new(&g);
+    let mut div = Field::centred(&g);
+    divergence(&g, &nb, &vel, &mut div);
+    let mut grad = vel.clone();
+    subtract_gradient(&g, &nb, &p, 0.3, &mut grad);
+    let mut adv = Velocity::zeros(&g);
+    advection(&g, &nb, &vel, &mut adv, &mut AdvectionScratch::default());
+    let mut lap = vec![0.0; g.ny * g.plane()];
+    apply_laplacian(
+        &g,
+        &nb,
+        YStencil::DirichletCentre,
+        &vel.u.data,
+        &mut lap,
+        1.0,
+        -0.2,
+    );
+    let width = 1;
+    for ranks in 1..=3 {
+        let slabs = Slabs::new(&g, ranks).unwrap();
+        for r in 0..ranks {
+            let hg = slabs.halo_grid(&g, r, width);
+            let hn = Neighbours::for_slab(&g, hg.nz);
+            let local = |f: &Field| Field {
+                data: slabs.local_with_halo(r, &f.data, g.nx, f.planes, width),
+                planes: f.planes,
+                plane: hg.plane(),
+            };
+            let lvel = Velocity {
+                u: local(&vel.u),
+                v: local(&vel.v),
+                w: local(&vel.w),
+            };
+            let mut ldiv = Field::centred(&hg);
+            divergence(&hg, &hn, &lvel, &mut ldiv);
+            assert!(
+                own_rows_equal(&slabs, r, &ldiv.data, &div.data, g.nx, width),
+                "divergence, {ranks} ranks, rank {r}"
+            );
+            let mut lgrad = lvel.clone();
+            subtract_gradient(&hg, &hn, &local(&p), 0.3, &mut lgrad);
+            let mut ladv = Velocity::zeros(&hg);
+            advection(&hg, &hn, &lvel, &mut ladv, &mut AdvectionScratch::default());
+            for c in Component::ALL {
+                assert!(
+                    own_rows_equal(
+                        &slabs,
+                        r,
+                        &lgrad.component(c).data,
+                        &grad.component(c).data,
+                        g.nx,
+                        width
+                    ),
+                    "gradient {c:?}, {ranks} ranks, rank {r}"
+                );
+                assert!(
+                    own_rows_equal(
+                        &slabs,
+                        r,
+                        &ladv.component(c).data,
+                        &adv.component(c).data,
+                        g.nx,
+                        width
+                    ),
+                    "advection {c:?}, {ranks} ranks, rank {r}"
+                );
+            }
+            let mut llap = vec![0.0; lvel.u.data.len()];
+            apply_laplacian(
+                &hg,
+                &hn,
+                YStencil::DirichletCentre,
+                &lvel.u.data,
+                &mut llap,
+                1.0,
+                -0.2,
+            );
+            assert!(
+                own_rows_equal(&slabs, r, &llap, &lap, g.nx, width),
+                "laplacian, {ranks} ranks, rank {r}"
+            );
+        }
+    }
+}
