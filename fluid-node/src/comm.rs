@@ -93,10 +93,22 @@ impl Communicator for Serial {
     }
 }
 
-/// A barrier that a rank's panic opens for the others, who then panic too (instead of
-/// waiting for it forever).
+/// The panic of a rank stopped because another rank left (that rank's own panic is the one
+/// to tell).
+struct OtherRankLeft;
+
+/// Where the ranks of [`Threads`] stand at their barrier.
+struct GateState {
+    arrived: usize,
+    generation: u64,
+    /// Ranks that have returned or panicked: no collective can complete after that.
+    left: usize,
+}
+
+/// A barrier that a rank leaving (a panic, or a return while the others still call
+/// collectives) opens for the others, who then panic too, instead of waiting forever.
 struct Gate {
-    state: Mutex<(usize, u64, bool)>,
+    state: Mutex<GateState>,
     turned: Condvar,
     size: usize,
 }
@@ -104,21 +116,28 @@ struct Gate {
 impl Gate {
     fn wait(&self) {
         let mut s = self.state.lock().unwrap_or_else(|e| e.into_inner());
-        let generation = s.1;
-        s.0 += 1;
-        if s.0 == self.size {
-            s.0 = 0;
-            s.1 += 1;
+        if s.left > 0 {
+            drop(s);
+            std::panic::panic_any(OtherRankLeft);
+        }
+        let generation = s.generation;
+        s.arrived += 1;
+        if s.arrived == self.size {
+            s.arrived = 0;
+            s.generation += 1;
             self.turned.notify_all();
             return;
         }
-        while s.1 == generation && !s.2 {
+        while s.generation == generation && s.left == 0 {
             s = self.turned.wait(s).unwrap_or_else(|e| e.into_inner());
         }
-        assert!(!s.2, "another rank panicked");
+        if s.generation == generation {
+            drop(s);
+            std::panic::panic_any(OtherRankLeft);
+        }
     }
-    fn poison(&self) {
-        self.state.lock().unwrap_or_else(|e| e.into_inner()).2 = true;
+    fn leave(&self) {
+        self.state.lock().unwrap_or_else(|e| e.into_inner()).left += 1;
         self.turned.notify_all();
     }
 }
@@ -146,7 +165,11 @@ impl Threads {
             size,
             mail: Mutex::new(vec![None; size * size]),
             gate: Gate {
-                state: Mutex::new((0, 0, false)),
+                state: Mutex::new(GateState {
+                    arrived: 0,
+                    generation: 0,
+                    left: 0,
+                }),
                 turned: Condvar::new(),
                 size,
             },
@@ -161,9 +184,7 @@ impl Threads {
                     let f = &f;
                     s.spawn(move || {
                         let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| f(&comm)));
-                        if r.is_err() {
-                            comm.world.gate.poison();
-                        }
+                        comm.world.gate.leave();
                         r
                     })
                 })
@@ -172,6 +193,21 @@ impl Threads {
                 .into_iter()
                 .map(|h| h.join().expect("the rank's panic is caught"))
                 .collect();
+            // The panic to raise is a rank's own, not that of a rank stopped because another
+            // left.
+            let mut results = results;
+            let own = results
+                .iter()
+                .position(|r| r.as_ref().is_err_and(|e| !e.is::<OtherRankLeft>()));
+            if let Some(k) = own.or_else(|| results.iter().position(|r| r.is_err())) {
+                match results.swap_remove(k) {
+                    Err(e) if e.is::<OtherRankLeft>() => {
+                        panic!("a rank returned while the others were in a collective operation")
+                    }
+                    Err(e) => std::panic::resume_unwind(e),
+                    Ok(_) => unreachable!("an error was found"),
+                }
+            }
             results
                 .into_iter()
                 .map(|r| r.unwrap_or_else(|e| std::panic::resume_unwind(e)))
@@ -305,6 +341,11 @@ impl Communicator for Mpi {
     fn alltoallv(&self, send: &[f64], send_counts: &[usize], recv_counts: &[usize]) -> Vec<f64> {
         check_counts("alltoallv", send_counts, self.size());
         check_counts("alltoallv", recv_counts, self.size());
+        assert_eq!(
+            send.len(),
+            send_counts.iter().sum::<usize>(),
+            "alltoallv: send length"
+        );
         let (sc, sd) = mpi_counts(send_counts);
         let (rc, rd) = mpi_counts(recv_counts);
         let mut recv = vec![0.0; recv_counts.iter().sum()];
@@ -316,10 +357,15 @@ impl Communicator for Mpi {
     }
     fn sendrecv(&self, send: &[f64], dest: usize, source: usize, count: usize) -> Vec<f64> {
         let mut recv = vec![0.0; count];
-        mpi_ok(
+        let status = mpi_ok(
             "sendrecv",
             self.comm
                 .sendrecv(send, dest as i32, 0, &mut recv, source as i32, 0),
+        );
+        assert_eq!(
+            status.count,
+            Some(count),
+            "sendrecv: rank {source} sent another count"
         );
         recv
     }
@@ -423,14 +469,23 @@ mod tests {
             })
         });
         let e = r.expect_err("the panic is raised");
-        let said = e
-            .downcast_ref::<String>()
+        assert_eq!(said(&*e), "rank 1 fails", "the failing rank's own panic");
+        // A rank that returns while the others wait in a collective stops them too.
+        let r = std::panic::catch_unwind(|| {
+            Threads::run(3, |c| {
+                if c.rank() != 2 {
+                    c.max(0.0);
+                }
+            })
+        });
+        let e = r.expect_err("the mismatch is raised");
+        assert!(said(&*e).contains("a rank returned"), "{}", said(&*e));
+    }
+
+    fn said(e: &(dyn std::any::Any + Send)) -> String {
+        e.downcast_ref::<String>()
             .cloned()
             .or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string()))
-            .unwrap_or_default();
-        assert!(
-            said.contains("rank 1 fails") || said.contains("another rank"),
-            "{said}"
-        );
+            .unwrap_or_default()
     }
 }

@@ -9,8 +9,9 @@ use std::process::Command;
 #[test]
 fn the_split_solves_over_mpi_give_the_serial_bits_on_one_two_and_three_ranks() {
     for ranks in 1..=3 {
-        let o = Command::new("mpirun")
-            .args(["-np", &ranks.to_string()])
+        // Bounded: a broken collective would otherwise hang the test.
+        let o = Command::new("timeout")
+            .args(["120", "mpirun", "-np", &ranks.to_string()])
             .arg(env!("CARGO_BIN_EXE_fluid-mpi-check"))
             // Open MPI refuses root unless told, and more ranks than cores unless told.
             .env("OMPI_ALLOW_RUN_AS_ROOT", "1")

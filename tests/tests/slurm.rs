@@ -188,8 +188,8 @@ impl Slurm {
         let started = Instant::now();
         while !ready() {
             assert!(
-                started.elapsed() < Duration::from_secs(120),
-                "{what}: not within 120 s; the daemons' logs are in {}",
+                started.elapsed() < Duration::from_secs(300),
+                "{what}: not within 300 s; the daemons' logs are in {}",
                 self.dir.display()
             );
             std::thread::sleep(Duration::from_millis(200));
@@ -209,7 +209,24 @@ impl Slurm {
 
 impl Drop for Slurm {
     fn drop(&mut self) {
-        // slurmd first, then the controller, then munge: no job outlives the test.
+        // Every job of this cluster cancelled (a test that failed half-way leaves some), and
+        // given SLURM's KillWait to end; then slurmd, the controller and munge.
+        if self.daemons.len() == 3 {
+            let _ = self
+                .command("scancel")
+                .args(["--partition", "test"])
+                .status();
+            let started = Instant::now();
+            while started.elapsed() < Duration::from_secs(40)
+                && self
+                    .command("squeue")
+                    .args(["-h", "-o", "%i"])
+                    .output()
+                    .is_ok_and(|o| !o.stdout.is_empty())
+            {
+                std::thread::sleep(Duration::from_millis(200));
+            }
+        }
         for d in self.daemons.iter_mut().rev() {
             let _ = Command::new("kill")
                 .args(["-TERM", &d.id().to_string()])
@@ -224,9 +241,9 @@ fn results(out: &Path) -> Vec<serde_json::Map<String, serde_json::Value>> {
     serde_json::from_str(&text).unwrap()
 }
 
-/// The last submission's array and collect jobs, from DIR/slurm/submitted.json.
+/// The last submission's array and collect jobs, from DIR/slurm.jobs/submitted.json.
 fn submitted(out: &Path) -> (String, String, Vec<u64>) {
-    let text = std::fs::read_to_string(out.join("slurm/submitted.json")).unwrap();
+    let text = std::fs::read_to_string(out.join("slurm.jobs/submitted.json")).unwrap();
     let v: serde_json::Value = serde_json::from_str(&text).unwrap();
     let last = v.as_array().unwrap().last().unwrap().clone();
     let tasks = last["tasks"]
@@ -243,6 +260,17 @@ fn submitted(out: &Path) -> (String, String, Vec<u64>) {
 }
 
 fn cosim_sweep(slurm: &Slurm, campaign: &Path, out: &Path, extra: &[&str]) -> String {
+    let (code, text) = cosim_sweep_status(slurm, campaign, out, extra);
+    assert_eq!(code, Some(0), "{text}");
+    text
+}
+
+fn cosim_sweep_status(
+    slurm: &Slurm,
+    campaign: &Path,
+    out: &Path,
+    extra: &[&str],
+) -> (Option<i32>, String) {
     let exe = tests::binary("cosim").get_program().to_owned();
     let o = slurm
         .command(exe.to_str().unwrap())
@@ -259,8 +287,7 @@ fn cosim_sweep(slurm: &Slurm, campaign: &Path, out: &Path, extra: &[&str]) -> St
         String::from_utf8_lossy(&o.stdout),
         String::from_utf8_lossy(&o.stderr)
     );
-    assert_eq!(o.status.code(), Some(0), "{text}");
-    text
+    (o.status.code(), text)
 }
 
 #[test]
@@ -282,6 +309,13 @@ fn a_campaign_submitted_as_a_job_array_with_a_task_cancelled_and_resubmitted_giv
     assert!(text.contains("submitted 2 cases"), "{text}");
     let (job, collect, tasks) = submitted(&array);
     assert_eq!(tasks, [0, 1]);
+    // While its jobs are queued or running, a second submission is refused, naming them.
+    let (code, text) = cosim_sweep_status(&slurm, &campaign, &array, &["--scheduler", "slurm"]);
+    assert_eq!(code, Some(2), "{text}");
+    assert!(
+        text.contains("still queued or running") && text.contains(&job),
+        "{text}"
+    );
     // Cancel task 0 (case `long`) once it has checkpointed.
     let checkpointed = || {
         std::fs::read_dir(array.join("long/seg-0")).is_ok_and(|rd| {

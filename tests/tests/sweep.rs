@@ -775,7 +775,7 @@ fn single_cases_share_a_sweep_directory_and_collect_gives_the_whole_sweeps_table
     let dir = work("single");
     let c = write_campaign(
         &dir,
-        1500,
+        3000,
         "base = \"base.toml\"\ncheckpoint_every = 200\n[[case]]\nname = \"a\"\n\
          [[case]]\nname = \"b\"\nfilaments.bending = 0.5\n",
     );
@@ -799,6 +799,7 @@ fn single_cases_share_a_sweep_directory_and_collect_gives_the_whole_sweeps_table
         text.contains("--case nosuch") && text.contains("its cases are a, b"),
         "{text}"
     );
+    // 3000 steps: the cases run for many seconds, while the refusals below take a fraction.
     let mut a = sweep_with(&c, &parts, &["--case", "a"], &dir.join("a.log"));
     let mut b = sweep_with(&c, &parts, &["--case", "b"], &dir.join("b.log"));
     let started = Instant::now();
@@ -807,10 +808,14 @@ fn single_cases_share_a_sweep_directory_and_collect_gives_the_whole_sweeps_table
         std::thread::sleep(Duration::from_millis(20));
     }
     // While they run: the whole campaign, its tables and a second sweep of case a are refused.
-    for (extra, held) in [
-        (&[][..], parts.clone()),
-        (&["--collect"][..], parts.clone()),
-        (&["--case", "a"][..], parts.join("a")),
+    for (extra, held, by) in [
+        (&[][..], parts.clone(), "single cases of its campaign"),
+        (
+            &["--collect"][..],
+            parts.clone(),
+            "single cases of its campaign",
+        ),
+        (&["--case", "a"][..], parts.join("a"), "pid "),
     ] {
         let o = tests::binary("cosim")
             .args([
@@ -826,7 +831,7 @@ fn single_cases_share_a_sweep_directory_and_collect_gives_the_whole_sweeps_table
         assert_eq!(o.status.code(), Some(2), "{extra:?}: {text}");
         assert!(
             text.contains(&format!(
-                "--out {}: another sweep is running in it",
+                "--out {}: another sweep is running in it ({by}",
                 held.display()
             )),
             "{extra:?}: {text}"

@@ -11,8 +11,9 @@
 //! cases share DIR (a shared lock on DIR, each its case's folder alone) and leave the tables
 //! to `--collect`, which starts no case, or to a sweep of the whole campaign, which holds DIR
 //! alone. `--scheduler slurm` submits the cases not yet completed as a SLURM job array of such
-//! tasks and a `--collect` job after it (DIR/slurm/: the two scripts, the tasks' logs and
-//! submitted.json, each submission's jobs and cases).
+//! tasks and a `--collect` job after it (DIR/slurm.jobs/: the two scripts, the tasks' logs
+//! and submitted.json, each submission's jobs and cases), refused while an earlier
+//! submission's jobs are queued or running.
 //!
 //! ```text
 //!   DIR/campaign.toml           the campaign as last run
@@ -23,7 +24,7 @@
 //!   DIR/<case>/seg-<k>/         a `cosim run` folder (run.mcap, summary.json, checkpoints)
 //!   DIR/<case>/seg-<k>.log      that run's output
 //!   DIR/<case>/report/          `cosim report` of the joined records, window from the steady state
-//!   DIR/slurm/                  array.sh, collect.sh, submitted.json, the jobs' logs (--scheduler)
+//!   DIR/slurm.jobs/             array.sh, collect.sh, submitted.json, the jobs' logs (--scheduler)
 //! ```
 
 use super::exit;
@@ -610,19 +611,17 @@ fn claim(out: &Path, hold: Hold) -> Result<File, SweepError> {
     match got {
         Ok(()) => {}
         Err(TryLockError::WouldBlock) => {
-            let text = std::fs::read_to_string(&path).unwrap_or_default();
-            let alive = text
-                .trim()
-                .parse::<i32>()
-                .ok()
-                .and_then(rustix::process::Pid::from_raw)
-                .is_some_and(|p| rustix::process::test_kill_process(p).is_ok());
-            // A shared holder writes no pid: the one in the file is then an earlier sweep's.
-            let holder = match (hold, alive) {
-                (Hold::Shared, _) | (Hold::Alone, true) => format!("pid {}", text.trim()),
-                (Hold::Alone, false) => "single cases of its campaign (`--case`), e.g. the \
-                                         tasks of a batch job array"
-                    .to_string(),
+            // A shared lock that can be had means the holders hold it shared: single cases.
+            let shared =
+                hold == Hold::Alone && File::open(&path).is_ok_and(|g| g.try_lock_shared().is_ok());
+            let holder = if shared {
+                "single cases of its campaign (`--case`), e.g. the tasks of a batch job array"
+                    .to_string()
+            } else {
+                std::fs::read_to_string(&path)
+                    .unwrap_or_default()
+                    .trim()
+                    .to_string()
             };
             return Err(SweepError::Locked {
                 path: out.to_path_buf(),
@@ -632,8 +631,10 @@ fn claim(out: &Path, hold: Hold) -> Result<File, SweepError> {
         Err(TryLockError::Error(e)) => return Err(io(&path)(e)),
     }
     if hold == Hold::Alone {
+        // The host too: on a cluster the holder may run on another node.
+        let host = std::fs::read_to_string("/proc/sys/kernel/hostname").unwrap_or_default();
         f.set_len(0).map_err(io(&path))?;
-        write!(f, "{}", std::process::id()).map_err(io(&path))?;
+        write!(f, "pid {} on {}", std::process::id(), host.trim()).map_err(io(&path))?;
     }
     Ok(f)
 }
@@ -1142,7 +1143,10 @@ pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
     };
     let (text, mut campaign, mut scenes) = read_campaign(a, &bad)?;
     let campaign_len = campaign.cases.len();
-    let _lock = claim(
+    if let Mode::Submit(_) = mode {
+        refuse_live_submission(&a.out)?;
+    }
+    let lock = claim(
         &a.out,
         if matches!(mode, Mode::Case(_)) {
             Hold::Shared
@@ -1188,16 +1192,26 @@ pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
     };
     let notes = s.resume(a.retry_failed, out)?;
     let copy = a.out.join("campaign.toml");
-    // Single cases sharing DIR leave a copy that is already the campaign's as it is.
-    if std::fs::read_to_string(&copy).ok().as_deref() != Some(text.as_str()) {
-        crate::write_whole(&copy, text.as_bytes()).map_err(io(&copy))?;
+    match mode {
+        // Single cases share DIR: the first writes the copy if there is none (several at once
+        // race for it, and a loser finds it written), and the whole sweep, --collect and
+        // --scheduler keep it up to date.
+        Mode::Case(_) if copy.exists() => {}
+        Mode::Case(_) => {
+            if let Err(e) = crate::write_whole(&copy, text.as_bytes()) {
+                if !copy.exists() {
+                    return Err(io(&copy)(e));
+                }
+            }
+        }
+        _ => crate::write_whole(&copy, text.as_bytes()).map_err(io(&copy))?,
     }
     let before = |at_once: String| {
         format!(
             "{}: {}{at_once}; {} completed, {} failed before this sweep",
             a.campaign.display(),
             match mode {
-                Mode::Case(name) => format!("case {name} of {}", campaign_len),
+                Mode::Case(name) => format!("case {name} of {campaign_len}"),
                 _ => format!("{} cases", s.cases.len()),
             },
             s.count(|c| *c == State::Completed),
@@ -1217,7 +1231,7 @@ pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
             for n in notes {
                 say(out, n);
             }
-            return submit(a, &mut s, scheduler, _lock, out);
+            return submit(a, &mut s, scheduler, lock, out);
         }
         Mode::Whole | Mode::Case(_) => {}
     }
@@ -1329,8 +1343,13 @@ fn absolute(p: &Path) -> Result<PathBuf, SweepError> {
     std::fs::canonicalize(p).map_err(io(p))
 }
 
+/// The folder of DIR where a submission keeps its scripts, record and logs: its name holds a
+/// dot, which no case's name can.
+const JOBS_DIR: &str = "slurm.jobs";
+
 /// The two batch scripts of a submission: the job array (task k runs the campaign's case k
-/// with `--case`) and the job that writes the tables after it (`--collect`).
+/// with `--case`) and the job that writes the tables after it (`--collect`). Paths go on
+/// sbatch's command line, not in `#SBATCH` lines, which are not shell-quoted.
 fn slurm_scripts(
     campaign: &Path,
     out: &Path,
@@ -1339,27 +1358,32 @@ fn slurm_scripts(
     retry_failed: bool,
 ) -> Result<[String; 2], SweepError> {
     let exe = std::env::current_exe().map_err(io(Path::new("cosim")))?;
-    let cwd = std::env::current_dir().map_err(io(Path::new(".")))?;
-    let stem = campaign
+    // A job name of the campaign's folder, in characters that need no quoting.
+    let stem: String = campaign
         .parent()
         .and_then(|p| p.file_name())
-        .map_or("campaign".into(), |n| n.to_string_lossy().to_string());
-    let logs = out.join("slurm");
+        .map_or("campaign".into(), |n| n.to_string_lossy().to_string())
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
     let head = |what: &str, job: &str| {
         format!(
             "#!/bin/bash\n\
              # {what}, written by `cosim sweep {} --out {} --scheduler slurm`.\n\
-             #SBATCH --job-name={job}\n\
-             #SBATCH --chdir={}\n",
+             #SBATCH --job-name={job}\n",
             campaign.display(),
             out.display(),
-            cwd.display()
         )
     };
     let names: Vec<String> = cases.iter().map(|c| shell_word(&c.name)).collect();
     let array = format!(
         "{}\
-         #SBATCH --output={}/task-%A_%a.log\n\
          #SBATCH --cpus-per-task={cpus}\n\
          # SIGTERM to the sweep 2 minutes before the time limit: its case checkpoints and the\n\
          # next submission resumes it there.\n\
@@ -1373,7 +1397,6 @@ fn slurm_scripts(
             "One task a case of the campaign, each run and resumed as `cosim sweep --case` does",
             &format!("cosim-{stem}")
         ),
-        logs.display(),
         names.join(" "),
         shell_word(&exe.to_string_lossy()),
         shell_word(&campaign.to_string_lossy()),
@@ -1382,14 +1405,12 @@ fn slurm_scripts(
     );
     let collect = format!(
         "{}\
-         #SBATCH --output={}/collect-%j.log\n\
          #SBATCH --cpus-per-task=1\n\
          exec {} sweep {} --out {} --collect\n",
         head(
             "The campaign's tables once its tasks have ended",
             &format!("cosim-{stem}-collect")
         ),
-        logs.display(),
         shell_word(&exe.to_string_lossy()),
         shell_word(&campaign.to_string_lossy()),
         shell_word(&out.to_string_lossy()),
@@ -1431,8 +1452,79 @@ fn sbatch(args: &[String]) -> Result<String, SweepError> {
     Ok(id)
 }
 
+/// The jobs of earlier submissions (DIR/slurm.jobs/submitted.json) that SLURM still has
+/// queued or running.
+fn live_jobs(record: &[Value]) -> Result<Vec<String>, SweepError> {
+    let mine: Vec<String> = record
+        .iter()
+        .flat_map(|r| [&r["array_job"], &r["collect_job"]])
+        .filter_map(|v| v.as_str().map(str::to_string))
+        .collect();
+    if mine.is_empty() {
+        return Ok(vec![]);
+    }
+    // Every job of this user, by array job id (a plain job's own id): no error for the ids
+    // SLURM has forgotten.
+    let o = Command::new("squeue")
+        .args(["--me", "--noheader", "--format=%F"])
+        .stdin(Stdio::null())
+        .output()
+        .map_err(|e| SweepError::Submit {
+            command: "squeue --me".into(),
+            why: e.to_string(),
+        })?;
+    if !o.status.success() {
+        return Err(SweepError::Submit {
+            command: "squeue --me --noheader --format=%F".into(),
+            why: format!(
+                "exited with {}: {}",
+                o.status,
+                String::from_utf8_lossy(&o.stderr).trim()
+            ),
+        });
+    }
+    let queued: std::collections::BTreeSet<String> = String::from_utf8_lossy(&o.stdout)
+        .lines()
+        .map(|l| l.trim().to_string())
+        .collect();
+    Ok(mine.into_iter().filter(|j| queued.contains(j)).collect())
+}
+
+/// A submission is refused while jobs of an earlier one are queued or running (their cases
+/// would be submitted twice): before DIR is claimed, since their tasks may hold it.
+fn refuse_live_submission(out: &Path) -> Result<(), SweepError> {
+    let record_path = out.join(JOBS_DIR).join("submitted.json");
+    let record: Vec<Value> = std::fs::read_to_string(&record_path)
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .unwrap_or_default();
+    let live = live_jobs(&record)?;
+    if live.is_empty() {
+        return Ok(());
+    }
+    Err(SweepError::Argument {
+        flag: "--scheduler",
+        value: "slurm".into(),
+        why: format!(
+            "jobs {} of an earlier submission ({}) are still queued or running; wait for them \
+             (squeue -j {}) or cancel them (scancel {}) first, or their cases would be \
+             submitted twice",
+            live.join(", "),
+            record_path.display(),
+            live.join(","),
+            live.join(" ")
+        ),
+    })
+}
+
+fn write_record(path: &Path, record: &[Value]) -> Result<(), SweepError> {
+    let text = serde_json::to_string_pretty(record).expect("json") + "\n";
+    crate::write_whole(path, text.as_bytes()).map_err(io(path))
+}
+
 /// `--scheduler slurm`: the cases not completed submitted as a job array, and the tables'
-/// job after it; recorded in DIR/slurm/submitted.json.
+/// job after it; recorded in DIR/slurm.jobs/submitted.json. Refused while jobs of an earlier
+/// submission are queued or running (their cases would be submitted twice).
 fn submit(
     a: &SweepArgs,
     s: &mut Scheduler,
@@ -1471,6 +1563,12 @@ fn submit(
     }
     let campaign = absolute(&a.campaign)?;
     let dir = absolute(&a.out)?;
+    let jobs_dir = dir.join(JOBS_DIR);
+    let record_path = jobs_dir.join("submitted.json");
+    let mut record: Vec<Value> = std::fs::read_to_string(&record_path)
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .unwrap_or_default();
     let cpus = s
         .cases
         .iter()
@@ -1482,56 +1580,70 @@ fn submit(
         .max()
         .unwrap_or(1);
     let [array, collect] = slurm_scripts(&campaign, &dir, &s.cases, cpus, a.retry_failed)?;
-    let logs = dir.join("slurm");
-    std::fs::create_dir_all(&logs).map_err(io(&logs))?;
-    let (array_path, collect_path) = (logs.join("array.sh"), logs.join("collect.sh"));
+    std::fs::create_dir_all(&jobs_dir).map_err(io(&jobs_dir))?;
+    let (array_path, collect_path) = (jobs_dir.join("array.sh"), jobs_dir.join("collect.sh"));
     for (p, text) in [(&array_path, &array), (&collect_path, &collect)] {
         crate::write_whole(p, text.as_bytes()).map_err(io(p))?;
     }
     // The tasks hold DIR beside each other: this sweep lets go of it first.
     drop(lock);
     let indices: Vec<String> = todo.iter().map(|k| k.to_string()).collect();
-    let mut args = vec![format!(
-        "--array={}{}",
-        indices.join(","),
-        a.jobs.map_or(String::new(), |j| format!("%{j}"))
-    )];
+    let names: Vec<&str> = todo.iter().map(|&k| s.cases[k].name.as_str()).collect();
+    let mut args = vec![
+        format!(
+            "--array={}{}",
+            indices.join(","),
+            a.jobs.map_or(String::new(), |j| format!("%{j}"))
+        ),
+        format!("--output={}/task-%A_%a.log", jobs_dir.display()),
+    ];
     args.extend(a.sbatch.iter().cloned());
     args.push(array_path.display().to_string());
     let array_job = sbatch(&args)?;
-    let mut args = vec![format!("--dependency=afterany:{array_job}")];
-    args.extend(a.sbatch.iter().cloned());
-    args.push(collect_path.display().to_string());
-    let collect_job = sbatch(&args)?;
-    let names: Vec<&str> = todo.iter().map(|&k| s.cases[k].name.as_str()).collect();
-    let record = logs.join("submitted.json");
-    let mut all: Vec<Value> = std::fs::read_to_string(&record)
-        .ok()
-        .and_then(|t| serde_json::from_str(&t).ok())
-        .unwrap_or_default();
-    all.push(json!({
+    // Recorded at once: should the second sbatch fail, the array is known.
+    record.push(json!({
         "submitted_unix": std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
             .map_or(0, |d| d.as_secs()),
         "array_job": array_job,
-        "collect_job": collect_job,
+        "collect_job": null,
         "tasks": todo,
         "cases": names,
         "sbatch": a.sbatch,
     }));
-    let text = serde_json::to_string_pretty(&all).expect("json") + "\n";
-    crate::write_whole(&record, text.as_bytes()).map_err(io(&record))?;
+    write_record(&record_path, &record)?;
+    let mut args = vec![format!("--output={}/collect-%j.log", jobs_dir.display())];
+    args.extend(a.sbatch.iter().cloned());
+    // After the options given: the tables wait for the array whatever they say.
+    args.push(format!("--dependency=afterany:{array_job}"));
+    args.push(collect_path.display().to_string());
+    let collect_job = sbatch(&args).map_err(|e| match e {
+        SweepError::Submit { command, why } => SweepError::Submit {
+            command,
+            why: format!(
+                "{why}; the job array {array_job} is submitted: once it ends, `cosim sweep \
+                 {} --out {} --collect` writes the tables",
+                a.campaign.display(),
+                a.out.display()
+            ),
+        },
+        e => e,
+    })?;
+    if let Some(last) = record.last_mut() {
+        last["collect_job"] = json!(collect_job);
+    }
+    write_record(&record_path, &record)?;
     writeln!(
         out,
         "submitted {} case{} as SLURM job array {array_job} (tasks {}: {}), and job \
          {collect_job} after it for the tables; `squeue -j {array_job},{collect_job}` \
-         shows them, {}/slurm/ has their logs, and running this again submits what they \
-         leave unfinished",
+         shows them, {} has their logs, and running this again once they have ended submits \
+         what they leave unfinished",
         todo.len(),
         if todo.len() == 1 { "" } else { "s" },
         indices.join(","),
         names.join(", "),
-        dir.display()
+        jobs_dir.display()
     )
     .map_err(super::OutputError)?;
     Ok(done)

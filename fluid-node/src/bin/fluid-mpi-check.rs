@@ -32,6 +32,9 @@ fn rhs(len: usize, seed: u64) -> Vec<f64> {
 fn check(comm: &Mpi) -> Result<usize, String> {
     let (rank, size) = (comm.rank(), comm.size());
     let mut checked = 0;
+    // A difference is noted, not returned at once: every rank must go on to the same
+    // collective operations, or the others would wait for it forever.
+    let mut first: Option<String> = None;
     for (k, n) in [[10, 12, 7], [9, 8, 10], [12, 5, 9]]
         .into_iter()
         .enumerate()
@@ -56,7 +59,7 @@ fn check(comm: &Mpi) -> Result<usize, String> {
             let expected = slabs.local(rank, &serial, g.nx, planes);
             if let Some(i) = (0..local.len()).find(|&i| local[i].to_bits() != expected[i].to_bits())
             {
-                return Err(format!(
+                first.get_or_insert(format!(
                     "grid {n:?}, {stencil:?}: rank {rank} of {size}, value {i}: {:e} split \
                      against {:e} serial",
                     local[i], expected[i]
@@ -85,7 +88,7 @@ fn check(comm: &Mpi) -> Result<usize, String> {
             .zip(&expected)
             .any(|(a, b)| a.to_bits() != b.to_bits())
         {
-            return Err(format!("halos of width {width} on rank {rank} of {size}"));
+            first.get_or_insert(format!("halos of width {width} on rank {rank} of {size}"));
         }
     }
     // The other operations, against what they must deliver.
@@ -96,24 +99,24 @@ fn check(comm: &Mpi) -> Result<usize, String> {
         3,
     );
     if ring != [((rank + size - 1) % size) as f64; 3] {
-        return Err(format!("sendrecv on rank {rank}: {ring:?}"));
+        first.get_or_insert(format!("sendrecv on rank {rank}: {ring:?}"));
     }
     let counts: Vec<usize> = (0..size).map(|p| p + 1).collect();
     let all = comm.allgatherv(&vec![rank as f64; rank + 1], &counts);
     let expected: Vec<f64> = (0..size).flat_map(|p| vec![p as f64; p + 1]).collect();
     if all != expected {
-        return Err(format!("allgatherv on rank {rank}: {all:?}"));
+        first.get_or_insert(format!("allgatherv on rank {rank}: {all:?}"));
     }
     let mut b = [rank as f64; 2];
     comm.bcast(&mut b, size - 1);
     if b != [(size - 1) as f64; 2] {
-        return Err(format!("bcast on rank {rank}: {b:?}"));
+        first.get_or_insert(format!("bcast on rank {rank}: {b:?}"));
     }
     let m = comm.max(-(rank as f64));
     if m != 0.0 {
-        return Err(format!("max on rank {rank}: {m}"));
+        first.get_or_insert(format!("max on rank {rank}: {m}"));
     }
-    Ok(checked)
+    first.map_or(Ok(checked), Err)
 }
 
 fn main() -> ExitCode {
