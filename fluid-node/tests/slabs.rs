@@ -218,3 +218,91 @@ fn the_stencils_on_a_slab_with_its_halo_give_the_whole_grids_bits() {
         }
     }
 }
+
+#[test]
+fn interpolation_and_spreading_on_slabs_give_the_serial_bits() {
+    use fluid_node::ibm::kernel::WallStencil;
+    use fluid_node::ibm::{interpolate, interpolate_slab, spread, spread_slab};
+    use fluid_node::{Field, Velocity};
+    let g = Grid::new([10, 12, 7], [1.3, 1.0, 0.8]).unwrap();
+    let vel = common::random_velocity(&g, 21);
+    // Markers everywhere, also within a cell of the walls and of the z seam.
+    let u = random_vec(3 * 400, 22);
+    let mut x: Vec<[f64; 3]> = u
+        .chunks_exact(3)
+        .map(|c| [(c[0] + 1.0) * 0.65, (c[1] + 1.0) * 0.5, (c[2] + 1.0) * 0.4])
+        .collect();
+    x.extend([
+        [0.1, 0.0, 0.0],
+        [1.2, 1.0, 0.799],
+        [0.5, 0.03, 0.001],
+        [0.5, 0.97, 0.4],
+    ]);
+    let w: Vec<f64> = random_vec(x.len(), 23).iter().map(|v| v.abs()).collect();
+    let f: Vec<[f64; 3]> = random_vec(3 * x.len(), 24)
+        .chunks_exact(3)
+        .map(|c| [c[0], c[1], c[2]])
+        .collect();
+    let bits = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(p, q)| p.to_bits() == q.to_bits());
+    for wall in [WallStencil::Renormalised, WallStencil::Image] {
+        let mut serial_u = vec![[0.0; 3]; x.len()];
+        interpolate(&g, wall, &vel, &x, &mut serial_u);
+        let mut serial_f = Velocity::zeros(&g);
+        spread(&g, wall, &x, &w, &f, &mut serial_f);
+        for ranks in 1..=3 {
+            let slabs = Slabs::new(&g, ranks).unwrap();
+            let width = 2;
+            let mut got_u = vec![[f64::NAN; 3]; x.len()];
+            let mut got_f = Velocity::zeros(&g);
+            for r in 0..ranks {
+                let z = slabs.z(r);
+                let hg = slabs.halo_grid(&g, r, width);
+                let local = |c: &Field| Field {
+                    data: slabs.local_with_halo(r, &c.data, g.nx, c.planes, width),
+                    planes: c.planes,
+                    plane: hg.plane(),
+                };
+                let lvel = Velocity {
+                    u: local(&vel.u),
+                    v: local(&vel.v),
+                    w: local(&vel.w),
+                };
+                // The markers whose cell in z is this rank's.
+                let mine: Vec<usize> = (0..x.len())
+                    .filter(|&m| {
+                        let k = ((x[m][2] / g.dz()) as usize).min(g.nz - 1);
+                        z.contains(&k)
+                    })
+                    .collect();
+                let pos: Vec<[f64; 3]> = mine.iter().map(|&m| x[m]).collect();
+                let mut out = vec![[0.0; 3]; pos.len()];
+                interpolate_slab(&g, wall, z.clone(), width, &lvel, &pos, &mut out);
+                for (&m, o) in mine.iter().zip(out) {
+                    got_u[m] = o;
+                }
+                // Spreading: all markers, into the rank's own rows.
+                let own = slabs.halo_grid(&g, r, 0);
+                let mut lf = Velocity::zeros(&own);
+                spread_slab(&g, wall, z.clone(), &x, &w, &f, &mut lf);
+                slabs.put(r, &lf.u.data, &mut got_f.u.data, g.nx, g.ny);
+                slabs.put(r, &lf.v.data, &mut got_f.v.data, g.nx, g.ny + 1);
+                slabs.put(r, &lf.w.data, &mut got_f.w.data, g.nx, g.ny);
+            }
+            let flat = |v: &[[f64; 3]]| v.iter().flatten().copied().collect::<Vec<_>>();
+            assert!(
+                bits(&flat(&got_u), &flat(&serial_u)),
+                "{wall:?}: interpolation on {ranks} ranks"
+            );
+            for (a, b) in [
+                (&got_f.u, &serial_f.u),
+                (&got_f.v, &serial_f.v),
+                (&got_f.w, &serial_f.w),
+            ] {
+                assert!(
+                    bits(&a.data, &b.data),
+                    "{wall:?}: spreading on {ranks} ranks"
+                );
+            }
+        }
+    }
+}

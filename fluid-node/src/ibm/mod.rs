@@ -299,6 +299,114 @@ fn slab_cuts(grid: &Grid, positions: &[[f64; 3]], threads: usize) -> Vec<usize> 
     cuts
 }
 
+/// Where global z-row `k` lies in a z-slab of rows [z0, z0 + nzl) carried with `width` halo
+/// rows each side (periodic): its local row, or None when it is beyond the halo.
+#[inline(always)]
+fn slab_row(k: usize, nz: usize, z0: usize, nzl: usize, width: usize) -> Option<usize> {
+    let d = (k + nz - z0) % nz;
+    if d < nzl + width {
+        Some(d + width)
+    } else if d + width >= nz {
+        Some(d + width - nz)
+    } else {
+        None
+    }
+}
+
+/// [`interpolate`] on one z-slab (crate::slab): `vel` is the rank's part of the velocity with
+/// `width` halo rows each side (2 hold every stencil of a marker whose cell is the rank's),
+/// and every marker of `positions` is interpolated from it, in the serial order of the sums,
+/// so each value has the serial bits. Panics if a marker's stencil reaches beyond the halo.
+pub fn interpolate_slab(
+    grid: &Grid,
+    wall: WallStencil,
+    z: std::ops::Range<usize>,
+    width: usize,
+    vel: &Velocity,
+    positions: &[[f64; 3]],
+    out: &mut [[f64; 3]],
+) {
+    assert_eq!(
+        positions.len(),
+        out.len(),
+        "interpolate: one output per marker"
+    );
+    let (nx, nz, nzl) = (grid.nx, grid.nz, z.len());
+    let plane = (nzl + 2 * width) * nx;
+    let kg = KernelGrid::new(grid, wall);
+    for (o, x) in out.iter_mut().zip(positions) {
+        let mut st = component_stencils(&kg, x);
+        for s in st.iter_mut() {
+            for k in s[2].index.iter_mut() {
+                *k = slab_row(*k, nz, z.start, nzl, width)
+                    .expect("interpolate_slab: a marker's stencil beyond the slab's halo");
+            }
+        }
+        let [su, sv, sw] = st;
+        *o = [
+            gather(&vel.u.data, &su, nx, plane),
+            gather(&vel.v.data, &sv, nx, plane),
+            gather(&vel.w.data, &sw, nx, plane),
+        ];
+    }
+}
+
+/// [`spread`] into one z-slab: `out` holds the rank's own rows [z.start, z.end) of every plane
+/// (no halo). Every marker of `positions` whose stencil touches them adds there, in marker
+/// order, so every point gets the serial additions in the serial order: the serial bits.
+pub fn spread_slab(
+    grid: &Grid,
+    wall: WallStencil,
+    z: std::ops::Range<usize>,
+    positions: &[[f64; 3]],
+    weights: &[f64],
+    forces: &[[f64; 3]],
+    out: &mut Velocity,
+) {
+    assert_eq!(
+        positions.len(),
+        forces.len(),
+        "spread: one force per marker"
+    );
+    assert_eq!(
+        positions.len(),
+        weights.len(),
+        "spread: one weight per marker"
+    );
+    let (nx, nz, nzl) = (grid.nx, grid.nz, z.len());
+    let plane = nzl * nx;
+    let inv_dv = 1.0 / grid.cell_volume();
+    let kg = KernelGrid::new(grid, wall);
+    // A point of the stencil off this slab gets weight zero (and row 0 here): it adds ±0,
+    // which leaves every value's bits as they are (a sum of finite products starting from +0
+    // is never −0), so each own point sees the serial additions alone.
+    let own = |k: usize| (k + nz - z.start) % nz;
+    for ((x, &w), f) in positions.iter().zip(weights).zip(forces) {
+        let mut st = component_stencils(&kg, x);
+        let mut touches = false;
+        for s in st.iter_mut() {
+            for m in 0..3 {
+                let d = own(s[2].index[m]);
+                if d < nzl {
+                    s[2].index[m] = d;
+                    touches = true;
+                } else {
+                    s[2].index[m] = 0;
+                    s[2].weight[m] = 0.0;
+                }
+            }
+        }
+        if !touches {
+            continue;
+        }
+        let [su, sv, sw] = st;
+        let s = w * inv_dv;
+        scatter(&mut out.u.data, &su, f[0] * s, nx, plane, [0, grid.ny]);
+        scatter(&mut out.v.data, &sv, f[1] * s, nx, plane, [0, grid.ny + 1]);
+        scatter(&mut out.w.data, &sw, f[2] * s, nx, plane, [0, grid.ny]);
+    }
+}
+
 /// Force (per unit volume, integrated: Σ ΔV f) that spreading put on the wall faces of v, i.e.
 /// the part of the wall-normal marker force the walls take: `[bottom, top]`.
 pub fn wall_absorbed_force(grid: &Grid, force: &Field) -> [f64; 2] {
