@@ -112,7 +112,9 @@ impl Slabs {
 
     /// The grid of rank `rank`'s part with `width` halo rows each side: the whole grid's but
     /// for nz, its rows (and lz, their length), for the stencils with
-    /// [`crate::operators::Neighbours::for_slab`], which keep the whole grid's spacings.
+    /// [`crate::operators::Neighbours::for_slab`], which keep the whole grid's spacings. Its
+    /// own dz() (lz / nz) need not equal the whole grid's to the bit: take no spacing, cell
+    /// volume or kernel grid from it.
     pub fn halo_grid(&self, grid: &Grid, rank: usize, width: usize) -> Grid {
         let rows = self.z(rank).len() + 2 * width;
         Grid {

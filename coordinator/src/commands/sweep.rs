@@ -1143,9 +1143,16 @@ pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
     };
     let (text, mut campaign, mut scenes) = read_campaign(a, &bad)?;
     let campaign_len = campaign.cases.len();
-    if let Mode::Submit(_) = mode {
-        refuse_live_submission(&a.out)?;
-    }
+    // A submission holds DIR/slurm.jobs alone from its check of the earlier jobs until it has
+    // recorded its own, so that two submissions cannot both pass the check.
+    let _submitting = match mode {
+        Mode::Submit(_) => {
+            let held = claim(&a.out.join(JOBS_DIR), Hold::Alone)?;
+            refuse_live_submission(&a.out)?;
+            Some(held)
+        }
+        _ => None,
+    };
     let lock = claim(
         &a.out,
         if matches!(mode, Mode::Case(_)) {
@@ -1204,7 +1211,11 @@ pub fn sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<Swept, SweepError> {
                 }
             }
         }
-        _ => crate::write_whole(&copy, text.as_bytes()).map_err(io(&copy))?,
+        _ => {
+            if std::fs::read_to_string(&copy).ok().as_deref() != Some(text.as_str()) {
+                crate::write_whole(&copy, text.as_bytes()).map_err(io(&copy))?;
+            }
+        }
     }
     let before = |at_once: String| {
         format!(

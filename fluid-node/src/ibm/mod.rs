@@ -104,7 +104,21 @@ fn scatter(
     strength: f64,
     nx: usize,
     plane: usize,
+    planes: [usize; 2],
+) {
+    scatter_rows(f, st, strength, nx, plane, planes, [true; 3]);
+}
+
+/// [`scatter`] without the z-points `keep[a] == false` (those off a z-slab).
+#[inline(always)]
+fn scatter_rows(
+    f: &mut [f64],
+    st: &[Stencil1; 3],
+    strength: f64,
+    nx: usize,
+    plane: usize,
     [lo, hi]: [usize; 2],
+    keep: [bool; 3],
 ) {
     let [sx, sy, sz] = st;
     let i0 = sx.index[0];
@@ -116,6 +130,9 @@ fn scatter(
         }
         let wy = strength * sy.weight[b];
         for a in 0..3 {
+            if !keep[a] {
+                continue;
+            }
             let row = (j - lo) * plane + sz.index[a] * nx;
             let wyz = wy * sz.weight[a];
             if contiguous {
@@ -377,33 +394,36 @@ pub fn spread_slab(
     let plane = nzl * nx;
     let inv_dv = 1.0 / grid.cell_volume();
     let kg = KernelGrid::new(grid, wall);
-    // A point of the stencil off this slab gets weight zero (and row 0 here): it adds ±0,
-    // which leaves every value's bits as they are (a sum of finite products starting from +0
-    // is never −0), so each own point sees the serial additions alone.
+    // A stencil's z-points off this slab are skipped, as `scatter` skips y-planes: each own
+    // point gets the serial additions alone, in the serial order.
     let own = |k: usize| (k + nz - z.start) % nz;
     for ((x, &w), f) in positions.iter().zip(weights).zip(forces) {
         let mut st = component_stencils(&kg, x);
-        let mut touches = false;
-        for s in st.iter_mut() {
+        let mut keep = [[false; 3]; 3];
+        for (s, keep) in st.iter_mut().zip(keep.iter_mut()) {
             for m in 0..3 {
                 let d = own(s[2].index[m]);
-                if d < nzl {
-                    s[2].index[m] = d;
-                    touches = true;
-                } else {
-                    s[2].index[m] = 0;
-                    s[2].weight[m] = 0.0;
-                }
+                keep[m] = d < nzl;
+                s[2].index[m] = if keep[m] { d } else { 0 };
             }
         }
-        if !touches {
+        if !keep.iter().flatten().any(|&k| k) {
             continue;
         }
         let [su, sv, sw] = st;
         let s = w * inv_dv;
-        scatter(&mut out.u.data, &su, f[0] * s, nx, plane, [0, grid.ny]);
-        scatter(&mut out.v.data, &sv, f[1] * s, nx, plane, [0, grid.ny + 1]);
-        scatter(&mut out.w.data, &sw, f[2] * s, nx, plane, [0, grid.ny]);
+        let [ku, kv, kw] = keep;
+        scatter_rows(&mut out.u.data, &su, f[0] * s, nx, plane, [0, grid.ny], ku);
+        scatter_rows(
+            &mut out.v.data,
+            &sv,
+            f[1] * s,
+            nx,
+            plane,
+            [0, grid.ny + 1],
+            kv,
+        );
+        scatter_rows(&mut out.w.data, &sw, f[2] * s, nx, plane, [0, grid.ny], kw);
     }
 }
 
