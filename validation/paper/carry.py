@@ -41,7 +41,7 @@ def locked(path):
     """Whether a live process holds the advisory lock at `path` (`cosim sweep`, `cosim run`)."""
     if not path.exists():
         return False
-    with open(path, "rb") as f:
+    with open(path, "r+b") as f:
         try:
             fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
