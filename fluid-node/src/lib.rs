@@ -16,6 +16,7 @@ pub mod ibm;
 pub mod memory;
 pub mod operators;
 pub mod slab;
+pub mod slab_step;
 pub mod snapshot;
 pub mod spectral;
 pub mod timestepper;

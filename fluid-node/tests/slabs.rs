@@ -306,3 +306,65 @@ fn interpolation_and_spreading_on_slabs_give_the_serial_bits() {
         }
     }
 }
+
+#[test]
+fn the_step_on_slabs_gives_the_serial_steps_bits() {
+    use fluid_node::slab_step::{SlabFluid, HALO};
+    use fluid_node::{FluidParams, FluidSolver, Velocity, Walls};
+    let g = Grid::new([10, 12, 7], [1.3, 1.0, 0.8]).unwrap();
+    let mut params = FluidParams::new(2.0, 0.01, Walls::couette(1.0, g.ly));
+    params.pressure_gradient[0] = fluid_node::Harmonic::constant(0.3);
+    let vel = common::random_velocity(&g, 31);
+    let force = common::random_velocity(&g, 32);
+    let steps = 4;
+    let mut serial = FluidSolver::new(g, params).unwrap();
+    serial.set_velocity(&vel);
+    for _ in 0..steps {
+        serial.step(Some(&force));
+    }
+    let bits = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(p, q)| p.to_bits() == q.to_bits());
+    for ranks in 1..=3 {
+        let slabs = Slabs::new(&g, ranks).unwrap();
+        slabs.check_halo(HALO).unwrap();
+        let parts = Threads::run(ranks, |c| {
+            let r = fluid_node::comm::Communicator::rank(c);
+            let mut s = SlabFluid::new(g, params, slabs.clone(), r);
+            s.set_velocity(&vel);
+            let hg = slabs.halo_grid(&g, r, HALO);
+            let mut f = Velocity::zeros(&hg);
+            for comp in fluid_node::Component::ALL {
+                let w = force.component(comp);
+                f.component_mut(comp).data =
+                    slabs.local_with_halo(r, &w.data, g.nx, w.planes, HALO);
+            }
+            for _ in 0..steps {
+                s.step(c, Some(&f));
+            }
+            (s.velocity().clone(), s.pressure().clone())
+        });
+        for (r, (v, p)) in parts.iter().enumerate() {
+            for comp in fluid_node::Component::ALL {
+                let whole = serial.velocity().component(comp);
+                let expected = slabs.local(r, &whole.data, g.nx, whole.planes);
+                let own: Vec<f64> = own_of(&slabs, r, &v.component(comp).data, g.nx, whole.planes);
+                assert!(bits(&own, &expected), "{comp:?}: {ranks} ranks, rank {r}");
+            }
+            let expected = slabs.local(r, &serial.pressure().data, g.nx, g.ny);
+            assert!(
+                bits(&own_of(&slabs, r, &p.data, g.nx, g.ny), &expected),
+                "p: {ranks} ranks, rank {r}"
+            );
+        }
+    }
+}
+
+/// The own rows of a part carried with the step's halos, compact.
+fn own_of(slabs: &Slabs, rank: usize, data: &[f64], nx: usize, planes: usize) -> Vec<f64> {
+    let h = fluid_node::slab_step::HALO;
+    let nzl = slabs.z(rank).len();
+    let rows = nzl + 2 * h;
+    (0..planes)
+        .flat_map(|j| data[(j * rows + h) * nx..(j * rows + h + nzl) * nx].iter())
+        .copied()
+        .collect()
+}
