@@ -11,13 +11,11 @@ use crate::comm::Communicator;
 use crate::field::{Field, Velocity};
 use crate::grid::{Component, Grid};
 use crate::operators::{
-    add_wall_terms, advection, apply_laplacian_then, divergence, subtract_gradient_plane,
-    subtract_gradient_row, AdvectionScratch, Neighbours, YStencil,
+    advection, divergence, subtract_gradient_plane, AdvectionScratch, Neighbours, YStencil,
 };
 use crate::slab::Slabs;
 use crate::spectral::SpectralSolver;
-use crate::timestepper::FluidParams;
-use crate::Harmonic;
+use crate::timestepper::{right_hand_side, Explicit, FluidParams};
 
 /// Halo rows each side of every field.
 pub const HALO: usize = 2;
@@ -102,14 +100,9 @@ impl SlabFluid {
     /// force (layout of [`Self::velocity`]; its halos are not read).
     pub fn step(&mut self, comm: &dyn Communicator, force: Option<&Velocity>) {
         let (g, lg) = (self.grid, self.local);
-        let FluidParams {
-            reynolds,
-            dt,
-            walls,
-            pressure_gradient,
-        } = self.params;
+        let FluidParams { reynolds, dt, .. } = self.params;
         let a = dt / (2.0 * reynolds);
-        let (t0, t1, th) = (self.time, self.time + dt, self.time + 0.5 * dt);
+        let t1 = self.time + dt;
         let plane = lg.plane();
         let (nx, nzl) = (g.nx, self.slabs.z(self.rank).len());
 
@@ -122,56 +115,29 @@ impl SlabFluid {
 
         // 2. Right-hand side and Helmholtz solves for u*, on the own rows.
         for c in Component::ALL {
-            let stencil = YStencil::of(c);
-            let planes = c.unknown_planes(&g);
-            let range = planes.start * plane..planes.end * plane;
-            let un = &self.vel.component(c).data[range.clone()];
-            let rhs = &mut self.star.component_mut(c).data[range.clone()];
-            let body = match c {
-                Component::U => -pressure_gradient[0].at(th),
-                Component::W => -pressure_gradient[1].at(th),
-                Component::V => 0.0,
+            let parts = Explicit {
+                vel: &self.vel,
+                conv: &self.conv,
+                conv_old: if self.has_old {
+                    &self.conv_old
+                } else {
+                    &self.conv
+                },
+                p: &self.p,
+                force,
             };
-            let cn = &self.conv.component(c).data[range.clone()];
-            let old = if self.has_old {
-                &self.conv_old
-            } else {
-                &self.conv
-            };
-            let co = &old.component(c).data[range.clone()];
-            let (nb, p_old, j0) = (&self.nb, &self.p.data, planes.start);
-            let f = force.map(|f| &f.component(c).data[range.clone()]);
-            apply_laplacian_then(&lg, nb, stencil, un, rhs, 1.0, a, |jb, k, row| {
-                let q = jb * plane + k * nx;
-                let (cn, co) = (&cn[q..q + nx], &co[q..q + nx]);
-                match f {
-                    Some(f) => {
-                        let terms = row.iter_mut().zip(cn.iter().zip(co)).zip(&f[q..q + nx]);
-                        for ((r, (n, o)), f) in terms {
-                            *r += dt * (1.5 * n - 0.5 * o + body + f);
-                        }
-                    }
-                    None => {
-                        for (r, (n, o)) in row.iter_mut().zip(cn.iter().zip(co)) {
-                            *r += dt * (1.5 * n - 0.5 * o + body);
-                        }
-                    }
-                }
-                subtract_gradient_row(&lg, nb, p_old, dt, c, j0 + jb, k, row);
-            });
-            let (bottom, top) = match c {
-                Component::U => (walls.bottom.u, walls.top.u),
-                Component::W => (walls.bottom.w, walls.top.w),
-                Component::V => (Harmonic::default(), Harmonic::default()),
-            };
-            add_wall_terms(
+            right_hand_side(
                 &lg,
-                stencil,
-                rhs,
-                a,
-                bottom.at(t0) + bottom.at(t1),
-                top.at(t0) + top.at(t1),
+                &self.nb,
+                &self.params,
+                self.time,
+                c,
+                &parts,
+                &mut self.star,
             );
+            let planes = c.unknown_planes(&g);
+            let rhs =
+                &mut self.star.component_mut(c).data[planes.start * plane..planes.end * plane];
             // The solve on the own rows, and back.
             let solver = match c {
                 Component::V => &self.helmholtz_face,

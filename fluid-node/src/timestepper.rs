@@ -282,14 +282,9 @@ impl FluidSolver {
     /// locations; v on the wall planes is ignored), and report the health of u^{n+1}.
     pub fn step(&mut self, force: Option<&Velocity>) -> Health {
         let g = self.grid;
-        let FluidParams {
-            reynolds,
-            dt,
-            walls,
-            pressure_gradient,
-        } = self.params;
+        let FluidParams { reynolds, dt, .. } = self.params;
         let a = dt / (2.0 * reynolds);
-        let (t0, t1, th) = (self.time, self.time + dt, self.time + 0.5 * dt);
+        let t1 = self.time + dt;
         let plane = g.plane();
 
         // 1. Advection at t^n (already in `conv` when the step is taken again after an undo).
@@ -310,17 +305,6 @@ impl FluidSolver {
 
         // 2. Right-hand side and Helmholtz solves for u*.
         for c in Component::ALL {
-            let stencil = YStencil::of(c);
-            let planes = c.unknown_planes(&g);
-            let range = planes.start * plane..planes.end * plane;
-            let un = &self.vel.component(c).data[range.clone()];
-            let rhs = &mut self.star.component_mut(c).data[range.clone()];
-            let body = match c {
-                Component::U => -pressure_gradient[0].at(th),
-                Component::W => -pressure_gradient[1].at(th),
-                Component::V => 0.0,
-            };
-            let cn = &self.conv.component(c).data[range.clone()];
             // The first step has no C^{n-1}: C^n serves (`conv_old` is left as it is, so that
             // the step can be undone).
             let old = if self.has_old {
@@ -328,41 +312,21 @@ impl FluidSolver {
             } else {
                 &self.conv
             };
-            let co = &old.component(c).data[range.clone()];
-            // Explicit part, row by row: AB2 advection, body forces, and -G p^{n-1/2}
-            // (incremental pressure correction).
-            let (nb, p_old, j0, nx) = (&self.nb, &self.p.data, planes.start, g.nx);
-            let f = force.map(|f| &f.component(c).data[range.clone()]);
-            apply_laplacian_then(&g, nb, stencil, un, rhs, 1.0, a, |jb, k, row| {
-                let q = jb * plane + k * nx;
-                let (cn, co) = (&cn[q..q + nx], &co[q..q + nx]);
-                match f {
-                    Some(f) => {
-                        let terms = row.iter_mut().zip(cn.iter().zip(co)).zip(&f[q..q + nx]);
-                        for ((r, (n, o)), f) in terms {
-                            *r += dt * (1.5 * n - 0.5 * o + body + f);
-                        }
-                    }
-                    None => {
-                        for (r, (n, o)) in row.iter_mut().zip(cn.iter().zip(co)) {
-                            *r += dt * (1.5 * n - 0.5 * o + body);
-                        }
-                    }
-                }
-                subtract_gradient_row(&g, nb, p_old, dt, c, j0 + jb, k, row);
-            });
-            let (bottom, top) = match c {
-                Component::U => (walls.bottom.u, walls.top.u),
-                Component::W => (walls.bottom.w, walls.top.w),
-                Component::V => (Harmonic::default(), Harmonic::default()),
+            let parts = Explicit {
+                vel: &self.vel,
+                conv: &self.conv,
+                conv_old: old,
+                p: &self.p,
+                force,
             };
-            add_wall_terms(
+            right_hand_side(
                 &g,
-                stencil,
-                rhs,
-                a,
-                bottom.at(t0) + bottom.at(t1),
-                top.at(t0) + top.at(t1),
+                &self.nb,
+                &self.params,
+                self.time,
+                c,
+                &parts,
+                &mut self.star,
             );
         }
         let Velocity { u, v, w } = &mut self.star;
@@ -598,4 +562,86 @@ impl FluidSolver {
             ],
         }
     }
+}
+
+/// What the explicit part of a step's right-hand side reads, each on the grid it is stored on
+/// (the whole grid, or a slab with its halos).
+pub(crate) struct Explicit<'a> {
+    pub vel: &'a Velocity,
+    pub conv: &'a Velocity,
+    /// C^{n-1}, or C^n on the first step.
+    pub conv_old: &'a Velocity,
+    pub p: &'a Field,
+    pub force: Option<&'a Velocity>,
+}
+
+/// The right-hand side of component c's Helmholtz solve into `star` on its unknown planes:
+/// u^n + a L u^n + Δt (3/2 C^n − 1/2 C^{n−1} + body + f) − Δt G p^{n−1/2}, plus the walls'
+/// terms, row by row, on storage grid `g` (whose nz may be a slab's rows with halos) with
+/// neighbours `nb`. One code for the whole grid and the slabs, so that both have the same bits.
+pub(crate) fn right_hand_side(
+    g: &Grid,
+    nb: &Neighbours,
+    params: &FluidParams,
+    time: f64,
+    c: Component,
+    parts: &Explicit,
+    star: &mut Velocity,
+) {
+    let FluidParams {
+        reynolds,
+        dt,
+        walls,
+        pressure_gradient,
+    } = *params;
+    let a = dt / (2.0 * reynolds);
+    let (t0, t1, th) = (time, time + dt, time + 0.5 * dt);
+    let plane = g.plane();
+    let stencil = YStencil::of(c);
+    let planes = c.unknown_planes(g);
+    let range = planes.start * plane..planes.end * plane;
+    let un = &parts.vel.component(c).data[range.clone()];
+    let rhs = &mut star.component_mut(c).data[range.clone()];
+    let body = match c {
+        Component::U => -pressure_gradient[0].at(th),
+        Component::W => -pressure_gradient[1].at(th),
+        Component::V => 0.0,
+    };
+    let cn = &parts.conv.component(c).data[range.clone()];
+    let co = &parts.conv_old.component(c).data[range.clone()];
+    // Explicit part, row by row: AB2 advection, body forces, and -G p^{n-1/2}
+    // (incremental pressure correction).
+    let (p_old, j0, nx) = (&parts.p.data, planes.start, g.nx);
+    let f = parts.force.map(|f| &f.component(c).data[range.clone()]);
+    apply_laplacian_then(g, nb, stencil, un, rhs, 1.0, a, |jb, k, row| {
+        let q = jb * plane + k * nx;
+        let (cn, co) = (&cn[q..q + nx], &co[q..q + nx]);
+        match f {
+            Some(f) => {
+                let terms = row.iter_mut().zip(cn.iter().zip(co)).zip(&f[q..q + nx]);
+                for ((r, (n, o)), f) in terms {
+                    *r += dt * (1.5 * n - 0.5 * o + body + f);
+                }
+            }
+            None => {
+                for (r, (n, o)) in row.iter_mut().zip(cn.iter().zip(co)) {
+                    *r += dt * (1.5 * n - 0.5 * o + body);
+                }
+            }
+        }
+        subtract_gradient_row(g, nb, p_old, dt, c, j0 + jb, k, row);
+    });
+    let (bottom, top) = match c {
+        Component::U => (walls.bottom.u, walls.top.u),
+        Component::W => (walls.bottom.w, walls.top.w),
+        Component::V => (Harmonic::default(), Harmonic::default()),
+    };
+    add_wall_terms(
+        g,
+        stencil,
+        rhs,
+        a,
+        bottom.at(t0) + bottom.at(t1),
+        top.at(t0) + top.at(t1),
+    );
 }
