@@ -25,3 +25,38 @@ pub fn binary(name: &str) -> Command {
 pub fn scenes() -> PathBuf {
     PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes"))
 }
+
+/// One filament in a 16³ Couette box, `steps` steps of 0.01: a case of 1500 steps takes a few
+/// seconds (the campaigns of tests/sweep.rs and tests/slurm.rs).
+pub fn tiny_scene(steps: u64) -> String {
+    format!(
+        r#"
+[run]
+name = "tiny"
+steps = {steps}
+dt = 0.01
+
+[fluid]
+cells = [16, 16, 16]
+size = [2.0, 2.0, 2.0]
+reynolds = 0.1
+shear_rate = 1.0
+initial = "couette"
+
+[filaments]
+model = "neutrally-buoyant"
+nodes = 9
+length = 1.0
+bending = 0.05
+diameter = 0.25
+ghost_radius = 1.0
+
+[[filaments.placement]]
+start = [0.5, 0.65, 1.0]
+direction = [1.0, 0.7, 0.0]
+
+[record]
+interval = 2
+"#
+    )
+}

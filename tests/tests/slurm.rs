@@ -10,37 +10,6 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-/// One filament in a 16³ Couette box (as tests/sweep.rs's): a case of 1500 steps takes a few
-/// seconds.
-const BASE: &str = r#"
-[run]
-name = "tiny"
-steps = 1500
-dt = 0.01
-
-[fluid]
-cells = [16, 16, 16]
-size = [2.0, 2.0, 2.0]
-reynolds = 0.1
-shear_rate = 1.0
-initial = "couette"
-
-[filaments]
-model = "neutrally-buoyant"
-nodes = 9
-length = 1.0
-bending = 0.05
-diameter = 0.25
-ghost_radius = 1.0
-
-[[filaments.placement]]
-start = [0.5, 0.65, 1.0]
-direction = [1.0, 0.7, 0.0]
-
-[record]
-interval = 2
-"#;
-
 /// Case `long` runs long enough to be cancelled after its first checkpoint.
 const CAMPAIGN: &str = r#"
 base = "base.toml"
@@ -297,7 +266,7 @@ fn a_campaign_submitted_as_a_job_array_with_a_task_cancelled_and_resubmitted_giv
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let slurm = Slurm::start(&dir.join("cluster"));
-    std::fs::write(dir.join("base.toml"), BASE).unwrap();
+    std::fs::write(dir.join("base.toml"), tests::tiny_scene(1500)).unwrap();
     let campaign = dir.join("campaign.toml");
     std::fs::write(&campaign, CAMPAIGN).unwrap();
 

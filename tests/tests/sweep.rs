@@ -5,40 +5,6 @@
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-/// One filament in a 16³ Couette box: a case takes a second or two.
-fn base(steps: u64) -> String {
-    format!(
-        r#"
-[run]
-name = "tiny"
-steps = {steps}
-dt = 0.01
-
-[fluid]
-cells = [16, 16, 16]
-size = [2.0, 2.0, 2.0]
-reynolds = 0.1
-shear_rate = 1.0
-initial = "couette"
-
-[filaments]
-model = "neutrally-buoyant"
-nodes = 9
-length = 1.0
-bending = 0.05
-diameter = 0.25
-ghost_radius = 1.0
-
-[[filaments.placement]]
-start = [0.5, 0.65, 1.0]
-direction = [1.0, 0.7, 0.0]
-
-[record]
-interval = 2
-"#
-    )
-}
-
 fn work(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("cosim-sweep-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
@@ -47,7 +13,7 @@ fn work(name: &str) -> PathBuf {
 }
 
 fn write_campaign(dir: &Path, steps: u64, campaign: &str) -> PathBuf {
-    std::fs::write(dir.join("base.toml"), base(steps)).unwrap();
+    std::fs::write(dir.join("base.toml"), tests::tiny_scene(steps)).unwrap();
     let c = dir.join("campaign.toml");
     std::fs::write(&c, campaign).unwrap();
     c
@@ -260,7 +226,7 @@ filaments.nodes = 2
     assert_eq!(sweep(&c, &out).0, Some(0));
     std::fs::write(
         dir.join("base.toml"),
-        base(10).replace("reynolds = 0.1", "reynolds = 0.2"),
+        tests::tiny_scene(10).replace("reynolds = 0.1", "reynolds = 0.2"),
     )
     .unwrap();
     let (code, text) = sweep(&c, &out);
@@ -393,7 +359,7 @@ fn a_sweep_killed_outright_leaves_no_case_running_and_resumes_and_a_live_case_is
     // refused by name; nothing is started beside it.
     let seg = whole.join("a/seg-0");
     let long = dir.join("long.toml");
-    std::fs::write(&long, base(1_000_000)).unwrap();
+    std::fs::write(&long, tests::tiny_scene(1_000_000)).unwrap();
     let mut orphan = tests::binary("cosim")
         .arg("run")
         .arg(&long)
@@ -557,7 +523,7 @@ fn a_steady_case_ends_at_its_first_check() {
     // Couette flow alone is steady from its first record: the case ends at t = 0.4, the first
     // check (window 0.3), of its run.steps = 500.
     let dir = work("steady-couette");
-    let base = base(10);
+    let base = tests::tiny_scene(10);
     let fluid_only = &base[..base.find("[filaments]").unwrap()];
     std::fs::write(
         dir.join("base.toml"),

@@ -178,6 +178,20 @@ pub fn interpolate(
         });
 }
 
+/// One weight and one force per marker, or a panic naming which.
+fn spread_lengths(positions: &[[f64; 3]], weights: &[f64], forces: &[[f64; 3]]) {
+    assert_eq!(
+        positions.len(),
+        forces.len(),
+        "spread: one force per marker"
+    );
+    assert_eq!(
+        positions.len(),
+        weights.len(),
+        "spread: one weight per marker"
+    );
+}
+
 /// Markers below which spreading stays on one thread (the slabs' set-up would cost more).
 const PARALLEL_SPREAD: usize = 2048;
 
@@ -197,16 +211,7 @@ pub fn spread(
     forces: &[[f64; 3]],
     out: &mut Velocity,
 ) {
-    assert_eq!(
-        positions.len(),
-        forces.len(),
-        "spread: one force per marker"
-    );
-    assert_eq!(
-        positions.len(),
-        weights.len(),
-        "spread: one weight per marker"
-    );
+    spread_lengths(positions, weights, forces);
     let (nx, plane) = (grid.nx, grid.plane());
     let inv_dv = 1.0 / grid.cell_volume();
     let kg = KernelGrid::new(grid, wall);
@@ -380,16 +385,7 @@ pub fn spread_slab(
     forces: &[[f64; 3]],
     out: &mut Velocity,
 ) {
-    assert_eq!(
-        positions.len(),
-        forces.len(),
-        "spread: one force per marker"
-    );
-    assert_eq!(
-        positions.len(),
-        weights.len(),
-        "spread: one weight per marker"
-    );
+    spread_lengths(positions, weights, forces);
     let (nx, nz, nzl) = (grid.nx, grid.nz, z.len());
     let plane = nzl * nx;
     let inv_dv = 1.0 / grid.cell_volume();
