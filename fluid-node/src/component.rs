@@ -8,16 +8,20 @@
 //! without filaments has no ports.
 
 use crate::boundary::{Harmonic, Walls};
+use crate::error::FluidError;
 use crate::field::Velocity;
 use crate::grid::{Grid, Location};
-use crate::ibm::{force_moment_xy, interpolate, spread, validate_markers};
-use crate::timestepper::{FluidParams, FluidSolver, FluidState};
+use crate::ibm::kernel::WallStencil;
+use crate::ibm::{interpolate, spread, validate_markers};
+use crate::rows::{force_totals, Rows};
+use crate::slab::Slabs;
+use crate::timestepper::{Fluctuations, FluidParams, FluidSolver, FluidState, Health};
 use interfaces::lifecycle::{
     Capabilities, Causality, Component, Io, LifecycleError, ModelDescription, PortDescription,
     StepFault, StepReport,
 };
 use interfaces::ports::{names, ElementType, Fault, Vec3};
-use interfaces::scene::{FluidScene, InitialFlow, Scene, WallStencil};
+use interfaces::scene::{FluidScene, InitialFlow, Scene};
 use interfaces::state::{StateReader, StateWriter};
 
 const TAG: &str = "fluid-node/1";
@@ -56,17 +60,137 @@ const IBM_DIAGNOSTICS: [&str; 5] = [
 /// next to the walls shear otherwise.
 const STRESS_PART_DIAGNOSTICS: [&str; 2] = ["force_moment_xy", "inner_velocity_difference"];
 
-pub struct FluidComponent {
+/// What the component asks of the fluid: the serial solver ([`SerialFluid`]), or the slabs of
+/// an MPI job driven from its rank 0 ([`crate::distributed`]). Every method is called on
+/// the component's side only (rank 0); a distributed backend makes the other ranks follow.
+pub trait FluidBackend {
+    /// The whole grid.
+    fn grid(&self) -> Grid;
+    fn dt(&self) -> f64;
+    fn set_dt(&mut self, dt: f64) -> Result<(), FluidError>;
+    /// The velocity at every marker, in marker order.
+    fn interpolate(&mut self, positions: &[[f64; 3]], out: &mut [[f64; 3]]);
+    /// Spread the marker forces, replacing the last spread force; Σ ΔV f and the xy moment
+    /// of the x-force ([`crate::rows::force_totals`]).
+    fn spread(
+        &mut self,
+        positions: &[[f64; 3]],
+        weights: &[f64],
+        forces: &[[f64; 3]],
+    ) -> ([f64; 3], f64);
+    /// One step, with the spread force if `forced`: the health of the new velocity, its
+    /// fluctuations and inner velocity difference.
+    fn step(&mut self, forced: bool) -> (Health, Fluctuations, f64);
+    fn step_count(&self) -> u64;
+    fn undo_step(&mut self) -> Result<(), FluidError>;
+    fn checkpoint(&self) -> FluidState;
+    fn restore(&mut self, state: &FluidState);
+    /// The whole velocity, pressure and spread force.
+    fn snapshot(&self, step: u64, time: f64) -> interfaces::snapshot::Snapshot;
+}
+
+/// The serial solver and its spread force.
+pub struct SerialFluid {
     solver: FluidSolver,
-    /// v's immersed-boundary stencil at the walls (the scene's `fluid.wall_stencil`).
     wall: WallStencil,
+    force: Velocity,
+    /// The whole grid as one slab, for the sums by rows.
+    whole: Slabs,
+}
+
+impl SerialFluid {
+    pub fn new(solver: FluidSolver, wall: WallStencil) -> Result<SerialFluid, FluidError> {
+        let g = *solver.grid();
+        Ok(SerialFluid {
+            force: Velocity::zeros(&g),
+            whole: Slabs::new(&g, 1)?,
+            solver,
+            wall,
+        })
+    }
+
+    pub fn solver(&self) -> &FluidSolver {
+        &self.solver
+    }
+}
+
+impl FluidBackend for SerialFluid {
+    fn grid(&self) -> Grid {
+        *self.solver.grid()
+    }
+    fn dt(&self) -> f64 {
+        self.solver.params().dt
+    }
+    fn set_dt(&mut self, dt: f64) -> Result<(), FluidError> {
+        self.solver.set_dt(dt)
+    }
+    fn interpolate(&mut self, positions: &[[f64; 3]], out: &mut [[f64; 3]]) {
+        interpolate(
+            self.solver.grid(),
+            self.wall,
+            self.solver.velocity(),
+            positions,
+            out,
+        );
+    }
+    fn spread(
+        &mut self,
+        positions: &[[f64; 3]],
+        weights: &[f64],
+        forces: &[[f64; 3]],
+    ) -> ([f64; 3], f64) {
+        for c in [&mut self.force.u, &mut self.force.v, &mut self.force.w] {
+            c.data.fill(0.0);
+        }
+        let grid = *self.solver.grid();
+        spread(
+            &grid,
+            self.wall,
+            positions,
+            weights,
+            forces,
+            &mut self.force,
+        );
+        force_totals(&Rows::serial(&self.whole, grid.nx), &grid, &self.force)
+    }
+    fn step(&mut self, forced: bool) -> (Health, Fluctuations, f64) {
+        let health = self.solver.step(forced.then_some(&self.force));
+        let (f, du) = self.solver.fluctuations_and_inner_difference();
+        (health, f, du)
+    }
+    fn step_count(&self) -> u64 {
+        self.solver.step_count()
+    }
+    fn undo_step(&mut self) -> Result<(), FluidError> {
+        self.solver.undo_step()
+    }
+    fn checkpoint(&self) -> FluidState {
+        self.solver.checkpoint()
+    }
+    fn restore(&mut self, state: &FluidState) {
+        self.solver.restore(state)
+    }
+    fn snapshot(&self, step: u64, time: f64) -> interfaces::snapshot::Snapshot {
+        crate::snapshot::snapshot(
+            self.solver.grid(),
+            self.solver.velocity(),
+            self.solver.pressure(),
+            &self.force,
+            step,
+            time,
+        )
+    }
+}
+
+/// The fluid of a scene as a component, on a [`FluidBackend`] (serial unless told).
+pub struct FluidComponent<B: FluidBackend = SerialFluid> {
+    fluid: B,
     markers: usize,
     /// Markers of the current step (where this step's forces act).
     positions: Vec<[f64; 3]>,
     weights: Vec<f64>,
     forces: Vec<[f64; 3]>,
     velocities: Vec<[f64; 3]>,
-    force_field: Velocity,
     /// Whether the moment of the spread force is recorded (`record.stress_parts`).
     stress_parts: bool,
     /// The start of a step that may be repeated (implicit coupling): the solver's step count
@@ -82,41 +206,59 @@ fn component_error(e: impl std::fmt::Display) -> LifecycleError {
     LifecycleError::Component(e.to_string())
 }
 
+/// The solver of a scene's fluid (which must have a [fluid] section), at its start.
+pub fn solver_of(scene: &Scene) -> Result<FluidSolver, LifecycleError> {
+    let f: &FluidScene = scene
+        .fluid
+        .as_ref()
+        .ok_or_else(|| component_error("the scene has no [fluid] section"))?;
+    let grid = Grid::new(f.cells, f.size).map_err(component_error)?;
+    let [fu, fw] = f.frame_velocity;
+    let mut walls = Walls::couette(f.shear_rate, f.size[1]);
+    for wall in [&mut walls.bottom, &mut walls.top] {
+        wall.u.mean += fu;
+        wall.w.mean += fw;
+    }
+    let mut params = FluidParams::new(f.reynolds, scene.run.dt, walls);
+    params.pressure_gradient = f.pressure_gradient.map(Harmonic::constant);
+    let mut solver = FluidSolver::new(grid, params).map_err(component_error)?;
+    if f.initial == InitialFlow::Couette {
+        let mut vel = Velocity::zeros(&grid);
+        let (nx, nz) = (grid.nx, grid.nz);
+        for j in 0..grid.ny {
+            let y = Location::Centre.offset() * grid.dy() + j as f64 * grid.dy();
+            let u = fu + f.shear_rate * (y - 0.5 * grid.ly);
+            vel.u.data[j * nz * nx..(j + 1) * nz * nx].fill(u);
+            vel.w.data[j * nz * nx..(j + 1) * nz * nx].fill(fw);
+        }
+        solver.set_velocity(&vel);
+    }
+    Ok(solver)
+}
+
 impl FluidComponent {
     /// The fluid of `scene` (which must have a [fluid] section), seeing `scene.marker_count()`
-    /// markers.
+    /// markers, on the serial solver.
     pub fn new(scene: &Scene) -> Result<FluidComponent, LifecycleError> {
-        let f: &FluidScene = scene
-            .fluid
-            .as_ref()
-            .ok_or_else(|| component_error("the scene has no [fluid] section"))?;
-        let grid = Grid::new(f.cells, f.size).map_err(component_error)?;
-        let [fu, fw] = f.frame_velocity;
-        let mut walls = Walls::couette(f.shear_rate, f.size[1]);
-        for wall in [&mut walls.bottom, &mut walls.top] {
-            wall.u.mean += fu;
-            wall.w.mean += fw;
-        }
-        let mut params = FluidParams::new(f.reynolds, scene.run.dt, walls);
-        params.pressure_gradient = f.pressure_gradient.map(Harmonic::constant);
-        let mut solver = FluidSolver::new(grid, params).map_err(component_error)?;
-        if f.initial == InitialFlow::Couette {
-            let mut vel = Velocity::zeros(&grid);
-            let (nx, nz) = (grid.nx, grid.nz);
-            for j in 0..grid.ny {
-                let y = Location::Centre.offset() * grid.dy() + j as f64 * grid.dy();
-                let u = fu + f.shear_rate * (y - 0.5 * grid.ly);
-                vel.u.data[j * nz * nx..(j + 1) * nz * nx].fill(u);
-                vel.w.data[j * nz * nx..(j + 1) * nz * nx].fill(fw);
-            }
-            solver.set_velocity(&vel);
-        }
+        let solver = solver_of(scene)?;
+        let wall = scene.fluid.as_ref().map(|f| f.wall_stencil);
+        let fluid = SerialFluid::new(solver, wall.expect("solver_of checked [fluid]"))
+            .map_err(component_error)?;
+        Ok(FluidComponent::on(fluid, scene))
+    }
+
+    pub fn solver(&self) -> &FluidSolver {
+        self.fluid.solver()
+    }
+}
+
+impl<B: FluidBackend> FluidComponent<B> {
+    /// The component of `scene` on the backend `fluid`.
+    pub fn on(fluid: B, scene: &Scene) -> FluidComponent<B> {
         let m = scene.marker_count();
-        Ok(FluidComponent {
-            force_field: Velocity::zeros(&grid),
+        FluidComponent {
+            fluid,
             stress_parts: scene.record.stress_parts,
-            solver,
-            wall: f.wall_stencil,
             markers: m,
             positions: vec![[0.0; 3]; m],
             weights: vec![0.0; m],
@@ -125,11 +267,11 @@ impl FluidComponent {
             start: None,
             ibm_seconds: [0.0; 2],
             repeating: false,
-        })
+        }
     }
 
-    pub fn solver(&self) -> &FluidSolver {
-        &self.solver
+    pub fn backend(&self) -> &B {
+        &self.fluid
     }
 
     /// Take the markers of the next step from `io` and interpolate the velocity there.
@@ -148,16 +290,11 @@ impl FluidComponent {
             self.positions[k] = m.position;
             self.weights[k] = m.weight;
         }
-        validate_markers(self.solver.grid(), &self.positions, &self.weights)
+        validate_markers(&self.fluid.grid(), &self.positions, &self.weights)
             .map_err(component_error)?;
         let started = std::time::Instant::now();
-        interpolate(
-            self.solver.grid(),
-            self.wall,
-            self.solver.velocity(),
-            &self.positions,
-            &mut self.velocities,
-        );
+        self.fluid
+            .interpolate(&self.positions, &mut self.velocities);
         io.vec3_out(names::MARKER_VELOCITIES)?
             .write_slice(Vec3::cast(&self.velocities))
             .map_err(component_error)?;
@@ -184,7 +321,7 @@ impl FluidComponent {
     }
 }
 
-impl Component for FluidComponent {
+impl<B: FluidBackend> Component for FluidComponent<B> {
     fn model_description(&self) -> ModelDescription {
         let m = self.markers;
         let ports = if m == 0 {
@@ -244,15 +381,15 @@ impl Component for FluidComponent {
         dt: f64,
         io: &mut Io,
     ) -> Result<StepReport, LifecycleError> {
-        if dt != self.solver.params().dt {
-            self.solver.set_dt(dt).map_err(component_error)?;
+        if dt != self.fluid.dt() {
+            self.fluid.set_dt(dt).map_err(component_error)?;
         }
         // A step's first iteration starts the sums of its IBM seconds.
         if !std::mem::take(&mut self.repeating) {
             self.ibm_seconds = [0.0; 2];
         }
         let (mut spread_seconds, mut spread_force, mut moment) = (0.0, [0.0; 3], 0.0);
-        let force = if self.markers > 0 {
+        let forced = if self.markers > 0 {
             let forces = io.vec3(names::MARKER_FORCES)?;
             if forces.len() != self.markers {
                 return Err(LifecycleError::Port {
@@ -276,40 +413,16 @@ impl Component for FluidComponent {
                     }),
                 });
             }
-            for c in [
-                &mut self.force_field.u,
-                &mut self.force_field.v,
-                &mut self.force_field.w,
-            ] {
-                c.data.fill(0.0);
-            }
-            let grid = *self.solver.grid();
             let started = std::time::Instant::now();
-            spread(
-                &grid,
-                self.wall,
-                &self.positions,
-                &self.weights,
-                &self.forces,
-                &mut self.force_field,
-            );
+            (spread_force, moment) =
+                self.fluid
+                    .spread(&self.positions, &self.weights, &self.forces);
             spread_seconds = started.elapsed().as_secs_f64();
-            let dv = grid.cell_volume();
-            spread_force = [
-                &self.force_field.u,
-                &self.force_field.v,
-                &self.force_field.w,
-            ]
-            .map(|c| c.data.iter().sum::<f64>() * dv);
-            if self.stress_parts {
-                moment = force_moment_xy(&grid, &self.force_field.u);
-            }
-            Some(&self.force_field)
+            true
         } else {
-            None
+            false
         };
-        let health = self.solver.step(force);
-        let fluctuations = self.solver.fluctuations();
+        let (health, fluctuations, inner_difference) = self.fluid.step(forced);
         let values = [
             health.kinetic_energy,
             health.cfl,
@@ -339,9 +452,7 @@ impl Component for FluidComponent {
             });
         }
         let parts = if self.stress_parts {
-            let (u, g) = (&self.solver.velocity().u, self.solver.grid());
-            let mean = |j: usize| u.plane_slice(j).iter().sum::<f64>() / g.plane() as f64;
-            [moment, mean(g.ny - 1) - mean(0)]
+            [moment, inner_difference]
         } else {
             [f64::NAN; 2]
         };
@@ -372,18 +483,11 @@ impl Component for FluidComponent {
         time: f64,
         _dt: f64,
     ) -> Result<interfaces::snapshot::Snapshot, LifecycleError> {
-        Ok(crate::snapshot::snapshot(
-            self.solver.grid(),
-            self.solver.velocity(),
-            self.solver.pressure(),
-            &self.force_field,
-            step,
-            time,
-        ))
+        Ok(self.fluid.snapshot(step, time))
     }
 
     fn get_state(&self) -> Result<Vec<u8>, LifecycleError> {
-        let s = self.solver.checkpoint();
+        let s = self.fluid.checkpoint();
         let mut w = StateWriter::new(TAG);
         w.u64(s.step);
         w.f64s(&[s.time, if s.has_old { 1.0 } else { 0.0 }]);
@@ -400,7 +504,7 @@ impl Component for FluidComponent {
 
     fn set_state(&mut self, state: &[u8]) -> Result<(), LifecycleError> {
         // Read everything into copies first: a bad state changes nothing.
-        let mut s: FluidState = self.solver.checkpoint();
+        let mut s = FluidState::zeros(&self.fluid.grid());
         let mut r = StateReader::new(state, TAG)?;
         s.step = r.u64()?;
         let mut scalars = [0.0; 2];
@@ -418,7 +522,7 @@ impl Component for FluidComponent {
         r.f64s_into(positions.as_flattened_mut(), "marker positions")?;
         r.f64s_into(&mut weights, "marker weights")?;
         r.finish()?;
-        self.solver.restore(&s);
+        self.fluid.restore(&s);
         self.positions = positions;
         self.weights = weights;
         // A step kept before is not this state's: it cannot be repeated.
@@ -433,7 +537,7 @@ impl Component for FluidComponent {
     }
 
     fn keep_step_start(&mut self) -> Result<(), LifecycleError> {
-        let step = self.solver.step_count();
+        let step = self.fluid.step_count();
         match &mut self.start {
             Some((kept, positions, weights)) => {
                 *kept = step;
@@ -452,16 +556,16 @@ impl Component for FluidComponent {
             .start
             .as_ref()
             .ok_or_else(|| component_error("asked to repeat a step whose start was not kept"))?;
-        match self.solver.step_count().checked_sub(*kept) {
+        match self.fluid.step_count().checked_sub(*kept) {
             Some(0) => {}
             Some(1) => {
-                self.solver.undo_step().map_err(component_error)?;
+                self.fluid.undo_step().map_err(component_error)?;
                 self.repeating = true;
             }
             _ => {
                 return Err(component_error(format!(
                     "asked to repeat the step from {kept}, but the fluid is at step {}",
-                    self.solver.step_count()
+                    self.fluid.step_count()
                 )))
             }
         }

@@ -8,6 +8,8 @@
 pub mod boundary;
 pub mod comm;
 pub mod component;
+pub mod diagnostics;
+pub mod distributed;
 pub mod error;
 pub mod exact;
 pub mod field;
@@ -15,6 +17,7 @@ pub mod grid;
 pub mod ibm;
 pub mod memory;
 pub mod operators;
+pub mod rows;
 pub mod slab;
 pub mod slab_step;
 pub mod snapshot;

@@ -207,31 +207,41 @@ pub fn divergence_plane(
     j: usize,
     mut sink: impl FnMut(usize, f64),
 ) {
-    let (nx, nz) = (grid.nx, grid.nz);
-    let kzp = &nb.kzp;
+    let nx = grid.nx;
+    for k in 0..grid.nz {
+        divergence_row(grid, nb, vel, j, k, |i, d| sink(k * nx + i, d));
+    }
+}
+
+/// [`divergence_plane`] on row k of plane j only, handed to `sink` by x-index.
+#[inline(always)]
+pub fn divergence_row(
+    grid: &Grid,
+    nb: &Neighbours,
+    vel: &Velocity,
+    j: usize,
+    k: usize,
+    mut sink: impl FnMut(usize, f64),
+) {
+    let nx = grid.nx;
     let (rx, ry, rz) = (nb.inv_h[0], nb.inv_h[1], nb.inv_h[2]);
     let u = vel.u.plane_slice(j);
     let w = vel.w.plane_slice(j);
     let vb = vel.v.plane_slice(j);
     let vt = vel.v.plane_slice(j + 1);
-    for k in 0..nz {
-        let r = k * nx..(k + 1) * nx;
-        let (ur, wr, wn) = (
-            &u[r.clone()],
-            &w[r.clone()],
-            &w[kzp[k] * nx..(kzp[k] + 1) * nx],
-        );
-        let (vbr, vtr) = (&vb[r.clone()], &vt[r]);
-        let rows = wr.iter().zip(wn).zip(vbr.iter().zip(vtr)).enumerate();
-        for (i, ((w0, w1), (v0, v1))) in rows {
-            // u at the next face: i + 1, wrapping to 0 after the last cell.
-            let du = if i + 1 < nx {
-                ur[i + 1] - ur[i]
-            } else {
-                ur[0] - ur[i]
-            };
-            sink(k * nx + i, du * rx + (v1 - v0) * ry + (w1 - w0) * rz);
-        }
+    let r = k * nx..(k + 1) * nx;
+    let kp = nb.kzp[k];
+    let (ur, wr, wn) = (&u[r.clone()], &w[r.clone()], &w[kp * nx..(kp + 1) * nx]);
+    let (vbr, vtr) = (&vb[r.clone()], &vt[r]);
+    let rows = wr.iter().zip(wn).zip(vbr.iter().zip(vtr)).enumerate();
+    for (i, ((w0, w1), (v0, v1))) in rows {
+        // u at the next face: i + 1, wrapping to 0 after the last cell.
+        let du = if i + 1 < nx {
+            ur[i + 1] - ur[i]
+        } else {
+            ur[0] - ur[i]
+        };
+        sink(i, du * rx + (v1 - v0) * ry + (w1 - w0) * rz);
     }
 }
 

@@ -4,18 +4,24 @@
 //! step's bits. The fields are held with 2 halo rows each side (the immersed boundary's
 //! interpolation needs 2, the stencils 1), filled before every stencil that reads across the
 //! slab's edges; the direct solves run on the own rows through
-//! [`crate::spectral::SpectralSolver::solve_slabs`]. Not yet: the undo of a step, the health
-//! diagnostics and checkpoints (the serial solver's; issue 30).
+//! [`crate::spectral::SpectralSolver::solve_slabs`]. The undo of a step, the diagnostics (by
+//! rows, [`crate::diagnostics`]) and the whole state for a checkpoint are the serial solver's,
+//! with the same bits.
 
 use crate::comm::Communicator;
+use crate::diagnostics::Measured;
+use crate::error::FluidError;
 use crate::field::{Field, Velocity};
 use crate::grid::{Component, Grid};
 use crate::operators::{
     advection, divergence, subtract_gradient_plane, AdvectionScratch, Neighbours, YStencil,
 };
+use crate::rows::Rows;
 use crate::slab::Slabs;
 use crate::spectral::SpectralSolver;
-use crate::timestepper::{right_hand_side, Explicit, FluidParams};
+use crate::timestepper::{
+    right_hand_side, Explicit, Fluctuations, FluidParams, FluidState, Health,
+};
 
 /// Halo rows each side of every field.
 pub const HALO: usize = 2;
@@ -35,6 +41,12 @@ pub struct SlabFluid {
     conv_old: Velocity,
     has_old: bool,
     star: Velocity,
+    /// p^{n-1/2} after a step, so that the step can be undone (as the serial solver's).
+    p_start: Field,
+    /// The step count, time and AB2 flag of the last step's start, while it can be undone.
+    undo: Option<(u64, f64, bool)>,
+    /// `conv` holds C(u^n) of the current velocity: the step was undone, and is taken again.
+    advection_current: bool,
     phi: Field,
     div: Field,
     scratch: AdvectionScratch,
@@ -42,6 +54,7 @@ pub struct SlabFluid {
     helmholtz_face: SpectralSolver,
     poisson: SpectralSolver,
     time: f64,
+    step: u64,
 }
 
 impl SlabFluid {
@@ -57,6 +70,9 @@ impl SlabFluid {
             conv_old: Velocity::zeros(&local),
             has_old: false,
             star: Velocity::zeros(&local),
+            p_start: Field::centred(&local),
+            undo: None,
+            advection_current: false,
             phi: Field::centred(&local),
             div: Field::centred(&local),
             scratch: AdvectionScratch::default(),
@@ -64,6 +80,7 @@ impl SlabFluid {
             helmholtz_face: SpectralSolver::new(&grid, YStencil::DirichletFace, 1.0, -a),
             poisson: SpectralSolver::new(&grid, YStencil::NeumannCentre, 0.0, 1.0),
             time: 0.0,
+            step: 0,
             grid,
             slabs,
             rank,
@@ -72,7 +89,8 @@ impl SlabFluid {
         }
     }
 
-    /// The velocity, this rank's part with its halos (layout of [`Slabs::local_with_halo`]).
+    /// The velocity, this rank's part with its halos (layout of [`Slabs::local_with_halo`]),
+    /// current: filled after every step.
     pub fn velocity(&self) -> &Velocity {
         &self.vel
     }
@@ -86,13 +104,168 @@ impl SlabFluid {
         self.time
     }
 
-    /// Set the velocity from the whole field (each rank takes its part).
+    pub fn step_count(&self) -> u64 {
+        self.step
+    }
+
+    pub fn params(&self) -> &FluidParams {
+        &self.params
+    }
+
+    /// The whole grid.
+    pub fn grid(&self) -> &Grid {
+        &self.grid
+    }
+
+    pub fn slabs(&self) -> &Slabs {
+        &self.slabs
+    }
+
+    /// Set the velocity from the whole field (each rank takes its part), as
+    /// [`crate::FluidSolver::set_velocity`]: the AB2 history restarts, the wall planes of v are
+    /// zero.
     pub fn set_velocity(&mut self, whole: &Velocity) {
+        self.vel = self.part(whole);
+        let plane = self.local.plane();
+        self.vel.v.data[..plane].fill(0.0);
+        self.vel.v.data[self.grid.ny * plane..].fill(0.0);
+        self.has_old = false;
+        self.forget_step();
+    }
+
+    /// This rank's part, with its halos, of a whole velocity field.
+    fn part(&self, whole: &Velocity) -> Velocity {
+        let mut part = Velocity::zeros(&self.local);
         for c in Component::ALL {
             let f = whole.component(c);
-            self.vel.component_mut(c).data =
+            part.component_mut(c).data =
                 self.slabs
                     .local_with_halo(self.rank, &f.data, self.grid.nx, f.planes, HALO);
+        }
+        part
+    }
+
+    /// After a change of the state, the last step can no longer be undone.
+    fn forget_step(&mut self) {
+        self.undo = None;
+        self.advection_current = false;
+    }
+
+    /// Whether the last step can be undone.
+    pub fn can_undo(&self) -> bool {
+        self.undo.is_some()
+    }
+
+    /// Undo the last step, as [`crate::FluidSolver::undo_step`]: buffers swapped back, the
+    /// advection of the start kept for the step taken again.
+    pub fn undo_step(&mut self) -> Result<(), FluidError> {
+        let (step, time, has_old) = self.undo.take().ok_or(FluidError::NoStepToUndo)?;
+        std::mem::swap(&mut self.vel, &mut self.star);
+        std::mem::swap(&mut self.p, &mut self.p_start);
+        std::mem::swap(&mut self.conv_old, &mut self.conv);
+        (self.step, self.time, self.has_old) = (step, time, has_old);
+        self.advection_current = true;
+        Ok(())
+    }
+
+    /// Change the time step, as [`crate::FluidSolver::set_dt`].
+    pub fn set_dt(&mut self, dt: f64) -> Result<(), FluidError> {
+        let params = FluidParams { dt, ..self.params };
+        params.validate()?;
+        self.params = params;
+        let a = dt / (2.0 * params.reynolds);
+        self.helmholtz_centre.set_coefficients(1.0, -a);
+        self.helmholtz_face.set_coefficients(1.0, -a);
+        Ok(())
+    }
+
+    /// The diagnostics' view of this rank's part.
+    fn measured<'a>(&'a self, comm: &'a dyn Communicator) -> Measured<'a> {
+        Measured {
+            rows: Rows {
+                comm,
+                slabs: &self.slabs,
+                halo: HALO,
+                nx: self.grid.nx,
+            },
+            grid: &self.grid,
+            stored: &self.local,
+            nb: &self.nb,
+            vel: &self.vel,
+        }
+    }
+
+    /// [`crate::FluidSolver::health`], collective, with the serial solver's bits.
+    pub fn health(&self, comm: &dyn Communicator) -> Health {
+        self.measured(comm)
+            .health(&self.params, self.time, self.step)
+    }
+
+    /// [`crate::FluidSolver::fluctuations_and_inner_difference`], collective.
+    pub fn fluctuations_and_inner_difference(
+        &self,
+        comm: &dyn Communicator,
+    ) -> (Fluctuations, f64) {
+        self.measured(comm).fluctuations()
+    }
+
+    /// The whole state, as [`crate::FluidSolver::checkpoint`], on every rank (collective:
+    /// every rank's own rows are gathered).
+    pub fn checkpoint(&self, comm: &dyn Communicator) -> FluidState {
+        FluidState {
+            velocity: self.whole(comm, &self.vel),
+            pressure: self.whole_field(comm, &self.p),
+            advection_old: self.whole(comm, &self.conv_old),
+            has_old: self.has_old,
+            time: self.time,
+            step: self.step,
+        }
+    }
+
+    /// Continue from a whole state, as [`crate::FluidSolver::restore`].
+    pub fn restore(&mut self, state: &FluidState) {
+        self.vel = self.part(&state.velocity);
+        self.p.data = self.slabs.local_with_halo(
+            self.rank,
+            &state.pressure.data,
+            self.grid.nx,
+            self.grid.ny,
+            HALO,
+        );
+        self.conv_old = self.part(&state.advection_old);
+        self.has_old = state.has_old;
+        self.time = state.time;
+        self.step = state.step;
+        self.forget_step();
+    }
+
+    /// The whole of a velocity field of which every rank holds its part (collective).
+    pub fn whole(&self, comm: &dyn Communicator, part: &Velocity) -> Velocity {
+        Velocity {
+            u: self.whole_field(comm, &part.u),
+            v: self.whole_field(comm, &part.v),
+            w: self.whole_field(comm, &part.w),
+        }
+    }
+
+    /// The whole of a field of which every rank holds its part with halos (collective).
+    pub fn whole_field(&self, comm: &dyn Communicator, part: &Field) -> Field {
+        let (nx, planes) = (self.grid.nx, part.planes);
+        let own = own_rows(&part.data, nx, self.slabs.z(self.rank).len(), planes);
+        let counts: Vec<usize> = (0..self.slabs.ranks())
+            .map(|r| self.slabs.z(r).len() * nx * planes)
+            .collect();
+        let all = comm.allgatherv(&own, &counts);
+        let mut whole = vec![0.0; planes * self.grid.plane()];
+        let mut at = 0;
+        for (r, n) in counts.iter().enumerate() {
+            self.slabs.put(r, &all[at..at + n], &mut whole, nx, planes);
+            at += n;
+        }
+        Field {
+            data: whole,
+            planes,
+            plane: self.grid.plane(),
         }
     }
 
@@ -106,12 +279,13 @@ impl SlabFluid {
         let plane = lg.plane();
         let (nx, nzl) = (g.nx, self.slabs.z(self.rank).len());
 
-        // 1. Advection at t^n, from the velocity with its halos.
-        for c in Component::ALL {
-            fill(&self.slabs, comm, self.vel.component_mut(c), nx);
+        // 1. Advection at t^n, from the velocity with its halos (already in `conv` when the
+        // step is taken again after an undo).
+        if !std::mem::take(&mut self.advection_current) {
+            advection(&lg, &self.nb, &self.vel, &mut self.conv, &mut self.scratch);
         }
-        advection(&lg, &self.nb, &self.vel, &mut self.conv, &mut self.scratch);
         fill(&self.slabs, comm, &mut self.p, nx);
+        let undo = (self.step, self.time, self.has_old);
 
         // 2. Right-hand side and Helmholtz solves for u*, on the own rows.
         for c in Component::ALL {
@@ -173,15 +347,27 @@ impl SlabFluid {
             if j > 0 {
                 subtract_gradient_plane(&lg, nb, phi, dt, Component::V, j, &mut v.data[r.clone()]);
             }
-            let (phi, div) = (phi.plane_slice(j), div.plane_slice(j));
-            for (q, pn) in self.p.data[r].iter_mut().enumerate() {
-                *pn += phi[q] - k * div[q];
+            let (phi, div, p) = (
+                phi.plane_slice(j),
+                div.plane_slice(j),
+                &self.p.data[r.clone()],
+            );
+            for (q, pn) in self.p_start.data[r].iter_mut().enumerate() {
+                *pn = p[q] + (phi[q] - k * div[q]);
             }
         }
         std::mem::swap(&mut self.vel, &mut self.star);
+        // The velocity's halos are kept current (set, restored, or filled here), for the
+        // next step's stencils, the diagnostics and the interpolation at the markers.
+        for c in Component::ALL {
+            fill(&self.slabs, comm, self.vel.component_mut(c), nx);
+        }
+        std::mem::swap(&mut self.p, &mut self.p_start);
+        self.undo = Some(undo);
         std::mem::swap(&mut self.conv_old, &mut self.conv);
         self.has_old = true;
         self.time = t1;
+        self.step += 1;
     }
 }
 

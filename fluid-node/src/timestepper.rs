@@ -15,13 +15,16 @@
 //! body force (spread from the markers), g the imposed mean pressure gradient, -dP/dx.
 
 use crate::boundary::{Harmonic, Walls};
+use crate::diagnostics::Measured;
 use crate::error::FluidError;
-use crate::field::{Field, FieldStats, Velocity};
+use crate::field::{Field, Velocity};
 use crate::grid::{Component, Grid};
 use crate::operators::{
-    add_wall_terms, advection, apply_laplacian_then, divergence, divergence_plane,
-    subtract_gradient_plane, subtract_gradient_row, AdvectionScratch, Neighbours, YStencil,
+    add_wall_terms, advection, apply_laplacian_then, divergence, subtract_gradient_plane,
+    subtract_gradient_row, AdvectionScratch, Neighbours, YStencil,
 };
+use crate::rows::Rows;
+use crate::slab::Slabs;
 use crate::spectral::{SpectralSolver, SpectralWork};
 use rayon::prelude::*;
 
@@ -118,6 +121,20 @@ pub struct FluidState {
     pub step: u64,
 }
 
+impl FluidState {
+    /// A fluid at rest at t = 0 on `grid` (the shape a checkpoint's fields are read into).
+    pub fn zeros(grid: &Grid) -> FluidState {
+        FluidState {
+            velocity: Velocity::zeros(grid),
+            pressure: Field::centred(grid),
+            advection_old: Velocity::zeros(grid),
+            has_old: false,
+            time: 0.0,
+            step: 0,
+        }
+    }
+}
+
 /// The scalars a step changes, as they were at its start.
 #[derive(Debug, Clone, Copy)]
 struct Undo {
@@ -136,7 +153,8 @@ pub struct FluidSolver {
     conv: Velocity,
     conv_old: Velocity,
     advection_scratch: AdvectionScratch,
-    health_parts: Vec<(f64, [FieldStats; 3])>,
+    /// The whole grid as one slab, for the diagnostics by rows.
+    whole: Slabs,
     has_old: bool,
     star: Velocity,
     /// p^{n-1/2} after a step (the step writes p^{n+1/2} here and swaps), so that the step can
@@ -170,7 +188,7 @@ impl FluidSolver {
             conv: Velocity::zeros(&grid),
             conv_old: Velocity::zeros(&grid),
             advection_scratch: AdvectionScratch::default(),
-            health_parts: Vec::new(),
+            whole: Slabs::new(&grid, 1)?,
             has_old: false,
             star: Velocity::zeros(&grid),
             p_start: Field::centred(&grid),
@@ -396,171 +414,33 @@ impl FluidSolver {
         self.health()
     }
 
-    /// Diagnostics of the current velocity, in one pass over the planes.
-    pub fn health(&mut self) -> Health {
-        let g = self.grid;
-        let plane = g.plane();
-        let (nb, vel) = (&self.nb, &self.vel);
-        // Per plane: max |D u| and the statistics of u, v, w on it; combined in plane order
-        // (the buffer is reused: no allocation after the first step).
-        let per_plane = &mut self.health_parts;
-        (0..g.ny)
-            .into_par_iter()
-            .map(|j| {
-                let mut max_div = 0.0_f64;
-                divergence_plane(&g, nb, vel, j, |_, d| {
-                    max_div = if d.abs() > max_div { d.abs() } else { max_div }
-                });
-                let stats = [&vel.u, &vel.v, &vel.w].map(|f| FieldStats::of(f.plane_slice(j)));
-                (max_div, stats)
-            })
-            .collect_into_vec(per_plane);
-        let mut max_div = 0.0_f64;
-        let mut stats = [
-            FieldStats::of(&[]),
-            FieldStats::of(vel.v.plane_slice(g.ny)),
-            FieldStats::of(&[]),
-        ];
-        for (d, s) in per_plane.iter() {
-            max_div = max_div.max(*d);
-            for c in 0..3 {
-                stats[c] = stats[c].merge(&s[c]);
-            }
-        }
-        debug_assert_eq!(plane * g.ny, vel.u.data.len());
-        let maxes = stats.map(|s| s.max_abs);
-        let umax = maxes.iter().cloned().fold(0.0, f64::max);
-        let cfl = self.params.dt * (maxes[0] / g.dx() + maxes[1] / g.dy() + maxes[2] / g.dz());
-        let sum_sq: f64 = stats.iter().map(|s| s.sum_squares).sum();
-        let kinetic_energy = 0.5 * g.cell_volume() * sum_sq;
-        // A NaN or an infinity anywhere makes the sum of squares non-finite.
-        let non_finite = if sum_sq.is_finite() {
-            None
-        } else {
-            Some(self.find_non_finite())
-        };
-        Health {
-            step: self.step,
-            time: self.time,
-            max_divergence: max_div,
-            relative_divergence: if umax > 0.0 {
-                max_div * g.dx() / umax
-            } else {
-                max_div
-            },
-            cfl,
-            kinetic_energy,
-            wall_shear: self.wall_shear(),
-            non_finite,
+    /// The diagnostics' view of the fluid: the whole grid as one slab.
+    fn measured(&self) -> Measured<'_> {
+        Measured {
+            rows: Rows::serial(&self.whole, self.grid.nx),
+            grid: &self.grid,
+            stored: &self.grid,
+            nb: &self.nb,
+            vel: &self.vel,
         }
     }
 
-    /// The first non-finite velocity, or the largest one if the squares overflowed.
-    fn find_non_finite(&self) -> NonFinite {
-        let g = &self.grid;
-        let locate = |c: Component, p: usize| {
-            let (j, rest) = (p / g.plane(), p % g.plane());
-            NonFinite {
-                component: c,
-                index: [rest % g.nx, j, rest / g.nx],
-                value: self.vel.component(c).data[p],
-            }
-        };
-        for c in Component::ALL {
-            if let Some(p) = self
-                .vel
-                .component(c)
-                .data
-                .iter()
-                .position(|x| !x.is_finite())
-            {
-                return locate(c, p);
-            }
-        }
-        let mut best = (Component::U, 0, 0.0);
-        for c in Component::ALL {
-            for (p, x) in self.vel.component(c).data.iter().enumerate() {
-                if x.abs() > best.2 {
-                    best = (c, p, x.abs());
-                }
-            }
-        }
-        locate(best.0, best.1)
+    /// Diagnostics of the current velocity, in one pass over the rows
+    /// ([`crate::diagnostics`]; the same bits as on any number of slabs).
+    pub fn health(&self) -> Health {
+        self.measured().health(&self.params, self.time, self.step)
     }
 
-    /// (1/Re) ∂u/∂y at the walls with the one-sided stencil of the solver's wall rows,
-    /// (9 u_0 - u_1 - 8 u_wall)/(3 Δy): the flux the discrete momentum balance uses.
     /// Volume means of the velocity fluctuations about the plane (x–z) means of each y-cell:
     /// ⟨u′v′⟩ with both at cell centres (the Reynolds shear stress is −⟨u′v′⟩), and ⟨u′²⟩,
     /// ⟨v′²⟩, ⟨w′²⟩ on each component's own points (v at the interior faces).
     pub fn fluctuations(&self) -> Fluctuations {
-        let g = &self.grid;
-        let (nx, ny, nz, plane) = (g.nx, g.ny, g.nz, g.plane());
-        let (u, v, w) = (&self.vel.u, &self.vel.v, &self.vel.w);
-        let mean = |f: &Field, j: usize| f.plane_slice(j).iter().sum::<f64>() / plane as f64;
-        let variance = |f: &Field, j: usize| {
-            let m = mean(f, j);
-            f.plane_slice(j)
-                .iter()
-                .map(|x| (x - m) * (x - m))
-                .sum::<f64>()
-        };
-        let (mut uv, mut uu, mut vv, mut ww) = (0.0, 0.0, 0.0, 0.0);
-        for j in 0..ny {
-            uu += variance(u, j);
-            ww += variance(w, j);
-            if j > 0 {
-                vv += variance(v, j);
-            }
-            // u and v brought to the cell centres of plane j.
-            let (uj, vb, vt) = (u.plane_slice(j), v.plane_slice(j), v.plane_slice(j + 1));
-            let centre = |k: usize, i: usize| {
-                let (a, b) = (k * nx + i, k * nx + (i + 1) % nx);
-                (0.5 * (uj[a] + uj[b]), 0.5 * (vb[a] + vt[a]))
-            };
-            let (mut su, mut sv, mut suv) = (0.0, 0.0, 0.0);
-            for k in 0..nz {
-                for i in 0..nx {
-                    let (uc, vc) = centre(k, i);
-                    su += uc;
-                    sv += vc;
-                    suv += uc * vc;
-                }
-            }
-            let n = plane as f64;
-            uv += suv - su * sv / n;
-        }
-        let cells = (plane * ny) as f64;
-        Fluctuations {
-            uv: uv / cells,
-            uu: uu / cells,
-            vv: vv / (plane * (ny - 1)).max(1) as f64,
-            ww: ww / cells,
-        }
+        self.measured().fluctuations().0
     }
 
-    pub fn wall_shear(&self) -> WallShear {
-        let g = &self.grid;
-        let (plane, ny) = (g.plane(), g.ny);
-        let walls = self.params.walls;
-        let s = 1.0 / (3.0 * g.dy() * self.params.reynolds * plane as f64);
-        let mean = |f: &Field, j: usize| -> f64 { f.plane_slice(j).iter().sum::<f64>() };
-        let t = self.time;
-        let bottom =
-            |f: &Field, uw: f64| s * (9.0 * mean(f, 0) - mean(f, 1) - 8.0 * uw * plane as f64);
-        let top = |f: &Field, uw: f64| {
-            s * (8.0 * uw * plane as f64 - 9.0 * mean(f, ny - 1) + mean(f, ny - 2))
-        };
-        WallShear {
-            bottom: [
-                bottom(&self.vel.u, walls.bottom.u.at(t)),
-                bottom(&self.vel.w, walls.bottom.w.at(t)),
-            ],
-            top: [
-                top(&self.vel.u, walls.top.u.at(t)),
-                top(&self.vel.w, walls.top.w.at(t)),
-            ],
-        }
+    /// [`Self::fluctuations`], and ⟨u⟩ of the last row of cell centres less that of the first.
+    pub fn fluctuations_and_inner_difference(&self) -> (Fluctuations, f64) {
+        self.measured().fluctuations()
     }
 }
 

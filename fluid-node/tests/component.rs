@@ -278,7 +278,15 @@ fn the_spread_force_moment_is_recorded_with_stress_parts_without_changing_a_bit(
         u.data.len() / u.plane_slice(0).len(),
     );
     let mean = |j: usize| u.plane_slice(j).iter().sum::<f64>() / plane as f64;
+    let mean_abs = |j: usize| u.plane_slice(j).iter().map(|x| x.abs()).sum::<f64>() / plane as f64;
     let du = mean(rows - 1) - mean(0);
     assert!(du > 0.0, "the Couette start: {du}");
-    assert_eq!(get("inner_velocity_difference").to_bits(), du.to_bits());
+    // The node sums by z-rows (fluid_node::rows), this in storage order: the two orders of n
+    // additions differ by at most 2 n ε of the sum of magnitudes each.
+    let got = get("inner_velocity_difference");
+    let bound = 2.0 * plane as f64 * f64::EPSILON * (mean_abs(rows - 1) + mean_abs(0));
+    assert!(
+        (got - du).abs() <= bound,
+        "inner_velocity_difference {got} against {du} (bound {bound:e})"
+    );
 }

@@ -409,7 +409,7 @@ fn the_walls_stress_balances_the_force_moment_by_the_discrete_sum_over_the_rows(
     }
     let h = s.health();
     let tau = 0.5 * (h.wall_shear.bottom[0] + h.wall_shear.top[0]);
-    let f_xy = fluid_node::ibm::force_moment_xy(&g, &force.u);
+    let f_xy = fluid_node::ibm::force_moment_xy(&g, &force);
     let u = &s.velocity().u;
     let mean = |j: usize| u.plane_slice(j).iter().sum::<f64>() / g.plane() as f64;
     let du = mean(g.ny - 1) - mean(0);

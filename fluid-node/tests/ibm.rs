@@ -633,7 +633,7 @@ fn the_spread_x_force_keeps_the_markers_moment_about_the_middle_except_within_a_
     for wall in [WallStencil::Renormalised, WallStencil::Image] {
         let mut field = Velocity::zeros(&g);
         spread(&g, wall, &x, &w, &f, &mut field);
-        let got = force_moment_xy(&g, &field.u);
+        let got = force_moment_xy(&g, &field);
         // 300 markers × 27 points: round-off of 1e4 ulps of the sum of magnitudes at most.
         assert!(
             (got - want).abs() < 1e-12 * size,
@@ -658,7 +658,7 @@ fn the_spread_x_force_keeps_the_markers_moment_about_the_middle_except_within_a_
         &[[fx, 0.0, 0.0]],
         &mut field,
     );
-    let got = force_moment_xy(&g, &field.u);
+    let got = force_moment_xy(&g, &field);
     let want = -weight * fx * (centroid - middle) / volume;
     assert!(
         (got - want).abs() < 1e-14 * want.abs(),

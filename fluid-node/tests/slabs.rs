@@ -368,3 +368,222 @@ fn own_of(slabs: &Slabs, rank: usize, data: &[f64], nx: usize, planes: usize) ->
         .copied()
         .collect()
 }
+
+/// Every number of a health report, as bits (the non-finite value's location included).
+fn health_bits(h: &fluid_node::Health) -> Vec<u64> {
+    let mut v = vec![
+        h.step,
+        h.time.to_bits(),
+        h.max_divergence.to_bits(),
+        h.relative_divergence.to_bits(),
+        h.cfl.to_bits(),
+        h.kinetic_energy.to_bits(),
+    ];
+    v.extend(
+        h.wall_shear
+            .bottom
+            .iter()
+            .chain(&h.wall_shear.top)
+            .map(|x| x.to_bits()),
+    );
+    if let Some(n) = h.non_finite {
+        v.extend([n.component as u64, n.value.to_bits()]);
+        v.extend(n.index.iter().map(|&i| i as u64));
+    }
+    v
+}
+
+fn fluctuation_bits((f, du): (fluid_node::Fluctuations, f64)) -> [u64; 5] {
+    [f.uv, f.uu, f.vv, f.ww, du].map(f64::to_bits)
+}
+
+fn state_bits(s: &fluid_node::FluidState) -> Vec<u64> {
+    let mut v = vec![s.step, s.time.to_bits(), u64::from(s.has_old)];
+    for f in [
+        &s.velocity.u,
+        &s.velocity.v,
+        &s.velocity.w,
+        &s.pressure,
+        &s.advection_old.u,
+        &s.advection_old.v,
+        &s.advection_old.w,
+    ] {
+        v.extend(f.data.iter().map(|x| x.to_bits()));
+    }
+    v
+}
+
+#[test]
+fn undo_diagnostics_and_checkpoints_on_slabs_give_the_serial_bits() {
+    use fluid_node::comm::Communicator;
+    use fluid_node::slab_step::{SlabFluid, HALO};
+    use fluid_node::{FluidParams, FluidSolver, Velocity, Walls};
+    let g = Grid::new([10, 12, 7], [1.3, 1.0, 0.8]).unwrap();
+    let params = FluidParams::new(2.0, 0.01, Walls::couette(1.0, g.ly));
+    let vel = common::random_velocity(&g, 41);
+    let force = common::random_velocity(&g, 42);
+    let other = common::random_velocity(&g, 43);
+    // Two steps; a third with another force, undone and taken again with the first (implicit
+    // coupling's repeat); the diagnostics after each; the state after the second step is
+    // restored into a fresh solver, which takes the third again.
+    let mut serial = FluidSolver::new(g, params).unwrap();
+    serial.set_velocity(&vel);
+    let mut want = vec![];
+    for f in [&force, &force, &other] {
+        want.push(health_bits(&serial.step(Some(f))));
+        want.push(fluctuation_bits(serial.fluctuations_and_inner_difference()).to_vec());
+    }
+    serial.undo_step().unwrap();
+    let kept = serial.checkpoint();
+    want.push(health_bits(&serial.step(Some(&force))));
+    let end = state_bits(&serial.checkpoint());
+    let mut fresh = FluidSolver::new(g, params).unwrap();
+    fresh.restore(&kept);
+    fresh.step(Some(&force));
+    assert_eq!(state_bits(&fresh.checkpoint()), end, "the serial restart");
+    for ranks in 1..=3 {
+        let slabs = Slabs::new(&g, ranks).unwrap();
+        let runs = Threads::run(ranks, |c| {
+            let r = c.rank();
+            let part = |v: &Velocity| {
+                let mut f = Velocity::zeros(&slabs.halo_grid(&g, r, HALO));
+                for comp in fluid_node::Component::ALL {
+                    let w = v.component(comp);
+                    f.component_mut(comp).data =
+                        slabs.local_with_halo(r, &w.data, g.nx, w.planes, HALO);
+                }
+                f
+            };
+            let (fp, op) = (part(&force), part(&other));
+            let mut s = SlabFluid::new(g, params, slabs.clone(), r);
+            s.set_velocity(&vel);
+            let mut got = vec![];
+            for f in [&fp, &fp, &op] {
+                s.step(c, Some(f));
+                got.push(health_bits(&s.health(c)));
+                got.push(fluctuation_bits(s.fluctuations_and_inner_difference(c)).to_vec());
+            }
+            s.undo_step().unwrap();
+            let kept = s.checkpoint(c);
+            s.step(c, Some(&fp));
+            got.push(health_bits(&s.health(c)));
+            let end = state_bits(&s.checkpoint(c));
+            let mut fresh = SlabFluid::new(g, params, slabs.clone(), r);
+            fresh.restore(&kept);
+            fresh.step(c, Some(&fp));
+            (
+                got,
+                state_bits(&kept),
+                end,
+                state_bits(&fresh.checkpoint(c)),
+            )
+        });
+        for (r, (got, kept_bits, end_bits, restarted)) in runs.iter().enumerate() {
+            assert_eq!(got, &want, "diagnostics: {ranks} ranks, rank {r}");
+            assert_eq!(
+                kept_bits,
+                &state_bits(&kept),
+                "checkpoint: {ranks} ranks, rank {r}"
+            );
+            assert_eq!(
+                end_bits, &end,
+                "the step taken again: {ranks} ranks, rank {r}"
+            );
+            assert_eq!(restarted, &end, "the restart: {ranks} ranks, rank {r}");
+        }
+    }
+}
+
+#[test]
+fn a_non_finite_velocity_is_located_on_slabs_as_serially() {
+    use fluid_node::comm::Communicator;
+    use fluid_node::slab_step::SlabFluid;
+    use fluid_node::{FluidParams, FluidSolver, Walls};
+    let g = Grid::new([10, 12, 7], [1.3, 1.0, 0.8]).unwrap();
+    let params = FluidParams::new(2.0, 0.01, Walls::couette(1.0, g.ly));
+    // Non-finite values on several ranks: u is searched first, and of its two the first in
+    // storage order (y-plane 9, on a later rank) is named, not the one on rank 0 (y-plane 10).
+    // Then no non-finite value but squares that overflow: the largest is named, and of two
+    // of equal magnitude on different ranks the first in storage order.
+    let mut nan = common::random_velocity(&g, 51);
+    nan.w.data[g.index(3, 5, 6)] = f64::NAN;
+    nan.v.data[g.index(7, 4, 0) + g.plane()] = f64::INFINITY;
+    nan.u.data[g.index(1, 9, 4)] = f64::NAN;
+    nan.u.data[g.index(2, 10, 0)] = f64::NEG_INFINITY;
+    let mut big = common::random_velocity(&g, 52);
+    big.u.data[g.index(2, 3, 5)] = 1e300;
+    big.w.data[g.index(4, 8, 1)] = -3e300;
+    big.w.data[g.index(6, 8, 5)] = 3e300;
+    use fluid_node::Component::{U, W};
+    for (vel, expected) in [
+        (&nan, (U, [1, 9, 4], f64::NAN)),
+        (&big, (W, [4, 8, 1], -3e300)),
+    ] {
+        let mut serial = FluidSolver::new(g, params).unwrap();
+        serial.set_velocity(vel);
+        let want = serial.health();
+        let named = want.non_finite.expect("named");
+        assert_eq!((named.component, named.index), (expected.0, expected.1));
+        assert_eq!(named.value.to_bits(), expected.2.to_bits());
+        for ranks in 1..=3 {
+            let slabs = Slabs::new(&g, ranks).unwrap();
+            let got = Threads::run(ranks, |c| {
+                let mut s = SlabFluid::new(g, params, slabs.clone(), c.rank());
+                s.set_velocity(vel);
+                health_bits(&s.health(c))
+            });
+            for (r, h) in got.iter().enumerate() {
+                assert_eq!(h, &health_bits(&want), "{ranks} ranks, rank {r}");
+            }
+        }
+    }
+}
+
+#[test]
+fn force_totals_by_rows_on_slabs_give_the_serial_bits() {
+    use fluid_node::comm::Communicator;
+    use fluid_node::rows::{force_totals, Rows};
+    use fluid_node::Velocity;
+    let g = Grid::new([9, 8, 10], [1.3, 1.0, 0.8]).unwrap();
+    let force = common::random_velocity(&g, 61);
+    let whole = Slabs::new(&g, 1).unwrap();
+    let (sums, moment) = force_totals(&Rows::serial(&whole, g.nx), &g, &force);
+    let want: Vec<u64> = sums.iter().chain([&moment]).map(|x| x.to_bits()).collect();
+    // Against the sums in storage order: the same to round-off (n additions, 2 n ε of the sum
+    // of magnitudes).
+    for (c, s) in [&force.u, &force.v, &force.w].iter().zip(sums) {
+        let plain: f64 = c.data.iter().sum::<f64>() * g.cell_volume();
+        let size: f64 = c.data.iter().map(|x| x.abs()).sum::<f64>() * g.cell_volume();
+        assert!((plain - s).abs() <= 2.0 * c.data.len() as f64 * f64::EPSILON * size);
+    }
+    for ranks in 1..=3 {
+        let slabs = Slabs::new(&g, ranks).unwrap();
+        let got = Threads::run(ranks, |c| {
+            let r = c.rank();
+            let part = |f: &fluid_node::Field| fluid_node::Field {
+                data: slabs.local(r, &f.data, g.nx, f.planes),
+                planes: f.planes,
+                plane: slabs.z(r).len() * g.nx,
+            };
+            let local = Velocity {
+                u: part(&force.u),
+                v: part(&force.v),
+                w: part(&force.w),
+            };
+            let rows = Rows {
+                comm: c,
+                slabs: &slabs,
+                halo: 0,
+                nx: g.nx,
+            };
+            let (s, m) = force_totals(&rows, &g, &local);
+            s.iter()
+                .chain([&m])
+                .map(|x| x.to_bits())
+                .collect::<Vec<_>>()
+        });
+        for (r, b) in got.iter().enumerate() {
+            assert_eq!(b, &want, "{ranks} ranks, rank {r}");
+        }
+    }
+}

@@ -142,6 +142,9 @@ fn bench_breakdown(reps: usize) {
         time("health diagnostics", &mut || {
             std::hint::black_box(s.health());
         });
+        time("fluctuations", &mut || {
+            std::hint::black_box(s.fluctuations_and_inner_difference());
+        });
     });
 }
 

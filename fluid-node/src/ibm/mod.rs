@@ -437,17 +437,12 @@ pub fn wall_absorbed_force(grid: &Grid, force: &Field) -> [f64; 2] {
 /// the x-force spread into the fluid, with the sign of the particle stress (the filament node's
 /// stresslet). The plane average of the fluid's x-momentum balance makes the mean of the two
 /// walls' stresses the mean viscous stress minus the mean ⟨uv⟩ plus this (× Re/γ̇ as η;
-/// fluid-node's component.rs, `STRESS_PART_DIAGNOSTICS`, has the discrete form), up to the change of the fluid's own moment over the averaging. Where the kernel keeps
+/// fluid-node's component.rs, `STRESS_PART_DIAGNOSTICS`, has the discrete form), up to the
+/// change of the fluid's own moment over the averaging; summed by rows, [`crate::rows`]. Where the kernel keeps
 /// its first moment (away from the walls) it is the markers' own moment, −(1/V) Σ w F_x
 /// (Y − l_y/2); within a cell of a wall the renormalised stencil moves the force's centre
 /// off the wall, and the two differ.
-pub fn force_moment_xy(grid: &Grid, force_u: &Field) -> f64 {
-    let dv = grid.cell_volume();
-    let middle = 0.5 * grid.ly;
-    let mut moment = 0.0;
-    for j in 0..grid.ny {
-        let y = (j as f64 + 0.5) * grid.dy();
-        moment -= force_u.plane_slice(j).iter().sum::<f64>() * dv * (y - middle);
-    }
-    moment / (grid.lx * grid.ly * grid.lz)
+pub fn force_moment_xy(grid: &Grid, force: &Velocity) -> f64 {
+    let whole = crate::slab::Slabs::new(grid, 1).expect("one rank takes any grid");
+    crate::rows::force_totals(&crate::rows::Rows::serial(&whole, grid.nx), grid, force).1
 }

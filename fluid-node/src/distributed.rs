@@ -1,0 +1,438 @@
+//! The fluid component over z-slabs on several ranks (an MPI job, or threads in tests): rank 0
+//! is the node the coordinator sees, and drives the others. Each of its backend calls
+//! ([`FluidBackend`]) broadcasts a command and its arguments (markers, forces, a state), then
+//! every rank does its part of it; the other ranks wait in [`follow`] for the next command.
+//!
+//! Markers: rank 0 broadcasts every marker's position, weight and force; each rank spreads
+//! into its own cells ([`crate::ibm::spread_slab`]) and interpolates the markers whose z-cell is
+//! its own ([`crate::ibm::interpolate_slab`], from its 2-row halo), and rank 0 gathers the
+//! velocities. Sums are by rows ([`crate::rows`]), so every value the component reports is
+//! the serial node's, bit for bit, on any number of ranks.
+
+use crate::comm::Communicator;
+use crate::component::FluidBackend;
+use crate::error::FluidError;
+use crate::field::{Field, Velocity};
+use crate::grid::{Component, Grid};
+use crate::ibm::kernel::WallStencil;
+use crate::ibm::{interpolate_slab, spread_slab};
+use crate::rows::{force_totals, Rows};
+use crate::slab::Slabs;
+use crate::slab_step::{SlabFluid, HALO};
+use crate::timestepper::{Fluctuations, FluidParams, FluidSolver, FluidState, Health};
+
+/// What rank 0 asks of every rank.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Command {
+    Stop = 0,
+    SetDt = 1,
+    Interpolate = 2,
+    Spread = 3,
+    Step = 4,
+    Undo = 5,
+    Checkpoint = 6,
+    Restore = 7,
+    Snapshot = 8,
+}
+
+impl Command {
+    const ALL: [Command; 9] = [
+        Command::Stop,
+        Command::SetDt,
+        Command::Interpolate,
+        Command::Spread,
+        Command::Step,
+        Command::Undo,
+        Command::Checkpoint,
+        Command::Restore,
+        Command::Snapshot,
+    ];
+}
+
+/// One rank's part of the fluid, and what it needs to take its part in each command.
+pub struct SlabPart<'c> {
+    comm: &'c dyn Communicator,
+    fluid: SlabFluid,
+    wall: WallStencil,
+    /// The spread force: the own rows (as [`spread_slab`] writes them) and with halos (as the
+    /// step reads it).
+    force_own: Velocity,
+    force: Velocity,
+}
+
+impl<'c> SlabPart<'c> {
+    /// This rank's part of the fluid `start` (every rank builds the same one from the scene):
+    /// refused, naming the limit, when the grid cannot be split over the communicator's ranks.
+    pub fn new(
+        comm: &'c dyn Communicator,
+        start: &FluidSolver,
+        wall: WallStencil,
+    ) -> Result<SlabPart<'c>, FluidError> {
+        let grid = *start.grid();
+        let slabs = Slabs::new(&grid, comm.size())?;
+        slabs.check_halo(HALO)?;
+        let rank = comm.rank();
+        let mut fluid = SlabFluid::new(grid, *start.params(), slabs.clone(), rank);
+        fluid.restore(&start.checkpoint());
+        Ok(SlabPart {
+            force_own: Velocity::zeros(&slabs.halo_grid(&grid, rank, 0)),
+            force: Velocity::zeros(&slabs.halo_grid(&grid, rank, HALO)),
+            comm,
+            fluid,
+            wall,
+        })
+    }
+
+    fn grid(&self) -> Grid {
+        *self.fluid.grid()
+    }
+
+    /// Rank 0: send `command` and its arguments to every rank.
+    fn send(&self, command: Command, args: &[f64]) {
+        let mut head = [command as u8 as f64, args.len() as f64];
+        self.comm.bcast(&mut head, 0);
+        let mut args = args.to_vec();
+        self.comm.bcast(&mut args, 0);
+    }
+
+    /// The other ranks: the next command and its arguments.
+    fn receive(&self) -> (Command, Vec<f64>) {
+        let mut head = [0.0; 2];
+        self.comm.bcast(&mut head, 0);
+        let command = Command::ALL
+            .into_iter()
+            .find(|c| *c as u8 as f64 == head[0])
+            .unwrap_or_else(|| {
+                panic!(
+                    "fluid rank {}: unknown command {}",
+                    self.comm.rank(),
+                    head[0]
+                )
+            });
+        let mut args = vec![0.0; head[1] as usize];
+        self.comm.bcast(&mut args, 0);
+        (command, args)
+    }
+
+    /// Every rank's part of `command` with its arguments; rank 0 gets the results.
+    fn obey(&mut self, command: Command, args: &[f64]) -> Reply {
+        match command {
+            Command::Stop => Reply::None,
+            Command::SetDt => {
+                self.fluid
+                    .set_dt(args[0])
+                    .expect("rank 0 checked the time step");
+                Reply::None
+            }
+            Command::Interpolate => Reply::Velocities(self.interpolate(&positions(args))),
+            Command::Spread => {
+                let m = args.len() / 7;
+                let (x, rest) = args.split_at(3 * m);
+                let (w, f) = rest.split_at(m);
+                Reply::Totals(self.spread(&positions(x), w, &positions(f)))
+            }
+            Command::Step => {
+                let force = (args[0] != 0.0).then_some(&self.force);
+                self.fluid.step(self.comm, force);
+                let health = self.fluid.health(self.comm);
+                let (f, du) = self.fluid.fluctuations_and_inner_difference(self.comm);
+                Reply::Stepped(health, f, du)
+            }
+            Command::Undo => {
+                self.fluid.undo_step().expect("rank 0 checked the undo");
+                Reply::None
+            }
+            // The gathers of a checkpoint or a snapshot: rank 0 takes part through its own
+            // `&self` calls, the others here, and drop what they gathered.
+            Command::Checkpoint => {
+                self.fluid.checkpoint(self.comm);
+                Reply::None
+            }
+            Command::Restore => {
+                let state = unflatten(&self.grid(), args);
+                self.fluid.restore(&state);
+                Reply::None
+            }
+            Command::Snapshot => {
+                self.fields();
+                Reply::None
+            }
+        }
+    }
+
+    /// The velocity at every marker: each rank interpolates those in its z-cells, and all are
+    /// gathered in rank order (then put in marker order).
+    fn interpolate(&self, x: &[[f64; 3]]) -> Vec<[f64; 3]> {
+        let g = self.grid();
+        let slabs = self.fluid.slabs();
+        let owner: Vec<usize> = x.iter().map(|p| owner(&g, slabs, p)).collect();
+        let rank = self.comm.rank();
+        let mine: Vec<[f64; 3]> = x
+            .iter()
+            .zip(&owner)
+            .filter(|(_, &o)| o == rank)
+            .map(|(p, _)| *p)
+            .collect();
+        let mut out = vec![[0.0; 3]; mine.len()];
+        let z = slabs.z(rank);
+        interpolate_slab(
+            &g,
+            self.wall,
+            z,
+            HALO,
+            self.fluid.velocity(),
+            &mine,
+            &mut out,
+        );
+        let counts: Vec<usize> = (0..slabs.ranks())
+            .map(|r| 3 * owner.iter().filter(|&&o| o == r).count())
+            .collect();
+        let all = self.comm.allgatherv(out.as_flattened(), &counts);
+        // Rank r's values start after those of the ranks before it, in marker order.
+        let mut next: Vec<usize> = counts
+            .iter()
+            .scan(0, |at, c| {
+                let start = *at;
+                *at += c;
+                Some(start)
+            })
+            .collect();
+        owner
+            .iter()
+            .map(|&o| {
+                let at = next[o];
+                next[o] += 3;
+                [all[at], all[at + 1], all[at + 2]]
+            })
+            .collect()
+    }
+
+    fn spread(&mut self, x: &[[f64; 3]], w: &[f64], f: &[[f64; 3]]) -> ([f64; 3], f64) {
+        let g = self.grid();
+        let rank = self.comm.rank();
+        let z = self.fluid.slabs().z(rank);
+        for c in Component::ALL {
+            self.force_own.component_mut(c).data.fill(0.0);
+        }
+        spread_slab(&g, self.wall, z, x, w, f, &mut self.force_own);
+        // Into the layout with halos (the halos are not read by the step).
+        let (nx, nzl) = (g.nx, self.fluid.slabs().z(rank).len());
+        let rows = nzl + 2 * HALO;
+        for c in Component::ALL {
+            let (own, with) = (self.force_own.component(c), self.force.component_mut(c));
+            for j in 0..own.planes {
+                with.data[(j * rows + HALO) * nx..(j * rows + HALO + nzl) * nx]
+                    .copy_from_slice(&own.data[j * nzl * nx..(j + 1) * nzl * nx]);
+            }
+        }
+        let rows = Rows {
+            comm: self.comm,
+            slabs: self.fluid.slabs(),
+            halo: 0,
+            nx,
+        };
+        force_totals(&rows, &g, &self.force_own)
+    }
+
+    /// The whole velocity, pressure and spread force (collective).
+    fn fields(&self) -> (Velocity, Field, Velocity) {
+        let (c, f) = (self.comm, &self.fluid);
+        (
+            f.whole(c, f.velocity()),
+            f.whole_field(c, f.pressure()),
+            self.whole_own(&self.force_own),
+        )
+    }
+
+    /// The whole of a field held as own rows without halos.
+    fn whole_own(&self, part: &Velocity) -> Velocity {
+        let (g, slabs) = (self.grid(), self.fluid.slabs());
+        let whole = |f: &Field| {
+            let counts: Vec<usize> = (0..slabs.ranks())
+                .map(|r| slabs.z(r).len() * g.nx * f.planes)
+                .collect();
+            let all = self.comm.allgatherv(&f.data, &counts);
+            let mut out = vec![0.0; f.planes * g.plane()];
+            let mut at = 0;
+            for (r, n) in counts.iter().enumerate() {
+                slabs.put(r, &all[at..at + n], &mut out, g.nx, f.planes);
+                at += n;
+            }
+            Field {
+                data: out,
+                planes: f.planes,
+                plane: g.plane(),
+            }
+        };
+        Velocity {
+            u: whole(&part.u),
+            v: whole(&part.v),
+            w: whole(&part.w),
+        }
+    }
+}
+
+/// The rank whose own z-cells hold marker position `x`.
+fn owner(g: &Grid, slabs: &Slabs, x: &[f64; 3]) -> usize {
+    let k = ((x[2] / g.dz()) as usize).min(g.nz - 1);
+    (0..slabs.ranks())
+        .find(|&r| slabs.z(r).contains(&k))
+        .expect("the slabs cover every z-plane")
+}
+
+fn positions(flat: &[f64]) -> Vec<[f64; 3]> {
+    flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
+}
+
+/// A whole state as one buffer: step, time, AB2 flag, then u, v, w, p, C^{n-1}.
+fn flatten(s: &FluidState) -> Vec<f64> {
+    let mut v = vec![s.step as f64, s.time, f64::from(u8::from(s.has_old))];
+    for f in [
+        &s.velocity.u,
+        &s.velocity.v,
+        &s.velocity.w,
+        &s.pressure,
+        &s.advection_old.u,
+        &s.advection_old.v,
+        &s.advection_old.w,
+    ] {
+        v.extend_from_slice(&f.data);
+    }
+    v
+}
+
+fn unflatten(g: &Grid, v: &[f64]) -> FluidState {
+    let mut s = FluidState::zeros(g);
+    (s.step, s.time, s.has_old) = (v[0] as u64, v[1], v[2] != 0.0);
+    let mut at = 3;
+    for f in [
+        &mut s.velocity.u,
+        &mut s.velocity.v,
+        &mut s.velocity.w,
+        &mut s.pressure,
+        &mut s.advection_old.u,
+        &mut s.advection_old.v,
+        &mut s.advection_old.w,
+    ] {
+        let n = f.data.len();
+        f.data.copy_from_slice(&v[at..at + n]);
+        at += n;
+    }
+    assert_eq!(at, v.len(), "a state's length");
+    s
+}
+
+/// What a command gives rank 0.
+enum Reply {
+    None,
+    Velocities(Vec<[f64; 3]>),
+    Totals(([f64; 3], f64)),
+    Stepped(Health, Fluctuations, f64),
+}
+
+/// The ranks other than 0: take part in rank 0's commands until it stops.
+pub fn follow(mut part: SlabPart) {
+    assert_ne!(part.comm.rank(), 0, "rank 0 drives, the others follow");
+    loop {
+        let (command, args) = part.receive();
+        part.obey(command, &args);
+        if command == Command::Stop {
+            return;
+        }
+    }
+}
+
+/// Rank 0's backend: every call is a command to all ranks. Dropped, it stops the others.
+pub struct SlabDriver<'c> {
+    part: SlabPart<'c>,
+}
+
+impl<'c> SlabDriver<'c> {
+    pub fn new(part: SlabPart<'c>) -> SlabDriver<'c> {
+        assert_eq!(part.comm.rank(), 0, "rank 0 drives");
+        SlabDriver { part }
+    }
+
+    fn command(&mut self, command: Command, args: &[f64]) -> Reply {
+        self.part.send(command, args);
+        self.part.obey(command, args)
+    }
+
+    /// The split of the grid over the ranks.
+    pub fn slabs(&self) -> &Slabs {
+        self.part.fluid.slabs()
+    }
+}
+
+impl Drop for SlabDriver<'_> {
+    fn drop(&mut self) {
+        self.command(Command::Stop, &[]);
+    }
+}
+
+impl FluidBackend for SlabDriver<'_> {
+    fn grid(&self) -> Grid {
+        self.part.grid()
+    }
+    fn dt(&self) -> f64 {
+        self.part.fluid.params().dt
+    }
+    fn set_dt(&mut self, dt: f64) -> Result<(), FluidError> {
+        FluidParams {
+            dt,
+            ..*self.part.fluid.params()
+        }
+        .validate()?;
+        self.command(Command::SetDt, &[dt]);
+        Ok(())
+    }
+    fn interpolate(&mut self, positions: &[[f64; 3]], out: &mut [[f64; 3]]) {
+        match self.command(Command::Interpolate, positions.as_flattened()) {
+            Reply::Velocities(v) => out.copy_from_slice(&v),
+            _ => unreachable!("interpolation gives velocities"),
+        }
+    }
+    fn spread(
+        &mut self,
+        positions: &[[f64; 3]],
+        weights: &[f64],
+        forces: &[[f64; 3]],
+    ) -> ([f64; 3], f64) {
+        let mut args = positions.as_flattened().to_vec();
+        args.extend_from_slice(weights);
+        args.extend_from_slice(forces.as_flattened());
+        match self.command(Command::Spread, &args) {
+            Reply::Totals(t) => t,
+            _ => unreachable!("spreading gives the totals"),
+        }
+    }
+    fn step(&mut self, forced: bool) -> (Health, Fluctuations, f64) {
+        match self.command(Command::Step, &[f64::from(u8::from(forced))]) {
+            Reply::Stepped(h, f, du) => (h, f, du),
+            _ => unreachable!("a step gives its diagnostics"),
+        }
+    }
+    fn step_count(&self) -> u64 {
+        self.part.fluid.step_count()
+    }
+    fn undo_step(&mut self) -> Result<(), FluidError> {
+        if !self.part.fluid.can_undo() {
+            return Err(FluidError::NoStepToUndo);
+        }
+        self.command(Command::Undo, &[]);
+        Ok(())
+    }
+    fn checkpoint(&self) -> FluidState {
+        // A command needs `&mut`; the state is gathered by the same collective on every rank.
+        self.part.send(Command::Checkpoint, &[]);
+        self.part.fluid.checkpoint(self.part.comm)
+    }
+    fn restore(&mut self, state: &FluidState) {
+        self.command(Command::Restore, &flatten(state));
+    }
+    fn snapshot(&self, step: u64, time: f64) -> interfaces::snapshot::Snapshot {
+        self.part.send(Command::Snapshot, &[]);
+        let (v, p, force) = self.part.fields();
+        crate::snapshot::snapshot(&self.grid(), &v, &p, &force, step, time)
+    }
+}
