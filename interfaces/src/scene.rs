@@ -133,6 +133,52 @@ pub struct FluidScene {
     pub threads: usize,
     #[serde(default)]
     pub wall_stencil: WallStencil,
+    /// Processes of the fluid: z-slabs of an MPI job (more than one needs fluid-node built with
+    /// the feature `mpi`), each of `threads` threads.
+    #[serde(default = "one")]
+    pub ranks: usize,
+    /// How `cosim run` starts a fluid of more than one rank.
+    #[serde(default)]
+    pub launcher: Launcher,
+    /// Further arguments to the launcher, before the node's program (e.g. `["--bind-to",
+    /// "core"]`, or a hosts file).
+    #[serde(default)]
+    pub launcher_args: Vec<String>,
+}
+
+/// The MPI launcher of a fluid of several ranks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Launcher {
+    /// `mpirun -np N` (Open MPI, MPICH), with its ranks yielding the core while they wait.
+    #[default]
+    Mpirun,
+    /// `srun --ntasks N` inside a SLURM allocation, every task killed if one fails.
+    Srun,
+}
+
+impl Launcher {
+    /// The command line that starts `program` on `ranks` ranks, `extra` before the program.
+    pub fn command(self, ranks: usize, extra: &[String], program: &str) -> Vec<String> {
+        let n = ranks.to_string();
+        let mut argv: Vec<String> = match self {
+            Launcher::Mpirun => ["mpirun", "-np", &n, "--mca", "mpi_yield_when_idle", "1"]
+                .map(String::from)
+                .to_vec(),
+            Launcher::Srun => ["srun", "--ntasks", &n, "--kill-on-bad-exit=1"]
+                .map(String::from)
+                .to_vec(),
+        };
+        argv.extend(extra.iter().cloned());
+        argv.push(program.into());
+        argv
+    }
+}
+
+/// The most ranks a grid of `cells` can be split over in z-slabs: every rank holds 2 z-planes
+/// at least (the immersed boundary's halo) and one x-wavenumber of the transposed solves.
+pub fn max_fluid_ranks(cells: [usize; 3]) -> usize {
+    (cells[2] / 2).min(cells[0] / 2 + 1).max(1)
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -571,6 +617,26 @@ impl Scene {
                 finite(&format!("fluid.frame_velocity[{a}]"), f.frame_velocity[a])?;
             }
             within("fluid.threads", f.threads, 1, MAX_THREADS)?;
+            let most = max_fluid_ranks(f.cells);
+            if f.ranks == 0 || f.ranks > most {
+                return Err(invalid(
+                    "fluid.ranks",
+                    f.ranks,
+                    format!(
+                        "1 … {most}: the grid's {} z-planes and {} x-cells split in z-slabs of \
+                         2 planes at least (the immersed boundary's halo) and one x-wavenumber \
+                         at least",
+                        f.cells[2], f.cells[0]
+                    ),
+                ));
+            }
+            if let Some(k) = f.launcher_args.iter().position(|a| a.is_empty()) {
+                return Err(invalid(
+                    format!("fluid.launcher_args[{k}]"),
+                    "\"\"",
+                    "a non-empty argument",
+                ));
+            }
         }
         if let Some(fs) = &self.filaments {
             self.validate_filaments(fs)?;

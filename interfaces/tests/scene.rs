@@ -387,3 +387,61 @@ fn the_stress_parts_are_asked_for_only_of_coupled_filaments_of_this_projects_nod
         assert!(e.to_string().contains(named), "{e}");
     }
 }
+
+#[test]
+fn a_fluid_on_more_ranks_than_its_grid_splits_into_is_refused_by_name() {
+    // 32 z-planes: slabs of 2 planes at least (the IBM's halo) on at most 16 ranks.
+    let q = quickstart();
+    let with = |ranks: &str| {
+        q.replace(
+            "initial = \"couette\"",
+            &format!("initial = \"couette\"\n{ranks}"),
+        )
+    };
+    for ok in ["ranks = 1", "ranks = 16", "ranks = 3\nlauncher = \"srun\""] {
+        Scene::from_toml(&with(ok)).unwrap_or_else(|e| panic!("{ok}: {e}"));
+    }
+    for bad in ["ranks = 17", "ranks = 0"] {
+        let e = refused(&with(bad));
+        assert_names(&e, "fluid.ranks");
+        assert!(e.to_string().contains("1 … 16"), "{e}");
+    }
+    // A narrow x limits the ranks too: nx = 8 has 5 x-wavenumbers.
+    let narrow = with("ranks = 6").replace("cells = [32, 32, 32]", "cells = [8, 32, 32]");
+    assert!(refused(&narrow).to_string().contains("1 … 5"));
+    assert_names(
+        &refused(&with("launcher_args = [\"\"]")),
+        "fluid.launcher_args[0]",
+    );
+    assert_names(&refused(&with("launcher = \"qsub\"")), "launcher");
+}
+
+#[test]
+fn the_launchers_start_the_program_on_the_ranks_asked_for() {
+    use interfaces::scene::Launcher;
+    let extra = vec!["--bind-to".to_string(), "core".to_string()];
+    assert_eq!(
+        Launcher::Mpirun.command(4, &extra, "fluid-node"),
+        [
+            "mpirun",
+            "-np",
+            "4",
+            "--mca",
+            "mpi_yield_when_idle",
+            "1",
+            "--bind-to",
+            "core",
+            "fluid-node"
+        ]
+    );
+    assert_eq!(
+        Launcher::Srun.command(3, &[], "fluid-node"),
+        [
+            "srun",
+            "--ntasks",
+            "3",
+            "--kill-on-bad-exit=1",
+            "fluid-node"
+        ]
+    );
+}
