@@ -1,6 +1,6 @@
 //! The fluid's communicator: the few collective operations a slab-decomposed solve needs
-//! (rank and size, all-to-all with counts, send-receive, all-gather with counts, broadcast,
-//! max-reduce), over f64 buffers, behind a trait of the project's own so that the numerics do
+//! (rank and size, all-to-all with counts, send-receive, all-gather, gather and scatter with
+//! counts, broadcast, max-reduce), over f64 buffers, behind a trait of the project's own so that the numerics do
 //! not depend on a binding. Implementations: [`Serial`] (one rank) and [`Threads`] (ranks as
 //! threads of one process, for tests without MPI).
 //!
@@ -24,6 +24,14 @@ pub trait Communicator: Sync {
 
     /// Every rank's `send`, in rank order (`counts[p]` values from rank p).
     fn allgatherv(&self, send: &[f64], counts: &[usize]) -> Vec<f64>;
+
+    /// Every rank's `send` on rank `root` only, in rank order (`counts[p]` values from rank
+    /// p); the other ranks get an empty vector.
+    fn gatherv(&self, send: &[f64], counts: &[usize], root: usize) -> Vec<f64>;
+
+    /// Rank p's block of rank `root`'s `send` on each rank p (`send` holds `counts[q]` values
+    /// for each rank q, one after another; only the root's is read).
+    fn scatterv(&self, send: &[f64], counts: &[usize], root: usize) -> Vec<f64>;
 
     /// Rank `root`'s `data` on every rank (`data` has the same length everywhere).
     fn bcast(&self, data: &mut [f64], root: usize);
@@ -83,6 +91,16 @@ impl Communicator for Serial {
     fn allgatherv(&self, send: &[f64], counts: &[usize]) -> Vec<f64> {
         check_counts("allgatherv", counts, 1);
         assert_eq!(send.len(), counts[0], "allgatherv: send length");
+        send.to_vec()
+    }
+    fn gatherv(&self, send: &[f64], counts: &[usize], root: usize) -> Vec<f64> {
+        assert_eq!(root, 0, "gatherv: one rank");
+        self.allgatherv(send, counts)
+    }
+    fn scatterv(&self, send: &[f64], counts: &[usize], root: usize) -> Vec<f64> {
+        assert_eq!(root, 0, "scatterv: one rank");
+        check_counts("scatterv", counts, 1);
+        assert_eq!(send.len(), counts[0], "scatterv: send length");
         send.to_vec()
     }
     fn bcast(&self, _data: &mut [f64], root: usize) {
@@ -284,6 +302,38 @@ impl Communicator for Threads {
         }
         out
     }
+    fn gatherv(&self, send: &[f64], counts: &[usize], root: usize) -> Vec<f64> {
+        check_counts("gatherv", counts, self.world.size);
+        let got = self.exchange(|q| (q == root).then(|| send.to_vec()));
+        if self.rank != root {
+            return Vec::new();
+        }
+        let mut out = Vec::with_capacity(counts.iter().sum());
+        for (p, d) in got.into_iter().enumerate() {
+            let d = d.expect("every rank sends to the root");
+            assert_eq!(d.len(), counts[p], "gatherv: from rank {p}");
+            out.extend_from_slice(&d);
+        }
+        out
+    }
+    fn scatterv(&self, send: &[f64], counts: &[usize], root: usize) -> Vec<f64> {
+        let size = self.world.size;
+        check_counts("scatterv", counts, size);
+        let mine = self.rank == root;
+        let at = offsets(counts);
+        if mine {
+            assert_eq!(send.len(), at[size], "scatterv: send length");
+        }
+        let got = self.exchange(|q| mine.then(|| send[at[q]..at[q + 1]].to_vec()));
+        let d = got[root].clone().expect("the root sends to every rank");
+        assert_eq!(
+            d.len(),
+            counts[self.rank],
+            "scatterv: to rank {}",
+            self.rank
+        );
+        d
+    }
     fn bcast(&self, data: &mut [f64], root: usize) {
         let mine = self.rank == root;
         let got = self.exchange(|_| mine.then(|| data.to_vec()));
@@ -376,6 +426,31 @@ impl Communicator for Mpi {
         mpi_ok("allgatherv", self.comm.allgatherv(send, &mut recv, &c, &d));
         recv
     }
+    fn gatherv(&self, send: &[f64], counts: &[usize], root: usize) -> Vec<f64> {
+        check_counts("gatherv", counts, self.size());
+        let (c, d) = mpi_counts(counts);
+        let n = if self.rank() == root {
+            counts.iter().sum()
+        } else {
+            0
+        };
+        let mut recv = vec![0.0; n];
+        mpi_ok(
+            "gatherv",
+            self.comm.gatherv(send, &mut recv, &c, &d, root as i32),
+        );
+        recv
+    }
+    fn scatterv(&self, send: &[f64], counts: &[usize], root: usize) -> Vec<f64> {
+        check_counts("scatterv", counts, self.size());
+        let (c, d) = mpi_counts(counts);
+        let mut recv = vec![0.0; counts[self.rank()]];
+        mpi_ok(
+            "scatterv",
+            self.comm.scatterv(send, &c, &d, &mut recv, root as i32),
+        );
+        recv
+    }
     fn bcast(&self, data: &mut [f64], root: usize) {
         mpi_ok("bcast", self.comm.broadcast(data, root as i32));
     }
@@ -457,6 +532,44 @@ mod tests {
                 assert!(nan.is_nan());
             }
         }
+    }
+
+    #[test]
+    fn gatherv_reaches_the_root_only_and_scatterv_gives_each_rank_its_block() {
+        for size in 1..=4 {
+            let counts: Vec<usize> = (0..size).map(|p| p + 1).collect();
+            let root = size / 2;
+            let blocks: Vec<f64> = (0..size)
+                .flat_map(|q| message(root, q)[..q + 1].to_vec())
+                .collect();
+            let got = Threads::run(size, |c| {
+                let r = c.rank();
+                // Twice, and the scatter's send is read on the root only.
+                let g = c.gatherv(&message(r, 0), &counts, root);
+                assert_eq!(g, c.gatherv(&message(r, 0), &counts, root));
+                let send = if r == root {
+                    blocks.clone()
+                } else {
+                    vec![f64::NAN]
+                };
+                (g, c.scatterv(&send, &counts, root))
+            });
+            let all: Vec<f64> = (0..size).flat_map(|p| message(p, 0)).collect();
+            for (r, (g, s)) in got.into_iter().enumerate() {
+                assert_eq!(
+                    g,
+                    if r == root { all.clone() } else { vec![] },
+                    "size {size}, rank {r}"
+                );
+                assert_eq!(
+                    s,
+                    message(root, r)[..r + 1].to_vec(),
+                    "size {size}, rank {r}"
+                );
+            }
+        }
+        assert_eq!(Serial.gatherv(&[1.0, 2.0], &[2], 0), vec![1.0, 2.0]);
+        assert_eq!(Serial.scatterv(&[1.0, 2.0], &[2], 0), vec![1.0, 2.0]);
     }
 
     #[test]

@@ -6,7 +6,7 @@
 //! Markers: rank 0 broadcasts every marker's position, weight and force; each rank spreads
 //! into its own cells ([`crate::ibm::spread_slab`]) and interpolates the markers whose z-cell is
 //! its own ([`crate::ibm::interpolate_slab`], from its 2-row halo), and rank 0 gathers the
-//! velocities. Sums are by rows ([`crate::rows`]), so every value the component reports is
+//! velocities (gathered there; states and snapshots too). Sums are by rows ([`crate::rows`]), so every value the component reports is
 //! the serial node's, bit for bit, on any number of ranks.
 
 use crate::comm::Communicator;
@@ -18,7 +18,7 @@ use crate::ibm::kernel::WallStencil;
 use crate::ibm::{interpolate_slab, spread_slab};
 use crate::rows::{force_totals, Rows};
 use crate::slab::Slabs;
-use crate::slab_step::{SlabFluid, HALO};
+use crate::slab_step::{gather_own, SlabFluid, HALO};
 use crate::timestepper::{Fluctuations, FluidParams, FluidSolver, FluidState, Health};
 
 /// What rank 0 asks of every rank.
@@ -149,8 +149,7 @@ impl<'c> SlabPart<'c> {
                 Reply::None
             }
             Command::Restore => {
-                let state = unflatten(&self.grid(), args);
-                self.fluid.restore(&state);
+                self.fluid.restore_from_root(self.comm, None);
                 Reply::None
             }
             Command::Snapshot => {
@@ -187,7 +186,10 @@ impl<'c> SlabPart<'c> {
         let counts: Vec<usize> = (0..slabs.ranks())
             .map(|r| 3 * owner.iter().filter(|&&o| o == r).count())
             .collect();
-        let all = self.comm.allgatherv(out.as_flattened(), &counts);
+        let all = self.comm.gatherv(out.as_flattened(), &counts, 0);
+        if rank != 0 {
+            return Vec::new();
+        }
         // Rank r's values start after those of the ranks before it, in marker order.
         let mut next: Vec<usize> = counts
             .iter()
@@ -234,41 +236,26 @@ impl<'c> SlabPart<'c> {
         force_totals(&rows, &g, &self.force_own)
     }
 
-    /// The whole velocity, pressure and spread force (collective).
-    fn fields(&self) -> (Velocity, Field, Velocity) {
+    /// The whole velocity, pressure and spread force, on rank 0 (collective).
+    fn fields(&self) -> Option<(Velocity, Field, Velocity)> {
         let (c, f) = (self.comm, &self.fluid);
-        (
-            f.whole(c, f.velocity()),
-            f.whole_field(c, f.pressure()),
-            self.whole_own(&self.force_own),
-        )
+        let v = f.whole(c, f.velocity());
+        let p = f.whole_field(c, f.pressure());
+        let force = self.whole_own(&self.force_own);
+        Some((v?, p?, force?))
     }
 
-    /// The whole of a field held as own rows without halos.
-    fn whole_own(&self, part: &Velocity) -> Velocity {
-        let (g, slabs) = (self.grid(), self.fluid.slabs());
-        let whole = |f: &Field| {
-            let counts: Vec<usize> = (0..slabs.ranks())
-                .map(|r| slabs.z(r).len() * g.nx * f.planes)
-                .collect();
-            let all = self.comm.allgatherv(&f.data, &counts);
-            let mut out = vec![0.0; f.planes * g.plane()];
-            let mut at = 0;
-            for (r, n) in counts.iter().enumerate() {
-                slabs.put(r, &all[at..at + n], &mut out, g.nx, f.planes);
-                at += n;
-            }
-            Field {
-                data: out,
-                planes: f.planes,
-                plane: g.plane(),
-            }
-        };
-        Velocity {
-            u: whole(&part.u),
-            v: whole(&part.v),
-            w: whole(&part.w),
-        }
+    /// The whole of a field held as own rows without halos, on rank 0.
+    fn whole_own(&self, part: &Velocity) -> Option<Velocity> {
+        let (g, slabs, c) = (self.grid(), self.fluid.slabs(), self.comm);
+        let u = gather_own(c, slabs, &g, &part.u.data, part.u.planes);
+        let v = gather_own(c, slabs, &g, &part.v.data, part.v.planes);
+        let w = gather_own(c, slabs, &g, &part.w.data, part.w.planes);
+        Some(Velocity {
+            u: u?,
+            v: v?,
+            w: w?,
+        })
     }
 }
 
@@ -282,44 +269,6 @@ fn owner(g: &Grid, slabs: &Slabs, x: &[f64; 3]) -> usize {
 
 fn positions(flat: &[f64]) -> Vec<[f64; 3]> {
     flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
-}
-
-/// A whole state as one buffer: step, time, AB2 flag, then u, v, w, p, C^{n-1}.
-fn flatten(s: &FluidState) -> Vec<f64> {
-    let mut v = vec![s.step as f64, s.time, f64::from(u8::from(s.has_old))];
-    for f in [
-        &s.velocity.u,
-        &s.velocity.v,
-        &s.velocity.w,
-        &s.pressure,
-        &s.advection_old.u,
-        &s.advection_old.v,
-        &s.advection_old.w,
-    ] {
-        v.extend_from_slice(&f.data);
-    }
-    v
-}
-
-fn unflatten(g: &Grid, v: &[f64]) -> FluidState {
-    let mut s = FluidState::zeros(g);
-    (s.step, s.time, s.has_old) = (v[0] as u64, v[1], v[2] != 0.0);
-    let mut at = 3;
-    for f in [
-        &mut s.velocity.u,
-        &mut s.velocity.v,
-        &mut s.velocity.w,
-        &mut s.pressure,
-        &mut s.advection_old.u,
-        &mut s.advection_old.v,
-        &mut s.advection_old.w,
-    ] {
-        let n = f.data.len();
-        f.data.copy_from_slice(&v[at..at + n]);
-        at += n;
-    }
-    assert_eq!(at, v.len(), "a state's length");
-    s
 }
 
 /// What a command gives rank 0.
@@ -425,14 +374,20 @@ impl FluidBackend for SlabDriver<'_> {
     fn checkpoint(&self) -> FluidState {
         // A command needs `&mut`; the state is gathered by the same collective on every rank.
         self.part.send(Command::Checkpoint, &[]);
-        self.part.fluid.checkpoint(self.part.comm)
+        self.part
+            .fluid
+            .checkpoint(self.part.comm)
+            .expect("rank 0 gathers the state")
     }
     fn restore(&mut self, state: &FluidState) {
-        self.command(Command::Restore, &flatten(state));
+        self.part.send(Command::Restore, &[]);
+        self.part
+            .fluid
+            .restore_from_root(self.part.comm, Some(state));
     }
     fn snapshot(&self, step: u64, time: f64) -> interfaces::snapshot::Snapshot {
         self.part.send(Command::Snapshot, &[]);
-        let (v, p, force) = self.part.fields();
+        let (v, p, force) = self.part.fields().expect("rank 0 gathers the fields");
         crate::snapshot::snapshot(&self.grid(), &v, &p, &force, step, time)
     }
 }

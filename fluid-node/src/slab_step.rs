@@ -209,20 +209,23 @@ impl SlabFluid {
         self.measured(comm).fluctuations()
     }
 
-    /// The whole state, as [`crate::FluidSolver::checkpoint`], on every rank (collective:
-    /// every rank's own rows are gathered).
-    pub fn checkpoint(&self, comm: &dyn Communicator) -> FluidState {
-        FluidState {
-            velocity: self.whole(comm, &self.vel),
-            pressure: self.whole_field(comm, &self.p),
-            advection_old: self.whole(comm, &self.conv_old),
+    /// The whole state, as [`crate::FluidSolver::checkpoint`], on rank 0 (collective: every
+    /// rank's own rows are gathered there; the others get None).
+    pub fn checkpoint(&self, comm: &dyn Communicator) -> Option<FluidState> {
+        let velocity = self.whole(comm, &self.vel);
+        let pressure = self.whole_field(comm, &self.p);
+        let advection_old = self.whole(comm, &self.conv_old);
+        Some(FluidState {
+            velocity: velocity?,
+            pressure: pressure?,
+            advection_old: advection_old?,
             has_old: self.has_old,
             time: self.time,
             step: self.step,
-        }
+        })
     }
 
-    /// Continue from a whole state, as [`crate::FluidSolver::restore`].
+    /// Continue from a whole state every rank holds, as [`crate::FluidSolver::restore`].
     pub fn restore(&mut self, state: &FluidState) {
         self.vel = self.part(&state.velocity);
         self.p.data = self.slabs.local_with_halo(
@@ -239,34 +242,83 @@ impl SlabFluid {
         self.forget_step();
     }
 
-    /// The whole of a velocity field of which every rank holds its part (collective).
-    pub fn whole(&self, comm: &dyn Communicator, part: &Velocity) -> Velocity {
-        Velocity {
-            u: self.whole_field(comm, &part.u),
-            v: self.whole_field(comm, &part.v),
-            w: self.whole_field(comm, &part.w),
+    /// Continue from a whole state rank 0 holds (`Some` there, ignored elsewhere): each rank
+    /// gets its own rows (collective), and its halos from its neighbours.
+    pub fn restore_from_root(&mut self, comm: &dyn Communicator, state: Option<&FluidState>) {
+        let mut scalars = state.map_or([0.0; 3], |s| {
+            [s.step as f64, s.time, f64::from(u8::from(s.has_old))]
+        });
+        comm.bcast(&mut scalars, 0);
+        fn fields(s: &FluidState) -> [&[f64]; 7] {
+            [
+                &s.velocity.u,
+                &s.velocity.v,
+                &s.velocity.w,
+                &s.pressure,
+                &s.advection_old.u,
+                &s.advection_old.v,
+                &s.advection_old.w,
+            ]
+            .map(|f| f.data.as_slice())
         }
+        let from = state.map(fields);
+        let nx = self.grid.nx;
+        let nzl = self.slabs.z(self.rank).len();
+        let targets = [
+            &mut self.vel.u,
+            &mut self.vel.v,
+            &mut self.vel.w,
+            &mut self.p,
+            &mut self.conv_old.u,
+            &mut self.conv_old.v,
+            &mut self.conv_old.w,
+        ];
+        for (q, f) in targets.into_iter().enumerate() {
+            let planes = f.planes;
+            let counts: Vec<usize> = (0..self.slabs.ranks())
+                .map(|r| self.slabs.z(r).len() * nx * planes)
+                .collect();
+            // The root's send: each rank's own rows in turn.
+            let send: Vec<f64> = from.map_or_else(Vec::new, |whole| {
+                (0..self.slabs.ranks())
+                    .flat_map(|r| self.slabs.local(r, whole[q], nx, planes))
+                    .collect()
+            });
+            let own = comm.scatterv(&send, &counts, 0);
+            put_own_rows(&own, &mut f.data, nx, nzl, planes);
+            fill(&self.slabs, comm, f, nx);
+        }
+        self.step = scalars[0] as u64;
+        self.time = scalars[1];
+        self.has_old = scalars[2] != 0.0;
+        self.forget_step();
     }
 
-    /// The whole of a field of which every rank holds its part with halos (collective).
-    pub fn whole_field(&self, comm: &dyn Communicator, part: &Field) -> Field {
-        let (nx, planes) = (self.grid.nx, part.planes);
-        let own = own_rows(&part.data, nx, self.slabs.z(self.rank).len(), planes);
-        let counts: Vec<usize> = (0..self.slabs.ranks())
-            .map(|r| self.slabs.z(r).len() * nx * planes)
-            .collect();
-        let all = comm.allgatherv(&own, &counts);
-        let mut whole = vec![0.0; planes * self.grid.plane()];
-        let mut at = 0;
-        for (r, n) in counts.iter().enumerate() {
-            self.slabs.put(r, &all[at..at + n], &mut whole, nx, planes);
-            at += n;
-        }
-        Field {
-            data: whole,
-            planes,
-            plane: self.grid.plane(),
-        }
+    /// The whole of a velocity field of which every rank holds its part, on rank 0
+    /// (collective; None elsewhere).
+    pub fn whole(&self, comm: &dyn Communicator, part: &Velocity) -> Option<Velocity> {
+        let (u, v, w) = (
+            self.whole_field(comm, &part.u),
+            self.whole_field(comm, &part.v),
+            self.whole_field(comm, &part.w),
+        );
+        Some(Velocity {
+            u: u?,
+            v: v?,
+            w: w?,
+        })
+    }
+
+    /// The whole of a field of which every rank holds its part with halos, on rank 0
+    /// (collective; None elsewhere).
+    pub fn whole_field(&self, comm: &dyn Communicator, part: &Field) -> Option<Field> {
+        let own = own_rows(
+            &part.data,
+            self.grid.nx,
+            self.slabs.z(self.rank).len(),
+            part.planes,
+        );
+        gather_own(comm, &self.slabs, &self.grid, &own, part.planes)
     }
 
     /// One step, as [`crate::FluidSolver::step`]: `force` is this rank's part of the spread
@@ -369,6 +421,36 @@ impl SlabFluid {
         self.time = t1;
         self.step += 1;
     }
+}
+
+/// The whole field of `planes` y-planes on rank 0 from every rank's own rows `own` (compact,
+/// no halos); None on the other ranks.
+pub fn gather_own(
+    comm: &dyn Communicator,
+    slabs: &Slabs,
+    grid: &Grid,
+    own: &[f64],
+    planes: usize,
+) -> Option<Field> {
+    let nx = grid.nx;
+    let counts: Vec<usize> = (0..slabs.ranks())
+        .map(|r| slabs.z(r).len() * nx * planes)
+        .collect();
+    let all = comm.gatherv(own, &counts, 0);
+    if comm.rank() != 0 {
+        return None;
+    }
+    let mut whole = vec![0.0; planes * grid.plane()];
+    let mut at = 0;
+    for (r, n) in counts.iter().enumerate() {
+        slabs.put(r, &all[at..at + n], &mut whole, nx, planes);
+        at += n;
+    }
+    Some(Field {
+        data: whole,
+        planes,
+        plane: grid.plane(),
+    })
 }
 
 /// Fill the halos of `f` from the neighbouring ranks.

@@ -441,6 +441,7 @@ fn undo_diagnostics_and_checkpoints_on_slabs_give_the_serial_bits() {
     fresh.restore(&kept);
     fresh.step(Some(&force));
     assert_eq!(state_bits(&fresh.checkpoint()), end, "the serial restart");
+    let kept_everywhere = kept.clone();
     for ranks in 1..=3 {
         let slabs = Slabs::new(&g, ranks).unwrap();
         let runs = Threads::run(ranks, |c| {
@@ -465,31 +466,43 @@ fn undo_diagnostics_and_checkpoints_on_slabs_give_the_serial_bits() {
             }
             s.undo_step().unwrap();
             let kept = s.checkpoint(c);
+            assert_eq!(
+                kept.is_some(),
+                r == 0,
+                "the state is gathered on rank 0 only"
+            );
             s.step(c, Some(&fp));
             got.push(health_bits(&s.health(c)));
-            let end = state_bits(&s.checkpoint(c));
-            let mut fresh = SlabFluid::new(g, params, slabs.clone(), r);
-            fresh.restore(&kept);
-            fresh.step(c, Some(&fp));
-            (
-                got,
-                state_bits(&kept),
-                end,
-                state_bits(&fresh.checkpoint(c)),
-            )
+            let end = s.checkpoint(c).map(|s| state_bits(&s));
+            // Restarts: from the whole state every rank holds, and scattered from rank 0.
+            let mut whole = SlabFluid::new(g, params, slabs.clone(), r);
+            let mut scattered = SlabFluid::new(g, params, slabs.clone(), r);
+            whole.restore(&kept_everywhere);
+            scattered.restore_from_root(c, kept.as_ref());
+            let mut restarted = vec![];
+            for mut f in [whole, scattered] {
+                f.step(c, Some(&fp));
+                restarted.push(f.checkpoint(c).map(|s| state_bits(&s)));
+            }
+            (got, kept.map(|s| state_bits(&s)), end, restarted)
         });
         for (r, (got, kept_bits, end_bits, restarted)) in runs.iter().enumerate() {
             assert_eq!(got, &want, "diagnostics: {ranks} ranks, rank {r}");
-            assert_eq!(
-                kept_bits,
-                &state_bits(&kept),
-                "checkpoint: {ranks} ranks, rank {r}"
-            );
-            assert_eq!(
-                end_bits, &end,
-                "the step taken again: {ranks} ranks, rank {r}"
-            );
-            assert_eq!(restarted, &end, "the restart: {ranks} ranks, rank {r}");
+            if r == 0 {
+                assert_eq!(
+                    kept_bits.as_ref(),
+                    Some(&state_bits(&kept)),
+                    "checkpoint: {ranks} ranks"
+                );
+                assert_eq!(
+                    end_bits.as_ref(),
+                    Some(&end),
+                    "the step taken again: {ranks} ranks"
+                );
+                for (how, b) in ["whole", "scattered"].iter().zip(restarted) {
+                    assert_eq!(b.as_ref(), Some(&end), "the restart ({how}): {ranks} ranks");
+                }
+            }
         }
     }
 }
@@ -584,6 +597,23 @@ fn force_totals_by_rows_on_slabs_give_the_serial_bits() {
         });
         for (r, b) in got.iter().enumerate() {
             assert_eq!(b, &want, "{ranks} ranks, rank {r}");
+        }
+    }
+}
+
+#[test]
+fn the_scenes_rank_limit_is_the_split_the_fluid_takes() {
+    // interfaces' max_fluid_ranks (checked before any process starts) against what the slab
+    // fluid accepts (Slabs::new and the 2-row halo), over small and odd grids.
+    use fluid_node::slab_step::HALO;
+    for nx in [4, 5, 8, 9, 16] {
+        for nz in [4, 5, 7, 10, 16, 21] {
+            let g = Grid::new([nx, 6, nz], [1.0, 1.0, 1.0]).unwrap();
+            let most = interfaces::scene::max_fluid_ranks([nx, 6, nz]);
+            for ranks in 1..=nz + 2 {
+                let takes = Slabs::new(&g, ranks).is_ok_and(|s| s.check_halo(HALO).is_ok());
+                assert_eq!(takes, ranks <= most, "{nx} × {nz} on {ranks} ranks");
+            }
         }
     }
 }

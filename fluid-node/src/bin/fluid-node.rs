@@ -1,9 +1,122 @@
 //! The fluid node: the fluid component served over iceoryx2 (see `interfaces::node`), computing
-//! on the scene's `fluid.threads` threads.
-fn main() -> std::process::ExitCode {
+//! on the scene's `fluid.threads` threads. Built with the feature `mpi` and started by an MPI
+//! launcher (`cosim run` does so for a scene's `fluid.ranks` > 1), it runs on z-slabs over
+//! the job's ranks: rank 0 is the node, the others follow it (`fluid_node::distributed`).
+use interfaces::scene::Scene;
+use std::process::ExitCode;
+
+fn main() -> ExitCode {
+    #[cfg(feature = "mpi")]
+    if launched_by_mpi() {
+        return mpi::main();
+    }
     interfaces::node::node_main(
         "fluid",
         |scene| scene.fluid.as_ref().map_or(1, |f| f.threads),
-        fluid_node::component::FluidComponent::new,
+        |scene: &Scene| {
+            let ranks = scene.fluid.as_ref().map_or(1, |f| f.ranks);
+            if ranks > 1 {
+                return Err(interfaces::lifecycle::LifecycleError::Component(format!(
+                    "fluid.ranks = {ranks}: {}",
+                    if cfg!(feature = "mpi") {
+                        "this fluid-node was not started by an MPI launcher (cosim run starts \
+                         it with fluid.launcher)"
+                    } else {
+                        "this fluid-node is built without MPI (cargo build --release -p \
+                         fluid-node --features mpi)"
+                    }
+                )));
+            }
+            fluid_node::component::FluidComponent::new(scene)
+        },
     )
+}
+
+/// Whether an MPI launcher started this process (Open MPI's, MPICH's or PMIx's variables).
+#[cfg(feature = "mpi")]
+fn launched_by_mpi() -> bool {
+    ["OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "PMIX_RANK"]
+        .iter()
+        .any(|v| std::env::var_os(v).is_some())
+}
+
+#[cfg(feature = "mpi")]
+mod mpi {
+    use clap::Parser;
+    use fluid_node::comm::{Communicator, Mpi};
+    use fluid_node::component::{solver_of, FluidComponent};
+    use fluid_node::distributed::{follow, SlabDriver, SlabPart};
+    use interfaces::lifecycle::LifecycleError;
+    use interfaces::node::NodeArgs;
+    use interfaces::scene::Scene;
+    use std::process::ExitCode;
+
+    fn error(e: impl std::fmt::Display) -> LifecycleError {
+        LifecycleError::Component(e.to_string())
+    }
+
+    /// This rank's part of the scene's fluid, after checking that the job has the ranks the
+    /// scene asks for.
+    fn part<'c>(scene: &Scene, comm: &'c Mpi) -> Result<SlabPart<'c>, LifecycleError> {
+        let f = scene
+            .fluid
+            .as_ref()
+            .ok_or_else(|| error("the scene has no [fluid] section"))?;
+        if f.ranks != comm.size() {
+            return Err(error(format!(
+                "fluid.ranks = {} but the MPI job has {} ranks",
+                f.ranks,
+                comm.size()
+            )));
+        }
+        SlabPart::new(comm, &solver_of(scene)?, f.wall_stencil).map_err(error)
+    }
+
+    pub fn main() -> ExitCode {
+        // Each rank calls MPI from one thread at a time, but not from the main one: the
+        // node's thread pool runs the component.
+        let mpi = match ferrompi::Mpi::init_thread(ferrompi::ThreadLevel::Serialized) {
+            Ok(m) => m,
+            Err(e) => {
+                eprintln!("fluid: MPI did not start: {e}");
+                return ExitCode::FAILURE;
+            }
+        };
+        let comm = Mpi::world(&mpi);
+        let rank = comm.rank();
+        if rank == 0 {
+            return interfaces::node::node_main(
+                "fluid",
+                |scene| scene.fluid.as_ref().map_or(1, |f| f.threads),
+                |scene: &Scene| {
+                    let part = part(scene, &comm)?;
+                    Ok(FluidComponent::on(SlabDriver::new(part), scene))
+                },
+            );
+        }
+        // The other ranks read the same scene and follow rank 0's commands until it stops.
+        let args = NodeArgs::parse();
+        let result = (|| -> Result<(), String> {
+            let text = std::fs::read_to_string(&args.scene)
+                .map_err(|e| format!("{}: {e}", args.scene.display()))?;
+            let scene = Scene::from_toml(&text).map_err(|e| e.to_string())?;
+            let threads = scene.fluid.as_ref().map_or(1, |f| f.threads);
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .map_err(|e| e.to_string())?;
+            pool.install(|| {
+                let part = part(&scene, &comm).map_err(|e| e.to_string())?;
+                follow(part);
+                Ok(())
+            })
+        })();
+        match result {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("fluid rank {rank}: {e}");
+                ExitCode::FAILURE
+            }
+        }
+    }
 }
