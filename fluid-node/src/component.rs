@@ -206,44 +206,77 @@ fn component_error(e: impl std::fmt::Display) -> LifecycleError {
     LifecycleError::Component(e.to_string())
 }
 
-/// The solver of a scene's fluid (which must have a [fluid] section), at its start.
-pub fn solver_of(scene: &Scene) -> Result<FluidSolver, LifecycleError> {
-    let f: &FluidScene = scene
-        .fluid
-        .as_ref()
-        .ok_or_else(|| component_error("the scene has no [fluid] section"))?;
-    let grid = Grid::new(f.cells, f.size).map_err(component_error)?;
-    let [fu, fw] = f.frame_velocity;
-    let mut walls = Walls::couette(f.shear_rate, f.size[1]);
-    for wall in [&mut walls.bottom, &mut walls.top] {
-        wall.u.mean += fu;
-        wall.w.mean += fw;
-    }
-    let mut params = FluidParams::new(f.reynolds, scene.run.dt, walls);
-    params.pressure_gradient = f.pressure_gradient.map(Harmonic::constant);
-    let mut solver = FluidSolver::new(grid, params).map_err(component_error)?;
-    if f.initial == InitialFlow::Couette {
-        let mut vel = Velocity::zeros(&grid);
-        let (nx, nz) = (grid.nx, grid.nz);
-        for j in 0..grid.ny {
-            let y = Location::Centre.offset() * grid.dy() + j as f64 * grid.dy();
-            let u = fu + f.shear_rate * (y - 0.5 * grid.ly);
-            vel.u.data[j * nz * nx..(j + 1) * nz * nx].fill(u);
-            vel.w.data[j * nz * nx..(j + 1) * nz * nx].fill(fw);
+/// What a scene's fluid starts from: its grid, parameters (validated), the IBM's wall stencil,
+/// and u and w of each y-plane for the Couette start (uniform on planes; None: at rest).
+pub struct FluidStart {
+    pub grid: Grid,
+    pub params: FluidParams,
+    pub wall: WallStencil,
+    pub planes: Option<Vec<[f64; 2]>>,
+}
+
+impl FluidStart {
+    /// The start of a scene's fluid (which must have a [fluid] section).
+    pub fn of(scene: &Scene) -> Result<FluidStart, LifecycleError> {
+        let f: &FluidScene = scene
+            .fluid
+            .as_ref()
+            .ok_or_else(|| component_error("the scene has no [fluid] section"))?;
+        let grid = Grid::new(f.cells, f.size).map_err(component_error)?;
+        let [fu, fw] = f.frame_velocity;
+        let mut walls = Walls::couette(f.shear_rate, f.size[1]);
+        for wall in [&mut walls.bottom, &mut walls.top] {
+            wall.u.mean += fu;
+            wall.w.mean += fw;
         }
-        solver.set_velocity(&vel);
+        let mut params = FluidParams::new(f.reynolds, scene.run.dt, walls);
+        params.pressure_gradient = f.pressure_gradient.map(Harmonic::constant);
+        params.validate().map_err(component_error)?;
+        let planes = (f.initial == InitialFlow::Couette).then(|| {
+            (0..grid.ny)
+                .map(|j| {
+                    let y = Location::Centre.offset() * grid.dy() + j as f64 * grid.dy();
+                    [fu + f.shear_rate * (y - 0.5 * grid.ly), fw]
+                })
+                .collect()
+        });
+        Ok(FluidStart {
+            grid,
+            params,
+            wall: f.wall_stencil,
+            planes,
+        })
     }
-    Ok(solver)
+
+    /// The initial velocity on storage grid `g` (the whole grid, or a slab's rows with their
+    /// halos: the start is uniform on y-planes); None at rest.
+    pub fn velocity(&self, g: &Grid) -> Option<Velocity> {
+        let planes = self.planes.as_ref()?;
+        let mut vel = Velocity::zeros(g);
+        let plane = g.plane();
+        for (j, [u, w]) in planes.iter().enumerate() {
+            vel.u.data[j * plane..(j + 1) * plane].fill(*u);
+            vel.w.data[j * plane..(j + 1) * plane].fill(*w);
+        }
+        Some(vel)
+    }
+
+    /// The serial solver at this start.
+    pub fn solver(&self) -> Result<FluidSolver, LifecycleError> {
+        let mut solver = FluidSolver::new(self.grid, self.params).map_err(component_error)?;
+        if let Some(v) = self.velocity(&self.grid) {
+            solver.set_velocity(&v);
+        }
+        Ok(solver)
+    }
 }
 
 impl FluidComponent {
     /// The fluid of `scene` (which must have a [fluid] section), seeing `scene.marker_count()`
     /// markers, on the serial solver.
     pub fn new(scene: &Scene) -> Result<FluidComponent, LifecycleError> {
-        let solver = solver_of(scene)?;
-        let wall = scene.fluid.as_ref().map(|f| f.wall_stencil);
-        let fluid = SerialFluid::new(solver, wall.expect("solver_of checked [fluid]"))
-            .map_err(component_error)?;
+        let start = FluidStart::of(scene)?;
+        let fluid = SerialFluid::new(start.solver()?, start.wall).map_err(component_error)?;
         Ok(FluidComponent::on(fluid, scene))
     }
 

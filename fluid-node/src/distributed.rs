@@ -10,7 +10,7 @@
 //! the serial node's, bit for bit, on any number of ranks.
 
 use crate::comm::Communicator;
-use crate::component::FluidBackend;
+use crate::component::{FluidBackend, FluidStart};
 use crate::error::FluidError;
 use crate::field::{Field, Velocity};
 use crate::grid::{Component, Grid};
@@ -19,7 +19,7 @@ use crate::ibm::{interpolate_slab, spread_slab};
 use crate::rows::{force_totals, Rows};
 use crate::slab::Slabs;
 use crate::slab_step::{gather_own, SlabFluid, HALO};
-use crate::timestepper::{Fluctuations, FluidParams, FluidSolver, FluidState, Health};
+use crate::timestepper::{Fluctuations, FluidParams, FluidState, Health};
 
 /// What rank 0 asks of every rank.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -61,25 +61,24 @@ pub struct SlabPart<'c> {
 }
 
 impl<'c> SlabPart<'c> {
-    /// This rank's part of the fluid `start` (every rank builds the same one from the scene):
+    /// This rank's part of the fluid `start` (every rank takes the same one from the scene):
     /// refused, naming the limit, when the grid cannot be split over the communicator's ranks.
-    pub fn new(
-        comm: &'c dyn Communicator,
-        start: &FluidSolver,
-        wall: WallStencil,
-    ) -> Result<SlabPart<'c>, FluidError> {
-        let grid = *start.grid();
+    /// Nothing of the whole grid is allocated.
+    pub fn new(comm: &'c dyn Communicator, start: &FluidStart) -> Result<SlabPart<'c>, FluidError> {
+        let grid = start.grid;
         let slabs = Slabs::new(&grid, comm.size())?;
         slabs.check_halo(HALO)?;
         let rank = comm.rank();
-        let mut fluid = SlabFluid::new(grid, *start.params(), slabs.clone(), rank);
-        fluid.restore(&start.checkpoint());
+        let mut fluid = SlabFluid::new(grid, start.params, slabs.clone(), rank);
+        if let Some(v) = start.velocity(fluid.stored_grid()) {
+            fluid.set_velocity_part(v);
+        }
         Ok(SlabPart {
             force_own: Velocity::zeros(&slabs.halo_grid(&grid, rank, 0)),
             force: Velocity::zeros(&slabs.halo_grid(&grid, rank, HALO)),
             comm,
             fluid,
-            wall,
+            wall: start.wall,
         })
     }
 

@@ -117,6 +117,11 @@ impl SlabFluid {
         &self.grid
     }
 
+    /// The grid of this rank's part, with its halos (see [`Slabs::halo_grid`]).
+    pub fn stored_grid(&self) -> &Grid {
+        &self.local
+    }
+
     pub fn slabs(&self) -> &Slabs {
         &self.slabs
     }
@@ -125,7 +130,13 @@ impl SlabFluid {
     /// [`crate::FluidSolver::set_velocity`]: the AB2 history restarts, the wall planes of v are
     /// zero.
     pub fn set_velocity(&mut self, whole: &Velocity) {
-        self.vel = self.part(whole);
+        let part = self.part(whole);
+        self.set_velocity_part(part);
+    }
+
+    /// [`Self::set_velocity`] from this rank's part, with its halos.
+    pub fn set_velocity_part(&mut self, part: Velocity) {
+        self.vel = part;
         let plane = self.local.plane();
         self.vel.v.data[..plane].fill(0.0);
         self.vel.v.data[self.grid.ny * plane..].fill(0.0);

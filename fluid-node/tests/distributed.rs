@@ -4,7 +4,7 @@
 //! with markers in every slab and on the seams between them.
 
 use fluid_node::comm::{Communicator, Threads};
-use fluid_node::component::{solver_of, FluidBackend, FluidComponent};
+use fluid_node::component::{FluidBackend, FluidComponent, FluidStart};
 use fluid_node::distributed::{follow, SlabDriver, SlabPart};
 use interfaces::lifecycle::{Component, Io, Lifecycled, PortSlice, PortSliceMut};
 use interfaces::ports::{names, Marker, Vec3};
@@ -119,10 +119,9 @@ fn the_component_on_slabs_gives_the_serial_components_bits_on_one_two_and_three_
         want[5] == want[6],
         "the step after the state set back is the step before"
     );
-    let wall = s.fluid.as_ref().unwrap().wall_stencil;
     for ranks in 1..=3 {
         let got = Threads::run(ranks, |c| {
-            let part = SlabPart::new(c, &solver_of(&s).unwrap(), wall).unwrap();
+            let part = SlabPart::new(c, &FluidStart::of(&s).unwrap()).unwrap();
             if c.rank() == 0 {
                 Some(sequence(FluidComponent::on(SlabDriver::new(part), &s), m))
             } else {
@@ -148,9 +147,8 @@ fn the_component_on_slabs_gives_the_serial_components_bits_on_one_two_and_three_
 fn a_grid_too_thin_for_the_ranks_is_refused_by_name() {
     // 10 z-planes over 6 ranks: slabs of one plane, thinner than the IBM's 2-row halo.
     let s = scene();
-    let wall = s.fluid.as_ref().unwrap().wall_stencil;
     let said = Threads::run(6, |c| {
-        SlabPart::new(c, &solver_of(&s).unwrap(), wall)
+        SlabPart::new(c, &FluidStart::of(&s).unwrap())
             .err()
             .map(|e| e.to_string())
     });

@@ -44,7 +44,7 @@ fn launched_by_mpi() -> bool {
 mod mpi {
     use clap::Parser;
     use fluid_node::comm::{Communicator, Mpi};
-    use fluid_node::component::{solver_of, FluidComponent};
+    use fluid_node::component::{FluidComponent, FluidStart};
     use fluid_node::distributed::{follow, SlabDriver, SlabPart};
     use interfaces::lifecycle::LifecycleError;
     use interfaces::node::NodeArgs;
@@ -69,7 +69,7 @@ mod mpi {
                 comm.size()
             )));
         }
-        SlabPart::new(comm, &solver_of(scene)?, f.wall_stencil).map_err(error)
+        SlabPart::new(comm, &FluidStart::of(scene)?).map_err(error)
     }
 
     pub fn main() -> ExitCode {
