@@ -14,6 +14,12 @@ use std::time::{Duration, Instant};
 #[derive(Debug, Clone, PartialEq)]
 pub enum Program {
     Sibling(&'static str),
+    /// A binary of this build started by a launcher: the fluid on several MPI ranks
+    /// (`launcher` holds the launcher's command line up to the program).
+    Launched {
+        launcher: Vec<String>,
+        binary: &'static str,
+    },
     Command {
         argv: Vec<String>,
         dir: std::path::PathBuf,
@@ -24,7 +30,17 @@ impl Program {
     /// The program a scene names for the node `name` (`fluid` or `filaments`).
     pub fn for_node(scene: &interfaces::Scene, scene_path: &Path, name: &str) -> Program {
         match (name, scene.filaments.as_ref()) {
-            ("fluid", _) => Program::Sibling("fluid-node"),
+            ("fluid", _) => match scene.fluid.as_ref().filter(|f| f.ranks > 1) {
+                Some(f) => {
+                    let mut launcher = f.launcher.command(f.ranks, &f.launcher_args, "");
+                    launcher.pop();
+                    Program::Launched {
+                        launcher,
+                        binary: "fluid-node",
+                    }
+                }
+                None => Program::Sibling("fluid-node"),
+            },
             (_, Some(f)) if f.fmu.is_some() => Program::Sibling("fmu-node"),
             (_, Some(f)) => match &f.command {
                 Some(argv) => Program::Command {
@@ -42,8 +58,19 @@ impl Program {
     /// Refuse, naming it, a command whose program cannot be started: not found (on PATH, or
     /// relative to the scene's folder when it names a path), a directory, or not executable.
     pub fn check(&self) -> Result<(), String> {
-        let Program::Command { argv, dir } = self else {
-            return Ok(());
+        let (argv, dir, shown) = match self {
+            Program::Sibling(_) => return Ok(()),
+            Program::Command { argv, dir } => {
+                (argv, dir.clone(), format!("filaments.command = {argv:?}"))
+            }
+            Program::Launched { launcher, .. } => (
+                launcher,
+                std::path::PathBuf::from("."),
+                format!(
+                    "fluid.launcher ({}; Debian's Open MPI: apt-get install openmpi-bin)",
+                    launcher.join(" ")
+                ),
+            ),
         };
         let Some(program) = argv.first() else {
             return Err("filaments.command is empty".into());
@@ -57,7 +84,6 @@ impl Program {
                     .find(|c| c.is_file())
             })
         };
-        let shown = format!("filaments.command = {argv:?}");
         let Some(path) = path else {
             return Err(format!("{shown}: {program} is not found on PATH"));
         };
@@ -77,6 +103,7 @@ impl Program {
     pub fn display(&self) -> String {
         match self {
             Program::Sibling(b) => b.to_string(),
+            Program::Launched { launcher, binary } => format!("{} {binary}", launcher.join(" ")),
             Program::Command { argv, .. } => argv.join(" "),
         }
     }
@@ -107,17 +134,26 @@ impl ProcessNode {
     ) -> Result<ProcessNode, String> {
         let log = out_dir.join(format!("{name}.log"));
         let stderr = std::fs::File::create(&log).map_err(|e| format!("{}: {e}", log.display()))?;
+        let sibling = |binary: &str| -> Result<std::path::PathBuf, String> {
+            let exe = std::env::current_exe().map_err(|e| e.to_string())?;
+            exe.parent()
+                .map(|d| d.join(binary))
+                .ok_or_else(|| "no directory for the node binaries".into())
+        };
+        let built = "the node binaries are built with `cargo build --release --workspace`";
         let (mut c, path, hint) = match program {
             Program::Sibling(binary) => {
-                let exe = std::env::current_exe().map_err(|e| e.to_string())?;
-                let path = exe
-                    .parent()
-                    .map(|d| d.join(binary))
-                    .ok_or("no directory for the node binaries")?;
+                let path = sibling(binary)?;
+                (Command::new(&path), path, built)
+            }
+            Program::Launched { launcher, binary } => {
+                let mut c = Command::new(&launcher[0]);
+                c.args(&launcher[1..]).arg(sibling(binary)?);
                 (
-                    Command::new(&path),
-                    path,
-                    "the node binaries are built with `cargo build --release --workspace`",
+                    c,
+                    std::path::PathBuf::from(launcher[0].clone()),
+                    "fluid.ranks > 1 is started by fluid.launcher, with fluid-node built \
+                     `--features mpi`",
                 )
             }
             Program::Command { argv, dir } => {
@@ -142,6 +178,8 @@ impl ProcessNode {
             )
             .stderr(stderr)
             .process_group(0);
+        // A launcher binds its ranks itself: the core of a launched node is not passed.
+        let core = core.filter(|_| !matches!(program, Program::Launched { .. }));
         if let Some(core) = core {
             c.arg("--core").arg(core.to_string());
         }

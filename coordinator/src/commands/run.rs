@@ -12,9 +12,11 @@ use crate::master::{drive, Ending, NodeHandle, Options, Ports};
 use crate::record::Recorder;
 use crate::spawn::{ProcessNode, Program, ThreadNode};
 use filament_node::component::FilamentComponent;
-use fluid_node::component::FluidComponent;
+use fluid_node::comm::{Communicator, Threads};
+use fluid_node::component::{FluidComponent, FluidStart};
+use fluid_node::distributed::{follow, SlabDriver, SlabPart};
 use interfaces::ipc::{cleanup_stale, Iceoryx2, WaitMode};
-use interfaces::node::{serve, NodeOptions};
+use interfaces::node::{serve, NodeError, NodeOptions};
 use interfaces::scene::Scene;
 use interfaces::transport::{InProcess, TransportError};
 use std::collections::BTreeMap;
@@ -677,7 +679,32 @@ impl Launch<'_> {
                     .map_err(|e| start(e.to_string()))
             };
             let o = node_opts(n);
-            let h = if *n == "fluid" {
+            let ranks = scene.fluid.as_ref().map_or(1, |f| f.ranks);
+            let h = if *n == "fluid" && ranks > 1 {
+                // The ranks as threads of this process (the threads communicator), each with
+                // its pool; rank 0 is the node.
+                let threads = scene.fluid.as_ref().map_or(1, |f| f.threads);
+                let scene = scene.clone();
+                ThreadNode::spawn(n, move || {
+                    let mut results = Threads::run(ranks, |c| -> Result<(), NodeError> {
+                        let p = rayon::ThreadPoolBuilder::new()
+                            .num_threads(threads)
+                            .build()
+                            .map_err(node_error)?;
+                        p.install(|| {
+                            let part = slab_part(&scene, c)?;
+                            if c.rank() == 0 {
+                                let fluid = FluidComponent::on(SlabDriver::new(part), &scene);
+                                serve(&t, "fluid", fluid, &o)
+                            } else {
+                                follow(part);
+                                Ok(())
+                            }
+                        })
+                    });
+                    results.swap_remove(0)
+                })
+            } else if *n == "fluid" {
                 let c = FluidComponent::new(scene).map_err(|e| start(e.to_string()))?;
                 let p = pool(scene.fluid.as_ref().map_or(1, |f| f.threads))?;
                 ThreadNode::spawn(n, move || p.install(|| serve(&t, "fluid", c, &o)))
@@ -690,6 +717,18 @@ impl Launch<'_> {
         }
         Ok(handles)
     }
+}
+
+fn node_error(e: impl std::fmt::Display) -> NodeError {
+    NodeError::Lifecycle(interfaces::lifecycle::LifecycleError::Component(
+        e.to_string(),
+    ))
+}
+
+/// This rank's part of the scene's fluid on the ranks of `comm`.
+fn slab_part<'c>(scene: &Scene, comm: &'c Threads) -> Result<SlabPart<'c>, NodeError> {
+    let start = FluidStart::of(scene).map_err(node_error)?;
+    SlabPart::new(comm, &start).map_err(node_error)
 }
 
 /// The transport as the records name it.
