@@ -109,12 +109,19 @@ impl Program {
     }
 }
 
+/// How long a launcher may take to end its ranks after a SIGTERM (Open MPI's own escalation to
+/// SIGKILL takes a few seconds).
+const LAUNCHER_GRACE: Duration = Duration::from_secs(10);
+
 pub struct ProcessNode {
     name: String,
     child: Child,
     core: Option<usize>,
     /// Where its stdout and stderr go.
     log: std::path::PathBuf,
+    /// Started by a launcher (mpirun, srun), which must end its ranks itself: each rank is
+    /// in a process group of its own, beyond a kill of the launcher's group.
+    launched: bool,
 }
 
 impl ProcessNode {
@@ -199,6 +206,7 @@ impl ProcessNode {
             child,
             core,
             log,
+            launched: matches!(program, Program::Launched { .. }),
         })
     }
 
@@ -220,8 +228,16 @@ impl NodeHandle for ProcessNode {
                     (Some(code), _) => format!("exited with status {code}"),
                     _ => "exited".into(),
                 };
+                // The last line that says something (a launcher frames its report with
+                // rules: mpirun's names the rank that failed).
                 let said = std::fs::read_to_string(&self.log).unwrap_or_default();
-                let said = said.lines().last().unwrap_or("").to_string();
+                let said = said
+                    .lines()
+                    .rev()
+                    .find(|l| l.chars().any(char::is_alphanumeric))
+                    .unwrap_or("")
+                    .trim()
+                    .to_string();
                 Err(if said.is_empty() {
                     format!("process {} {how}", self.child.id())
                 } else {
@@ -240,6 +256,21 @@ impl NodeHandle for ProcessNode {
                 break;
             }
             std::thread::sleep(Duration::from_millis(20));
+        }
+        if !exited && self.launched {
+            // SIGTERM first: the launcher passes it to its ranks (a stopped one is continued)
+            // and reaps them; a SIGKILL would leave them to die on their own, later.
+            if let Some(pid) = rustix::process::Pid::from_raw(self.child.id() as i32) {
+                let _ = rustix::process::kill_process(pid, rustix::process::Signal::TERM);
+            }
+            let deadline = Instant::now() + LAUNCHER_GRACE;
+            while Instant::now() < deadline {
+                if let Ok(Some(_)) = self.child.try_wait() {
+                    exited = true;
+                    break;
+                }
+                std::thread::sleep(Duration::from_millis(20));
+            }
         }
         if !exited {
             let _ = self.child.kill();

@@ -115,3 +115,118 @@ fn the_fluid_on_two_and_three_mpi_ranks_records_what_the_serial_fluid_records() 
         compare(&serial, &got, &format!("{ranks} MPI ranks"));
     }
 }
+
+/// The ranks of the MPI job started for `scene`: (rank, pid), from /proc (Open MPI gives each
+/// rank OMPI_COMM_WORLD_RANK).
+#[cfg(feature = "mpi")]
+fn ranks_of(scene: &Path) -> Vec<(usize, u32)> {
+    let mut out = vec![];
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let cmd = std::fs::read(format!("/proc/{pid}/cmdline")).unwrap_or_default();
+        let env = std::fs::read(format!("/proc/{pid}/environ")).unwrap_or_default();
+        let (cmd, env) = (String::from_utf8_lossy(&cmd), String::from_utf8_lossy(&env));
+        if !cmd.contains("fluid-node") || !cmd.contains(scene.to_str().unwrap()) {
+            continue;
+        }
+        if let Some(r) = env
+            .split('\0')
+            .find_map(|v| v.strip_prefix("OMPI_COMM_WORLD_RANK="))
+        {
+            out.push((r.parse().unwrap(), pid));
+        }
+    }
+    out.sort();
+    out
+}
+
+/// A long run of `scene` in the background; it returns once the job's `ranks` ranks are up.
+#[cfg(feature = "mpi")]
+fn start_ranks(
+    scene: &Path,
+    out: &Path,
+    ranks: usize,
+    extra: &[&str],
+) -> (std::process::Child, Vec<(usize, u32)>) {
+    let child = tests::binary("cosim")
+        .args([
+            "run",
+            scene.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .args(extra)
+        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
+        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+        .env("OMPI_MCA_rmaps_base_oversubscribe", "1")
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t0 = std::time::Instant::now();
+    loop {
+        let found = ranks_of(scene);
+        // Up: every rank there, and the run past its start (its first record written).
+        if found.len() == ranks && out.join("run.mcap").exists() {
+            std::thread::sleep(std::time::Duration::from_secs(2));
+            return (child, found);
+        }
+        assert!(
+            t0.elapsed().as_secs() < 60,
+            "the ranks did not start: {found:?}"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+}
+
+#[cfg(feature = "mpi")]
+fn failure(child: std::process::Child) -> String {
+    let o = child.wait_with_output().unwrap();
+    assert!(!o.status.success(), "the run did not fail");
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[cfg(feature = "mpi")]
+#[test]
+fn a_fluid_rank_killed_or_hung_ends_the_run_named_and_leaves_no_rank_running() {
+    let d = dir("mpi-faults");
+    let long = |name: &str| {
+        let p = d.join(format!("{name}.toml"));
+        let text = std::fs::read_to_string(scene(&d, 2)).unwrap();
+        std::fs::write(&p, text.replace("steps = 40", "steps = 100000")).unwrap();
+        p
+    };
+    let signal = |pid: u32, sig: &str| {
+        assert!(std::process::Command::new("kill")
+            .args([sig, &pid.to_string()])
+            .status()
+            .unwrap()
+            .success());
+    };
+    // Killed: the launcher's report names the rank; the coordinator the node and the step.
+    let s = long("killed");
+    let (child, ranks) = start_ranks(&s, &d.join("killed"), 2, &[]);
+    signal(ranks[1].1, "-KILL");
+    let err = failure(child);
+    assert!(
+        err.contains("fluid at step") && err.contains("rank 1") && err.contains("signal 9"),
+        "{err}"
+    );
+    assert!(ranks_of(&s).is_empty(), "a rank was left running");
+    let summary = std::fs::read_to_string(d.join("killed/summary.json")).unwrap();
+    assert!(summary.contains("\"records\""), "{summary}");
+    // Hung (stopped): the node is named hung within the step timeout, and every rank goes.
+    let s = long("hung");
+    let (child, ranks) = start_ranks(&s, &d.join("hung"), 2, &["--step-timeout", "5"]);
+    signal(ranks[1].1, "-STOP");
+    let err = failure(child);
+    assert!(
+        err.contains("fluid at step") && err.contains("hung"),
+        "{err}"
+    );
+    assert!(ranks_of(&s).is_empty(), "a rank was left running");
+    // And a run after both works (the dead node's shared memory cleaned).
+    let again = run(&scene(&d, 2), &d.join("after"), "iceoryx2");
+    assert!(again.len() > 40);
+}
