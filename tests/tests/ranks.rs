@@ -150,7 +150,7 @@ fn start_ranks(
     ranks: usize,
     extra: &[&str],
 ) -> (std::process::Child, Vec<(usize, u32)>) {
-    let child = tests::binary("cosim")
+    let mut child = tests::binary("cosim")
         .args([
             "run",
             scene.to_str().unwrap(),
@@ -172,10 +172,11 @@ fn start_ranks(
             std::thread::sleep(std::time::Duration::from_secs(2));
             return (child, found);
         }
-        assert!(
-            t0.elapsed().as_secs() < 60,
-            "the ranks did not start: {found:?}"
-        );
+        if t0.elapsed().as_secs() > 60 {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("the ranks did not start: {found:?}");
+        }
         std::thread::sleep(std::time::Duration::from_millis(100));
     }
 }
