@@ -142,15 +142,10 @@ fn ranks_of(scene: &Path) -> Vec<(usize, u32)> {
     out
 }
 
-/// A long run of `scene` in the background; it returns once the job's `ranks` ranks are up.
+/// A run of `scene` in the background.
 #[cfg(feature = "mpi")]
-fn start_ranks(
-    scene: &Path,
-    out: &Path,
-    ranks: usize,
-    extra: &[&str],
-) -> (std::process::Child, Vec<(usize, u32)>) {
-    let mut child = tests::binary("cosim")
+fn spawn_run(scene: &Path, out: &Path, extra: &[&str]) -> std::process::Child {
+    tests::binary("cosim")
         .args([
             "run",
             scene.to_str().unwrap(),
@@ -163,14 +158,24 @@ fn start_ranks(
         .env("OMPI_MCA_rmaps_base_oversubscribe", "1")
         .stderr(std::process::Stdio::piped())
         .spawn()
-        .unwrap();
+        .unwrap()
+}
+
+/// The ranks of the run `child` of `scene` once all `ranks` are up and the run is past its
+/// start (its record begun); the run is killed if they are not within a minute.
+#[cfg(feature = "mpi")]
+fn wait_ranks(
+    child: &mut std::process::Child,
+    scene: &Path,
+    out: &Path,
+    ranks: usize,
+) -> Vec<(usize, u32)> {
     let t0 = std::time::Instant::now();
     loop {
         let found = ranks_of(scene);
-        // Up: every rank there, and the run past its start (its first record written).
         if found.len() == ranks && out.join("run.mcap").exists() {
             std::thread::sleep(std::time::Duration::from_secs(2));
-            return (child, found);
+            return found;
         }
         if t0.elapsed().as_secs() > 60 {
             let _ = child.kill();
@@ -207,7 +212,8 @@ fn a_fluid_rank_killed_or_hung_ends_the_run_named_and_leaves_no_rank_running() {
     };
     // Killed: the launcher's report names the rank; the coordinator the node and the step.
     let s = long("killed");
-    let (child, ranks) = start_ranks(&s, &d.join("killed"), 2, &[]);
+    let mut child = spawn_run(&s, &d.join("killed"), &[]);
+    let ranks = wait_ranks(&mut child, &s, &d.join("killed"), 2);
     signal(ranks[1].1, "-KILL");
     let err = failure(child);
     assert!(
@@ -219,7 +225,8 @@ fn a_fluid_rank_killed_or_hung_ends_the_run_named_and_leaves_no_rank_running() {
     assert!(summary.contains("\"records\""), "{summary}");
     // Hung (stopped): the node is named hung within the step timeout, and every rank goes.
     let s = long("hung");
-    let (child, ranks) = start_ranks(&s, &d.join("hung"), 2, &["--step-timeout", "5"]);
+    let mut child = spawn_run(&s, &d.join("hung"), &["--step-timeout", "5"]);
+    let ranks = wait_ranks(&mut child, &s, &d.join("hung"), 2);
     signal(ranks[1].1, "-STOP");
     let err = failure(child);
     assert!(
