@@ -47,7 +47,10 @@ pub struct SpectralSolver {
     inv_dy2: f64,
     /// β a_j / h², mode independent.
     lower: Vec<f64>,
-    /// Thomas factors c'_j and 1/(b_j - a_j c'_{j-1}), layout [j][k_x][k_z].
+    /// The x-wavenumbers whose factors are held (all of them, or a rank's of the split solve).
+    kx: std::ops::Range<usize>,
+    /// Thomas factors c'_j and 1/(b_j - a_j c'_{j-1}) of the held modes, layout
+    /// [j][k_x - kx.start][k_z].
     cprime: Vec<f64>,
     inv: Vec<f64>,
     singular_zero_mode: bool,
@@ -116,8 +119,25 @@ fn substitute(above: &[Complex64], cp: &[f64], x: &mut [Complex64]) {
 impl SpectralSolver {
     /// A solver for `(alpha + beta L) x = r` with wall-normal stencil `stencil`.
     pub fn new(grid: &Grid, stencil: YStencil, alpha: f64, beta: f64) -> SpectralSolver {
+        SpectralSolver::for_modes(grid, stencil, alpha, beta, 0..grid.nx / 2 + 1)
+    }
+
+    /// [`Self::new`] holding the Thomas factors of the x-wavenumbers `kx` only: a rank's solver
+    /// for [`Self::solve_slabs`] (with `kx` its [`Slabs::kx`]), whose factors then take
+    /// 1/ranks of the whole grid's. The serial solves need them all.
+    pub fn for_modes(
+        grid: &Grid,
+        stencil: YStencil,
+        alpha: f64,
+        beta: f64,
+        kx: std::ops::Range<usize>,
+    ) -> SpectralSolver {
         let (nx, nz) = (grid.nx, grid.nz);
         let nxh = nx / 2 + 1;
+        assert!(
+            kx.start < kx.end && kx.end <= nxh,
+            "spectral solver: wavenumbers {kx:?} of {nxh}"
+        );
         let n = stencil.unknowns(grid.ny);
         let mut rp = RealFftPlanner::<f64>::new();
         let r2c = rp.plan_fft_forward(nx);
@@ -135,7 +155,7 @@ impl SpectralSolver {
         .max()
         .unwrap_or(0)
         .max(1);
-        let modes = nxh * nz;
+        let modes = kx.len() * nz;
         let mut s = SpectralSolver {
             nx,
             nz,
@@ -154,6 +174,7 @@ impl SpectralSolver {
                 .collect(),
             inv_dy2: 1.0 / (grid.dy() * grid.dy()),
             lower: vec![0.0; n],
+            kx,
             cprime: vec![0.0; n * modes],
             inv: vec![0.0; n * modes],
             singular_zero_mode: false,
@@ -165,13 +186,14 @@ impl SpectralSolver {
 
     /// Recompute the Thomas factors for new (α, β), e.g. after a change of time step.
     pub fn set_coefficients(&mut self, alpha: f64, beta: f64) {
-        let (n, nz, nxh, stencil, h2) = (self.n, self.nz, self.nxh, self.stencil, self.inv_dy2);
+        let (n, nz, stencil, h2) = (self.n, self.nz, self.stencil, self.inv_dy2);
         self.singular_zero_mode = alpha == 0.0 && stencil == YStencil::NeumannCentre;
         for j in 0..n {
             self.lower[j] = beta * stencil.row(j, n).0 * h2;
         }
-        let modes = nxh * nz;
-        for kx in 0..nxh {
+        let held = self.kx.clone();
+        let modes = held.len() * nz;
+        for kx in held.clone() {
             for kz in 0..nz {
                 let shift = alpha + beta * (self.lambda_x[kx] + self.lambda_z[kz]);
                 let mut prev_c = 0.0;
@@ -186,7 +208,7 @@ impl SpectralSolver {
                     };
                     let d = 1.0 / (b - a * prev_c);
                     prev_c = c * d;
-                    let at = j * modes + kx * nz + kz;
+                    let at = j * modes + (kx - held.start) * nz + kz;
                     self.inv[at] = d;
                     self.cprime[at] = prev_c;
                 }
@@ -249,6 +271,14 @@ impl SpectralSolver {
 
     /// Gauge of the singular (0, 0) mode, stored at `x[j * stride]`: back-substitute it, then
     /// shift it to zero mean (the mean pressure is zero).
+    fn assert_all_modes(&self) {
+        assert_eq!(
+            self.kx,
+            0..self.nxh,
+            "spectral solve: this solver holds the factors of some wavenumbers only"
+        );
+    }
+
     fn zero_mode_gauge(&self, x: &mut [Complex64], stride: usize, cp: impl Fn(usize) -> f64) {
         let n = self.n;
         for j in (0..n - 1).rev() {
@@ -264,6 +294,7 @@ impl SpectralSolver {
     /// Solve in place: `data` holds r (n planes of nx·nz, x fastest) on entry and x on return.
     /// `work` must come from [`SpectralWork::new`] for the same grid.
     pub fn solve(&self, data: &mut [f64], work: &mut SpectralWork) {
+        self.assert_all_modes();
         assert_eq!(
             data.len(),
             self.n * self.nx * self.nz,
@@ -278,6 +309,7 @@ impl SpectralSolver {
 
     /// [`Self::solve`] on the calling thread alone, plane by plane (for solves run side by side).
     pub fn solve_serial(&self, data: &mut [f64], work: &mut SpectralWork) {
+        self.assert_all_modes();
         assert_eq!(
             data.len(),
             self.n * self.nx * self.nz,
@@ -349,6 +381,11 @@ impl SpectralSolver {
             "spectral solve: slabs of another grid"
         );
         let (zr, kr) = (slabs.z(me), slabs.kx(me));
+        assert!(
+            self.kx.start <= kr.start && kr.end <= self.kx.end,
+            "spectral solve: rank {me} solves wavenumbers {kr:?}, this solver holds {:?}",
+            self.kx
+        );
         let (nzl, nkl) = (zr.len(), kr.len());
         assert_eq!(
             local.len(),
@@ -438,9 +475,10 @@ impl SpectralSolver {
     /// The Thomas sweeps in y of wavenumber k_x for all k_z at once: `spec(j)` is plane j's
     /// transformed right-hand side (nz values), `x` the solution, layout [j][k_z].
     fn sweep_y<'s>(&self, kx: usize, spec: impl Fn(usize) -> &'s [Complex64], x: &mut [Complex64]) {
-        let (nz, n, modes) = (self.nz, self.n, self.nxh * self.nz);
+        let (nz, n, modes) = (self.nz, self.n, self.kx.len() * self.nz);
         let scale = 1.0 / (self.nx * nz) as f64;
-        let at = |j: usize| j * modes + kx * nz..j * modes + (kx + 1) * nz;
+        let k = kx - self.kx.start;
+        let at = |j: usize| j * modes + k * nz..j * modes + (k + 1) * nz;
         for j in 0..n {
             let (done, rest) = x.split_at_mut(j * nz);
             let below = (j > 0).then(|| &done[(j - 1) * nz..]);
