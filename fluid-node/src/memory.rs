@@ -85,9 +85,22 @@ impl MemoryEstimate {
     }
 }
 
-/// The estimate for `scene`; `None` without a [fluid] section.
+/// The estimate for `scene`; `None` without a [fluid] section. A fluid of several ranks: all
+/// of them together, each taken as rank 0 (which holds the most z-planes), see
+/// [`rank_estimate`].
 pub fn estimate(scene: &Scene) -> Option<MemoryEstimate> {
     let f = scene.fluid.as_ref()?;
+    if f.ranks > 1 {
+        let r = rank_estimate(scene)?;
+        let n = f.ranks as u64;
+        let e = r.per_rank;
+        return Some(MemoryEstimate {
+            fields: n * e.fields,
+            solver_scratch: n * e.solver_scratch,
+            markers: n * e.markers,
+            baseline: n * e.baseline,
+        });
+    }
     let markers = scene.marker_count() as u64;
     Some(MemoryEstimate {
         fields: field_bytes(f.cells, markers > 0),
@@ -163,7 +176,9 @@ pub fn spectral_solver_bytes(cells: [usize; 3], stencil: YStencil) -> u64 {
 /// - `advection_scratch` (operators.rs, `advection`): `4 · groups · plane` f64 with
 ///   `groups = threads` clamped to [1, ny − 1];
 /// - `nb` (operators.rs, `Neighbours`): `kzm`, `kzp` of nz usize;
-/// - `health_parts`: ny entries of (f64, [FieldStats; 3]), 56 bytes.
+/// - the diagnostics' partial sums by z-rows (rows.rs, at most 3 ny + 1 values a z-plane for
+///   the plane means, held twice: the own rows' and the gathered), freed after each step's
+///   diagnostics: 16 (3 ny + 1) nz bytes.
 pub fn solver_scratch_bytes(cells: [usize; 3], threads: usize) -> u64 {
     let [nx, ny, nz] = cells;
     let solvers = [
@@ -182,8 +197,85 @@ pub fn solver_scratch_bytes(cells: [usize; 3], threads: usize) -> u64 {
     let groups = threads.clamp(1, ny.saturating_sub(1).max(1)) as u64;
     let advection = F64 * 4 * groups * (nx * nz) as u64;
     let neighbours = 2 * 8 * nz as u64;
-    let health = 56 * ny as u64;
+    let health = 2 * F64 * (3 * ny as u64 + 1) * nz as u64;
     solvers + spectral_work_bytes(cells) + second + advection + neighbours + health
+}
+
+/// A fluid split in z-slabs over `fluid.ranks` ranks ([`crate::distributed`]): the split and
+/// what rank 0, the largest part, holds.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RankEstimate {
+    /// z-planes and x-wavenumbers of each rank.
+    pub planes: Vec<usize>,
+    pub wavenumbers: Vec<usize>,
+    /// Rank 0's memory: the others hold as much or less.
+    pub per_rank: MemoryEstimate,
+    /// What rank 0 gathers for a checkpoint, on top: the whole state (u, p, C^{n-1}).
+    pub gathered_state: u64,
+}
+
+/// The per-rank estimate of a scene's fluid on `fluid.ranks` ranks (None without a fluid, or
+/// on a rank count the grid cannot take). Read off the code, with `z` rank 0's planes and
+/// `k` its wavenumbers, rows with halos `z + 4`:
+///
+/// - fields (slab_step.rs, `SlabFluid`): 4 velocities and 4 centred fields on the rows with
+///   halos, as [`field_bytes`]; with markers the spread force twice (distributed.rs,
+///   `SlabPart`: with halos, and its own rows);
+/// - solvers: the three spectral solvers' factors of its k wavenumbers
+///   ([`SpectralSolver::for_modes`](crate::spectral::SpectralSolver::for_modes)) and plans,
+///   and the buffers of one split solve (`solve_slabs`: the rows' spectra, the all-to-all's
+///   send and receive, the z-lines and the solution: five of n · max(z · nxh, nz · k)
+///   complex values at once at most); the advection's fluxes on its rows;
+/// - markers: the marker arrays (rank 0 the component's, every rank the broadcast ones);
+/// - baseline: as one process's (the MPI library's own memory is not counted).
+pub fn rank_estimate(scene: &Scene) -> Option<RankEstimate> {
+    let f = scene.fluid.as_ref()?;
+    let g = crate::Grid::new(f.cells, f.size).ok()?;
+    let slabs = crate::slab::Slabs::new(&g, f.ranks).ok()?;
+    slabs.check_halo(crate::slab_step::HALO).ok()?;
+    let [nx, ny, nz] = f.cells;
+    let (z, k) = (slabs.z(0).len(), slabs.kx(0).len());
+    let rows = (z + 2 * crate::slab_step::HALO) as u64;
+    let markers = scene.marker_count() as u64;
+    let with = markers > 0;
+    let (nxu, nyu) = (nx as u64, ny as u64);
+    let velocity = nxu * rows * (3 * nyu + 1);
+    let fields = F64 * (4 * velocity + 4 * nxu * rows * nyu)
+        + if with {
+            F64 * (velocity + nxu * z as u64 * (3 * nyu + 1))
+        } else {
+            0
+        };
+    let nxh = (nx / 2 + 1) as u64;
+    let factors = [
+        YStencil::DirichletCentre,
+        YStencil::DirichletFace,
+        YStencil::NeumannCentre,
+    ]
+    .iter()
+    .map(|s| {
+        let n = s.unknowns(ny) as u64;
+        F64 * (2 * n * k as u64 * nz as u64 + n + nxh + nz as u64) + fft_plan_bytes(nx, nz)
+    })
+    .sum::<u64>();
+    let solve = 5 * COMPLEX * nyu * (z as u64 * nxh).max((nz * k) as u64);
+    let groups = f.threads.clamp(1, ny.saturating_sub(1).max(1)) as u64;
+    let advection = F64 * 4 * groups * nxu * rows;
+    let per_rank = MemoryEstimate {
+        fields,
+        solver_scratch: factors + solve + advection,
+        markers: markers * (MARKER_BYTES + 7 * F64),
+        baseline: PROCESS_BASE
+            + THREAD_STACK * f.threads.max(1) as u64
+            + if with { 3 * PORT_BASE } else { 0 },
+    };
+    let plane = (nx * nz) as u64;
+    Some(RankEstimate {
+        planes: (0..f.ranks).map(|r| slabs.z(r).len()).collect(),
+        wavenumbers: (0..f.ranks).map(|r| slabs.kx(r).len()).collect(),
+        per_rank,
+        gathered_state: F64 * plane * (2 * (3 * nyu + 1) + nyu),
+    })
 }
 
 #[cfg(test)]
@@ -319,5 +411,38 @@ mod tests {
         .map(|&s| spectral_solver_bytes(cells, s))
         .sum();
         assert!(solvers >= factors && solvers < factors + factors / 50);
+    }
+
+    fn on_ranks(ranks: usize, filaments: Option<usize>) -> Scene {
+        let mut s = scene([32, 32, 32], 1, filaments);
+        s.fluid.as_mut().unwrap().ranks = ranks;
+        s
+    }
+
+    #[test]
+    fn a_rank_holds_its_slab_with_halos_and_its_share_of_the_factors() {
+        // 32 z-planes on 2 ranks: 16 each, 20 rows with the halos; 17 x-wavenumbers, 9 and 8.
+        let r = rank_estimate(&on_ranks(2, Some(1))).unwrap();
+        assert_eq!(
+            (r.planes.clone(), r.wavenumbers.clone()),
+            (vec![16, 16], vec![9, 8])
+        );
+        let velocity = 32 * 20 * 97;
+        let by_hand = 8 * (4 * velocity + 4 * 32 * 20 * 32) + 8 * (velocity + 32 * 16 * 97);
+        assert_eq!(r.per_rank.fields, by_hand);
+        // Without markers, no force fields.
+        let bare = rank_estimate(&on_ranks(2, None)).unwrap();
+        assert_eq!(bare.per_rank.fields, 8 * (4 * velocity + 4 * 32 * 20 * 32));
+        // The gathered state: u, C^{n-1} (97 planes each) and p (32), whole.
+        assert_eq!(r.gathered_state, 8 * 32 * 32 * (2 * 97 + 32));
+        // More ranks, less each: the slab and the factors shrink with the count.
+        let four = rank_estimate(&on_ranks(4, Some(1))).unwrap();
+        assert!(four.per_rank.fields < r.per_rank.fields);
+        assert!(four.per_rank.solver_scratch < r.per_rank.solver_scratch);
+        // All ranks together, as `estimate` counts them for one machine.
+        let all = estimate(&on_ranks(2, Some(1))).unwrap();
+        assert_eq!(all.fields, 2 * r.per_rank.fields);
+        // A count the grid cannot take has no estimate.
+        assert!(rank_estimate(&on_ranks(17, None)).is_none());
     }
 }

@@ -101,6 +101,37 @@ fn the_fluid_on_two_and_three_thread_ranks_records_what_the_serial_fluid_records
     }
 }
 
+#[test]
+fn check_states_the_split_and_what_a_rank_holds_and_refuses_a_count_the_grid_cannot_take() {
+    let d = dir("check");
+    let o = tests::binary("cosim")
+        .args(["check", scene(&d, 3).to_str().unwrap()])
+        .output()
+        .unwrap();
+    let said = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{said}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    // 32 z-planes and 17 x-wavenumbers over 3 ranks: 11, 11, 10 and 6, 6, 5.
+    assert!(
+        said.contains("fluid ranks: 3 (mpirun -np 3")
+            && said.contains("z-slabs of 11, 11, 10 planes, x-wavenumbers 6, 6, 5"),
+        "{said}"
+    );
+    let o = tests::binary("cosim")
+        .args(["check", scene(&d, 17).to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(
+        err.contains("fluid.ranks = 17") && err.contains("1 … 16"),
+        "{err}"
+    );
+}
+
 #[cfg(feature = "mpi")]
 #[test]
 fn the_fluid_on_two_and_three_mpi_ranks_records_what_the_serial_fluid_records() {

@@ -80,6 +80,39 @@ fn plan(
             "  fluid: Navier–Stokes, {} × {} × {} cells ({cells}) on {:?}, Re = {}, γ̇ = {}",
             f.cells[0], f.cells[1], f.cells[2], f.size, f.reynolds, f.shear_rate
         )?;
+        if let Some(r) = (f.ranks > 1)
+            .then(|| fluid_node::memory::rank_estimate(s))
+            .flatten()
+        {
+            let list = |v: &[usize]| {
+                v.iter()
+                    .map(|n| n.to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            };
+            let launcher = f
+                .launcher
+                .command(f.ranks, &f.launcher_args, "fluid-node")
+                .join(" ");
+            writeln!(
+                out,
+                "  fluid ranks: {} ({launcher}): z-slabs of {} planes, x-wavenumbers {} in the \
+                 solves; rank 0 holds ≈ {:.1} MB, and {:.1} MB more while it gathers a \
+                 checkpoint's state; every record is the serial run's",
+                f.ranks,
+                list(&r.planes),
+                list(&r.wavenumbers),
+                r.per_rank.total() as f64 / 1e6,
+                r.gathered_state as f64 / 1e6
+            )?;
+            if let Err(why) = crate::spawn::Program::for_node(s, path, "fluid").check() {
+                writeln!(
+                    out,
+                    "  warning: {why}: cosim run cannot start the ranks (--transport \
+                     in-process runs them as threads)"
+                )?;
+            }
+        }
     }
     if let Some(f) = &s.filaments {
         writeln!(

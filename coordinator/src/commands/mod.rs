@@ -75,11 +75,11 @@ pub fn load(path: &Path) -> Result<Scene, SceneError> {
     if let Some(why) = crate::limits::refusal(&scene) {
         return Err(err(why));
     }
-    for node in ["fluid", "filaments"] {
-        crate::spawn::Program::for_node(&scene, path, node)
-            .check()
-            .map_err(err)?;
-    }
+    // The fluid's launcher is checked where processes start (cosim run): the in-process
+    // transport runs the ranks as threads without it.
+    crate::spawn::Program::for_node(&scene, path, "filaments")
+        .check()
+        .map_err(err)?;
     if scene.filaments.as_ref().is_some_and(|f| f.fmu.is_some()) {
         let dir = path.parent().unwrap_or(Path::new("."));
         fmu_node::component::inspect(&scene, dir).map_err(err)?;

@@ -634,6 +634,10 @@ impl Launch<'_> {
                 handles.push(Box::new(Attached(n.to_string())));
                 continue;
             }
+            program.check().map_err(|why| RunCommandError::Start {
+                node: n.to_string(),
+                why,
+            })?;
             let p = ProcessNode::spawn(
                 &program,
                 n,
