@@ -111,6 +111,79 @@ impl Communicator for Serial {
     }
 }
 
+/// The operations of a [`Communicator`], as [`Timed`] names them.
+pub const OPERATIONS: [&str; 7] = [
+    "alltoallv",
+    "sendrecv",
+    "allgatherv",
+    "gatherv",
+    "scatterv",
+    "bcast",
+    "max",
+];
+
+/// A communicator that adds up the wall-clock seconds each kind of operation takes on this
+/// rank, waiting for the others included (for benchmarks: the communication share of a step).
+pub struct Timed<'a> {
+    inner: &'a dyn Communicator,
+    seconds: Mutex<[f64; 7]>,
+}
+
+impl<'a> Timed<'a> {
+    pub fn new(inner: &'a dyn Communicator) -> Timed<'a> {
+        Timed {
+            inner,
+            seconds: Mutex::new([0.0; 7]),
+        }
+    }
+
+    /// Seconds so far of each of [`OPERATIONS`], in that order.
+    pub fn seconds(&self) -> [f64; 7] {
+        *self.seconds.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    pub fn reset(&self) {
+        *self.seconds.lock().unwrap_or_else(|e| e.into_inner()) = [0.0; 7];
+    }
+
+    fn timed<R>(&self, op: usize, f: impl FnOnce() -> R) -> R {
+        let t0 = std::time::Instant::now();
+        let r = f();
+        self.seconds.lock().unwrap_or_else(|e| e.into_inner())[op] += t0.elapsed().as_secs_f64();
+        r
+    }
+}
+
+impl Communicator for Timed<'_> {
+    fn rank(&self) -> usize {
+        self.inner.rank()
+    }
+    fn size(&self) -> usize {
+        self.inner.size()
+    }
+    fn alltoallv(&self, send: &[f64], send_counts: &[usize], recv_counts: &[usize]) -> Vec<f64> {
+        self.timed(0, || self.inner.alltoallv(send, send_counts, recv_counts))
+    }
+    fn sendrecv(&self, send: &[f64], dest: usize, source: usize, count: usize) -> Vec<f64> {
+        self.timed(1, || self.inner.sendrecv(send, dest, source, count))
+    }
+    fn allgatherv(&self, send: &[f64], counts: &[usize]) -> Vec<f64> {
+        self.timed(2, || self.inner.allgatherv(send, counts))
+    }
+    fn gatherv(&self, send: &[f64], counts: &[usize], root: usize) -> Vec<f64> {
+        self.timed(3, || self.inner.gatherv(send, counts, root))
+    }
+    fn scatterv(&self, send: &[f64], counts: &[usize], root: usize) -> Vec<f64> {
+        self.timed(4, || self.inner.scatterv(send, counts, root))
+    }
+    fn bcast(&self, data: &mut [f64], root: usize) {
+        self.timed(5, || self.inner.bcast(data, root))
+    }
+    fn max(&self, x: f64) -> f64 {
+        self.timed(6, || self.inner.max(x))
+    }
+}
+
 /// The panic of a rank stopped because another rank left (that rank's own panic is the one
 /// to tell).
 struct OtherRankLeft;
@@ -570,6 +643,23 @@ mod tests {
         }
         assert_eq!(Serial.gatherv(&[1.0, 2.0], &[2], 0), vec![1.0, 2.0]);
         assert_eq!(Serial.scatterv(&[1.0, 2.0], &[2], 0), vec![1.0, 2.0]);
+    }
+
+    #[test]
+    fn timed_passes_every_operation_through_and_counts_its_own() {
+        let got = Threads::run(2, |c| {
+            let t = Timed::new(c);
+            let a = t.allgatherv(&[t.rank() as f64], &[1, 1]);
+            let mut b = [t.rank() as f64];
+            t.bcast(&mut b, 1);
+            let s = t.seconds();
+            (a, b, s)
+        });
+        for (a, b, s) in got {
+            assert_eq!((a, b), (vec![0.0, 1.0], [1.0]));
+            assert!(s[2] > 0.0 && s[5] > 0.0, "{s:?}");
+            assert_eq!((s[0], s[1], s[3], s[4], s[6]), (0.0, 0.0, 0.0, 0.0, 0.0));
+        }
     }
 
     #[test]

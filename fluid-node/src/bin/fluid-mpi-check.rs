@@ -5,6 +5,11 @@
 //! against the field's periodic rows, and the other operations of the communicator against
 //! what they must deliver. Exit status 0 when every
 //! rank agrees, 1 naming the first difference otherwise.
+//!
+//! `mpirun -np N fluid-mpi-check bench NX NY NZ MARKERS STEPS`: the coupled fluid's step on N
+//! ranks (rank 0 drives, the others follow, as in the node): spreading M random markers'
+//! forces, the step, the interpolation; rank 0 prints the seconds a step of each part and the
+//! share of each communication operation (its waits for the other ranks included).
 
 use fluid_node::comm::{Communicator, Mpi};
 use fluid_node::operators::YStencil;
@@ -119,7 +124,128 @@ fn check(comm: &Mpi) -> Result<usize, String> {
     first.map_or(Ok(checked), Err)
 }
 
+/// The coupled step on the ranks of `comm`, timed (see the module's doc).
+fn bench(comm: &Mpi, cells: [usize; 3], markers: usize, steps: usize) -> Result<(), String> {
+    use fluid_node::comm::{Timed, OPERATIONS};
+    use fluid_node::component::{FluidBackend, FluidStart};
+    use fluid_node::distributed::{follow, SlabDriver, SlabPart};
+    let h = 1.0 / 16.0;
+    let grid = Grid::new(cells, cells.map(|n| n as f64 * h)).map_err(|e| e.to_string())?;
+    let params = fluid_node::FluidParams::new(10.0, 2e-3, fluid_node::Walls::couette(1.0, grid.ly));
+    let start = FluidStart {
+        grid,
+        params,
+        wall: fluid_node::ibm::kernel::WallStencil::Renormalised,
+        planes: Some(
+            (0..cells[1])
+                .map(|j| [(j as f64 + 0.5) * h - 0.5 * grid.ly, 0.0])
+                .collect(),
+        ),
+    };
+    let timed = Timed::new(comm);
+    let part = SlabPart::new(&timed, &start).map_err(|e| e.to_string())?;
+    if comm.rank() != 0 {
+        follow(part);
+        return Ok(());
+    }
+    let mut fluid = SlabDriver::new(part);
+    let u = rhs(4 * markers, 9);
+    let x: Vec<[f64; 3]> = u
+        .chunks_exact(4)
+        .take(markers)
+        .map(|c| {
+            [
+                (c[0] + 1.0) * 0.5 * grid.lx,
+                h + (c[1] + 1.0) * 0.5 * (grid.ly - 2.0 * h),
+                (c[2] + 1.0) * 0.5 * grid.lz,
+            ]
+        })
+        .collect();
+    let w = vec![h * h * h; markers];
+    let f: Vec<[f64; 3]> = u
+        .chunks_exact(4)
+        .map(|c| [c[3], 0.1 * c[0], 0.1 * c[1]])
+        .collect();
+    let mut v = vec![[0.0; 3]; markers];
+    let mut parts = [0.0; 3];
+    let mut t = std::time::Instant::now();
+    for k in 0..steps + 2 {
+        if k == 2 {
+            // Two steps of warm-up (the first has no AB2 history).
+            timed.reset();
+            parts = [0.0; 3];
+            t = std::time::Instant::now();
+        }
+        let t0 = std::time::Instant::now();
+        fluid.spread(&x, &w, &f);
+        let t1 = std::time::Instant::now();
+        fluid.step(true);
+        let t2 = std::time::Instant::now();
+        fluid.interpolate(&x, &mut v);
+        let t3 = std::time::Instant::now();
+        for (p, (a, b)) in parts.iter_mut().zip([(t0, t1), (t1, t2), (t2, t3)]) {
+            *p += (b - a).as_secs_f64();
+        }
+    }
+    let total = t.elapsed().as_secs_f64() / steps as f64;
+    let per = |s: f64| s / steps as f64;
+    println!(
+        "fluid-mpi-check bench: {} ranks, {} × {} × {} cells, {markers} markers, {steps} steps \
+         ({} threads a rank)",
+        comm.size(),
+        cells[0],
+        cells[1],
+        cells[2],
+        rayon::current_num_threads()
+    );
+    println!(
+        "  step {:.4} s: spread {:.4} s, fluid {:.4} s, interpolate {:.4} s",
+        total,
+        per(parts[0]),
+        per(parts[1]),
+        per(parts[2])
+    );
+    let secs = timed.seconds();
+    let comm_total: f64 = secs.iter().sum();
+    println!(
+        "  communication {:.4} s a step ({:.1} % of it), rank 0's waits included:",
+        per(comm_total),
+        100.0 * per(comm_total) / total
+    );
+    for (name, s) in OPERATIONS.iter().zip(secs) {
+        if s > 0.0 {
+            println!(
+                "    {name:<10} {:.5} s ({:.1} %)",
+                per(s),
+                100.0 * per(s) / total
+            );
+        }
+    }
+    drop(fluid);
+    Ok(())
+}
+
 fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().collect();
+    if args.get(1).map(String::as_str) == Some("bench") {
+        let n = |k: usize, d: usize| args.get(k).and_then(|a| a.parse().ok()).unwrap_or(d);
+        let mpi = match ferrompi::Mpi::init_thread(ferrompi::ThreadLevel::Serialized) {
+            Ok(m) => m,
+            Err(e) => {
+                eprintln!("fluid-mpi-check: MPI did not start: {e}");
+                return ExitCode::from(3);
+            }
+        };
+        let comm = Mpi::world(&mpi);
+        let cells = [n(2, 80), n(3, 128), n(4, 80)];
+        return match bench(&comm, cells, n(5, 40_000), n(6, 10)) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("fluid-mpi-check bench: {e}");
+                ExitCode::FAILURE
+            }
+        };
+    }
     let mpi = match ferrompi::Mpi::init() {
         Ok(m) => m,
         Err(e) => {
