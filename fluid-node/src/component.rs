@@ -154,9 +154,7 @@ impl FluidBackend for SerialFluid {
         force_totals(&Rows::serial(&self.whole, grid.nx), &grid, &self.force)
     }
     fn step(&mut self, forced: bool) -> (Health, Fluctuations, f64) {
-        let health = self.solver.step(forced.then_some(&self.force));
-        let (f, du) = self.solver.fluctuations_and_inner_difference();
-        (health, f, du)
+        self.solver.step_measured(forced.then_some(&self.force))
     }
     fn step_count(&self) -> u64 {
         self.solver.step_count()

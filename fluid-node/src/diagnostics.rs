@@ -1,15 +1,35 @@
 //! The fluid's diagnostics (health, wall shear, fluctuations) by rows ([`crate::rows`]): one
 //! code for the serial solver and the slabs, so that both report the same bits.
 
-use crate::field::{FieldStats, Velocity};
+use crate::field::Velocity;
 use crate::grid::{Component, Grid};
 use crate::operators::{divergence_row, Neighbours};
 use crate::rows::{totals, Rows};
 use crate::timestepper::{Fluctuations, FluidParams, Health, NonFinite, WallShear};
 
-/// Per z-plane: Σu², Σv², Σw², max|u|, max|v|, max|w|, max|D u|, then Σu and Σw on the
-/// y-planes 0, 1, ny − 2 and ny − 1 (the wall stencils').
-const HEALTH_VALUES: usize = 15;
+/// The sums, sums of squares and largest magnitude of a row, with eight independent lanes
+/// (the order of the additions is fixed by the row's length alone).
+fn row_stats(p: &[f64]) -> [f64; 3] {
+    let (mut sum, mut sq, mut m) = ([0.0_f64; 8], [0.0_f64; 8], [0.0_f64; 8]);
+    let mut chunks = p.chunks_exact(8);
+    for c in &mut chunks {
+        for l in 0..8 {
+            sum[l] += c[l];
+            sq[l] += c[l] * c[l];
+            m[l] = if c[l].abs() > m[l] { c[l].abs() } else { m[l] };
+        }
+    }
+    for (l, &x) in chunks.remainder().iter().enumerate() {
+        sum[l] += x;
+        sq[l] += x * x;
+        m[l] = if x.abs() > m[l] { x.abs() } else { m[l] };
+    }
+    [
+        sum.iter().sum(),
+        sq.iter().sum(),
+        m.iter().cloned().fold(0.0, f64::max),
+    ]
+}
 
 /// What the diagnostics read: the whole grid, and the stored one with its neighbours (a slab's
 /// rows with halos, or the whole grid).
@@ -21,18 +41,35 @@ pub(crate) struct Measured<'a> {
     pub vel: &'a Velocity,
 }
 
+/// The first pass's sums over the grid: Σu², Σv², Σw² and the largest |u|, |v|, |w| and |D u|
+/// (over the rows), and the sum of each y-plane of u (ny planes), v (ny + 1) and w (ny).
+struct FirstPass {
+    squares: [f64; 3],
+    maxes: [f64; 4],
+    planes: Vec<f64>,
+}
+
 impl Measured<'_> {
-    pub fn health(&self, params: &FluidParams, time: f64, step: u64) -> Health {
+    /// One pass over the rows: per z-plane, Σ, Σ² and max of every row of u, v, w and max |D u|.
+    fn first_pass(&self) -> FirstPass {
         let (g, rows, vel) = (self.grid, &self.rows, self.vel);
         let ny = g.ny;
-        let wall_planes = [0, 1, ny - 2, ny - 1];
-        let all = rows.gather(HEALTH_VALUES, |k, out| {
+        let n = 7 + 3 * ny + 1;
+        let all = rows.gather(n, |k, out| {
             let lk = rows.local(k);
-            let mut stats = [FieldStats::default(); 3];
+            let (head, sums) = out.split_at_mut(7);
+            let mut at = 0;
             for (c, f) in [&vel.u, &vel.v, &vel.w].into_iter().enumerate() {
+                let (mut sq, mut m) = (0.0, 0.0_f64);
                 for j in 0..f.planes {
-                    stats[c] = stats[c].merge(&FieldStats::of(rows.row(f, j, k)));
+                    let [s, q, x] = row_stats(rows.row(f, j, k));
+                    sums[at] = s;
+                    at += 1;
+                    sq += q;
+                    m = m.max(x);
                 }
+                head[c] = sq;
+                head[3 + c] = m;
             }
             let mut max_div = 0.0_f64;
             for j in 0..ny {
@@ -40,33 +77,49 @@ impl Measured<'_> {
                     max_div = if d.abs() > max_div { d.abs() } else { max_div }
                 });
             }
-            for c in 0..3 {
-                out[c] = stats[c].sum_squares;
-                out[3 + c] = stats[c].max_abs;
-            }
-            out[6] = max_div;
-            for (q, &j) in wall_planes.iter().enumerate() {
-                out[7 + q] = rows.row(&vel.u, j, k).iter().sum();
-                out[11 + q] = rows.row(&vel.w, j, k).iter().sum();
-            }
+            head[6] = max_div;
         });
-        let max_of = |q: usize| {
-            all.chunks_exact(HEALTH_VALUES)
-                .map(|r| r[q])
-                .fold(0.0, f64::max)
-        };
-        let s = totals(&all, HEALTH_VALUES);
-        let maxes = [max_of(3), max_of(4), max_of(5)];
-        let max_div = max_of(6);
-        let umax = maxes.iter().cloned().fold(0.0, f64::max);
-        let cfl = params.dt * (maxes[0] / g.dx() + maxes[1] / g.dy() + maxes[2] / g.dz());
-        let sum_sq = s[0] + s[1] + s[2];
+        let max_of = |q: usize| all.chunks_exact(n).map(|r| r[q]).fold(0.0, f64::max);
+        let s = totals(&all, n);
+        FirstPass {
+            squares: [s[0], s[1], s[2]],
+            maxes: [max_of(3), max_of(4), max_of(5), max_of(6)],
+            planes: s[7..].to_vec(),
+        }
+    }
+
+    pub fn health(&self, params: &FluidParams, time: f64, step: u64) -> Health {
+        self.health_of(&self.first_pass(), params, time, step)
+    }
+
+    /// The health, the fluctuations and the inner velocity difference, in two passes.
+    pub fn measure(
+        &self,
+        params: &FluidParams,
+        time: f64,
+        step: u64,
+    ) -> (Health, Fluctuations, f64) {
+        let first = self.first_pass();
+        let (f, du) = self.fluctuations_of(&first);
+        (self.health_of(&first, params, time, step), f, du)
+    }
+
+    fn health_of(&self, first: &FirstPass, params: &FluidParams, time: f64, step: u64) -> Health {
+        let g = self.grid;
+        let ny = g.ny;
+        let [mu, mv, mw, max_div] = first.maxes;
+        let umax = [mu, mv, mw].into_iter().fold(0.0, f64::max);
+        let cfl = params.dt * (mu / g.dx() + mv / g.dy() + mw / g.dz());
+        let sum_sq = first.squares.iter().sum::<f64>();
         // A NaN or an infinity anywhere makes the sum of squares non-finite.
         let non_finite = if sum_sq.is_finite() {
             None
         } else {
             Some(self.non_finite())
         };
+        // Σu and Σw on the y-planes the wall stencils read: 0, 1, ny − 2, ny − 1.
+        let (pu, pw) = (&first.planes[..ny], &first.planes[2 * ny + 1..]);
+        let wall = |p: &[f64]| [p[0], p[1], p[ny - 2], p[ny - 1]];
         Health {
             step,
             time,
@@ -78,7 +131,7 @@ impl Measured<'_> {
             },
             cfl,
             kinetic_energy: 0.5 * g.cell_volume() * sum_sq,
-            wall_shear: wall_shear(g, params, time, [&s[7..11], &s[11..15]]),
+            wall_shear: wall_shear(g, params, time, [&wall(pu), &wall(pw)]),
             non_finite,
         }
     }
@@ -157,21 +210,15 @@ impl Measured<'_> {
     /// ([`crate::FluidSolver::fluctuations`]), and ⟨u⟩ of the last row of cell centres less
     /// that of the first.
     pub fn fluctuations(&self) -> (Fluctuations, f64) {
+        self.fluctuations_of(&self.first_pass())
+    }
+
+    /// The second pass: the variances about the plane means of the first.
+    fn fluctuations_of(&self, first: &FirstPass) -> (Fluctuations, f64) {
         let (g, rows, vel) = (self.grid, &self.rows, self.vel);
         let (nx, ny) = (g.nx, g.ny);
         let plane = g.plane() as f64;
-        // The plane means of u (ny planes), v (ny + 1) and w (ny), by rows.
-        let n1 = 3 * ny + 1;
-        let s = rows.sums(n1, |k, out| {
-            let (ou, rest) = out.split_at_mut(ny);
-            let (ov, ow) = rest.split_at_mut(ny + 1);
-            for (f, o) in [(&vel.u, ou), (&vel.v, ov), (&vel.w, ow)] {
-                for (j, o) in o.iter_mut().enumerate() {
-                    *o = rows.row(f, j, k).iter().sum();
-                }
-            }
-        });
-        let means: Vec<f64> = s.iter().map(|x| x / plane).collect();
+        let means: Vec<f64> = first.planes.iter().map(|x| x / plane).collect();
         let (mu, rest) = means.split_at(ny);
         let (mv, mw) = rest.split_at(ny + 1);
         let s = rows.sums(4, |k, out| {

@@ -133,8 +133,7 @@ impl<'c> SlabPart<'c> {
             Command::Step => {
                 let force = (args[0] != 0.0).then_some(&self.force);
                 self.fluid.step(self.comm, force);
-                let health = self.fluid.health(self.comm);
-                let (f, du) = self.fluid.fluctuations_and_inner_difference(self.comm);
+                let (health, f, du) = self.fluid.measure(self.comm);
                 Reply::Stepped(health, f, du)
             }
             Command::Undo => {

@@ -230,6 +230,12 @@ impl SlabFluid {
             .health(&self.params, self.time, self.step)
     }
 
+    /// [`crate::FluidSolver::step_measured`]'s diagnostics, collective.
+    pub fn measure(&self, comm: &dyn Communicator) -> (Health, Fluctuations, f64) {
+        self.measured(comm)
+            .measure(&self.params, self.time, self.step)
+    }
+
     /// [`crate::FluidSolver::fluctuations_and_inner_difference`], collective.
     pub fn fluctuations_and_inner_difference(
         &self,

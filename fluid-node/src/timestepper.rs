@@ -299,6 +299,25 @@ impl FluidSolver {
     /// Advance from t^n to t^{n+1} with the explicit body force `force` (at the velocity
     /// locations; v on the wall planes is ignored), and report the health of u^{n+1}.
     pub fn step(&mut self, force: Option<&Velocity>) -> Health {
+        self.advance(force);
+        self.health()
+    }
+
+    /// [`Self::step`], with the fluctuations and the inner velocity difference of u^{n+1}
+    /// too ([`Self::fluctuations_and_inner_difference`]), in two passes over the fields.
+    pub fn step_measured(&mut self, force: Option<&Velocity>) -> (Health, Fluctuations, f64) {
+        self.advance(force);
+        self.diagnostics()
+    }
+
+    /// The health, fluctuations and inner velocity difference of the current velocity, in two
+    /// passes (what [`Self::health`] and [`Self::fluctuations_and_inner_difference`] give, for
+    /// the cost of three).
+    pub fn diagnostics(&self) -> (Health, Fluctuations, f64) {
+        self.measured().measure(&self.params, self.time, self.step)
+    }
+
+    fn advance(&mut self, force: Option<&Velocity>) {
         let g = self.grid;
         let FluidParams { reynolds, dt, .. } = self.params;
         let a = dt / (2.0 * reynolds);
@@ -411,7 +430,6 @@ impl FluidSolver {
         self.has_old = true;
         self.time = t1;
         self.step += 1;
-        self.health()
     }
 
     /// The diagnostics' view of the fluid: the whole grid as one slab.

@@ -145,6 +145,9 @@ fn bench_breakdown(reps: usize) {
         time("fluctuations", &mut || {
             std::hint::black_box(s.fluctuations_and_inner_difference());
         });
+        time("both, as a step's (two passes)", &mut || {
+            std::hint::black_box(s.diagnostics());
+        });
     });
 }
 
