@@ -3,10 +3,11 @@
 //! ([`FluidBackend`]) broadcasts a command and its arguments (markers, forces, a state), then
 //! every rank does its part of it; the other ranks wait in [`follow`] for the next command.
 //!
-//! Markers: rank 0 broadcasts every marker's position, weight and force; each rank spreads
-//! into its own cells ([`crate::ibm::spread_slab`]) and interpolates the markers whose z-cell is
-//! its own ([`crate::ibm::interpolate_slab`], from its 2-row halo), and rank 0 gathers the
-//! velocities (gathered there; states and snapshots too). Sums are by rows ([`crate::rows`]), so every value the component reports is
+//! Markers: rank 0 scatters to each rank, in marker order, the position, weight and force of
+//! every marker within 2 z-cells of its rows, and the rank spreads them into its own cells
+//! ([`crate::ibm::spread_slab`]); it scatters the positions of the markers in each rank's
+//! z-cells, which the rank interpolates from its 2-row halo
+//! ([`crate::ibm::interpolate_slab`]), and gathers the velocities (gathered there; states and snapshots too). Sums are by rows ([`crate::rows`]), so every value the component reports is
 //! the serial node's, bit for bit, on any number of ranks.
 
 use crate::comm::Communicator;
@@ -58,6 +59,8 @@ pub struct SlabPart<'c> {
     /// step reads it).
     force_own: Velocity,
     force: Velocity,
+    /// Rank 0: what a command scatters (each rank's markers, one rank after another).
+    outbox: Vec<f64>,
 }
 
 impl<'c> SlabPart<'c> {
@@ -79,6 +82,7 @@ impl<'c> SlabPart<'c> {
             comm,
             fluid,
             wall: start.wall,
+            outbox: Vec::new(),
         })
     }
 
@@ -123,12 +127,22 @@ impl<'c> SlabPart<'c> {
                     .expect("rank 0 checked the time step");
                 Reply::None
             }
-            Command::Interpolate => Reply::Velocities(self.interpolate(&positions(args))),
+            // The markers: `args` holds each rank's count, the values come by a scatter.
+            Command::Interpolate => {
+                let counts = counts_of(args);
+                let mine = self.comm.scatterv(&self.outbox, &counts, 0);
+                let out = self.interpolate(&positions(&mine));
+                Reply::Gathered(self.comm.gatherv(out.as_flattened(), &counts, 0))
+            }
             Command::Spread => {
-                let m = args.len() / 7;
-                let (x, rest) = args.split_at(3 * m);
-                let (w, f) = rest.split_at(m);
-                Reply::Totals(self.spread(&positions(x), w, &positions(f)))
+                let mine = self.comm.scatterv(&self.outbox, &counts_of(args), 0);
+                let (mut x, mut w, mut f) = (vec![], vec![], vec![]);
+                for m in mine.chunks_exact(7) {
+                    x.push([m[0], m[1], m[2]]);
+                    w.push(m[3]);
+                    f.push([m[4], m[5], m[6]]);
+                }
+                Reply::Totals(self.spread(&x, &w, &f))
             }
             Command::Step => {
                 let force = (args[0] != 0.0).then_some(&self.force);
@@ -157,54 +171,20 @@ impl<'c> SlabPart<'c> {
         }
     }
 
-    /// The velocity at every marker: each rank interpolates those in its z-cells, and all are
-    /// gathered in rank order (then put in marker order).
+    /// The velocity at this rank's markers (those in its z-cells), from its halo.
     fn interpolate(&self, x: &[[f64; 3]]) -> Vec<[f64; 3]> {
-        let g = self.grid();
-        let slabs = self.fluid.slabs();
-        let owner: Vec<usize> = x.iter().map(|p| owner(&g, slabs, p)).collect();
-        let rank = self.comm.rank();
-        let mine: Vec<[f64; 3]> = x
-            .iter()
-            .zip(&owner)
-            .filter(|(_, &o)| o == rank)
-            .map(|(p, _)| *p)
-            .collect();
-        let mut out = vec![[0.0; 3]; mine.len()];
-        let z = slabs.z(rank);
+        let mut out = vec![[0.0; 3]; x.len()];
+        let z = self.fluid.slabs().z(self.comm.rank());
         interpolate_slab(
-            &g,
+            &self.grid(),
             self.wall,
             z,
             HALO,
             self.fluid.velocity(),
-            &mine,
+            x,
             &mut out,
         );
-        let counts: Vec<usize> = (0..slabs.ranks())
-            .map(|r| 3 * owner.iter().filter(|&&o| o == r).count())
-            .collect();
-        let all = self.comm.gatherv(out.as_flattened(), &counts, 0);
-        if rank != 0 {
-            return Vec::new();
-        }
-        // Rank r's values start after those of the ranks before it, in marker order.
-        let mut next: Vec<usize> = counts
-            .iter()
-            .scan(0, |at, c| {
-                let start = *at;
-                *at += c;
-                Some(start)
-            })
-            .collect();
-        owner
-            .iter()
-            .map(|&o| {
-                let at = next[o];
-                next[o] += 3;
-                [all[at], all[at + 1], all[at + 2]]
-            })
-            .collect()
+        out
     }
 
     fn spread(&mut self, x: &[[f64; 3]], w: &[f64], f: &[[f64; 3]]) -> ([f64; 3], f64) {
@@ -265,6 +245,14 @@ fn owner(g: &Grid, slabs: &Slabs, x: &[f64; 3]) -> usize {
         .expect("the slabs cover every z-plane")
 }
 
+fn as_f64(counts: &[usize]) -> Vec<f64> {
+    counts.iter().map(|&c| c as f64).collect()
+}
+
+fn counts_of(args: &[f64]) -> Vec<usize> {
+    args.iter().map(|&c| c as usize).collect()
+}
+
 fn positions(flat: &[f64]) -> Vec<[f64; 3]> {
     flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
 }
@@ -272,7 +260,8 @@ fn positions(flat: &[f64]) -> Vec<[f64; 3]> {
 /// What a command gives rank 0.
 enum Reply {
     None,
-    Velocities(Vec<[f64; 3]>),
+    /// The interpolated velocities of every rank's markers, rank after rank (rank 0).
+    Gathered(Vec<f64>),
     Totals(([f64; 3], f64)),
     Stepped(Health, Fluctuations, f64),
 }
@@ -334,9 +323,33 @@ impl FluidBackend for SlabDriver<'_> {
         Ok(())
     }
     fn interpolate(&mut self, positions: &[[f64; 3]], out: &mut [[f64; 3]]) {
-        match self.command(Command::Interpolate, positions.as_flattened()) {
-            Reply::Velocities(v) => out.copy_from_slice(&v),
+        // Each rank gets the markers in its z-cells, in marker order, and rank 0 gets their
+        // velocities back in the same order.
+        let (g, slabs) = (self.part.grid(), self.part.fluid.slabs());
+        let owner: Vec<usize> = positions.iter().map(|p| owner(&g, slabs, p)).collect();
+        let ranks = slabs.ranks();
+        let mut counts = vec![0; ranks];
+        let mut packed = vec![vec![]; ranks];
+        for (p, &o) in positions.iter().zip(&owner) {
+            packed[o].extend_from_slice(p);
+            counts[o] += 3;
+        }
+        self.part.outbox = packed.concat();
+        let all = match self.command(Command::Interpolate, &as_f64(&counts)) {
+            Reply::Gathered(v) => v,
             _ => unreachable!("interpolation gives velocities"),
+        };
+        let mut next: Vec<usize> = counts
+            .iter()
+            .scan(0, |at, c| {
+                let start = *at;
+                *at += c;
+                Some(start)
+            })
+            .collect();
+        for (o, &r) in out.iter_mut().zip(&owner) {
+            *o = [all[next[r]], all[next[r] + 1], all[next[r] + 2]];
+            next[r] += 3;
         }
     }
     fn spread(
@@ -345,10 +358,26 @@ impl FluidBackend for SlabDriver<'_> {
         weights: &[f64],
         forces: &[[f64; 3]],
     ) -> ([f64; 3], f64) {
-        let mut args = positions.as_flattened().to_vec();
-        args.extend_from_slice(weights);
-        args.extend_from_slice(forces.as_flattened());
-        match self.command(Command::Spread, &args) {
+        // Each rank gets, in marker order, the markers whose stencils can reach its rows: those
+        // within 2 z-cells of them (the kernel reaches from cell k − 1 to k + 2).
+        let (g, slabs) = (self.part.grid(), self.part.fluid.slabs());
+        let ranks = slabs.ranks();
+        let mut counts = vec![0; ranks];
+        let mut packed = vec![vec![]; ranks];
+        for ((x, w), f) in positions.iter().zip(weights).zip(forces) {
+            let k = ((x[2] / g.dz()) as usize).min(g.nz - 1);
+            for (r, (c, out)) in counts.iter_mut().zip(&mut packed).enumerate() {
+                let z = slabs.z(r);
+                if (0..5).any(|d| z.contains(&((k + g.nz + d - 2) % g.nz))) {
+                    out.extend_from_slice(x);
+                    out.push(*w);
+                    out.extend_from_slice(f);
+                    *c += 7;
+                }
+            }
+        }
+        self.part.outbox = packed.concat();
+        match self.command(Command::Spread, &as_f64(&counts)) {
             Reply::Totals(t) => t,
             _ => unreachable!("spreading gives the totals"),
         }

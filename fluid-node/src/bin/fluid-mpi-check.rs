@@ -142,6 +142,23 @@ fn bench(comm: &Mpi, cells: [usize; 3], markers: usize, steps: usize) -> Result<
                 .collect(),
         ),
     };
+    // The per-message costs the cost model starts from: a send-receive round between
+    // neighbours, of one value (latency) and of 4 MiB (bandwidth), best of several.
+    let (size, rank) = (comm.size(), comm.rank());
+    let (next, prev) = ((rank + 1) % size, (rank + size - 1) % size);
+    let round = |n: usize, reps: usize| {
+        let data = vec![1.0; n];
+        let mut best = f64::INFINITY;
+        for _ in 0..reps {
+            let t0 = std::time::Instant::now();
+            std::hint::black_box(comm.sendrecv(&data, next, prev, n));
+            best = best.min(comm.max(t0.elapsed().as_secs_f64()));
+        }
+        best
+    };
+    let latency = round(1, 200);
+    let big = 1 << 19;
+    let bandwidth = (8 * big) as f64 / (round(big, 20) - latency).max(1e-9);
     let timed = Timed::new(comm);
     let part = SlabPart::new(&timed, &start).map_err(|e| e.to_string())?;
     if comm.rank() != 0 {
