@@ -216,6 +216,12 @@ fn bench(comm: &Mpi, cells: [usize; 3], markers: usize, steps: usize) -> Result<
         rayon::current_num_threads()
     );
     println!(
+        "  per message (send-receive between neighbours, best): latency {:.1} µs, bandwidth \
+         {:.2} GB/s",
+        latency * 1e6,
+        bandwidth / 1e9
+    );
+    println!(
         "  step {:.4} s: spread {:.4} s, fluid {:.4} s, interpolate {:.4} s",
         total,
         per(parts[0]),
