@@ -38,6 +38,11 @@ pub trait Communicator: Sync {
 
     /// The largest of every rank's `x` (NaN if any is NaN).
     fn max(&self, x: f64) -> f64;
+
+    /// End every rank at once, from any state (a rank that cannot go on with the others): MPI's
+    /// abort. The threads communicator's ranks stop at their next operation when one panics,
+    /// so there, and on one rank, it does nothing.
+    fn abort(&self) {}
 }
 
 /// Offsets of consecutive blocks of the given lengths.
@@ -181,6 +186,9 @@ impl Communicator for Timed<'_> {
     }
     fn max(&self, x: f64) -> f64 {
         self.timed(6, || self.inner.max(x))
+    }
+    fn abort(&self) {
+        self.inner.abort()
     }
 }
 
@@ -531,6 +539,9 @@ impl Communicator for Mpi {
         // MPI's max of a NaN is undefined: gathered, and taken in rank order as elsewhere.
         let all = self.allgatherv(&[x], &vec![1; self.size()]);
         max_of(all.into_iter())
+    }
+    fn abort(&self) {
+        self.comm.abort(1)
     }
 }
 

@@ -237,9 +237,20 @@ impl<'c> SlabPart<'c> {
     }
 }
 
+/// The z-cell of marker position `x`, z wrapped into the box as the kernel wraps it
+/// ([`crate::ibm::kernel::KernelGrid::periodic`]): markers are not wrapped by the filaments.
+fn z_cell(g: &Grid, x: &[f64; 3]) -> usize {
+    let z = if (0.0..g.lz).contains(&x[2]) {
+        x[2]
+    } else {
+        x[2].rem_euclid(g.lz)
+    };
+    ((z / g.dz()) as usize).min(g.nz - 1)
+}
+
 /// The rank whose own z-cells hold marker position `x`.
 fn owner(g: &Grid, slabs: &Slabs, x: &[f64; 3]) -> usize {
-    let k = ((x[2] / g.dz()) as usize).min(g.nz - 1);
+    let k = z_cell(g, x);
     (0..slabs.ranks())
         .find(|&r| slabs.z(r).contains(&k))
         .expect("the slabs cover every z-plane")
@@ -302,7 +313,13 @@ impl<'c> SlabDriver<'c> {
 
 impl Drop for SlabDriver<'_> {
     fn drop(&mut self) {
-        self.command(Command::Stop, &[]);
+        if std::thread::panicking() {
+            // Mid-command, the others wait in some collective other than the next command's:
+            // end the job (MPI_Abort; the threads communicator lets them go by itself).
+            self.part.comm.abort();
+        } else {
+            self.command(Command::Stop, &[]);
+        }
     }
 }
 
@@ -365,7 +382,7 @@ impl FluidBackend for SlabDriver<'_> {
         let mut counts = vec![0; ranks];
         let mut packed = vec![vec![]; ranks];
         for ((x, w), f) in positions.iter().zip(weights).zip(forces) {
-            let k = ((x[2] / g.dz()) as usize).min(g.nz - 1);
+            let k = z_cell(&g, x);
             for (r, (c, out)) in counts.iter_mut().zip(&mut packed).enumerate() {
                 let z = slabs.z(r);
                 if (0..5).any(|d| z.contains(&((k + g.nz + d - 2) % g.nz))) {

@@ -24,7 +24,8 @@ fn scene() -> Scene {
 }
 
 /// Markers across the whole box in z (the first at z = 0, one on each seam of a 2- and a
-/// 3-rank split of 10 planes), at heights within a cell of both walls too.
+/// 3-rank split of 10 planes), at heights within a cell of both walls too, two in three of
+/// them given outside the box in z (one period below or above).
 fn markers(m: usize, shift: f64) -> Vec<Marker> {
     let dz = 2.0 / 10.0;
     (0..m)
@@ -40,7 +41,9 @@ fn markers(m: usize, shift: f64) -> Vec<Marker> {
                 position: [
                     0.1 + 1.8 * k as f64 / m as f64 + 0.05 * shift,
                     0.05 + 1.9 * (k % 7) as f64 / 6.0 * (1.0 - 0.01 * shift),
-                    (z + 0.03 * shift).rem_euclid(2.0),
+                    // In the box, and one box below or above it (the filaments do not wrap
+                    // their markers; the kernel does).
+                    (z + 0.03 * shift).rem_euclid(2.0) + 2.0 * ((k % 3) as f64 - 1.0),
                 ],
                 weight: 1e-3,
             }
@@ -59,6 +62,17 @@ fn forces(m: usize, scale: f64) -> Vec<Vec3> {
 /// The bits of the velocities interpolated at `next` and of the step's diagnostics (timers
 /// apart).
 fn step<C: Component>(c: &mut Lifecycled<C>, k: u64, f: &[Vec3], next: &[Marker]) -> Vec<u64> {
+    step_of(c, k, f, next, 0.005)
+}
+
+/// [`step`] with a granted Δt of `dt`.
+fn step_of<C: Component>(
+    c: &mut Lifecycled<C>,
+    k: u64,
+    f: &[Vec3],
+    next: &[Marker],
+    dt: f64,
+) -> Vec<u64> {
     let mut v = vec![Vec3::default(); next.len()];
     let mut io = Io {
         inputs: vec![
@@ -67,7 +81,6 @@ fn step<C: Component>(c: &mut Lifecycled<C>, k: u64, f: &[Vec3], next: &[Marker]
         ],
         outputs: vec![(names::MARKER_VELOCITIES, PortSliceMut::Vec3(&mut v))],
     };
-    let dt = 0.005;
     let r = c.do_step(k, k as f64 * dt, dt, &mut io).unwrap();
     v.iter()
         .flat_map(|v| v.v.map(f64::to_bits))
@@ -81,8 +94,8 @@ fn step<C: Component>(c: &mut Lifecycled<C>, k: u64, f: &[Vec3], next: &[Marker]
 }
 
 /// What a component gives for one fixed sequence of lifecycle calls: the initial velocities,
-/// a step taken, undone and taken again (implicit coupling), a second step, the state, a
-/// snapshot, and a step after the state is set back.
+/// a step taken, undone and taken again (implicit coupling), a second step of another Δt, the
+/// state, a snapshot, and a step after the state is set back.
 fn sequence<B: FluidBackend>(component: FluidComponent<B>, m: usize) -> (Vec<Vec<u64>>, Vec<u8>) {
     let mut c = Lifecycled::new(component);
     c.enter_initialization_mode().unwrap();
@@ -99,7 +112,14 @@ fn sequence<B: FluidBackend>(component: FluidComponent<B>, m: usize) -> (Vec<Vec
     c.return_to_step_start().unwrap();
     out.push(step(&mut c, 0, &forces(m, 2.0), &markers(m, 0.7)));
     c.keep_step_start().unwrap();
-    out.push(step(&mut c, 1, &forces(m, -1.5), &markers(m, 1.1)));
+    // Another Δt than the scene's (the coordinator's to grant): the factors change on every rank.
+    out.push(step_of(
+        &mut c,
+        1,
+        &forces(m, -1.5),
+        &markers(m, 1.1),
+        0.004,
+    ));
     let state = c.get_state().unwrap();
     let snap = c.snapshot(2, 0.01, 0.005).unwrap().to_bytes();
     out.push(snap.iter().map(|&b| u64::from(b)).collect());

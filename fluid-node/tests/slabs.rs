@@ -243,7 +243,9 @@ fn interpolation_and_spreading_on_slabs_give_the_serial_bits() {
         .chunks_exact(3)
         .map(|c| [c[0], c[1], c[2]])
         .collect();
-    let bits = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(p, q)| p.to_bits() == q.to_bits());
+    let bits = |a: &[f64], b: &[f64]| {
+        a.len() == b.len() && a.iter().zip(b).all(|(p, q)| p.to_bits() == q.to_bits())
+    };
     for wall in [WallStencil::Renormalised, WallStencil::Image] {
         let mut serial_u = vec![[0.0; 3]; x.len()];
         interpolate(&g, wall, &vel, &x, &mut serial_u);
@@ -322,7 +324,9 @@ fn the_step_on_slabs_gives_the_serial_steps_bits() {
     for _ in 0..steps {
         serial.step(Some(&force));
     }
-    let bits = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(p, q)| p.to_bits() == q.to_bits());
+    let bits = |a: &[f64], b: &[f64]| {
+        a.len() == b.len() && a.iter().zip(b).all(|(p, q)| p.to_bits() == q.to_bits())
+    };
     for ranks in 1..=3 {
         let slabs = Slabs::new(&g, ranks).unwrap();
         slabs.check_halo(HALO).unwrap();

@@ -13,11 +13,15 @@ fn dir(name: &str) -> PathBuf {
     d
 }
 
-/// The quickstart scene (32³, one filament of 17 nodes), 40 steps, the fluid on `ranks` ranks.
+/// The quickstart scene (32³, one filament of 17 nodes), 40 steps, the fluid on `ranks` ranks,
+/// the filament turned to cross the periodic end of the box in z (its markers beyond it: the
+/// filaments do not wrap them) and every slab seam of 2 and 3 ranks.
 fn scene(d: &Path, ranks: usize) -> PathBuf {
     let text = std::fs::read_to_string(tests::scenes().join("quickstart.toml"))
         .unwrap()
         .replace("steps = 400", "steps = 40")
+        .replace("start = [0.5, 0.65, 1.0]", "start = [0.5, 0.65, 1.3]")
+        .replace("direction = [1.0, 0.7, 0.0]", "direction = [0.3, 0.2, 1.0]")
         .replace(
             "initial = \"couette\"",
             &format!("initial = \"couette\"\nranks = {ranks}"),

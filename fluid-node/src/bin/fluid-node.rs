@@ -85,7 +85,7 @@ mod mpi {
         let comm = Mpi::world(&mpi);
         let rank = comm.rank();
         if rank == 0 {
-            return interfaces::node::node_main(
+            let code = interfaces::node::node_main(
                 "fluid",
                 |scene| scene.fluid.as_ref().map_or(1, |f| f.threads),
                 |scene: &Scene| {
@@ -93,6 +93,12 @@ mod mpi {
                     Ok(FluidComponent::on(SlabDriver::new(part), scene))
                 },
             );
+            // A failure may come before the others were told to stop (the scene's fluid could
+            // not be built here but could there, or the transport failed): end them all.
+            if code != ExitCode::SUCCESS {
+                comm.abort();
+            }
+            return code;
         }
         // The other ranks read the same scene and follow rank 0's commands until it stops.
         let args = NodeArgs::parse();
