@@ -19,6 +19,8 @@ pub enum Program {
     Launched {
         launcher: Vec<String>,
         binary: &'static str,
+        /// Set for the launcher (Open MPI's MCA variables: [`interfaces::scene::Launcher`]).
+        env: Vec<(String, String)>,
     },
     Command {
         argv: Vec<String>,
@@ -37,6 +39,7 @@ impl Program {
                     Program::Launched {
                         launcher,
                         binary: "fluid-node",
+                        env: f.launcher.environment(f.threads),
                     }
                 }
                 None => Program::Sibling("fluid-node"),
@@ -103,7 +106,9 @@ impl Program {
     pub fn display(&self) -> String {
         match self {
             Program::Sibling(b) => b.to_string(),
-            Program::Launched { launcher, binary } => format!("{} {binary}", launcher.join(" ")),
+            Program::Launched {
+                launcher, binary, ..
+            } => format!("{} {binary}", launcher.join(" ")),
             Program::Command { argv, .. } => argv.join(" "),
         }
     }
@@ -153,9 +158,14 @@ impl ProcessNode {
                 let path = sibling(binary)?;
                 (Command::new(&path), path, built)
             }
-            Program::Launched { launcher, binary } => {
+            Program::Launched {
+                launcher,
+                binary,
+                env,
+            } => {
                 let mut c = Command::new(&launcher[0]);
                 c.args(&launcher[1..]).arg(sibling(binary)?);
+                c.envs(env.iter().map(|(k, v)| (k, v)));
                 (
                     c,
                     std::path::PathBuf::from(launcher[0].clone()),
@@ -272,9 +282,20 @@ impl NodeHandle for ProcessNode {
                 std::thread::sleep(Duration::from_millis(20));
             }
         }
+        // The launcher's ranks, found before it goes (each is in a process group of its own).
+        let ranks = if self.launched && !exited {
+            descendants(self.child.id())
+        } else {
+            vec![]
+        };
         if !exited {
             let _ = self.child.kill();
             let _ = self.child.wait();
+        }
+        for pid in ranks {
+            if let Some(p) = rustix::process::Pid::from_raw(pid as i32) {
+                let _ = rustix::process::kill_process(p, rustix::process::Signal::KILL);
+            }
         }
         // The node's own process group (it was started as its leader): whatever it started
         // (an external node's interpreter, a shell's children) goes with it.
@@ -296,8 +317,46 @@ impl NodeHandle for ProcessNode {
         })
     }
     fn peak_memory(&self) -> Option<u64> {
-        peak_memory(self.child.id())
+        let own = peak_memory(self.child.id());
+        if !self.launched {
+            return own;
+        }
+        // A launched node's peak: its ranks' together (the launcher's own is small beside
+        // them; each rank's peak is its own, so the sum bounds the job's peak from above).
+        let ranks: u64 = descendants(self.child.id())
+            .into_iter()
+            .filter_map(peak_memory)
+            .sum();
+        own.map(|o| o + ranks)
     }
+}
+
+/// Every process descended from `pid`, from /proc (children before grandchildren).
+pub fn descendants(pid: u32) -> Vec<u32> {
+    let parents: Vec<(u32, u32)> = std::fs::read_dir("/proc")
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|e| {
+            let p: u32 = e.file_name().to_str()?.parse().ok()?;
+            let stat = std::fs::read_to_string(format!("/proc/{p}/stat")).ok()?;
+            // The command may hold spaces and parentheses: the fields follow the last ')'.
+            let rest = &stat[stat.rfind(')')? + 2..];
+            let ppid = rest.split_whitespace().nth(1)?.parse().ok()?;
+            Some((p, ppid))
+        })
+        .collect();
+    let mut out = vec![];
+    let mut frontier = vec![pid];
+    while let Some(q) = frontier.pop() {
+        for &(p, pp) in &parents {
+            if pp == q && !out.contains(&p) {
+                out.push(p);
+                frontier.push(p);
+            }
+        }
+    }
+    out
 }
 
 /// The peak resident memory (VmHWM, bytes) of process `pid`, from /proc.
@@ -376,5 +435,34 @@ impl NodeHandle for ThreadNode {
     }
     fn placement(&self) -> serde_json::Value {
         serde_json::json!({"thread": self.name, "pid": std::process::id()})
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn descendants_are_found_through_the_generations() {
+        // A shell that starts a sleep: the shell is a child, the sleep a grandchild.
+        let mut sh = std::process::Command::new("sh")
+            .args(["-c", "sleep 30 & wait"])
+            .spawn()
+            .unwrap();
+        let t0 = std::time::Instant::now();
+        let found = loop {
+            let d = super::descendants(std::process::id());
+            if d.len() >= 2 || t0.elapsed().as_secs() > 5 {
+                break d;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        };
+        let grand = super::descendants(sh.id());
+        let _ = std::process::Command::new("kill")
+            .args(["-KILL", &grand.first().copied().unwrap_or(0).to_string()])
+            .status();
+        let _ = sh.kill();
+        let _ = sh.wait();
+        assert!(found.contains(&sh.id()), "{found:?}");
+        assert_eq!(grand.len(), 1, "the sleep under the shell: {grand:?}");
+        assert!(found.contains(&grand[0]));
     }
 }

@@ -140,8 +140,8 @@ pub struct FluidScene {
     /// How `cosim run` starts a fluid of more than one rank.
     #[serde(default)]
     pub launcher: Launcher,
-    /// Further arguments to the launcher, before the node's program (e.g. `["--bind-to",
-    /// "core"]`, or a hosts file).
+    /// Further arguments to the launcher, before the node's program (e.g. `["--hostfile",
+    /// "hosts"]`).
     #[serde(default)]
     pub launcher_args: Vec<String>,
 }
@@ -150,7 +150,10 @@ pub struct FluidScene {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Launcher {
-    /// `mpirun -np N` (Open MPI, MPICH), with its ranks yielding the core while they wait.
+    /// `mpirun -np N` (Open MPI, MPICH). For Open MPI the run sets, unless already set, its
+    /// ranks to yield the core between polls while they wait (`mpi_yield_when_idle`: they
+    /// still poll), and with `fluid.threads` > 1 not to bind each rank to one core (Open MPI's
+    /// default for 2 ranks or fewer), so that a rank's threads get cores of their own.
     #[default]
     Mpirun,
     /// `srun --ntasks N` inside a SLURM allocation, every task killed if one fails.
@@ -162,9 +165,7 @@ impl Launcher {
     pub fn command(self, ranks: usize, extra: &[String], program: &str) -> Vec<String> {
         let n = ranks.to_string();
         let mut argv: Vec<String> = match self {
-            Launcher::Mpirun => ["mpirun", "-np", &n, "--mca", "mpi_yield_when_idle", "1"]
-                .map(String::from)
-                .to_vec(),
+            Launcher::Mpirun => ["mpirun", "-np", &n].map(String::from).to_vec(),
             Launcher::Srun => ["srun", "--ntasks", &n, "--kill-on-bad-exit=1"]
                 .map(String::from)
                 .to_vec(),
@@ -172,6 +173,21 @@ impl Launcher {
         argv.extend(extra.iter().cloned());
         argv.push(program.into());
         argv
+    }
+}
+
+impl Launcher {
+    /// The environment the launcher is started with for ranks of `threads` threads (Open MPI's
+    /// MCA variables, which MPICH and SLURM ignore); a variable already set is left as it is.
+    pub fn environment(self, threads: usize) -> Vec<(String, String)> {
+        let mut env = vec![("OMPI_MCA_mpi_yield_when_idle", "1")];
+        if threads > 1 {
+            env.push(("OMPI_MCA_hwloc_base_binding_policy", "none"));
+        }
+        env.into_iter()
+            .filter(|(k, _)| std::env::var_os(k).is_none())
+            .map(|(k, v)| (k.to_string(), v.to_string()))
+            .collect()
     }
 }
 

@@ -422,17 +422,7 @@ fn the_launchers_start_the_program_on_the_ranks_asked_for() {
     let extra = vec!["--bind-to".to_string(), "core".to_string()];
     assert_eq!(
         Launcher::Mpirun.command(4, &extra, "fluid-node"),
-        [
-            "mpirun",
-            "-np",
-            "4",
-            "--mca",
-            "mpi_yield_when_idle",
-            "1",
-            "--bind-to",
-            "core",
-            "fluid-node"
-        ]
+        ["mpirun", "-np", "4", "--bind-to", "core", "fluid-node"]
     );
     assert_eq!(
         Launcher::Srun.command(3, &[], "fluid-node"),
