@@ -176,9 +176,9 @@ pub fn spectral_solver_bytes(cells: [usize; 3], stencil: YStencil) -> u64 {
 /// - `advection_scratch` (operators.rs, `advection`): `4 · groups · plane` f64 with
 ///   `groups = threads` clamped to [1, ny − 1];
 /// - `nb` (operators.rs, `Neighbours`): `kzm`, `kzp` of nz usize;
-/// - the diagnostics' partial sums by z-rows (rows.rs, at most 3 ny + 1 values a z-plane for
-///   the plane means, held twice: the own rows' and the gathered), freed after each step's
-///   diagnostics: 16 (3 ny + 1) nz bytes.
+/// - the diagnostics' partial sums by z-rows (rows.rs, 3 ny + 8 values a z-plane in the first
+///   pass, held twice: the own rows' and the gathered), freed after each step's diagnostics:
+///   16 (3 ny + 8) nz bytes.
 pub fn solver_scratch_bytes(cells: [usize; 3], threads: usize) -> u64 {
     let [nx, ny, nz] = cells;
     let solvers = [
@@ -197,7 +197,7 @@ pub fn solver_scratch_bytes(cells: [usize; 3], threads: usize) -> u64 {
     let groups = threads.clamp(1, ny.saturating_sub(1).max(1)) as u64;
     let advection = F64 * 4 * groups * (nx * nz) as u64;
     let neighbours = 2 * 8 * nz as u64;
-    let health = 2 * F64 * (3 * ny as u64 + 1) * nz as u64;
+    let health = 2 * F64 * (3 * ny as u64 + 8) * nz as u64;
     solvers + spectral_work_bytes(cells) + second + advection + neighbours + health
 }
 
@@ -210,7 +210,8 @@ pub struct RankEstimate {
     pub wavenumbers: Vec<usize>,
     /// Rank 0's memory: the others hold as much or less.
     pub per_rank: MemoryEstimate,
-    /// What rank 0 gathers for a checkpoint, on top: the whole state (u, p, C^{n-1}).
+    /// What rank 0 gathers for a checkpoint, on top: the whole state (u, p, C^{n-1}), held
+    /// twice while it is written (the gathered fields and their bytes).
     pub gathered_state: u64,
 }
 
@@ -223,10 +224,13 @@ pub struct RankEstimate {
 ///   `SlabPart`: with halos, and its own rows);
 /// - solvers: the three spectral solvers' factors of its k wavenumbers
 ///   ([`SpectralSolver::for_modes`](crate::spectral::SpectralSolver::for_modes)) and plans,
-///   and the buffers of one split solve (`solve_slabs`: the rows' spectra, the all-to-all's
-///   send and receive, the z-lines and the solution: five of n · max(z · nxh, nz · k)
-///   complex values at once at most); the advection's fluxes on its rows;
-/// - markers: the marker arrays (rank 0 the component's, every rank the broadcast ones);
+///   and the buffers of one split solve (`solve_slabs`: the rows' spectra with the first
+///   all-to-all's send, receive and z-lines, the first two freed before the solution; then
+///   the rows, the solution and the second all-to-all's send and receive: four of
+///   n · max(z · nxh, nz · k) complex values at once, counted as five); the advection's fluxes
+///   on its rows;
+/// - markers: the component's marker arrays, and what rank 0 scatters and gathers (at most
+///   13 values a marker, two copies: packed and sent), a bound for every rank;
 /// - baseline: as one process's (the MPI library's own memory is not counted).
 pub fn rank_estimate(scene: &Scene) -> Option<RankEstimate> {
     let f = scene.fluid.as_ref()?;
@@ -264,7 +268,7 @@ pub fn rank_estimate(scene: &Scene) -> Option<RankEstimate> {
     let per_rank = MemoryEstimate {
         fields,
         solver_scratch: factors + solve + advection,
-        markers: markers * (MARKER_BYTES + 7 * F64),
+        markers: markers * (MARKER_BYTES + 2 * 13 * F64),
         baseline: PROCESS_BASE
             + THREAD_STACK * f.threads.max(1) as u64
             + if with { 3 * PORT_BASE } else { 0 },
@@ -274,7 +278,7 @@ pub fn rank_estimate(scene: &Scene) -> Option<RankEstimate> {
         planes: (0..f.ranks).map(|r| slabs.z(r).len()).collect(),
         wavenumbers: (0..f.ranks).map(|r| slabs.kx(r).len()).collect(),
         per_rank,
-        gathered_state: F64 * plane * (2 * (3 * nyu + 1) + nyu),
+        gathered_state: 2 * F64 * plane * (2 * (3 * nyu + 1) + nyu),
     })
 }
 
@@ -433,8 +437,8 @@ mod tests {
         // Without markers, no force fields.
         let bare = rank_estimate(&on_ranks(2, None)).unwrap();
         assert_eq!(bare.per_rank.fields, 8 * (4 * velocity + 4 * 32 * 20 * 32));
-        // The gathered state: u, C^{n-1} (97 planes each) and p (32), whole.
-        assert_eq!(r.gathered_state, 8 * 32 * 32 * (2 * 97 + 32));
+        // The gathered state: u, C^{n-1} (97 planes each) and p (32), whole, and its bytes.
+        assert_eq!(r.gathered_state, 2 * 8 * 32 * 32 * (2 * 97 + 32));
         // More ranks, less each: the slab and the factors shrink with the count.
         let four = rank_estimate(&on_ranks(4, Some(1))).unwrap();
         assert!(four.per_rank.fields < r.per_rank.fields);

@@ -424,6 +424,9 @@ impl SpectralSolver {
                 }
             }
         }
+        // The first all-to-all's buffers are done with: freed before the solution's.
+        drop(send);
+        drop(recv);
         self.fz.process_with_scratch(
             &mut lines,
             &mut scratch[..self.fz.get_inplace_scratch_len()],
@@ -434,6 +437,7 @@ impl SpectralSolver {
             let line = |j: usize| &lines[(j * nkl + kxl) * nz..(j * nkl + kxl + 1) * nz];
             self.sweep_y(kr.start + kxl, line, x);
         }
+        drop(lines);
         self.ifz
             .process_with_scratch(&mut sol, &mut scratch[..self.ifz.get_inplace_scratch_len()]);
         // Back to z slabs: rank p gets, for every plane and each of its z-rows, these k_x.

@@ -97,8 +97,8 @@ fn plan(
             writeln!(
                 out,
                 "  fluid ranks: {} ({launcher}): z-slabs of {} planes, x-wavenumbers {} in the \
-                 solves; rank 0 holds ≈ {:.1} MB, and {:.1} MB more while it gathers a \
-                 checkpoint's state; every record is the serial run's",
+                 solves; rank 0 holds ≈ {:.1} MB, and {:.1} MB more while it gathers and writes a \
+                 checkpoint; every record is the serial run's",
                 f.ranks,
                 list(&r.planes),
                 list(&r.wavenumbers),
