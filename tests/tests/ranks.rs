@@ -1,5 +1,5 @@
-//! The fluid on several ranks in a coupled run (`[fluid] ranks = N`) records what the serial
-//! run records: the filaments, the coupling's iterations and residuals and every diagnostic
+//! The fluid on several ranks in a coupled run (`[fluid] ranks = N`), the quickstart and a
+//! suspension, records what the serial run records: the filaments, the coupling's iterations and residuals and every diagnostic
 //! (timers apart), value for value. In-process (the ranks as threads) always; under `mpirun`
 //! with the feature `mpi` of this crate, which needs fluid-node built `--features mpi` and Open
 //! MPI (`.ci/run` installs it).
@@ -27,6 +27,22 @@ fn scene(d: &Path, ranks: usize) -> PathBuf {
             &format!("initial = \"couette\"\nranks = {ranks}"),
         );
     let p = d.join(format!("scene-{ranks}.toml"));
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// The reduced suspension of scenes/ (324 filaments, 27 540 markers, contacts and lubrication,
+/// 40 × 48 × 40), 16 steps recorded every 2, the fluid on `ranks` ranks.
+fn suspension(d: &Path, ranks: usize) -> PathBuf {
+    let text = std::fs::read_to_string(tests::scenes().join("suspension-reduced.toml"))
+        .unwrap()
+        .replace("steps = 1000", "steps = 16")
+        .replace("interval = 20", "interval = 2")
+        .replace(
+            "initial = \"couette\"",
+            &format!("initial = \"couette\"\nranks = {ranks}"),
+        );
+    let p = d.join(format!("suspension-{ranks}.toml"));
     std::fs::write(&p, text).unwrap();
     p
 }
@@ -81,7 +97,7 @@ fn run(scene: &Path, out: &Path, transport: &str) -> Vec<String> {
 }
 
 fn compare(serial: &[String], got: &[String], what: &str) {
-    assert!(serial.len() > 40, "{} records", serial.len());
+    assert!(serial.len() >= 30, "{} records", serial.len());
     assert_eq!(got.len(), serial.len(), "{what}: the number of records");
     if let Some(k) = (0..got.len()).find(|&k| got[k] != serial[k]) {
         panic!(
@@ -102,6 +118,24 @@ fn the_fluid_on_two_and_three_thread_ranks_records_what_the_serial_fluid_records
             "in-process",
         );
         compare(&serial, &got, &format!("{ranks} thread ranks"));
+    }
+}
+
+#[test]
+fn a_suspension_on_two_and_three_thread_ranks_records_what_the_serial_fluid_records() {
+    let d = dir("suspension-threads");
+    let serial = run(&suspension(&d, 1), &d.join("serial"), "in-process");
+    for ranks in [2, 3] {
+        let got = run(
+            &suspension(&d, ranks),
+            &d.join(format!("ranks-{ranks}")),
+            "in-process",
+        );
+        compare(
+            &serial,
+            &got,
+            &format!("the suspension on {ranks} thread ranks"),
+        );
     }
 }
 
@@ -134,6 +168,25 @@ fn check_states_the_split_and_what_a_rank_holds_and_refuses_a_count_the_grid_can
         err.contains("fluid.ranks = 17") && err.contains("1 … 16"),
         "{err}"
     );
+}
+
+#[cfg(feature = "mpi")]
+#[test]
+fn a_suspension_on_two_and_three_mpi_ranks_records_what_the_serial_fluid_records() {
+    let d = dir("suspension-mpi");
+    let serial = run(&suspension(&d, 1), &d.join("serial"), "iceoryx2");
+    for ranks in [2, 3] {
+        let got = run(
+            &suspension(&d, ranks),
+            &d.join(format!("ranks-{ranks}")),
+            "iceoryx2",
+        );
+        compare(
+            &serial,
+            &got,
+            &format!("the suspension on {ranks} MPI ranks"),
+        );
+    }
 }
 
 #[cfg(feature = "mpi")]
