@@ -27,6 +27,11 @@ pub trait NodeHandle {
     fn peak_memory(&self) -> Option<u64> {
         None
     }
+    /// What can be seen of a node that does not answer (a launched node: its ranks that are
+    /// stopped), to add to the report that it hung.
+    fn why_hung(&self) -> Option<String> {
+        None
+    }
 }
 
 #[derive(Debug, Clone)]
@@ -147,7 +152,10 @@ where
                 }
                 handle.check()?;
                 if Instant::now() >= deadline {
-                    return Err(format!("no answer within {timeout:?}: hung"));
+                    let seen = handle
+                        .why_hung()
+                        .map_or(String::new(), |w| format!(" ({w})"));
+                    return Err(format!("no answer within {timeout:?}: hung{seen}"));
                 }
             }
             Err(e) => return Err(e.to_string()),

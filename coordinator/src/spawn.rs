@@ -316,6 +316,29 @@ impl NodeHandle for ProcessNode {
             "cpus_allowed": allowed, "log": self.log
         })
     }
+    fn why_hung(&self) -> Option<String> {
+        if !self.launched {
+            return None;
+        }
+        // Ranks stopped (a signal, a debugger) or in an uninterruptible wait are seen in their
+        // state; a rank busy in its own computation is not told apart from the others polling
+        // for it in a collective.
+        let seen: Vec<String> = descendants(self.child.id())
+            .into_iter()
+            .filter_map(|pid| {
+                let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+                let state = stat[stat.rfind(')')? + 2..].chars().next()?;
+                let how = match state {
+                    'T' | 't' => "stopped",
+                    'D' => "in an uninterruptible wait",
+                    _ => return None,
+                };
+                let rank = rank_of(pid).map_or(format!("process {pid}"), |r| format!("rank {r}"));
+                Some(format!("{rank} is {how}"))
+            })
+            .collect();
+        (!seen.is_empty()).then(|| seen.join(", "))
+    }
     fn peak_memory(&self) -> Option<u64> {
         let own = peak_memory(self.child.id());
         if !self.launched {
@@ -329,6 +352,18 @@ impl NodeHandle for ProcessNode {
             .sum();
         own.map(|o| o + ranks)
     }
+}
+
+/// The MPI rank of process `pid`, from the variables its launcher set (Open MPI, MPICH's
+/// PMI, SLURM).
+fn rank_of(pid: u32) -> Option<usize> {
+    let env = std::fs::read(format!("/proc/{pid}/environ")).ok()?;
+    String::from_utf8_lossy(&env).split('\0').find_map(|v| {
+        ["OMPI_COMM_WORLD_RANK=", "PMI_RANK=", "SLURM_PROCID="]
+            .iter()
+            .find_map(|k| v.strip_prefix(k))
+            .and_then(|r| r.parse().ok())
+    })
 }
 
 /// Every process descended from `pid`, from /proc (children before grandchildren).

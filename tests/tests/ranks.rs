@@ -311,14 +311,15 @@ fn a_fluid_rank_killed_or_hung_ends_the_run_named_and_leaves_no_rank_running() {
     assert!(ranks_of(&s).is_empty(), "a rank was left running");
     let summary = std::fs::read_to_string(d.join("killed/summary.json")).unwrap();
     assert!(summary.contains("\"records\""), "{summary}");
-    // Hung (stopped): the node is named hung within the step timeout, and every rank goes.
+    // Hung (stopped): the node is named hung within the step timeout, with the rank seen
+    // stopped, and every rank goes.
     let s = long("hung");
     let mut child = spawn_run(&s, &d.join("hung"), &["--step-timeout", "5"]);
     let ranks = wait_ranks(&mut child, &s, &d.join("hung"), 2);
     signal(ranks[1].1, "-STOP");
     let err = failure(child);
     assert!(
-        err.contains("fluid at step") && err.contains("hung"),
+        err.contains("fluid at step") && err.contains("hung") && err.contains("rank 1 is stopped"),
         "{err}"
     );
     assert!(ranks_of(&s).is_empty(), "a rank was left running");
