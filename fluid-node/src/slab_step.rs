@@ -199,13 +199,11 @@ impl SlabFluid {
 
     /// Change the time step, as [`crate::FluidSolver::set_dt`].
     pub fn set_dt(&mut self, dt: f64) -> Result<(), FluidError> {
-        let params = FluidParams { dt, ..self.params };
-        params.validate()?;
-        self.params = params;
-        let a = dt / (2.0 * params.reynolds);
-        self.helmholtz_centre.set_coefficients(1.0, -a);
-        self.helmholtz_face.set_coefficients(1.0, -a);
-        Ok(())
+        crate::timestepper::retime(
+            &mut self.params,
+            dt,
+            [&mut self.helmholtz_centre, &mut self.helmholtz_face],
+        )
     }
 
     /// The diagnostics' view of this rank's part.
@@ -284,19 +282,7 @@ impl SlabFluid {
             [s.step as f64, s.time, f64::from(u8::from(s.has_old))]
         });
         comm.bcast(&mut scalars, 0);
-        fn fields(s: &FluidState) -> [&[f64]; 7] {
-            [
-                &s.velocity.u,
-                &s.velocity.v,
-                &s.velocity.w,
-                &s.pressure,
-                &s.advection_old.u,
-                &s.advection_old.v,
-                &s.advection_old.w,
-            ]
-            .map(|f| f.data.as_slice())
-        }
-        let from = state.map(fields);
+        let from = state.map(FluidState::fields);
         let nx = self.grid.nx;
         let nzl = self.slabs.z(self.rank).len();
         let targets = [
@@ -316,7 +302,7 @@ impl SlabFluid {
             // The root's send: each rank's own rows in turn.
             let send: Vec<f64> = from.map_or_else(Vec::new, |whole| {
                 (0..self.slabs.ranks())
-                    .flat_map(|r| self.slabs.local(r, whole[q], nx, planes))
+                    .flat_map(|r| self.slabs.local(r, &whole[q].data, nx, planes))
                     .collect()
             });
             let own = comm.scatterv(&send, &counts, 0);

@@ -122,6 +122,12 @@ pub struct FluidState {
 }
 
 impl FluidState {
+    /// Its fields, in the order the slab code sends them: u, v, w, p, then C^{n-1} u, v, w.
+    pub fn fields(&self) -> [&Field; 7] {
+        let (v, c) = (&self.velocity, &self.advection_old);
+        [&v.u, &v.v, &v.w, &self.pressure, &c.u, &c.v, &c.w]
+    }
+
     /// A fluid at rest at t = 0 on `grid` (the shape a checkpoint's fields are read into).
     pub fn zeros(grid: &Grid) -> FluidState {
         FluidState {
@@ -267,13 +273,11 @@ impl FluidSolver {
     /// Change the time step: the Helmholtz factors depend on it. The AB2 history is kept with
     /// constant coefficients, so a change costs one step of first-order accuracy.
     pub fn set_dt(&mut self, dt: f64) -> Result<(), FluidError> {
-        let params = FluidParams { dt, ..self.params };
-        params.validate()?;
-        self.params = params;
-        let a = dt / (2.0 * params.reynolds);
-        self.helmholtz_centre.set_coefficients(1.0, -a);
-        self.helmholtz_face.set_coefficients(1.0, -a);
-        Ok(())
+        retime(
+            &mut self.params,
+            dt,
+            [&mut self.helmholtz_centre, &mut self.helmholtz_face],
+        )
     }
 
     pub fn checkpoint(&self) -> FluidState {
@@ -460,6 +464,23 @@ impl FluidSolver {
     pub fn fluctuations_and_inner_difference(&self) -> (Fluctuations, f64) {
         self.measured().fluctuations()
     }
+}
+
+/// A new Δt in `params`, validated, and the Helmholtz solvers' factors, which depend on it
+/// (the serial solver's and a slab's).
+pub(crate) fn retime(
+    params: &mut FluidParams,
+    dt: f64,
+    helmholtz: [&mut SpectralSolver; 2],
+) -> Result<(), FluidError> {
+    let new = FluidParams { dt, ..*params };
+    new.validate()?;
+    *params = new;
+    let a = dt / (2.0 * new.reynolds);
+    for solver in helmholtz {
+        solver.set_coefficients(1.0, -a);
+    }
+    Ok(())
 }
 
 /// What the explicit part of a step's right-hand side reads, each on the grid it is stored on

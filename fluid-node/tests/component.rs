@@ -1,5 +1,7 @@
 //! The fluid component passes interfaces' component conformance suite.
 
+mod common;
+
 use fluid_node::component::FluidComponent;
 use interfaces::conformance;
 use interfaces::lifecycle::{Io, Lifecycled, PortSlice, PortSliceMut};
@@ -134,33 +136,15 @@ fn line_forces(m: usize, scale: f64) -> Vec<Vec3> {
         .collect()
 }
 
-/// One step: the forces at the current markers, the next markers; the bits of the velocities
-/// interpolated there and of the step's diagnostics (timers apart).
+/// One step of Δt 0.01: the forces at the current markers, the next markers; the bits of the
+/// velocities interpolated there and of the step's diagnostics (timers apart).
 fn fluid_step(
     c: &mut Lifecycled<FluidComponent>,
     k: u64,
     forces: &[Vec3],
     next: &[Marker],
 ) -> Vec<u64> {
-    let mut v = vec![Vec3::default(); next.len()];
-    let mut io = Io {
-        inputs: vec![
-            (names::MARKERS, PortSlice::Marker(next)),
-            (names::MARKER_FORCES, PortSlice::Vec3(forces)),
-        ],
-        outputs: vec![(names::MARKER_VELOCITIES, PortSliceMut::Vec3(&mut v))],
-    };
-    let dt = 0.01;
-    let r = c.do_step(k, k as f64 * dt, dt, &mut io).unwrap();
-    v.iter()
-        .flat_map(|v| v.v.map(f64::to_bits))
-        .chain(
-            r.diagnostics
-                .iter()
-                .filter(|(name, _)| !name.ends_with("_seconds"))
-                .map(|(_, v)| v.to_bits()),
-        )
-        .collect()
+    common::step_bits(c, k, forces, next, 0.01)
 }
 
 /// A component of `scene` through its initialisation, with the markers `start`.

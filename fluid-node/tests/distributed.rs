@@ -3,6 +3,8 @@
 //! the same marker velocities, diagnostics (timers apart), states and snapshots, bit for bit,
 //! with markers in every slab and on the seams between them.
 
+mod common;
+
 use fluid_node::comm::{Communicator, Threads};
 use fluid_node::component::{FluidBackend, FluidComponent, FluidStart};
 use fluid_node::distributed::{follow, SlabDriver, SlabPart};
@@ -59,38 +61,9 @@ fn forces(m: usize, scale: f64) -> Vec<Vec3> {
         .collect()
 }
 
-/// The bits of the velocities interpolated at `next` and of the step's diagnostics (timers
-/// apart).
+/// A step of the scene's Δt ([`common::step_bits`]).
 fn step<C: Component>(c: &mut Lifecycled<C>, k: u64, f: &[Vec3], next: &[Marker]) -> Vec<u64> {
-    step_of(c, k, f, next, 0.005)
-}
-
-/// [`step`] with a granted Δt of `dt`.
-fn step_of<C: Component>(
-    c: &mut Lifecycled<C>,
-    k: u64,
-    f: &[Vec3],
-    next: &[Marker],
-    dt: f64,
-) -> Vec<u64> {
-    let mut v = vec![Vec3::default(); next.len()];
-    let mut io = Io {
-        inputs: vec![
-            (names::MARKERS, PortSlice::Marker(next)),
-            (names::MARKER_FORCES, PortSlice::Vec3(f)),
-        ],
-        outputs: vec![(names::MARKER_VELOCITIES, PortSliceMut::Vec3(&mut v))],
-    };
-    let r = c.do_step(k, k as f64 * dt, dt, &mut io).unwrap();
-    v.iter()
-        .flat_map(|v| v.v.map(f64::to_bits))
-        .chain(
-            r.diagnostics
-                .iter()
-                .filter(|(name, _)| !name.ends_with("_seconds"))
-                .map(|(_, v)| v.to_bits()),
-        )
-        .collect()
+    common::step_bits(c, k, f, next, 0.005)
 }
 
 /// What a component gives for one fixed sequence of lifecycle calls: the initial velocities,
@@ -113,7 +86,7 @@ fn sequence<B: FluidBackend>(component: FluidComponent<B>, m: usize) -> (Vec<Vec
     out.push(step(&mut c, 0, &forces(m, 2.0), &markers(m, 0.7)));
     c.keep_step_start().unwrap();
     // Another Δt than the scene's (the coordinator's to grant): the factors change on every rank.
-    out.push(step_of(
+    out.push(common::step_bits(
         &mut c,
         1,
         &forces(m, -1.5),

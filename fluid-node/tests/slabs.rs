@@ -403,15 +403,7 @@ fn fluctuation_bits((f, du): (fluid_node::Fluctuations, f64)) -> [u64; 5] {
 
 fn state_bits(s: &fluid_node::FluidState) -> Vec<u64> {
     let mut v = vec![s.step, s.time.to_bits(), u64::from(s.has_old)];
-    for f in [
-        &s.velocity.u,
-        &s.velocity.v,
-        &s.velocity.w,
-        &s.pressure,
-        &s.advection_old.u,
-        &s.advection_old.v,
-        &s.advection_old.w,
-    ] {
+    for f in s.fields() {
         v.extend(f.data.iter().map(|x| x.to_bits()));
     }
     v

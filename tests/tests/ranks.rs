@@ -96,47 +96,37 @@ fn run(scene: &Path, out: &Path, transport: &str) -> Vec<String> {
     records(&out.join("run.mcap"))
 }
 
-fn compare(serial: &[String], got: &[String], what: &str) {
+/// The run of `scene(d, ranks)` with `transport` on 2 and 3 ranks against its run on one,
+/// record for record.
+fn same_as_serial(name: &str, scene: fn(&Path, usize) -> PathBuf, transport: &str) {
+    let d = dir(name);
+    let serial = run(&scene(&d, 1), &d.join("serial"), transport);
     assert!(serial.len() >= 30, "{} records", serial.len());
-    assert_eq!(got.len(), serial.len(), "{what}: the number of records");
-    if let Some(k) = (0..got.len()).find(|&k| got[k] != serial[k]) {
-        panic!(
-            "{what}: record {k} differs:\n{}\nagainst the serial run's\n{}",
-            got[k], serial[k]
+    for ranks in [2, 3] {
+        let got = run(
+            &scene(&d, ranks),
+            &d.join(format!("ranks-{ranks}")),
+            transport,
         );
+        let what = format!("{name} on {ranks} ranks ({transport})");
+        assert_eq!(got.len(), serial.len(), "{what}: the number of records");
+        if let Some(k) = (0..got.len()).find(|&k| got[k] != serial[k]) {
+            panic!(
+                "{what}: record {k} differs:\n{}\nagainst the serial run's\n{}",
+                got[k], serial[k]
+            );
+        }
     }
 }
 
 #[test]
 fn the_fluid_on_two_and_three_thread_ranks_records_what_the_serial_fluid_records() {
-    let d = dir("threads");
-    let serial = run(&scene(&d, 1), &d.join("serial"), "in-process");
-    for ranks in [2, 3] {
-        let got = run(
-            &scene(&d, ranks),
-            &d.join(format!("ranks-{ranks}")),
-            "in-process",
-        );
-        compare(&serial, &got, &format!("{ranks} thread ranks"));
-    }
+    same_as_serial("quickstart-threads", scene, "in-process");
 }
 
 #[test]
 fn a_suspension_on_two_and_three_thread_ranks_records_what_the_serial_fluid_records() {
-    let d = dir("suspension-threads");
-    let serial = run(&suspension(&d, 1), &d.join("serial"), "in-process");
-    for ranks in [2, 3] {
-        let got = run(
-            &suspension(&d, ranks),
-            &d.join(format!("ranks-{ranks}")),
-            "in-process",
-        );
-        compare(
-            &serial,
-            &got,
-            &format!("the suspension on {ranks} thread ranks"),
-        );
-    }
+    same_as_serial("suspension-threads", suspension, "in-process");
 }
 
 #[test]
@@ -173,35 +163,13 @@ fn check_states_the_split_and_what_a_rank_holds_and_refuses_a_count_the_grid_can
 #[cfg(feature = "mpi")]
 #[test]
 fn a_suspension_on_two_and_three_mpi_ranks_records_what_the_serial_fluid_records() {
-    let d = dir("suspension-mpi");
-    let serial = run(&suspension(&d, 1), &d.join("serial"), "iceoryx2");
-    for ranks in [2, 3] {
-        let got = run(
-            &suspension(&d, ranks),
-            &d.join(format!("ranks-{ranks}")),
-            "iceoryx2",
-        );
-        compare(
-            &serial,
-            &got,
-            &format!("the suspension on {ranks} MPI ranks"),
-        );
-    }
+    same_as_serial("suspension-mpi", suspension, "iceoryx2");
 }
 
 #[cfg(feature = "mpi")]
 #[test]
 fn the_fluid_on_two_and_three_mpi_ranks_records_what_the_serial_fluid_records() {
-    let d = dir("mpi");
-    let serial = run(&scene(&d, 1), &d.join("serial"), "iceoryx2");
-    for ranks in [2, 3] {
-        let got = run(
-            &scene(&d, ranks),
-            &d.join(format!("ranks-{ranks}")),
-            "iceoryx2",
-        );
-        compare(&serial, &got, &format!("{ranks} MPI ranks"));
-    }
+    same_as_serial("quickstart-mpi", scene, "iceoryx2");
 }
 
 /// The ranks of the MPI job started for `scene`: (rank, pid), from /proc (Open MPI gives each

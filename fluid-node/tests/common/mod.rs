@@ -73,3 +73,35 @@ pub fn max_error(grid: &Grid, a: &Velocity, exact: impl Fn(Component, [f64; 3]) 
 pub fn order(e_coarse: f64, e_fine: f64) -> f64 {
     (e_coarse / e_fine).log2()
 }
+
+/// One step of a fluid component: the forces `f` at the current markers, the markers `next`
+/// of the next step, a granted Δt of `dt`; the bits of the velocities interpolated at `next`
+/// and of the step's diagnostics (timers apart: wall-clock seconds are not state).
+pub fn step_bits<C: interfaces::lifecycle::Component>(
+    c: &mut interfaces::lifecycle::Lifecycled<C>,
+    k: u64,
+    f: &[interfaces::ports::Vec3],
+    next: &[interfaces::ports::Marker],
+    dt: f64,
+) -> Vec<u64> {
+    use interfaces::lifecycle::{Io, PortSlice, PortSliceMut};
+    use interfaces::ports::names;
+    let mut v = vec![interfaces::ports::Vec3::default(); next.len()];
+    let mut io = Io {
+        inputs: vec![
+            (names::MARKERS, PortSlice::Marker(next)),
+            (names::MARKER_FORCES, PortSlice::Vec3(f)),
+        ],
+        outputs: vec![(names::MARKER_VELOCITIES, PortSliceMut::Vec3(&mut v))],
+    };
+    let r = c.do_step(k, k as f64 * dt, dt, &mut io).unwrap();
+    v.iter()
+        .flat_map(|v| v.v.map(f64::to_bits))
+        .chain(
+            r.diagnostics
+                .iter()
+                .filter(|(name, _)| !name.ends_with("_seconds"))
+                .map(|(_, v)| v.to_bits()),
+        )
+        .collect()
+}
