@@ -132,6 +132,7 @@ pub const OPERATIONS: [&str; 7] = [
 pub struct Timed<'a> {
     inner: &'a dyn Communicator,
     seconds: Mutex<[f64; 7]>,
+    calls: Mutex<u64>,
 }
 
 impl<'a> Timed<'a> {
@@ -139,6 +140,7 @@ impl<'a> Timed<'a> {
         Timed {
             inner,
             seconds: Mutex::new([0.0; 7]),
+            calls: Mutex::new(0),
         }
     }
 
@@ -147,14 +149,21 @@ impl<'a> Timed<'a> {
         *self.seconds.lock().unwrap_or_else(|e| e.into_inner())
     }
 
+    /// Calls so far, of every kind.
+    pub fn calls(&self) -> u64 {
+        *self.calls.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
     pub fn reset(&self) {
         *self.seconds.lock().unwrap_or_else(|e| e.into_inner()) = [0.0; 7];
+        *self.calls.lock().unwrap_or_else(|e| e.into_inner()) = 0;
     }
 
     fn timed<R>(&self, op: usize, f: impl FnOnce() -> R) -> R {
         let t0 = std::time::Instant::now();
         let r = f();
         self.seconds.lock().unwrap_or_else(|e| e.into_inner())[op] += t0.elapsed().as_secs_f64();
+        *self.calls.lock().unwrap_or_else(|e| e.into_inner()) += 1;
         r
     }
 }
@@ -186,6 +195,85 @@ impl Communicator for Timed<'_> {
     }
     fn max(&self, x: f64) -> f64 {
         self.timed(6, || self.inner.max(x))
+    }
+    fn abort(&self) {
+        self.inner.abort()
+    }
+}
+
+/// A communicator that keeps, in a file of this rank's own, where the rank stands: the
+/// collective calls it has entered and the one it is inside
+/// ([`interfaces::standing`]), for the coordinator of a run that hangs to name the rank the
+/// others wait for. Two small writes a call (the kernel's page cache, no flush).
+pub struct Watched<'a> {
+    inner: &'a dyn Communicator,
+    keeper: interfaces::standing::Keeper,
+    calls: Mutex<u64>,
+}
+
+impl<'a> Watched<'a> {
+    pub fn new(inner: &'a dyn Communicator, keeper: interfaces::standing::Keeper) -> Watched<'a> {
+        Watched {
+            inner,
+            keeper,
+            calls: Mutex::new(0),
+        }
+    }
+
+    /// A clean end: the rank's file goes.
+    pub fn finish(self) {
+        self.keeper.remove();
+    }
+
+    fn watched<R>(&self, op: usize, f: impl FnOnce() -> R) -> R {
+        use interfaces::standing::{now_ms, Standing};
+        let calls = {
+            let mut n = self.calls.lock().unwrap_or_else(|e| e.into_inner());
+            *n += 1;
+            *n
+        };
+        self.keeper.write(&Standing {
+            calls,
+            inside: Some(OPERATIONS[op].to_string()),
+            since_ms: now_ms(),
+        });
+        let r = f();
+        self.keeper.write(&Standing {
+            calls,
+            inside: None,
+            since_ms: now_ms(),
+        });
+        r
+    }
+}
+
+impl Communicator for Watched<'_> {
+    fn rank(&self) -> usize {
+        self.inner.rank()
+    }
+    fn size(&self) -> usize {
+        self.inner.size()
+    }
+    fn alltoallv(&self, send: &[f64], send_counts: &[usize], recv_counts: &[usize]) -> Vec<f64> {
+        self.watched(0, || self.inner.alltoallv(send, send_counts, recv_counts))
+    }
+    fn sendrecv(&self, send: &[f64], dest: usize, source: usize, count: usize) -> Vec<f64> {
+        self.watched(1, || self.inner.sendrecv(send, dest, source, count))
+    }
+    fn allgatherv(&self, send: &[f64], counts: &[usize]) -> Vec<f64> {
+        self.watched(2, || self.inner.allgatherv(send, counts))
+    }
+    fn gatherv(&self, send: &[f64], counts: &[usize], root: usize) -> Vec<f64> {
+        self.watched(3, || self.inner.gatherv(send, counts, root))
+    }
+    fn scatterv(&self, send: &[f64], counts: &[usize], root: usize) -> Vec<f64> {
+        self.watched(4, || self.inner.scatterv(send, counts, root))
+    }
+    fn bcast(&self, data: &mut [f64], root: usize) {
+        self.watched(5, || self.inner.bcast(data, root))
+    }
+    fn max(&self, x: f64) -> f64 {
+        self.watched(6, || self.inner.max(x))
     }
     fn abort(&self) {
         self.inner.abort()
@@ -664,13 +752,63 @@ mod tests {
             let mut b = [t.rank() as f64];
             t.bcast(&mut b, 1);
             let s = t.seconds();
-            (a, b, s)
+            (a, b, s, t.calls())
         });
-        for (a, b, s) in got {
-            assert_eq!((a, b), (vec![0.0, 1.0], [1.0]));
+        for (a, b, s, n) in got {
+            assert_eq!((a, b, n), (vec![0.0, 1.0], [1.0], 2));
             assert!(s[2] > 0.0 && s[5] > 0.0, "{s:?}");
             assert_eq!((s[0], s[1], s[3], s[4], s[6]), (0.0, 0.0, 0.0, 0.0, 0.0));
         }
+    }
+
+    #[test]
+    fn watched_passes_every_operation_through_and_says_where_each_rank_stands() {
+        use interfaces::standing::{read_all, Keeper};
+        let dir = std::env::temp_dir().join(format!("watched-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        // Rank 1 computes (waits for the observer) after two calls, while rank 0 enters its
+        // third; the observer reads their files then.
+        let gate = std::sync::Barrier::new(2);
+        let (got, seen) = std::thread::scope(|s| {
+            let observer = s.spawn(|| {
+                let t0 = std::time::Instant::now();
+                let seen = loop {
+                    let seen = read_all(&dir, "fluid");
+                    if seen.len() == 2 && seen[0].1.inside.is_some() && seen[1].1.calls == 2 {
+                        break seen;
+                    }
+                    assert!(t0.elapsed().as_secs() < 60, "rank 0 never waited: {seen:?}");
+                    std::thread::sleep(std::time::Duration::from_millis(5));
+                };
+                gate.wait();
+                seen
+            });
+            let got = Threads::run(2, |c| {
+                let w = Watched::new(c, Keeper::create(&dir, "fluid", c.rank()).unwrap());
+                let a = w.allgatherv(&[w.rank() as f64], &[1, 1]);
+                let m = w.max(w.rank() as f64);
+                if w.rank() == 1 {
+                    gate.wait();
+                }
+                let mut b = [w.rank() as f64];
+                w.bcast(&mut b, 1);
+                let own = read_all(&dir, "fluid")
+                    .into_iter()
+                    .find(|(r, _)| *r == c.rank());
+                w.finish();
+                (a, m, b, own.map(|(_, s)| (s.calls, s.inside)))
+            });
+            (got, observer.join().unwrap())
+        });
+        assert_eq!(seen[0].1.calls, 3);
+        assert_eq!(seen[0].1.inside.as_deref(), Some("bcast"));
+        assert_eq!(seen[1].1.inside, None);
+        for (a, m, b, own) in got {
+            assert_eq!((a, m, b), (vec![0.0, 1.0], 1.0, [1.0]));
+            assert_eq!(own, Some((3, None)), "after its three calls");
+        }
+        assert!(read_all(&dir, "fluid").is_empty());
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

@@ -21,6 +21,7 @@ use crate::rows::{force_totals, Rows};
 use crate::slab::Slabs;
 use crate::slab_step::{gather_own, SlabFluid, HALO};
 use crate::timestepper::{Fluctuations, FluidParams, FluidState, Health};
+use interfaces::node::Injection;
 
 /// What rank 0 asks of every rank.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -277,11 +278,25 @@ enum Reply {
     Stepped(Health, Fluctuations, f64),
 }
 
-/// The ranks other than 0: take part in rank 0's commands until it stops.
-pub fn follow(mut part: SlabPart) {
+/// The ranks other than 0: take part in rank 0's commands until it stops. `fault` (tests of
+/// the coordinator's fault handling: `COSIM_FAULT=fluid-rank-R:hang:K` or `...:exit:K`) makes
+/// this rank compute forever, or exit with status 3, at the K-th step command it receives
+/// (an implicitly coupled step is several).
+pub fn follow(mut part: SlabPart, fault: Option<(Injection, u64)>) {
     assert_ne!(part.comm.rank(), 0, "rank 0 drives, the others follow");
+    let mut steps = 0;
     loop {
         let (command, args) = part.receive();
+        if command == Command::Step {
+            steps += 1;
+            match fault {
+                Some((Injection::Hang, at)) if at == steps => loop {
+                    std::hint::spin_loop();
+                },
+                Some((Injection::Exit, at)) if at == steps => std::process::exit(3),
+                _ => {}
+            }
+        }
         part.obey(command, &args);
         if command == Command::Stop {
             return;

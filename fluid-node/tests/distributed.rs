@@ -118,7 +118,7 @@ fn the_component_on_slabs_gives_the_serial_components_bits_on_one_two_and_three_
             if c.rank() == 0 {
                 Some(sequence(FluidComponent::on(SlabDriver::new(part), &s), m))
             } else {
-                follow(part);
+                follow(part, None);
                 None
             }
         });

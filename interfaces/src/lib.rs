@@ -10,6 +10,7 @@ pub mod node;
 pub mod ports;
 pub mod scene;
 pub mod snapshot;
+pub mod standing;
 pub mod state;
 pub mod thickness;
 pub mod transport;

@@ -701,7 +701,7 @@ impl Launch<'_> {
                                 let fluid = FluidComponent::on(SlabDriver::new(part), &scene);
                                 serve(&t, "fluid", fluid, &o)
                             } else {
-                                follow(part);
+                                follow(part, None);
                                 Ok(())
                             }
                         })

@@ -162,7 +162,7 @@ fn bench(comm: &Mpi, cells: [usize; 3], markers: usize, steps: usize) -> Result<
     let timed = Timed::new(comm);
     let part = SlabPart::new(&timed, &start).map_err(|e| e.to_string())?;
     if comm.rank() != 0 {
-        follow(part);
+        follow(part, None);
         return Ok(());
     }
     let mut fluid = SlabDriver::new(part);
@@ -244,6 +244,32 @@ fn bench(comm: &Mpi, cells: [usize; 3], markers: usize, steps: usize) -> Result<
             );
         }
     }
+    // What the node's watch of its ranks costs (comm::Watched: two writes of a rank's
+    // standing a call), from the calls a step and a write's time (best of 20 rounds of 1000).
+    let calls = timed.calls() as f64 / steps as f64;
+    let dir = std::env::temp_dir().join(format!("fluid-mpi-check-{}", std::process::id()));
+    let keeper =
+        interfaces::standing::Keeper::create(&dir, "bench", 0).map_err(|e| e.to_string())?;
+    let mut write = f64::INFINITY;
+    for _ in 0..20 {
+        let t0 = std::time::Instant::now();
+        for k in 0..1000 {
+            keeper.write(&interfaces::standing::Standing {
+                calls: k,
+                inside: Some("alltoallv".into()),
+                since_ms: interfaces::standing::now_ms(),
+            });
+        }
+        write = write.min(t0.elapsed().as_secs_f64() / 1000.0);
+    }
+    keeper.remove();
+    let _ = std::fs::remove_dir(&dir);
+    println!(
+        "  {calls:.0} MPI calls a step on rank 0; the standings' writes {:.2} µs each, {:.3} % \
+         of the step",
+        write * 1e6,
+        100.0 * 2.0 * calls * write / total
+    );
     drop(fluid);
     Ok(())
 }

@@ -43,7 +43,7 @@ fn launched_by_mpi() -> bool {
 #[cfg(feature = "mpi")]
 mod mpi {
     use clap::Parser;
-    use fluid_node::comm::{Communicator, Mpi};
+    use fluid_node::comm::{Communicator, Mpi, Watched};
     use fluid_node::component::{FluidComponent, FluidStart};
     use fluid_node::distributed::{follow, SlabDriver, SlabPart};
     use interfaces::lifecycle::LifecycleError;
@@ -57,7 +57,7 @@ mod mpi {
 
     /// This rank's part of the scene's fluid, after checking that the job has the ranks the
     /// scene asks for.
-    fn part<'c>(scene: &Scene, comm: &'c Mpi) -> Result<SlabPart<'c>, LifecycleError> {
+    fn part<'c>(scene: &Scene, comm: &'c dyn Communicator) -> Result<SlabPart<'c>, LifecycleError> {
         let f = scene
             .fluid
             .as_ref()
@@ -82,27 +82,63 @@ mod mpi {
                 return ExitCode::FAILURE;
             }
         };
-        let comm = Mpi::world(&mpi);
-        let rank = comm.rank();
-        if rank == 0 {
-            let code = interfaces::node::node_main(
-                "fluid",
-                |scene| scene.fluid.as_ref().map_or(1, |f| f.threads),
-                |scene: &Scene| {
-                    let part = part(scene, &comm)?;
-                    Ok(FluidComponent::on(SlabDriver::new(part), scene))
+        let world = Mpi::world(&mpi);
+        let rank = world.rank();
+        // Where this rank stands, for the coordinator to name the rank a hung run waits for.
+        let args = NodeArgs::parse();
+        let watched =
+            args.checkpoint_dir.as_ref().and_then(
+                |dir| match interfaces::standing::Keeper::create(dir, "fluid", rank) {
+                    Ok(k) => Some(Watched::new(&world, k)),
+                    Err(e) => {
+                        eprintln!("fluid rank {rank}: where it stands is not kept: {e}");
+                        None
+                    }
                 },
             );
-            // A failure may come before the others were told to stop (the scene's fluid could
-            // not be built here but could there, or the transport failed): end them all.
-            if code != ExitCode::SUCCESS {
-                comm.abort();
-            }
-            return code;
+        let comm: &dyn Communicator = match &watched {
+            Some(w) => w,
+            None => &world,
+        };
+        let code = if rank == 0 {
+            lead(comm)
+        } else {
+            obey(comm, &args, rank)
+        };
+        if let Some(w) = watched.filter(|_| code == ExitCode::SUCCESS) {
+            w.finish();
         }
-        // The other ranks read the same scene and follow rank 0's commands until it stops.
-        let args = NodeArgs::parse();
+        code
+    }
+
+    /// Rank 0: the node.
+    fn lead(comm: &dyn Communicator) -> ExitCode {
+        let code = interfaces::node::node_main(
+            "fluid",
+            |scene| scene.fluid.as_ref().map_or(1, |f| f.threads),
+            |scene: &Scene| {
+                let part = part(scene, comm)?;
+                Ok(FluidComponent::on(SlabDriver::new(part), scene))
+            },
+        );
+        // A failure may come before the others were told to stop (the scene's fluid could
+        // not be built here but could there, or the transport failed): end them all.
+        if code != ExitCode::SUCCESS {
+            comm.abort();
+        }
+        code
+    }
+
+    /// The other ranks read the same scene and follow rank 0's commands until it stops.
+    fn obey(comm: &dyn Communicator, args: &NodeArgs, rank: usize) -> ExitCode {
         let result = (|| -> Result<(), String> {
+            let name = format!("fluid-rank-{rank}");
+            let fault = interfaces::node::injection(&name);
+            if let Some((interfaces::node::Injection::NonFinite, _)) = fault {
+                return Err(format!(
+                    "COSIM_FAULT={name}:nan: a rank has no output of its own (hang or exit)"
+                ));
+            }
             let text = std::fs::read_to_string(&args.scene)
                 .map_err(|e| format!("{}: {e}", args.scene.display()))?;
             let scene = Scene::from_toml(&text).map_err(|e| e.to_string())?;
@@ -112,8 +148,8 @@ mod mpi {
                 .build()
                 .map_err(|e| e.to_string())?;
             pool.install(|| {
-                let part = part(&scene, &comm).map_err(|e| e.to_string())?;
-                follow(part);
+                let part = part(&scene, comm).map_err(|e| e.to_string())?;
+                follow(part, fault);
                 Ok(())
             })
         })();
