@@ -127,6 +127,12 @@ pub struct ProcessNode {
     /// Started by a launcher (mpirun, srun), which must end its ranks itself: each rank is
     /// in a process group of its own, beyond a kill of the launcher's group.
     launched: bool,
+    /// A launched node's ranks, by what they run: this binary with this run's id (srun's
+    /// ranks are children of SLURM's step daemon, not of srun).
+    rank_binary: Option<std::path::PathBuf>,
+    run_id: u64,
+    /// Where the node keeps its files (its ranks' standings: [`interfaces::standing`]).
+    out_dir: std::path::PathBuf,
 }
 
 impl ProcessNode {
@@ -153,6 +159,7 @@ impl ProcessNode {
                 .ok_or_else(|| "no directory for the node binaries".into())
         };
         let built = "the node binaries are built with `cargo build --release --workspace`";
+        let mut rank_binary = None;
         let (mut c, path, hint) = match program {
             Program::Sibling(binary) => {
                 let path = sibling(binary)?;
@@ -164,7 +171,9 @@ impl ProcessNode {
                 env,
             } => {
                 let mut c = Command::new(&launcher[0]);
-                c.args(&launcher[1..]).arg(sibling(binary)?);
+                let ranks = sibling(binary)?;
+                c.args(&launcher[1..]).arg(&ranks);
+                rank_binary = Some(ranks);
                 c.envs(env.iter().map(|(k, v)| (k, v)));
                 (
                     c,
@@ -217,7 +226,25 @@ impl ProcessNode {
             core,
             log,
             launched: matches!(program, Program::Launched { .. }),
+            rank_binary,
+            run_id,
+            out_dir: out_dir.to_path_buf(),
         })
+    }
+
+    /// A launched node's ranks on this machine: the launcher's descendants (mpirun's) and the
+    /// processes of the node's binary with this run's id (srun's).
+    fn ranks(&self) -> Vec<u32> {
+        let mut found = descendants(self.child.id());
+        if let Some(binary) = &self.rank_binary {
+            let id = format!("{:x}", self.run_id);
+            for pid in processes_of(binary, &id) {
+                if !found.contains(&pid) {
+                    found.push(pid);
+                }
+            }
+        }
+        found
     }
 
     pub fn pid(&self) -> u32 {
@@ -238,16 +265,7 @@ impl NodeHandle for ProcessNode {
                     (Some(code), _) => format!("exited with status {code}"),
                     _ => "exited".into(),
                 };
-                // The last line that says something (a launcher frames its report with
-                // rules: mpirun's names the rank that failed).
-                let said = std::fs::read_to_string(&self.log).unwrap_or_default();
-                let said = said
-                    .lines()
-                    .rev()
-                    .find(|l| l.chars().any(char::is_alphanumeric))
-                    .unwrap_or("")
-                    .trim()
-                    .to_string();
+                let said = report(&std::fs::read_to_string(&self.log).unwrap_or_default());
                 Err(if said.is_empty() {
                     format!("process {} {how}", self.child.id())
                 } else {
@@ -282,12 +300,9 @@ impl NodeHandle for ProcessNode {
                 std::thread::sleep(Duration::from_millis(20));
             }
         }
-        // The launcher's ranks, found before it goes (each is in a process group of its own).
-        let ranks = if self.launched && !exited {
-            descendants(self.child.id())
-        } else {
-            vec![]
-        };
+        // The launcher's ranks, found before it goes (each is in a process group of its own;
+        // srun's are not its children, and outlive it when it is killed).
+        let ranks = if self.launched { self.ranks() } else { vec![] };
         if !exited {
             let _ = self.child.kill();
             let _ = self.child.wait();
@@ -321,9 +336,10 @@ impl NodeHandle for ProcessNode {
             return None;
         }
         // Ranks stopped (a signal, a debugger) or in an uninterruptible wait are seen in their
-        // state; a rank busy in its own computation is not told apart from the others polling
-        // for it in a collective.
-        let seen: Vec<String> = descendants(self.child.id())
+        // state; a rank busy in its own computation, from where the ranks say they stand (the
+        // others wait inside a collective call for it).
+        let mut seen: Vec<String> = self
+            .ranks()
             .into_iter()
             .filter_map(|pid| {
                 let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
@@ -337,7 +353,13 @@ impl NodeHandle for ProcessNode {
                 Some(format!("{rank} is {how}"))
             })
             .collect();
-        (!seen.is_empty()).then(|| seen.join(", "))
+        let standings = interfaces::standing::read_all(&self.out_dir, &self.name);
+        if let Some(account) =
+            interfaces::standing::account(&standings, interfaces::standing::now_ms())
+        {
+            seen.push(account);
+        }
+        (!seen.is_empty()).then(|| seen.join("; "))
     }
     fn peak_memory(&self) -> Option<u64> {
         let own = peak_memory(self.child.id());
@@ -346,24 +368,71 @@ impl NodeHandle for ProcessNode {
         }
         // A launched node's peak: its ranks' together (the launcher's own is small beside
         // them; each rank's peak is its own, so the sum bounds the job's peak from above).
-        let ranks: u64 = descendants(self.child.id())
-            .into_iter()
-            .filter_map(peak_memory)
-            .sum();
+        let ranks: u64 = self.ranks().into_iter().filter_map(peak_memory).sum();
         own.map(|o| o + ranks)
     }
 }
 
-/// The MPI rank of process `pid`, from the variables its launcher set (Open MPI, MPICH's
-/// PMI, SLURM).
+/// The MPI rank of process `pid`, from the variables its launcher set: Open MPI's, MPICH's
+/// PMI, PMIx, then SLURM's task number (mpirun's ranks in a batch job inherit the batch
+/// script's SLURM_PROCID = 0, so the launcher's own variable comes first).
 fn rank_of(pid: u32) -> Option<usize> {
     let env = std::fs::read(format!("/proc/{pid}/environ")).ok()?;
-    String::from_utf8_lossy(&env).split('\0').find_map(|v| {
-        ["OMPI_COMM_WORLD_RANK=", "PMI_RANK=", "SLURM_PROCID="]
-            .iter()
-            .find_map(|k| v.strip_prefix(k))
+    let env = String::from_utf8_lossy(&env);
+    [
+        "OMPI_COMM_WORLD_RANK=",
+        "PMI_RANK=",
+        "PMIX_RANK=",
+        "SLURM_PROCID=",
+    ]
+    .iter()
+    .find_map(|k| {
+        env.split('\0')
+            .find_map(|v| v.strip_prefix(k))
             .and_then(|r| r.parse().ok())
     })
+}
+
+/// The processes on this machine running `binary` with `--run-id <id>`.
+fn processes_of(binary: &Path, id: &str) -> Vec<u32> {
+    let Ok(binary) = std::fs::canonicalize(binary) else {
+        return vec![];
+    };
+    std::fs::read_dir("/proc")
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|e| {
+            let pid: u32 = e.file_name().to_str()?.parse().ok()?;
+            let exe = std::fs::read_link(format!("/proc/{pid}/exe")).ok()?;
+            (exe == binary).then_some(())?;
+            let cmd = std::fs::read(format!("/proc/{pid}/cmdline")).ok()?;
+            let args: Vec<&[u8]> = cmd.split(|&b| b == 0).collect();
+            args.windows(2)
+                .any(|w| w[0] == b"--run-id" && w[1] == id.as_bytes())
+                .then_some(pid)
+        })
+        .collect()
+}
+
+/// What a failed node's log says of it: the first line in which a launcher names the rank
+/// that failed (mpirun: "... noticed that process rank 1 ..."; srun: "srun: error: host: task
+/// 1: Killed", before its lines on the ranks it then killed), else the last line that says
+/// something (a launcher frames its report with rules).
+fn report(log: &str) -> String {
+    let named = log.lines().find(|l| {
+        l.contains("noticed that process rank")
+            || (l.starts_with("srun: error:") && l.contains(": task"))
+    });
+    named
+        .or_else(|| {
+            log.lines()
+                .rev()
+                .find(|l| l.chars().any(char::is_alphanumeric))
+        })
+        .unwrap_or("")
+        .trim()
+        .to_string()
 }
 
 /// Every process descended from `pid`, from /proc (children before grandchildren).
@@ -483,14 +552,16 @@ mod tests {
             .spawn()
             .unwrap();
         let t0 = std::time::Instant::now();
-        let found = loop {
+        // (The other tests of this binary start children of their own meanwhile.)
+        let (found, grand) = loop {
+            // The grandchild first: once it is seen, the generations below the test hold it.
+            let g = super::descendants(sh.id());
             let d = super::descendants(std::process::id());
-            if d.len() >= 2 || t0.elapsed().as_secs() > 5 {
-                break d;
+            if !g.is_empty() || t0.elapsed().as_secs() > 5 {
+                break (d, g);
             }
             std::thread::sleep(std::time::Duration::from_millis(20));
         };
-        let grand = super::descendants(sh.id());
         let _ = std::process::Command::new("kill")
             .args(["-KILL", &grand.first().copied().unwrap_or(0).to_string()])
             .status();
@@ -499,5 +570,90 @@ mod tests {
         assert!(found.contains(&sh.id()), "{found:?}");
         assert_eq!(grand.len(), 1, "the sleep under the shell: {grand:?}");
         assert!(found.contains(&grand[0]));
+    }
+
+    #[test]
+    fn a_launchers_report_names_the_rank_that_failed_first() {
+        // What Open MPI 4.1's mpirun and SLURM 22.05's srun wrote when rank 1 was killed.
+        let mpirun = "\
+--------------------------------------------------------------------------
+Primary job  terminated normally, but 1 process returned
+a non-zero exit code. Per user-direction, the job has been aborted.
+--------------------------------------------------------------------------
+--------------------------------------------------------------------------
+mpirun noticed that process rank 1 with PID 0 on node vm exited on signal 9 (Killed).
+--------------------------------------------------------------------------
+";
+        assert_eq!(
+            super::report(mpirun),
+            "mpirun noticed that process rank 1 with PID 0 on node vm exited on signal 9 (Killed)."
+        );
+        let srun = "\
+srun: error: vm: task 1: Killed
+srun: launch/slurm: _step_signal: Terminating StepId=3.0
+slurmstepd-vm: error: *** STEP 3.0 ON vm CANCELLED AT 2026-12-25T04:20:37 ***
+srun: Job step aborted: Waiting up to 32 seconds for job step to finish.
+srun: error: vm: task 0: Killed
+";
+        assert_eq!(super::report(srun), "srun: error: vm: task 1: Killed");
+        // Anything else: its last line that says something (not a rule).
+        assert_eq!(
+            super::report("fluid: a failure\n----\n\n"),
+            "fluid: a failure"
+        );
+        assert_eq!(super::report("fluid: a failure\n  \n"), "fluid: a failure");
+        assert_eq!(super::report(""), "");
+    }
+
+    #[test]
+    fn the_processes_of_a_binary_are_found_by_their_run_id() {
+        // sh -c SCRIPT --run-id ID: the shell's $0 and $1, its command line as a node's; the
+        // script a builtin waiting on its input, so that the shell starts no other process.
+        let mut sh = std::process::Command::new("sh")
+            .args(["-c", "read x", "--run-id", "5eed"])
+            .stdin(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let t0 = std::time::Instant::now();
+        let found = loop {
+            let f = super::processes_of(std::path::Path::new("/bin/sh"), "5eed");
+            if !f.is_empty() || t0.elapsed().as_secs() > 5 {
+                break f;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        };
+        let other = super::processes_of(std::path::Path::new("/bin/sh"), "5eee");
+        let prefix = super::processes_of(std::path::Path::new("/bin/sh"), "5ee");
+        let elsewhere = super::processes_of(std::path::Path::new("/bin/ls"), "5eed");
+        let _ = sh.kill();
+        let _ = sh.wait();
+        assert_eq!(found, [sh.id()]);
+        assert!(other.is_empty() && prefix.is_empty() && elsewhere.is_empty());
+    }
+
+    #[test]
+    fn a_ranks_number_is_its_launchers_before_slurms_task_number() {
+        // mpirun's rank in a batch job: Open MPI's variable, and the batch script's
+        // SLURM_PROCID inherited (first in its environment here); srun's: PMIx's and SLURM's.
+        let rank = |env: &[(&str, &str)]| {
+            let mut sh = std::process::Command::new("sh")
+                .args(["-c", "read x"])
+                .env_clear()
+                .envs(env.iter().copied())
+                .stdin(std::process::Stdio::piped())
+                .spawn()
+                .unwrap();
+            let r = super::rank_of(sh.id());
+            let _ = sh.kill();
+            let _ = sh.wait();
+            r
+        };
+        assert_eq!(
+            rank(&[("SLURM_PROCID", "0"), ("OMPI_COMM_WORLD_RANK", "2")]),
+            Some(2)
+        );
+        assert_eq!(rank(&[("SLURM_PROCID", "1"), ("PMIX_RANK", "1")]), Some(1));
+        assert_eq!(rank(&[("SLURM_PROCID", "3")]), Some(3));
+        assert_eq!(rank(&[("PATH", "/bin")]), None);
     }
 }
