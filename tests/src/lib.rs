@@ -1,4 +1,7 @@
-//! Helpers of the end-to-end tests: where the workspace's binaries are.
+//! Helpers of the end-to-end tests: where the workspace's binaries and scenes are, a small scene, and
+//! a SLURM cluster of one node ([`slurm`]).
+
+pub mod slurm;
 
 use std::path::PathBuf;
 use std::process::Command;

@@ -93,6 +93,8 @@ fn run(scene: &Path, out: &Path, transport: &str) -> Vec<String> {
         scene.display(),
         String::from_utf8_lossy(&o.stderr)
     );
+    // A clean end takes the ranks' standings with it.
+    assert!(!out.join("fluid.ranks").exists(), "{}", out.display());
     records(&out.join("run.mcap"))
 }
 
@@ -172,8 +174,8 @@ fn the_fluid_on_two_and_three_mpi_ranks_records_what_the_serial_fluid_records() 
     same_as_serial("quickstart-mpi", scene, "iceoryx2");
 }
 
-/// The ranks of the MPI job started for `scene`: (rank, pid), from /proc (Open MPI gives each
-/// rank OMPI_COMM_WORLD_RANK).
+/// The ranks of the MPI job started for `scene`: (rank, pid), from /proc (Open MPI's mpirun
+/// gives each rank OMPI_COMM_WORLD_RANK, SLURM's srun PMIX_RANK; neither launcher has them).
 #[cfg(feature = "mpi")]
 fn ranks_of(scene: &Path) -> Vec<(usize, u32)> {
     let mut out = vec![];
@@ -187,10 +189,10 @@ fn ranks_of(scene: &Path) -> Vec<(usize, u32)> {
         if !cmd.contains("fluid-node") || !cmd.contains(scene.to_str().unwrap()) {
             continue;
         }
-        if let Some(r) = env
-            .split('\0')
-            .find_map(|v| v.strip_prefix("OMPI_COMM_WORLD_RANK="))
-        {
+        if let Some(r) = env.split('\0').find_map(|v| {
+            v.strip_prefix("OMPI_COMM_WORLD_RANK=")
+                .or_else(|| v.strip_prefix("PMIX_RANK="))
+        }) {
             out.push((r.parse().unwrap(), pid));
         }
     }
@@ -200,7 +202,12 @@ fn ranks_of(scene: &Path) -> Vec<(usize, u32)> {
 
 /// A run of `scene` in the background.
 #[cfg(feature = "mpi")]
-fn spawn_run(scene: &Path, out: &Path, extra: &[&str]) -> std::process::Child {
+fn spawn_run(
+    scene: &Path,
+    out: &Path,
+    extra: &[&str],
+    env: &[(&str, &str)],
+) -> std::process::Child {
     tests::binary("cosim")
         .args([
             "run",
@@ -212,6 +219,7 @@ fn spawn_run(scene: &Path, out: &Path, extra: &[&str]) -> std::process::Child {
         .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
         .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
         .env("OMPI_MCA_rmaps_base_oversubscribe", "1")
+        .envs(env.iter().copied())
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap()
@@ -268,7 +276,7 @@ fn a_fluid_rank_killed_or_hung_ends_the_run_named_and_leaves_no_rank_running() {
     };
     // Killed: the launcher's report names the rank; the coordinator the node and the step.
     let s = long("killed");
-    let mut child = spawn_run(&s, &d.join("killed"), &[]);
+    let mut child = spawn_run(&s, &d.join("killed"), &[], &[]);
     let ranks = wait_ranks(&mut child, &s, &d.join("killed"), 2);
     signal(ranks[1].1, "-KILL");
     let err = failure(child);
@@ -282,7 +290,7 @@ fn a_fluid_rank_killed_or_hung_ends_the_run_named_and_leaves_no_rank_running() {
     // Hung (stopped): the node is named hung within the step timeout, with the rank seen
     // stopped, and every rank goes.
     let s = long("hung");
-    let mut child = spawn_run(&s, &d.join("hung"), &["--step-timeout", "5"]);
+    let mut child = spawn_run(&s, &d.join("hung"), &["--step-timeout", "5"], &[]);
     let ranks = wait_ranks(&mut child, &s, &d.join("hung"), 2);
     signal(ranks[1].1, "-STOP");
     let err = failure(child);
@@ -291,7 +299,173 @@ fn a_fluid_rank_killed_or_hung_ends_the_run_named_and_leaves_no_rank_running() {
         "{err}"
     );
     assert!(ranks_of(&s).is_empty(), "a rank was left running");
-    // And a run after both works (the dead node's shared memory cleaned).
+    // Hung (rank 1 computing forever at its 20th step command, rank 0 waiting for it in a
+    // collective call): the ranks' standings name it, and stay for the post-mortem.
+    let s = long("busy");
+    let child = spawn_run(
+        &s,
+        &d.join("busy"),
+        &["--step-timeout", "5"],
+        &[("COSIM_FAULT", "fluid-rank-1:hang:20")],
+    );
+    let err = failure(child);
+    assert!(
+        err.contains("fluid at step")
+            && err.contains("hung")
+            && err.contains("rank 1 is computing, outside MPI")
+            && err.contains("while rank 0 waits in its call"),
+        "{err}"
+    );
+    assert!(ranks_of(&s).is_empty(), "a rank was left running");
+    assert_eq!(
+        interfaces::standing::read_all(&d.join("busy"), "fluid").len(),
+        2,
+        "where the ranks stood"
+    );
+    // And a run after all three works (the dead node's shared memory cleaned).
     let again = run(&scene(&d, 2), &d.join("after"), "iceoryx2");
     assert!(again.len() > 40);
+}
+
+/// `scene(d, ranks)` with `steps` steps, its ranks started by srun with PMIx as the MPI
+/// wiring (`launcher_args`; a cluster's MpiDefault often says so itself).
+#[cfg(feature = "mpi")]
+fn srun_scene(d: &Path, ranks: usize, name: &str, steps: u64) -> PathBuf {
+    let text = std::fs::read_to_string(scene(d, ranks))
+        .unwrap()
+        .replace("steps = 40", &format!("steps = {steps}"))
+        .replace(
+            &format!("ranks = {ranks}"),
+            &format!("ranks = {ranks}\nlauncher = \"srun\"\nlauncher_args = [\"--mpi=pmix\"]"),
+        );
+    let p = d.join(format!("{name}.toml"));
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// `cosim run SCENE --out OUT EXTRA` as a batch job of `ranks` tasks (overcommitted: the test
+/// cluster has 2 CPUs) with `env`; its job id and the file of its output.
+#[cfg(feature = "mpi")]
+fn sbatch(
+    slurm: &tests::slurm::Slurm,
+    scene: &Path,
+    out: &Path,
+    ranks: usize,
+    extra: &[&str],
+    env: &[(&str, &str)],
+) -> (String, PathBuf) {
+    let cosim = tests::binary("cosim").get_program().to_owned();
+    let output = out.with_extension("out");
+    let mut line = vec![
+        cosim.to_string_lossy().into_owned(),
+        "run".into(),
+        scene.display().to_string(),
+        "--out".into(),
+        out.display().to_string(),
+    ];
+    line.extend(extra.iter().map(|s| s.to_string()));
+    let o = slurm
+        .command("sbatch")
+        .args(["--parsable", "--overcommit", "--ntasks", &ranks.to_string()])
+        .arg("--output")
+        .arg(&output)
+        .arg("--wrap")
+        .arg(line.join(" "))
+        .envs(env.iter().copied())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let job = String::from_utf8_lossy(&o.stdout)
+        .trim()
+        .split(';')
+        .next()
+        .unwrap()
+        .to_string();
+    (job, output)
+}
+
+#[cfg(feature = "mpi")]
+#[test]
+fn the_fluid_on_srun_ranks_in_a_slurm_job_records_what_the_serial_fluid_records_and_its_faults_are_named(
+) {
+    let d = dir("srun");
+    let slurm = tests::slurm::Slurm::start(&d.join("cluster"), 5);
+    let serial = run(&scene(&d, 1), &d.join("serial"), "iceoryx2");
+    for ranks in [2, 3] {
+        let s = srun_scene(&d, ranks, &format!("srun-{ranks}"), 40);
+        let out = d.join(format!("srun-{ranks}"));
+        let (job, said) = sbatch(&slurm, &s, &out, ranks, &[], &[]);
+        slurm.wait_for("the job's end", || !slurm.any_left(&[&job]));
+        let said = std::fs::read_to_string(&said).unwrap_or_default();
+        let log = std::fs::read_to_string(out.join("fluid.log")).unwrap_or_default();
+        assert!(
+            said.contains("completed (40 steps"),
+            "{said}\nfluid.log: {log}"
+        );
+        assert!(!out.join("fluid.ranks").exists());
+        let got = records(&out.join("run.mcap"));
+        assert_eq!(
+            got.len(),
+            serial.len(),
+            "{ranks} srun ranks: the number of records"
+        );
+        if let Some(k) = (0..got.len()).find(|&k| got[k] != serial[k]) {
+            panic!(
+                "{ranks} srun ranks: record {k} differs:\n{}\nagainst the serial run's\n{}",
+                got[k], serial[k]
+            );
+        }
+    }
+    // Rank 1 killed: srun names its task, the coordinator the node and the step; SLURM ends
+    // rank 0 (which waits for rank 1 inside MPI) after its KillWait, and nothing is left.
+    let s = srun_scene(&d, 2, "killed", 100_000);
+    let out = d.join("killed");
+    let (job, said) = sbatch(&slurm, &s, &out, 2, &[], &[]);
+    let t0 = std::time::Instant::now();
+    let ranks = loop {
+        let found = ranks_of(&s);
+        if found.len() == 2 && out.join("run.mcap").exists() {
+            std::thread::sleep(std::time::Duration::from_secs(2));
+            break found;
+        }
+        assert!(
+            t0.elapsed().as_secs() < 120,
+            "the ranks did not start: {found:?}"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    };
+    assert!(std::process::Command::new("kill")
+        .args(["-KILL", &ranks[1].1.to_string()])
+        .status()
+        .unwrap()
+        .success());
+    slurm.wait_for("the job's end", || !slurm.any_left(&[&job]));
+    let said = std::fs::read_to_string(&said).unwrap_or_default();
+    assert!(
+        said.contains("fluid at step") && said.contains("task 1: Killed"),
+        "{said}"
+    );
+    assert!(ranks_of(&s).is_empty(), "a rank was left running");
+    // Rank 1 computing forever: named from the ranks' standings within the step timeout.
+    let s = srun_scene(&d, 2, "busy", 100_000);
+    let out = d.join("busy");
+    let (job, said) = sbatch(
+        &slurm,
+        &s,
+        &out,
+        2,
+        &["--step-timeout", "5"],
+        &[("COSIM_FAULT", "fluid-rank-1:hang:20")],
+    );
+    slurm.wait_for("the job's end", || !slurm.any_left(&[&job]));
+    let said = std::fs::read_to_string(&said).unwrap_or_default();
+    assert!(
+        said.contains("fluid at step")
+            && said.contains("hung")
+            && said.contains("rank 1 is computing, outside MPI"),
+        "{said}"
+    );
+    assert!(ranks_of(&s).is_empty(), "a rank was left running");
+    drop(slurm);
+    let _ = std::fs::remove_dir_all(&d);
 }
