@@ -124,11 +124,10 @@ pub struct ProcessNode {
     core: Option<usize>,
     /// Where its stdout and stderr go.
     log: std::path::PathBuf,
-    /// Started by a launcher (mpirun, srun), which must end its ranks itself: each rank is
-    /// in a process group of its own, beyond a kill of the launcher's group.
-    launched: bool,
-    /// A launched node's ranks, by what they run: this binary with this run's id (srun's
-    /// ranks are children of SLURM's step daemon, not of srun).
+    /// Started by a launcher (mpirun, srun), which must end its ranks itself (each rank is
+    /// in a process group of its own, beyond a kill of the launcher's group): the ranks'
+    /// binary, by which they are found with this run's id (srun's ranks are children of
+    /// SLURM's step daemon, not of srun).
     rank_binary: Option<std::path::PathBuf>,
     run_id: u64,
     /// Where the node keeps its files (its ranks' standings: [`interfaces::standing`]).
@@ -217,6 +216,14 @@ impl ProcessNode {
         if let Some(r) = restore {
             c.arg("--restore").arg(r);
         }
+        if rank_binary.is_some() {
+            // Its ranks' standings are this run's alone (a run before it in this folder may
+            // have left some, and other ranks).
+            let old = interfaces::standing::folder(out_dir, name);
+            if old.exists() {
+                std::fs::remove_dir_all(&old).map_err(|e| format!("{}: {e}", old.display()))?;
+            }
+        }
         let child = c
             .spawn()
             .map_err(|e| format!("cannot start {}: {e} ({hint})", path.display()))?;
@@ -225,7 +232,6 @@ impl ProcessNode {
             child,
             core,
             log,
-            launched: matches!(program, Program::Launched { .. }),
             rank_binary,
             run_id,
             out_dir: out_dir.to_path_buf(),
@@ -285,7 +291,7 @@ impl NodeHandle for ProcessNode {
             }
             std::thread::sleep(Duration::from_millis(20));
         }
-        if !exited && self.launched {
+        if !exited && self.rank_binary.is_some() {
             // SIGTERM first: the launcher passes it to its ranks (a stopped one is continued)
             // and reaps them; a SIGKILL would leave them to die on their own, later.
             if let Some(pid) = rustix::process::Pid::from_raw(self.child.id() as i32) {
@@ -302,7 +308,12 @@ impl NodeHandle for ProcessNode {
         }
         // The launcher's ranks, found before it goes (each is in a process group of its own;
         // srun's are not its children, and outlive it when it is killed).
-        let ranks = if self.launched { self.ranks() } else { vec![] };
+        let ranks = match (&self.rank_binary, exited) {
+            (None, _) => vec![],
+            (Some(_), false) => self.ranks(),
+            // A launcher reaped: its pid may be another process's now, so not its children.
+            (Some(binary), true) => processes_of(binary, &format!("{:x}", self.run_id)),
+        };
         if !exited {
             let _ = self.child.kill();
             let _ = self.child.wait();
@@ -332,12 +343,11 @@ impl NodeHandle for ProcessNode {
         })
     }
     fn why_hung(&self) -> Option<String> {
-        if !self.launched {
-            return None;
-        }
+        // Only a launched node has ranks to look at.
+        self.rank_binary.as_ref()?;
         // Ranks stopped (a signal, a debugger) or in an uninterruptible wait are seen in their
-        // state; a rank busy in its own computation, from where the ranks say they stand (the
-        // others wait inside a collective call for it).
+        // state; otherwise a rank busy in its own computation (or blocked elsewhere) is told by
+        // where the ranks say they stand: the others wait inside a collective call for it.
         let mut seen: Vec<String> = self
             .ranks()
             .into_iter()
@@ -353,17 +363,19 @@ impl NodeHandle for ProcessNode {
                 Some(format!("{rank} is {how}"))
             })
             .collect();
-        let standings = interfaces::standing::read_all(&self.out_dir, &self.name);
-        if let Some(account) =
-            interfaces::standing::account(&standings, interfaces::standing::now_ms())
-        {
-            seen.push(account);
+        // A rank seen stopped is the cause; the standings would only say it is outside MPI.
+        if seen.is_empty() {
+            let standings = interfaces::standing::read_all(&self.out_dir, &self.name);
+            seen.extend(interfaces::standing::account(
+                &standings,
+                interfaces::standing::now_ms(),
+            ));
         }
         (!seen.is_empty()).then(|| seen.join("; "))
     }
     fn peak_memory(&self) -> Option<u64> {
         let own = peak_memory(self.child.id());
-        if !self.launched {
+        if self.rank_binary.is_none() {
             return own;
         }
         // A launched node's peak: its ranks' together (the launcher's own is small beside
@@ -562,9 +574,11 @@ mod tests {
             }
             std::thread::sleep(std::time::Duration::from_millis(20));
         };
-        let _ = std::process::Command::new("kill")
-            .args(["-KILL", &grand.first().copied().unwrap_or(0).to_string()])
-            .status();
+        if let Some(g) = grand.first() {
+            let _ = std::process::Command::new("kill")
+                .args(["-KILL", &g.to_string()])
+                .status();
+        }
         let _ = sh.kill();
         let _ = sh.wait();
         assert!(found.contains(&sh.id()), "{found:?}");
@@ -634,15 +648,24 @@ srun: error: vm: task 0: Killed
     #[test]
     fn a_ranks_number_is_its_launchers_before_slurms_task_number() {
         // mpirun's rank in a batch job: Open MPI's variable, and the batch script's
-        // SLURM_PROCID inherited (first in its environment here); srun's: PMIx's and SLURM's.
-        let rank = |env: &[(&str, &str)]| {
-            let mut sh = std::process::Command::new("sh")
-                .args(["-c", "read x"])
-                .env_clear()
-                .envs(env.iter().copied())
+        // SLURM_PROCID inherited; srun's: PMIx's and SLURM's. `env -i` sets them in the
+        // order given (the environment's order, which a rank's reader must not depend on)
+        // and runs a shell waiting on its input in their place.
+        let rank = |vars: &[(&str, &str)]| {
+            let mut sh = std::process::Command::new("env")
+                .arg("-i")
+                .args(vars.iter().map(|(k, v)| format!("{k}={v}")))
+                .args(["sh", "-c", "read x"])
                 .stdin(std::process::Stdio::piped())
                 .spawn()
                 .unwrap();
+            let t0 = std::time::Instant::now();
+            while std::fs::read_link(format!("/proc/{}/exe", sh.id()))
+                .is_ok_and(|e| e.ends_with("env"))
+                && t0.elapsed().as_secs() < 5
+            {
+                std::thread::sleep(std::time::Duration::from_millis(5));
+            }
             let r = super::rank_of(sh.id());
             let _ = sh.kill();
             let _ = sh.wait();
@@ -652,7 +675,7 @@ srun: error: vm: task 0: Killed
             rank(&[("SLURM_PROCID", "0"), ("OMPI_COMM_WORLD_RANK", "2")]),
             Some(2)
         );
-        assert_eq!(rank(&[("SLURM_PROCID", "1"), ("PMIX_RANK", "1")]), Some(1));
+        assert_eq!(rank(&[("SLURM_PROCID", "0"), ("PMIX_RANK", "1")]), Some(1));
         assert_eq!(rank(&[("SLURM_PROCID", "3")]), Some(3));
         assert_eq!(rank(&[("PATH", "/bin")]), None);
     }

@@ -772,12 +772,18 @@ mod tests {
         let (got, seen) = std::thread::scope(|s| {
             let observer = s.spawn(|| {
                 let t0 = std::time::Instant::now();
+                // Until rank 0 is inside its third call (or a minute: the asserts below then
+                // fail, rank 1 let go first so that nothing hangs).
                 let seen = loop {
                     let seen = read_all(&dir, "fluid");
-                    if seen.len() == 2 && seen[0].1.inside.is_some() && seen[1].1.calls == 2 {
+                    let there = seen.len() == 2
+                        && seen[0].1.calls == 3
+                        && seen[0].1.inside.is_some()
+                        && seen[1].1.calls == 2
+                        && seen[1].1.inside.is_none();
+                    if there || t0.elapsed().as_secs() > 60 {
                         break seen;
                     }
-                    assert!(t0.elapsed().as_secs() < 60, "rank 0 never waited: {seen:?}");
                     std::thread::sleep(std::time::Duration::from_millis(5));
                 };
                 gate.wait();
@@ -800,9 +806,10 @@ mod tests {
             });
             (got, observer.join().unwrap())
         });
-        assert_eq!(seen[0].1.calls, 3);
+        assert_eq!(seen.len(), 2, "{seen:?}");
+        assert_eq!(seen[0].1.calls, 3, "{seen:?}");
         assert_eq!(seen[0].1.inside.as_deref(), Some("bcast"));
-        assert_eq!(seen[1].1.inside, None);
+        assert_eq!((seen[1].1.calls, seen[1].1.inside.as_deref()), (2, None));
         for (a, m, b, own) in got {
             assert_eq!((a, m, b), (vec![0.0, 1.0], 1.0, [1.0]));
             assert_eq!(own, Some((3, None)), "after its three calls");

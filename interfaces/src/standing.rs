@@ -130,18 +130,20 @@ fn seconds(now_ms: u64, since_ms: u64) -> String {
     format!("{:.1} s", now_ms.saturating_sub(since_ms) as f64 / 1e3)
 }
 
+/// "rank 2", "ranks 0 and 2", "ranks 0, 2 and 3".
 fn names(ranks: &[usize]) -> String {
     let list: Vec<String> = ranks.iter().map(|r| r.to_string()).collect();
-    match ranks.len() {
-        1 => format!("rank {}", list[0]),
-        _ => format!("ranks {}", list.join(", ")),
+    match list.as_slice() {
+        [one] => format!("rank {one}"),
+        [init @ .., last] => format!("ranks {} and {last}", init.join(", ")),
+        [] => "no rank".into(),
     }
 }
 
 /// What the ranks' standings say of a hang, at time `now_ms`: the ranks outside any
-/// collective call while others wait inside one are the ones waited for; all inside the same
-/// call is a hang inside MPI; inside different calls, ranks that disagree on the sequence of
-/// calls. None without standings.
+/// collective call while others wait inside one are the ones waited for (computing, or
+/// blocked elsewhere); all inside the same call is a hang inside MPI; inside different calls,
+/// ranks that disagree on the sequence of calls. None without standings.
 pub fn account(ranks: &[(usize, Standing)], now_ms: u64) -> Option<String> {
     if ranks.is_empty() {
         return None;
@@ -152,32 +154,54 @@ pub fn account(ranks: &[(usize, Standing)], now_ms: u64) -> Option<String> {
         let since = v.iter().map(|(_, s)| s.since_ms).min().unwrap_or(now_ms);
         seconds(now_ms, since)
     };
-    if waiting.is_empty() {
-        return Some(format!(
-            "every rank is outside MPI, computing (the longest for {})",
-            longest(&outside)
-        ));
-    }
-    let calls: Vec<u64> = waiting.iter().map(|(_, s)| s.calls).collect();
-    let same = calls.iter().all(|&c| c == calls[0]);
     let op = |s: &Standing| s.inside.clone().unwrap_or_default();
+    let is = |n: usize| if n == 1 { "is" } else { "are" };
+    if waiting.is_empty() {
+        return Some(match outside.as_slice() {
+            [(r, s)] => format!(
+                "rank {r} is outside MPI for {}",
+                seconds(now_ms, s.since_ms)
+            ),
+            _ => format!(
+                "every rank is outside MPI (the longest for {})",
+                longest(&outside)
+            ),
+        });
+    }
+    let first = &waiting[0].1;
+    let same = waiting
+        .iter()
+        .all(|(_, s)| s.calls == first.calls && s.inside == first.inside);
+    let each = || {
+        waiting
+            .iter()
+            .map(|(r, s)| format!("rank {r} in its call {} ({})", s.calls, op(s)))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let inside = if same {
+        format!(
+            "{} {} in {} call {} ({}) for {}",
+            names(&ids(&waiting)),
+            if waiting.len() == 1 { "waits" } else { "wait" },
+            if waiting.len() == 1 { "its" } else { "their" },
+            first.calls,
+            op(first),
+            longest(&waiting)
+        )
+    } else {
+        format!("the ranks wait inside different MPI calls: {}", each())
+    };
     if outside.is_empty() {
         return Some(if same {
             format!(
                 "every rank waits inside MPI, in its call {} ({}), for {}",
-                calls[0],
-                op(&waiting[0].1),
+                first.calls,
+                op(first),
                 longest(&waiting)
             )
         } else {
-            let each: Vec<String> = waiting
-                .iter()
-                .map(|(r, s)| format!("rank {r} in its call {} ({})", s.calls, op(s)))
-                .collect();
-            format!(
-                "the ranks wait inside different MPI calls: {}",
-                each.join(", ")
-            )
+            inside
         });
     }
     let after = match outside.as_slice() {
@@ -188,29 +212,11 @@ pub fn account(ranks: &[(usize, Standing)], now_ms: u64) -> Option<String> {
             .collect::<Vec<_>>()
             .join(", "),
     };
-    let whose = if waiting.len() == 1 { "its" } else { "their" };
-    let (low, high) = (
-        calls.iter().min().expect("not empty"),
-        calls.iter().max().expect("not empty"),
-    );
-    let first = waiting
-        .iter()
-        .find(|(_, s)| s.calls == *low)
-        .expect("the lowest is one of them");
-    let call = if same {
-        format!("{whose} call {low}")
-    } else {
-        format!("{whose} calls {low} to {high}")
-    };
     Some(format!(
-        "{} {} computing, outside MPI for {} ({after}), while {} {} in {call} ({}) for {}",
+        "{} {} outside MPI for {} ({after}), while {inside}",
         names(&ids(&outside)),
-        if outside.len() == 1 { "is" } else { "are" },
+        is(outside.len()),
         longest(&outside),
-        names(&ids(&waiting)),
-        if waiting.len() == 1 { "waits" } else { "wait" },
-        op(&first.1),
-        longest(&waiting)
     ))
 }
 
@@ -286,18 +292,35 @@ mod tests {
         .unwrap();
         assert_eq!(
             s,
-            "rank 1 is computing, outside MPI for 6.2 s (after its call 40), while ranks 0, 2 \
-             wait in their call 41 (bcast) for 6.0 s"
+            "rank 1 is outside MPI for 6.2 s (after its call 40), while ranks 0 and 2 wait in \
+             their call 41 (bcast) for 6.0 s"
         );
         let s = account(
             &[(0, at(5, None, 9_000)), (1, at(6, Some("sendrecv"), 9_500))],
             now,
         )
         .unwrap();
-        assert!(
-            s.starts_with("rank 0 is computing, outside MPI for 1.0 s")
-                && s.contains("rank 1 waits in its call 6 (sendrecv) for 0.5 s"),
-            "{s}"
+        assert_eq!(
+            s,
+            "rank 0 is outside MPI for 1.0 s (after its call 5), while rank 1 waits in its call \
+             6 (sendrecv) for 0.5 s"
+        );
+        // Two outside, and the waiting ones out of step with each other.
+        let s = account(
+            &[
+                (0, at(7, Some("max"), 9_000)),
+                (1, at(6, None, 8_000)),
+                (2, at(8, Some("bcast"), 9_900)),
+                (3, at(6, None, 8_500)),
+            ],
+            now,
+        )
+        .unwrap();
+        assert_eq!(
+            s,
+            "ranks 1 and 3 are outside MPI for 2.0 s (rank 1 after its call 6, rank 3 after its \
+             call 6), while the ranks wait inside different MPI calls: rank 0 in its call 7 \
+             (max), rank 2 in its call 8 (bcast)"
         );
     }
 
@@ -324,17 +347,30 @@ mod tests {
             now,
         )
         .unwrap();
+        assert_eq!(
+            apart,
+            "the ranks wait inside different MPI calls: rank 0 in its call 9 (alltoallv), rank 1 \
+             in its call 10 (bcast)"
+        );
+        // The same number, another operation: out of step too.
+        let ops = account(
+            &[
+                (0, at(9, Some("alltoallv"), 1_000)),
+                (1, at(9, Some("bcast"), 1_500)),
+                (2, at(9, Some("alltoallv"), 1_500)),
+            ],
+            now,
+        )
+        .unwrap();
         assert!(
-            apart.starts_with("the ranks wait inside different MPI calls")
-                && apart.contains("rank 0 in its call 9 (alltoallv)")
-                && apart.contains("rank 1 in its call 10 (bcast)"),
-            "{apart}"
+            ops.starts_with("the ranks wait inside different MPI calls")
+                && ops.contains("rank 1 in its call 9 (bcast)"),
+            "{ops}"
         );
         let out = account(&[(0, at(3, None, 500)), (1, at(3, None, 1_900))], now).unwrap();
-        assert_eq!(
-            out,
-            "every rank is outside MPI, computing (the longest for 1.5 s)"
-        );
+        assert_eq!(out, "every rank is outside MPI (the longest for 1.5 s)");
+        let one = account(&[(0, at(3, None, 500))], now).unwrap();
+        assert_eq!(one, "rank 0 is outside MPI for 1.5 s");
         assert_eq!(account(&[], now), None);
     }
 }

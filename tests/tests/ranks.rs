@@ -251,7 +251,18 @@ fn wait_ranks(
 }
 
 #[cfg(feature = "mpi")]
-fn failure(child: std::process::Child) -> String {
+/// The failure of run `child`: its stderr, once it has ended (killed, and the test failed, if
+/// it has not within 5 minutes).
+fn failure(mut child: std::process::Child) -> String {
+    let t0 = std::time::Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if t0.elapsed().as_secs() > 300 {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("the run did not end within 5 minutes");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
     let o = child.wait_with_output().unwrap();
     assert!(!o.status.success(), "the run did not fail");
     String::from_utf8_lossy(&o.stderr).into_owned()
@@ -295,31 +306,42 @@ fn a_fluid_rank_killed_or_hung_ends_the_run_named_and_leaves_no_rank_running() {
     signal(ranks[1].1, "-STOP");
     let err = failure(child);
     assert!(
-        err.contains("fluid at step") && err.contains("hung") && err.contains("rank 1 is stopped"),
+        err.contains("fluid at step")
+            && err.contains("hung")
+            && err.contains("rank 1 is stopped")
+            && !err.contains("MPI"),
         "{err}"
     );
     assert!(ranks_of(&s).is_empty(), "a rank was left running");
     // Hung (rank 1 computing forever at its 20th step command, rank 0 waiting for it in a
-    // collective call): the ranks' standings name it, and stay for the post-mortem.
+    // collective call): the ranks' standings name it, and stay for the post-mortem. A
+    // standing left in the folder by an earlier run (of 3 ranks) is not taken for one.
     let s = long("busy");
+    let stale = d.join("busy/fluid.ranks");
+    std::fs::create_dir_all(&stale).unwrap();
+    std::fs::write(stale.join("2"), "7 - 1000\n").unwrap();
     let child = spawn_run(
         &s,
         &d.join("busy"),
-        &["--step-timeout", "5"],
+        &["--step-timeout", "5", "--overwrite"],
         &[("COSIM_FAULT", "fluid-rank-1:hang:20")],
     );
     let err = failure(child);
     assert!(
         err.contains("fluid at step")
             && err.contains("hung")
-            && err.contains("rank 1 is computing, outside MPI")
-            && err.contains("while rank 0 waits in its call"),
+            && err.contains("rank 1 is outside MPI")
+            && err.contains("while rank 0 waits in its call")
+            && !err.contains("rank 2"),
         "{err}"
     );
     assert!(ranks_of(&s).is_empty(), "a rank was left running");
     assert_eq!(
-        interfaces::standing::read_all(&d.join("busy"), "fluid").len(),
-        2,
+        interfaces::standing::read_all(&d.join("busy"), "fluid")
+            .iter()
+            .map(|(r, _)| *r)
+            .collect::<Vec<_>>(),
+        [0, 1],
         "where the ranks stood"
     );
     // And a run after all three works (the dead node's shared memory cleaned).
@@ -344,7 +366,9 @@ fn srun_scene(d: &Path, ranks: usize, name: &str, steps: u64) -> PathBuf {
 }
 
 /// `cosim run SCENE --out OUT EXTRA` as a batch job of `ranks` tasks (overcommitted: the test
-/// cluster has 2 CPUs) with `env`; its job id and the file of its output.
+/// cluster has 2 CPUs) with `env`, the job kept alive a while after cosim returns (SLURM ends
+/// whatever a job left at its end: the test looks before); its job id and the file of its
+/// output.
 #[cfg(feature = "mpi")]
 fn sbatch(
     slurm: &tests::slurm::Slurm,
@@ -370,7 +394,10 @@ fn sbatch(
         .arg("--output")
         .arg(&output)
         .arg("--wrap")
-        .arg(line.join(" "))
+        .arg(format!(
+            "{}; echo cosim-returned; sleep 300",
+            line.join(" ")
+        ))
         .envs(env.iter().copied())
         .output()
         .unwrap();
@@ -384,6 +411,28 @@ fn sbatch(
     (job, output)
 }
 
+/// What job `job` of [`sbatch`] said, once its cosim has returned: no rank of `scene` is left
+/// then, while the job still runs; the job is then cancelled.
+#[cfg(feature = "mpi")]
+fn returned(slurm: &tests::slurm::Slurm, job: &str, output: &Path, scene: &Path) -> String {
+    let said = || std::fs::read_to_string(output).unwrap_or_default();
+    slurm.wait_for("cosim to return", || said().contains("cosim-returned"));
+    assert!(
+        slurm.any_left(&[job]),
+        "the job ended before the test looked"
+    );
+    assert!(ranks_of(scene).is_empty(), "a rank was left running");
+    let text = said();
+    assert!(slurm
+        .command("scancel")
+        .arg(job)
+        .status()
+        .unwrap()
+        .success());
+    slurm.wait_for("the job's end", || !slurm.any_left(&[job]));
+    text
+}
+
 #[cfg(feature = "mpi")]
 #[test]
 fn the_fluid_on_srun_ranks_in_a_slurm_job_records_what_the_serial_fluid_records_and_its_faults_are_named(
@@ -395,8 +444,7 @@ fn the_fluid_on_srun_ranks_in_a_slurm_job_records_what_the_serial_fluid_records_
         let s = srun_scene(&d, ranks, &format!("srun-{ranks}"), 40);
         let out = d.join(format!("srun-{ranks}"));
         let (job, said) = sbatch(&slurm, &s, &out, ranks, &[], &[]);
-        slurm.wait_for("the job's end", || !slurm.any_left(&[&job]));
-        let said = std::fs::read_to_string(&said).unwrap_or_default();
+        let said = returned(&slurm, &job, &said, &s);
         let log = std::fs::read_to_string(out.join("fluid.log")).unwrap_or_default();
         assert!(
             said.contains("completed (40 steps"),
@@ -439,13 +487,11 @@ fn the_fluid_on_srun_ranks_in_a_slurm_job_records_what_the_serial_fluid_records_
         .status()
         .unwrap()
         .success());
-    slurm.wait_for("the job's end", || !slurm.any_left(&[&job]));
-    let said = std::fs::read_to_string(&said).unwrap_or_default();
+    let said = returned(&slurm, &job, &said, &s);
     assert!(
         said.contains("fluid at step") && said.contains("task 1: Killed"),
         "{said}"
     );
-    assert!(ranks_of(&s).is_empty(), "a rank was left running");
     // Rank 1 computing forever: named from the ranks' standings within the step timeout.
     let s = srun_scene(&d, 2, "busy", 100_000);
     let out = d.join("busy");
@@ -457,15 +503,13 @@ fn the_fluid_on_srun_ranks_in_a_slurm_job_records_what_the_serial_fluid_records_
         &["--step-timeout", "5"],
         &[("COSIM_FAULT", "fluid-rank-1:hang:20")],
     );
-    slurm.wait_for("the job's end", || !slurm.any_left(&[&job]));
-    let said = std::fs::read_to_string(&said).unwrap_or_default();
+    let said = returned(&slurm, &job, &said, &s);
     assert!(
         said.contains("fluid at step")
             && said.contains("hung")
-            && said.contains("rank 1 is computing, outside MPI"),
+            && said.contains("rank 1 is outside MPI"),
         "{said}"
     );
-    assert!(ranks_of(&s).is_empty(), "a rank was left running");
     drop(slurm);
     let _ = std::fs::remove_dir_all(&d);
 }

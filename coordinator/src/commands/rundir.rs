@@ -40,7 +40,7 @@ pub struct RunDir {
 
 /// Whether `name` is a file a run writes into its directory: run.mcap, summary.json,
 /// nodes.json, `<node>.log`, `<node>-<step>.state`, `checkpoint-<step>.json`, and any of these
-/// half-written (`.partial`). Nothing else in the directory is looked at or deleted.
+/// half-written (`.partial`); the folders of the snapshots and of the fluid ranks' standings. Nothing else in the directory is looked at or deleted.
 fn is_run_file(name: &str) -> bool {
     let name = name.strip_suffix(".partial").unwrap_or(name);
     let step = |s: &str| !s.is_empty() && s.bytes().all(|b| b.is_ascii_digit());
@@ -59,6 +59,7 @@ fn is_run_file(name: &str) -> bool {
             | "filaments.log"
             | "run.pvd"
             | crate::vtk::FOLDER
+            | "fluid.ranks"
     ) || ["fluid", "filaments"]
         .iter()
         .any(|n| node_file(n, ".state") || node_file(n, ".snapshot"))
