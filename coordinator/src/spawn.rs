@@ -217,6 +217,12 @@ impl ProcessNode {
             c.arg("--restore").arg(r);
         }
         if rank_binary.is_some() {
+            // The launcher is the node's parent: rank 0 watches this process itself, to end
+            // the job within a second if the coordinator dies.
+            let me = std::process::id();
+            if let Some(start) = interfaces::node::process_start(me) {
+                c.arg("--coordinator").arg(format!("{me}:{start}"));
+            }
             // Its ranks' standings are this run's alone (a run before it in this folder may
             // have left some, and other ranks).
             let old = interfaces::standing::folder(out_dir, name);

@@ -30,11 +30,57 @@ pub struct NodeOptions {
     pub restore: Option<std::path::PathBuf>,
     /// How long to wait for the next command before concluding the coordinator is gone.
     pub idle_timeout: Duration,
-    /// The coordinator's process id when it spawned this node: if the node's parent changes
-    /// (the coordinator died), the node exits within a second instead of the idle timeout.
-    pub parent: Option<u32>,
+    /// How the node tells that its coordinator died: then it exits within a second instead
+    /// of after the idle timeout.
+    pub watch: Option<Watch>,
     /// How long to wait for an input of a granted step.
     pub input_timeout: Duration,
+}
+
+/// How a spawned node tells that its coordinator is gone.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Watch {
+    /// Its parent, the coordinator that spawned it, is not its parent any more.
+    Parent(u32),
+    /// Process `pid`, started at `start` ([`process_start`]), is gone: the coordinator, where
+    /// a launcher (mpirun, srun) stands between it and the node.
+    Process { pid: u32, start: u64 },
+}
+
+impl Watch {
+    pub fn gone(&self) -> bool {
+        match *self {
+            Watch::Parent(p) => std::os::unix::process::parent_id() != p,
+            Watch::Process { pid, start } => process_start(pid) != Some(start),
+        }
+    }
+}
+
+/// When process `pid` started (clock ticks after boot, field 22 of /proc/PID/stat): with the
+/// pid, it names one process, whose pid a later one may reuse.
+pub fn process_start(pid: u32) -> Option<u64> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // The command may hold spaces and parentheses: the fields from the third follow the last
+    // ')'; the start time is the 20th of those.
+    stat[stat.rfind(')')? + 2..]
+        .split_whitespace()
+        .nth(19)?
+        .parse()
+        .ok()
+}
+
+/// The `--coordinator PID:START` a launched node is given.
+fn parse_coordinator(s: &str) -> Result<(u32, u64), String> {
+    let (pid, start) = s
+        .split_once(':')
+        .ok_or_else(|| format!("--coordinator {s}: PID:START expected"))?;
+    Ok((
+        pid.parse()
+            .map_err(|e| format!("--coordinator {s}: the pid: {e}"))?,
+        start
+            .parse()
+            .map_err(|e| format!("--coordinator {s}: the start time: {e}"))?,
+    ))
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -235,12 +281,11 @@ fn receive_watching<T: crate::transport::Element, S: Subscriber<T>>(
         match sub.receive(slice) {
             Ok(got) => return Ok(got),
             Err(TransportError::Timeout { .. }) => {
-                if let Some(p) = opts.parent {
-                    if std::os::unix::process::parent_id() != p {
-                        return Err(NodeError::Protocol(format!(
-                            "the coordinator (process {p}) is gone"
-                        )));
-                    }
+                if let Some(w) = opts.watch.filter(Watch::gone) {
+                    let (Watch::Parent(p) | Watch::Process { pid: p, .. }) = w;
+                    return Err(NodeError::Protocol(format!(
+                        "the coordinator (process {p}) is gone"
+                    )));
                 }
                 if Instant::now() >= deadline {
                     return Err(NodeError::Transport(TransportError::Timeout {
@@ -636,6 +681,11 @@ pub struct NodeArgs {
     /// A state written by a checkpoint, to restart from.
     #[arg(long)]
     pub restore: Option<std::path::PathBuf>,
+    /// The coordinator's process (PID:START, [`process_start`]), given to a node a launcher
+    /// starts: where that process is seen on the node's machine, its end ends the node within
+    /// a second (elsewhere, the idle timeout does).
+    #[arg(long, value_parser = parse_coordinator)]
+    pub coordinator: Option<(u32, u64)>,
 }
 
 fn parse_hex(s: &str) -> Result<u64, String> {
@@ -705,6 +755,14 @@ pub fn node_main_in<C: Component>(
         let mode = crate::ipc::WaitMode::new(args.spin, args.spin_us);
         let idle = args.idle_timeout;
         let (checkpoint_dir, restore) = (args.checkpoint_dir.clone(), args.restore.clone());
+        let watch = match args.coordinator {
+            Some((pid, start)) if process_start(pid) == Some(start) => {
+                Some(Watch::Process { pid, start })
+            }
+            // On another machine than the coordinator's: the idle timeout.
+            Some(_) => None,
+            None => spawned.then(|| Watch::Parent(std::os::unix::process::parent_id())),
+        };
         let scene_path = args.scene.clone();
         pool.install(move || {
             let component = Injected {
@@ -716,7 +774,7 @@ pub fn node_main_in<C: Component>(
                 run_id,
                 checkpoint_dir,
                 restore,
-                parent: spawned.then(std::os::unix::process::parent_id),
+                watch,
                 idle_timeout: Duration::from_secs_f64(idle),
                 input_timeout: Duration::from_secs_f64(idle),
             };
@@ -728,6 +786,52 @@ pub fn node_main_in<C: Component>(
         Err(e) => {
             eprintln!("{node}: {e}");
             std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_process_is_named_by_its_pid_and_start_and_is_gone_once_reaped() {
+        let me = std::process::id();
+        let start = process_start(me).expect("this process's own start");
+        assert_eq!(
+            process_start(me),
+            Some(start),
+            "the same process, the same start"
+        );
+        assert!(!Watch::Process { pid: me, start }.gone());
+        // Another start under the same pid is another process (a pid reused).
+        assert!(Watch::Process {
+            pid: me,
+            start: start + 1
+        }
+        .gone());
+        let mut child = std::process::Command::new("sh")
+            .args(["-c", "read x"])
+            .stdin(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let pid = child.id();
+        let theirs = process_start(pid).expect("the child's start");
+        assert!(theirs >= start);
+        assert!(!Watch::Process { pid, start: theirs }.gone());
+        child.kill().unwrap();
+        child.wait().unwrap();
+        assert!(Watch::Process { pid, start: theirs }.gone());
+        assert!(!Watch::Parent(std::os::unix::process::parent_id()).gone());
+        assert!(Watch::Parent(std::os::unix::process::parent_id() + 1).gone());
+    }
+
+    #[test]
+    fn the_coordinators_process_is_read_as_pid_and_start_or_refused_by_name() {
+        assert_eq!(parse_coordinator("123:456"), Ok((123, 456)));
+        for bad in ["123", "x:1", "1:y", ":", "-1:2"] {
+            let e = parse_coordinator(bad).unwrap_err();
+            assert!(e.starts_with(&format!("--coordinator {bad}:")), "{e}");
         }
     }
 }

@@ -344,7 +344,26 @@ fn a_fluid_rank_killed_or_hung_ends_the_run_named_and_leaves_no_rank_running() {
         [0, 1],
         "where the ranks stood"
     );
-    // And a run after all three works (the dead node's shared memory cleaned).
+    // The coordinator killed (SIGKILL: nothing of it runs on): rank 0 sees the process it
+    // was given gone within a second (its parent, mpirun, lives on) and ends the MPI job, long
+    // before its idle timeout of 120 s.
+    let s = long("orphaned");
+    let mut child = spawn_run(&s, &d.join("orphaned"), &[], &[]);
+    wait_ranks(&mut child, &s, &d.join("orphaned"), 2);
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let t0 = std::time::Instant::now();
+    while !ranks_of(&s).is_empty() {
+        if t0.elapsed().as_secs() > 30 {
+            let left = ranks_of(&s);
+            for (_, pid) in &left {
+                signal(*pid, "-KILL");
+            }
+            panic!("ranks run on 30 s after their coordinator died: {left:?}");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    // And a run after all four works (the dead nodes' shared memory cleaned).
     let again = run(&scene(&d, 2), &d.join("after"), "iceoryx2");
     assert!(again.len() > 40);
 }

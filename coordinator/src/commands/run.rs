@@ -664,7 +664,7 @@ impl Launch<'_> {
             run_id: self.run_id,
             checkpoint_dir: Some(self.out_abs.clone()),
             restore: self.restore_of(n),
-            parent: None,
+            watch: None,
             idle_timeout: Duration::from_secs(120),
             input_timeout: Duration::from_secs(120),
         };
