@@ -278,6 +278,38 @@ enum Reply {
     Stepped(Health, Fluctuations, f64),
 }
 
+/// A text that rank 0 reads (`read` is called there only; a scene file, say) given to every
+/// rank (collective), so that the other ranks need not see rank 0's files. Rank 0's failure to
+/// read it is every rank's error.
+pub fn shared_text(
+    comm: &dyn Communicator,
+    read: impl FnOnce() -> Result<String, String>,
+) -> Result<String, String> {
+    let got = (comm.rank() == 0).then(read);
+    let (ok, text) = match &got {
+        Some(Ok(t)) => (1.0, t.as_bytes()),
+        Some(Err(e)) => (0.0, e.as_bytes()),
+        None => (0.0, &[][..]),
+    };
+    let mut head = [ok, text.len() as f64];
+    comm.bcast(&mut head, 0);
+    let mut bytes: Vec<f64> = if comm.rank() == 0 {
+        text.iter().map(|&b| b as f64).collect()
+    } else {
+        vec![0.0; head[1] as usize]
+    };
+    comm.bcast(&mut bytes, 0);
+    let text = String::from_utf8(bytes.iter().map(|&b| b as u8).collect())
+        .map_err(|e| format!("the text from rank 0: {e}"))?;
+    if head[0] == 1.0 {
+        Ok(text)
+    } else if comm.rank() == 0 {
+        Err(text)
+    } else {
+        Err(format!("rank 0: {text}"))
+    }
+}
+
 /// The ranks other than 0: take part in rank 0's commands until it stops. `fault` (tests of
 /// the coordinator's fault handling: `COSIM_FAULT=fluid-rank-R:hang:K` or `...:exit:K`) makes
 /// this rank compute forever, or exit with status 3, at the K-th step command it receives

@@ -148,3 +148,30 @@ fn a_grid_too_thin_for_the_ranks_is_refused_by_name() {
     let e = said[0].as_deref().expect("refused");
     assert!(e.contains("6 ranks") && e.contains("10"), "{e}");
 }
+
+#[test]
+fn the_scene_read_on_rank_0_reaches_every_rank_and_so_does_its_failure() {
+    use fluid_node::distributed::shared_text;
+    // Not ASCII only, and longer than a message of one value.
+    let text = "[run]\nname = \"ν — Δt\"\n".repeat(50);
+    for size in [1, 2, 3] {
+        let got = Threads::run(size, |c| {
+            shared_text(c, || {
+                assert_eq!(c.rank(), 0, "only rank 0 reads");
+                Ok(text.clone())
+            })
+        });
+        assert_eq!(got, vec![Ok(text.clone()); size], "{size} ranks");
+        let got = Threads::run(size, |c| {
+            shared_text(c, || Err("scene.toml: No such file or directory".into()))
+        });
+        for (r, g) in got.into_iter().enumerate() {
+            let want = if r == 0 { "" } else { "rank 0: " };
+            assert_eq!(
+                g,
+                Err(format!("{want}scene.toml: No such file or directory")),
+                "{size} ranks, rank {r}"
+            );
+        }
+    }
+}

@@ -100,10 +100,15 @@ mod mpi {
             Some(w) => w,
             None => &world,
         };
+        // The scene as rank 0 reads it: the other ranks need not see its file.
+        let scene = fluid_node::distributed::shared_text(comm, || {
+            std::fs::read_to_string(&args.scene)
+                .map_err(|e| format!("{}: {e}", args.scene.display()))
+        });
         let code = if rank == 0 {
             lead(comm)
         } else {
-            obey(comm, &args, rank)
+            obey(comm, scene, rank)
         };
         if let Some(w) = watched.filter(|_| code == ExitCode::SUCCESS) {
             w.finish();
@@ -129,8 +134,8 @@ mod mpi {
         code
     }
 
-    /// The other ranks read the same scene and follow rank 0's commands until it stops.
-    fn obey(comm: &dyn Communicator, args: &NodeArgs, rank: usize) -> ExitCode {
+    /// The other ranks take the scene rank 0 read and follow its commands until it stops.
+    fn obey(comm: &dyn Communicator, scene: Result<String, String>, rank: usize) -> ExitCode {
         let result = (|| -> Result<(), String> {
             let name = format!("fluid-rank-{rank}");
             let fault = interfaces::node::injection(&name);
@@ -139,9 +144,7 @@ mod mpi {
                     "COSIM_FAULT={name}:nan: a rank has no output of its own (hang or exit)"
                 ));
             }
-            let text = std::fs::read_to_string(&args.scene)
-                .map_err(|e| format!("{}: {e}", args.scene.display()))?;
-            let scene = Scene::from_toml(&text).map_err(|e| e.to_string())?;
+            let scene = Scene::from_toml(&scene?).map_err(|e| e.to_string())?;
             let threads = scene.fluid.as_ref().map_or(1, |f| f.threads);
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
