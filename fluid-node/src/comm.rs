@@ -158,8 +158,13 @@ impl<'a> Timed<'a> {
         *self.seconds.lock().unwrap_or_else(|e| e.into_inner()) = [0.0; 7];
         *self.calls.lock().unwrap_or_else(|e| e.into_inner()) = 0;
     }
+}
 
-    fn timed<R>(&self, op: usize, f: impl FnOnce() -> R) -> R {
+impl Around for Timed<'_> {
+    fn inner(&self) -> &dyn Communicator {
+        self.inner
+    }
+    fn around<R>(&self, op: usize, f: impl FnOnce() -> R) -> R {
         let t0 = std::time::Instant::now();
         let r = f();
         self.seconds.lock().unwrap_or_else(|e| e.into_inner())[op] += t0.elapsed().as_secs_f64();
@@ -168,36 +173,43 @@ impl<'a> Timed<'a> {
     }
 }
 
-impl Communicator for Timed<'_> {
+/// A communicator around another: every operation of `inner` passes through `around`, with
+/// its index in [`OPERATIONS`] ([`Timed`], [`Watched`]).
+trait Around: Sync {
+    fn inner(&self) -> &dyn Communicator;
+    fn around<R>(&self, op: usize, f: impl FnOnce() -> R) -> R;
+}
+
+impl<T: Around> Communicator for T {
     fn rank(&self) -> usize {
-        self.inner.rank()
+        self.inner().rank()
     }
     fn size(&self) -> usize {
-        self.inner.size()
+        self.inner().size()
     }
     fn alltoallv(&self, send: &[f64], send_counts: &[usize], recv_counts: &[usize]) -> Vec<f64> {
-        self.timed(0, || self.inner.alltoallv(send, send_counts, recv_counts))
+        self.around(0, || self.inner().alltoallv(send, send_counts, recv_counts))
     }
     fn sendrecv(&self, send: &[f64], dest: usize, source: usize, count: usize) -> Vec<f64> {
-        self.timed(1, || self.inner.sendrecv(send, dest, source, count))
+        self.around(1, || self.inner().sendrecv(send, dest, source, count))
     }
     fn allgatherv(&self, send: &[f64], counts: &[usize]) -> Vec<f64> {
-        self.timed(2, || self.inner.allgatherv(send, counts))
+        self.around(2, || self.inner().allgatherv(send, counts))
     }
     fn gatherv(&self, send: &[f64], counts: &[usize], root: usize) -> Vec<f64> {
-        self.timed(3, || self.inner.gatherv(send, counts, root))
+        self.around(3, || self.inner().gatherv(send, counts, root))
     }
     fn scatterv(&self, send: &[f64], counts: &[usize], root: usize) -> Vec<f64> {
-        self.timed(4, || self.inner.scatterv(send, counts, root))
+        self.around(4, || self.inner().scatterv(send, counts, root))
     }
     fn bcast(&self, data: &mut [f64], root: usize) {
-        self.timed(5, || self.inner.bcast(data, root))
+        self.around(5, || self.inner().bcast(data, root))
     }
     fn max(&self, x: f64) -> f64 {
-        self.timed(6, || self.inner.max(x))
+        self.around(6, || self.inner().max(x))
     }
     fn abort(&self) {
-        self.inner.abort()
+        self.inner().abort()
     }
 }
 
@@ -224,8 +236,13 @@ impl<'a> Watched<'a> {
     pub fn finish(self) {
         self.keeper.remove();
     }
+}
 
-    fn watched<R>(&self, op: usize, f: impl FnOnce() -> R) -> R {
+impl Around for Watched<'_> {
+    fn inner(&self) -> &dyn Communicator {
+        self.inner
+    }
+    fn around<R>(&self, op: usize, f: impl FnOnce() -> R) -> R {
         use interfaces::standing::{now_ms, Standing};
         let calls = {
             let mut n = self.calls.lock().unwrap_or_else(|e| e.into_inner());
@@ -244,39 +261,6 @@ impl<'a> Watched<'a> {
             since_ms: now_ms(),
         });
         r
-    }
-}
-
-impl Communicator for Watched<'_> {
-    fn rank(&self) -> usize {
-        self.inner.rank()
-    }
-    fn size(&self) -> usize {
-        self.inner.size()
-    }
-    fn alltoallv(&self, send: &[f64], send_counts: &[usize], recv_counts: &[usize]) -> Vec<f64> {
-        self.watched(0, || self.inner.alltoallv(send, send_counts, recv_counts))
-    }
-    fn sendrecv(&self, send: &[f64], dest: usize, source: usize, count: usize) -> Vec<f64> {
-        self.watched(1, || self.inner.sendrecv(send, dest, source, count))
-    }
-    fn allgatherv(&self, send: &[f64], counts: &[usize]) -> Vec<f64> {
-        self.watched(2, || self.inner.allgatherv(send, counts))
-    }
-    fn gatherv(&self, send: &[f64], counts: &[usize], root: usize) -> Vec<f64> {
-        self.watched(3, || self.inner.gatherv(send, counts, root))
-    }
-    fn scatterv(&self, send: &[f64], counts: &[usize], root: usize) -> Vec<f64> {
-        self.watched(4, || self.inner.scatterv(send, counts, root))
-    }
-    fn bcast(&self, data: &mut [f64], root: usize) {
-        self.watched(5, || self.inner.bcast(data, root))
-    }
-    fn max(&self, x: f64) -> f64 {
-        self.watched(6, || self.inner.max(x))
-    }
-    fn abort(&self) {
-        self.inner.abort()
     }
 }
 
