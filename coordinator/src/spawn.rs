@@ -248,15 +248,19 @@ impl ProcessNode {
     /// processes of the node's binary with this run's id (srun's).
     fn ranks(&self) -> Vec<u32> {
         let mut found = descendants(self.child.id());
-        if let Some(binary) = &self.rank_binary {
-            let id = format!("{:x}", self.run_id);
-            for pid in processes_of(binary, &id) {
-                if !found.contains(&pid) {
-                    found.push(pid);
-                }
+        for pid in self.rank_processes() {
+            if !found.contains(&pid) {
+                found.push(pid);
             }
         }
         found
+    }
+
+    /// The processes of a launched node's binary with this run's id.
+    fn rank_processes(&self) -> Vec<u32> {
+        self.rank_binary.as_ref().map_or_else(Vec::new, |binary| {
+            processes_of(binary, &format!("{:x}", self.run_id))
+        })
     }
 
     pub fn pid(&self) -> u32 {
@@ -318,7 +322,7 @@ impl NodeHandle for ProcessNode {
             (None, _) => vec![],
             (Some(_), false) => self.ranks(),
             // A launcher reaped: its pid may be another process's now, so not its children.
-            (Some(binary), true) => processes_of(binary, &format!("{:x}", self.run_id)),
+            (Some(_), true) => self.rank_processes(),
         };
         if !exited {
             let _ = self.child.kill();
@@ -358,11 +362,10 @@ impl NodeHandle for ProcessNode {
             .ranks()
             .into_iter()
             .filter_map(|pid| {
-                let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
-                let state = stat[stat.rfind(')')? + 2..].chars().next()?;
-                let how = match state {
-                    'T' | 't' => "stopped",
-                    'D' => "in an uninterruptible wait",
+                let state = interfaces::node::stat_field(pid, 3)?;
+                let how = match state.as_str() {
+                    "T" | "t" => "stopped",
+                    "D" => "in an uninterruptible wait",
                     _ => return None,
                 };
                 let rank = rank_of(pid).map_or(format!("process {pid}"), |r| format!("rank {r}"));
@@ -416,12 +419,8 @@ fn processes_of(binary: &Path, id: &str) -> Vec<u32> {
     let Ok(binary) = std::fs::canonicalize(binary) else {
         return vec![];
     };
-    std::fs::read_dir("/proc")
-        .into_iter()
-        .flatten()
-        .flatten()
-        .filter_map(|e| {
-            let pid: u32 = e.file_name().to_str()?.parse().ok()?;
+    pids()
+        .filter_map(|pid| {
             let exe = std::fs::read_link(format!("/proc/{pid}/exe")).ok()?;
             (exe == binary).then_some(())?;
             let cmd = std::fs::read(format!("/proc/{pid}/cmdline")).ok()?;
@@ -453,20 +452,19 @@ fn report(log: &str) -> String {
         .to_string()
 }
 
-/// Every process descended from `pid`, from /proc (children before grandchildren).
-pub fn descendants(pid: u32) -> Vec<u32> {
-    let parents: Vec<(u32, u32)> = std::fs::read_dir("/proc")
+/// The processes on this machine, by their /proc entries.
+fn pids() -> impl Iterator<Item = u32> {
+    std::fs::read_dir("/proc")
         .into_iter()
         .flatten()
         .flatten()
-        .filter_map(|e| {
-            let p: u32 = e.file_name().to_str()?.parse().ok()?;
-            let stat = std::fs::read_to_string(format!("/proc/{p}/stat")).ok()?;
-            // The command may hold spaces and parentheses: the fields follow the last ')'.
-            let rest = &stat[stat.rfind(')')? + 2..];
-            let ppid = rest.split_whitespace().nth(1)?.parse().ok()?;
-            Some((p, ppid))
-        })
+        .filter_map(|e| e.file_name().to_str()?.parse().ok())
+}
+
+/// Every process descended from `pid`, from /proc (children before grandchildren).
+pub fn descendants(pid: u32) -> Vec<u32> {
+    let parents: Vec<(u32, u32)> = pids()
+        .filter_map(|p| Some((p, interfaces::node::stat_field(p, 4)?.parse().ok()?)))
         .collect();
     let mut out = vec![];
     let mut frontier = vec![pid];

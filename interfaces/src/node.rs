@@ -56,17 +56,23 @@ impl Watch {
     }
 }
 
+/// Field `n` of /proc/PID/stat, numbered as proc(5) numbers them (3: the state, 4: the
+/// parent's pid, 22: the start time), from the third on.
+pub fn stat_field(pid: u32, n: usize) -> Option<String> {
+    assert!(n >= 3, "fields 1 and 2 are the pid and the command");
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // The command may hold spaces and parentheses: the fields from the third follow the last
+    // ')'.
+    stat[stat.rfind(')')? + 2..]
+        .split_whitespace()
+        .nth(n - 3)
+        .map(str::to_string)
+}
+
 /// When process `pid` started (clock ticks after boot, field 22 of /proc/PID/stat): with the
 /// pid, it names one process, whose pid a later one may reuse.
 pub fn process_start(pid: u32) -> Option<u64> {
-    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
-    // The command may hold spaces and parentheses: the fields from the third follow the last
-    // ')'; the start time is the 20th of those.
-    stat[stat.rfind(')')? + 2..]
-        .split_whitespace()
-        .nth(19)?
-        .parse()
-        .ok()
+    stat_field(pid, 22)?.parse().ok()
 }
 
 /// The `--coordinator PID:START` a launched node is given.

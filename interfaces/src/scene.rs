@@ -174,9 +174,7 @@ impl Launcher {
         argv.push(program.into());
         argv
     }
-}
 
-impl Launcher {
     /// The environment the launcher is started with for ranks of `threads` threads (Open MPI's
     /// MCA variables, which MPICH and SLURM ignore); a variable already set is left as it is.
     pub fn environment(self, threads: usize) -> Vec<(String, String)> {

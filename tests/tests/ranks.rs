@@ -13,38 +13,58 @@ fn dir(name: &str) -> PathBuf {
     d
 }
 
+/// Scene `from` with each `(old, new)` replaced, written as `d/NAME.toml`.
+fn edited(from: &Path, d: &Path, name: &str, edits: &[(&str, &str)]) -> PathBuf {
+    let mut text = std::fs::read_to_string(from).unwrap();
+    for (old, new) in edits {
+        assert!(text.contains(old), "{}: no {old:?}", from.display());
+        text = text.replace(old, new);
+    }
+    let p = d.join(format!("{name}.toml"));
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// The `[fluid]` line after which a scene's rank count goes, and with it `ranks`.
+fn with_ranks(ranks: usize) -> (&'static str, String) {
+    (
+        "initial = \"couette\"",
+        format!("initial = \"couette\"\nranks = {ranks}"),
+    )
+}
+
 /// The quickstart scene (32³, one filament of 17 nodes), 40 steps, the fluid on `ranks` ranks,
 /// the filament turned to cross the periodic end of the box in z (its markers beyond it: the
 /// filaments do not wrap them) and every slab seam of 2 and 3 ranks.
 fn scene(d: &Path, ranks: usize) -> PathBuf {
-    let text = std::fs::read_to_string(tests::scenes().join("quickstart.toml"))
-        .unwrap()
-        .replace("steps = 400", "steps = 40")
-        .replace("start = [0.5, 0.65, 1.0]", "start = [0.5, 0.65, 1.3]")
-        .replace("direction = [1.0, 0.7, 0.0]", "direction = [0.3, 0.2, 1.0]")
-        .replace(
-            "initial = \"couette\"",
-            &format!("initial = \"couette\"\nranks = {ranks}"),
-        );
-    let p = d.join(format!("scene-{ranks}.toml"));
-    std::fs::write(&p, text).unwrap();
-    p
+    let (at, ranked) = with_ranks(ranks);
+    edited(
+        &tests::scenes().join("quickstart.toml"),
+        d,
+        &format!("scene-{ranks}"),
+        &[
+            ("steps = 400", "steps = 40"),
+            ("start = [0.5, 0.65, 1.0]", "start = [0.5, 0.65, 1.3]"),
+            ("direction = [1.0, 0.7, 0.0]", "direction = [0.3, 0.2, 1.0]"),
+            (at, &ranked),
+        ],
+    )
 }
 
 /// The reduced suspension of scenes/ (324 filaments, 27 540 markers, contacts and lubrication,
 /// 40 × 48 × 40), 16 steps recorded every 2, the fluid on `ranks` ranks.
 fn suspension(d: &Path, ranks: usize) -> PathBuf {
-    let text = std::fs::read_to_string(tests::scenes().join("suspension-reduced.toml"))
-        .unwrap()
-        .replace("steps = 1000", "steps = 16")
-        .replace("interval = 20", "interval = 2")
-        .replace(
-            "initial = \"couette\"",
-            &format!("initial = \"couette\"\nranks = {ranks}"),
-        );
-    let p = d.join(format!("suspension-{ranks}.toml"));
-    std::fs::write(&p, text).unwrap();
-    p
+    let (at, ranked) = with_ranks(ranks);
+    edited(
+        &tests::scenes().join("suspension-reduced.toml"),
+        d,
+        &format!("suspension-{ranks}"),
+        &[
+            ("steps = 1000", "steps = 16"),
+            ("interval = 20", "interval = 2"),
+            (at, &ranked),
+        ],
+    )
 }
 
 /// Every record of a run but its timers: the JSON of each message of /filaments, /coupling and
@@ -272,12 +292,7 @@ fn failure(mut child: std::process::Child) -> String {
 #[test]
 fn a_fluid_rank_killed_or_hung_ends_the_run_named_and_leaves_no_rank_running() {
     let d = dir("mpi-faults");
-    let long = |name: &str| {
-        let p = d.join(format!("{name}.toml"));
-        let text = std::fs::read_to_string(scene(&d, 2)).unwrap();
-        std::fs::write(&p, text.replace("steps = 40", "steps = 100000")).unwrap();
-        p
-    };
+    let long = |name: &str| edited(&scene(&d, 2), &d, name, &[("steps = 40", "steps = 100000")]);
     let signal = |pid: u32, sig: &str| {
         assert!(std::process::Command::new("kill")
             .args([sig, &pid.to_string()])
@@ -372,16 +387,19 @@ fn a_fluid_rank_killed_or_hung_ends_the_run_named_and_leaves_no_rank_running() {
 /// wiring (`launcher_args`; a cluster's MpiDefault often says so itself).
 #[cfg(feature = "mpi")]
 fn srun_scene(d: &Path, ranks: usize, name: &str, steps: u64) -> PathBuf {
-    let text = std::fs::read_to_string(scene(d, ranks))
-        .unwrap()
-        .replace("steps = 40", &format!("steps = {steps}"))
-        .replace(
-            &format!("ranks = {ranks}"),
-            &format!("ranks = {ranks}\nlauncher = \"srun\"\nlauncher_args = [\"--mpi=pmix\"]"),
-        );
-    let p = d.join(format!("{name}.toml"));
-    std::fs::write(&p, text).unwrap();
-    p
+    let (ranked, srun) = (
+        format!("ranks = {ranks}"),
+        format!("ranks = {ranks}\nlauncher = \"srun\"\nlauncher_args = [\"--mpi=pmix\"]"),
+    );
+    edited(
+        &scene(d, ranks),
+        d,
+        name,
+        &[
+            ("steps = 40", &format!("steps = {steps}")),
+            (&ranked, &srun),
+        ],
+    )
 }
 
 /// `cosim run SCENE --out OUT EXTRA` as a batch job of `ranks` tasks (overcommitted: the test
