@@ -654,23 +654,25 @@ srun: error: vm: task 0: Killed
         // mpirun's rank in a batch job: Open MPI's variable, and the batch script's
         // SLURM_PROCID inherited; srun's: PMIx's and SLURM's. `env -i` sets them in the
         // order given (the environment's order, which a rank's reader must not depend on)
-        // and runs a shell waiting on its input in their place.
+        // and runs a shell that prints its own pid and waits on its input. The pid is read
+        // from the shell itself: before its exec, the process is `env` with the test's own
+        // environment, and `env` may be a multi-call binary whose /proc/PID/exe does not
+        // name it.
         let rank = |vars: &[(&str, &str)]| {
+            use std::io::BufRead;
             let mut sh = std::process::Command::new("env")
                 .arg("-i")
                 .args(vars.iter().map(|(k, v)| format!("{k}={v}")))
-                .args(["sh", "-c", "read x"])
+                .args(["sh", "-c", "echo $$; read x"])
                 .stdin(std::process::Stdio::piped())
+                .stdout(std::process::Stdio::piped())
                 .spawn()
                 .unwrap();
-            let t0 = std::time::Instant::now();
-            while std::fs::read_link(format!("/proc/{}/exe", sh.id()))
-                .is_ok_and(|e| e.ends_with("env"))
-                && t0.elapsed().as_secs() < 5
-            {
-                std::thread::sleep(std::time::Duration::from_millis(5));
-            }
-            let r = super::rank_of(sh.id());
+            let mut line = String::new();
+            std::io::BufReader::new(sh.stdout.take().unwrap())
+                .read_line(&mut line)
+                .unwrap();
+            let r = super::rank_of(line.trim().parse().unwrap());
             let _ = sh.kill();
             let _ = sh.wait();
             r
