@@ -132,12 +132,19 @@ PHIS_ALL = (0.0265, 0.053, 0.0795, 0.106)
 BOX = {"-box": ([60, 72, 60], [3.75, 4.5, 3.75]), "-paperbox": ([80, 128, 80], [5.0, 8.0, 5.0])}
 
 
-def case(rule, re, bt, phi, extra=""):
-    """The campaign's case block under `rule` (its name, parameters, Δt and records)."""
+def case_dt(rule, re, bt, phi, extra=""):
+    """The case's Δt and the suffix its name takes: the Δt check runs at half the chosen Δt
+    and is named by it (re10-b0p5-phi0p053-dt0p002)."""
     dt = chosen_dt(rule, re, bt, phi)
     if extra == "-dt":
         dt /= 2
         extra = "-dt" + f"{dt:g}".replace(".", "p")
+    return dt, extra
+
+
+def case(rule, re, bt, phi, extra=""):
+    """The campaign's case block under `rule` (its name, parameters, Δt and records)."""
+    dt, extra = case_dt(rule, re, bt, phi, extra)
     every = round(RECORD_EVERY / dt)
     s = (f'[[case]]\nname = "{name(re, bt, phi, extra)}"\nfluid.reynolds = {re}\n'
          f'filaments.bending = {bending(re, bt)}\nfilaments.suspension.volume_fraction = {phi}\n'
@@ -431,7 +438,8 @@ def write_paper_dt():
 
 
 def projection(rule):
-    """Wall hours of each case at the first check and at t = 400, one core a node."""
+    """Wall hours of each case at the first check and at t = 400, one core a node, and whether
+    its result is kept in the campaign's cases/ (done): (name, first, t_max, done)."""
     rows = []
     first = math.ceil(WINDOW[rule] / CHECK_EVERY) * CHECK_EVERY
     for _, re, bt, phi, extra in cases(rule):
@@ -442,7 +450,9 @@ def projection(rule):
             c *= 3.4
         if extra == "-paperbox":
             c *= 3455 / 324
-        rows.append((name(re, bt, phi, extra), c * first / 3600, c * T_MAX / 3600))
+        n = name(re, bt, phi, case_dt(rule, re, bt, phi, extra)[1])
+        done = (HERE / rule / "cases" / n).is_dir()
+        rows.append((n, c * first / 3600, c * T_MAX / 3600, done))
     return rows
 
 
@@ -461,7 +471,9 @@ if __name__ == "__main__":
         for rule in RULES:
             rows = projection(rule)
             print(f"{rule}: window {WINDOW[rule]}; wall hours a case, at its first check … at t = {T_MAX:g}")
-            for n, lo, hi in rows:
-                print(f"  {n:32s} {lo:7.1f} … {hi:7.1f}")
-            print(f"  total (without the paper's box) {sum(r[1] for r in rows if 'paperbox' not in r[0]):.0f} … "
-                  f"{sum(r[2] for r in rows if 'paperbox' not in r[0]):.0f}")
+            for n, lo, hi, done in rows:
+                print(f"  {n:32s} {lo:7.1f} … {hi:7.1f}{'  (done)' if done else ''}")
+            for label, keep in (("", lambda r: True), ("left ", lambda r: not r[3])):
+                box = [r for r in rows if keep(r) and "paperbox" not in r[0]]
+                print(f"  {label}total (without the paper's box, {len(box)} cases) "
+                      f"{sum(r[1] for r in box):.0f} … {sum(r[2] for r in box):.0f}")
