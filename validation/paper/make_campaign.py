@@ -439,19 +439,19 @@ def write_paper_dt():
 
 def projection(rule):
     """Wall hours of each case at the first check and at t = 400, one core a node, and whether
-    its result is kept in the campaign's cases/ (done): (name, first, t_max, done)."""
+    its result is kept in the campaign's cases/ (done): (name, first, t_max, done). A case
+    costs its corners' cost a strain unit scaled to the Δt it runs at."""
     rows = []
     first = math.ceil(WINDOW[rule] / CHECK_EVERY) * CHECK_EVERY
     for _, re, bt, phi, extra in cases(rule):
-        c = cost(rule, re, bt, phi)
-        if extra == "-dt":
-            c *= 2
+        dt, suffix = case_dt(rule, re, bt, phi, extra)
+        c = cost(rule, re, bt, phi) * chosen_dt(rule, re, bt, phi) / dt
         if extra == "-box":
             c *= 3.4
         if extra == "-paperbox":
             c *= 3455 / 324
-        n = name(re, bt, phi, case_dt(rule, re, bt, phi, extra)[1])
-        done = (HERE / rule / "cases" / n).is_dir()
+        n = name(re, bt, phi, suffix)
+        done = (HERE / rule / "cases" / n / "row.json").is_file()  # committed, as figures.py's kept()
         rows.append((n, c * first / 3600, c * T_MAX / 3600, done))
     return rows
 
